@@ -1,0 +1,100 @@
+"""Decoders from a population matrix to dense cubic-spline paths (1-D and 2-D searches)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from planner.geometry import frame_angle, from_frame
+from planner.maps import Map
+
+
+def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
+    """Matrix B (S, K) with spline(values)(dense) == B @ values for any knot values.
+
+    A not-a-knot cubic spline is linear in its knot values, so splining the identity once
+    gives the whole population's dense paths as one matrix product per iteration.
+    """
+    return CubicSpline(knots, np.eye(len(knots)), axis=0)(dense)
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """How a wolf's position vector maps to a path; bounds are per dimension."""
+
+    search: str
+    lower: np.ndarray
+    upper: np.ndarray
+    basis: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    theta: float
+    stations: np.ndarray
+
+    @property
+    def nodes(self) -> int:
+        return self.basis.shape[1] - 2
+
+    def knots(self, X: np.ndarray) -> np.ndarray:
+        """Start, free nodes and goal of each wolf in world units: shape (n, nodes + 2, 2)."""
+        X = np.atleast_2d(X)
+        n = X.shape[0]
+        if self.search == "1d":
+            # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
+            local = np.zeros((n, self.nodes + 2, 2))
+            local[:, :, 0] = self.stations
+            local[:, 1:-1, 1] = X
+            return from_frame(local, self.start, self.theta)
+        # Eq. (14): each wolf holds (x, y) of every free node.
+        mid = X.reshape(n, self.nodes, 2)
+        ends = np.broadcast_to(self.start, (n, 1, 2)), np.broadcast_to(self.goal, (n, 1, 2))
+        return np.concatenate([ends[0], mid, ends[1]], axis=1)
+
+    def decode(self, X: np.ndarray) -> np.ndarray:
+        """Dense smoothed paths, shape (n, S, 2), start first and goal last (Eq. 15)."""
+        return self.basis @ self.knots(X)
+
+
+def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> Encoding:
+    """The 1-D (rotated frame, Section 4.2) or 2-D (Section 4.1) encoding of ``m``."""
+    k = nodes + 2
+    dense = np.linspace(0.0, 1.0, (k - 1) * samples_per_segment + 1)
+    x_min, x_max, y_min, y_max = m.bounds
+    theta = frame_angle(m.start, m.goal)
+    if search == "1d":
+        span = float(np.hypot(*(m.goal - m.start)))
+        stations = np.linspace(0.0, span, k)
+        lower, upper = _station_ranges(m, theta, stations[1:-1])
+        basis = spline_basis(stations / span, dense)
+    elif search == "2d":
+        stations = np.linspace(0.0, 1.0, k)
+        lower = np.tile([x_min, y_min], nodes).astype(float)
+        upper = np.tile([x_max, y_max], nodes).astype(float)
+        basis = spline_basis(stations, dense)
+    else:
+        raise ValueError(f"unknown search {search!r}")
+    return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
+
+
+def _station_ranges(m: Map, theta: float, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Range of Y' at each X' station that keeps the node inside the bounds.
+
+    The line X' = station crosses the rectangle in one interval that contains 0, because the
+    start-goal segment lies inside the (convex) bounds.
+    """
+    x_min, x_max, y_min, y_max = m.bounds
+    u = np.array([np.cos(theta), np.sin(theta)])
+    normal = np.array([-u[1], u[0]])
+    base = m.start + stations[:, None] * u
+    lo = np.full(len(stations), -np.inf)
+    hi = np.full(len(stations), np.inf)
+    for axis, (a, b) in enumerate(((x_min, x_max), (y_min, y_max))):
+        nk = normal[axis]
+        if abs(nk) < 1e-12:
+            continue
+        s1, s2 = (a - base[:, axis]) / nk, (b - base[:, axis]) / nk
+        lo = np.maximum(lo, np.minimum(s1, s2))
+        hi = np.minimum(hi, np.maximum(s1, s2))
+    return lo, hi

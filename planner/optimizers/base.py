@@ -1,0 +1,132 @@
+"""The one population loop every optimiser runs; an algorithm supplies only its position update."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from planner.optimizers.init import initial_population
+
+Objective = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Swarm:
+    """The population the loop owns: current positions and fitness, personal bests, velocity."""
+
+    X: np.ndarray
+    fitness: np.ndarray
+    best_X: np.ndarray
+    best_f: np.ndarray
+    velocity: np.ndarray
+
+    def leaders(self, k: int) -> np.ndarray:
+        """The k best positions found so far, best first (alpha, beta, delta for k = 3)."""
+        order = np.argsort(self.best_f, kind="stable")[:k]
+        return self.best_X[order]
+
+
+@dataclass(frozen=True)
+class Move:
+    """An algorithm's answer for one iteration: new positions and, for PSO, new velocities."""
+
+    X: np.ndarray
+    velocity: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class StepContext:
+    rng: np.random.Generator
+    t: int
+    iterations: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def progress(self) -> float:
+        """Fraction of the budget used before this step, in [0, 1)."""
+        return self.t / self.iterations
+
+
+class Algorithm(Protocol):
+    name: str
+    init: str
+
+    def step(self, swarm: Swarm, ctx: StepContext) -> Move: ...
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What the loop reports after each iteration."""
+
+    iteration: int
+    iterations: int
+    best_fitness: float
+    best_position: np.ndarray
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    x: np.ndarray
+    fun: float
+    convergence: list[float]
+    evaluations: int
+    iterations: int
+    stopped: bool
+    final_X: np.ndarray = field(repr=False)
+
+
+def minimize(
+    objective: Objective,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    algorithm: Algorithm,
+    population: int,
+    iterations: int,
+    rng: np.random.Generator,
+    initial: np.ndarray | None = None,
+    init: str | None = None,
+    tent_q: float = 0.7,
+    on_progress: Callable[[Progress], bool | None] | None = None,
+) -> OptimizeResult:
+    """Minimise a vectorised ``objective(X) -> (n,)`` over the box [lower, upper].
+
+    ``initial`` lets several algorithms start from the same wolves; otherwise ``init``
+    ('uniform' or 'tent', default the algorithm's own) draws them. ``on_progress`` is called
+    after every iteration; returning True stops the run early with the best found so far.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    if initial is None:
+        X = initial_population(init or algorithm.init, population, lower, upper, rng, tent_q)
+    else:
+        X = np.clip(np.array(initial, float), lower, upper)
+    fitness = objective(X)
+    evaluations = len(X)
+    swarm = Swarm(X, fitness, X.copy(), fitness.copy(), np.zeros_like(X))
+    convergence: list[float] = []
+    stopped = False
+    for t in range(iterations):
+        move = algorithm.step(swarm, StepContext(rng, t, iterations, lower, upper))
+        X = np.clip(move.X, lower, upper)
+        fitness = objective(X)
+        evaluations += len(X)
+        better = fitness < swarm.best_f
+        swarm.best_X[better] = X[better]
+        swarm.best_f[better] = fitness[better]
+        swarm.X, swarm.fitness = X, fitness
+        if move.velocity is not None:
+            swarm.velocity = move.velocity
+        best = int(np.argmin(swarm.best_f))
+        convergence.append(float(swarm.best_f[best]))
+        if on_progress is not None and on_progress(
+            Progress(t + 1, iterations, convergence[-1], swarm.best_X[best], evaluations)
+        ):
+            stopped = True
+            break
+    best = int(np.argmin(swarm.best_f))
+    return OptimizeResult(swarm.best_X[best].copy(), float(swarm.best_f[best]), convergence,
+                          evaluations, len(convergence), stopped, swarm.X)

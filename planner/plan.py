@@ -1,0 +1,172 @@
+"""The planner's one entry point: plan(map, settings, on_progress) -> result of the JSON contract."""
+
+from __future__ import annotations
+
+import dataclasses
+import secrets
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from planner.encoding import Encoding, make_encoding
+from planner.geometry import headings
+from planner.maps import Map
+from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
+from planner.optimizers import Progress, make_algorithm, minimize
+
+# Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
+# scores as clear is still clear after the round trip to world units.
+CLEARANCE_GUARD = 1e-7
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Algorithm settings; every field has a default (DESIGN.md, "The contract")."""
+
+    algorithm: str = "gwo-woa"
+    search: str = "1d"
+    population: int = 50
+    iterations: int = 200
+    nodes: int = 3
+    seed: int | None = None
+    samples_per_segment: int = 20
+    init: str | None = None
+    tent_q: float = 0.7
+    penalty: str = "graded"
+    penalty_weight: float = 100.0
+    smoothness_weight: float = 0.0
+    safety_weight: float = 0.0
+    safety_margin: float = 0.0
+    time_limit_s: float | None = None
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlanSettings:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown settings {sorted(unknown)}")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A map and settings turned into a box-bounded minimisation in normalised units."""
+
+    world: Map
+    local: Map
+    encoding: Encoding
+    cost: PathCost
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        return points * self.world.scale + self.world.origin
+
+
+def build_problem(m: Map, settings: PlanSettings) -> Problem:
+    m.validate()
+    local = m.normalized()
+    obstacles = local.inflated
+    obstacles[:, 2] += CLEARANCE_GUARD
+    encoding = make_encoding(local, settings.search, settings.nodes, settings.samples_per_segment)
+    cost = PathCost(
+        encoding=encoding,
+        obstacles=obstacles,
+        bounds=local.bounds,
+        penalty=settings.penalty,
+        penalty_weight=settings.penalty_weight,
+        smoothness_weight=settings.smoothness_weight,
+        safety_weight=settings.safety_weight,
+        safety_margin=settings.safety_margin / m.scale,
+    )
+    return Problem(m, local, encoding, cost)
+
+
+class PlanProgress:
+    """One iteration's news for ``on_progress``; the path is decoded only if asked for."""
+
+    def __init__(self, problem: Problem, progress: Progress) -> None:
+        self._problem = problem
+        self.iteration = progress.iteration
+        self.iterations = progress.iterations
+        self.evaluations = progress.evaluations
+        self.best_fitness = progress.best_fitness * problem.world.scale
+        self.feasible = progress.best_fitness < INFEASIBLE_OFFSET
+        self._position = progress.best_position
+
+    @cached_property
+    def best_path(self) -> np.ndarray:
+        local = self._problem.encoding.decode(self._position[None])[0]
+        return self._problem.to_world(local)
+
+    @cached_property
+    def best_length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.best_path, axis=0), axis=1).sum())
+
+
+ProgressCallback = Callable[[PlanProgress], bool | None]
+
+
+def plan(
+    m: Map | dict,
+    settings: PlanSettings | dict | None = None,
+    on_progress: ProgressCallback | None = None,
+) -> dict:
+    """Plan a smooth collision-free path; returns plain data in the shape of DESIGN.md.
+
+    ``on_progress`` is called once per iteration and may return True to stop early; the
+    result then carries the best path so far and ``cut_short: "stopped"``. A time limit in
+    the settings ends the run the same way with ``cut_short: "time_limit"``.
+    Raises MapError for a map that cannot have a path, ValueError for bad settings.
+    """
+    t0 = time.perf_counter()
+    m = m if isinstance(m, Map) else Map.from_dict(m)
+    if not isinstance(settings, PlanSettings):
+        settings = PlanSettings.from_dict(settings or {})
+    seed = settings.seed if settings.seed is not None else secrets.randbits(63)
+    problem = build_problem(m, settings)
+    algorithm = make_algorithm(settings.algorithm)
+    rng = np.random.default_rng(seed)
+
+    deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
+    cut_short: list[str] = []
+
+    def report(progress: Progress) -> bool:
+        if on_progress is not None and on_progress(PlanProgress(problem, progress)):
+            cut_short.append("stopped")
+            return True
+        if deadline is not None and time.perf_counter() >= deadline:
+            cut_short.append("time_limit")
+            return True
+        return False
+
+    t1 = time.perf_counter()
+    opt = minimize(problem.cost, problem.encoding.lower, problem.encoding.upper, algorithm,
+                   settings.population, settings.iterations, rng, init=settings.init,
+                   tent_q=settings.tent_q, on_progress=report)
+    t2 = time.perf_counter()
+
+    path = problem.to_world(problem.encoding.decode(opt.x[None])[0])
+    path[0], path[-1] = m.start, m.goal
+    waypoints = problem.to_world(problem.encoding.knots(opt.x[None])[0])
+    metrics = path_metrics(path, m.inflated, m.bounds)
+    scale = m.scale
+    return {
+        "feasible": metrics["feasible"],
+        "path": path.tolist(),
+        "headings": headings(path).tolist(),
+        "waypoints": waypoints.tolist(),
+        "length": metrics["length"],
+        "fitness": opt.fun * scale,
+        "metrics": {k: metrics[k] for k in ("min_clearance", "max_curvature", "bending_energy")},
+        "convergence": [f * scale for f in opt.convergence],
+        "timing": {"total_s": time.perf_counter() - t0, "optimize_s": t2 - t1, "queued_s": 0.0},
+        "algorithm": settings.algorithm,
+        "search": settings.search,
+        "seed": seed,
+        "nodes": settings.nodes,
+        "iterations": opt.iterations,
+        "evaluations": opt.evaluations,
+        "cut_short": cut_short[0] if cut_short else None,
+    }

@@ -1,0 +1,27 @@
+"""Process-level tuning for processes that run many plans (service workers, benchmarks)."""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+
+
+def tune_allocator(mmap_threshold: int = 256 << 20) -> bool:
+    """Keep glibc from mmap-ing (and unmapping) every large numpy temporary.
+
+    The fitness builds arrays of a few hundred kB per iteration; by default glibc serves
+    those with fresh mmaps whose page faults cost more than the arithmetic (3-4x the plan
+    time on a sandboxed VM). Raising the thresholds keeps them on the reused heap. Returns
+    False where the C library is not glibc, which changes nothing.
+    """
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    ok = mallopt(_M_MMAP_THRESHOLD, mmap_threshold) == 1
+    return ok and mallopt(_M_TRIM_THRESHOLD, 2 * mmap_threshold) == 1

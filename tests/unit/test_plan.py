@@ -1,0 +1,87 @@
+import numpy as np
+import pytest
+
+from planner import MapError, plan
+from tests.maps import field_map
+
+FAST = {"population": 40, "iterations": 80, "seed": 3}
+
+
+@pytest.mark.parametrize("search", ["1d", "2d"])
+def test_no_obstacles_gives_the_straight_segment(search):
+    r = plan(field_map(), {**FAST, "search": search, "iterations": 150})
+    assert r["feasible"]
+    assert r["length"] == pytest.approx(np.hypot(60, 60), rel=2e-3)
+    assert r["path"][0] == [20, 80] and r["path"][-1] == [80, 20]
+    assert r["metrics"]["min_clearance"] is None
+
+
+@pytest.mark.parametrize("algorithm", ["gwo-woa", "gwo", "woa", "pso"])
+def test_one_disc_straddling_the_line_is_passed_closely(algorithm):
+    # A disc of radius 10 (+0.5 robot) on the line: the shortest detour is analytic.
+    r = plan(field_map([(50, 50, 10)]), {"algorithm": algorithm, "population": 60,
+                                         "iterations": 150, "seed": 1})
+    R, d = 10.5, np.hypot(30, 30)
+    shortest = 2 * np.sqrt(d**2 - R**2) + R * (np.pi - 2 * np.arccos(R / d))  # tangents + arc
+    assert r["feasible"]
+    assert r["metrics"]["min_clearance"] >= 0
+    assert shortest <= r["length"] < shortest * 1.02
+
+
+def test_result_has_the_contract_fields(case1_map):
+    r = plan(case1_map, FAST)
+    for key in ("feasible", "path", "headings", "waypoints", "length", "fitness", "metrics",
+                "convergence", "timing", "algorithm", "search", "seed", "evaluations"):
+        assert key in r
+    assert len(r["convergence"]) == FAST["iterations"]
+    assert r["evaluations"] == FAST["population"] * (FAST["iterations"] + 1)
+    assert len(r["waypoints"]) == 5 and len(r["headings"]) == len(r["path"])
+    assert r["fitness"] == pytest.approx(r["convergence"][-1])
+
+
+def test_same_seed_same_path_and_unseeded_reports_its_seed(case1_map):
+    a, b = plan(case1_map, FAST), plan(case1_map, FAST)
+    assert a["path"] == b["path"] and a["convergence"] == b["convergence"]
+    c = plan(case1_map, {**FAST, "seed": None})
+    assert isinstance(c["seed"], int)
+    assert plan(case1_map, {**FAST, "seed": c["seed"]})["path"] == c["path"]
+
+
+def test_scale_and_offset_do_not_change_the_plan():
+    base = plan(field_map([(50, 50, 10)]), FAST)
+    k, off = 100.0, np.array([-7000.0, 3000.0])
+    big = field_map([(50 * k + off[0], 50 * k + off[1], 10 * k)],
+                    start=np.array([20, 80]) * k + off, goal=np.array([80, 20]) * k + off,
+                    robot_radius=0.5 * k,
+                    bounds=(off[0], 100 * k + off[0], off[1], 100 * k + off[1]))
+    scaled = plan(big, FAST)
+    assert scaled["feasible"] == base["feasible"]
+    assert scaled["length"] == pytest.approx(base["length"] * k, rel=1e-6)
+    assert np.array(scaled["path"]) == pytest.approx(np.array(base["path"]) * k + off, rel=1e-6)
+
+
+def test_map_errors_name_the_problem():
+    with pytest.raises(MapError) as err:
+        plan(field_map([(20, 80, 2)]), FAST)
+    assert err.value.code == "START_OCCUPIED"
+    with pytest.raises(ValueError, match="unknown settings"):
+        plan(field_map(), {"populaton": 3})
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        plan(field_map(), {"algorithm": "aco"})
+
+
+def test_callback_stops_and_time_limit_cuts_short(case1_map):
+    seen = []
+    r = plan(case1_map, {**FAST, "iterations": 500},
+             on_progress=lambda p: seen.append((p.iteration, p.best_length)) or p.iteration == 5)
+    assert r["cut_short"] == "stopped" and r["iterations"] == 5
+    assert [i for i, _ in seen] == [1, 2, 3, 4, 5]
+    assert all(length > 84 for _, length in seen)
+    r = plan(case1_map, {**FAST, "iterations": 100000, "time_limit_s": 0.3})
+    assert r["cut_short"] == "time_limit" and r["iterations"] < 100000
+    assert r["timing"]["total_s"] < 5
+
+
+def test_flat_penalty_still_finds_a_path(case1_map):
+    r = plan(case1_map, {**FAST, "penalty": "flat", "population": 80, "iterations": 150})
+    assert r["feasible"]
