@@ -1,4 +1,4 @@
-"""The planner's one entry point: plan(map, settings, on_progress) -> result of the JSON contract."""
+"""The planner's one entry point: plan(map, settings, on_progress) -> the contract's result."""
 
 from __future__ import annotations
 

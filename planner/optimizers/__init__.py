@@ -9,7 +9,9 @@ from planner.optimizers.gwo_woa import GWOWOA
 from planner.optimizers.pso import PSO
 from planner.optimizers.woa import WOA
 
-ALGORITHMS: Mapping[str, type] = MappingProxyType({"gwo-woa": GWOWOA, "gwo": GWO, "woa": WOA, "pso": PSO})
+ALGORITHMS: Mapping[str, type] = MappingProxyType(
+    {"gwo-woa": GWOWOA, "gwo": GWO, "woa": WOA, "pso": PSO}
+)
 
 
 def make_algorithm(name: str) -> Algorithm:

@@ -1,4 +1,4 @@
-"""Particle swarm optimisation, inertia weight 0.9 -> 0.2 (Shi and Eberhart 1998; GWO paper set-up)."""
+"""Particle swarm optimisation, inertia weight 0.9 -> 0.2 (Shi and Eberhart 1998)."""
 
 from __future__ import annotations
 

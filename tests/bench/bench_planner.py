@@ -48,7 +48,7 @@ def main() -> None:
     args = parser.parse_args()
     tuned = False if args.no_tune else tune_allocator()
     print(f"allocator tuned: {tuned}")
-    print(f"| case | median s/plan | evaluations/s | peak MiB (numpy) | median length |")
+    print("| case | median s/plan | evaluations/s | peak MiB (numpy) | median length |")
     print("|---|---|---|---|---|")
     for name, settings in CASES.items():
         r = measure(settings, args.repeats)

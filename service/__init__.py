@@ -1,0 +1,1 @@
+"""The planning service: FastAPI app, job manager and process pool on the planner core."""

@@ -1,0 +1,68 @@
+"""Problem-details (RFC 9457) errors with stable codes, and the handlers that emit them."""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from service.schemas import FieldError, Problem
+
+PROBLEM_JSON = "application/problem+json"
+log = logging.getLogger("service")
+
+
+class ServiceError(Exception):
+    """An answer other than success; ``code`` is what a client branches on."""
+
+    def __init__(self, status: int, code: str, detail: str, *, title: str | None = None,
+                 errors: list[FieldError] | None = None,
+                 headers: dict[str, str] | None = None) -> None:
+        super().__init__(detail)
+        self.problem = Problem(title=title or code.replace("_", " ").capitalize(),
+                               status=status, detail=detail, code=code, errors=errors)
+        self.headers = headers
+
+
+def problem_response(problem: Problem, headers: dict[str, str] | None = None) -> JSONResponse:
+    return JSONResponse(problem.model_dump(exclude_none=True), status_code=problem.status,
+                        media_type=PROBLEM_JSON, headers=headers)
+
+
+def _validation_code(errors: list[FieldError]) -> tuple[int, str]:
+    if any(e.type == "json_invalid" for e in errors):
+        return 400, "INVALID_JSON"
+    if any(e.loc[1:2] in (["algorithm"], ["search"]) for e in errors):
+        return 422, "INVALID_PLANNER"
+    return 422, "INVALID_REQUEST"
+
+
+def install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ServiceError)
+    async def _service(_: Request, exc: ServiceError) -> JSONResponse:
+        return problem_response(exc.problem, exc.headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [FieldError(loc=[str(p) if not isinstance(p, int) else p for p in e["loc"]],
+                             msg=e["msg"], type=e["type"]) for e in exc.errors()]
+        status, code = _validation_code(errors)
+        where = "; ".join(f"{'.'.join(map(str, e.loc))}: {e.msg}" for e in errors[:5])
+        return problem_response(Problem(title="Invalid request", status=status,
+                                        detail=where, code=code, errors=errors))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        code = {404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED"}.get(exc.status_code, "HTTP_ERROR")
+        return problem_response(Problem(title=code.replace("_", " ").capitalize(),
+                                        status=exc.status_code, detail=str(exc.detail),
+                                        code=code), getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _unexpected(_: Request, exc: Exception) -> JSONResponse:
+        log.exception("unhandled error")
+        return problem_response(Problem(title="Internal error", status=500,
+                                        detail="unexpected server error", code="INTERNAL"))

@@ -1,0 +1,144 @@
+"""A pool of long-lived worker processes read from the event loop without threads or polling.
+
+Each worker has its own pipe and cancel flag, so a worker that dies fails only its own job
+(concurrent.futures' pool would break every job in flight) and a running job can be told
+to stop between two iterations.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import multiprocessing as mp
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from multiprocessing.context import SpawnProcess
+from multiprocessing.synchronize import Event
+
+from service.worker import worker_main
+
+log = logging.getLogger("service.pool")
+
+
+@dataclass(eq=False)
+class Worker:
+    process: SpawnProcess
+    conn: Connection
+    cancel: Event
+    ready: bool = False
+    job_id: str | None = None
+    gone: bool = False
+    timers: list[asyncio.TimerHandle] = field(default_factory=list)
+
+    @property
+    def idle(self) -> bool:
+        return self.ready and self.job_id is None and not self.gone
+
+
+OnMessage = Callable[[Worker, tuple], None]
+OnDeath = Callable[[Worker], None]
+
+
+class WorkerPool:
+    """Spawns ``size`` workers and replaces any that die; messages arrive via callbacks."""
+
+    def __init__(self, size: int, on_message: OnMessage, on_death: OnDeath) -> None:
+        self.size = size
+        self._ctx = mp.get_context("spawn")
+        self._on_message = on_message
+        self._on_death = on_death
+        self.workers: list[Worker] = []
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._closing = False
+
+    def start(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        for _ in range(self.size):
+            self._spawn()
+
+    def _spawn(self) -> None:
+        parent, child = self._ctx.Pipe(duplex=True)
+        cancel = self._ctx.Event()
+        process = self._ctx.Process(target=worker_main, args=(child, cancel), daemon=True,
+                                    name="planner-worker")
+        process.start()
+        child.close()
+        worker = Worker(process, parent, cancel)
+        self.workers.append(worker)
+        self._loop.add_reader(parent.fileno(), self._readable, worker)
+        self._loop.add_reader(process.sentinel, self._exited, worker)
+
+    def _readable(self, worker: Worker) -> None:
+        try:
+            message = worker.conn.recv()
+        except (EOFError, OSError):
+            self._exited(worker)
+            return
+        if message[0] == "ready":
+            worker.ready = True
+        self._on_message(worker, message)
+
+    def _exited(self, worker: Worker) -> None:
+        if worker.gone:
+            return
+        worker.gone = True
+        for handle in worker.timers:
+            handle.cancel()
+        self._loop.remove_reader(worker.conn.fileno())
+        self._loop.remove_reader(worker.process.sentinel)
+        worker.process.join(timeout=1)
+        worker.conn.close()
+        self.workers.remove(worker)
+        if not self._closing:
+            log.warning("worker pid %s exited with code %s; replacing it",
+                        worker.process.pid, worker.process.exitcode)
+            self._spawn()
+        self._on_death(worker)
+
+    def idle_worker(self) -> Worker | None:
+        return next((w for w in self.workers if w.idle), None)
+
+    def run(self, worker: Worker, job_id: str, task: dict) -> None:
+        worker.job_id = job_id
+        worker.conn.send((job_id, task))
+
+    def finish(self, worker: Worker) -> None:
+        """The worker's job is over: drop its timers; during shutdown, let it exit."""
+        worker.job_id = None
+        for handle in worker.timers:
+            handle.cancel()
+        worker.timers.clear()
+        if self._closing and not worker.gone:
+            with contextlib.suppress(OSError):
+                worker.conn.send(None)
+
+    def later(self, worker: Worker, delay: float, fn: Callable[[], None]) -> None:
+        """Run ``fn`` after ``delay`` unless the worker has died by then."""
+        worker.timers.append(self._loop.call_later(delay, fn))
+
+    @property
+    def busy(self) -> int:
+        return sum(1 for w in self.workers if w.job_id is not None)
+
+    @property
+    def ready(self) -> int:
+        return sum(1 for w in self.workers if w.ready and not w.gone)
+
+    async def close(self, grace: float) -> None:
+        """Stop idle workers at once, give busy ones ``grace`` seconds, then kill."""
+        self._closing = True
+        for w in list(self.workers):
+            if w.job_id is None:
+                with contextlib.suppress(OSError):
+                    w.conn.send(None)
+            else:
+                w.cancel.set()
+        deadline = self._loop.time() + grace
+        while self.workers and self._loop.time() < deadline:
+            await asyncio.sleep(0.05)
+        for w in list(self.workers):
+            w.process.kill()
+        while self.workers:
+            await asyncio.sleep(0.01)

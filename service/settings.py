@@ -1,0 +1,35 @@
+"""Service settings: one model, every field overridable by a PLANNER_* environment variable."""
+
+from __future__ import annotations
+
+import os
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class ServiceSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="PLANNER_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    workers: int = Field(default_factory=lambda: max(1, os.cpu_count() or 1), ge=1, le=256)
+    log_level: str = "info"
+
+    max_queue: int = Field(64, ge=0, description="queued jobs before 429")
+    max_obstacles: int = Field(10_000, ge=0)
+    max_population: int = Field(2_000, ge=2)
+    max_iterations: int = Field(10_000, ge=1)
+    max_nodes: int = Field(50, ge=1)
+    max_samples_per_segment: int = Field(200, ge=2)
+    max_body_bytes: int = Field(4_000_000, ge=1024)
+    sync_budget: int = Field(
+        3_000_000, ge=1, description="agents x iterations x max(1, obstacles) for /v1/plan"
+    )
+    sync_time_limit_s: float = Field(30.0, gt=0)
+    max_job_time_s: float = Field(600.0, gt=0, description="per-job time limit")
+    kill_grace_s: float = Field(5.0, gt=0, description="past a limit or cancel, then kill")
+    job_ttl_s: float = Field(3600.0, gt=0, description="how long finished jobs are kept")
+    max_jobs_kept: int = Field(1_000, ge=1)
+    progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
+    shutdown_grace_s: float = Field(10.0, ge=0)

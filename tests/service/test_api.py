@@ -1,0 +1,180 @@
+"""The API over HTTP (httpx on the ASGI app, real process pool): plans, jobs, bad inputs."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.maps import CASE1_OBSTACLES, field_map
+
+pytestmark = pytest.mark.anyio
+
+SMALL = {"population": 30, "iterations": 60, "seed": 5}
+
+
+def body(**overrides) -> dict:
+    request = {"map": field_map(CASE1_OBSTACLES), "settings": dict(SMALL)}
+    request.update(overrides)
+    return request
+
+
+async def test_plan_returns_a_feasible_smoothed_path(client):
+    r = await client.post("/v1/plan", json=body())
+    assert r.status_code == 200, r.text
+    result = r.json()
+    assert result["feasible"] is True
+    assert result["path"][0] == [20, 80] and result["path"][-1] == [80, 20]
+    assert result["length"] > 84.85
+    assert result["timing"]["queued_s"] >= 0 and result["seed"] == 5
+    again = (await client.post("/v1/plan", json=body())).json()
+    assert again["path"] == result["path"]
+
+
+@pytest.mark.parametrize("algorithm", ["gwo", "woa", "pso"])
+@pytest.mark.parametrize("search", ["1d", "2d"])
+async def test_every_algorithm_and_search(client, algorithm, search):
+    r = await client.post("/v1/plan", json=body(algorithm=algorithm, search=search))
+    assert r.status_code == 200, r.text
+    assert r.json()["algorithm"] == algorithm and r.json()["search"] == search
+
+
+def raw(text: str) -> dict:
+    return {"content": text, "headers": {"content-type": "application/json"}}
+
+
+BAD = [
+    ("malformed json", raw('{"map": '), 400, "INVALID_JSON", None),
+    ("wrong type", {"json": body(settings={"population": "many"})}, 422, "INVALID_REQUEST",
+     ["body", "settings", "population"]),
+    ("NaN", raw(json.dumps(body()).replace('"robot_radius": 0.5', '"robot_radius": NaN')),
+     422, "INVALID_REQUEST", ["body", "map", "robot_radius"]),
+    ("infinite", raw(json.dumps(body()).replace("[20.0, 80.0]", "[Infinity, 80.0]")), 422,
+     "INVALID_REQUEST", ["body", "map", "start", 0]),
+    ("negative radius", {"json": body(map=field_map([(50, 50, -1)]))}, 422, "INVALID_REQUEST",
+     ["body", "map", "obstacles", 0, "r"]),
+    ("empty bounds", {"json": body(map=field_map(bounds=(0, 0, 0, 100)))}, 422, "INVALID_MAP",
+     ["body", "map", "bounds"]),
+    ("inverted bounds", {"json": body(map=field_map(bounds=(100, 0, 0, 100)))}, 422,
+     "INVALID_MAP", ["body", "map", "bounds"]),
+    ("start occupied", {"json": body(map=field_map([(21, 80, 2)]))}, 422, "START_OCCUPIED",
+     ["body", "map", "start"]),
+    ("goal outside", {"json": body(map=field_map(goal=(80, 120)))}, 422, "GOAL_OUTSIDE_MAP",
+     ["body", "map", "goal"]),
+    ("unknown algorithm", {"json": body(algorithm="aco")}, 422, "INVALID_PLANNER",
+     ["body", "algorithm"]),
+    ("unknown search", {"json": body(search="3d")}, 422, "INVALID_PLANNER", ["body", "search"]),
+    ("setting out of range", {"json": body(settings={"population": 1})}, 422,
+     "INVALID_REQUEST", ["body", "settings", "population"]),
+    ("unknown setting", {"json": body(settings={"populaton": 10})}, 422, "INVALID_REQUEST",
+     ["body", "settings", "populaton"]),
+    ("missing map", {"json": {"algorithm": "gwo"}}, 422, "INVALID_REQUEST", ["body", "map"]),
+    ("over a limit", {"json": body(map=field_map([(1, 1, 0.1)] * 501))}, 422, "LIMIT_EXCEEDED",
+     ["body", "map", "obstacles"]),
+    ("body not an object", raw("[1, 2]"), 422, "INVALID_REQUEST", None),
+]
+
+
+@pytest.mark.parametrize(("case", "kwargs", "status", "code", "loc"), BAD, ids=[b[0] for b in BAD])
+async def test_bad_input_gets_a_clear_4xx(client, case, kwargs, status, code, loc):
+    r = await client.post("/v1/plan", **kwargs)
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/problem+json")
+    problem = r.json()
+    assert problem["code"] == code and problem["status"] == status and problem["detail"]
+    if loc is not None:
+        assert loc in [e["loc"] for e in problem["errors"]]
+
+
+async def test_sync_budget_points_to_jobs(client):
+    r = await client.post("/v1/plan", json=body(settings={"population": 1000,
+                                                          "iterations": 1000}))
+    assert r.status_code == 422 and r.json()["code"] == "SYNC_BUDGET_EXCEEDED"
+    assert "/v1/jobs" in r.json()["detail"]
+
+
+async def test_body_too_large_is_413(client):
+    r = await client.post("/v1/plan", content=b"{" + b" " * 300_000 + b"}",
+                          headers={"content-type": "application/json"})
+    assert r.status_code == 413 and r.json()["code"] == "PAYLOAD_TOO_LARGE"
+
+
+async def test_unknown_job_and_route(client):
+    r = await client.get("/v1/jobs/nope")
+    assert r.status_code == 404 and r.json()["code"] == "JOB_NOT_FOUND"
+    assert (await client.delete("/v1/jobs/nope")).status_code == 404
+    assert (await client.get("/v1/jobs/nope/events")).status_code == 404
+    assert (await client.get("/v2/plan")).json()["code"] == "NOT_FOUND"
+
+
+async def test_job_lifecycle_over_http(client):
+    r = await client.post("/v1/jobs", json=body())
+    assert r.status_code == 202
+    job = r.json()
+    assert r.headers["location"] == f"/v1/jobs/{job['id']}"
+    assert job["status"] in ("queued", "running")
+    for _ in range(200):
+        job = (await client.get(r.headers["location"])).json()
+        if job["status"] == "succeeded":
+            break
+        await _pause()
+    assert job["status"] == "succeeded" and job["result"]["feasible"]
+    assert job["progress"]["iteration"] == SMALL["iterations"]
+    listed = (await client.get("/v1/jobs", params={"limit": 5})).json()["jobs"]
+    assert job["id"] in [j["id"] for j in listed]
+
+
+async def test_cancel_a_queued_job_at_once(client):
+    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1})
+    running = [(await client.post("/v1/jobs", json=long)).json()["id"] for _ in range(2)]
+    queued = (await client.post("/v1/jobs", json=long)).json()
+    assert queued["status"] == "queued"
+    cancelled = (await client.delete(f"/v1/jobs/{queued['id']}")).json()
+    assert cancelled["status"] == "cancelled" and cancelled["error"]["code"] == "CANCELLED"
+    for job_id in running:
+        r = (await client.delete(f"/v1/jobs/{job_id}")).json()
+        assert r["status"] == "cancelled"
+        assert r["result"]["cut_short"] == "stopped"  # the best path so far is kept
+
+
+async def test_queue_limit_answers_429_with_retry_after(client):
+    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1})
+    ids = []
+    try:
+        for _ in range(20):
+            r = await client.post("/v1/jobs", json=long)
+            if r.status_code == 429:
+                break
+            ids.append(r.json()["id"])
+        assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+        assert int(r.headers["retry-after"]) >= 1
+        assert len(ids) == 2 + 8  # two running, eight queued
+    finally:
+        for job_id in ids:
+            await client.delete(f"/v1/jobs/{job_id}")
+
+
+async def test_catalog_health_and_metrics(client):
+    cat = (await client.get("/v1/algorithms")).json()
+    assert cat["algorithms"] == ["gwo-woa", "gwo", "woa", "pso"]
+    population = next(s for s in cat["settings"] if s["name"] == "population")
+    assert population["default"] == 50 and population["minimum"] == 2
+    assert cat["limits"]["max_obstacles"] == 500
+    assert (await client.get("/healthz")).json() == {"status": "ok"}
+    assert (await client.get("/readyz")).json()["workers"] == 2
+    text = (await client.get("/metrics")).text
+    assert 'planner_jobs_total{status="succeeded"}' in text
+    assert "planner_queue_depth" in text and "planner_busy_workers" in text
+    assert 'route="/v1/plan"' in text
+
+
+async def test_openapi_is_generated_from_the_models(client):
+    spec = (await client.get("/openapi.json")).json()
+    assert "PlanRequest" in spec["components"]["schemas"]
+    assert "/v1/jobs/{job_id}/events" in spec["paths"]
+
+
+async def _pause() -> None:
+    import anyio
+
+    await anyio.sleep(0.05)
