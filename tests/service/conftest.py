@@ -62,10 +62,18 @@ class LiveServer:
 
     def worker_pids(self) -> list[int]:
         """The server's worker processes (spawned interpreters, not the resource tracker)."""
-        out = subprocess.run(["ps", "-o", "pid=,args=", "--ppid", str(self.process.pid)],
-                             capture_output=True, text=True).stdout
-        return [int(line.split()[0]) for line in out.splitlines()
-                if "spawn_main" in line and "resource_tracker" not in line]
+        pids = []
+        for entry in os.listdir("/proc"):
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                with open(f"/proc/{entry}/cmdline", "rb") as f:
+                    cmdline = f.read()
+            except (OSError, ValueError, IndexError):
+                continue
+            if ppid == self.process.pid and b"spawn_main" in cmdline:
+                pids.append(int(entry))
+        return pids
 
 
 def start_server(**env: str) -> LiveServer:
