@@ -1,0 +1,81 @@
+"""Service overhead and throughput against a real uvicorn on a loopback port.
+
+Prints the latency of a tiny plan through POST /v1/plan against the same planner.plan call
+in-process (median of many, and the ratio), and the throughput of many concurrent small
+jobs against the pool size.
+
+Run: python -m tests.bench.bench_service [--requests N] [--jobs N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import statistics
+import time
+
+import httpx
+
+from planner import plan
+from planner.runtime import tune_allocator
+from tests.maps import CASE1_OBSTACLES, field_map
+from tests.service.conftest import start_server, stop_server
+
+TINY = {"population": 10, "iterations": 10, "seed": 1}
+SMALL = {"population": 50, "iterations": 200, "seed": 1}
+
+
+def latency(url: str, n: int) -> tuple[float, float]:
+    body = {"map": field_map(CASE1_OBSTACLES), "settings": TINY}
+    direct, served = [], []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        plan(body["map"], TINY)
+        direct.append(time.perf_counter() - t0)
+    with httpx.Client(base_url=url, timeout=30) as c:
+        for _ in range(n):
+            t0 = time.perf_counter()
+            r = c.post("/v1/plan", json=body)
+            served.append(time.perf_counter() - t0)
+            r.raise_for_status()
+    return statistics.median(direct), statistics.median(served)
+
+
+async def throughput(url: str, jobs: int) -> float:
+    body = {"map": field_map(CASE1_OBSTACLES), "settings": SMALL}
+    async with httpx.AsyncClient(base_url=url, timeout=120) as c:
+        t0 = time.perf_counter()
+        results = await asyncio.gather(*(c.post("/v1/plan", json=body) for _ in range(jobs)))
+        elapsed = time.perf_counter() - t0
+    assert all(r.status_code == 200 for r in results), [r.text for r in results][:1]
+    return jobs / elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--requests", type=int, default=200)
+    parser.add_argument("--jobs", type=int, default=40)
+    args = parser.parse_args()
+    tune_allocator()
+    pools = sorted({1, os.cpu_count() or 1})
+    print("| pool | tiny plan in-process ms | via POST /v1/plan ms | ratio | "
+          "small plans/s (concurrent) |")
+    print("|---|---|---|---|---|")
+    for workers in pools:
+        server = start_server(PLANNER_WORKERS=str(workers), PLANNER_MAX_QUEUE="1000",
+                              PLANNER_LOG_LEVEL="warning")
+        try:
+            direct, served = latency(server.url, args.requests)
+            rate = asyncio.run(throughput(server.url, args.jobs))
+        finally:
+            stop_server(server)
+        print(f"| {workers} | {direct * 1e3:.2f} | {served * 1e3:.2f} | {served / direct:.1f} | "
+              f"{rate:.1f} |")
+    one = time.perf_counter()
+    plan(field_map(CASE1_OBSTACLES), SMALL)
+    print(f"\none small plan in-process: {(time.perf_counter() - one) * 1e3:.1f} ms")
+
+
+if __name__ == "__main__":
+    main()
