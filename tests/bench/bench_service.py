@@ -20,7 +20,7 @@ import httpx
 from planner import plan
 from planner.runtime import tune_allocator
 from tests.maps import CASE1_OBSTACLES, field_map
-from tests.service.conftest import start_server, stop_server
+from tests.servers import start_server, stop_server
 
 TINY = {"population": 10, "iterations": 10, "seed": 1}
 SMALL = {"population": 50, "iterations": 200, "seed": 1}

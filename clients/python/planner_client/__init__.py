@@ -1,0 +1,8 @@
+"""Client for the GWO-WOA path-planning service: HTTP and JSON only, no server code."""
+
+from planner_client.client import AsyncPlannerClient, PlannerClient
+from planner_client.errors import PlannerError, StreamError
+from planner_client.models import Job, Metrics, PlanResult, Progress, StreamEvent, Timing
+
+__all__ = ["AsyncPlannerClient", "Job", "Metrics", "PlanResult", "PlannerClient",
+           "PlannerError", "Progress", "StreamError", "StreamEvent", "Timing"]

@@ -1,0 +1,117 @@
+"""Command line: plan a map file against a service, show live progress, write JSON and SVG.
+
+    planner-client plan MAP.json [--url URL] [--job] [--out RESULT.json] [--svg PATH.svg]
+    planner-client svg MAP.json RESULT.json --svg PATH.svg
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from planner_client.client import DEFAULT_URL, PlannerClient, request_body
+from planner_client.errors import PlannerError, StreamError
+from planner_client.svg import render_svg
+
+
+def parse_setting(text: str) -> tuple[str, object]:
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected key=value, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except ValueError:
+        return key, value
+
+
+def progress_bar(iteration: int, total: int, best_length: float, feasible: bool,
+                 width: int = 30) -> str:
+    filled = int(width * iteration / max(1, total))
+    state = "" if feasible else " (no clear path yet)"
+    return (f"\r[{'#' * filled}{'-' * (width - filled)}] {iteration}/{total} "
+            f"best length {best_length:.4f}{state}")
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    request = json.loads(Path(args.map).read_text())
+    settings = dict(args.set or [])
+    if args.seed is not None:
+        settings["seed"] = args.seed
+    body = request_body(request, algorithm=args.algorithm, search=args.search,
+                        settings=settings)
+    with PlannerClient(args.url, timeout=args.timeout) as client:
+        if args.job:
+            job = client.submit(body)
+            print(f"job {job.id} queued", file=sys.stderr)
+            for event in client.stream(job.id):
+                if event.progress is not None:
+                    p = event.progress
+                    print(progress_bar(p.iteration, p.iterations, p.best_length, p.feasible),
+                          end="", file=sys.stderr, flush=True)
+            print(file=sys.stderr)
+            finished = client.get(job.id)
+            if finished.result is None:
+                print(f"job {finished.status}: {finished.error}", file=sys.stderr)
+                return 1
+            result = finished.result.raw
+        else:
+            result = client.plan(body).raw
+    summary = (f"feasible={result['feasible']} length={result['length']:.4f} "
+               f"time={result['timing']['total_s']:.3f}s seed={result['seed']}")
+    print(summary, file=sys.stderr)
+    text = json.dumps(result, indent=2)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+    else:
+        print(text)
+    if args.svg:
+        Path(args.svg).write_text(render_svg(body["map"], result))
+    return 0 if result["feasible"] else 2
+
+
+def run_svg(args: argparse.Namespace) -> int:
+    request = json.loads(Path(args.map).read_text())
+    result = json.loads(Path(args.result).read_text()) if args.result else None
+    Path(args.svg).write_text(render_svg(request.get("map", request), result))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="planner-client", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan a map (or a whole request) read from a JSON file")
+    p.add_argument("map")
+    p.add_argument("--url", default=DEFAULT_URL)
+    p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])
+    p.add_argument("--search", choices=["1d", "2d"])
+    p.add_argument("--seed", type=int)
+    p.add_argument("--set", type=parse_setting, action="append", metavar="KEY=VALUE",
+                   help="an algorithm setting, e.g. --set population=300")
+    p.add_argument("--job", action="store_true", help="run as a job with live progress")
+    p.add_argument("--out", help="write the result JSON here (default: stdout)")
+    p.add_argument("--svg", help="draw the map and the path to this SVG file")
+    p.add_argument("--timeout", type=float, default=120.0)
+    p.set_defaults(run=run_plan)
+    s = sub.add_parser("svg", help="draw a map and optionally a saved result")
+    s.add_argument("map")
+    s.add_argument("result", nargs="?")
+    s.add_argument("--svg", required=True)
+    s.set_defaults(run=run_svg)
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except PlannerError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        for e in exc.errors:
+            print(f"  at {'.'.join(map(str, e['loc']))}: {e['msg']}", file=sys.stderr)
+        return 1
+    except (StreamError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

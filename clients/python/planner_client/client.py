@@ -1,0 +1,219 @@
+"""Synchronous and asynchronous clients: plan, submit, get, cancel, wait and stream."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import AsyncIterator, Iterator
+from typing import Any
+
+import httpx
+from httpx_sse import aconnect_sse, connect_sse
+
+from planner_client.errors import PlannerError, StreamError
+from planner_client.models import Job, PlanResult, StreamEvent
+
+DEFAULT_URL = "http://127.0.0.1:8000"
+RETRY_STATUSES = (429, 503)
+
+
+def request_body(map: dict, algorithm: str | None = None, search: str | None = None,
+                 settings: dict | None = None, progress_path: bool = False) -> dict:
+    """The request of DESIGN.md; ``map`` may also be a whole request (it has a "map" key)."""
+    body = dict(map) if "map" in map else {"map": map}
+    for key, value in (("algorithm", algorithm), ("search", search)):
+        if value is not None:
+            body[key] = value
+    if settings:
+        body["settings"] = {**body.get("settings", {}), **settings}
+    if progress_path:
+        body["progress_path"] = True
+    return body
+
+
+def raise_for_problem(response: httpx.Response) -> None:
+    if response.status_code < 400:
+        return
+    try:
+        problem = response.json()
+    except ValueError:
+        problem = {}
+    if not isinstance(problem, dict):
+        problem = {}
+    raise PlannerError(response.status_code, problem.get("code", "HTTP_ERROR"),
+                       problem.get("detail", response.text[:500]), problem)
+
+
+def retry_delay(response: httpx.Response, attempt: int, backoff: float) -> float:
+    """Seconds to wait before retrying: the server's Retry-After, else exponential backoff."""
+    header = response.headers.get("retry-after", "")
+    return float(header) if header.isdigit() else backoff * 2**attempt
+
+
+def _event(sse: Any) -> StreamEvent:
+    return StreamEvent(int(sse.id), sse.event, json.loads(sse.data))
+
+
+class PlannerClient:
+    """Blocking client. Retries 429 and 503 answers (honouring Retry-After) ``retries`` times."""
+
+    def __init__(self, base_url: str = DEFAULT_URL, *, timeout: float = 60.0, retries: int = 3,
+                 backoff: float = 0.5, transport: httpx.BaseTransport | None = None) -> None:
+        self._http = httpx.Client(base_url=base_url, timeout=timeout, transport=transport)
+        self.retries, self.backoff = retries, backoff
+
+    def __enter__(self) -> PlannerClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._http.close()
+
+    def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        for attempt in range(self.retries + 1):
+            response = self._http.request(method, path, **kwargs)
+            if response.status_code not in RETRY_STATUSES or attempt == self.retries:
+                break
+            time.sleep(retry_delay(response, attempt, self.backoff))
+        raise_for_problem(response)
+        return response
+
+    def plan(self, map: dict, **options: Any) -> PlanResult:
+        """Plan synchronously (``POST /v1/plan``); options: algorithm, search, settings."""
+        return PlanResult.from_dict(self._call("POST", "/v1/plan",
+                                               json=request_body(map, **options)).json())
+
+    def submit(self, map: dict, **options: Any) -> Job:
+        """Queue a job (``POST /v1/jobs``); options as for ``plan`` plus progress_path."""
+        return Job.from_dict(self._call("POST", "/v1/jobs",
+                                        json=request_body(map, **options)).json())
+
+    def get(self, job_id: str) -> Job:
+        return Job.from_dict(self._call("GET", f"/v1/jobs/{job_id}").json())
+
+    def cancel(self, job_id: str) -> Job:
+        return Job.from_dict(self._call("DELETE", f"/v1/jobs/{job_id}").json())
+
+    def algorithms(self) -> dict:
+        return self._call("GET", "/v1/algorithms").json()
+
+    def wait(self, job_id: str, timeout: float | None = None) -> Job:
+        """Follow the job's event stream to its end and return the finished job."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        for _ in self.stream(job_id):
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
+        return self.get(job_id)
+
+    def stream(self, job_id: str, last_event_id: int | None = None,
+               reconnects: int = 5) -> Iterator[StreamEvent]:
+        """Yield the job's events to its final one; a dropped connection resumes where it
+        left off (``Last-Event-ID``), at most ``reconnects`` times in a row."""
+        last, failures = last_event_id, 0
+        while True:
+            headers = {} if last is None else {"Last-Event-ID": str(last)}
+            try:
+                with connect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
+                                 headers=headers, timeout=httpx.Timeout(None, connect=10)) as s:
+                    if s.response.status_code >= 400:
+                        s.response.read()
+                        raise_for_problem(s.response)
+                    for sse in s.iter_sse():
+                        event = _event(sse)
+                        last, failures = event.id, 0
+                        yield event
+                        if event.final:
+                            return
+            except httpx.TransportError as exc:
+                failures += 1
+                if failures > reconnects:
+                    raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
+                time.sleep(self.backoff * 2 ** (failures - 1))
+                continue
+            # The server closed the stream without a final event: resume.
+            failures += 1
+            if failures > reconnects:
+                raise StreamError(f"event stream of job {job_id} ended early")
+
+
+class AsyncPlannerClient:
+    """The same API for asyncio code."""
+
+    def __init__(self, base_url: str = DEFAULT_URL, *, timeout: float = 60.0, retries: int = 3,
+                 backoff: float = 0.5, transport: httpx.AsyncBaseTransport | None = None) -> None:
+        self._http = httpx.AsyncClient(base_url=base_url, timeout=timeout, transport=transport)
+        self.retries, self.backoff = retries, backoff
+
+    async def __aenter__(self) -> AsyncPlannerClient:
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.aclose()
+
+    async def aclose(self) -> None:
+        await self._http.aclose()
+
+    async def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        for attempt in range(self.retries + 1):
+            response = await self._http.request(method, path, **kwargs)
+            if response.status_code not in RETRY_STATUSES or attempt == self.retries:
+                break
+            await asyncio.sleep(retry_delay(response, attempt, self.backoff))
+        raise_for_problem(response)
+        return response
+
+    async def plan(self, map: dict, **options: Any) -> PlanResult:
+        response = await self._call("POST", "/v1/plan", json=request_body(map, **options))
+        return PlanResult.from_dict(response.json())
+
+    async def submit(self, map: dict, **options: Any) -> Job:
+        response = await self._call("POST", "/v1/jobs", json=request_body(map, **options))
+        return Job.from_dict(response.json())
+
+    async def get(self, job_id: str) -> Job:
+        return Job.from_dict((await self._call("GET", f"/v1/jobs/{job_id}")).json())
+
+    async def cancel(self, job_id: str) -> Job:
+        return Job.from_dict((await self._call("DELETE", f"/v1/jobs/{job_id}")).json())
+
+    async def algorithms(self) -> dict:
+        return (await self._call("GET", "/v1/algorithms")).json()
+
+    async def wait(self, job_id: str, timeout: float | None = None) -> Job:
+        async def drain() -> None:
+            async for _ in self.stream(job_id):
+                pass
+
+        await asyncio.wait_for(drain(), timeout)
+        return await self.get(job_id)
+
+    async def stream(self, job_id: str, last_event_id: int | None = None,
+                     reconnects: int = 5) -> AsyncIterator[StreamEvent]:
+        last, failures = last_event_id, 0
+        while True:
+            headers = {} if last is None else {"Last-Event-ID": str(last)}
+            try:
+                async with aconnect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
+                                        headers=headers,
+                                        timeout=httpx.Timeout(None, connect=10)) as s:
+                    if s.response.status_code >= 400:
+                        await s.response.aread()
+                        raise_for_problem(s.response)
+                    async for sse in s.aiter_sse():
+                        event = _event(sse)
+                        last, failures = event.id, 0
+                        yield event
+                        if event.final:
+                            return
+            except httpx.TransportError as exc:
+                failures += 1
+                if failures > reconnects:
+                    raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
+                await asyncio.sleep(self.backoff * 2 ** (failures - 1))
+                continue
+            failures += 1
+            if failures > reconnects:
+                raise StreamError(f"event stream of job {job_id} ended early")

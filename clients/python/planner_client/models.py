@@ -1,0 +1,120 @@
+"""Typed views of the service's JSON, with the server's field names."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+
+def _pick(cls, data: dict) -> dict:
+    names = {f.name for f in fields(cls)}
+    return {k: v for k, v in data.items() if k in names}
+
+
+@dataclass(frozen=True)
+class Metrics:
+    min_clearance: float | None
+    max_curvature: float
+    bending_energy: float
+
+
+@dataclass(frozen=True)
+class Timing:
+    total_s: float
+    optimize_s: float
+    queued_s: float
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    feasible: bool
+    path: list[tuple[float, float]]
+    headings: list[float]
+    waypoints: list[tuple[float, float]]
+    length: float
+    fitness: float
+    metrics: Metrics
+    convergence: list[float]
+    timing: Timing
+    algorithm: str
+    search: str
+    seed: int
+    nodes: int
+    iterations: int
+    evaluations: int
+    cut_short: str | None = None
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlanResult:
+        values = _pick(cls, data)
+        values["path"] = [tuple(p) for p in data["path"]]
+        values["waypoints"] = [tuple(p) for p in data["waypoints"]]
+        values["metrics"] = Metrics(**_pick(Metrics, data["metrics"]))
+        values["timing"] = Timing(**_pick(Timing, data["timing"]))
+        return cls(**values, raw=data)
+
+
+@dataclass(frozen=True)
+class Progress:
+    iteration: int
+    iterations: int
+    best_fitness: float
+    best_length: float
+    feasible: bool
+    path: list[tuple[float, float]] | None = None
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Progress:
+        values = _pick(cls, data)
+        if data.get("path") is not None:
+            values["path"] = [tuple(p) for p in data["path"]]
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class Job:
+    id: str
+    status: str
+    algorithm: str
+    search: str
+    created_at: str
+    started_at: str | None = None
+    finished_at: str | None = None
+    progress: Progress | None = None
+    result: PlanResult | None = None
+    error: dict | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.status in ("succeeded", "failed", "cancelled")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Job:
+        values = _pick(cls, data)
+        if data.get("progress"):
+            values["progress"] = Progress.from_dict(data["progress"])
+        if data.get("result"):
+            values["result"] = PlanResult.from_dict(data["result"])
+        return cls(**values)
+
+
+@dataclass(frozen=True)
+class StreamEvent:
+    """One Server-Sent Event of a job: ``progress``, then ``result`` or ``error``."""
+
+    id: int
+    event: str
+    data: Any
+
+    @property
+    def final(self) -> bool:
+        return self.event in ("result", "error")
+
+    @property
+    def progress(self) -> Progress | None:
+        return Progress.from_dict(self.data) if self.event == "progress" else None
+
+    @property
+    def result(self) -> PlanResult | None:
+        return PlanResult.from_dict(self.data) if self.event == "result" else None

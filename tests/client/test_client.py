@@ -1,0 +1,109 @@
+"""The Python client against a real service on a loopback port."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from urllib.parse import urlparse
+
+import pytest
+from planner_client import AsyncPlannerClient, PlannerClient, PlannerError
+
+from tests.client.proxy import DroppingProxy
+from tests.maps import CASE1_OBSTACLES, field_map
+
+MEDIUM = {"population": 40, "iterations": 300, "seed": 4}
+LONG = {"population": 200, "iterations": 10_000, "seed": 2}
+
+
+def test_plan_submit_get_wait_stream(live):
+    with PlannerClient(live.url) as client:
+        result = client.plan(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+        assert result.feasible and result.path[0] == (20, 80)
+        assert result.metrics.min_clearance >= 0 and result.timing.total_s > 0
+        job = client.submit(field_map(CASE1_OBSTACLES), algorithm="pso", search="2d",
+                            settings=MEDIUM)
+        assert job.status in ("queued", "running") and job.algorithm == "pso"
+        events = list(client.stream(job.id))
+        assert events[-1].event == "result" and events[-1].result.feasible
+        assert [e.id for e in events] == list(range(1, len(events) + 1))
+        finished = client.wait(job.id)
+        assert finished.status == "succeeded"
+        assert finished.result.path == events[-1].result.path
+        assert client.get(job.id).progress.iteration == MEDIUM["iterations"]
+        assert "gwo-woa" in client.algorithms()["algorithms"]
+
+
+def test_cancel(live):
+    with PlannerClient(live.url) as client:
+        job = client.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+        cancelled = client.cancel(job.id)
+        assert cancelled.status == "cancelled"
+
+
+def test_server_error_becomes_an_exception_with_its_message(live):
+    with PlannerClient(live.url) as client, pytest.raises(PlannerError) as err:
+        client.plan(field_map([(20, 80, 5)]))
+    assert err.value.status == 422 and err.value.code == "START_OCCUPIED"
+    assert "obstacle 0" in err.value.detail
+    assert err.value.errors[0]["loc"] == ["body", "map", "start"]
+    with PlannerClient(live.url) as client, pytest.raises(PlannerError) as err:
+        client.get("missing")
+    assert err.value.code == "JOB_NOT_FOUND"
+
+
+def test_stream_survives_the_connection_dropping(live):
+    port = urlparse(live.url).port
+    proxy = DroppingProxy(("127.0.0.1", port), drops=2, after_bytes=600)
+    try:
+        with PlannerClient(proxy.url, backoff=0.05) as client:
+            job = client.submit(field_map(CASE1_OBSTACLES),
+                                settings={**MEDIUM, "iterations": 2000})
+            events = list(client.stream(job.id))
+        assert proxy.dropped == 2
+        assert [e.id for e in events] == list(range(1, len(events) + 1))
+        assert events[-1].event == "result"
+    finally:
+        proxy.close()
+
+
+def test_retry_honours_retry_after(live, monkeypatch):
+    import httpx
+
+    calls = []
+
+    def handler(request: httpx.Request) -> httpx.Response:
+        calls.append(time.monotonic())
+        if len(calls) == 1:
+            return httpx.Response(429, headers={"Retry-After": "1"},
+                                  json={"code": "QUEUE_FULL", "detail": "full"})
+        return httpx.Response(200, json={"algorithms": ["gwo-woa"]})
+
+    with PlannerClient("http://planner", transport=httpx.MockTransport(handler)) as client:
+        assert client.algorithms()["algorithms"] == ["gwo-woa"]
+    assert len(calls) == 2 and calls[1] - calls[0] >= 1.0
+    with PlannerClient("http://planner", retries=0,
+                       transport=httpx.MockTransport(lambda r: httpx.Response(
+                           429, headers={"Retry-After": "1"},
+                           json={"code": "QUEUE_FULL", "detail": "full"}))) as client:
+        with pytest.raises(PlannerError) as err:
+            client.algorithms()
+    assert err.value.code == "QUEUE_FULL"
+
+
+def test_async_client(live):
+    async def scenario():
+        async with AsyncPlannerClient(live.url) as client:
+            result = await client.plan(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+            job = await client.submit(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+            events = [e async for e in client.stream(job.id)]
+            finished = await client.wait(job.id, timeout=60)
+            long = await client.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+            cancelled = await client.cancel(long.id)
+            with pytest.raises(PlannerError):
+                await client.get("missing")
+            return result, events, finished, cancelled
+
+    result, events, finished, cancelled = asyncio.run(scenario())
+    assert result.feasible and events[-1].event == "result"
+    assert finished.status == "succeeded" and cancelled.status == "cancelled"
