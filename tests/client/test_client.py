@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from urllib.parse import urlparse
 
@@ -11,6 +12,7 @@ from planner_client import AsyncPlannerClient, PlannerClient, PlannerError
 
 from tests.client.proxy import DroppingProxy
 from tests.maps import CASE1_OBSTACLES, field_map
+from tests.servers import start_server, stop_server
 
 MEDIUM = {"population": 40, "iterations": 300, "seed": 4}
 LONG = {"population": 200, "iterations": 10_000, "seed": 2}
@@ -67,28 +69,22 @@ def test_stream_survives_the_connection_dropping(live):
         proxy.close()
 
 
-def test_retry_honours_retry_after(live, monkeypatch):
-    import httpx
-
-    calls = []
-
-    def handler(request: httpx.Request) -> httpx.Response:
-        calls.append(time.monotonic())
-        if len(calls) == 1:
-            return httpx.Response(429, headers={"Retry-After": "1"},
-                                  json={"code": "QUEUE_FULL", "detail": "full"})
-        return httpx.Response(200, json={"algorithms": ["gwo-woa"]})
-
-    with PlannerClient("http://planner", transport=httpx.MockTransport(handler)) as client:
-        assert client.algorithms()["algorithms"] == ["gwo-woa"]
-    assert len(calls) == 2 and calls[1] - calls[0] >= 1.0
-    with PlannerClient("http://planner", retries=0,
-                       transport=httpx.MockTransport(lambda r: httpx.Response(
-                           429, headers={"Retry-After": "1"},
-                           json={"code": "QUEUE_FULL", "detail": "full"}))) as client:
-        with pytest.raises(PlannerError) as err:
-            client.algorithms()
-    assert err.value.code == "QUEUE_FULL"
+def test_submit_retries_a_full_queue_after_retry_after():
+    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_QUEUE="0")
+    try:
+        with PlannerClient(server.url, retries=0) as impatient, \
+                PlannerClient(server.url, retries=5) as patient:
+            blocker = impatient.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+            with pytest.raises(PlannerError) as err:
+                impatient.submit(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+            assert err.value.status == 429 and err.value.code == "QUEUE_FULL"
+            threading.Timer(1.5, impatient.cancel, args=(blocker.id,)).start()
+            t0 = time.monotonic()
+            job = patient.submit(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+            assert time.monotonic() - t0 >= 1.0  # waited as told, then got in
+            assert patient.wait(job.id, timeout=60).status == "succeeded"
+    finally:
+        stop_server(server)
 
 
 def test_async_client(live):
