@@ -12,14 +12,18 @@ from functools import cached_property
 import numpy as np
 
 from planner.encoding import Encoding, make_encoding
-from planner.geometry import headings
+from planner.geometry import frame_angle, headings
+from planner.guidance import Guidance, auto_nodes, guide, route_position, runs_forward, seed_rows
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import Progress, make_algorithm, minimize
+from planner.optimizers.init import initial_population
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
 CLEARANCE_GUARD = 1e-7
+# Standard deviation of the jitter around a route-seeded wolf (normalised map units).
+SEED_SPREAD = 0.01
 
 
 @dataclass(frozen=True)
@@ -27,11 +31,14 @@ class PlanSettings:
     """Algorithm settings; every field has a default (DESIGN.md, "The contract")."""
 
     algorithm: str = "gwo-woa"
-    search: str = "1d"
+    search: str = "auto"
     population: int = 50
     iterations: int = 200
-    nodes: int = 3
+    nodes: int | str = "auto"
     seed: int | None = None
+    seeding: str = "route"
+    seed_fraction: float = 0.2
+    reference_max_obstacles: int = 200
     samples_per_segment: int = 20
     init: str | None = None
     tent_q: float = 0.7
@@ -64,12 +71,15 @@ class Problem:
         return points * self.world.scale + self.world.origin
 
 
-def build_problem(m: Map, settings: PlanSettings) -> Problem:
+def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
+                  nodes: int | None = None) -> Problem:
+    """The optimisation problem of ``m``; ``search`` and ``nodes`` override the settings'."""
     m.validate()
     local = m.normalized()
     obstacles = local.inflated
     obstacles[:, 2] += CLEARANCE_GUARD
-    encoding = make_encoding(local, settings.search, settings.nodes, settings.samples_per_segment)
+    encoding = make_encoding(local, search or settings.search, nodes or settings.nodes,
+                             settings.samples_per_segment)
     cost = PathCost(
         encoding=encoding,
         obstacles=obstacles,
@@ -81,6 +91,22 @@ def build_problem(m: Map, settings: PlanSettings) -> Problem:
         safety_margin=settings.safety_margin / m.scale,
     )
     return Problem(m, local, encoding, cost)
+
+
+def resolve(m: Map, settings: PlanSettings) -> tuple[str, int, Guidance]:
+    """The search and node count to use, and the guidance of the exact shortest route."""
+    m.validate()
+    local = m.normalized()
+    auto_search, auto_count = settings.search == "auto", settings.nodes == "auto"
+    guidance = guide(local, local.inflated, settings.reference_max_obstacles,
+                     with_seed_route=settings.seeding == "route" or auto_count)
+    search = settings.search
+    if auto_search:
+        forward = guidance.route is None or runs_forward(
+            guidance.route, local.start, frame_angle(local.start, local.goal))
+        search = "1d" if forward else "2d"
+    nodes = auto_nodes(guidance, len(local.obstacles)) if auto_count else int(settings.nodes)
+    return search, nodes, guidance
 
 
 class PlanProgress:
@@ -125,9 +151,18 @@ def plan(
     if not isinstance(settings, PlanSettings):
         settings = PlanSettings.from_dict(settings or {})
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
-    problem = build_problem(m, settings)
     algorithm = make_algorithm(settings.algorithm)
+    search, nodes, guidance = resolve(m, settings)
+    problem = build_problem(m, settings, search, nodes)
     rng = np.random.default_rng(seed)
+    enc = problem.encoding
+    initial = initial_population(settings.init or algorithm.init, settings.population,
+                                 enc.lower, enc.upper, rng, settings.tent_q)
+    position = (route_position(guidance.seed_route, enc)
+                if settings.seeding == "route" and guidance.seed_route is not None else None)
+    if position is not None:
+        count = max(1, round(settings.seed_fraction * settings.population))
+        initial[-count:] = seed_rows(position, count, SEED_SPREAD, rng)
 
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
     cut_short: list[str] = []
@@ -142,9 +177,8 @@ def plan(
         return False
 
     t1 = time.perf_counter()
-    opt = minimize(problem.cost, problem.encoding.lower, problem.encoding.upper, algorithm,
-                   settings.population, settings.iterations, rng, init=settings.init,
-                   tent_q=settings.tent_q, on_progress=report)
+    opt = minimize(problem.cost, enc.lower, enc.upper, algorithm, settings.population,
+                   settings.iterations, rng, initial=initial, on_progress=report)
     t2 = time.perf_counter()
 
     path = problem.to_world(problem.encoding.decode(opt.x[None])[0])
@@ -162,11 +196,19 @@ def plan(
         "metrics": {k: metrics[k] for k in ("min_clearance", "max_curvature", "bending_energy")},
         "convergence": [f * scale for f in opt.convergence],
         "timing": {"total_s": time.perf_counter() - t0, "optimize_s": t2 - t1, "queued_s": 0.0},
+        "optimality": optimality(guidance, metrics["length"], scale),
         "algorithm": settings.algorithm,
-        "search": settings.search,
+        "search": search,
         "seed": seed,
-        "nodes": settings.nodes,
+        "nodes": nodes,
         "iterations": opt.iterations,
         "evaluations": opt.evaluations,
         "cut_short": cut_short[0] if cut_short else None,
     }
+
+
+def optimality(guidance: Guidance, length: float, scale: float) -> dict:
+    """How far the path is from the exact shortest one (world units)."""
+    shortest = guidance.route.length * scale if guidance.route is not None else None
+    return {"status": guidance.status, "detail": guidance.detail, "shortest_length": shortest,
+            "length_ratio": length / shortest if shortest else None}

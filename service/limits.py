@@ -25,7 +25,8 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
               "population"),
         _over(["body", "settings", "iterations"], s.iterations, settings.max_iterations,
               "iterations"),
-        _over(["body", "settings", "nodes"], s.nodes, settings.max_nodes, "nodes"),
+        _over(["body", "settings", "nodes"], s.nodes, settings.max_nodes, "nodes")
+        if s.nodes != "auto" else None,
         _over(["body", "settings", "samples_per_segment"], s.samples_per_segment,
               settings.max_samples_per_segment, "samples_per_segment"),
     ) if e is not None]

@@ -115,11 +115,11 @@ async def algorithms(jobs: Manager) -> Catalog:
         prop = schema[name]
         options = prop.get("anyOf", [prop])
         bounds = next((o for o in options if "minimum" in o or "exclusiveMinimum" in o), {})
-        choices = next((o["enum"] for o in options if "enum" in o), None)
+        choices = [c for o in options for c in o.get("enum", [o["const"]] if "const" in o else [])]
         infos.append(SettingInfo(
             name=name, default=field.default, description=field.description,
             minimum=bounds.get("minimum", bounds.get("exclusiveMinimum")),
-            maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices))
+            maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices or None))
     s = jobs.settings
     limits = {"max_obstacles": s.max_obstacles, "max_population": s.max_population,
               "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,

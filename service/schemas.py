@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Point = tuple[Finite, Finite]
 Algorithm = Literal["gwo-woa", "gwo", "woa", "pso"]
-Search = Literal["1d", "2d"]
+Search = Literal["auto", "1d", "2d"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 
@@ -44,8 +44,14 @@ class AlgorithmSettings(Strict):
 
     population: int = Field(50, ge=2, le=100_000, description="search agents")
     iterations: int = Field(200, ge=1, le=1_000_000)
-    nodes: int = Field(3, ge=1, le=1_000, description="free mid-points of the spline")
+    nodes: Annotated[int, Field(ge=1, le=1_000)] | Literal["auto"] = Field(
+        "auto", description="free mid-points of the spline; auto: chosen from the map")
     seed: int | None = Field(None, ge=0, lt=2**63, description="omit for a random seed")
+    seeding: Literal["route", "none"] = Field(
+        "route", description="seed part of the population along the exact shortest route")
+    seed_fraction: Finite = Field(0.2, ge=0, le=1)
+    reference_max_obstacles: int = Field(
+        200, ge=0, le=1_000, description="largest map for the exact shortest-path yardstick")
     samples_per_segment: int = Field(20, ge=2, le=10_000)
     init: Literal["uniform", "tent"] | None = Field(
         None, description="initial population; default: tent for gwo-woa, else uniform"
@@ -62,7 +68,7 @@ class AlgorithmSettings(Strict):
 class PlanRequest(Strict):
     map: MapModel
     algorithm: Algorithm = "gwo-woa"
-    search: Search = "1d"
+    search: Search = Field("auto", description="auto: 1d unless the route must run backwards")
     settings: AlgorithmSettings = AlgorithmSettings()
     progress_path: bool = Field(False, description="include the best path in progress events")
 
@@ -71,6 +77,13 @@ class Metrics(BaseModel):
     min_clearance: float | None = Field(description="to the nearest inflated obstacle rim")
     max_curvature: float
     bending_energy: float = Field(description="integral of squared curvature")
+
+
+class Optimality(BaseModel):
+    status: Literal["exact", "skipped", "no_path"]
+    detail: str | None
+    shortest_length: float | None = Field(description="exact shortest collision-free length")
+    length_ratio: float | None = Field(description="length / shortest_length")
 
 
 class Timing(BaseModel):
@@ -89,8 +102,9 @@ class PlanResult(BaseModel):
     metrics: Metrics
     convergence: list[float]
     timing: Timing
+    optimality: Optimality
     algorithm: Algorithm
-    search: Search
+    search: Literal["1d", "2d"]
     seed: int
     nodes: int
     iterations: int

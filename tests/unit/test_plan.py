@@ -29,9 +29,10 @@ def test_one_disc_straddling_the_line_is_passed_closely(algorithm):
 
 
 def test_result_has_the_contract_fields(case1_map):
-    r = plan(case1_map, FAST)
+    r = plan(case1_map, {**FAST, "nodes": 3})
     for key in ("feasible", "path", "headings", "waypoints", "length", "fitness", "metrics",
-                "convergence", "timing", "algorithm", "search", "seed", "evaluations"):
+                "convergence", "timing", "algorithm", "search", "seed", "evaluations",
+                "optimality"):
         assert key in r
     assert len(r["convergence"]) == FAST["iterations"]
     assert r["evaluations"] == FAST["population"] * (FAST["iterations"] + 1)

@@ -2,7 +2,15 @@
 
 from planner_client.client import AsyncPlannerClient, PlannerClient
 from planner_client.errors import PlannerError, StreamError
-from planner_client.models import Job, Metrics, PlanResult, Progress, StreamEvent, Timing
+from planner_client.models import (
+    Job,
+    Metrics,
+    Optimality,
+    PlanResult,
+    Progress,
+    StreamEvent,
+    Timing,
+)
 
-__all__ = ["AsyncPlannerClient", "Job", "Metrics", "PlanResult", "PlannerClient",
+__all__ = ["AsyncPlannerClient", "Job", "Metrics", "Optimality", "PlanResult", "PlannerClient",
            "PlannerError", "Progress", "StreamError", "StreamEvent", "Timing"]

@@ -26,6 +26,14 @@ class Timing:
 
 
 @dataclass(frozen=True)
+class Optimality:
+    status: str
+    detail: str | None
+    shortest_length: float | None
+    length_ratio: float | None
+
+
+@dataclass(frozen=True)
 class PlanResult:
     feasible: bool
     path: list[tuple[float, float]]
@@ -36,6 +44,7 @@ class PlanResult:
     metrics: Metrics
     convergence: list[float]
     timing: Timing
+    optimality: Optimality
     algorithm: str
     search: str
     seed: int
@@ -52,6 +61,7 @@ class PlanResult:
         values["waypoints"] = [tuple(p) for p in data["waypoints"]]
         values["metrics"] = Metrics(**_pick(Metrics, data["metrics"]))
         values["timing"] = Timing(**_pick(Timing, data["timing"]))
+        values["optimality"] = Optimality(**_pick(Optimality, data["optimality"]))
         return cls(**values, raw=data)
 
 

@@ -1,0 +1,183 @@
+"""The exact shortest path among discs: tangent segments and arcs, searched as a graph.
+
+Among static discs in a convex field, a shortest path is a chain of tangent segments
+(start/goal to disc, disc to disc) and arcs along disc rims. Every candidate segment is
+checked exactly against every disc; an arc is blocked exactly when another disc (or a
+wall) covers part of it, which with both ends uncovered means the covered interval's
+centre angle lies inside the arc. Dijkstra over the graph then gives the length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from planner.geometry import segment_point_distance
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class Route:
+    """A shortest route: its length, and a dense polyline of it (arcs sampled)."""
+
+    length: float
+    polyline: np.ndarray
+    arcs: int
+    turning: float
+
+
+def _tangent_dirs(d: np.ndarray, cos_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors n with n . d/|d| = cos_a, both signs: shapes (..., 2) each."""
+    dist = np.linalg.norm(d, axis=-1, keepdims=True)
+    u = d / dist
+    perp = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    c = cos_a[..., None]
+    s = np.sqrt(np.clip(1.0 - c * c, 0.0, None))
+    return c * u + s * perp, c * u - s * perp
+
+
+def _covered_intervals(discs: np.ndarray, bounds: tuple[float, float, float, float]):
+    """Per disc: centre angles and half-widths of the rim parts that other discs cover or
+    that lie outside the bounds (a half-width of pi is the whole rim)."""
+    centres, radii = discs[:, :2], discs[:, 2]
+    diff = centres[None, :, :] - centres[:, None, :]
+    dist = np.linalg.norm(diff, axis=-1)
+    ri, rj = radii[:, None], radii[None, :]
+    touches = (dist < ri + rj) & ~np.eye(len(discs), dtype=bool) & (dist + rj > ri)
+    cos_half = (ri**2 + dist**2 - rj**2) / (2.0 * ri * np.where(dist > 0, dist, 1.0))
+    half = np.where(dist + ri <= rj, np.pi, np.arccos(np.clip(cos_half, -1.0, 1.0)))
+    centre = np.arctan2(diff[..., 1], diff[..., 0])
+    x_min, x_max, y_min, y_max = bounds
+    # Each wall as (angle of the outward normal, distance from the disc centre to the wall).
+    walls = [(np.pi, centres[:, 0] - x_min), (0.0, x_max - centres[:, 0]),
+             (-np.pi / 2, centres[:, 1] - y_min), (np.pi / 2, y_max - centres[:, 1])]
+    out = []
+    for i in range(len(discs)):
+        angles, halves = list(centre[i, touches[i]]), list(half[i, touches[i]])
+        for angle, gap in walls:
+            if gap[i] < radii[i]:
+                angles.append(angle)
+                halves.append(float(np.arccos(np.clip(gap[i] / radii[i], -1.0, 1.0))))
+        out.append((np.array(angles), np.array(halves)))
+    return out
+
+
+def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
+                   bounds: tuple[float, float, float, float], tol: float = 1e-9,
+                   arc_step: float = np.pi / 32) -> Route | None:
+    """Shortest collision-free route from start to goal among ``discs`` (x, y, r), or None.
+
+    ``tol`` is the slack (in map units) allowed when a segment touches a rim it is tangent to.
+    """
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    m = len(discs)
+    if m == 0:
+        return Route(float(np.linalg.norm(goal - start)), np.stack([start, goal]), 0, 0.0)
+    centres, radii = discs[:, :2], discs[:, 2]
+
+    # Candidate segments as (point a, point b, disc of a or -1, disc of b or -1).
+    seg_a, seg_b, disc_a, disc_b = [start[None]], [goal[None]], [np.array([-1])], [np.array([-1])]
+    for p in (start, goal):
+        d = p - centres
+        dirs = _tangent_dirs(d, radii / np.linalg.norm(d, axis=1))
+        for n in dirs:
+            seg_a.append(np.broadcast_to(p, (m, 2)))
+            seg_b.append(centres + radii[:, None] * n)
+            disc_a.append(np.full(m, -1))
+            disc_b.append(np.arange(m))
+    i, j = np.triu_indices(m, 1)
+    d = centres[j] - centres[i]
+    dist = np.linalg.norm(d, axis=1)
+    for inner in (False, True):
+        rsum = radii[i] + radii[j] if inner else radii[i] - radii[j]
+        ok = dist > np.abs(rsum) + tol
+        for n in _tangent_dirs(d[ok], rsum[ok] / dist[ok]):
+            seg_a.append(centres[i[ok]] + radii[i[ok], None] * n)
+            sign = -1.0 if inner else 1.0
+            seg_b.append(centres[j[ok]] + sign * radii[j[ok], None] * n)
+            disc_a.append(i[ok])
+            disc_b.append(j[ok])
+    a, b = np.concatenate(seg_a), np.concatenate(seg_b)
+    da, db = np.concatenate(disc_a), np.concatenate(disc_b)
+
+    x_min, x_max, y_min, y_max = bounds
+    inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
+                        & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
+    free = inside(a) & inside(b)
+    chunk = max(1, 2_000_000 // m)
+    for k in range(0, len(a), chunk):
+        rim = segment_point_distance(a[k:k + chunk], b[k:k + chunk], centres) - radii[:, None]
+        free[k:k + chunk] &= (rim >= -tol).all(axis=0)
+    a, b, da, db = a[free], b[free], da[free], db[free]
+
+    # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
+    ends = np.concatenate([a, b])
+    end_disc = np.concatenate([da, db])
+    on_disc = end_disc >= 0
+    n_pts = int(on_disc.sum())
+    node = np.empty(len(ends), int)
+    node[~on_disc] = np.where(np.all(np.isclose(ends[~on_disc], start), axis=1), 0, 1)
+    node[on_disc] = 2 + np.arange(n_pts)
+    points = np.concatenate([[start, goal], ends[on_disc]])
+    point_disc = np.concatenate([[-1, -1], end_disc[on_disc]])
+    half = len(a)
+    rows, cols = list(node[:half]), list(node[half:])
+    weights = list(np.linalg.norm(b - a, axis=1))
+
+    covered = _covered_intervals(discs, bounds)
+    sweeps: dict[tuple[int, int], float] = {}  # (u, v) -> signed sweep from u to v
+    for disc in range(m):
+        idx = np.flatnonzero(point_disc == disc)
+        if len(idx) < 2:
+            continue
+        rel = points[idx] - centres[disc]
+        ang = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), TWO_PI)
+        order = np.argsort(ang)
+        idx, ang = idx[order], ang[order]
+        nxt = np.roll(np.arange(len(idx)), -1)
+        span = np.mod(ang[nxt] - ang, TWO_PI)
+        centre_angles, halves = covered[disc]
+        blocked = np.zeros(len(idx), bool)
+        if len(centre_angles):
+            offset = np.mod(centre_angles[None, :] - ang[:, None], TWO_PI)
+            blocked = np.any(halves >= np.pi) | np.any(offset < span[:, None], axis=1)
+        for u, v, sweep in zip(idx[~blocked], idx[nxt][~blocked], span[~blocked], strict=True):
+            u, v = int(u), int(v)
+            if abs(sweeps.get((u, v), np.inf)) > sweep:
+                sweeps[(u, v)], sweeps[(v, u)] = float(sweep), -float(sweep)
+    arc_keys = [k for k in sweeps if k[0] < k[1]]
+    rows += [u for u, _ in arc_keys]
+    cols += [v for _, v in arc_keys]
+    weights += [radii[point_disc[u]] * abs(sweeps[(u, v)]) for u, v in arc_keys]
+    n_nodes = len(points)
+    # Parallel segments between the same two nodes keep the shortest.
+    order = np.lexsort((weights, cols, rows))
+    r_, c_, w_ = np.array(rows)[order], np.array(cols)[order], np.array(weights)[order]
+    first = np.ones(len(r_), bool)
+    first[1:] = (r_[1:] != r_[:-1]) | (c_[1:] != c_[:-1])
+    graph = coo_matrix((w_[first], (r_[first], c_[first])), shape=(n_nodes, n_nodes)).tocsr()
+    dist_from_start, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
+    if not np.isfinite(dist_from_start[1]):
+        return None
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(pred[chain[-1]]))
+    chain.reverse()
+    polyline, arcs, turning = [points[0]], 0, 0.0
+    for u, v in zip(chain[:-1], chain[1:], strict=True):
+        if (u, v) in sweeps and point_disc[u] == point_disc[v]:
+            c, r = centres[point_disc[u]], radii[point_disc[u]]
+            t0 = np.arctan2(points[u][1] - c[1], points[u][0] - c[0])
+            sweep = sweeps[(u, v)]
+            steps = max(2, int(np.ceil(abs(sweep) / arc_step)) + 1)
+            t = t0 + np.linspace(0.0, sweep, steps)[1:]
+            polyline.extend(c + r * np.stack([np.cos(t), np.sin(t)], axis=1))
+            arcs += 1
+            turning += abs(sweep)
+        else:
+            polyline.append(points[v])
+    return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
