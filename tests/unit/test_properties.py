@@ -49,6 +49,8 @@ def test_feasible_verdict_survives_an_independent_dense_check_and_repeats(m, sea
     clear = not len(inflated) or dense_clearance(path, inflated) >= 0.0
     if r["feasible"]:
         assert inside and clear
+        if r["optimality"]["status"] == "exact":  # no clear path beats the exact shortest
+            assert r["length"] >= r["optimality"]["shortest_length"] * (1 - 1e-9)
     else:
         # Dense points may miss a shallow cut that the exact check saw, never the reverse.
         assert not inside or r["metrics"]["min_clearance"] < 0

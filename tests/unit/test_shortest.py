@@ -1,0 +1,65 @@
+"""The exact shortest path among discs on analytic cases, and its consistency."""
+
+import numpy as np
+import pytest
+
+from planner.shortest import shortest_route
+from tests.unit.test_properties import dense_clearance
+
+FIELD = (0.0, 100.0, 0.0, 100.0)
+
+
+def route(start, goal, discs, bounds=FIELD):
+    return shortest_route(np.array(start, float), np.array(goal, float),
+                          np.array(discs, float).reshape(-1, 3), bounds)
+
+
+def test_no_obstacle_and_an_obstacle_off_the_line_give_the_straight_segment():
+    assert route((20, 80), (80, 20), []).length == pytest.approx(np.hypot(60, 60))
+    assert route((20, 80), (80, 20), [(10, 10, 5)]).length == pytest.approx(np.hypot(60, 60))
+
+
+def test_disc_straddling_the_line():
+    R, d = 10.5, np.hypot(30, 30)
+    r = route((20, 80), (80, 20), [(50, 50, R)])
+    assert r.length == pytest.approx(2 * np.sqrt(d**2 - R**2) + R * (np.pi - 2 * np.arccos(R / d)))
+    assert r.arcs == 1
+
+
+def test_polyline_is_clear_and_as_long_as_the_route():
+    discs = np.array([(50, 50, 10), (35, 62, 6), (66, 37, 7), (52, 75, 5)], float)
+    r = route((20, 80), (80, 20), discs)
+    sagitta = discs[:, 2].max() * (1 - np.cos(np.pi / 64))  # arcs are drawn as chords
+    assert dense_clearance(r.polyline, discs) >= -sagitta - 1e-9
+    poly = np.linalg.norm(np.diff(r.polyline, axis=0), axis=1).sum()
+    assert poly == pytest.approx(r.length, rel=2e-3)  # arcs sampled as chords
+    assert poly <= r.length + 1e-9
+
+
+def test_overlapping_discs_act_as_one_wall():
+    # Two discs overlapping across the line: no way between them, round the outside.
+    hair = route((10, 50), (90, 50), [(50, 60 - 1e-3, 10), (50, 40 + 1e-3, 10)])
+    one = route((10, 50), (90, 50), [(50, 60, 10)])
+    assert hair.length > one.length * 0.99 and hair.length > 80.5
+    assert np.all(np.abs(hair.polyline[:, 1] - 50) < 51)
+
+
+def test_bounds_close_the_short_way():
+    r = route((10, 60), (90, 60), [(50, 58, 15.5)], bounds=(0, 100, 0, 70))
+    assert r.polyline[:, 1].max() <= 70 + 1e-9
+    assert r.polyline[:, 1].min() < 58 - 15.5 + 1e-6
+    free = route((10, 60), (90, 60), [(50, 58, 15.5)], bounds=(0, 100, 0, 100))
+    assert free.polyline[:, 1].max() > 70 and free.length < r.length
+
+
+def test_a_sealed_goal_has_no_route():
+    ring = [(70 + 12 * np.cos(a), 50 + 12 * np.sin(a), 3.5)
+            for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)]
+    assert route((10, 50), (70, 50), ring) is None
+
+
+def test_wall_with_a_door_goes_through_the_door():
+    wall = [(x, 50, 4) for x in range(0, 80, 5)] + [(x, 50, 4) for x in range(90, 101, 5)]
+    r = route((40, 10), (40, 90), wall)
+    crossing = r.polyline[np.argmin(np.abs(r.polyline[:, 1] - 50))]
+    assert 79 - 0.01 <= crossing[0] <= 86  # the rim of the last disc, sampled
