@@ -11,15 +11,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from planner.encoding import Encoding
 from planner.geometry import to_frame
 from planner.maps import Map
 from planner.shortest import Route, shortest_route
+from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
 MIN_NODES, MAX_AUTO_NODES = 3, 12
+GRID_ROUTE_CELLS = 512
 
 
 @dataclass(frozen=True)
@@ -32,17 +36,29 @@ class Guidance:
 
 def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
           with_seed_route: bool = True) -> Guidance:
-    """Shortest routes on the normalised map ``local`` among inflated ``obstacles``."""
+    """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
+
+    A large map is first cut down to the discs a short path can reach: a path no longer
+    than a known clear one stays inside the ellipse with foci start and goal, so discs
+    wholly outside it cannot touch the shortest path. If that still leaves more than
+    ``max_obstacles``, the exact yardstick is skipped and the grid route guides the swarm.
+    """
+    considered = obstacles
     if len(obstacles) > max_obstacles:
-        return Guidance("skipped", f"the exact shortest path is computed for at most "
-                        f"{max_obstacles} obstacles; this map has {len(obstacles)}", None, None)
-    route = shortest_route(local.start, local.goal, obstacles, local.bounds)
+        grid = grid_route(local, obstacles)
+        considered = _within_reach(local, obstacles, grid)
+        if considered is None or len(considered) > max_obstacles:
+            near = "" if considered is None else f" ({len(considered)} within reach)"
+            return Guidance("skipped", f"the exact shortest path is computed for at most "
+                            f"{max_obstacles} obstacles; this map has {len(obstacles)}{near}",
+                            None, grid if with_seed_route else None)
+    route = shortest_route(local.start, local.goal, considered, local.bounds)
     if route is None:
         return Guidance("no_path", "no collision-free path exists between start and goal "
                         "among the inflated obstacles within the bounds", None, None)
     seed_route = route
     for margin in SEED_MARGINS if with_seed_route else ():
-        grown = obstacles.copy()
+        grown = considered.copy()
         grown[:, 2] += margin
         clear_ends = all(np.all(np.hypot(*(grown[:, :2] - p).T) >= grown[:, 2])
                          for p in (local.start, local.goal))
@@ -52,6 +68,79 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
             seed_route = candidate
             break
     return Guidance("exact", None, route, seed_route)
+
+
+def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.ndarray | None:
+    """The discs that a path no longer than ``route`` can touch, if ``route`` is clear."""
+    if route is None:
+        return None
+    line = route.polyline
+    half = 0.5 * float(np.linalg.norm(np.diff(line, axis=0), axis=1).max())
+    if build_index(obstacles, local.bounds, half).stats(line[:-1], line[1:]).depth.any():
+        return None
+    reach = (np.hypot(*(obstacles[:, :2] - local.start).T)
+             + np.hypot(*(obstacles[:, :2] - local.goal).T) - 2.0 * obstacles[:, 2])
+    return obstacles[reach <= route.length * (1.0 + 1e-9)]
+
+
+def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS) -> Route | None:
+    """A shortest 8-connected route over grid cells clear of every obstacle, or None.
+
+    A cell is free when its centre is at least r + a quarter cell from each disc centre:
+    moves between free neighbours may graze a rim by a fraction of a cell, which the
+    optimiser, seeded near the route, then clears.
+    """
+    x_min, x_max, y_min, y_max = local.bounds
+    size = max(x_max - x_min, y_max - y_min) / cells
+    cols = max(1, int(np.ceil((x_max - x_min) / size)))
+    rows = max(1, int(np.ceil((y_max - y_min) / size)))
+    blocked = np.zeros(cols * rows, bool)
+    grow = obstacles[:, 2] + 0.25 * size
+    lo = np.floor((obstacles[:, :2] - grow[:, None] - [x_min, y_min]) / size).astype(int)
+    hi = np.floor((obstacles[:, :2] + grow[:, None] - [x_min, y_min]) / size).astype(int)
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, [cols - 1, rows - 1])
+    span = np.maximum(hi - lo + 1, 0)
+    per = span[:, 0] * span[:, 1]
+    owner = np.repeat(np.arange(len(obstacles)), per)
+    k = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
+    ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)
+    iy = lo[owner, 1] + k // np.maximum(span[owner, 0], 1)
+    centre = np.stack([x_min + (ix + 0.5) * size, y_min + (iy + 0.5) * size], axis=1)
+    near = np.hypot(*(centre - obstacles[owner, :2]).T) < grow[owner]
+    blocked[iy[near] * cols + ix[near]] = True
+
+    def cell_of(p: np.ndarray) -> int:
+        i = min(cols - 1, max(0, int((p[0] - x_min) / size)))
+        j = min(rows - 1, max(0, int((p[1] - y_min) / size)))
+        return j * cols + i
+
+    source, target = cell_of(local.start), cell_of(local.goal)
+    blocked[[source, target]] = False
+    ids = np.arange(cols * rows)
+    gx, gy = ids % cols, ids // cols
+    rows_, cols_, weights = [], [], []
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        ok = (gx + dx >= 0) & (gx + dx < cols) & (gy + dy >= 0) & (gy + dy < rows)
+        u = ids[ok]
+        v = u + dy * cols + dx
+        keep = ~blocked[u] & ~blocked[v]
+        rows_.append(u[keep])
+        cols_.append(v[keep])
+        weights.append(np.full(keep.sum(), np.hypot(dx, dy) * size))
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows_), np.concatenate(cols_))),
+                       shape=(cols * rows, cols * rows)).tocsr()
+    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    if not np.isfinite(dist[target]):
+        return None
+    chain = [target]
+    while chain[-1] != source:
+        chain.append(int(pred[chain[-1]]))
+    chain = np.array(chain[::-1])
+    inner = np.stack([x_min + (chain % cols + 0.5) * size,
+                      y_min + (chain // cols + 0.5) * size], axis=1)[1:-1]
+    line = np.concatenate([[local.start], inner, [local.goal]])
+    length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
+    return Route(length, line, 0, 0.0)
 
 
 def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:
@@ -64,7 +153,7 @@ def auto_nodes(guidance: Guidance, obstacle_count: int) -> int:
     """Free spline nodes for the route: three, two more per disc it wraps, one per quarter
     turn; measured on tests/hard_maps.py, where more nodes only slowed the search."""
     route = guidance.seed_route
-    if route is None:
+    if route is None or guidance.route is None:  # a grid route knows no arcs
         return MIN_NODES if obstacle_count < 10 else 2 * MIN_NODES
     wanted = 3 + 2 * route.arcs + int(route.turning / (np.pi / 2))
     return int(np.clip(wanted, MIN_NODES, MAX_AUTO_NODES))

@@ -8,6 +8,7 @@ import numpy as np
 
 from planner.encoding import Encoding
 from planner.geometry import menger_curvature, polyline_lengths, segment_point_distance
+from planner.spatial import AllObstacles, GridIndex
 
 # An infeasible path costs more than any feasible one (feasibility first): lengths are in
 # map units normalised to a longest side of 1, so no sensible path is this long.
@@ -41,11 +42,12 @@ class PathCost:
     ``graded`` (default): length * (1 + beta * violation), violation the mean over segments
     and obstacles of max(0, 1 - d/r) with d the exact segment-centre distance; infeasible
     paths also carry INFEASIBLE_OFFSET so that any feasible path ranks first. ``flat``: the
-    paper's "very big value" for any collision (Section 4.1, Step 3).
+    paper's "very big value" for any collision (Section 4.1, Step 3). ``index`` must have
+    been built with ``reach = safety_margin``.
     """
 
     encoding: Encoding
-    obstacles: np.ndarray
+    index: AllObstacles | GridIndex
     bounds: tuple[float, float, float, float]
     penalty: str = "graded"
     penalty_weight: float = 100.0
@@ -54,16 +56,13 @@ class PathCost:
     safety_margin: float = 0.0
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        paths = self.encoding.decode(X)
-        return self.of_paths(paths)
+        return self.of_paths(self.encoding.decode(X))
 
     def of_paths(self, paths: np.ndarray) -> np.ndarray:
         length = polyline_lengths(paths)  # Eq. (18)
-        clearance = segment_clearances(paths, self.obstacles)
-        radii = self.obstacles[:, 2, None, None]
-        depth = np.maximum(0.0, -clearance) / radii  # = max(0, 1 - d/r)
-        violation = depth.mean(axis=(0, 2)) if depth.size else np.zeros(len(paths))
-        violation = violation + bounds_violation(paths, self.bounds)
+        near = self.index.stats(paths[..., :-1, :], paths[..., 1:, :])
+        cells = max(1, self.index.count) * near.depth.shape[-1]
+        violation = near.depth.sum(axis=-1) / cells + bounds_violation(paths, self.bounds)
         infeasible = violation > 0.0
         if self.penalty == "flat":
             cost = np.where(infeasible, INFEASIBLE_OFFSET, length)
@@ -72,9 +71,9 @@ class PathCost:
             cost = cost + INFEASIBLE_OFFSET * infeasible
         if self.smoothness_weight:
             cost = cost + self.smoothness_weight * bending_energy(paths)
-        if self.safety_weight and self.safety_margin > 0 and clearance.size:
-            near = np.clip(1.0 - clearance / self.safety_margin, 0.0, 1.0).max(axis=0)
-            cost = cost + self.safety_weight * length * near.mean(axis=-1)
+        if self.safety_weight and self.safety_margin > 0 and self.index.count:
+            closeness = np.clip(1.0 - near.rim / self.safety_margin, 0.0, 1.0)
+            cost = cost + self.safety_weight * length * closeness.mean(axis=-1)
         return cost
 
 

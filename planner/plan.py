@@ -18,6 +18,7 @@ from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
+from planner.spatial import build_index
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
@@ -80,15 +81,18 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     obstacles[:, 2] += CLEARANCE_GUARD
     encoding = make_encoding(local, search or settings.search, nodes or settings.nodes,
                              settings.samples_per_segment)
+    segments = encoding.basis.shape[0] - 1
+    straight = float(np.hypot(*(local.goal - local.start)))
+    margin = settings.safety_margin / m.scale
     cost = PathCost(
         encoding=encoding,
-        obstacles=obstacles,
+        index=build_index(obstacles, local.bounds, 0.5 * straight / segments, margin),
         bounds=local.bounds,
         penalty=settings.penalty,
         penalty_weight=settings.penalty_weight,
         smoothness_weight=settings.smoothness_weight,
         safety_weight=settings.safety_weight,
-        safety_margin=settings.safety_margin / m.scale,
+        safety_margin=margin,
     )
     return Problem(m, local, encoding, cost)
 
@@ -102,8 +106,9 @@ def resolve(m: Map, settings: PlanSettings) -> tuple[str, int, Guidance]:
                      with_seed_route=settings.seeding == "route" or auto_count)
     search = settings.search
     if auto_search:
-        forward = guidance.route is None or runs_forward(
-            guidance.route, local.start, frame_angle(local.start, local.goal))
+        route = guidance.route or guidance.seed_route
+        forward = route is None or runs_forward(route, local.start,
+                                                frame_angle(local.start, local.goal))
         search = "1d" if forward else "2d"
     nodes = auto_nodes(guidance, len(local.obstacles)) if auto_count else int(settings.nodes)
     return search, nodes, guidance

@@ -1,0 +1,90 @@
+"""Plan quality on the hard-map suite, and plan time against obstacle count.
+
+For each map kind and algorithm (default settings otherwise): the share of seeds that end
+feasible, the median and worst ratio of length to the exact shortest, the median time per
+plan. Then time per plan on a 1 km site whose route crosses 10 obstacles while the rest
+(up to 10,000) lie elsewhere, and on uniform clutter of growing density.
+
+Run: python -m tests.bench.bench_quality [--seeds N] [--algorithms a,b]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from planner import plan
+from planner.runtime import tune_allocator
+from tests.hard_maps import SUITE
+from tests.maps import field_map
+
+
+def quality(algorithms: list[str], seeds: int) -> None:
+    print("| map | algorithm | feasible | median ratio | worst ratio | median s |")
+    print("|---|---|---|---|---|---|")
+    for name, m, solvable in SUITE:
+        for algorithm in algorithms:
+            runs = [plan(m, {"algorithm": algorithm, "seed": s}) for s in range(seeds)]
+            feasible = sum(r["feasible"] for r in runs)
+            ratios = [r["optimality"]["length_ratio"] for r in runs if r["feasible"]]
+            med = f"{statistics.median(ratios):.4f}" if ratios else "-"
+            worst = f"{max(ratios):.4f}" if ratios else "-"
+            t = statistics.median(r["timing"]["total_s"] for r in runs)
+            label = name if solvable else f"{name} (no path exists)"
+            print(f"| {label} | {algorithm} | {feasible}/{seeds} | {med} | {worst} | {t:.2f} |")
+
+
+def site(total: int, seed: int = 0) -> dict:
+    """A 1 km site: 10 discs around a 100 m route near one corner, the rest elsewhere."""
+    rng = np.random.default_rng(seed)
+    near = [(50 + 10 * k, 50 + 10 * k + rng.uniform(-3, 3), 3.0) for k in range(1, 11)]
+    far = rng.uniform([200, 0], [1000, 1000], (max(0, total - 10), 2))
+    discs = near[:total] + [(x, y, rng.uniform(1, 4)) for x, y in far]
+    return field_map(discs, start=(40, 40), goal=(160, 160), robot_radius=0.5,
+                     bounds=(0, 1000, 0, 1000))
+
+
+def clutter(total: int, seed: int = 0) -> dict:
+    """Uniform clutter over a 100 m field; discs shrink as their number grows."""
+    rng = np.random.default_rng(seed)
+    r = 9.0 / np.sqrt(total)
+    centres = rng.uniform(0, 100, (2 * total, 2))
+    clear = (np.hypot(*(centres - 5).T) > r + 1) & (np.hypot(*(centres - 95).T) > r + 1)
+    discs = [(x, y, r) for x, y in centres[clear][:total]]
+    return field_map(discs, start=(5, 5), goal=(95, 95), robot_radius=0.1)
+
+
+def scaling(counts: list[int], seeds: int) -> None:
+    print("\n| obstacles | map | median s/plan | x time of 10 | feasible | yardstick |")
+    print("|---|---|---|---|---|---|")
+    for label, make in (("1 km site, 10 near the route", site), ("uniform clutter", clutter)):
+        base = None
+        for count in counts:
+            runs = []
+            for s in range(seeds):
+                t0 = time.perf_counter()
+                r = plan(make(count), {"seed": s})
+                runs.append((time.perf_counter() - t0, r))
+            t = statistics.median(x for x, _ in runs)
+            base = base or t
+            feasible = sum(r["feasible"] for _, r in runs)
+            print(f"| {count:,} | {label} | {t:.3f} | {t / base:.2f} | {feasible}/{seeds} | "
+                  f"{runs[0][1]['optimality']['status']} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--algorithms", default="gwo-woa,gwo,woa,pso")
+    parser.add_argument("--counts", default="10,100,1000,10000")
+    args = parser.parse_args()
+    tune_allocator()
+    quality(args.algorithms.split(","), args.seeds)
+    scaling([int(c) for c in args.counts.split(",")], max(1, min(args.seeds, 3)))
+
+
+if __name__ == "__main__":
+    main()
