@@ -23,13 +23,17 @@ MAX_LEVEL0_CELLS_PER_SIDE = 256
 @dataclass(frozen=True)
 class SegmentStats:
     depth: np.ndarray  # sum over obstacles of max(0, 1 - d/r), shape (..., S-1)
-    rim: np.ndarray  # smallest rim distance (at most ``reach``), shape (..., S-1)
+    rim: np.ndarray  # smallest rim distance, at most ``reach`` (all 0 when reach is 0)
 
 
 def _reduce(rim: np.ndarray, radii: np.ndarray, reach: float) -> SegmentStats:
-    """Aggregate rim distances laid out obstacles-first, (k, ...)."""
-    depth = (np.maximum(0.0, -rim) / radii).sum(axis=0)
-    return SegmentStats(depth, np.minimum(rim.min(axis=0), reach))
+    """Aggregate rim distances laid out obstacles-first, (k, ...); overwrites ``rim``."""
+    nearest = (np.minimum(rim.min(axis=0), reach) if reach > 0
+               else np.zeros(rim.shape[1:]))
+    np.negative(rim, out=rim)
+    np.maximum(rim, 0.0, out=rim)
+    rim /= radii
+    return SegmentStats(rim.sum(axis=0), nearest)
 
 
 @dataclass(frozen=True)

@@ -14,13 +14,16 @@ from planner import plan
 from planner.runtime import tune_allocator
 from tests.maps import CASE1_OBSTACLES, field_map
 
+# The paper's method: no route seeding, three nodes, the search named.
+PAPER = {"nodes": 3, "seeding": "none"}
 CASES = {
-    "paper (1-D, 3 nodes, 300 agents x 300 it)": {"search": "1d", "nodes": 3, "population": 300,
+    "paper (1-D, 3 nodes, 300 agents x 300 it)": {**PAPER, "search": "1d", "population": 300,
                                                   "iterations": 300},
-    "paper 2-D (3 nodes, 300 x 300)": {"search": "2d", "nodes": 3, "population": 300,
+    "paper 2-D (3 nodes, 300 x 300)": {**PAPER, "search": "2d", "population": 300,
                                        "iterations": 300},
-    "small (1-D, 50 agents x 200 it)": {"search": "1d", "nodes": 3, "population": 50,
+    "small (1-D, 50 agents x 200 it)": {**PAPER, "search": "1d", "population": 50,
                                         "iterations": 200},
+    "service defaults (auto, seeded, 50 x 200)": {},
 }
 
 

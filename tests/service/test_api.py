@@ -178,3 +178,29 @@ async def _pause() -> None:
     import anyio
 
     await anyio.sleep(0.05)
+
+
+async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_backend):
+    import httpx
+
+    from service.app import create_app
+    from service.settings import ServiceSettings
+    from tests.service.conftest import wait_ready
+
+    app = create_app(ServiceSettings(workers=1, job_ttl_s=0.3))
+    async with app.router.lifespan_context(app):
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
+            await wait_ready(c)
+            job = (await c.post("/v1/jobs", json=body())).json()
+            for _ in range(100):
+                if (await c.get(f"/v1/jobs/{job['id']}")).json()["status"] == "succeeded":
+                    break
+                await _pause()
+            seen_gone = False
+            for _ in range(40):
+                if (await c.get(f"/v1/jobs/{job['id']}")).status_code == 404:
+                    seen_gone = True
+                    break
+                await _pause()
+            assert seen_gone

@@ -86,3 +86,17 @@ def test_callback_stops_and_time_limit_cuts_short(case1_map):
 def test_flat_penalty_still_finds_a_path(case1_map):
     r = plan(case1_map, {**FAST, "penalty": "flat", "population": 80, "iterations": 150})
     assert r["feasible"]
+
+
+def test_safety_and_smoothness_weights_trade_length_for_what_they_ask():
+    m = field_map([(50, 50, 10), (35, 62, 6), (66, 37, 7)])
+    base = {"population": 60, "iterations": 150, "seed": 2}
+    plain = plan(m, base)
+    safe = plan(m, {**base, "safety_weight": 1.0, "safety_margin": 4.0})
+    smooth = plan(m, {**base, "smoothness_weight": 50.0})
+    assert plain["feasible"] and safe["feasible"] and smooth["feasible"]
+    assert safe["metrics"]["min_clearance"] > plain["metrics"]["min_clearance"] + 1.0
+    assert smooth["metrics"]["bending_energy"] < plain["metrics"]["bending_energy"]
+    for r in (plain, safe, smooth):  # every result carries all three objectives' metrics
+        assert {"min_clearance", "max_curvature", "bending_energy"} <= set(r["metrics"])
+        assert r["length"] >= r["optimality"]["shortest_length"]
