@@ -74,8 +74,8 @@ class Problem:
 
 def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
                   nodes: int | None = None) -> Problem:
-    """The optimisation problem of ``m``; ``search`` and ``nodes`` override the settings'."""
-    m.validate()
+    """The optimisation problem of the valid map ``m``; ``search`` and ``nodes`` override
+    the settings'."""
     local = m.normalized()
     obstacles = local.inflated
     obstacles[:, 2] += CLEARANCE_GUARD
@@ -97,10 +97,9 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     return Problem(m, local, encoding, cost)
 
 
-def resolve(m: Map, settings: PlanSettings) -> tuple[str, int, Guidance]:
-    """The search and node count to use, and the guidance of the exact shortest route."""
-    m.validate()
-    local = m.normalized()
+def resolve(local: Map, settings: PlanSettings) -> tuple[str, int, Guidance]:
+    """The search and node count to use on the normalised map ``local``, and the guidance
+    of the exact shortest route."""
     auto_search, auto_count = settings.search == "auto", settings.nodes == "auto"
     guidance = guide(local, local.inflated, settings.reference_max_obstacles,
                      with_seed_route=settings.seeding == "route" or auto_count)
@@ -157,7 +156,8 @@ def plan(
         settings = PlanSettings.from_dict(settings or {})
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
-    search, nodes, guidance = resolve(m, settings)
+    m.validate()
+    search, nodes, guidance = resolve(m.normalized(), settings)
     problem = build_problem(m, settings, search, nodes)
     rng = np.random.default_rng(seed)
     enc = problem.encoding

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from planner import Map, MapError
+from planner.guidance import MAX_AUTO_NODES
 from service.errors import ServiceError
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
@@ -30,6 +31,12 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
         _over(["body", "settings", "samples_per_segment"], s.samples_per_segment,
               settings.max_samples_per_segment, "samples_per_segment"),
     ) if e is not None]
+    if not errors:
+        nodes = MAX_AUTO_NODES if s.nodes == "auto" else s.nodes
+        samples = s.population * ((nodes + 1) * s.samples_per_segment + 1)
+        over = _over(["body", "settings"], samples, settings.max_path_samples,
+                     "population x spline samples per path")
+        errors += [over] if over else []
     if errors:
         raise ServiceError(422, "LIMIT_EXCEEDED", "; ".join(e.msg for e in errors),
                            errors=errors)

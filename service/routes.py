@@ -124,6 +124,7 @@ async def algorithms(jobs: Manager) -> Catalog:
     limits = {"max_obstacles": s.max_obstacles, "max_population": s.max_population,
               "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,
               "max_samples_per_segment": s.max_samples_per_segment,
+              "max_path_samples": s.max_path_samples,
               "max_body_bytes": s.max_body_bytes, "sync_budget": s.sync_budget,
               "sync_time_limit_s": s.sync_time_limit_s, "max_job_time_s": s.max_job_time_s,
               "max_queue": s.max_queue}

@@ -22,6 +22,8 @@ class ServiceSettings(BaseSettings):
     max_iterations: int = Field(10_000, ge=1)
     max_nodes: int = Field(50, ge=1)
     max_samples_per_segment: int = Field(200, ge=2)
+    max_path_samples: int = Field(
+        500_000, ge=1000, description="agents x spline samples per path: bounds worker memory")
     max_body_bytes: int = Field(4_000_000, ge=1024)
     sync_budget: int = Field(
         3_000_000, ge=1, description="agents x iterations x max(1, obstacles) for /v1/plan"

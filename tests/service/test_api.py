@@ -72,6 +72,12 @@ BAD = [
     ("over a limit", {"json": body(map=field_map([(1, 1, 0.1)] * 501))}, 422, "LIMIT_EXCEEDED",
      ["body", "map", "obstacles"]),
     ("body not an object", raw("[1, 2]"), 422, "INVALID_REQUEST", None),
+    ("too many samples", {"json": body(settings={"population": 2000, "nodes": 50,
+                                                 "samples_per_segment": 200})}, 422,
+     "LIMIT_EXCEEDED", ["body", "settings"]),
+    ("too many samples, auto nodes", {"json": body(settings={"population": 2000,
+                                                             "samples_per_segment": 200})},
+     422, "LIMIT_EXCEEDED", ["body", "settings"]),
 ]
 
 
