@@ -21,6 +21,7 @@ from service.schemas import (
     Catalog,
     Job,
     JobList,
+    JobStatus,
     PlanRequest,
     PlanResult,
     Problem,
@@ -66,9 +67,12 @@ async def submit(body: PlanRequest, jobs: Manager, response: Response) -> Job:
 
 
 @router.get("/v1/jobs", response_model=JobList, tags=["jobs"])
-async def list_jobs(jobs: Manager, limit: Annotated[int, Query(ge=1, le=1000)] = 50) -> JobList:
-    """Recent jobs, newest first."""
-    return JobList(jobs=[j.view() for j in jobs.store.recent(limit)])
+async def list_jobs(jobs: Manager, limit: Annotated[int, Query(ge=1, le=1000)] = 50,
+                    status: JobStatus | None = None) -> JobList:
+    """Recent jobs, newest first, optionally only those in one ``status``."""
+    recent = jobs.store.recent(jobs.settings.max_jobs_kept + jobs.settings.max_queue)
+    picked = [j for j in recent if status is None or j.status == status][:limit]
+    return JobList(jobs=[j.view() for j in picked])
 
 
 @router.get("/v1/jobs/{job_id}", response_model=Job, responses=ERRORS, tags=["jobs"])

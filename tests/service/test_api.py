@@ -128,6 +128,10 @@ async def test_job_lifecycle_over_http(client):
     assert job["progress"]["iteration"] == SMALL["iterations"]
     listed = (await client.get("/v1/jobs", params={"limit": 5})).json()["jobs"]
     assert job["id"] in [j["id"] for j in listed]
+    done = (await client.get("/v1/jobs", params={"status": "succeeded"})).json()["jobs"]
+    assert job["id"] in [j["id"] for j in done]
+    assert all(j["status"] == "succeeded" for j in done)
+    assert (await client.get("/v1/jobs", params={"status": "bogus"})).status_code == 422
 
 
 async def test_cancel_a_queued_job_at_once(client):
