@@ -52,6 +52,7 @@ class WorkerPool:
         self.workers: list[Worker] = []
         self._loop: asyncio.AbstractEventLoop | None = None
         self._closing = False
+        self._respawn_delay = 0.0  # grows while workers die before they get ready
 
     def start(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -70,6 +71,10 @@ class WorkerPool:
         self._loop.add_reader(parent.fileno(), self._readable, worker)
         self._loop.add_reader(process.sentinel, self._exited, worker)
 
+    def _respawn(self) -> None:
+        if not self._closing:
+            self._spawn()
+
     def _readable(self, worker: Worker) -> None:
         try:
             message = worker.conn.recv()
@@ -78,6 +83,7 @@ class WorkerPool:
             return
         if message[0] == "ready":
             worker.ready = True
+            self._respawn_delay = 0.0
         self._on_message(worker, message)
 
     def _exited(self, worker: Worker) -> None:
@@ -92,9 +98,11 @@ class WorkerPool:
         worker.conn.close()
         self.workers.remove(worker)
         if not self._closing:
-            log.warning("worker pid %s exited with code %s; replacing it",
-                        worker.process.pid, worker.process.exitcode)
-            self._spawn()
+            if not worker.ready:
+                self._respawn_delay = min(30.0, max(0.5, 2 * self._respawn_delay))
+            log.warning("worker pid %s exited with code %s; replacing it in %.1f s",
+                        worker.process.pid, worker.process.exitcode, self._respawn_delay)
+            self._loop.call_later(self._respawn_delay, self._respawn)
         self._on_death(worker)
 
     def idle_worker(self) -> Worker | None:
