@@ -45,16 +45,6 @@ class Map:
             robot_radius=float(data.get("robot_radius", 0.0)),
         )
 
-    def to_dict(self) -> dict:
-        x_min, x_max, y_min, y_max = self.bounds
-        return {
-            "bounds": {"x_min": x_min, "x_max": x_max, "y_min": y_min, "y_max": y_max},
-            "start": self.start.tolist(),
-            "goal": self.goal.tolist(),
-            "obstacles": [{"x": x, "y": y, "r": r} for x, y, r in self.obstacles.tolist()],
-            "robot_radius": self.robot_radius,
-        }
-
     @property
     def inflated(self) -> np.ndarray:
         """Obstacles with the robot radius added to each radius (Assumption 2)."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -77,7 +77,6 @@ class OptimizeResult:
     evaluations: int
     iterations: int
     stopped: bool
-    final_X: np.ndarray = field(repr=False)
 
 
 def minimize(
@@ -129,4 +128,4 @@ def minimize(
             break
     best = int(np.argmin(swarm.best_f))
     return OptimizeResult(swarm.best_X[best].copy(), float(swarm.best_f[best]), convergence,
-                          evaluations, len(convergence), stopped, swarm.X)
+                          evaluations, len(convergence), stopped)
