@@ -6,7 +6,7 @@ import pytest
 from planner import plan
 from planner.maps import Map
 from tests.hard_maps import SUITE
-from tests.unit.test_properties import dense_clearance
+from tests.unit.test_properties import dense_clearance, rounding
 
 SEEDS = (0, 1)
 # Median over maps and seeds of length / exact shortest (measured: ~1.002; README table).
@@ -27,7 +27,8 @@ def test_each_map(results, name, m, solvable):
             assert r["feasible"], (name, seed)
             assert r["optimality"]["status"] == "exact"
             assert r["optimality"]["length_ratio"] >= 1 - 1e-9  # never beats the optimum
-            assert dense_clearance(np.array(r["path"]), inflated) >= 0
+            path = np.array(r["path"])
+            assert dense_clearance(path, inflated) >= -rounding(path, Map.from_dict(m).scale)
         else:
             assert not r["feasible"] and r["optimality"]["status"] == "no_path"
             assert r["path"][0] == m["start"] and r["path"][-1] == m["goal"]

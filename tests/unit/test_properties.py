@@ -15,6 +15,11 @@ def dense_clearance(path: np.ndarray, obstacles: np.ndarray, per_segment: int = 
     return float((d - obstacles[:, 2]).min())
 
 
+def rounding(path: np.ndarray, scale: float) -> float:
+    """Slack for the independent check, which recomputes points along each segment."""
+    return 1e-12 * (float(np.abs(path).max()) + scale)
+
+
 @st.composite
 def random_maps(draw):
     w = draw(st.floats(1.0, 1e4))
@@ -44,9 +49,10 @@ def test_feasible_verdict_survives_an_independent_dense_check_and_repeats(m, sea
     path = np.array(r["path"])
     b = m["bounds"]
     inflated = Map.from_dict(m).inflated
+    scale = Map.from_dict(m).scale
     inside = (np.all(path[:, 0] >= b["x_min"]) and np.all(path[:, 0] <= b["x_max"])
               and np.all(path[:, 1] >= b["y_min"]) and np.all(path[:, 1] <= b["y_max"]))
-    clear = not len(inflated) or dense_clearance(path, inflated) >= 0.0
+    clear = not len(inflated) or dense_clearance(path, inflated) >= -rounding(path, scale)
     if r["feasible"]:
         assert inside and clear
         if r["optimality"]["status"] == "exact":  # no clear path beats the exact shortest
