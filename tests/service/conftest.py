@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import AsyncIterator
 
+import anyio
 import httpx
 import pytest
 
@@ -34,11 +35,5 @@ async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0) -> None:
     while time.monotonic() < deadline:
         if (await c.get("/readyz")).status_code == 200:
             return
-        await _sleep(0.05)
+        await anyio.sleep(0.05)
     raise TimeoutError("service never became ready")
-
-
-async def _sleep(seconds: float) -> None:
-    import anyio
-
-    await anyio.sleep(seconds)

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import json
 
+import anyio
+import httpx
 import pytest
 
+from service.app import create_app
+from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
+from tests.service.conftest import wait_ready
 
 pytestmark = pytest.mark.anyio
 
@@ -123,7 +128,7 @@ async def test_job_lifecycle_over_http(client):
         job = (await client.get(r.headers["location"])).json()
         if job["status"] == "succeeded":
             break
-        await _pause()
+        await anyio.sleep(0.05)
     assert job["status"] == "succeeded" and job["result"]["feasible"]
     assert job["progress"]["iteration"] == SMALL["iterations"]
     listed = (await client.get("/v1/jobs", params={"limit": 5})).json()["jobs"]
@@ -184,19 +189,7 @@ async def test_openapi_is_generated_from_the_models(client):
     assert "/v1/jobs/{job_id}/events" in spec["paths"]
 
 
-async def _pause() -> None:
-    import anyio
-
-    await anyio.sleep(0.05)
-
-
 async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_backend):
-    import httpx
-
-    from service.app import create_app
-    from service.settings import ServiceSettings
-    from tests.service.conftest import wait_ready
-
     app = create_app(ServiceSettings(workers=1, job_ttl_s=0.3))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
@@ -206,11 +199,11 @@ async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_back
             for _ in range(100):
                 if (await c.get(f"/v1/jobs/{job['id']}")).json()["status"] == "succeeded":
                     break
-                await _pause()
+                await anyio.sleep(0.05)
             seen_gone = False
             for _ in range(40):
                 if (await c.get(f"/v1/jobs/{job['id']}")).status_code == 404:
                     seen_gone = True
                     break
-                await _pause()
+                await anyio.sleep(0.05)
             assert seen_gone
