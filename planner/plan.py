@@ -50,6 +50,17 @@ class PlanSettings:
     safety_margin: float = 0.0
     time_limit_s: float | None = None
 
+    def __post_init__(self) -> None:
+        choices = {"search": ("auto", "1d", "2d"), "penalty": ("graded", "flat"),
+                   "seeding": ("route", "none"), "init": (None, "uniform", "tent")}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, not {getattr(self, name)!r}")
+        if self.nodes != "auto" and not (isinstance(self.nodes, int) and self.nodes >= 1):
+            raise ValueError(f"nodes must be 'auto' or a positive integer, not {self.nodes!r}")
+        if self.population < 2 or self.iterations < 1 or self.samples_per_segment < 2:
+            raise ValueError("population >= 2, iterations >= 1, samples_per_segment >= 2")
+
     @classmethod
     def from_dict(cls, data: dict) -> PlanSettings:
         known = {f.name for f in dataclasses.fields(cls)}

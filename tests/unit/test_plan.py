@@ -69,6 +69,9 @@ def test_map_errors_name_the_problem():
         plan(field_map(), {"populaton": 3})
     with pytest.raises(ValueError, match="unknown algorithm"):
         plan(field_map(), {"algorithm": "aco"})
+    for bad in ({"penalty": "flatt"}, {"search": "3d"}, {"nodes": 0}, {"population": 1}):
+        with pytest.raises(ValueError):
+            plan(field_map(), bad)
 
 
 def test_callback_stops_and_time_limit_cuts_short(case1_map):
