@@ -7,23 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.encoding import Encoding
-from planner.geometry import menger_curvature, polyline_lengths, segment_point_distance
+from planner.geometry import menger_curvature, polyline_lengths
 from planner.spatial import AllObstacles, GridIndex
 
 # An infeasible path costs more than any feasible one (feasibility first): lengths are in
 # map units normalised to a longest side of 1, so no sensible path is this long.
 INFEASIBLE_OFFSET = 1.0e3
-
-
-def segment_clearances(paths: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-    """Exact distance from every disc's rim to every segment of every path, (m, n, S-1).
-
-    Negative where a segment cuts into a disc.
-    """
-    a, b = paths[..., :-1, :], paths[..., 1:, :]
-    rim = segment_point_distance(a, b, obstacles[:, :2])
-    rim -= obstacles[:, 2].reshape((-1,) + (1,) * (rim.ndim - 1))
-    return rim
 
 
 def bounds_violation(paths: np.ndarray, bounds: tuple[float, float, float, float]) -> np.ndarray:
@@ -90,13 +79,13 @@ def path_metrics(path: np.ndarray, obstacles: np.ndarray,
 
     ``obstacles`` must already be inflated by the robot radius.
     """
-    clearance = segment_clearances(path, obstacles)
+    rim = AllObstacles(obstacles, reach=np.inf).stats(path[:-1], path[1:]).rim.min()
     inside = bounds_violation(path[None], bounds)[0] == 0.0
     kappa = menger_curvature(path)
     return {
-        "feasible": bool(inside and (clearance.size == 0 or clearance.min() >= 0.0)),
+        "feasible": bool(inside and rim >= 0.0),
         "length": float(polyline_lengths(path)),
-        "min_clearance": float(clearance.min()) if clearance.size else None,
+        "min_clearance": float(rim) if len(obstacles) else None,
         "max_curvature": float(kappa.max()) if kappa.size else 0.0,
         "bending_energy": float(bending_energy(path[None])[0]),
     }

@@ -71,7 +71,8 @@ class GridIndex:
     obstacles: np.ndarray
     cell0: float
     origin: np.ndarray
-    shapes: tuple[tuple[int, int], ...]  # (columns, rows) per level
+    columns: np.ndarray  # per level
+    rows: np.ndarray  # per level
     bases: np.ndarray  # first global cell id of each level
     starts: np.ndarray  # CSR offsets into ``members``, one per global cell, plus the end
     members: np.ndarray
@@ -87,9 +88,8 @@ class GridIndex:
         d = b2 - a2
         half = 0.5 * np.sqrt(np.einsum("ij,ij->i", d, d))
         level = np.ceil(np.log2(np.maximum(half / self.cell0, 1.0))).astype(int)
-        level = np.minimum(level, len(self.shapes) - 1)
-        cols = np.array([c for c, _ in self.shapes])[level]
-        rows = np.array([r for _, r in self.shapes])[level]
+        level = np.minimum(level, len(self.columns) - 1)
+        cols, rows = self.columns[level], self.rows[level]
         cell = (a2 + 0.5 * d - self.origin) / (self.cell0 * np.exp2(level))[:, None]
         ix = np.clip(cell[:, 0].astype(int), 0, cols - 1)
         iy = np.clip(cell[:, 1].astype(int), 0, rows - 1)
@@ -146,8 +146,9 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
     cell, owner = np.concatenate(cells), np.concatenate(owners)
     order = np.argsort(cell, kind="stable")
     starts = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=base))])
-    bases = np.cumsum([0] + [c * r for c, r in shapes[:-1]])
-    return GridIndex(obstacles, cell0, np.array([x_min, y_min]), tuple(shapes), bases,
+    columns, rows = (np.array(v) for v in zip(*shapes, strict=True))
+    bases = np.concatenate([[0], np.cumsum(columns * rows)[:-1]])
+    return GridIndex(obstacles, cell0, np.array([x_min, y_min]), columns, rows, bases,
                      starts, owner[order], reach)
 
 

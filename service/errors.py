@@ -15,6 +15,13 @@ PROBLEM_JSON = "application/problem+json"
 log = logging.getLogger("service")
 
 
+def problem(status: int, code: str, detail: str, title: str | None = None,
+            errors: list[FieldError] | None = None) -> Problem:
+    """A problem document whose title, unless given, is spelled from its code."""
+    return Problem(title=title or code.replace("_", " ").capitalize(), status=status,
+                   detail=detail, code=code, errors=errors)
+
+
 class ServiceError(Exception):
     """An answer other than success; ``code`` is what a client branches on."""
 
@@ -22,8 +29,7 @@ class ServiceError(Exception):
                  errors: list[FieldError] | None = None,
                  headers: dict[str, str] | None = None) -> None:
         super().__init__(detail)
-        self.problem = Problem(title=title or code.replace("_", " ").capitalize(),
-                               status=status, detail=detail, code=code, errors=errors)
+        self.problem = problem(status, code, detail, title, errors)
         self.headers = headers
 
 
@@ -57,9 +63,8 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = {404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED"}.get(exc.status_code, "HTTP_ERROR")
-        return problem_response(Problem(title=code.replace("_", " ").capitalize(),
-                                        status=exc.status_code, detail=str(exc.detail),
-                                        code=code), getattr(exc, "headers", None))
+        return problem_response(problem(exc.status_code, code, str(exc.detail)),
+                                getattr(exc, "headers", None))
 
     @app.exception_handler(Exception)
     async def _unexpected(_: Request, exc: Exception) -> JSONResponse:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Protocol
 
-from service.errors import ServiceError
+from service.errors import ServiceError, problem
 from service.events import EventLog
 from service.metrics import Metrics
 from service.pool import Worker, WorkerPool
@@ -81,11 +81,6 @@ class MemoryJobStore:
 
     def all(self) -> list[JobRecord]:
         return list(self._jobs.values())
-
-
-def problem(status: int, code: str, detail: str) -> Problem:
-    return Problem(title=code.replace("_", " ").capitalize(), status=status, detail=detail,
-                   code=code)
 
 
 class JobManager:

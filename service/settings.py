@@ -21,7 +21,7 @@ class ServiceSettings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
-    workers: int = Field(default_factory=lambda: usable_cpus(), ge=1, le=256)
+    workers: int = Field(default_factory=usable_cpus, ge=1, le=256)
     log_level: str = "info"
 
     max_queue: int = Field(64, ge=0, description="queued jobs before 429")

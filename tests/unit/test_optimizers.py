@@ -51,10 +51,17 @@ def test_same_seed_same_run_and_shared_initial_population():
                      np.random.default_rng(42)) for _ in range(2)]
     assert runs[0].convergence == runs[1].convergence
     X0 = np.random.default_rng(3).uniform(lo, hi, (20, 30))
-    firsts = {name: minimize(bm.f, lo, hi, make_algorithm(name), 20, 1,
-                             np.random.default_rng(0), initial=X0) for name in ALGORITHMS}
-    initial_best = bm.f(X0).min()
-    assert all(r.convergence[0] <= initial_best for r in firsts.values())
+    for name in ALGORITHMS:
+        seen = []
+
+        def recording(X, seen=seen):
+            seen.append(X.copy())
+            return bm.f(X)
+
+        minimize(recording, lo, hi, make_algorithm(name), 20, 1, np.random.default_rng(0),
+                 initial=X0)
+        assert np.array_equal(seen[0], X0), name  # every algorithm starts from these wolves
+        assert not np.array_equal(seen[1], X0), name  # and then moves them
 
 
 def test_progress_callback_sees_every_iteration_and_can_stop():
