@@ -25,3 +25,8 @@ def tune_allocator(mmap_threshold: int = 256 << 20) -> bool:
         return False
     ok = mallopt(_M_MMAP_THRESHOLD, mmap_threshold) == 1
     return ok and mallopt(_M_TRIM_THRESHOLD, 2 * mmap_threshold) == 1
+
+
+def prepare_process() -> None:
+    """Everything a long-running planning process does once before its first plan."""
+    tune_allocator()

@@ -9,7 +9,7 @@ from multiprocessing.connection import Connection
 from multiprocessing.synchronize import Event
 
 from planner import MapError, PlanProgress, plan
-from planner.runtime import tune_allocator
+from planner.runtime import prepare_process
 
 
 def progress_payload(p: PlanProgress, with_path: bool) -> dict:
@@ -54,7 +54,7 @@ def worker_main(conn: Connection, cancel: Event) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    tune_allocator()
+    prepare_process()
     parent = os.getppid()
     try:
         conn.send(("ready", None))
