@@ -13,11 +13,13 @@ def uniform_population(n: int, lower: np.ndarray, upper: np.ndarray,
     return lower + rng.random((n, len(lower))) * (upper - lower)
 
 
-def tent_sequence(n: int, dim: int, q: float, rng: np.random.Generator) -> np.ndarray:
+def tent_sequence(n: int, dim: int, q: float, rng: np.random.Generator,
+                  reseed: bool = True) -> np.ndarray:
     """n successive tent-map iterates of a random start in (0, 1)^dim, shape (n, dim).
 
     Eq. (2) with the second branch (1 - r)/(1 - q), the usual tent map (NOTES.md item 1).
-    An iterate that lands on or next to a trap value is re-seeded from ``rng``.
+    With ``reseed`` an iterate that lands on or next to a trap value is re-seeded from
+    ``rng``; without it (the paper's plain map, kept for the ablation) q = 0.5 collapses.
     """
     if not 0.0 < q < 1.0:
         raise ValueError("tent parameter q must lie in (0, 1)")
@@ -25,21 +27,23 @@ def tent_sequence(n: int, dim: int, q: float, rng: np.random.Generator) -> np.nd
     r = rng.random(dim)
     for i in range(n):
         r = np.where(r < q, r / q, (1.0 - r) / (1.0 - q))
-        trapped = np.isclose(r[:, None], _TRAPS, rtol=0.0, atol=1e-9).any(axis=1)
-        r = np.where(trapped, rng.random(dim), r)
+        if reseed:
+            trapped = np.isclose(r[:, None], _TRAPS, rtol=0.0, atol=1e-9).any(axis=1)
+            r = np.where(trapped, rng.random(dim), r)
         out[i] = r
     return out
 
 
 def tent_population(n: int, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
-                    q: float = 0.7) -> np.ndarray:
-    return lower + tent_sequence(n, len(lower), q, rng) * (upper - lower)  # Eq. (3)
+                    q: float = 0.7, reseed: bool = True) -> np.ndarray:
+    return lower + tent_sequence(n, len(lower), q, rng, reseed) * (upper - lower)  # Eq. (3)
 
 
 def initial_population(kind: str, n: int, lower: np.ndarray, upper: np.ndarray,
                        rng: np.random.Generator, q: float = 0.7) -> np.ndarray:
+    """``kind``: "uniform", "tent" (re-seeded at traps) or "tent-unguarded" (ablation only)."""
     if kind == "uniform":
         return uniform_population(n, lower, upper, rng)
-    if kind == "tent":
-        return tent_population(n, lower, upper, rng, q)
+    if kind in ("tent", "tent-unguarded"):
+        return tent_population(n, lower, upper, rng, q, reseed=kind == "tent")
     raise ValueError(f"unknown initialisation {kind!r}")
