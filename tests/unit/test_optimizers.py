@@ -1,9 +1,11 @@
 import numpy as np
 import pytest
 
+from planner.experiments.ablation import READINGS
 from planner.functions import BENCHMARKS
-from planner.optimizers import ALGORITHMS, make_algorithm, minimize
-from planner.optimizers.init import tent_population, tent_sequence
+from planner.optimizers import ALGORITHMS, GWOWOA, make_algorithm, minimize
+from planner.optimizers.base import StepContext, Swarm
+from planner.optimizers.init import initial_population, tent_population, tent_sequence
 
 # Mean F1 (30-D, 30 agents, 500 iterations) in the GWO and WOA papers: GWO 6.6e-28,
 # WOA 1.4e-30, PSO 1.4e-4. The bounds leave an order of magnitude or more of slack.
@@ -79,3 +81,81 @@ def test_progress_callback_sees_every_iteration_and_can_stop():
     assert r.stopped and r.iterations == 10 and len(r.convergence) == 10
     assert r.evaluations == 10 * 11
     assert np.all(np.diff(r.convergence) <= 0)
+
+
+def test_gwo_woa_rejects_unknown_readings():
+    for bad in ({"exploration": "sideways"}, {"draws": "per-wolf"}, {"update": "async"},
+                {"P": 1.5}, {"l_min": 1.0}):
+        with pytest.raises(ValueError):
+            GWOWOA(**bad)
+
+
+@pytest.mark.parametrize("reading", READINGS, ids=lambda r: r.label)
+def test_every_reading_of_gwo_woa_converges_on_the_sphere(reading):
+    # A broken branch (a sign, a wrong target) leaves F1 in the hundreds after 200 steps;
+    # every reading reaches 1e-5 or far below (Algorithm 1's branches are the slowest).
+    bm = BENCHMARKS["F1"]
+    lo, hi = bm.bounds()
+    results = [minimize(bm.f, lo, hi, reading.algorithm, 30, 200, np.random.default_rng(seed),
+                        tent_q=reading.tent_q).fun for seed in range(2)]
+    assert np.median(results) < 1e-3
+
+
+def _swarm(n=40, d=6, seed=0):
+    X = np.random.default_rng(seed).uniform(-10, 10, (n, d))
+    f = np.sum(X**2, axis=1)
+    return Swarm(X, f, X.copy(), f.copy(), np.zeros_like(X))
+
+
+def _step(algorithm, swarm, t, seed=1):
+    """One step at iteration t of 1000 (t = 999: a = 0.002, so |A| < 1 for every draw)."""
+    d = swarm.X.shape[1]
+    ctx = StepContext(np.random.default_rng(seed), t, 1000, np.full(d, -10.0),
+                      np.full(d, 10.0))
+    return algorithm.step(swarm, ctx).X
+
+
+def test_exploration_readings_choose_opposite_targets():
+    # With |A| < 1 and P = 1, Section 3.4 moves every wolf onto alpha (encircle) or the mean
+    # of the three leaders (hunt); Algorithm 1's branches send encircling wolves to random
+    # members instead, away from both.
+    for exploration, expect_only_leaders in (("section", True), ("algorithm", False)):
+        swarm = _swarm()
+        new = _step(GWOWOA(P=1.0, exploration=exploration), swarm, 999)
+        leaders = swarm.leaders(3)
+        near = (np.abs(new - leaders[0]).max(axis=1) < 0.1) | (
+            np.abs(new - leaders.mean(axis=0)).max(axis=1) < 0.1)
+        assert near.all() == expect_only_leaders, exploration
+
+
+def test_draws_per_dimension_mix_the_branches_within_a_wolf():
+    # Late, with P = 1, each coordinate lands on alpha's or on the leaders' mean; drawn per
+    # agent a wolf takes one branch whole, drawn per dimension it mixes them.
+    for draws, mixed_rows_expected in (("mixed", False), ("dimension", True)):
+        swarm = _swarm()
+        new = _step(GWOWOA(P=1.0, draws=draws), swarm, 999)
+        leaders = swarm.leaders(3)
+        on_alpha = np.abs(new - leaders[0]) < 0.1
+        on_mean = np.abs(new - leaders.mean(axis=0)) < 0.1
+        assert (on_alpha | on_mean).all()
+        mixed_rows = ~on_alpha.all(axis=1) & ~on_mean.all(axis=1)
+        assert mixed_rows.any() == mixed_rows_expected, draws
+
+
+def test_in_place_updates_differ_only_through_already_moved_members():
+    swarm = _swarm()
+    sync, in_place = GWOWOA(), GWOWOA(update="in-place")
+    early_sync, early_in_place = _step(sync, swarm, 0), _step(in_place, swarm, 0)
+    assert np.array_equal(early_sync[0], early_in_place[0])  # nobody moved before wolf 0
+    assert not np.array_equal(early_sync, early_in_place)  # later wolves see moved ones
+    # Late in the run |A| < 1: no wolf looks at a random member, so the two agree exactly.
+    assert np.array_equal(_step(sync, swarm, 999), _step(in_place, swarm, 999))
+
+
+def test_unguarded_tent_map_with_q_one_half_collapses():
+    # What the re-seeding guard prevents (NOTES.md item 1): 300 wolves, most at the bound.
+    lo, hi = np.full(30, -100.0), np.full(30, 100.0)
+    X = initial_population("tent-unguarded", 300, lo, hi, np.random.default_rng(0), 0.5)
+    assert np.all(X[100:] == -100.0)
+    guarded = initial_population("tent", 300, lo, hi, np.random.default_rng(0), 0.5)
+    assert len(np.unique(guarded.round(9), axis=0)) == 300
