@@ -11,7 +11,7 @@ import numpy as np
 from planner.experiments import functions, paths
 from planner.experiments.progress import Bar
 from planner.experiments.tables import markdown
-from planner.functions import BENCHMARKS
+from planner.functions import BENCHMARKS, Benchmark, sphere
 from planner.maps import Map
 from planner.objectives import path_metrics
 from planner.optimizers import GWOWOA, minimize
@@ -19,6 +19,18 @@ from planner.plan import PlanSettings, build_problem
 
 DEFAULT = GWOWOA()
 DEFAULT_Q = 0.7
+# F1 with its optimum moved from the origin to (SHIFT, ..., SHIFT): how much of a reading's
+# F1-F3 precision is a pull towards the origin (the C * X_p term of Eq. 4 scales with |X_p|).
+SHIFT = 37.0
+
+
+def shifted_sphere(X: np.ndarray) -> np.ndarray:
+    return sphere(X - SHIFT)
+
+
+FUNCTIONS: Mapping[str, Benchmark] = MappingProxyType(
+    {**BENCHMARKS, "F1 shifted": Benchmark("F1 shifted", shifted_sphere, -100.0, 100.0, 30,
+                                           0.0)})
 
 
 @dataclass(frozen=True)
@@ -100,9 +112,9 @@ def run(runs: int, seed: int, budget: Budget = PAPER_BUDGET,
     for m in maps.values():
         m.validate()
     out: dict = {}
-    bar = Bar(len(readings) * (len(BENCHMARKS) + len(maps)) * runs, "ablation")
+    bar = Bar(len(readings) * (len(FUNCTIONS) + len(maps)) * runs, "ablation")
     for reading in readings:
-        for name, bm in BENCHMARKS.items():
+        for name, bm in FUNCTIONS.items():
             lo, hi = bm.bounds()
             for r in range(runs):
                 res = minimize(bm.f, lo, hi, reading.algorithm, budget.function_agents,
@@ -120,13 +132,13 @@ def run(runs: int, seed: int, budget: Budget = PAPER_BUDGET,
 
 
 def report(results: dict, readings: tuple[Reading, ...] = READINGS) -> str:
-    header = ["reading", *(f"{name} mean" for name in BENCHMARKS)]
+    header = ["reading", *(f"{name} mean" for name in FUNCTIONS)]
     for case in paths.CASES:
         header += [f"{case} feasible", f"{case} best", f"{case} average"]
     rows = []
     for reading in readings:
         row: list[object] = [reading.label]
-        row += [float(np.mean(results[(reading.label, name)])) for name in BENCHMARKS]
+        row += [float(np.mean(results[(reading.label, name)])) for name in FUNCTIONS]
         for case in paths.CASES:
             runs = results[(reading.label, case)]
             ok = [p.length for p in runs if p.feasible]
@@ -134,7 +146,7 @@ def report(results: dict, readings: tuple[Reading, ...] = READINGS) -> str:
                     float(np.mean(ok)) if ok else "-"]
         rows.append(row)
     paper: list[object] = ["paper (GWO-WOA, GWO-WOA-2)"]
-    paper += [PAPER_ROW[name] for name in BENCHMARKS]
+    paper += [PAPER_ROW[name] for name in BENCHMARKS] + ["-"]
     for case in paths.CASES:
         best, _, average, _ = PAPER_ROW[case]
         paper += ["-", best, average]

@@ -11,8 +11,16 @@ from planner.experiments.functions import ORDER, PAPER
 from planner.experiments.progress import Bar
 from planner.experiments.tables import markdown
 from planner.functions import BENCHMARKS
-from planner.optimizers import make_algorithm, minimize
+from planner.optimizers import GWOWOA, Algorithm, make_algorithm, minimize
 from planner.optimizers.init import uniform_population
+
+# The reading of the ablation closest to Table 2 (A, C, l, p once per agent and leader),
+# run beside the four so that its ranking can be read too.
+VARIANT = "gwo-woa per leader"
+
+
+def algorithms() -> dict[str, Algorithm]:
+    return {**{name: make_algorithm(name) for name in ORDER}, VARIANT: GWOWOA(draws="leader")}
 
 
 @dataclass(frozen=True)
@@ -42,15 +50,16 @@ def run(runs: int, seed: int, grid: Grid = FULL_GRID) -> dict:
     from the same uniform population (seed + r), as in Table 2."""
     out: dict = {}
     todo = cells(grid)
-    bar = Bar(len(todo) * len(ORDER) * runs, "sweep")
+    algs = algorithms()
+    bar = Bar(len(todo) * len(algs) * runs, "sweep")
     for cell in todo:
         name, dim, agents, iterations = cell
         bm = replace(BENCHMARKS[name], dim=dim)
         lo, hi = bm.bounds()
         for r in range(runs):
             X0 = uniform_population(agents, lo, hi, np.random.default_rng(seed + r))
-            for alg in ORDER:
-                res = minimize(bm.f, lo, hi, make_algorithm(alg), agents, iterations,
+            for alg, algorithm in algs.items():
+                res = minimize(bm.f, lo, hi, algorithm, agents, iterations,
                                np.random.default_rng(seed + 1000 + r), initial=X0)
                 out.setdefault((cell, alg), []).append(res.fun)
                 bar.step(f"{name} {dim}-D {agents}x{iterations} {alg}")
@@ -59,7 +68,7 @@ def run(runs: int, seed: int, grid: Grid = FULL_GRID) -> dict:
 
 def concordant_pairs(ours: dict[str, float], paper: dict[str, float]) -> tuple[int, int]:
     """Pairs of algorithms that ours orders as the paper does, out of the pairs it orders."""
-    pairs = [(a, b) for a, b in combinations(ORDER, 2) if paper[a] != paper[b]]
+    pairs = [(a, b) for a, b in combinations(paper, 2) if paper[a] != paper[b]]
     same = sum((ours[a] < ours[b]) == (paper[a] < paper[b]) for a, b in pairs)
     return same, len(pairs)
 
@@ -71,33 +80,48 @@ def log_gap(ours: float, paper: float, f_min: float) -> float:
 
 
 def report(results: dict, grid: Grid = FULL_GRID) -> str:
-    """Mean per cell and algorithm, then each budget's distance to the paper's Table 2."""
-    header = ["function", "dim", "agents", "iterations", *(f"{a} mean" for a in ORDER),
-              "order (best first)"]
+    """Mean per cell and algorithm, then each budget's distance to the paper's Table 2, for
+    the default GWO-WOA and for the per-leader reading in its place."""
+    names = [*ORDER, VARIANT]
+    header = ["function", "dim", "agents", "iterations", *(f"{a} mean" for a in names),
+              "order of the four (best first)"]
     rows = []
     means: dict = {}
     for cell in cells(grid):
-        m = {alg: float(np.mean(results[(cell, alg)])) for alg in ORDER}
+        m = {alg: float(np.mean(results[(cell, alg)])) for alg in names}
         means[cell] = m
-        rows.append([*cell, *(m[a] for a in ORDER), " < ".join(sorted(ORDER, key=m.get))])
+        rows.append([*cell, *(m[a] for a in names), " < ".join(sorted(ORDER, key=m.get))])
     table = markdown(header, rows)
 
-    header = ["dim", "agents", "iterations", "median log10 gap to paper (F1-F3, F5)",
-              "pairs ordered as the paper", "F2: gwo-woa beats woa", "F3: gwo-woa best"]
+    header = ["dim", "agents", "iterations"]
+    for who in ("default", "per leader"):
+        header += [f"log10 gap, {who}", f"pairs as paper, {who}",
+                   f"F2 gwo-woa < woa, {who}", f"F3 gwo-woa best, {who}"]
     rows = []
     for d in grid.dims:
         for n in grid.agents:
             for t in grid.iterations:
-                gaps, same, total = [], 0, 0
-                for name, bm in BENCHMARKS.items():
-                    cell = (name, FIXED_DIM.get(name, d), n, t)
-                    paper = dict(zip(ORDER, PAPER[name], strict=True))
-                    s, k = concordant_pairs(means[cell], paper)
-                    same, total = same + s, total + k
-                    if name not in FIXED_DIM:
-                        gaps += [log_gap(means[cell][a], paper[a], bm.f_min) for a in ORDER]
-                f2, f3 = means[("F2", d, n, t)], means[("F3", d, n, t)]
-                rows.append([d, n, t, float(np.median(gaps)), f"{same}/{total}",
-                             "yes" if f2["gwo-woa"] < f2["woa"] else "no",
-                             "yes" if min(f3, key=f3.get) == "gwo-woa" else "no"])
+                row: list[object] = [d, n, t]
+                for ours in ("gwo-woa", VARIANT):
+                    row += _closeness(means, d, n, t, ours)
+                rows.append(row)
     return table + "\n" + markdown(header, rows)
+
+
+def _closeness(means: dict, d: int, n: int, t: int, ours: str) -> list[object]:
+    """Median orders of magnitude from the paper's means (F1-F3, F5), pairs of algorithms
+    ordered as the paper orders them, and the two rankings the paper claims."""
+    gaps, same, total = [], 0, 0
+    for name, bm in BENCHMARKS.items():
+        cell = (name, FIXED_DIM.get(name, d), n, t)
+        m = {alg: means[cell][ours if alg == "gwo-woa" else alg] for alg in ORDER}
+        paper = dict(zip(ORDER, PAPER[name], strict=True))
+        s, k = concordant_pairs(m, paper)
+        same, total = same + s, total + k
+        if name not in FIXED_DIM:
+            gaps += [log_gap(m[a], paper[a], bm.f_min) for a in ORDER]
+    f2, f3 = means[("F2", d, n, t)], means[("F3", d, n, t)]
+    f3_four = {alg: f3[ours if alg == "gwo-woa" else alg] for alg in ORDER}
+    return [float(np.median(gaps)), f"{same}/{total}",
+            "yes" if f2[ours] < f2["woa"] else "no",
+            "yes" if min(f3_four, key=f3_four.get) == "gwo-woa" else "no"]
