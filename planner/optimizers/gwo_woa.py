@@ -12,6 +12,7 @@ from planner.optimizers.woa import spiral
 EXPLORATIONS = ("section", "algorithm")
 DRAWS = ("mixed", "agent", "dimension", "leader")
 UPDATES = ("synchronous", "in-place")
+MEMBERS = ("coordinate", "whole")
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,9 @@ class GWOWOA:
       dimension (as GWO) and l, p once per agent and leader. "agent": one A, C, l and p
       per agent for everything. "dimension": all of them per agent and dimension, afresh
       for each leader. "leader": one A, C, l, p per agent and leader.
+    - ``member``: X_rand of Eq. (12). "coordinate" takes each coordinate from its own
+      random member (as this project's WOA does); "whole" takes one random individual, as
+      the text ("a randomly selected individual") and the original WOA code do.
     - ``update``: "synchronous" moves every agent from this iteration's positions;
       "in-place" moves agent by agent, as the original GWO and WOA MATLAB codes do, so a
       random member may be an agent already moved this iteration (unclipped, as there).
@@ -51,13 +55,14 @@ class GWOWOA:
     l_min: float = -1.0
     exploration: str = "section"
     draws: str = "mixed"
+    member: str = "coordinate"
     update: str = "synchronous"
     name: str = "gwo-woa"
     init: str = "tent"
 
     def __post_init__(self) -> None:
         for field, allowed in (("exploration", EXPLORATIONS), ("draws", DRAWS),
-                               ("update", UPDATES)):
+                               ("member", MEMBERS), ("update", UPDATES)):
             if getattr(self, field) not in allowed:
                 raise ValueError(f"{field} must be one of {allowed}, "
                                  f"not {getattr(self, field)!r}")
@@ -73,7 +78,7 @@ class GWOWOA:
 
         A = 2.0 * a * rng.random(shape) - a  # Eq. (6)
         C = 2.0 * rng.random(shape)  # Eq. (7), read as 2 * r2 (NOTES.md item 2)
-        members = rng.integers(n, size=(n, d))  # X_rand of Eq. (12), coordinate-wise
+        members = rng.integers(n, size=(n, d) if self.member == "coordinate" else (n, 1))
         far = np.abs(A) >= 1.0
         towards_member = far if self.exploration == "section" else ~far
         hunted = self._hunt(X, leaders, a, A, C, rng)
@@ -82,7 +87,7 @@ class GWOWOA:
         if self.update == "in-place":
             return Move(self._in_place(X, leaders[0], members, towards_member, A, C,
                                        explore, hunted))
-        target = np.where(towards_member, X[members, np.arange(d)], leaders[0])
+        target = np.where(towards_member, X[members, np.arange(d)], leaders[0])  # X_rand
         encircled = target - A * np.abs(C * target - X)  # Eqs. (4)-(5) / (12)-(13)
         return Move(np.where(explore, encircled, hunted))
 

@@ -85,7 +85,7 @@ def test_progress_callback_sees_every_iteration_and_can_stop():
 
 def test_gwo_woa_rejects_unknown_readings():
     for bad in ({"exploration": "sideways"}, {"draws": "per-wolf"}, {"update": "async"},
-                {"P": 1.5}, {"l_min": 1.0}):
+                {"member": "half"}, {"P": 1.5}, {"l_min": 1.0}):
         with pytest.raises(ValueError):
             GWOWOA(**bad)
 
@@ -159,3 +159,15 @@ def test_unguarded_tent_map_with_q_one_half_collapses():
     assert np.all(X[100:] == -100.0)
     guarded = initial_population("tent", 300, lo, hi, np.random.default_rng(0), 0.5)
     assert len(np.unique(guarded.round(9), axis=0)) == 300
+
+
+def test_whole_member_reading_copies_one_individual():
+    # Algorithm 1's branches late in a run send encircling wolves (almost) onto X_rand: one
+    # individual of the population when read as a whole, a patchwork of several otherwise.
+    swarm = _swarm()
+    for member, onto_individuals in (("whole", True), ("coordinate", False)):
+        new = _step(GWOWOA(P=1.0, exploration="algorithm", member=member), swarm, 999)
+        hunted = np.abs(new - swarm.leaders(3).mean(axis=0)).max(axis=1) < 0.1
+        gap = np.abs(new[~hunted, None, :] - swarm.X[None]).max(axis=2).min(axis=1)
+        assert hunted.sum() < len(new)
+        assert bool(np.all(gap < 0.1)) == onto_individuals, member
