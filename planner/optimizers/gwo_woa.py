@@ -93,9 +93,13 @@ class GWOWOA:
 
     def _hunt(self, X: np.ndarray, leaders: np.ndarray, a: float, A: np.ndarray,
               C: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Eqs. (8)-(11): each leader's GWO step or spiral, averaged over the three."""
+        """Eqs. (8)-(11): each leader's GWO step or spiral, averaged over the three.
+
+        ``A`` and ``C`` are the encircle branch's, shared with the hunt when drawn per agent.
+        """
         n, d = X.shape
         per_leader = (n, 1) if self.draws in ("mixed", "leader") else (n, d)
+        A_k, C_k = A, C
         if self.draws == "agent":
             l = rng.uniform(self.l_min, 1.0, size=(n, 1))
             p = rng.random((n, 1))
@@ -103,12 +107,12 @@ class GWOWOA:
         for leader in leaders:
             if self.draws != "agent":
                 ac_shape = (n, 1) if self.draws == "leader" else (n, d)
-                A = 2.0 * a * rng.random(ac_shape) - a  # Eq. (6)
-                C = 2.0 * rng.random(ac_shape)  # Eq. (7)
+                A_k = 2.0 * a * rng.random(ac_shape) - a  # Eq. (6)
+                C_k = 2.0 * rng.random(ac_shape)  # Eq. (7)
                 l = rng.uniform(self.l_min, 1.0, size=per_leader)
                 p = rng.random(per_leader)
-            D = np.abs(C * leader - X)  # D_alpha, D_beta, D_delta
-            total += np.where(p < self.P, leader - A * D, spiral(D, leader, self.b, l))
+            D = np.abs(C_k * leader - X)  # D_alpha, D_beta, D_delta
+            total += np.where(p < self.P, leader - A_k * D, spiral(D, leader, self.b, l))
         return total / len(leaders)  # Eq. (11)
 
     def _in_place(self, X: np.ndarray, alpha: np.ndarray, members: np.ndarray,
