@@ -18,7 +18,7 @@ from planner.optimizers import GWOWOA, minimize
 from planner.plan import PlanSettings, build_problem
 
 DEFAULT = GWOWOA()
-DEFAULT_Q = 0.7
+DEFAULT_Q = PlanSettings().tent_q
 # F1 with its optimum moved from the origin to (SHIFT, ..., SHIFT): how much of a reading's
 # F1-F3 precision is a pull towards the origin (the C * X_p term of Eq. 4 scales with |X_p|).
 SHIFT = 37.0
