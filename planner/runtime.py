@@ -1,9 +1,11 @@
-"""Process-level tuning for processes that run many plans (service workers, benchmarks)."""
+"""Process-level preparation for processes that run many plans (service workers, benchmarks)."""
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+
+from planner import kernels
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -12,10 +14,10 @@ _M_MMAP_THRESHOLD = -3
 def tune_allocator(mmap_threshold: int = 256 << 20) -> bool:
     """Keep glibc from mmap-ing (and unmapping) every large numpy temporary.
 
-    The fitness builds arrays of a few hundred kB per iteration; by default glibc serves
-    those with fresh mmaps whose page faults cost more than the arithmetic (3-4x the plan
-    time on a sandboxed VM). Raising the thresholds keeps them on the reused heap. Returns
-    False where the C library is not glibc, which changes nothing.
+    The decoder and the optimisers' updates build arrays of up to a few hundred kB per
+    iteration; by default glibc serves those with fresh mmaps whose page faults cost more
+    than the arithmetic on a sandboxed VM. Raising the thresholds keeps them on the reused
+    heap. Returns False where the C library is not glibc, which changes nothing.
     """
     name = ctypes.util.find_library("c")
     try:
@@ -28,5 +30,8 @@ def tune_allocator(mmap_threshold: int = 256 << 20) -> bool:
 
 
 def prepare_process() -> None:
-    """Everything a long-running planning process does once before its first plan."""
+    """Everything a long-running planning process does once before its first plan: tune the
+    allocator, and compile the kernels or load them from numba's cache (NUMBA_CACHE_DIR if
+    set, else next to the source if writable, else the user's cache directory)."""
     tune_allocator()
+    kernels.warm_up()

@@ -10,10 +10,11 @@ so a map of 10,000 discs costs little more than one of 10.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from planner.geometry import segment_point_distance
+from planner.kernels import segment_stats
 
 # Below this many obstacles, checking all of them is faster than any index.
 GRID_THRESHOLD = 48
@@ -26,46 +27,14 @@ class SegmentStats:
     rim: np.ndarray  # smallest rim distance, at most ``reach`` (all 0 when reach is 0)
 
 
-def _reduce(rim: np.ndarray, radii: np.ndarray, reach: float) -> SegmentStats:
-    """Aggregate rim distances laid out obstacles-first, (k, ...); overwrites ``rim``."""
-    nearest = (np.minimum(rim.min(axis=0), reach) if reach > 0
-               else np.zeros(rim.shape[1:]))
-    np.negative(rim, out=rim)
-    np.maximum(rim, 0.0, out=rim)
-    rim /= radii
-    return SegmentStats(rim.sum(axis=0), nearest)
-
-
-@dataclass(frozen=True)
-class AllObstacles:
-    """Every segment against every obstacle."""
-
-    obstacles: np.ndarray
-    reach: float = 0.0
-
-    @property
-    def count(self) -> int:
-        return len(self.obstacles)
-
-    def stats(self, a: np.ndarray, b: np.ndarray) -> SegmentStats:
-        if not self.count:
-            shape = a.shape[:-1]
-            return SegmentStats(np.zeros(shape), np.full(shape, self.reach))
-        rim = segment_point_distance(a, b, self.obstacles[:, :2])
-        rim -= self.obstacles[:, 2].reshape((-1,) + (1,) * (rim.ndim - 1))
-        return _reduce(rim, self.obstacles[:, 2].reshape((-1,) + (1,) * (rim.ndim - 1)),
-                       self.reach)
-
-
 @dataclass(frozen=True)
 class GridIndex:
     """Grids of cell size g0 * 2**level; a segment of half-length <= g goes to the level of
     cell size g, whose cell holding its midpoint lists every obstacle within g (+ reach) of
     that cell, so no obstacle the segment comes near is missed.
 
-    The cells of all levels are one CSR table (``starts``, ``members``); a query expands
-    each segment into its (segment, obstacle) pairs with no padding, scores the pairs in
-    one pass and sums them back per segment.
+    The cells of all levels are one CSR table (``starts``, ``members``), which the compiled
+    kernels of planner.kernels walk directly. Arrays are float64 / int64, C-contiguous.
     """
 
     obstacles: np.ndarray
@@ -82,37 +51,39 @@ class GridIndex:
     def count(self) -> int:
         return len(self.obstacles)
 
+    @property
+    def grid(self) -> GridIndex:
+        return self
+
     def stats(self, a: np.ndarray, b: np.ndarray) -> SegmentStats:
-        shape = a.shape[:-1]
-        a2, b2 = a.reshape(-1, 2), b.reshape(-1, 2)
-        d = b2 - a2
-        half = 0.5 * np.sqrt(np.einsum("ij,ij->i", d, d))
-        level = np.ceil(np.log2(np.maximum(half / self.cell0, 1.0))).astype(int)
-        level = np.minimum(level, len(self.columns) - 1)
-        cols, rows = self.columns[level], self.rows[level]
-        cell = (a2 + 0.5 * d - self.origin) / (self.cell0 * np.exp2(level))[:, None]
-        ix = np.clip(cell[:, 0].astype(int), 0, cols - 1)
-        iy = np.clip(cell[:, 1].astype(int), 0, rows - 1)
-        g = self.bases[level] + iy * cols + ix
-        first, counts = self.starts[g], self.starts[g + 1] - self.starts[g]
-        seg = np.repeat(np.arange(len(a2)), counts)
-        offsets = np.cumsum(counts) - counts
-        disc = self.obstacles[self.members[first[seg] + np.arange(len(seg)) - offsets[seg]]]
-        ax, ay, dx, dy = a2[seg, 0], a2[seg, 1], d[seg, 0], d[seg, 1]
-        len2 = dx * dx + dy * dy
-        inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0.0)
-        wx, wy = disc[:, 0] - ax, disc[:, 1] - ay
-        t = np.clip((wx * dx + wy * dy) * inv, 0.0, 1.0)
-        wx -= t * dx
-        wy -= t * dy
-        rim = np.sqrt(wx * wx + wy * wy) - disc[:, 2]
-        depth = np.bincount(seg, weights=np.maximum(0.0, -rim) / disc[:, 2],
-                            minlength=len(a2))
-        nearest = np.full(len(a2), self.reach)
-        if self.reach > 0 and len(seg):
-            busy = counts > 0
-            nearest[busy] = np.minimum(np.minimum.reduceat(rim, offsets[busy]), self.reach)
-        return SegmentStats(depth.reshape(shape), nearest.reshape(shape))
+        return SegmentStats(*segment_stats(a, b, self))
+
+
+@dataclass(frozen=True)
+class AllObstacles:
+    """Every segment against every obstacle: a grid of one cell that lists them all."""
+
+    obstacles: np.ndarray
+    reach: float = 0.0
+
+    @property
+    def count(self) -> int:
+        return len(self.obstacles)
+
+    @cached_property
+    def grid(self) -> GridIndex:
+        obstacles = _discs(self.obstacles)
+        one = np.ones(1, dtype=np.int64)
+        return GridIndex(obstacles, 1.0, np.zeros(2), one, one, np.zeros(1, dtype=np.int64),
+                         np.array([0, len(obstacles)], dtype=np.int64),
+                         np.arange(len(obstacles), dtype=np.int64), float(self.reach))
+
+    def stats(self, a: np.ndarray, b: np.ndarray) -> SegmentStats:
+        return self.grid.stats(a, b)
+
+
+def _discs(obstacles: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
 
 
 def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float],
@@ -148,8 +119,11 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
     starts = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=base))])
     columns, rows = (np.array(v) for v in zip(*shapes, strict=True))
     bases = np.concatenate([[0], np.cumsum(columns * rows)[:-1]])
-    return GridIndex(obstacles, cell0, np.array([x_min, y_min]), columns, rows, bases,
-                     starts, owner[order], reach)
+    ints = {"dtype": np.int64}
+    return GridIndex(_discs(obstacles), float(cell0), np.array([x_min, y_min], dtype=float),
+                     np.array(columns, **ints), np.array(rows, **ints), np.array(bases, **ints),
+                     np.array(starts, **ints), np.ascontiguousarray(owner[order], **ints),
+                     float(reach))
 
 
 def _registrations(lo_x, hi_x, lo_y, hi_y, cols) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,241 @@
+"""Compiled kernels: a population's fitness, one path's exact metrics, per-segment obstacle stats.
+
+Each kernel walks a path once, segment by segment, against only the discs that the
+obstacle grid (planner.spatial) lists for that segment, and keeps its sums in registers.
+numba compiles them once per process (``warm_up``, called by planner.runtime) and caches
+the machine code on disk; the Python wrappers below fix every argument's dtype and layout,
+so a request never meets a signature that was not compiled beforehand.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# An infeasible path costs more than any feasible one (feasibility first): lengths are in
+# map units normalised to a longest side of 1, so no sensible path is this long.
+INFEASIBLE_OFFSET = 1.0e3
+
+
+def _compiled(fn):
+    """numba-compile ``fn`` with an on-disk cache, or without one where no cache directory
+    is writable (a read-only install with a read-only home): the process then compiles
+    once at start-up instead of loading."""
+    try:
+        return njit(cache=True, nogil=True)(fn)
+    except RuntimeError:
+        return njit(nogil=True)(fn)
+
+
+# A disc is scored exactly only if its centre may lie within r (+ the nearest rim so far)
+# of the segment; the squared test in front skips the square root for all others and is
+# loosened by this factor so that rounding can never skip a disc that counts.
+_SKIP_SLACK = 1.0 + 1e-9
+
+
+@_compiled
+def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
+    """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
+    finest level whose cell size is at least the segment's half-length, the cell holding
+    its midpoint (clipped to the grid)."""
+    top = len(columns) - 1
+    if top == 0 and columns[0] == 1 and rows[0] == 1:
+        return 0
+    half = 0.5 * math.sqrt(len2)
+    level, size = 0, cell0
+    while level < top and half > size:
+        level += 1
+        size *= 2.0
+    cols, nrows = columns[level], rows[level]
+    fx = (ax + 0.5 * dx - ox) / size
+    fy = (ay + 0.5 * dy - oy) / size
+    ix = int(min(max(fx, 0.0), cols - 1.0)) if fx == fx else 0
+    iy = int(min(max(fy, 0.0), nrows - 1.0)) if fy == fy else 0
+    return bases[level] + iy * cols + ix
+
+
+@_compiled
+def _segment_near(ax, ay, dx, dy, len2, obstacles, members, first, last, reach):
+    """Summed depth max(0, 1 - d/r) and smallest rim distance (at most ``reach``, 0 when
+    ``reach`` is 0) of the segment a -> a + d (len2 = |d|^2) against the discs
+    ``members[first:last]``."""
+    inv = 1.0 / len2 if len2 > 0.0 else 0.0
+    depth, nearest = 0.0, reach
+    for k in range(first, last):
+        j = members[k]
+        r = obstacles[j, 2]
+        wx, wy = obstacles[j, 0] - ax, obstacles[j, 1] - ay
+        t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+        wx -= t * dx
+        wy -= t * dy
+        dist2 = wx * wx + wy * wy
+        lim = r + nearest if nearest > 0.0 else r
+        if dist2 > lim * lim * _SKIP_SLACK:
+            continue
+        rim = math.sqrt(dist2) - r
+        if rim < 0.0:
+            depth += -rim / r
+        if rim < nearest and reach > 0.0:
+            nearest = rim
+    return depth, nearest
+
+
+@_compiled
+def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+             x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
+             safety_weight, safety_margin, out):
+    n, s = paths.shape[0], paths.shape[1]
+    segments = s - 1
+    cells = max(1, obstacles.shape[0]) * segments
+    ox, oy = origin[0], origin[1]
+    smooth = smoothness_weight != 0.0
+    safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
+    for i in range(n):
+        length = depth = outside = bend = close = 0.0
+        px, py = paths[i, 0, 0], paths[i, 0, 1]
+        outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
+                    + max(0.0, y_min - py) + max(0.0, py - y_max))
+        qx = qy = prev = 0.0
+        for k in range(segments):
+            bx, by = paths[i, k + 1, 0], paths[i, k + 1, 1]
+            ex, ey = bx - px, by - py
+            len2 = ex * ex + ey * ey
+            ds = math.sqrt(len2)
+            length += ds  # Eq. (18)
+            outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                        + max(0.0, y_min - by) + max(0.0, by - y_max))
+            cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
+            d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members, starts[cell],
+                                   starts[cell + 1], reach)
+            depth += d
+            if safety:
+                close += min(max(1.0 - rim / safety_margin, 0.0), 1.0)
+            if smooth and k > 0:
+                bend += _menger(qx, qy, px, py, bx, by) ** 2 * 0.5 * (prev + ds)
+            qx, qy, px, py, prev = px, py, bx, by, ds
+        violation = depth / cells + outside / s
+        infeasible = violation > 0.0
+        if flat:
+            cost = INFEASIBLE_OFFSET if infeasible else length
+        else:
+            cost = length * (1.0 + penalty_weight * violation)
+            if infeasible:
+                cost += INFEASIBLE_OFFSET
+        if smooth:
+            cost += smoothness_weight * bend
+        if safety:
+            cost += safety_weight * length * (close / segments)
+        out[i] = cost
+
+
+@_compiled
+def _menger(ax, ay, bx, by, cx, cy):
+    """Menger curvature 4*area/(|ab||bc||ca|) of the triple a, b, c (0 when two coincide)."""
+    abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
+    norms = (math.sqrt(abx * abx + aby * aby) * math.sqrt(bcx * bcx + bcy * bcy)
+             * math.sqrt(cax * cax + cay * cay))
+    if norms > 0.0:
+        return 2.0 * abs(abx * bcy - aby * bcx) / norms
+    return 0.0
+
+
+@_compiled
+def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts, members,
+                   reach, depth, rim):
+    for k in range(a.shape[0]):
+        dx, dy = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
+        len2 = dx * dx + dy * dy
+        cell = _cell(a[k, 0], a[k, 1], dx, dy, len2, cell0, origin[0], origin[1], columns,
+                     rows, bases)
+        depth[k], rim[k] = _segment_near(a[k, 0], a[k, 1], dx, dy, len2, obstacles, members,
+                                         starts[cell], starts[cell + 1], reach)
+
+
+@_compiled
+def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
+    """(length, smallest rim distance over every segment and disc, summed distance outside
+    the bounds, largest curvature, bending energy) of one polyline."""
+    s = path.shape[0]
+    length = outside = max_kappa = bend = 0.0
+    nearest = math.inf
+    qx = qy = prev = 0.0
+    px, py = path[0, 0], path[0, 1]
+    outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
+                + max(0.0, y_min - py) + max(0.0, py - y_max))
+    for k in range(s - 1):
+        bx, by = path[k + 1, 0], path[k + 1, 1]
+        dx, dy = bx - px, by - py
+        len2 = dx * dx + dy * dy
+        ds = math.sqrt(len2)
+        length += ds
+        outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                    + max(0.0, y_min - by) + max(0.0, by - y_max))
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        for j in range(obstacles.shape[0]):
+            wx, wy = obstacles[j, 0] - px, obstacles[j, 1] - py
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            rim = math.sqrt(wx * wx + wy * wy) - obstacles[j, 2]
+            if rim < nearest:
+                nearest = rim
+        if k > 0:
+            kappa = _menger(qx, qy, px, py, bx, by)
+            max_kappa = max(max_kappa, kappa)
+            bend += kappa * kappa * 0.5 * (prev + ds)
+        qx, qy, px, py, prev = px, py, bx, by, ds
+    return length, nearest, outside, max_kappa, bend
+
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _grid_args(grid) -> tuple:
+    return (grid.obstacles, float(grid.cell0), grid.origin, grid.columns, grid.rows,
+            grid.bases, grid.starts, grid.members, float(grid.reach))
+
+
+def fitness(paths: np.ndarray, grid, bounds: tuple[float, float, float, float], flat: bool,
+            penalty_weight: float, smoothness_weight: float, safety_weight: float,
+            safety_margin: float) -> np.ndarray:
+    """Cost of each path of ``paths`` (n, S, 2) against a planner.spatial.GridIndex, (n,)."""
+    paths = _points(paths)
+    out = np.empty(paths.shape[0])
+    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+    _fitness(paths, *_grid_args(grid), x_min, x_max, y_min, y_max, bool(flat),
+             float(penalty_weight), float(smoothness_weight), float(safety_weight),
+             float(safety_margin), out)
+    return out
+
+
+def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _segment_near)."""
+    shape = np.shape(a)[:-1]
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    depth, rim = np.empty(len(a2)), np.empty(len(a2))
+    _segment_stats(a2, b2, *_grid_args(grid), depth, rim)
+    return depth.reshape(shape), rim.reshape(shape)
+
+
+def path_metrics(path: np.ndarray, obstacles: np.ndarray,
+                 bounds: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """(length, min rim distance, summed outside distance, max curvature, bending energy)
+    of one polyline (S, 2) against every disc of ``obstacles`` (m, 3); memory O(1)."""
+    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+    return _path_metrics(_points(path), _points(obstacles).reshape(-1, 3),
+                         x_min, x_max, y_min, y_max)
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel for the argument types the wrappers
+    pass, so that no request pays for compilation."""
+    from planner.spatial import AllObstacles
+
+    grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
+    paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
+    fitness(paths, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)
+    segment_stats(paths[0, :-1], paths[0, 1:], grid)
+    path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))

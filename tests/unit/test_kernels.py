@@ -1,0 +1,135 @@
+"""The compiled kernels give what the numpy code they replaced gave (tests/fitness_oracle.py)."""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner import kernels, plan
+from planner.maps import Map
+from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
+from planner.plan import PlanSettings, build_problem
+from planner.runtime import prepare_process
+from planner.spatial import AllObstacles, GridIndex, build_index
+from tests import fitness_oracle as oracle
+
+BOUNDS = (0.0, 1.0, 0.0, 0.7)
+
+
+def random_discs(rng: np.random.Generator, count: int) -> np.ndarray:
+    return np.column_stack([rng.uniform(-0.05, 1.05, (count, 2)),
+                            rng.uniform(0.002, 0.04, count) * rng.choice([1, 4], count)])
+
+
+def random_paths(rng: np.random.Generator, n: int, samples: int) -> np.ndarray:
+    """Wiggly polylines from near (0, 0.35) to near (1, 0.35), some leaving the bounds, with
+    a repeated vertex now and then (a degenerate segment)."""
+    t = np.linspace(0.0, 1.0, samples)
+    wiggle = rng.normal(0, 0.15, (n, 1)) * np.sin(np.pi * t * rng.integers(1, 4, (n, 1)))
+    paths = np.stack([np.broadcast_to(t, (n, samples)), 0.35 + wiggle], axis=-1)
+    paths += rng.normal(0, 0.002, paths.shape)
+    paths[:, samples // 2] = paths[:, samples // 2 - 1]
+    return paths
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.sampled_from([0, 1, 7, 47, 48, 300]),
+       grid=st.booleans(), flat=st.booleans(),
+       penalty_weight=st.sampled_from([0.0, 1.0, 100.0]),
+       smoothness_weight=st.sampled_from([0.0, 0.01, 3.0]),
+       safety_weight=st.sampled_from([0.0, 0.5]), safety_margin=st.sampled_from([0.0, 0.03]))
+def test_fitness_matches_oracle(seed, count, grid, flat, penalty_weight, smoothness_weight,
+                                safety_weight, safety_margin):
+    rng = np.random.default_rng(seed)
+    obstacles = random_discs(rng, count)
+    index = (build_index(obstacles, BOUNDS, 0.005, safety_margin) if grid
+             else AllObstacles(obstacles, safety_margin))
+    m = Map.from_dict({"bounds": dict(zip(("x_min", "x_max", "y_min", "y_max"), BOUNDS,
+                                          strict=True)),
+                       "start": [0.0, 0.35], "goal": [1.0, 0.35], "obstacles": []})
+    encoding = build_problem(m, PlanSettings(search="1d", nodes=3), "1d", 3).encoding
+    cost = PathCost(encoding, index, BOUNDS, "flat" if flat else "graded", penalty_weight,
+                    smoothness_weight, safety_weight, safety_margin)
+    paths = random_paths(rng, 40, int(rng.integers(3, 90)))
+    got, want = cost.of_paths(paths), oracle.path_cost(cost, paths)
+    assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+    assert ((got >= INFEASIBLE_OFFSET) == (want >= INFEASIBLE_OFFSET)).all()
+    X = encoding.lower + rng.random((30, 3)) * (encoding.upper - encoding.lower)
+    assert cost(X) == pytest.approx(oracle.path_cost(cost, encoding.decode(X)), rel=1e-9,
+                                    abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_fitness_sees_both_verdicts_and_every_term(seed):
+    """On these maps the population holds feasible and infeasible paths, and each term moves
+    the cost, so the comparison with the oracle above compares something."""
+    rng = np.random.default_rng(seed)
+    obstacles = random_discs(rng, 60)
+    obstacles[:, 2] *= 0.3
+    ends = np.array([[0.0, 0.35], [1.0, 0.35]])
+    obstacles = obstacles[np.hypot(*(obstacles[:, None, :2] - ends).T).min(axis=0) > 0.1]
+    index = build_index(obstacles, BOUNDS, 0.005, 0.03)
+    assert isinstance(index, GridIndex) and len(index.columns) > 1
+
+    paths = random_paths(rng, 200, 60)
+    plain = PathCost(None, index, BOUNDS).of_paths(paths)
+    assert (plain < INFEASIBLE_OFFSET).any() and (plain >= INFEASIBLE_OFFSET).any()
+    for change in ({"smoothness_weight": 1.0}, {"safety_weight": 1.0, "safety_margin": 0.03},
+                   {"penalty": "flat"}):
+        other = PathCost(None, index, BOUNDS, **change)
+        got = other.of_paths(paths)
+        assert not np.array_equal(got, plain)
+        assert got == pytest.approx(oracle.path_cost(other, paths), rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("count", [0, 5, 200])
+def test_path_metrics_matches_oracle(seed, count):
+    rng = np.random.default_rng(seed)
+    obstacles = random_discs(rng, count) * 50
+    path = random_paths(rng, 1, int(rng.integers(2, 300)))[0] * 50
+    bounds = tuple(50 * b for b in BOUNDS)
+    got = path_metrics(path, obstacles, bounds)
+    want = oracle.path_metrics(path, obstacles, bounds)
+    assert got.keys() == want.keys()
+    assert got["feasible"] == want["feasible"]
+    assert (got["min_clearance"] is None) == (want["min_clearance"] is None) == (count == 0)
+    keys = ("length", "max_curvature", "bending_energy") + (("min_clearance",) if count else ())
+    for key in keys:
+        assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
+
+
+def test_path_metrics_is_bounded_in_memory():
+    """10,000 discs against a 5,000-point path: the numpy version held every (disc, point)
+    pair at once (400 MB here); the kernel allocates nothing of that size."""
+    rng = np.random.default_rng(0)
+    obstacles = random_discs(rng, 10_000)
+    path = random_paths(rng, 1, 5_000)[0]
+    path_metrics(path[:10], obstacles, BOUNDS)
+    tracemalloc.start()
+    metrics = path_metrics(path, obstacles, BOUNDS)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 1 << 20
+    assert metrics["min_clearance"] < 0.0 and not metrics["feasible"]
+
+
+def test_no_compilation_after_prepare_process(case1_map):
+    """prepare_process compiles every signature a plan uses: plans of every kind add none."""
+    prepare_process()
+    # The kernels the wrappers call; the helpers they call are compiled into them.
+    dispatchers = [kernels._fitness, kernels._segment_stats, kernels._path_metrics]
+    before = {d: list(d.signatures) for d in dispatchers}
+    assert all(before.values())
+    crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
+                                          "r": 0.2} for k in range(60)])
+    for m, s in ((case1_map, {"penalty": "flat", "search": "2d"}),
+                 (case1_map, {"smoothness_weight": 1.0, "safety_weight": 1.0,
+                              "safety_margin": 2.0}),
+                 (crowded, {"safety_weight": 0.5, "safety_margin": 1})):
+        plan(m, {"population": 10, "iterations": 3, "seed": 1, **s})
+    assert {d: list(d.signatures) for d in dispatchers} == before
