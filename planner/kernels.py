@@ -33,6 +33,8 @@ def _compiled(fn):
 # of the segment; the squared test in front skips the square root for all others and is
 # loosened by this factor so that rounding can never skip a disc that counts.
 _SKIP_SLACK = 1.0 + 1e-9
+# Segments per run that share one bounding-box pass over the discs (one-cell index only).
+_RUN = 8
 
 
 @_compiled
@@ -92,29 +94,41 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
     ox, oy = origin[0], origin[1]
     smooth = smoothness_weight != 0.0
     safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
+    # With one cell (few discs) a run of segments first keeps only the discs that come
+    # within r + reach of the run's bounding box; with a grid the segment's cell has done so.
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    near = np.empty(obstacles.shape[0] if single else 0, dtype=np.int64)
     for i in range(n):
         length = depth = outside = bend = close = 0.0
         px, py = paths[i, 0, 0], paths[i, 0, 1]
         outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
                     + max(0.0, y_min - py) + max(0.0, py - y_max))
         qx = qy = prev = 0.0
-        for k in range(segments):
-            bx, by = paths[i, k + 1, 0], paths[i, k + 1, 1]
-            ex, ey = bx - px, by - py
-            len2 = ex * ex + ey * ey
-            ds = math.sqrt(len2)
-            length += ds  # Eq. (18)
-            outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
-                        + max(0.0, y_min - by) + max(0.0, by - y_max))
-            cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
-            d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members, starts[cell],
-                                   starts[cell + 1], reach)
-            depth += d
-            if safety:
-                close += min(max(1.0 - rim / safety_margin, 0.0), 1.0)
-            if smooth and k > 0:
-                bend += _menger(qx, qy, px, py, bx, by) ** 2 * 0.5 * (prev + ds)
-            qx, qy, px, py, prev = px, py, bx, by, ds
+        for c0 in range(0, segments, _RUN):
+            c1 = min(c0 + _RUN, segments)
+            if single:
+                kept = _near_box(paths[i], c0, c1, obstacles, reach, near)
+            for k in range(c0, c1):
+                bx, by = paths[i, k + 1, 0], paths[i, k + 1, 1]
+                ex, ey = bx - px, by - py
+                len2 = ex * ex + ey * ey
+                ds = math.sqrt(len2)
+                length += ds  # Eq. (18)
+                outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                            + max(0.0, y_min - by) + max(0.0, by - y_max))
+                if single:
+                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, near, 0, kept,
+                                           reach)
+                else:
+                    cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
+                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members,
+                                           starts[cell], starts[cell + 1], reach)
+                depth += d
+                if safety:
+                    close += min(max(1.0 - rim / safety_margin, 0.0), 1.0)
+                if smooth and k > 0:
+                    bend += _menger(qx, qy, px, py, bx, by) ** 2 * 0.5 * (prev + ds)
+                qx, qy, px, py, prev = px, py, bx, by, ds
         violation = depth / cells + outside / s
         infeasible = violation > 0.0
         if flat:
@@ -128,6 +142,27 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
         if safety:
             cost += safety_weight * length * (close / segments)
         out[i] = cost
+
+
+@_compiled
+def _near_box(path, c0, c1, obstacles, reach, near):
+    """Write into ``near`` the discs that come within r + reach of the bounding box of the
+    vertices c0..c1 of ``path``; returns how many."""
+    lo_x = hi_x = path[c0, 0]
+    lo_y = hi_y = path[c0, 1]
+    for k in range(c0 + 1, c1 + 1):
+        lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
+        lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
+    kept = 0
+    for j in range(obstacles.shape[0]):
+        cx, cy = obstacles[j, 0], obstacles[j, 1]
+        gx = max(lo_x - cx, 0.0, cx - hi_x)
+        gy = max(lo_y - cy, 0.0, cy - hi_y)
+        lim = obstacles[j, 2] + reach
+        if not gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+            near[kept] = j
+            kept += 1
+    return kept
 
 
 @_compiled
