@@ -35,6 +35,8 @@ def _compiled(fn):
 _SKIP_SLACK = 1.0 + 1e-9
 # Segments per run that share one bounding-box pass over the discs (one-cell index only).
 _RUN = 8
+# numpy's pairwise summation adds blocks of up to this many items with eight lanes.
+_BLOCK = 128
 
 
 @_compiled
@@ -98,12 +100,14 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
     # within r + reach of the run's bounding box; with a grid the segment's cell has done so.
     single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     near = np.empty(obstacles.shape[0] if single else 0, dtype=np.int64)
+    # Per-vertex and per-segment terms of one path, summed pairwise like numpy's sum.
+    terms = np.zeros((5, s))
+    ds_, depth_, close_, bend_, out_ = terms[0], terms[1], terms[2], terms[3], terms[4]
     for i in range(n):
-        length = depth = outside = bend = close = 0.0
         px, py = paths[i, 0, 0], paths[i, 0, 1]
-        outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
-                    + max(0.0, y_min - py) + max(0.0, py - y_max))
-        qx = qy = prev = 0.0
+        out_[0] = (max(0.0, x_min - px) + max(0.0, px - x_max)
+                   + max(0.0, y_min - py) + max(0.0, py - y_max))
+        qx = qy = 0.0
         for c0 in range(0, segments, _RUN):
             c1 = min(c0 + _RUN, segments)
             if single:
@@ -113,9 +117,9 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
                 ex, ey = bx - px, by - py
                 len2 = ex * ex + ey * ey
                 ds = math.sqrt(len2)
-                length += ds  # Eq. (18)
-                outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
-                            + max(0.0, y_min - by) + max(0.0, by - y_max))
+                ds_[k] = ds
+                out_[k + 1] = (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                               + max(0.0, y_min - by) + max(0.0, by - y_max))
                 if single:
                     d, rim = _segment_near(px, py, ex, ey, len2, obstacles, near, 0, kept,
                                            reach)
@@ -123,12 +127,16 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
                     cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
                     d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members,
                                            starts[cell], starts[cell + 1], reach)
-                depth += d
+                depth_[k] = d
                 if safety:
-                    close += min(max(1.0 - rim / safety_margin, 0.0), 1.0)
+                    close_[k] = min(max(1.0 - rim / safety_margin, 0.0), 1.0)
                 if smooth and k > 0:
-                    bend += _menger(qx, qy, px, py, bx, by) ** 2 * 0.5 * (prev + ds)
-                qx, qy, px, py, prev = px, py, bx, by, ds
+                    kappa = _menger(qx, qy, px, py, bx, by)
+                    bend_[k - 1] = kappa * kappa * 0.5 * (ds + ds_[k - 1])
+                qx, qy, px, py = px, py, bx, by
+        length = _sum(ds_, 0, segments)  # Eq. (18)
+        depth = _sum(depth_, 0, segments)
+        outside = _sum(out_, 0, s)
         violation = depth / cells + outside / s
         infeasible = violation > 0.0
         if flat:
@@ -138,10 +146,74 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
             if infeasible:
                 cost += INFEASIBLE_OFFSET
         if smooth:
-            cost += smoothness_weight * bend
+            cost += smoothness_weight * _sum(bend_, 0, segments - 1)
         if safety:
-            cost += safety_weight * length * (close / segments)
+            cost += safety_weight * length * (_sum(close_, 0, segments) / segments)
         out[i] = cost
+
+
+@_compiled
+def _block(a, lo, n):
+    """a[lo:lo + n].sum() for n <= 128 as numpy adds it: eight lanes, then the rest."""
+    if n < 8:
+        res = 0.0
+        for k in range(lo, lo + n):
+            res += a[k]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    k, stop = lo + 8, lo + n - n % 8
+    while k < stop:
+        r0 += a[k]
+        r1 += a[k + 1]
+        r2 += a[k + 2]
+        r3 += a[k + 3]
+        r4 += a[k + 4]
+        r5 += a[k + 5]
+        r6 += a[k + 6]
+        r7 += a[k + 7]
+        k += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for j in range(k, lo + n):
+        res += a[j]
+    return res
+
+
+@_compiled
+def _sum(a, lo, n):
+    """a[lo:lo + n].sum() to the last bit as numpy adds (pairwise: halves cut at multiples
+    of 8 down to blocks of at most 128), so that the fitness, and with it every comparison
+    the optimiser makes, is the one the numpy implementation gave: same seed, same path.
+    numba cannot call a recursive function from another kernel, so the halving runs on an
+    explicit stack."""
+    if n <= _BLOCK:
+        return _block(a, lo, n)
+    frame_lo = np.empty(64, dtype=np.int64)
+    frame_n = np.empty(64, dtype=np.int64)
+    split = np.zeros(64, dtype=np.bool_)
+    values = np.empty(64)
+    top, count = 0, 0
+    frame_lo[0], frame_n[0] = lo, n
+    while top >= 0:
+        first, size = frame_lo[top], frame_n[top]
+        if size <= _BLOCK:
+            values[count] = _block(a, first, size)
+            count += 1
+            top -= 1
+        elif split[top]:
+            values[count - 2] += values[count - 1]  # left half + right half
+            count -= 1
+            split[top] = False
+            top -= 1
+        else:
+            split[top] = True
+            half = size // 2
+            half -= half % 8
+            frame_lo[top + 1], frame_n[top + 1] = first + half, size - half
+            frame_lo[top + 2], frame_n[top + 2] = first, half
+            split[top + 1] = split[top + 2] = False
+            top += 2
+    return values[0]
 
 
 @_compiled
@@ -193,35 +265,60 @@ def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
     """(length, smallest rim distance over every segment and disc, summed distance outside
     the bounds, largest curvature, bending energy) of one polyline."""
     s = path.shape[0]
-    length = outside = max_kappa = bend = 0.0
+    outside = max_kappa = 0.0
     nearest = math.inf
-    qx = qy = prev = 0.0
+    ds_ = np.zeros(max(s - 1, 0))
+    bend_ = np.zeros(max(s - 2, 0))
+    qx = qy = 0.0
     px, py = path[0, 0], path[0, 1]
     outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
                 + max(0.0, y_min - py) + max(0.0, py - y_max))
     for k in range(s - 1):
         bx, by = path[k + 1, 0], path[k + 1, 1]
         dx, dy = bx - px, by - py
-        len2 = dx * dx + dy * dy
-        ds = math.sqrt(len2)
-        length += ds
+        ds_[k] = math.sqrt(dx * dx + dy * dy)
         outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
                     + max(0.0, y_min - by) + max(0.0, by - y_max))
-        inv = 1.0 / len2 if len2 > 0.0 else 0.0
-        for j in range(obstacles.shape[0]):
-            wx, wy = obstacles[j, 0] - px, obstacles[j, 1] - py
-            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-            wx -= t * dx
-            wy -= t * dy
-            rim = math.sqrt(wx * wx + wy * wy) - obstacles[j, 2]
-            if rim < nearest:
-                nearest = rim
         if k > 0:
             kappa = _menger(qx, qy, px, py, bx, by)
             max_kappa = max(max_kappa, kappa)
-            bend += kappa * kappa * 0.5 * (prev + ds)
-        qx, qy, px, py, prev = px, py, bx, by, ds
-    return length, nearest, outside, max_kappa, bend
+            bend_[k - 1] = kappa * kappa * 0.5 * (ds_[k] + ds_[k - 1])
+        qx, qy, px, py = px, py, bx, by
+    for c0 in range(0, s - 1, _RUN):
+        c1 = min(c0 + _RUN, s - 1)
+        nearest = _nearest_rim(path, c0, c1, obstacles, nearest)
+    return (_sum(ds_, 0, len(ds_)), nearest, outside, max_kappa, _sum(bend_, 0, len(bend_)))
+
+
+@_compiled
+def _nearest_rim(path, c0, c1, obstacles, nearest):
+    """min(nearest, every rim distance of the segments c0..c1 of ``path``): a disc whose
+    centre is farther from the segments' bounding box than r + nearest cannot lower it."""
+    lo_x = hi_x = path[c0, 0]
+    lo_y = hi_y = path[c0, 1]
+    for k in range(c0 + 1, c1 + 1):
+        lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
+        lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
+    for j in range(obstacles.shape[0]):
+        cx, cy, r = obstacles[j, 0], obstacles[j, 1], obstacles[j, 2]
+        lim = r + nearest
+        gx = max(lo_x - cx, 0.0, cx - hi_x)
+        gy = max(lo_y - cy, 0.0, cy - hi_y)
+        if lim < 0.0 or gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+            continue
+        for k in range(c0, c1):
+            ax, ay = path[k, 0], path[k, 1]
+            dx, dy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
+            len2 = dx * dx + dy * dy
+            inv = 1.0 / len2 if len2 > 0.0 else 0.0
+            wx, wy = cx - ax, cy - ay
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            rim = math.sqrt(wx * wx + wy * wy) - r
+            if rim < nearest:
+                nearest = rim
+    return nearest
 
 
 def _points(a: np.ndarray) -> np.ndarray:

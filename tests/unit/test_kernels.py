@@ -86,6 +86,28 @@ def test_fitness_sees_both_verdicts_and_every_term(seed):
         assert got == pytest.approx(oracle.path_cost(other, paths), rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(10))
+def test_kernels_add_in_numpys_order(seed):
+    """Not only within 1e-9: the kernels sum pairwise as numpy does, so they give the numpy
+    code's numbers to the last bit, and a seed gives the path it gave before."""
+    rng = np.random.default_rng(seed)
+    obstacles = random_discs(rng, int(rng.choice([5, 100])))
+    index = build_index(obstacles, BOUNDS, 0.005, 0.03)
+    for change in ({}, {"smoothness_weight": 0.7, "safety_weight": 0.4, "safety_margin": 0.03}):
+        cost = PathCost(None, index, BOUNDS, **change)
+        paths = random_paths(rng, 20, int(rng.choice([9, 81, 129, 700])))
+        assert np.array_equal(cost.of_paths(paths), oracle.path_cost(cost, paths))
+        assert path_metrics(paths[0], obstacles, BOUNDS) == oracle.path_metrics(
+            paths[0], obstacles, BOUNDS)
+
+
+def test_pairwise_sum_is_numpys():
+    rng = np.random.default_rng(0)
+    for n in [*range(0, 300), 1000, 4097, 10_201]:
+        a = rng.normal(size=n + 3) * 10 ** rng.uniform(-5, 5, n + 3)
+        assert kernels._sum(a, 2, n) == a[2:2 + n].sum()
+
+
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("count", [0, 5, 200])
 def test_path_metrics_matches_oracle(seed, count):
@@ -104,11 +126,12 @@ def test_path_metrics_matches_oracle(seed, count):
 
 
 def test_path_metrics_is_bounded_in_memory():
-    """10,000 discs against a 5,000-point path: the numpy version held every (disc, point)
-    pair at once (400 MB here); the kernel allocates nothing of that size."""
+    """10,000 discs against a 10,201-point path (50 nodes x 200 samples): the numpy version
+    held every (disc, segment) pair at once (800 MB per array here); the kernel keeps two
+    per-segment arrays."""
     rng = np.random.default_rng(0)
     obstacles = random_discs(rng, 10_000)
-    path = random_paths(rng, 1, 5_000)[0]
+    path = random_paths(rng, 1, 10_201)[0]
     path_metrics(path[:10], obstacles, BOUNDS)
     tracemalloc.start()
     metrics = path_metrics(path, obstacles, BOUNDS)

@@ -1,0 +1,104 @@
+"""Plan time before and after a change, interleaved in one run, on the hard-map suite.
+
+Two worker processes plan the same (map, seed) pairs in turn: one imports the planner from
+``--before`` (a checkout of the older code, e.g. ``git archive <commit> planner | tar -x``),
+the other from this tree. Each reports the wall and CPU time of its own ``plan`` call; the
+CPU time is the steadier figure on a shared machine. Prints per map the median times, the
+speed-up, and whether the two returned the identical path and length.
+
+Run: python -m tests.bench.bench_before_after --before /tmp/before [--seeds N] [--settings JSON]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.hard_maps import SUITE
+
+WORKER = """
+import json, sys, time
+from planner import plan
+from planner.runtime import prepare_process
+prepare_process()
+print(json.dumps({"ready": True}), flush=True)
+for line in sys.stdin:
+    task = json.loads(line)
+    wall, cpu = time.perf_counter(), time.process_time()
+    r = plan(task["map"], task["settings"])
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    print(json.dumps({"wall": wall, "cpu": cpu, "length": r["length"],
+                      "feasible": r["feasible"], "path": r["path"]}), flush=True)
+"""
+
+
+class Worker:
+    """A planner process importing the package from ``tree``."""
+
+    def __init__(self, tree: Path) -> None:
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env, cwd="/")
+        assert json.loads(self.proc.stdout.readline())["ready"]
+
+    def plan(self, m: dict, settings: dict) -> dict:
+        self.proc.stdin.write(json.dumps({"map": m, "settings": settings}) + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=30)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--before", type=Path, required=True)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--settings", default="{}", help="plan settings as JSON")
+    args = parser.parse_args()
+    extra = json.loads(args.settings)
+    here = Path(__file__).resolve().parents[2]
+    before, after = Worker(args.before), Worker(here)
+    print(f"settings {extra or 'defaults'}, seeds 0..{args.seeds - 1}, interleaved\n")
+    print("| map | before median s (cpu) | after median s (cpu) | speed-up wall | speed-up cpu "
+          "| identical paths |")
+    print("|---|---|---|---|---|---|")
+    all_b, all_a = [], []
+    try:
+        for name, m, _ in SUITE:
+            runs = []
+            for seed in range(args.seeds):
+                settings = {**extra, "seed": seed}
+                # Alternate who goes first, so neither always meets a warmer machine.
+                if seed % 2:
+                    y = after.plan(m, settings)
+                    runs.append((before.plan(m, settings), y))
+                else:
+                    x = before.plan(m, settings)
+                    runs.append((x, after.plan(m, settings)))
+            b = [r[0] for r in runs]
+            a = [r[1] for r in runs]
+            same = sum(x["path"] == y["path"] and x["length"] == y["length"] for x, y in runs)
+            bw, bc = (statistics.median(r[k] for r in b) for k in ("wall", "cpu"))
+            aw, ac = (statistics.median(r[k] for r in a) for k in ("wall", "cpu"))
+            all_b += b
+            all_a += a
+            print(f"| {name} | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
+                  f"{bc / ac:.1f}x | {same}/{len(runs)} |")
+    finally:
+        before.close()
+        after.close()
+    bw, bc = (statistics.median(r[k] for r in all_b) for k in ("wall", "cpu"))
+    aw, ac = (statistics.median(r[k] for r in all_a) for k in ("wall", "cpu"))
+    print(f"| all plans (median) | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
+          f"{bc / ac:.1f}x | |")
+
+
+if __name__ == "__main__":
+    main()
