@@ -1,21 +1,26 @@
 """Peer comparison: the same path objective and budget through mealpy and through ours.
 
-mealpy (3.0.3) pins numpy <= 1.26.0, so run this from its own environment:
+mealpy (3.0.3) pins numpy <= 1.26.0, so run this from its own environment (numba works
+with that numpy too):
 
-    python3 -m venv /tmp/peer && /tmp/peer/bin/pip install -e . mealpy
+    python3 -m venv /tmp/peer && /tmp/peer/bin/pip install -e . mealpy httpx
     /tmp/peer/bin/python -m tests.bench.bench_peer [--iterations N] [--population N]
 
 Both minimise the identical fitness (planner.objectives.PathCost on the paper's case 1 map
-of planner/experiments/maps, 1-D search, 3 nodes): mealpy calls it one agent at a time, as
-its API requires; ours scores the whole population per call. Prints path length,
-feasibility (exact check) and time per plan, and the speed ratio, from one run each.
+of planner/experiments/maps, 1-D search, 3 nodes, no route seeding): mealpy calls it one
+agent at a time, as its API requires; ours scores the whole population per call. Prints
+path length, feasibility (exact check) and time per plan, and the speed ratio, from one
+run each. Then the same budget for GWO-WOA through a real service: ``POST /v1/plan`` on a
+uvicorn on loopback (median of ``--requests``), against mealpy's GWO_WOA in-process.
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
+import httpx
 import numpy as np
 
 from planner.experiments.paths import load_map
@@ -23,21 +28,26 @@ from planner.maps import Map
 from planner.objectives import path_metrics
 from planner.optimizers import make_algorithm, minimize
 from planner.plan import PlanSettings, build_problem
-from planner.runtime import tune_allocator
+from planner.runtime import prepare_process
+from tests.servers import start_server, stop_server
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--population", type=int, default=300)
     parser.add_argument("--iterations", type=int, default=300)
+    parser.add_argument("--service-population", type=int, default=50)
+    parser.add_argument("--service-iterations", type=int, default=200)
+    parser.add_argument("--requests", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    tune_allocator()
+    prepare_process()
     from mealpy import FloatVar
     from mealpy.swarm_based import GWO, PSO, WOA
 
-    m = Map.from_dict(load_map("case1"))
-    problem = build_problem(m, PlanSettings(nodes=3, search="1d"), "1d", 3)
+    world = load_map("case1")
+    m = Map.from_dict(world)
+    problem = build_problem(m, PlanSettings(nodes=3, search="1d", seeding="none"), "1d", 3)
     enc = problem.encoding
 
     def verdict(x: np.ndarray) -> tuple[float, bool]:
@@ -45,31 +55,63 @@ def main() -> None:
         metrics = path_metrics(path, m.inflated, m.bounds)
         return metrics["length"], metrics["feasible"]
 
-    peers = {"gwo-woa": GWO.GWO_WOA, "gwo": GWO.OriginalGWO, "woa": WOA.OriginalWOA,
-             "pso": PSO.OriginalPSO}
-    print(f"case 1, 1-D search, 3 nodes, {args.population} agents x {args.iterations} "
-          "iterations, one run each\n")
-    print("| algorithm | library | length | feasible | s/plan | evaluations/s | speed-up |")
-    print("|---|---|---|---|---|---|---|")
-    for name, peer in peers.items():
+    def mealpy_run(peer, population: int, iterations: int) -> tuple[np.ndarray, float]:
         spec = {"bounds": FloatVar(lb=enc.lower.tolist(), ub=enc.upper.tolist()),
                 "minmax": "min", "obj_func": lambda x: float(problem.cost(x[None])[0]),
                 "log_to": None}
-        model = peer(epoch=args.iterations, pop_size=args.population)
+        model = peer(epoch=iterations, pop_size=population)
         t0 = time.perf_counter()
         best = model.solve(spec, seed=args.seed)
-        t_peer = time.perf_counter() - t0
+        return np.asarray(best.solution), time.perf_counter() - t0
+
+    peers = {"gwo-woa": GWO.GWO_WOA, "gwo": GWO.OriginalGWO, "woa": WOA.OriginalWOA,
+             "pso": PSO.OriginalPSO}
+    print(f"case 1 (7 discs), 1-D search, 3 nodes, {args.population} agents x "
+          f"{args.iterations} iterations, one run each\n")
+    print("| algorithm | library | length | feasible | s/plan | evaluations/s | speed-up |")
+    print("|---|---|---|---|---|---|---|")
+    for name, peer in peers.items():
+        x_peer, t_peer = mealpy_run(peer, args.population, args.iterations)
         peer_evals = args.population * (args.iterations + 1)
         t0 = time.perf_counter()
         ours = minimize(problem.cost, enc.lower, enc.upper, make_algorithm(name),
                         args.population, args.iterations, np.random.default_rng(args.seed))
         t_ours = time.perf_counter() - t0
-        for label, x, t, evals in (("mealpy", best.solution, t_peer, peer_evals),
+        for label, x, t, evals in (("mealpy", x_peer, t_peer, peer_evals),
                                    ("this project", ours.x, t_ours, ours.evaluations)):
-            length, feasible = verdict(np.asarray(x))
+            length, feasible = verdict(x)
             speed = f"{t_peer / t_ours:.0f}x" if label == "this project" else ""
             print(f"| {name} | {label} | {length:.3f} | {feasible} | {t:.2f} | "
                   f"{evals / t:,.0f} | {speed} |")
+
+    pop, its = args.service_population, args.service_iterations
+    x_peer, t_peer = mealpy_run(GWO.GWO_WOA, pop, its)
+    body = {"map": world, "algorithm": "gwo-woa", "search": "1d",
+            "settings": {"nodes": 3, "seeding": "none", "population": pop, "iterations": its}}
+    server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning")
+    served, lengths = [], []
+    try:
+        with httpx.Client(base_url=server.url, timeout=120) as c:
+            for seed in range(args.requests + 1):
+                body["settings"]["seed"] = seed
+                t0 = time.perf_counter()
+                r = c.post("/v1/plan", json=body)
+                elapsed = time.perf_counter() - t0
+                r.raise_for_status()
+                if seed:  # the first request only warms the connection
+                    served.append(elapsed)
+                    lengths.append(r.json()["length"])
+    finally:
+        stop_server(server)
+    t_served = statistics.median(served)
+    length, feasible = verdict(x_peer)
+    print(f"\nGWO-WOA, {pop} agents x {its} iterations, case 1 (7 discs), 1-D, 3 nodes, "
+          "no seeding\n")
+    print("| run | length | s/plan | speed-up |")
+    print("|---|---|---|---|")
+    print(f"| mealpy GWO_WOA in-process | {length:.3f} (feasible {feasible}) | {t_peer:.3f} | |")
+    print(f"| POST /v1/plan, median of {len(served)} | {statistics.median(lengths):.3f} | "
+          f"{t_served:.3f} | {t_peer / t_served:.0f}x |")
 
 
 if __name__ == "__main__":
