@@ -2,9 +2,10 @@
 
 Prints the latency of a tiny plan through POST /v1/plan against the same planner.plan call
 in-process (median of many, and the ratio), and the throughput of many concurrent small
-jobs against the pool size.
+jobs against the pool size. Then the paper's setting (300 x 300, 1-D, 3 nodes, the 7-disc
+case-1 layout) in-process and as a job: POST /v1/jobs until its SSE ``result`` event.
 
-Run: python -m tests.bench.bench_service [--requests N] [--jobs N]
+Run: python -m tests.bench.bench_service [--requests N] [--jobs N] [--paper N]
 """
 
 from __future__ import annotations
@@ -16,14 +17,17 @@ import statistics
 import time
 
 import httpx
+from httpx_sse import connect_sse
 
 from planner import plan
-from planner.runtime import tune_allocator
+from planner.experiments.paths import load_map
+from planner.runtime import prepare_process
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.servers import start_server, stop_server
 
 TINY = {"population": 10, "iterations": 10, "seed": 1}
 SMALL = {"population": 50, "iterations": 200, "seed": 1}
+PAPER = {"nodes": 3, "seeding": "none", "population": 300, "iterations": 300}
 
 
 def latency(url: str, n: int) -> tuple[float, float]:
@@ -52,12 +56,34 @@ async def throughput(url: str, jobs: int) -> float:
     return jobs / elapsed
 
 
+def paper_job(url: str, n: int) -> tuple[float, float]:
+    """Median seconds of the paper's setting in-process and as a job (submit to result)."""
+    m = load_map("case1")
+    direct, served = [], []
+    for seed in range(n):
+        t0 = time.perf_counter()
+        plan(m, {**PAPER, "search": "1d", "seed": seed})
+        direct.append(time.perf_counter() - t0)
+    with httpx.Client(base_url=url, timeout=60) as c:
+        for seed in range(n):
+            t0 = time.perf_counter()
+            r = c.post("/v1/jobs", json={"map": m, "search": "1d",
+                                         "settings": {**PAPER, "seed": seed}})
+            r.raise_for_status()
+            with connect_sse(c, "GET", f"/v1/jobs/{r.json()['id']}/events") as source:
+                last = [sse.event for sse in source.iter_sse()][-1]
+            served.append(time.perf_counter() - t0)
+            assert last == "result", last
+    return statistics.median(direct), statistics.median(served)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--requests", type=int, default=200)
     parser.add_argument("--jobs", type=int, default=40)
+    parser.add_argument("--paper", type=int, default=5, help="paper-setting runs each way")
     args = parser.parse_args()
-    tune_allocator()
+    prepare_process()
     pools = sorted({1, os.cpu_count() or 1})
     print("| pool | tiny plan in-process ms | via POST /v1/plan ms | ratio | "
           "small plans/s (concurrent) |")
@@ -75,6 +101,13 @@ def main() -> None:
     one = time.perf_counter()
     plan(field_map(CASE1_OBSTACLES), SMALL)
     print(f"\none small plan in-process: {(time.perf_counter() - one) * 1e3:.1f} ms")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning")
+    try:
+        direct, served = paper_job(server.url, args.paper)
+    finally:
+        stop_server(server)
+    print(f"paper setting (300 x 300, 1-D, 3 nodes, 7 discs), median of {args.paper}: "
+          f"in-process {direct:.3f} s, as a job through HTTP {served:.3f} s")
 
 
 if __name__ == "__main__":
