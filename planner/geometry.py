@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner import kernels
+
 
 def frame_angle(start: np.ndarray, goal: np.ndarray) -> float:
     """Angle of the X' axis that runs from start to goal (Eq. 20, as corrected in NOTES.md)."""
@@ -29,21 +31,10 @@ def from_frame(points: np.ndarray, origin: np.ndarray, theta: float) -> np.ndarr
 def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Distance from each point c (shape (m, 2)) to each segment a->b (shape (..., 2)).
 
-    Returns shape (m, ...), points first: numpy's inner loops then run over the many
-    segments rather than the few obstacles, which is several times faster. Degenerate
-    segments (a == b) reduce to point distance.
+    Returns shape (m, ...), points first. Degenerate segments (a == b) reduce to point
+    distance. Computed by a compiled kernel with no temporaries (planner.kernels).
     """
-    ax, ay = np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1])
-    dx, dy = b[..., 0] - ax, b[..., 1] - ay
-    len2 = dx * dx + dy * dy
-    inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0.0)
-    shape = (len(c),) + (1,) * ax.ndim
-    wx = c[:, 0].reshape(shape) - ax
-    wy = c[:, 1].reshape(shape) - ay
-    t = np.clip((wx * dx + wy * dy) * inv, 0.0, 1.0)
-    wx -= t * dx
-    wy -= t * dy
-    return np.sqrt(wx * wx + wy * wy)
+    return kernels.segment_point_distance(a, b, c)
 
 
 def polyline_lengths(paths: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Compiled kernels: a population's fitness, one path's exact metrics, per-segment obstacle stats.
+"""Compiled kernels: a population's fitness, one path's exact metrics, segment-disc distances.
 
 Each kernel walks a path once, segment by segment, against only the discs that the
 obstacle grid (planner.spatial) lists for that segment, and keeps its sums in registers.
@@ -321,6 +321,21 @@ def _nearest_rim(path, c0, c1, obstacles, nearest):
     return nearest
 
 
+@_compiled
+def _segment_point_distance(a, b, c, out):
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        for j in range(c.shape[0]):
+            wx, wy = c[j, 0] - ax, c[j, 1] - ay
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            out[j, k] = math.sqrt(wx * wx + wy * wy)
+
+
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -361,6 +376,17 @@ def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                          x_min, x_max, y_min, y_max)
 
 
+def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from each point c (m, 2) to each segment a -> b (..., 2): shape (m, ...)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    shape = a.shape[:-1]
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    c2 = _points(c).reshape(-1, 2)
+    out = np.empty((len(c2), len(a2)))
+    _segment_point_distance(a2, b2, c2, out)
+    return out.reshape((len(c2), *shape))
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
     pass, so that no request pays for compilation."""
@@ -371,3 +397,4 @@ def warm_up() -> None:
     fitness(paths, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
+    segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])

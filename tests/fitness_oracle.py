@@ -9,9 +9,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.geometry import menger_curvature, polyline_lengths, segment_point_distance
+from planner.geometry import menger_curvature, polyline_lengths
 from planner.kernels import INFEASIBLE_OFFSET
 from planner.spatial import AllObstacles, GridIndex, SegmentStats
+
+
+def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from each point c (m, 2) to each segment a->b (..., 2), shape (m, ...)."""
+    ax, ay = np.ascontiguousarray(a[..., 0]), np.ascontiguousarray(a[..., 1])
+    dx, dy = b[..., 0] - ax, b[..., 1] - ay
+    len2 = dx * dx + dy * dy
+    inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0.0)
+    shape = (len(c),) + (1,) * ax.ndim
+    wx = c[:, 0].reshape(shape) - ax
+    wy = c[:, 1].reshape(shape) - ay
+    t = np.clip((wx * dx + wy * dy) * inv, 0.0, 1.0)
+    wx -= t * dx
+    wy -= t * dy
+    return np.sqrt(wx * wx + wy * wy)
 
 
 def bounds_violation(paths: np.ndarray, bounds: tuple[float, float, float, float]) -> np.ndarray:

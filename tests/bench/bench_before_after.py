@@ -6,7 +6,11 @@ the other from this tree. Each reports the wall and CPU time of its own ``plan``
 CPU time is the steadier figure on a shared machine. Prints per map the median times, the
 speed-up, and whether the two returned the identical path and length.
 
+With ``--scaling`` the maps are bench_quality's obstacle-count series instead (a 1 km site
+with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles).
+
 Run: python -m tests.bench.bench_before_after --before /tmp/before [--seeds N] [--settings JSON]
+     [--scaling]
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests.bench.bench_quality import clutter, site
 from tests.hard_maps import SUITE
 
 WORKER = """
@@ -61,7 +66,11 @@ def main() -> None:
     parser.add_argument("--before", type=Path, required=True)
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--settings", default="{}", help="plan settings as JSON")
+    parser.add_argument("--scaling", action="store_true")
     args = parser.parse_args()
+    maps = ([(f"{label} {n:,}", make(n)) for label, make in (("site", site), ("clutter", clutter))
+             for n in (10, 100, 1000, 10_000)] if args.scaling
+            else [(name, m) for name, m, _ in SUITE])
     extra = json.loads(args.settings)
     here = Path(__file__).resolve().parents[2]
     before, after = Worker(args.before), Worker(here)
@@ -71,7 +80,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     all_b, all_a = [], []
     try:
-        for name, m, _ in SUITE:
+        for name, m in maps:
             runs = []
             for seed in range(args.seeds):
                 settings = {**extra, "seed": seed}

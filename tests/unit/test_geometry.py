@@ -9,6 +9,7 @@ from planner.geometry import (
     segment_point_distance,
     to_frame,
 )
+from tests import fitness_oracle as oracle
 
 
 def test_rotation_round_trip_and_goal_on_x_axis():
@@ -29,6 +30,20 @@ def test_segment_point_distance_analytic_cases():
     d = segment_point_distance(a, b, c)
     assert d.shape == (4, 1)
     assert d[:, 0] == pytest.approx([3.0, 5.0, 5.0, 0.0])
+
+
+def test_segment_point_distance_is_the_numpy_oracle_to_the_last_bit():
+    rng = np.random.default_rng(3)
+    c = rng.uniform(-1, 2, (37, 2))
+    for shape in [(0,), (1,), (50,), (4, 9)]:
+        a = rng.uniform(0, 1, (*shape, 2))
+        b = a + rng.normal(0, 0.3, a.shape) * rng.choice([0.0, 1.0], (*shape, 1))
+        got = segment_point_distance(a, b, c)
+        assert got.shape == (37, *shape)
+        assert np.array_equal(got, oracle.segment_point_distance(a, b, c))
+    line = np.broadcast_to(a[0, 0], b.shape)  # a broadcast view, as callers pass
+    assert np.array_equal(segment_point_distance(line, b, c),
+                          oracle.segment_point_distance(line, b, c))
 
 
 def test_degenerate_segment_is_point_distance():

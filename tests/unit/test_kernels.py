@@ -145,7 +145,8 @@ def test_no_compilation_after_prepare_process(case1_map):
     """prepare_process compiles every signature a plan uses: plans of every kind add none."""
     prepare_process()
     # The kernels the wrappers call; the helpers they call are compiled into them.
-    dispatchers = [kernels._fitness, kernels._segment_stats, kernels._path_metrics]
+    dispatchers = [kernels._fitness, kernels._segment_stats, kernels._path_metrics,
+                   kernels._segment_point_distance]
     before = {d: list(d.signatures) for d in dispatchers}
     assert all(before.values())
     crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
