@@ -1,10 +1,12 @@
 """Compiled kernels: a population's fitness, one path's exact metrics, segment-disc distances.
 
-Each kernel walks a path once, segment by segment, against only the discs that the
-obstacle grid (planner.spatial) lists for that segment, and keeps its sums in registers.
-numba compiles them once per process (``warm_up``, called by planner.runtime) and caches
-the machine code on disk; the Python wrappers below fix every argument's dtype and layout,
-so a request never meets a signature that was not compiled beforehand.
+Each kernel walks a path once, segment by segment, against only the discs that can touch
+that segment (those near a run of segments, or those the obstacle grid of planner.spatial
+lists for it), with no array of (segment, disc) pairs; the per-segment terms of one path
+go to a small reused buffer and are summed pairwise in numpy's order. numba compiles the
+kernels once per process (``warm_up``, called by planner.runtime) and caches the machine
+code on disk; the Python wrappers below fix every argument's dtype and layout, so a
+request never meets a signature that was not compiled beforehand.
 """
 
 from __future__ import annotations
@@ -139,7 +141,7 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
         outside = _sum(out_, 0, s)
         violation = depth / cells + outside / s
         infeasible = violation > 0.0
-        if flat:
+        if flat:  # the paper's "very big value" (Section 4.1, Step 3)
             cost = INFEASIBLE_OFFSET if infeasible else length
         else:
             cost = length * (1.0 + penalty_weight * violation)
@@ -370,7 +372,7 @@ def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.nd
 def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                  bounds: tuple[float, float, float, float]) -> tuple[float, ...]:
     """(length, min rim distance, summed outside distance, max curvature, bending energy)
-    of one polyline (S, 2) against every disc of ``obstacles`` (m, 3); memory O(1)."""
+    of one polyline (S, 2) against every disc of ``obstacles`` (m, 3); memory O(S)."""
     x_min, x_max, y_min, y_max = (float(v) for v in bounds)
     return _path_metrics(_points(path), _points(obstacles).reshape(-1, 3),
                          x_min, x_max, y_min, y_max)

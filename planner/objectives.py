@@ -51,8 +51,8 @@ def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                  bounds: tuple[float, float, float, float]) -> dict:
     """Exact verdict and metrics of one polyline (world units): every segment, not only vertices.
 
-    ``obstacles`` must already be inflated by the robot radius. Time O(segments x discs),
-    memory O(1).
+    ``obstacles`` must already be inflated by the robot radius. Time at most O(segments x
+    discs), memory O(segments) whatever the number of discs.
     """
     length, rim, outside, max_kappa, bend = kernels.path_metrics(path, obstacles, bounds)
     return {

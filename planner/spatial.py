@@ -53,6 +53,7 @@ class GridIndex:
 
     @property
     def grid(self) -> GridIndex:
+        """The index as the kernels read it."""
         return self
 
     def stats(self, a: np.ndarray, b: np.ndarray) -> SegmentStats:
@@ -72,6 +73,7 @@ class AllObstacles:
 
     @cached_property
     def grid(self) -> GridIndex:
+        """The index as the kernels read it: one cell at every scale, listing every disc."""
         obstacles = _discs(self.obstacles)
         one = np.ones(1, dtype=np.int64)
         return GridIndex(obstacles, 1.0, np.zeros(2), one, one, np.zeros(1, dtype=np.int64),
