@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tracemalloc
 
 import numpy as np
@@ -157,3 +160,33 @@ def test_no_compilation_after_prepare_process(case1_map):
                  (crowded, {"safety_weight": 0.5, "safety_margin": 1})):
         plan(m, {"population": 10, "iterations": 3, "seed": 1, **s})
     assert {d: list(d.signatures) for d in dispatchers} == before
+
+
+def test_kernels_free_what_they_allocate():
+    """numba's runtime counts its allocations (when NUMBA_NRT_STATS is set before import):
+    after many calls of every kernel, every buffer they made has been freed."""
+    probe = """
+import numpy as np
+from numba.core.runtime import rtsys
+from planner import kernels
+from planner.spatial import AllObstacles, build_index
+kernels.warm_up()
+rng = np.random.default_rng(0)
+discs = np.column_stack([rng.uniform(0, 1, (80, 2)), rng.uniform(0.01, 0.03, 80)])
+paths = rng.uniform(0, 1, (20, 300, 2))
+before = rtsys.get_allocation_stats()
+for index in (AllObstacles(discs[:5], 0.01), build_index(discs, (0, 1, 0, 1), 0.01, 0.01)):
+    for _ in range(50):
+        kernels.fitness(paths, index.grid, (0, 1, 0, 1), False, 1.0, 1.0, 1.0, 0.01)
+        kernels.segment_stats(paths[:, :-1], paths[:, 1:], index.grid)
+        kernels.path_metrics(paths[0], discs, (0, 1, 0, 1))
+        kernels.segment_point_distance(paths[0, :-1], paths[0, 1:], discs[:, :2])
+after = rtsys.get_allocation_stats()
+print(after.alloc - before.alloc, after.free - before.free)
+"""
+    env = {**os.environ, "NUMBA_NRT_STATS": "1"}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    allocated, freed = map(int, out.stdout.split())
+    assert allocated >= 100 and allocated == freed
