@@ -1,10 +1,11 @@
 """Plan time before and after a change, interleaved in one run, on the hard-map suite.
 
 Two worker processes plan the same (map, seed) pairs in turn: one imports the planner from
-``--before`` (a checkout of the older code, e.g. ``git archive <commit> planner | tar -x``),
-the other from this tree. Each reports the wall and CPU time of its own ``plan`` call; the
-CPU time is the steadier figure on a shared machine. Prints per map the median times, the
-speed-up, and whether the two returned the identical path and length.
+``--before`` (the older code, e.g. ``mkdir /tmp/before && git archive <commit> planner |
+tar -x -C /tmp/before``), the other from this tree. Each reports the wall and CPU time of
+its own ``plan`` call; the CPU time is the steadier figure on a shared machine. Prints per
+map the median times, the speed-up, and whether the two returned the identical path and
+length.
 
 With ``--scaling`` the maps are bench_quality's obstacle-count series instead (a 1 km site
 with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles).
