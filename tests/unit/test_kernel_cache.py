@@ -39,7 +39,8 @@ def read_only(root: Path) -> None:
 
 
 def run(site: Path, cache: Path | None, home: Path, m: dict) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith("NUMBA_") and k != "XDG_CACHE_HOME"}
     env.update(PYTHONPATH=str(site), HOME=str(home))
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
