@@ -1,0 +1,402 @@
+"""Compiled kernels: a population's fitness, one path's exact metrics, segment-disc distances.
+
+Each kernel walks a path once, segment by segment, against only the discs that can touch
+that segment (those near a run of segments, or those the obstacle grid of planner.spatial
+lists for it), with no array of (segment, disc) pairs; the per-segment terms of one path
+go to a small reused buffer and are summed pairwise in numpy's order. numba compiles the
+kernels once per process (``warm_up``, called by planner.runtime) and caches the machine
+code on disk; the Python wrappers below fix every argument's dtype and layout, so a
+request never meets a signature that was not compiled beforehand.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# An infeasible path costs more than any feasible one (feasibility first): lengths are in
+# map units normalised to a longest side of 1, so no sensible path is this long.
+INFEASIBLE_OFFSET = 1.0e3
+
+
+def _compiled(fn):
+    """numba-compile ``fn`` with an on-disk cache, or without one where no cache directory
+    is writable (a read-only install with a read-only home): the process then compiles
+    once at start-up instead of loading."""
+    try:
+        return njit(cache=True, nogil=True)(fn)
+    except RuntimeError:
+        return njit(nogil=True)(fn)
+
+
+# A disc is scored exactly only if its centre may lie within r (+ the nearest rim so far)
+# of the segment; the squared test in front skips the square root for all others and is
+# loosened by this factor so that rounding can never skip a disc that counts.
+_SKIP_SLACK = 1.0 + 1e-9
+# Segments per run that share one bounding-box pass over the discs (one-cell index only).
+_RUN = 8
+# numpy's pairwise summation adds blocks of up to this many items with eight lanes.
+_BLOCK = 128
+
+
+@_compiled
+def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
+    """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
+    finest level whose cell size is at least the segment's half-length, the cell holding
+    its midpoint (clipped to the grid)."""
+    top = len(columns) - 1
+    if top == 0 and columns[0] == 1 and rows[0] == 1:
+        return 0
+    half = 0.5 * math.sqrt(len2)
+    level, size = 0, cell0
+    while level < top and half > size:
+        level += 1
+        size *= 2.0
+    cols, nrows = columns[level], rows[level]
+    fx = (ax + 0.5 * dx - ox) / size
+    fy = (ay + 0.5 * dy - oy) / size
+    ix = int(min(max(fx, 0.0), cols - 1.0)) if fx == fx else 0
+    iy = int(min(max(fy, 0.0), nrows - 1.0)) if fy == fy else 0
+    return bases[level] + iy * cols + ix
+
+
+@_compiled
+def _segment_near(ax, ay, dx, dy, len2, obstacles, members, first, last, reach):
+    """Summed depth max(0, 1 - d/r) and smallest rim distance (at most ``reach``, 0 when
+    ``reach`` is 0) of the segment a -> a + d (len2 = |d|^2) against the discs
+    ``members[first:last]``."""
+    inv = 1.0 / len2 if len2 > 0.0 else 0.0
+    depth, nearest = 0.0, reach
+    for k in range(first, last):
+        j = members[k]
+        r = obstacles[j, 2]
+        wx, wy = obstacles[j, 0] - ax, obstacles[j, 1] - ay
+        t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+        wx -= t * dx
+        wy -= t * dy
+        dist2 = wx * wx + wy * wy
+        lim = r + nearest if nearest > 0.0 else r
+        if dist2 > lim * lim * _SKIP_SLACK:
+            continue
+        rim = math.sqrt(dist2) - r
+        if rim < 0.0:
+            depth += -rim / r
+        if rim < nearest and reach > 0.0:
+            nearest = rim
+    return depth, nearest
+
+
+@_compiled
+def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+             x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
+             safety_weight, safety_margin, out):
+    n, s = paths.shape[0], paths.shape[1]
+    segments = s - 1
+    cells = max(1, obstacles.shape[0]) * segments
+    ox, oy = origin[0], origin[1]
+    smooth = smoothness_weight != 0.0
+    safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
+    # With one cell (few discs) a run of segments first keeps only the discs that come
+    # within r + reach of the run's bounding box; with a grid the segment's cell has done so.
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    near = np.empty(obstacles.shape[0] if single else 0, dtype=np.int64)
+    # Per-vertex and per-segment terms of one path, summed pairwise like numpy's sum.
+    terms = np.zeros((5, s))
+    ds_, depth_, close_, bend_, out_ = terms[0], terms[1], terms[2], terms[3], terms[4]
+    for i in range(n):
+        px, py = paths[i, 0, 0], paths[i, 0, 1]
+        out_[0] = (max(0.0, x_min - px) + max(0.0, px - x_max)
+                   + max(0.0, y_min - py) + max(0.0, py - y_max))
+        qx = qy = 0.0
+        for c0 in range(0, segments, _RUN):
+            c1 = min(c0 + _RUN, segments)
+            if single:
+                kept = _near_box(paths[i], c0, c1, obstacles, reach, near)
+            for k in range(c0, c1):
+                bx, by = paths[i, k + 1, 0], paths[i, k + 1, 1]
+                ex, ey = bx - px, by - py
+                len2 = ex * ex + ey * ey
+                ds = math.sqrt(len2)
+                ds_[k] = ds
+                out_[k + 1] = (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                               + max(0.0, y_min - by) + max(0.0, by - y_max))
+                if single:
+                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, near, 0, kept,
+                                           reach)
+                else:
+                    cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
+                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members,
+                                           starts[cell], starts[cell + 1], reach)
+                depth_[k] = d
+                if safety:
+                    close_[k] = min(max(1.0 - rim / safety_margin, 0.0), 1.0)
+                if smooth and k > 0:
+                    kappa = _menger(qx, qy, px, py, bx, by)
+                    bend_[k - 1] = kappa * kappa * 0.5 * (ds + ds_[k - 1])
+                qx, qy, px, py = px, py, bx, by
+        length = _sum(ds_, 0, segments)  # Eq. (18)
+        depth = _sum(depth_, 0, segments)
+        outside = _sum(out_, 0, s)
+        violation = depth / cells + outside / s
+        infeasible = violation > 0.0
+        if flat:  # the paper's "very big value" (Section 4.1, Step 3)
+            cost = INFEASIBLE_OFFSET if infeasible else length
+        else:
+            cost = length * (1.0 + penalty_weight * violation)
+            if infeasible:
+                cost += INFEASIBLE_OFFSET
+        if smooth:
+            cost += smoothness_weight * _sum(bend_, 0, segments - 1)
+        if safety:
+            cost += safety_weight * length * (_sum(close_, 0, segments) / segments)
+        out[i] = cost
+
+
+@_compiled
+def _block(a, lo, n):
+    """a[lo:lo + n].sum() for n <= 128 as numpy adds it: eight lanes, then the rest."""
+    if n < 8:
+        res = 0.0
+        for k in range(lo, lo + n):
+            res += a[k]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    k, stop = lo + 8, lo + n - n % 8
+    while k < stop:
+        r0 += a[k]
+        r1 += a[k + 1]
+        r2 += a[k + 2]
+        r3 += a[k + 3]
+        r4 += a[k + 4]
+        r5 += a[k + 5]
+        r6 += a[k + 6]
+        r7 += a[k + 7]
+        k += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for j in range(k, lo + n):
+        res += a[j]
+    return res
+
+
+@_compiled
+def _sum(a, lo, n):
+    """a[lo:lo + n].sum() to the last bit as numpy adds (pairwise: halves cut at multiples
+    of 8 down to blocks of at most 128), so that the fitness, and with it every comparison
+    the optimiser makes, is the one the numpy implementation gave: same seed, same path.
+    numba cannot call a recursive function from another kernel, so the halving runs on an
+    explicit stack."""
+    if n <= _BLOCK:
+        return _block(a, lo, n)
+    frame_lo = np.empty(64, dtype=np.int64)
+    frame_n = np.empty(64, dtype=np.int64)
+    split = np.zeros(64, dtype=np.bool_)
+    values = np.empty(64)
+    top, count = 0, 0
+    frame_lo[0], frame_n[0] = lo, n
+    while top >= 0:
+        first, size = frame_lo[top], frame_n[top]
+        if size <= _BLOCK:
+            values[count] = _block(a, first, size)
+            count += 1
+            top -= 1
+        elif split[top]:
+            values[count - 2] += values[count - 1]  # left half + right half
+            count -= 1
+            split[top] = False
+            top -= 1
+        else:
+            split[top] = True
+            half = size // 2
+            half -= half % 8
+            frame_lo[top + 1], frame_n[top + 1] = first + half, size - half
+            frame_lo[top + 2], frame_n[top + 2] = first, half
+            split[top + 1] = split[top + 2] = False
+            top += 2
+    return values[0]
+
+
+@_compiled
+def _near_box(path, c0, c1, obstacles, reach, near):
+    """Write into ``near`` the discs that come within r + reach of the bounding box of the
+    vertices c0..c1 of ``path``; returns how many."""
+    lo_x = hi_x = path[c0, 0]
+    lo_y = hi_y = path[c0, 1]
+    for k in range(c0 + 1, c1 + 1):
+        lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
+        lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
+    kept = 0
+    for j in range(obstacles.shape[0]):
+        cx, cy = obstacles[j, 0], obstacles[j, 1]
+        gx = max(lo_x - cx, 0.0, cx - hi_x)
+        gy = max(lo_y - cy, 0.0, cy - hi_y)
+        lim = obstacles[j, 2] + reach
+        if not gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+            near[kept] = j
+            kept += 1
+    return kept
+
+
+@_compiled
+def _menger(ax, ay, bx, by, cx, cy):
+    """Menger curvature 4*area/(|ab||bc||ca|) of the triple a, b, c (0 when two coincide)."""
+    abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
+    norms = (math.sqrt(abx * abx + aby * aby) * math.sqrt(bcx * bcx + bcy * bcy)
+             * math.sqrt(cax * cax + cay * cay))
+    if norms > 0.0:
+        return 2.0 * abs(abx * bcy - aby * bcx) / norms
+    return 0.0
+
+
+@_compiled
+def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts, members,
+                   reach, depth, rim):
+    for k in range(a.shape[0]):
+        dx, dy = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
+        len2 = dx * dx + dy * dy
+        cell = _cell(a[k, 0], a[k, 1], dx, dy, len2, cell0, origin[0], origin[1], columns,
+                     rows, bases)
+        depth[k], rim[k] = _segment_near(a[k, 0], a[k, 1], dx, dy, len2, obstacles, members,
+                                         starts[cell], starts[cell + 1], reach)
+
+
+@_compiled
+def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
+    """(length, smallest rim distance over every segment and disc, summed distance outside
+    the bounds, largest curvature, bending energy) of one polyline."""
+    s = path.shape[0]
+    outside = max_kappa = 0.0
+    nearest = math.inf
+    ds_ = np.zeros(max(s - 1, 0))
+    bend_ = np.zeros(max(s - 2, 0))
+    qx = qy = 0.0
+    px, py = path[0, 0], path[0, 1]
+    outside += (max(0.0, x_min - px) + max(0.0, px - x_max)
+                + max(0.0, y_min - py) + max(0.0, py - y_max))
+    for k in range(s - 1):
+        bx, by = path[k + 1, 0], path[k + 1, 1]
+        dx, dy = bx - px, by - py
+        ds_[k] = math.sqrt(dx * dx + dy * dy)
+        outside += (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                    + max(0.0, y_min - by) + max(0.0, by - y_max))
+        if k > 0:
+            kappa = _menger(qx, qy, px, py, bx, by)
+            max_kappa = max(max_kappa, kappa)
+            bend_[k - 1] = kappa * kappa * 0.5 * (ds_[k] + ds_[k - 1])
+        qx, qy, px, py = px, py, bx, by
+    for c0 in range(0, s - 1, _RUN):
+        c1 = min(c0 + _RUN, s - 1)
+        nearest = _nearest_rim(path, c0, c1, obstacles, nearest)
+    return (_sum(ds_, 0, len(ds_)), nearest, outside, max_kappa, _sum(bend_, 0, len(bend_)))
+
+
+@_compiled
+def _nearest_rim(path, c0, c1, obstacles, nearest):
+    """min(nearest, every rim distance of the segments c0..c1 of ``path``): a disc whose
+    centre is farther from the segments' bounding box than r + nearest cannot lower it."""
+    lo_x = hi_x = path[c0, 0]
+    lo_y = hi_y = path[c0, 1]
+    for k in range(c0 + 1, c1 + 1):
+        lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
+        lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
+    for j in range(obstacles.shape[0]):
+        cx, cy, r = obstacles[j, 0], obstacles[j, 1], obstacles[j, 2]
+        lim = r + nearest
+        gx = max(lo_x - cx, 0.0, cx - hi_x)
+        gy = max(lo_y - cy, 0.0, cy - hi_y)
+        if lim < 0.0 or gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+            continue
+        for k in range(c0, c1):
+            ax, ay = path[k, 0], path[k, 1]
+            dx, dy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
+            len2 = dx * dx + dy * dy
+            inv = 1.0 / len2 if len2 > 0.0 else 0.0
+            wx, wy = cx - ax, cy - ay
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            rim = math.sqrt(wx * wx + wy * wy) - r
+            if rim < nearest:
+                nearest = rim
+    return nearest
+
+
+@_compiled
+def _segment_point_distance(a, b, c, out):
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        for j in range(c.shape[0]):
+            wx, wy = c[j, 0] - ax, c[j, 1] - ay
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            out[j, k] = math.sqrt(wx * wx + wy * wy)
+
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _grid_args(grid) -> tuple:
+    return (grid.obstacles, float(grid.cell0), grid.origin, grid.columns, grid.rows,
+            grid.bases, grid.starts, grid.members, float(grid.reach))
+
+
+def fitness(paths: np.ndarray, grid, bounds: tuple[float, float, float, float], flat: bool,
+            penalty_weight: float, smoothness_weight: float, safety_weight: float,
+            safety_margin: float) -> np.ndarray:
+    """Cost of each path of ``paths`` (n, S, 2) against a planner.spatial.GridIndex, (n,)."""
+    paths = _points(paths)
+    out = np.empty(paths.shape[0])
+    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+    _fitness(paths, *_grid_args(grid), x_min, x_max, y_min, y_max, bool(flat),
+             float(penalty_weight), float(smoothness_weight), float(safety_weight),
+             float(safety_margin), out)
+    return out
+
+
+def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _segment_near)."""
+    shape = np.shape(a)[:-1]
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    depth, rim = np.empty(len(a2)), np.empty(len(a2))
+    _segment_stats(a2, b2, *_grid_args(grid), depth, rim)
+    return depth.reshape(shape), rim.reshape(shape)
+
+
+def path_metrics(path: np.ndarray, obstacles: np.ndarray,
+                 bounds: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """(length, min rim distance, summed outside distance, max curvature, bending energy)
+    of one polyline (S, 2) against every disc of ``obstacles`` (m, 3); memory O(S)."""
+    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+    return _path_metrics(_points(path), _points(obstacles).reshape(-1, 3),
+                         x_min, x_max, y_min, y_max)
+
+
+def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from each point c (m, 2) to each segment a -> b (..., 2): shape (m, ...)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    shape = a.shape[:-1]
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    c2 = _points(c).reshape(-1, 2)
+    out = np.empty((len(c2), len(a2)))
+    _segment_point_distance(a2, b2, c2, out)
+    return out.reshape((len(c2), *shape))
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel for the argument types the wrappers
+    pass, so that no request pays for compilation."""
+    from planner.spatial import AllObstacles
+
+    grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
+    paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
+    fitness(paths, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)
+    segment_stats(paths[0, :-1], paths[0, 1:], grid)
+    path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
+    segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
