@@ -1,7 +1,8 @@
-"""Decoders from a population matrix to dense cubic-spline paths (1-D and 2-D searches)."""
+"""Decoders from a population matrix to dense cubic-spline paths (1-D, 2-D and route searches)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,15 +33,28 @@ class Encoding:
     goal: np.ndarray
     theta: float
     stations: np.ndarray
+    # Route search only: base knots (start, nodes, goal), the nodes' unit normals, and the
+    # index of each knot among the dense samples.
+    points: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    knot_index: np.ndarray | None = None
 
     @property
     def nodes(self) -> int:
         return self.basis.shape[1] - 2
 
+    def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Encoding:
+        return dataclasses.replace(self, lower=lower, upper=upper)
+
     def knots(self, X: np.ndarray) -> np.ndarray:
         """Start, free nodes and goal of each wolf in world units: shape (n, nodes + 2, 2)."""
         X = np.atleast_2d(X)
         n = X.shape[0]
+        if self.search == "route":
+            # Each node moves along the route's normal at its station: still linear in X.
+            out = np.repeat(self.points[None], n, axis=0)
+            out[:, 1:-1] += X[:, :, None] * self.normals
+            return out
         if self.search == "1d":
             # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
             local = np.zeros((n, self.nodes + 2, 2))
@@ -76,6 +90,43 @@ def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> 
     else:
         raise ValueError(f"unknown search {search!r}")
     return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
+
+
+def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray,
+                   samples_per_segment: int) -> Encoding:
+    """The route search's frame along the polyline ``line`` at arc-length ``stations``
+    (first 0, last the route's length); node ranges are left open for the caller.
+
+    Knots are splined over arc length. A short interval gets fewer samples than a long one
+    (``samples_per_segment`` per quarter of the route, at least 4 per interval), so that
+    stations packed round a disc do not multiply the cost of each path.
+    """
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    points = np.stack([np.interp(stations, s, line[:, 0]), np.interp(stations, s, line[:, 1])],
+                      axis=1)
+    points[0], points[-1] = m.start, m.goal
+    # The route's direction at each interior station: its polyline segment there, or the
+    # mean of the two segments meeting at a vertex.
+    inner = stations[1:-1]
+    after = np.clip(np.searchsorted(s, inner, side="right") - 1, 0, len(seg) - 1)
+    before = np.clip(np.searchsorted(s, inner, side="left") - 1, 0, len(seg) - 1)
+    unit = np.diff(line, axis=0) / np.where(seg > 0, seg, 1.0)[:, None]
+    tangent = unit[after] + unit[before]
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normals = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    lengths = np.diff(stations)
+    counts = np.clip(np.ceil(4 * samples_per_segment * lengths / total), 4,
+                     samples_per_segment).astype(int)
+    t = stations / total
+    dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
+                            for i, c in enumerate(counts)] + [[1.0]])
+    knot_index = np.concatenate([[0], np.cumsum(counts)])
+    basis = spline_basis(t, dense)
+    open_range = np.zeros(len(inner))
+    return Encoding("route", open_range, open_range, basis, m.start, m.goal, 0.0, stations,
+                    points, normals, knot_index)
 
 
 def _station_ranges(m: Map, theta: float, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

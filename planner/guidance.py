@@ -22,7 +22,9 @@ from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
-MIN_NODES, MAX_AUTO_NODES = 3, 12
+# Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
+# tests/hard_maps.py); the route search takes as many as its route needs, up to 48.
+MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 48
 GRID_ROUTE_CELLS = 512
 
 
@@ -156,7 +158,7 @@ def auto_nodes(guidance: Guidance, obstacle_count: int) -> int:
     if route is None or guidance.route is None:  # a grid route knows no arcs
         return MIN_NODES if obstacle_count < 10 else 2 * MIN_NODES
     wanted = 3 + 2 * route.arcs + int(route.turning / (np.pi / 2))
-    return int(np.clip(wanted, MIN_NODES, MAX_AUTO_NODES))
+    return int(np.clip(wanted, MIN_NODES, MAX_PAPER_AUTO_NODES))
 
 
 def route_position(route: Route, encoding: Encoding) -> np.ndarray | None:

@@ -11,20 +11,31 @@ from functools import cached_property
 
 import numpy as np
 
+from planner.corridor import route_frame, within_reach
 from planner.encoding import Encoding, make_encoding
 from planner.geometry import frame_angle, headings
-from planner.guidance import Guidance, auto_nodes, guide, route_position, runs_forward, seed_rows
+from planner.guidance import (
+    MAX_AUTO_NODES,
+    Guidance,
+    auto_nodes,
+    guide,
+    route_position,
+    runs_forward,
+    seed_rows,
+)
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
-from planner.spatial import build_index
+from planner.spatial import AllObstacles, build_index
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
 CLEARANCE_GUARD = 1e-7
 # Standard deviation of the jitter around a route-seeded wolf (normalised map units).
 SEED_SPREAD = 0.01
+# ... and around the route search's clear seed, as a fraction of each node's range.
+ROUTE_SEED_SPREAD = 0.05
 
 
 @dataclass(frozen=True)
@@ -51,7 +62,7 @@ class PlanSettings:
     time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
-        choices = {"search": ("auto", "1d", "2d"), "penalty": ("graded", "flat"),
+        choices = {"search": ("auto", "1d", "2d", "route"), "penalty": ("graded", "flat"),
                    "seeding": ("route", "none"), "init": (None, "uniform", "tent")}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -84,14 +95,13 @@ class Problem:
 
 
 def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
-                  nodes: int | None = None) -> Problem:
+                  nodes: int | None = None, encoding: Encoding | None = None) -> Problem:
     """The optimisation problem of the valid map ``m``; ``search`` and ``nodes`` override
-    the settings'."""
+    the settings', ``encoding`` (a route frame) both."""
     local = m.normalized()
-    obstacles = local.inflated
-    obstacles[:, 2] += CLEARANCE_GUARD
-    encoding = make_encoding(local, search or settings.search, nodes or settings.nodes,
-                             settings.samples_per_segment)
+    obstacles = guarded(local)
+    encoding = encoding or make_encoding(local, search or settings.search,
+                                         nodes or settings.nodes, settings.samples_per_segment)
     segments = encoding.basis.shape[0] - 1
     straight = float(np.hypot(*(local.goal - local.start)))
     margin = settings.safety_margin / m.scale
@@ -108,20 +118,58 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     return Problem(m, local, encoding, cost)
 
 
-def resolve(local: Map, settings: PlanSettings) -> tuple[str, int, Guidance]:
-    """The search and node count to use on the normalised map ``local``, and the guidance
-    of the exact shortest route."""
-    auto_search, auto_count = settings.search == "auto", settings.nodes == "auto"
+def guarded(local: Map) -> np.ndarray:
+    """The optimiser's obstacles: inflated, and grown by CLEARANCE_GUARD."""
+    obstacles = local.inflated
+    obstacles[:, 2] += CLEARANCE_GUARD
+    return obstacles
+
+
+def clear_segments(m: Map) -> Callable[[np.ndarray], np.ndarray]:
+    """Per dense segment of a normalised path: clear both for the optimiser (guarded discs)
+    and for the result's exact test in world units (path_metrics' semantics)."""
+    local = m.normalized()
+    world_index = AllObstacles(m.inflated, reach=np.inf)
+    local_index = AllObstacles(guarded(local))
+    x_min, x_max, y_min, y_max = m.bounds
+
+    def clear(path: np.ndarray) -> np.ndarray:
+        world = path * m.scale + m.origin
+        world[0], world[-1] = m.start, m.goal
+        inside = ((world[:, 0] >= x_min) & (world[:, 0] <= x_max)
+                  & (world[:, 1] >= y_min) & (world[:, 1] <= y_max))
+        ok = inside[:-1] & inside[1:]
+        if len(m.obstacles):
+            ok &= world_index.stats(world[:-1], world[1:]).rim >= 0.0
+            ok &= local_index.stats(path[:-1], path[1:]).depth == 0.0
+        return ok
+
+    return clear
+
+
+def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guidance,
+                                                                Encoding | None]:
+    """The search and node count to use on the normalised map ``local`` of ``m``, the
+    guidance of the exact shortest route, and the route frame when the route search runs."""
+    auto_count = settings.nodes == "auto"
     guidance = guide(local, local.inflated, settings.reference_max_obstacles,
                      with_seed_route=settings.seeding == "route" or auto_count)
     search = settings.search
-    if auto_search:
+    wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
+    if wants_route and guidance.route is not None:
+        discs = within_reach(local, local.inflated, guidance.route.length)
+        frame = route_frame(local, discs, guarded(local), settings.samples_per_segment,
+                            clear_segments(m), None if auto_count else int(settings.nodes),
+                            MAX_AUTO_NODES)
+        if frame is not None:
+            return "route", frame.encoding.nodes, guidance, frame.encoding
+    if search in ("auto", "route"):
         route = guidance.route or guidance.seed_route
         forward = route is None or runs_forward(route, local.start,
                                                 frame_angle(local.start, local.goal))
         search = "1d" if forward else "2d"
     nodes = auto_nodes(guidance, len(local.obstacles)) if auto_count else int(settings.nodes)
-    return search, nodes, guidance
+    return search, nodes, guidance, None
 
 
 class PlanProgress:
@@ -168,17 +216,25 @@ def plan(
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
     m.validate()
-    search, nodes, guidance = resolve(m.normalized(), settings)
-    problem = build_problem(m, settings, search, nodes)
+    search, nodes, guidance, frame = resolve(m, m.normalized(), settings)
+    problem = build_problem(m, settings, search, nodes, frame)
     rng = np.random.default_rng(seed)
     enc = problem.encoding
     initial = initial_population(settings.init or algorithm.init, settings.population,
                                  enc.lower, enc.upper, rng, settings.tent_q)
-    position = (route_position(guidance.seed_route, enc)
-                if settings.seeding == "route" and guidance.seed_route is not None else None)
-    if position is not None:
+    if search == "route":
+        # The verified clear route (zero offsets) always starts in the swarm, so elitism
+        # alone guarantees a feasible answer no longer than it.
         count = max(1, round(settings.seed_fraction * settings.population))
-        initial[-count:] = seed_rows(position, count, SEED_SPREAD, rng)
+        spread = ROUTE_SEED_SPREAD * (enc.upper - enc.lower)
+        initial[-count:] = seed_rows(np.zeros(enc.nodes), count, 1.0, rng) * spread
+        initial[-1] = 0.0
+    else:
+        position = (route_position(guidance.seed_route, enc)
+                    if settings.seeding == "route" and guidance.seed_route is not None else None)
+        if position is not None:
+            count = max(1, round(settings.seed_fraction * settings.population))
+            initial[-count:] = seed_rows(position, count, SEED_SPREAD, rng)
 
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
     cut_short: list[str] = []
@@ -212,7 +268,7 @@ def plan(
         "metrics": {k: metrics[k] for k in ("min_clearance", "max_curvature", "bending_energy")},
         "convergence": [f * scale for f in opt.convergence],
         "timing": {"total_s": time.perf_counter() - t0, "optimize_s": t2 - t1, "queued_s": 0.0},
-        "optimality": optimality(guidance, metrics["length"], scale),
+        "optimality": optimality(guidance, metrics["length"], m),
         "algorithm": settings.algorithm,
         "search": search,
         "seed": seed,
@@ -223,8 +279,14 @@ def plan(
     }
 
 
-def optimality(guidance: Guidance, length: float, scale: float) -> dict:
-    """How far the path is from the exact shortest one (world units)."""
-    shortest = guidance.route.length * scale if guidance.route is not None else None
+def optimality(guidance: Guidance, length: float, m: Map) -> dict:
+    """How far the path is from the exact shortest one, and that route (world units)."""
+    route = guidance.route
+    shortest = route.length * m.scale if route is not None else None
+    line = None
+    if route is not None:
+        line = route.polyline * m.scale + m.origin
+        line[0], line[-1] = m.start, m.goal
     return {"status": guidance.status, "detail": guidance.detail, "shortest_length": shortest,
-            "length_ratio": length / shortest if shortest else None}
+            "length_ratio": length / shortest if shortest else None,
+            "path": line.tolist() if line is not None else None}

@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Point = tuple[Finite, Finite]
 Algorithm = Literal["gwo-woa", "gwo", "woa", "pso"]
-Search = Literal["auto", "1d", "2d"]
+Search = Literal["auto", "1d", "2d", "route"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
 
 
@@ -68,7 +68,7 @@ class AlgorithmSettings(Strict):
 class PlanRequest(Strict):
     map: MapModel
     algorithm: Algorithm = "gwo-woa"
-    search: Search = Field("auto", description="auto: 1d unless the route must run backwards")
+    search: Search = Field("auto", description="auto: route when the exact shortest route is known")
     settings: AlgorithmSettings = AlgorithmSettings()
     progress_path: bool = Field(False, description="include the best path in progress events")
 
@@ -104,7 +104,7 @@ class PlanResult(BaseModel):
     timing: Timing
     optimality: Optimality
     algorithm: Algorithm
-    search: Literal["1d", "2d"]
+    search: Literal["1d", "2d", "route"]
     seed: int
     nodes: int
     iterations: int

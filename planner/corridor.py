@@ -1,0 +1,159 @@
+"""The route search: a curvilinear frame along the shortest route, with a verified clear seed.
+
+The paper's 1-D search fixes stations along the start-goal line and searches each node's
+offset along its normal. Here the line becomes the shortest route itself (computed with a
+small clearance margin): stations are spaced along its arc length, closer where it turns,
+and each variable is a node's offset along the route's normal, bounded by the free space on
+either side. All offsets zero is the route itself, splined; it is checked with the exact
+segment test of the result and stations are added where it fails, so the swarm always
+holds one collision-free path from the first iteration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.encoding import Encoding, route_encoding
+from planner.maps import Map
+from planner.shortest import Route, shortest_route
+
+# Clearance margins (fractions of the map's longer side) tried for the route, widest first.
+ROUTE_MARGINS = (5e-3, 1.5e-3, 4e-4, 1e-4)
+# Largest turn of the route between two stations, and the stations a straight route gets.
+STATION_TURN = np.pi / 8
+MIN_INTERVALS = 4
+# How far (fraction of the map) a node may move off the route on either side.
+CORRIDOR = 0.05
+REFINE_ROUNDS = 8
+# A route with margin is at most this much longer than the exact one on the maps we meet;
+# discs beyond that ellipse are left out of its search (they still bound the nodes).
+REACH_FACTOR = 1.2
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A verified route frame: its encoding and the clearance margin of its route."""
+
+    encoding: Encoding
+    margin: float
+
+
+def grown_discs(local: Map, discs: np.ndarray, margin: float) -> np.ndarray:
+    """``discs`` grown by ``margin``, but never over start or goal: a disc that nearly
+    touches an end point grows by at most half its clearance from it."""
+    grown = discs.copy()
+    grown[:, 2] += margin
+    for p in (local.start, local.goal):
+        clear = np.hypot(*(discs[:, :2] - p).T) - discs[:, 2]
+        grown[:, 2] = np.minimum(grown[:, 2], discs[:, 2] + 0.5 * np.maximum(clear, 0.0))
+    return grown
+
+
+def shrunk_bounds(local: Map, margin: float) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin``, each wall by at most half its distance to an end."""
+    x_min, x_max, y_min, y_max = local.bounds
+    ends = np.stack([local.start, local.goal])
+    inset = [min(margin, 0.5 * float(gap.min())) for gap in
+             (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])]
+    return x_min + inset[0], x_max - inset[1], y_min + inset[2], y_max - inset[3]
+
+
+def initial_stations(line: np.ndarray, count: int | None = None) -> np.ndarray:
+    """Arc-length stations along the polyline ``line``: at most STATION_TURN of turning and
+    a quarter of the length between two; exactly ``count`` interior ones if given."""
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    heading = np.unwrap(np.arctan2(*np.diff(line, axis=0).T[::-1]))
+    turn = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(heading))), [0.0]])
+    turn[-1] = turn[-2]
+    # A progress measure mixing length and turning; equal steps of it are the stations.
+    progress = MIN_INTERVALS * s / s[-1] + turn / STATION_TURN
+    steps = count + 1 if count is not None else max(MIN_INTERVALS, int(np.ceil(progress[-1])))
+    return np.interp(np.linspace(0.0, progress[-1], steps + 1), progress, s)
+
+
+def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
+                 bounds: tuple[float, float, float, float],
+                 cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far each point may move along -normal and +normal before it enters a disc or
+    leaves the bounds (at most ``cap``): the per-node range of the route search."""
+    ranges = []
+    for sign in (-1.0, 1.0):
+        d = sign * normals
+        reach = np.full(len(points), cap)
+        x_min, x_max, y_min, y_max = bounds
+        for axis, (lo, hi) in enumerate(((x_min, x_max), (y_min, y_max))):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(d[:, axis] > 0, (hi - points[:, axis]) / d[:, axis],
+                             np.where(d[:, axis] < 0, (lo - points[:, axis]) / d[:, axis], np.inf))
+            reach = np.minimum(reach, np.maximum(t, 0.0))
+        if len(discs):
+            w = discs[None, :, :2] - points[:, None, :]
+            along = np.einsum("pk,pdk->pd", d, w)
+            closest2 = np.einsum("pdk,pdk->pd", w, w) - along**2
+            half2 = discs[None, :, 2] ** 2 - closest2
+            entry = along - np.sqrt(np.maximum(half2, 0.0))
+            hit = (half2 > 0) & (along + np.sqrt(np.maximum(half2, 0.0)) > 0)
+            entry = np.where(hit, np.maximum(entry, 0.0), np.inf)
+            reach = np.minimum(reach, entry.min(axis=1))
+        ranges.append(reach)
+    return -ranges[0], ranges[1]
+
+
+def build_frame(local: Map, route: Route, discs: np.ndarray, obstacles: np.ndarray,
+                samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+                nodes: int | None, max_nodes: int) -> Encoding | None:
+    """The route encoding whose zero offsets ``clear`` accepts, refining the stations where
+    it does not; None if it cannot within ``max_nodes`` free nodes.
+
+    ``clear(path)`` returns a boolean per dense segment of the local ``path``.
+    """
+    line = route.polyline
+    stations = initial_stations(line, nodes)
+    for _ in range(REFINE_ROUNDS + 1):
+        if len(stations) - 2 > max_nodes:
+            return None
+        encoding = route_encoding(local, line, stations, samples_per_segment)
+        lower, upper = free_offsets(encoding.points[1:-1], encoding.normals, obstacles,
+                                    local.bounds, CORRIDOR)
+        encoding = encoding.with_ranges(lower, upper)
+        ok = clear(encoding.decode(np.zeros((1, encoding.nodes)))[0])
+        if ok.all():
+            return encoding
+        if nodes is not None:
+            return None
+        bad = np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(~ok), side="right") - 1)
+        stations = np.union1d(stations, 0.5 * (stations[bad] + stations[bad + 1]))
+    return None
+
+
+def within_reach(local: Map, discs: np.ndarray, length: float) -> np.ndarray:
+    """The discs that a route of at most ``length`` plus a margin's detour can touch: a path
+    that long stays inside the ellipse with foci start and goal."""
+    slack = 2.0 * max(ROUTE_MARGINS)
+    reach = (np.hypot(*(discs[:, :2] - local.start).T) + np.hypot(*(discs[:, :2] - local.goal).T)
+             - 2.0 * (discs[:, 2] + slack))
+    return discs[reach <= REACH_FACTOR * length]
+
+
+def route_frame(local: Map, discs: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+                clear: Callable[[np.ndarray], np.ndarray], nodes: int | None,
+                max_nodes: int) -> Frame | None:
+    """The widest-margin route frame on ``local`` that verifies, or None.
+
+    ``discs`` are the inflated discs the shortest route considers (maybe pruned to those
+    within reach), ``obstacles`` all inflated discs (for the node ranges).
+    """
+    for margin in ROUTE_MARGINS:
+        route = shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
+                               shrunk_bounds(local, margin))
+        if route is None:
+            continue
+        encoding = build_frame(local, route, discs, obstacles, samples_per_segment, clear,
+                               nodes, max_nodes)
+        if encoding is not None:
+            return Frame(encoding, margin)
+    return None
