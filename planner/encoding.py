@@ -129,6 +129,13 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray,
                     points, normals, knot_index)
 
 
+def route_path_samples(nodes: int, samples_per_segment: int) -> int:
+    """Most dense samples a route encoding of ``nodes`` free nodes can have (each interval
+    has at most ``samples_per_segment`` and max(4, ceil(x)) <= x + 4 of them)."""
+    intervals = nodes + 1
+    return min(intervals * samples_per_segment, 4 * samples_per_segment + 4 * intervals) + 1
+
+
 def _station_ranges(m: Map, theta: float, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Range of Y' at each X' station that keeps the node inside the bounds.
 

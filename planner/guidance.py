@@ -14,7 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.encoding import Encoding
+from planner.encoding import Encoding, route_path_samples
 from planner.geometry import to_frame
 from planner.maps import Map
 from planner.shortest import Route, shortest_route
@@ -143,6 +143,12 @@ def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS)
     line = np.concatenate([[local.start], inner, [local.goal]])
     length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
     return Route(length, line, 0, 0.0)
+
+
+def auto_path_samples(samples_per_segment: int) -> int:
+    """Most dense samples per path that ``nodes: "auto"`` can lead to, for memory limits."""
+    paper = (MAX_PAPER_AUTO_NODES + 1) * samples_per_segment + 1
+    return max(paper, route_path_samples(MAX_AUTO_NODES, samples_per_segment))
 
 
 def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:

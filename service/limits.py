@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from planner import Map, MapError
-from planner.guidance import MAX_AUTO_NODES
+from planner.guidance import auto_path_samples
 from service.errors import ServiceError
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
@@ -32,8 +32,9 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
               settings.max_samples_per_segment, "samples_per_segment"),
     ) if e is not None]
     if not errors:
-        nodes = MAX_AUTO_NODES if s.nodes == "auto" else s.nodes
-        samples = s.population * ((nodes + 1) * s.samples_per_segment + 1)
+        per_path = (auto_path_samples(s.samples_per_segment) if s.nodes == "auto"
+                    else (s.nodes + 1) * s.samples_per_segment + 1)
+        samples = s.population * per_path
         over = _over(["body", "settings"], samples, settings.max_path_samples,
                      "population x spline samples per path")
         errors += [over] if over else []
