@@ -17,11 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.encoding import Encoding, route_encoding
+from planner.geometry import segment_point_distance
 from planner.maps import Map
-from planner.shortest import Route, shortest_route
+from planner.shortest import shortest_route
 
-# Clearance margins (fractions of the map's longer side) tried for the route, widest first.
-ROUTE_MARGINS = (5e-3, 1.5e-3, 4e-4, 1e-4)
+# Clearance margins (fractions of the map's longer side) tried for the route, tightest
+# first: the tighter the route, the closer its verified seed to the optimum.
+ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3)
 # Largest turn of the route between two stations, and the stations a straight route gets.
 STATION_TURN = np.pi / 8
 MIN_INTERVALS = 4
@@ -72,7 +74,17 @@ def initial_stations(line: np.ndarray, count: int | None = None) -> np.ndarray:
     # A progress measure mixing length and turning; equal steps of it are the stations.
     progress = MIN_INTERVALS * s / s[-1] + turn / STATION_TURN
     steps = count + 1 if count is not None else max(MIN_INTERVALS, int(np.ceil(progress[-1])))
-    return np.interp(np.linspace(0.0, progress[-1], steps + 1), progress, s)
+    stations = np.interp(np.linspace(0.0, progress[-1], steps + 1), progress, s)
+    return distinct(stations)
+
+
+def distinct(stations: np.ndarray) -> np.ndarray:
+    """Sorted stations without near-duplicates (the spline needs increasing knots)."""
+    stations = np.unique(stations)
+    keep = np.concatenate([[True], np.diff(stations) > 1e-9 * stations[-1]])
+    keep[-1] = True
+    out = stations[keep]
+    return out if len(out) < 2 or out[-2] < out[-1] - 1e-9 * out[-1] else np.delete(out, -2)
 
 
 def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
@@ -103,30 +115,102 @@ def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
     return -ranges[0], ranges[1]
 
 
-def build_frame(local: Map, route: Route, discs: np.ndarray, obstacles: np.ndarray,
+def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray | None:
+    """A point a few margins from the end point ``p``, straight away from the discs and
+    walls that ``p`` nearly touches, clear of all discs grown by ``margin``; ``p`` itself if
+    it is clear already, None if no such step leaves cleanly."""
+    inner = shrunk_bounds_full(local, margin)
+
+    def fits(q: np.ndarray) -> bool:
+        inside = inner[0] <= q[0] <= inner[1] and inner[2] <= q[1] <= inner[3]
+        return inside and bool(np.all(np.hypot(*(discs[:, :2] - q).T) >= discs[:, 2] + margin))
+
+    if fits(p):
+        return p
+    away = p - discs[:, :2]
+    dist = np.linalg.norm(away, axis=1)
+    near = dist - discs[:, 2] < 2.0 * margin
+    direction = (away[near] / dist[near, None]).sum(axis=0)
+    x_min, x_max, y_min, y_max = local.bounds
+    for gap, normal in ((p[0] - x_min, (1, 0)), (x_max - p[0], (-1, 0)),
+                        (p[1] - y_min, (0, 1)), (y_max - p[1], (0, -1))):
+        if gap < 2.0 * margin:
+            direction = direction + normal
+    size = np.linalg.norm(direction)
+    if size < 1e-9:
+        return None
+    direction = direction / size
+    for step in margin * np.array([2.0, 4.0, 8.0, 16.0]):
+        q = p + step * direction
+        leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
+        if fits(q) and np.all(leg >= discs[:, 2]):
+            return q
+    return None
+
+
+def shrunk_bounds_full(local: Map, margin: float) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin`` on every side."""
+    x_min, x_max, y_min, y_max = local.bounds
+    return x_min + margin, x_max - margin, y_min + margin, y_max - margin
+
+
+def margin_route(local: Map, discs: np.ndarray,
+                 margin: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """A polyline from start to goal keeping ``margin`` from discs and walls, and the arc
+    lengths of the points where it left an end point that nearly touched something.
+
+    An end point that nearly touches a disc or wall first steps straight away from it, so
+    the route's first and last legs leave in a clear direction; if no step leaves cleanly,
+    the discs near that end grow by less instead.
+    """
+    start = lifted(local, local.start, discs, margin)
+    goal = lifted(local, local.goal, discs, margin)
+    if start is None or goal is None:
+        route = shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
+                               shrunk_bounds(local, margin))
+        return None if route is None else (route.polyline, np.zeros(0))
+    grown = discs.copy()
+    grown[:, 2] += margin
+    route = shortest_route(start, goal, grown, shrunk_bounds_full(local, margin))
+    if route is None:
+        return None
+    line = route.polyline
+    lifts = []
+    if start is not local.start:
+        line = np.concatenate([[local.start], line])
+        lifts.append(float(np.linalg.norm(start - local.start)))
+    if goal is not local.goal:
+        line = np.concatenate([line, [local.goal]])
+    total = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
+    if goal is not local.goal:
+        lifts.append(total - float(np.linalg.norm(goal - local.goal)))
+    return line, np.array(lifts)
+
+
+def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
                 samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
                 nodes: int | None, max_nodes: int) -> Encoding | None:
     """The route encoding whose zero offsets ``clear`` accepts, refining the stations where
     it does not; None if it cannot within ``max_nodes`` free nodes.
 
-    ``clear(path)`` returns a boolean per dense segment of the local ``path``.
+    ``clear(path)`` returns a boolean per dense segment of the local ``path``; the knots at
+    arc lengths ``lifts`` may also move along the route.
     """
-    line = route.polyline
-    stations = initial_stations(line, nodes)
+    stations = distinct(np.union1d(initial_stations(line, nodes), lifts))
     for _ in range(REFINE_ROUNDS + 1):
         if len(stations) - 2 > max_nodes:
             return None
-        encoding = route_encoding(local, line, stations, samples_per_segment)
-        lower, upper = free_offsets(encoding.points[1:-1], encoding.normals, obstacles,
-                                    local.bounds, CORRIDOR)
+        encoding = route_encoding(local, line, stations, samples_per_segment, lifts)
+        lower, upper = free_offsets(encoding.points[encoding.var_knot], encoding.directions,
+                                    obstacles, local.bounds, CORRIDOR)
         encoding = encoding.with_ranges(lower, upper)
-        ok = clear(encoding.decode(np.zeros((1, encoding.nodes)))[0])
+        ok = clear(encoding.decode(np.zeros((1, len(lower))))[0])
         if ok.all():
             return encoding
         if nodes is not None:
             return None
         bad = np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(~ok), side="right") - 1)
-        stations = np.union1d(stations, 0.5 * (stations[bad] + stations[bad + 1]))
+        stations = distinct(np.union1d(stations, 0.5 * (stations[bad] + stations[bad + 1])))
     return None
 
 
@@ -148,11 +232,10 @@ def route_frame(local: Map, discs: np.ndarray, obstacles: np.ndarray, samples_pe
     within reach), ``obstacles`` all inflated discs (for the node ranges).
     """
     for margin in ROUTE_MARGINS:
-        route = shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
-                               shrunk_bounds(local, margin))
+        route = margin_route(local, discs, margin)
         if route is None:
             continue
-        encoding = build_frame(local, route, discs, obstacles, samples_per_segment, clear,
+        encoding = build_frame(local, *route, obstacles, samples_per_segment, clear,
                                nodes, max_nodes)
         if encoding is not None:
             return Frame(encoding, margin)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -33,15 +34,23 @@ class Encoding:
     goal: np.ndarray
     theta: float
     stations: np.ndarray
-    # Route search only: base knots (start, nodes, goal), the nodes' unit normals, and the
-    # index of each knot among the dense samples.
+    # Route search only: base knots (start, nodes, goal); each variable's knot and unit
+    # direction of movement; the index of each knot among the dense samples.
     points: np.ndarray | None = None
-    normals: np.ndarray | None = None
+    var_knot: np.ndarray | None = None
+    directions: np.ndarray | None = None
     knot_index: np.ndarray | None = None
 
     @property
     def nodes(self) -> int:
         return self.basis.shape[1] - 2
+
+    @cached_property
+    def moves(self) -> np.ndarray:
+        """Route search: matrix (variables, knots * 2) from offsets to knot displacements."""
+        out = np.zeros((len(self.var_knot), len(self.points), 2))
+        out[np.arange(len(self.var_knot)), self.var_knot] = self.directions
+        return out.reshape(len(self.var_knot), -1)
 
     def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Encoding:
         return dataclasses.replace(self, lower=lower, upper=upper)
@@ -51,10 +60,8 @@ class Encoding:
         X = np.atleast_2d(X)
         n = X.shape[0]
         if self.search == "route":
-            # Each node moves along the route's normal at its station: still linear in X.
-            out = np.repeat(self.points[None], n, axis=0)
-            out[:, 1:-1] += X[:, :, None] * self.normals
-            return out
+            # Each variable moves its knot along a fixed direction: still linear in X.
+            return self.points[None] + (X @ self.moves).reshape(n, -1, 2)
         if self.search == "1d":
             # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
             local = np.zeros((n, self.nodes + 2, 2))
@@ -92,14 +99,16 @@ def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> 
     return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
 
 
-def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray,
-                   samples_per_segment: int) -> Encoding:
+def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_segment: int,
+                   two_way: np.ndarray | None = None) -> Encoding:
     """The route search's frame along the polyline ``line`` at arc-length ``stations``
     (first 0, last the route's length); node ranges are left open for the caller.
 
-    Knots are splined over arc length. A short interval gets fewer samples than a long one
-    (``samples_per_segment`` per quarter of the route, at least 4 per interval), so that
-    stations packed round a disc do not multiply the cost of each path.
+    Every interior knot moves along the route's normal; the knots at the stations in
+    ``two_way`` also along the route itself. Knots are splined over arc length. A short
+    interval gets fewer samples than a long one (``samples_per_segment`` per quarter of
+    the route, at least 4 per interval), so that stations packed round a disc do not
+    multiply the cost of each path.
     """
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -116,6 +125,12 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray,
     tangent = unit[after] + unit[before]
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     normals = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    var_knot = np.arange(1, len(stations) - 1)
+    directions = normals
+    if two_way is not None and len(two_way):
+        extra = np.searchsorted(stations, two_way)
+        var_knot = np.concatenate([var_knot, extra])
+        directions = np.concatenate([normals, tangent[extra - 1]])
     lengths = np.diff(stations)
     counts = np.clip(np.ceil(4 * samples_per_segment * lengths / total), 4,
                      samples_per_segment).astype(int)
@@ -124,9 +139,9 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray,
                             for i, c in enumerate(counts)] + [[1.0]])
     knot_index = np.concatenate([[0], np.cumsum(counts)])
     basis = spline_basis(t, dense)
-    open_range = np.zeros(len(inner))
+    open_range = np.zeros(len(var_knot))
     return Encoding("route", open_range, open_range, basis, m.start, m.goal, 0.0, stations,
-                    points, normals, knot_index)
+                    points, var_knot, directions, knot_index)
 
 
 def route_path_samples(nodes: int, samples_per_segment: int) -> int:

@@ -227,7 +227,7 @@ def plan(
         # alone guarantees a feasible answer no longer than it.
         count = max(1, round(settings.seed_fraction * settings.population))
         spread = ROUTE_SEED_SPREAD * (enc.upper - enc.lower)
-        initial[-count:] = seed_rows(np.zeros(enc.nodes), count, 1.0, rng) * spread
+        initial[-count:] = seed_rows(np.zeros(len(enc.lower)), count, 1.0, rng) * spread
         initial[-1] = 0.0
     else:
         position = (route_position(guidance.seed_route, enc)
