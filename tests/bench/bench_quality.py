@@ -5,7 +5,11 @@ feasible, the median and worst ratio of length to the exact shortest, the median
 plan. Then time per plan on a 1 km site whose route crosses 10 obstacles while the rest
 (up to 10,000) lie elsewhere, and on uniform clutter of growing density.
 
+With --generated: the same figures per class of tests/generated_maps.py (maps nobody tuned
+the planner on), GWO-WOA at defaults, and the maps with no path counted apart.
+
 Run: python -m tests.bench.bench_quality [--seeds N] [--algorithms a,b]
+     python -m tests.bench.bench_quality --generated [--maps N] [--seeds N] [--classes a,b]
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ import time
 
 import numpy as np
 
-from planner import plan
+from planner import MapError, plan
 from planner.runtime import tune_allocator
+from tests.generated_maps import CLASSES, MAPS_PER_CLASS, generate
 from tests.hard_maps import SUITE
 from tests.maps import field_map
 
@@ -35,6 +40,45 @@ def quality(algorithms: list[str], seeds: int) -> None:
             t = statistics.median(r["timing"]["total_s"] for r in runs)
             label = name if solvable else f"{name} (no path exists)"
             print(f"| {label} | {algorithm} | {feasible}/{seeds} | {med} | {worst} | {t:.2f} |")
+
+
+def generated(classes: list[str], maps: int, seeds: int) -> None:
+    """Per class: runs feasible among runs whose map has an exact route, ratios, seconds."""
+    print("| class | maps | runs feasible | median ratio | worst ratio | median s | no path "
+          "| rejected | not exact |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    every: list[float] = []
+    for name in classes:
+        ratios, times, feasible, runs, no_path, rejected, other = [], [], 0, 0, 0, 0, 0
+        for index in range(maps):
+            m = generate(name, index)
+            for seed in range(seeds):
+                try:
+                    r = plan(m, {"seed": seed})
+                except MapError:
+                    rejected += 1
+                    break
+                times.append(r["timing"]["total_s"])
+                status = r["optimality"]["status"]
+                if status == "no_path":
+                    no_path += 1
+                    assert not r["feasible"]
+                elif status != "exact":
+                    other += 1
+                else:
+                    runs += 1
+                    feasible += r["feasible"]
+                    if r["feasible"]:
+                        ratios.append(r["optimality"]["length_ratio"])
+        every += ratios
+        med = f"{statistics.median(ratios):.4f}" if ratios else "-"
+        worst = f"{max(ratios):.4f}" if ratios else "-"
+        t = f"{statistics.median(times):.2f}" if times else "-"
+        print(f"| {name} | {maps} | {feasible}/{runs} | {med} | {worst} | {t} | {no_path} | "
+              f"{rejected} | {other} |", flush=True)
+    if every:
+        print(f"\nall classes: median ratio {statistics.median(every):.4f}, worst "
+              f"{max(every):.4f} over {len(every)} feasible runs")
 
 
 def site(total: int, seed: int = 0) -> dict:
@@ -80,8 +124,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--algorithms", default="gwo-woa,gwo,woa,pso")
     parser.add_argument("--counts", default="10,100,1000,10000")
+    parser.add_argument("--generated", action="store_true",
+                        help="the generated map classes instead of the hard-map suite")
+    parser.add_argument("--maps", type=int, default=MAPS_PER_CLASS)
+    parser.add_argument("--classes", default=",".join(CLASSES))
     args = parser.parse_args()
     tune_allocator()
+    if args.generated:
+        generated(args.classes.split(","), args.maps, args.seeds)
+        return
     quality(args.algorithms.split(","), args.seeds)
     scaling([int(c) for c in args.counts.split(",")], max(1, min(args.seeds, 3)))
 
