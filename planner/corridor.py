@@ -19,7 +19,7 @@ import numpy as np
 from planner.encoding import Encoding, route_encoding
 from planner.geometry import segment_point_distance
 from planner.maps import Map
-from planner.shortest import shortest_route
+from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route, tightest
 # first: the tighter the route, the closer its verified seed to the optimum.
@@ -30,9 +30,6 @@ MIN_INTERVALS = 4
 # How far (fraction of the map) a node may move off the route on either side.
 CORRIDOR = 0.05
 REFINE_ROUNDS = 8
-# A route with margin is at most this much longer than the exact one on the maps we meet;
-# discs beyond that ellipse are left out of its search (they still bound the nodes).
-REACH_FACTOR = 1.2
 
 
 @dataclass(frozen=True)
@@ -154,27 +151,29 @@ def shrunk_bounds_full(local: Map, margin: float) -> tuple[float, float, float, 
     return x_min + margin, x_max - margin, y_min + margin, y_max - margin
 
 
-def margin_route(local: Map, discs: np.ndarray,
-                 margin: float) -> tuple[np.ndarray, np.ndarray] | None:
+def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float,
+                 max_discs: int) -> tuple[np.ndarray, np.ndarray] | None:
     """A polyline from start to goal keeping ``margin`` from discs and walls, and the arc
     lengths of the points where it left an end point that nearly touched something.
 
     An end point that nearly touches a disc or wall first steps straight away from it, so
     the route's first and last legs leave in a clear direction; if no step leaves cleanly,
-    the discs near that end grow by less instead.
+    the discs near that end grow by less instead. The route is the lazy exact one among
+    the grown discs, starting from the mask ``first``.
     """
     start = lifted(local, local.start, discs, margin)
     goal = lifted(local, local.goal, discs, margin)
     if start is None or goal is None:
-        route = shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
-                               shrunk_bounds(local, margin))
-        return None if route is None else (route.polyline, np.zeros(0))
+        lazy = lazy_shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
+                                   shrunk_bounds(local, margin), first, max_discs)
+        return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
     grown = discs.copy()
     grown[:, 2] += margin
-    route = shortest_route(start, goal, grown, shrunk_bounds_full(local, margin))
-    if route is None:
+    lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, margin), first,
+                               max_discs)
+    if lazy.route is None:
         return None
-    line = route.polyline
+    line = lazy.route.polyline
     lifts = []
     if start is not local.start:
         line = np.concatenate([[local.start], line])
@@ -214,25 +213,17 @@ def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.n
     return None
 
 
-def within_reach(local: Map, discs: np.ndarray, length: float) -> np.ndarray:
-    """The discs that a route of at most ``length`` plus a margin's detour can touch: a path
-    that long stays inside the ellipse with foci start and goal."""
-    slack = 2.0 * max(ROUTE_MARGINS)
-    reach = (np.hypot(*(discs[:, :2] - local.start).T) + np.hypot(*(discs[:, :2] - local.goal).T)
-             - 2.0 * (discs[:, 2] + slack))
-    return discs[reach <= REACH_FACTOR * length]
+def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+                clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
+                max_discs: int) -> Frame | None:
+    """The tightest-margin route frame on ``local`` that verifies, or None.
 
-
-def route_frame(local: Map, discs: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
-                clear: Callable[[np.ndarray], np.ndarray], nodes: int | None,
-                max_nodes: int) -> Frame | None:
-    """The widest-margin route frame on ``local`` that verifies, or None.
-
-    ``discs`` are the inflated discs the shortest route considers (maybe pruned to those
-    within reach), ``obstacles`` all inflated discs (for the node ranges).
+    ``first`` masks the inflated discs the exact route was found among (the margin routes
+    start from them), ``obstacles`` are the optimiser's discs (for the node ranges).
     """
+    discs = local.inflated
     for margin in ROUTE_MARGINS:
-        route = margin_route(local, discs, margin)
+        route = margin_route(local, discs, first, margin, max_discs)
         if route is None:
             continue
         encoding = build_frame(local, *route, obstacles, samples_per_segment, clear,

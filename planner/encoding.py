@@ -12,6 +12,10 @@ from scipy.interpolate import CubicSpline
 from planner.geometry import frame_angle, from_frame
 from planner.maps import Map
 
+# Route search: dense samples per interval, ``samples_per_segment`` per 1/ROUTE_SPANS of the
+# route's length but at least ROUTE_MIN_SAMPLES (the verified seed decides if that is enough).
+ROUTE_SPANS, ROUTE_MIN_SAMPLES = 2, 3
+
 
 def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
     """Matrix B (S, K) with spline(values)(dense) == B @ values for any knot values.
@@ -106,8 +110,8 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_s
 
     Every interior knot moves along the route's normal; the knots at the stations in
     ``two_way`` also along the route itself. Knots are splined over arc length. A short
-    interval gets fewer samples than a long one (``samples_per_segment`` per quarter of
-    the route, at least 4 per interval), so that stations packed round a disc do not
+    interval gets fewer samples than a long one (``samples_per_segment`` per half of the
+    route, at least ROUTE_MIN_SAMPLES per interval), so that stations packed round a disc do not
     multiply the cost of each path.
     """
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
@@ -132,7 +136,8 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_s
         var_knot = np.concatenate([var_knot, extra])
         directions = np.concatenate([normals, tangent[extra - 1]])
     lengths = np.diff(stations)
-    counts = np.clip(np.ceil(4 * samples_per_segment * lengths / total), 4,
+    counts = np.clip(np.ceil(ROUTE_SPANS * samples_per_segment * lengths / total),
+                     ROUTE_MIN_SAMPLES,
                      samples_per_segment).astype(int)
     t = stations / total
     dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
@@ -146,9 +151,10 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_s
 
 def route_path_samples(nodes: int, samples_per_segment: int) -> int:
     """Most dense samples a route encoding of ``nodes`` free nodes can have (each interval
-    has at most ``samples_per_segment`` and max(4, ceil(x)) <= x + 4 of them)."""
+    has at most ``samples_per_segment`` and max(k, ceil(x)) <= x + k of them)."""
     intervals = nodes + 1
-    return min(intervals * samples_per_segment, 4 * samples_per_segment + 4 * intervals) + 1
+    return min(intervals * samples_per_segment,
+               ROUTE_SPANS * samples_per_segment + ROUTE_MIN_SAMPLES * intervals) + 1
 
 
 def _station_ranges(m: Map, theta: float, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,9 +15,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner.encoding import Encoding, route_path_samples
-from planner.geometry import to_frame
+from planner.geometry import segment_point_distance, to_frame
 from planner.maps import Map
-from planner.shortest import Route, shortest_route
+from planner.shortest import Route, blocking, lazy_shortest_route, shortest_route
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
@@ -34,33 +34,47 @@ class Guidance:
     detail: str | None
     route: Route | None
     seed_route: Route | None
+    considered: np.ndarray | None = None  # mask of the discs the exact route was found among
 
 
 def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
           with_seed_route: bool = True) -> Guidance:
     """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
 
-    A large map is first cut down to the discs a short path can reach: a path no longer
-    than a known clear one stays inside the ellipse with foci start and goal, so discs
-    wholly outside it cannot touch the shortest path. If that still leaves more than
-    ``max_obstacles``, the exact yardstick is skipped and the grid route guides the swarm.
+    The exact route is found among as few discs as it needs (planner.shortest's lazy
+    search), starting from those across the straight line. A large map is first cut down
+    to the discs a short path can reach: a path no longer than a known clear one (the grid
+    route) stays inside the ellipse with foci start and goal, and the discs near that grid
+    route are where the search starts. If the exact route needs more than
+    ``max_obstacles`` discs, the exact yardstick is skipped and the grid route guides.
     """
-    considered = obstacles
+    reach = np.ones(len(obstacles), bool)
+    first = blocking(local.start, local.goal, obstacles)
+    grid = None
     if len(obstacles) > max_obstacles:
         grid = grid_route(local, obstacles)
-        considered = _within_reach(local, obstacles, grid)
-        if considered is None or len(considered) > max_obstacles:
-            near = "" if considered is None else f" ({len(considered)} within reach)"
-            return Guidance("skipped", f"the exact shortest path is computed for at most "
-                            f"{max_obstacles} obstacles; this map has {len(obstacles)}{near}",
-                            None, grid if with_seed_route else None)
-    route = shortest_route(local.start, local.goal, considered, local.bounds)
+        reach = _within_reach(local, obstacles, grid)
+        if reach is not None:
+            first = reach & _near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
+    lazy = None
+    if reach is not None:
+        lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
+                                   first[reach], max_obstacles)
+    if lazy is None or not lazy.complete:
+        return Guidance("skipped", f"the exact shortest path is computed among at most "
+                        f"{max_obstacles} obstacles; this map has {len(obstacles)} and the "
+                        f"route needs more of them", None, grid if with_seed_route else None)
+    considered = np.zeros(len(obstacles), bool)
+    considered[np.flatnonzero(reach)[lazy.considered]] = True
+    route = lazy.route
     if route is None:
         return Guidance("no_path", "no collision-free path exists between start and goal "
-                        "among the inflated obstacles within the bounds", None, None)
+                        "among the inflated obstacles within the bounds", None, None,
+                        considered)
     seed_route = route
+    near = obstacles[reach]
     for margin in SEED_MARGINS if with_seed_route else ():
-        grown = considered.copy()
+        grown = near.copy()
         grown[:, 2] += margin
         clear_ends = all(np.all(np.hypot(*(grown[:, :2] - p).T) >= grown[:, 2])
                          for p in (local.start, local.goal))
@@ -69,11 +83,17 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
         if candidate is not None:
             seed_route = candidate
             break
-    return Guidance("exact", None, route, seed_route)
+    return Guidance("exact", None, route, seed_route, considered)
+
+
+def _near_line(line: np.ndarray, discs: np.ndarray, band: float) -> np.ndarray:
+    """Mask of the discs that come within ``band`` of the polyline ``line``."""
+    d = segment_point_distance(line[:-1], line[1:], discs[:, :2]).min(axis=1)
+    return d < discs[:, 2] + band
 
 
 def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.ndarray | None:
-    """The discs that a path no longer than ``route`` can touch, if ``route`` is clear."""
+    """Mask of the discs that a path no longer than ``route`` can touch, if it is clear."""
     if route is None:
         return None
     line = route.polyline
@@ -82,7 +102,7 @@ def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.
         return None
     reach = (np.hypot(*(obstacles[:, :2] - local.start).T)
              + np.hypot(*(obstacles[:, :2] - local.goal).T) - 2.0 * obstacles[:, 2])
-    return obstacles[reach <= route.length * (1.0 + 1e-9)]
+    return reach <= route.length * (1.0 + 1e-9)
 
 
 def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS) -> Route | None:

@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.corridor import route_frame, within_reach
+from planner.corridor import route_frame
 from planner.encoding import Encoding, make_encoding
 from planner.geometry import frame_angle, headings
 from planner.guidance import (
@@ -152,17 +152,21 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
     """The search and node count to use on the normalised map ``local`` of ``m``, the
     guidance of the exact shortest route, and the route frame when the route search runs."""
     auto_count = settings.nodes == "auto"
-    guidance = guide(local, local.inflated, settings.reference_max_obstacles,
-                     with_seed_route=settings.seeding == "route" or auto_count)
     search = settings.search
     wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
+    guidance = guide(local, local.inflated, settings.reference_max_obstacles,
+                     with_seed_route=not wants_route and (settings.seeding == "route"
+                                                          or auto_count))
     if wants_route and guidance.route is not None:
-        discs = within_reach(local, local.inflated, guidance.route.length)
-        frame = route_frame(local, discs, guarded(local), settings.samples_per_segment,
-                            clear_segments(m), None if auto_count else int(settings.nodes),
-                            MAX_AUTO_NODES)
+        frame = route_frame(local, guidance.considered, guarded(local),
+                            settings.samples_per_segment, clear_segments(m),
+                            None if auto_count else int(settings.nodes), MAX_AUTO_NODES,
+                            settings.reference_max_obstacles)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
+    if wants_route:  # no route frame: the paper's searches, guided as before
+        guidance = guide(local, local.inflated, settings.reference_max_obstacles,
+                         with_seed_route=settings.seeding == "route" or auto_count)
     if search in ("auto", "route"):
         route = guidance.route or guidance.seed_route
         forward = route is None or runs_forward(route, local.start,

@@ -181,3 +181,60 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
         else:
             polyline.append(points[v])
     return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
+
+
+@dataclass(frozen=True)
+class LazyRoute:
+    """The exact shortest route found by adding discs as they get in the way, and which."""
+
+    route: Route | None
+    considered: np.ndarray  # boolean mask over the discs
+    complete: bool  # False when more than the allowed number of discs were needed
+
+
+def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
+                        bounds: tuple[float, float, float, float], first: np.ndarray,
+                        max_discs: int, arc_step: float = np.pi / 32,
+                        band: float = 0.03) -> LazyRoute:
+    """The exact shortest route among all ``discs``, computed among as few as it needs.
+
+    Starting from the discs in the mask ``first``, the route among the considered discs
+    is checked against the others; any disc within reach of it joins and the route is
+    computed again. A route among a subset that no other disc touches is the shortest
+    among all (more discs can only lengthen it), and no route among a subset means none
+    at all. Arcs are drawn as chords, which lie inside the true arc by at most the
+    sagitta, so a disc is in reach when it comes within that much more than its radius.
+    With a disc that gets in the way, every disc within ``band`` of the route joins too
+    (fewer rounds on maps of walls; more discs never change the answer).
+    """
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    considered = np.asarray(first, bool).copy()
+    while True:
+        if considered.sum() > max_discs:
+            return LazyRoute(None, considered, False)
+        route = shortest_route(start, goal, discs[considered], bounds, arc_step=arc_step)
+        if route is None:
+            return LazyRoute(None, considered, True)
+        others = np.flatnonzero(~considered)
+        if not len(others):
+            return LazyRoute(route, considered, True)
+        radii = discs[considered, 2]
+        sagitta = float(radii.max()) * (1.0 - np.cos(arc_step / 2)) if len(radii) else 0.0
+        line = route.polyline
+        gap = np.empty(len(others))
+        chunk = max(1, 2_000_000 // len(line))
+        for k in range(0, len(others), chunk):
+            part = others[k:k + chunk]
+            gap[k:k + chunk] = segment_point_distance(line[:-1], line[1:],
+                                                      discs[part, :2]).min(axis=1)
+        near = gap < discs[others, 2] + sagitta + 1e-9
+        if not near.any():
+            return LazyRoute(route, considered, True)
+        considered[others[near | (gap < discs[others, 2] + band)]] = True
+
+
+def blocking(start: np.ndarray, goal: np.ndarray, discs: np.ndarray) -> np.ndarray:
+    """Mask of the discs that the straight segment from start to goal enters."""
+    d = segment_point_distance(np.asarray(start, float)[None], np.asarray(goal, float)[None],
+                               discs[:, :2])[:, 0]
+    return d < discs[:, 2]
