@@ -37,3 +37,28 @@ def test_1d_zero_offsets_is_the_straight_segment_and_ranges_stay_in_bounds():
         knots = enc.knots(bound[None])[0]
         assert np.all(knots >= -1e-9) and np.all(knots <= 100 + 1e-9)
         assert np.isclose(knots, 0).any() or np.isclose(knots, 100).any()
+
+
+def test_route_encoding_is_linear_and_hits_its_knots():
+    from planner.encoding import route_encoding, route_path_samples
+
+    m = Map.from_dict(field_map(start=(10, 10), goal=(90, 30)))
+    line = np.array([m.start, [40.0, 60.0], [70.0, 50.0], m.goal])
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    stations = np.array([0.0, 10.0, s[1], 60.0, s[2], s[3] - 5.0, s[3]])
+    enc = route_encoding(m, line, stations, 20, two_way=np.array([10.0]))
+    assert len(enc.var_knot) == enc.nodes + 1  # one knot also moves along the route
+    X = np.random.default_rng(0).normal(size=(5, len(enc.var_knot)))
+    knots = enc.knots(X)
+    assert enc.decode(X) == pytest.approx(enc.basis @ knots)
+    assert enc.decode(X)[:, enc.knot_index] == pytest.approx(knots)
+    assert enc.decode(2 * X) - enc.decode(np.zeros_like(X)) == pytest.approx(
+        2 * (enc.decode(X) - enc.decode(np.zeros_like(X))))
+    zero = enc.knots(np.zeros((1, len(enc.var_knot))))[0]
+    assert zero[[2, 4]] == pytest.approx(line[[1, 2]])  # stations at the route's vertices
+    assert enc.basis.shape[0] <= route_path_samples(enc.nodes, 20)
+    moved = knots[:, 1:-1] - zero[1:-1]
+    normals = enc.directions[: enc.nodes]
+    along = np.einsum("nkd,kd->nk", moved, np.stack([normals[:, 1], -normals[:, 0]], axis=1))
+    assert np.abs(along[:, 1:]) == pytest.approx(0.0, abs=1e-12)  # only the two-way knot

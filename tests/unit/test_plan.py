@@ -103,3 +103,58 @@ def test_safety_and_smoothness_weights_trade_length_for_what_they_ask():
     for r in (plain, safe, smooth):  # every result carries all three objectives' metrics
         assert {"min_clearance", "max_curvature", "bending_energy"} <= set(r["metrics"])
         assert r["length"] >= r["optimality"]["shortest_length"]
+
+
+def route_problem(m_dict, settings=None):
+    from planner.maps import Map
+    from planner.plan import PlanSettings, build_problem, resolve
+
+    m = Map.from_dict(m_dict)
+    s = PlanSettings(**(settings or {}))
+    search, nodes, guidance, frame = resolve(m, m.normalized(), s)
+    return m, search, build_problem(m, s, search, nodes, frame)
+
+
+def test_route_search_seed_is_clear_and_the_answer_never_longer():
+    from planner.objectives import path_metrics
+    from tests.generated_maps import generate
+
+    for name, index in (("touching", 1), ("corners", 1), ("slalom", 1), ("spiral", 0)):
+        m_dict = generate(name, index)
+        m, search, problem = route_problem(m_dict)
+        assert search == "route"
+        enc = problem.encoding
+        seed = problem.to_world(enc.decode(np.zeros((1, len(enc.lower))))[0])
+        seed[0], seed[-1] = m.start, m.goal
+        verdict = path_metrics(seed, m.inflated, m.bounds)
+        assert verdict["feasible"], name
+        assert np.all(enc.lower <= 0) and np.all(enc.upper >= 0)
+        for s in (0, 1):
+            r = plan(m_dict, {**FAST, "seed": s})
+            assert r["feasible"] and r["search"] == "route"
+            assert r["length"] <= verdict["length"] * (1 + 1e-9)
+
+
+def test_optimality_path_is_the_exact_route(case1_map):
+    r = plan(case1_map, FAST)
+    route = np.array(r["optimality"]["path"])
+    assert route[0].tolist() == case1_map["start"] and route[-1].tolist() == case1_map["goal"]
+    chords = np.linalg.norm(np.diff(route, axis=0), axis=1).sum()
+    assert chords == pytest.approx(r["optimality"]["shortest_length"], rel=2e-3)
+    assert chords <= r["optimality"]["shortest_length"] + 1e-9
+
+
+def test_route_search_without_a_route_falls_back_honestly():
+    from tests.hard_maps import sealed
+
+    r = plan(sealed(), {**FAST, "search": "route"})
+    assert r["search"] in ("1d", "2d") and not r["feasible"]
+    assert r["optimality"]["status"] == "no_path" and r["optimality"]["path"] is None
+
+
+def test_paper_searches_and_unseeded_auto_keep_the_paper_method(case1_map):
+    for settings in ({"search": "1d"}, {"search": "2d"}, {"seeding": "none"}):
+        r = plan(case1_map, {**FAST, **settings})
+        assert r["search"] in ("1d", "2d")
+    r = plan(case1_map, {**FAST, "search": "route", "nodes": 6})
+    assert r["search"] == "route" and r["nodes"] == 6 and r["feasible"]

@@ -63,3 +63,25 @@ def test_wall_with_a_door_goes_through_the_door():
     r = route((40, 10), (40, 90), wall)
     crossing = r.polyline[np.argmin(np.abs(r.polyline[:, 1] - 50))]
     assert 79 - 0.01 <= crossing[0] <= 86  # the rim of the last disc, sampled
+
+
+def test_lazy_route_equals_the_full_one_among_fewer_discs():
+    from planner.maps import Map
+    from planner.shortest import blocking, lazy_shortest_route
+    from tests.hard_maps import clutter, sealed
+
+    for m_dict in (clutter(40, 1), sealed()):
+        local = Map.from_dict(m_dict).normalized()
+        discs = local.inflated
+        full = shortest_route(local.start, local.goal, discs, local.bounds)
+        lazy = lazy_shortest_route(local.start, local.goal, discs, local.bounds,
+                                   blocking(local.start, local.goal, discs), len(discs))
+        assert lazy.complete
+        if full is None:
+            assert lazy.route is None
+        else:
+            assert lazy.route.length == pytest.approx(full.length, rel=1e-12)
+            assert lazy.considered.sum() < len(discs)
+    few = lazy_shortest_route(local.start, local.goal, discs, local.bounds,
+                              blocking(local.start, local.goal, discs), 2)
+    assert not few.complete and few.route is None
