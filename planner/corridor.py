@@ -231,3 +231,36 @@ def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_pe
         if encoding is not None:
             return Frame(encoding, margin)
     return None
+
+
+def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
+    """The polyline ``line`` with corners cut wherever a straight leg keeps ``margin`` from
+    every disc (string pulling): a grid route becomes a few legs that round the discs."""
+    grown = discs.copy()
+    grown[:, 2] += margin
+    out, i = [line[0]], 0
+    while i < len(line) - 1:
+        ahead = line[i + 1:]
+        rim = segment_point_distance(np.broadcast_to(line[i], ahead.shape), ahead,
+                                     grown[:, :2]) - grown[:, 2:3]
+        blocked = np.flatnonzero((rim < 0).any(axis=0)) if len(grown) else np.zeros(0, int)
+        step = max(1, int(blocked[0]) if len(blocked) else len(ahead))
+        i += step
+        out.append(line[i])
+    return np.array(out)
+
+
+def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+               clear: Callable[[np.ndarray], np.ndarray], max_nodes: int) -> Frame | None:
+    """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
+    margin in turn, or None if none verifies. Only the discs near the grid route count."""
+    discs = local.inflated
+    near = segment_point_distance(grid[:-1], grid[1:], discs[:, :2]).min(axis=1) \
+        < discs[:, 2] + 4.0 * max(ROUTE_MARGINS) if len(discs) else np.zeros(0, bool)
+    for margin in ROUTE_MARGINS:
+        line = pulled(grid, discs[near], margin)
+        encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
+                               None, max_nodes)
+        if encoding is not None:
+            return Frame(encoding, margin)
+    return None

@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.corridor import route_frame
+from planner.corridor import grid_frame, route_frame
 from planner.encoding import Encoding, make_encoding
 from planner.geometry import frame_angle, headings
 from planner.guidance import (
@@ -162,6 +162,13 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
                             settings.samples_per_segment, clear_segments(m),
                             None if auto_count else int(settings.nodes), MAX_AUTO_NODES,
                             settings.reference_max_obstacles)
+        if frame is not None:
+            return "route", frame.encoding.nodes, guidance, frame.encoding
+    if wants_route and guidance.status == "skipped":
+        grid = guidance.seed_route
+        frame = None if grid is None or not auto_count else grid_frame(
+            local, grid.polyline, guarded(local), settings.samples_per_segment,
+            clear_segments(m), MAX_AUTO_NODES)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route:  # no route frame: the paper's searches, guided as before
