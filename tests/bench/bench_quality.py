@@ -45,11 +45,12 @@ def quality(algorithms: list[str], seeds: int) -> None:
 def generated(classes: list[str], maps: int, seeds: int) -> None:
     """Per class: runs feasible among runs whose map has an exact route, ratios, seconds."""
     print("| class | maps | runs feasible | median ratio | worst ratio | median s | no path "
-          "| rejected | not exact |")
+          "| rejected | yardstick skipped: feasible |")
     print("|---|---|---|---|---|---|---|---|---|")
     every: list[float] = []
     for name in classes:
-        ratios, times, feasible, runs, no_path, rejected, other = [], [], 0, 0, 0, 0, 0
+        ratios, times, feasible, runs, no_path, rejected = [], [], 0, 0, 0, 0
+        skipped, skipped_feasible = 0, 0
         for index in range(maps):
             m = generate(name, index)
             for seed in range(seeds):
@@ -64,7 +65,8 @@ def generated(classes: list[str], maps: int, seeds: int) -> None:
                     no_path += 1
                     assert not r["feasible"]
                 elif status != "exact":
-                    other += 1
+                    skipped += 1
+                    skipped_feasible += r["feasible"]
                 else:
                     runs += 1
                     feasible += r["feasible"]
@@ -75,7 +77,7 @@ def generated(classes: list[str], maps: int, seeds: int) -> None:
         worst = f"{max(ratios):.4f}" if ratios else "-"
         t = f"{statistics.median(times):.2f}" if times else "-"
         print(f"| {name} | {maps} | {feasible}/{runs} | {med} | {worst} | {t} | {no_path} | "
-              f"{rejected} | {other} |", flush=True)
+              f"{rejected} | {skipped_feasible}/{skipped} |", flush=True)
     if every:
         print(f"\nall classes: median ratio {statistics.median(every):.4f}, worst "
               f"{max(every):.4f} over {len(every)} feasible runs")
