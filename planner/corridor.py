@@ -21,9 +21,13 @@ from planner.geometry import segment_point_distance
 from planner.maps import Map
 from planner.shortest import lazy_shortest_route
 
-# Clearance margins (fractions of the map's longer side) tried for the route, tightest
-# first: the tighter the route, the closer its verified seed to the optimum.
-ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3)
+# Clearance margins (fractions of the map's longer side) tried for the route: tight first,
+# since the tighter the route, the closer its verified seed to the optimum; then wider ones
+# for a spline that cannot follow so closely; then a tighter one for a route through a gap
+# narrower than twice the first.
+ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
+# String pulling looks this many grid-route vertices ahead (bounds its cost).
+PULL_WINDOW = 64
 # Largest turn of the route between two stations, and the stations a straight route gets.
 STATION_TURN = np.pi / 8
 MIN_INTERVALS = 4
@@ -240,7 +244,7 @@ def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
     grown[:, 2] += margin
     out, i = [line[0]], 0
     while i < len(line) - 1:
-        ahead = line[i + 1:]
+        ahead = line[i + 1:i + 1 + PULL_WINDOW]
         rim = segment_point_distance(np.broadcast_to(line[i], ahead.shape), ahead,
                                      grown[:, :2]) - grown[:, 2:3]
         blocked = np.flatnonzero((rim < 0).any(axis=0)) if len(grown) else np.zeros(0, int)
@@ -251,14 +255,18 @@ def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
 
 
 def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
-               clear: Callable[[np.ndarray], np.ndarray], max_nodes: int) -> Frame | None:
+               clear: Callable[[np.ndarray], np.ndarray], max_nodes: int,
+               clearance: float) -> Frame | None:
     """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
-    margin in turn, or None if none verifies. Only the discs near the grid route count."""
+    margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
+    discs near the grid route count for the pulling; the check is against all."""
     discs = local.inflated
     near = segment_point_distance(grid[:-1], grid[1:], discs[:, :2]).min(axis=1) \
         < discs[:, 2] + 4.0 * max(ROUTE_MARGINS) if len(discs) else np.zeros(0, bool)
-    for margin in ROUTE_MARGINS:
+    for margin in (m for m in ROUTE_MARGINS if m < clearance):
         line = pulled(grid, discs[near], margin)
+        if len(line) > max_nodes:
+            continue
         encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
                                None, max_nodes)
         if encoding is not None:

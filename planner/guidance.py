@@ -26,6 +26,9 @@ SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 48.
 MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 48
 GRID_ROUTE_CELLS = 512
+# A grid cell of the default grid is free when its centre is this far (a quarter cell)
+# outside every disc.
+GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from planner.corridor import grid_frame, route_frame
 from planner.encoding import Encoding, make_encoding
 from planner.geometry import frame_angle, headings
 from planner.guidance import (
+    GRID_CLEARANCE,
     MAX_AUTO_NODES,
     Guidance,
     auto_nodes,
@@ -168,7 +169,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
         grid = guidance.seed_route
         frame = None if grid is None or not auto_count else grid_frame(
             local, grid.polyline, guarded(local), settings.samples_per_segment,
-            clear_segments(m), MAX_AUTO_NODES)
+            clear_segments(m), MAX_AUTO_NODES, GRID_CLEARANCE)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route:  # no route frame: the paper's searches, guided as before
