@@ -18,6 +18,7 @@ import numpy as np
 
 from planner.encoding import Encoding, route_encoding
 from planner.geometry import segment_point_distance
+from planner.guidance import near_line
 from planner.maps import Map
 from planner.shortest import lazy_shortest_route
 
@@ -27,7 +28,7 @@ from planner.shortest import lazy_shortest_route
 # narrower than twice the first.
 ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
 # String pulling looks this many grid-route vertices ahead (bounds its cost).
-PULL_WINDOW = 64
+PULL_WINDOW = 256
 # Largest turn of the route between two stations, and the stations a straight route gets.
 STATION_TURN = np.pi / 8
 MIN_INTERVALS = 4
@@ -261,12 +262,9 @@ def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_
     margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
     discs near the grid route count for the pulling; the check is against all."""
     discs = local.inflated
-    near = segment_point_distance(grid[:-1], grid[1:], discs[:, :2]).min(axis=1) \
-        < discs[:, 2] + 4.0 * max(ROUTE_MARGINS) if len(discs) else np.zeros(0, bool)
+    near = near_line(grid, discs, 4.0 * max(ROUTE_MARGINS))
     for margin in (m for m in ROUTE_MARGINS if m < clearance):
         line = pulled(grid, discs[near], margin)
-        if len(line) > max_nodes:
-            continue
         encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
                                None, max_nodes)
         if encoding is not None:

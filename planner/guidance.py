@@ -58,7 +58,7 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
         grid = grid_route(local, obstacles)
         reach = _within_reach(local, obstacles, grid)
         if reach is not None:
-            first = reach & _near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
+            first = reach & near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
     lazy = None
     if reach is not None:
         lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
@@ -89,10 +89,19 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     return Guidance("exact", None, route, seed_route, considered)
 
 
-def _near_line(line: np.ndarray, discs: np.ndarray, band: float) -> np.ndarray:
-    """Mask of the discs that come within ``band`` of the polyline ``line``."""
-    d = segment_point_distance(line[:-1], line[1:], discs[:, :2]).min(axis=1)
-    return d < discs[:, 2] + band
+def near_line(line: np.ndarray, discs: np.ndarray, band: float, stride: int = 8) -> np.ndarray:
+    """Mask of the discs that come within ``band`` of the polyline ``line`` (and perhaps a
+    few more): measured against every ``stride``-th vertex's chord, with the band widened
+    by how far the skipped vertices can lie from it."""
+    if not len(discs):
+        return np.zeros(0, bool)
+    keep = np.unique(np.concatenate([np.arange(0, len(line), stride), [len(line) - 1]]))
+    coarse = line[keep]
+    legs = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    slack = float(np.add.reduceat(legs, keep[:-1]).max()) if len(keep) > 1 else 0.0
+    d = segment_point_distance(coarse[:-1], coarse[1:], discs[:, :2]).min(axis=1) \
+        if len(coarse) > 1 else np.hypot(*(discs[:, :2] - coarse[0]).T)
+    return d < discs[:, 2] + band + slack
 
 
 def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.ndarray | None:

@@ -172,7 +172,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
             clear_segments(m), MAX_AUTO_NODES, GRID_CLEARANCE)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
-    if wants_route:  # no route frame: the paper's searches, guided as before
+    if wants_route and guidance.route is not None:  # no frame: 1d or 2d, seeded as before
         guidance = guide(local, local.inflated, settings.reference_max_obstacles,
                          with_seed_route=settings.seeding == "route" or auto_count)
     if search in ("auto", "route"):
