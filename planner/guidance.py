@@ -1,9 +1,10 @@
 """Route guidance: the exact shortest route as a yardstick, and what it tells the optimiser.
 
-The route decides the ``auto`` search (1-D only when the route never runs backwards along
-the start-goal axis) and ``auto`` node count (more nodes for more wraps around discs), and
-seeds part of the population with spline nodes laid along a route that keeps a small
-margin, so that the swarm starts in the right corridor of a cluttered map.
+When the route search (planner.corridor) cannot be used, the route decides the 1-D or 2-D
+search (1-D only when the route never runs backwards along the start-goal axis) and their
+``auto`` node count (more nodes for more wraps around discs), and seeds part of the
+population with spline nodes laid along a route that keeps a small margin, so that the
+swarm starts in the right corridor of a cluttered map.
 """
 
 from __future__ import annotations

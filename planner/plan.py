@@ -161,7 +161,8 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
     if wants_route and guidance.route is not None:
         frame = route_frame(local, guidance.considered, guarded(local),
                             settings.samples_per_segment, clear_segments(m),
-                            None if auto_count else int(settings.nodes), MAX_AUTO_NODES,
+                            None if auto_count else int(settings.nodes),
+                            MAX_AUTO_NODES if auto_count else int(settings.nodes),
                             settings.reference_max_obstacles)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
