@@ -1,8 +1,11 @@
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from planner import MapError, plan
+from planner import Map, MapError, plan
 from tests.maps import field_map
+from tests.unit.test_properties import dense_clearance, random_maps, rounding
 
 FAST = {"population": 40, "iterations": 80, "seed": 3}
 
@@ -153,8 +156,30 @@ def test_route_search_without_a_route_falls_back_honestly():
 
 
 def test_paper_searches_and_unseeded_auto_keep_the_paper_method(case1_map):
-    for settings in ({"search": "1d"}, {"search": "2d"}, {"seeding": "none"}):
-        r = plan(case1_map, {**FAST, **settings})
+    for paper in ({"search": "1d"}, {"search": "2d"}, {"seeding": "none"}):
+        r = plan(case1_map, {**FAST, **paper})
         assert r["search"] in ("1d", "2d")
     r = plan(case1_map, {**FAST, "search": "route", "nodes": 6})
     assert r["search"] == "route" and r["nodes"] == 6 and r["feasible"]
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(m=random_maps(), seed=st.integers(0, 2**32))
+def test_default_plan_is_feasible_whenever_the_exact_route_exists(m, seed):
+    try:
+        Map.from_dict(m).validate()
+    except MapError:
+        return
+    s = {"population": 20, "iterations": 25, "seed": seed}
+    r = plan(m, s)
+    world = Map.from_dict(m)
+    if r["optimality"]["status"] != "exact":
+        assert not r["feasible"] or r["optimality"]["status"] == "skipped"
+        return
+    # The route search's verified seed makes this hold for every map and seed, not by luck.
+    assert r["feasible"] and r["search"] == "route"
+    path = np.array(r["path"])
+    if len(world.obstacles):
+        assert dense_clearance(path, world.inflated) >= -rounding(path, world.scale)
+    assert r["length"] >= r["optimality"]["shortest_length"] * (1 - 1e-9)
+    assert plan(m, s)["path"] == r["path"]
