@@ -13,7 +13,7 @@ import numpy as np
 
 from planner.corridor import grid_frame, route_frame
 from planner.encoding import Encoding, make_encoding
-from planner.geometry import frame_angle, headings
+from planner.geometry import frame_angle, headings, segment_point_distance
 from planner.guidance import (
     GRID_CLEARANCE,
     MAX_AUTO_NODES,
@@ -28,7 +28,7 @@ from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
-from planner.spatial import AllObstacles, build_index
+from planner.spatial import build_index
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
@@ -128,22 +128,27 @@ def guarded(local: Map) -> np.ndarray:
 
 def clear_segments(m: Map) -> Callable[[np.ndarray], np.ndarray]:
     """Per dense segment of a normalised path: clear both for the optimiser (guarded discs)
-    and for the result's exact test in world units (path_metrics' semantics)."""
+    and for the result's exact test in world units (path_metrics' semantics: inside the
+    bounds, and no segment nearer a disc centre than its inflated radius)."""
     local = m.normalized()
-    world_index = AllObstacles(m.inflated, reach=np.inf)
-    local_index = AllObstacles(guarded(local))
+    world_discs, local_discs = m.inflated, guarded(local)
     x_min, x_max, y_min, y_max = m.bounds
+
+    def outside(a: np.ndarray, b: np.ndarray, discs: np.ndarray) -> np.ndarray:
+        ok = np.ones(len(a), bool)
+        chunk = max(1, 2_000_000 // max(1, len(a)))
+        for k in range(0, len(discs), chunk):
+            part = discs[k:k + chunk]
+            ok &= (segment_point_distance(a, b, part[:, :2]) >= part[:, 2:3]).all(axis=0)
+        return ok
 
     def clear(path: np.ndarray) -> np.ndarray:
         world = path * m.scale + m.origin
         world[0], world[-1] = m.start, m.goal
         inside = ((world[:, 0] >= x_min) & (world[:, 0] <= x_max)
                   & (world[:, 1] >= y_min) & (world[:, 1] <= y_max))
-        ok = inside[:-1] & inside[1:]
-        if len(m.obstacles):
-            ok &= world_index.stats(world[:-1], world[1:]).rim >= 0.0
-            ok &= local_index.stats(path[:-1], path[1:]).depth == 0.0
-        return ok
+        return (inside[:-1] & inside[1:] & outside(world[:-1], world[1:], world_discs)
+                & outside(path[:-1], path[1:], local_discs))
 
     return clear
 
