@@ -1,14 +1,20 @@
-"""Decoders from a population matrix to dense cubic-spline paths (1-D and 2-D searches)."""
+"""Decoders from a population matrix to dense cubic-spline paths (1-D, 2-D and route searches)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from planner.geometry import frame_angle, from_frame
 from planner.maps import Map
+
+# Route search: dense samples per interval, ``samples_per_segment`` per 1/ROUTE_SPANS of the
+# route's length but at least ROUTE_MIN_SAMPLES (the verified seed decides if that is enough).
+ROUTE_SPANS, ROUTE_MIN_SAMPLES = 2, 3
 
 
 def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
@@ -32,15 +38,34 @@ class Encoding:
     goal: np.ndarray
     theta: float
     stations: np.ndarray
+    # Route search only: base knots (start, nodes, goal); each variable's knot and unit
+    # direction of movement; the index of each knot among the dense samples.
+    points: np.ndarray | None = None
+    var_knot: np.ndarray | None = None
+    directions: np.ndarray | None = None
+    knot_index: np.ndarray | None = None
 
     @property
     def nodes(self) -> int:
         return self.basis.shape[1] - 2
 
+    @cached_property
+    def moves(self) -> np.ndarray:
+        """Route search: matrix (variables, knots * 2) from offsets to knot displacements."""
+        out = np.zeros((len(self.var_knot), len(self.points), 2))
+        out[np.arange(len(self.var_knot)), self.var_knot] = self.directions
+        return out.reshape(len(self.var_knot), -1)
+
+    def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Encoding:
+        return dataclasses.replace(self, lower=lower, upper=upper)
+
     def knots(self, X: np.ndarray) -> np.ndarray:
         """Start, free nodes and goal of each wolf in world units: shape (n, nodes + 2, 2)."""
         X = np.atleast_2d(X)
         n = X.shape[0]
+        if self.search == "route":
+            # Each variable moves its knot along a fixed direction: still linear in X.
+            return self.points[None] + (X @ self.moves).reshape(n, -1, 2)
         if self.search == "1d":
             # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
             local = np.zeros((n, self.nodes + 2, 2))
@@ -76,6 +101,60 @@ def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> 
     else:
         raise ValueError(f"unknown search {search!r}")
     return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
+
+
+def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_segment: int,
+                   two_way: np.ndarray | None = None) -> Encoding:
+    """The route search's frame along the polyline ``line`` at arc-length ``stations``
+    (first 0, last the route's length); node ranges are left open for the caller.
+
+    Every interior knot moves along the route's normal; the knots at the stations in
+    ``two_way`` also along the route itself. Knots are splined over arc length. A short
+    interval gets fewer samples than a long one (``samples_per_segment`` per half of the
+    route, at least ROUTE_MIN_SAMPLES per interval), so that stations packed round a disc do not
+    multiply the cost of each path.
+    """
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    total = s[-1]
+    points = np.stack([np.interp(stations, s, line[:, 0]), np.interp(stations, s, line[:, 1])],
+                      axis=1)
+    points[0], points[-1] = m.start, m.goal
+    # The route's direction at each interior station: its polyline segment there, or the
+    # mean of the two segments meeting at a vertex.
+    inner = stations[1:-1]
+    after = np.clip(np.searchsorted(s, inner, side="right") - 1, 0, len(seg) - 1)
+    before = np.clip(np.searchsorted(s, inner, side="left") - 1, 0, len(seg) - 1)
+    unit = np.diff(line, axis=0) / np.where(seg > 0, seg, 1.0)[:, None]
+    tangent = unit[after] + unit[before]
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normals = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    var_knot = np.arange(1, len(stations) - 1)
+    directions = normals
+    if two_way is not None and len(two_way):
+        extra = np.searchsorted(stations, two_way)
+        var_knot = np.concatenate([var_knot, extra])
+        directions = np.concatenate([normals, tangent[extra - 1]])
+    lengths = np.diff(stations)
+    counts = np.clip(np.ceil(ROUTE_SPANS * samples_per_segment * lengths / total),
+                     ROUTE_MIN_SAMPLES,
+                     samples_per_segment).astype(int)
+    t = stations / total
+    dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
+                            for i, c in enumerate(counts)] + [[1.0]])
+    knot_index = np.concatenate([[0], np.cumsum(counts)])
+    basis = spline_basis(t, dense)
+    open_range = np.zeros(len(var_knot))
+    return Encoding("route", open_range, open_range, basis, m.start, m.goal, 0.0, stations,
+                    points, var_knot, directions, knot_index)
+
+
+def route_path_samples(nodes: int, samples_per_segment: int) -> int:
+    """Most dense samples a route encoding of ``nodes`` free nodes can have (each interval
+    has at most ``samples_per_segment`` and max(k, ceil(x)) <= x + k of them)."""
+    intervals = nodes + 1
+    return min(intervals * samples_per_segment,
+               ROUTE_SPANS * samples_per_segment + ROUTE_MIN_SAMPLES * intervals) + 1
 
 
 def _station_ranges(m: Map, theta: float, stations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,10 @@
 """Route guidance: the exact shortest route as a yardstick, and what it tells the optimiser.
 
-The route decides the ``auto`` search (1-D only when the route never runs backwards along
-the start-goal axis) and ``auto`` node count (more nodes for more wraps around discs), and
-seeds part of the population with spline nodes laid along a route that keeps a small
-margin, so that the swarm starts in the right corridor of a cluttered map.
+When the route search (planner.corridor) cannot be used, the route decides the 1-D or 2-D
+search (1-D only when the route never runs backwards along the start-goal axis) and their
+``auto`` node count (more nodes for more wraps around discs), and seeds part of the
+population with spline nodes laid along a route that keeps a small margin, so that the
+swarm starts in the right corridor of a cluttered map.
 """
 
 from __future__ import annotations
@@ -14,16 +15,21 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.encoding import Encoding
-from planner.geometry import to_frame
+from planner.encoding import Encoding, route_path_samples
+from planner.geometry import segment_point_distance, to_frame
 from planner.maps import Map
-from planner.shortest import Route, shortest_route
+from planner.shortest import Route, blocking, lazy_shortest_route, shortest_route
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
-MIN_NODES, MAX_AUTO_NODES = 3, 12
+# Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
+# tests/hard_maps.py); the route search takes as many as its route needs, up to 48.
+MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 48
 GRID_ROUTE_CELLS = 512
+# A grid cell of the default grid is free when its centre is this far (a quarter cell)
+# outside every disc.
+GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS
 
 
 @dataclass(frozen=True)
@@ -32,33 +38,47 @@ class Guidance:
     detail: str | None
     route: Route | None
     seed_route: Route | None
+    considered: np.ndarray | None = None  # mask of the discs the exact route was found among
 
 
 def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
           with_seed_route: bool = True) -> Guidance:
     """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
 
-    A large map is first cut down to the discs a short path can reach: a path no longer
-    than a known clear one stays inside the ellipse with foci start and goal, so discs
-    wholly outside it cannot touch the shortest path. If that still leaves more than
-    ``max_obstacles``, the exact yardstick is skipped and the grid route guides the swarm.
+    The exact route is found among as few discs as it needs (planner.shortest's lazy
+    search), starting from those across the straight line. A large map is first cut down
+    to the discs a short path can reach: a path no longer than a known clear one (the grid
+    route) stays inside the ellipse with foci start and goal, and the discs near that grid
+    route are where the search starts. If the exact route needs more than
+    ``max_obstacles`` discs, the exact yardstick is skipped and the grid route guides.
     """
-    considered = obstacles
+    reach = np.ones(len(obstacles), bool)
+    first = blocking(local.start, local.goal, obstacles)
+    grid = None
     if len(obstacles) > max_obstacles:
         grid = grid_route(local, obstacles)
-        considered = _within_reach(local, obstacles, grid)
-        if considered is None or len(considered) > max_obstacles:
-            near = "" if considered is None else f" ({len(considered)} within reach)"
-            return Guidance("skipped", f"the exact shortest path is computed for at most "
-                            f"{max_obstacles} obstacles; this map has {len(obstacles)}{near}",
-                            None, grid if with_seed_route else None)
-    route = shortest_route(local.start, local.goal, considered, local.bounds)
+        reach = _within_reach(local, obstacles, grid)
+        if reach is not None:
+            first = reach & near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
+    lazy = None
+    if reach is not None:
+        lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
+                                   first[reach], max_obstacles)
+    if lazy is None or not lazy.complete:
+        return Guidance("skipped", f"the exact shortest path is computed among at most "
+                        f"{max_obstacles} obstacles; this map has {len(obstacles)} and the "
+                        f"route needs more of them", None, grid)
+    considered = np.zeros(len(obstacles), bool)
+    considered[np.flatnonzero(reach)[lazy.considered]] = True
+    route = lazy.route
     if route is None:
         return Guidance("no_path", "no collision-free path exists between start and goal "
-                        "among the inflated obstacles within the bounds", None, None)
+                        "among the inflated obstacles within the bounds", None, None,
+                        considered)
     seed_route = route
+    near = obstacles[reach]
     for margin in SEED_MARGINS if with_seed_route else ():
-        grown = considered.copy()
+        grown = near.copy()
         grown[:, 2] += margin
         clear_ends = all(np.all(np.hypot(*(grown[:, :2] - p).T) >= grown[:, 2])
                          for p in (local.start, local.goal))
@@ -67,11 +87,26 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
         if candidate is not None:
             seed_route = candidate
             break
-    return Guidance("exact", None, route, seed_route)
+    return Guidance("exact", None, route, seed_route, considered)
+
+
+def near_line(line: np.ndarray, discs: np.ndarray, band: float, stride: int = 8) -> np.ndarray:
+    """Mask of the discs that come within ``band`` of the polyline ``line`` (and perhaps a
+    few more): measured against every ``stride``-th vertex's chord, with the band widened
+    by how far the skipped vertices can lie from it."""
+    if not len(discs):
+        return np.zeros(0, bool)
+    keep = np.unique(np.concatenate([np.arange(0, len(line), stride), [len(line) - 1]]))
+    coarse = line[keep]
+    legs = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    slack = float(np.add.reduceat(legs, keep[:-1]).max()) if len(keep) > 1 else 0.0
+    d = segment_point_distance(coarse[:-1], coarse[1:], discs[:, :2]).min(axis=1) \
+        if len(coarse) > 1 else np.hypot(*(discs[:, :2] - coarse[0]).T)
+    return d < discs[:, 2] + band + slack
 
 
 def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.ndarray | None:
-    """The discs that a path no longer than ``route`` can touch, if ``route`` is clear."""
+    """Mask of the discs that a path no longer than ``route`` can touch, if it is clear."""
     if route is None:
         return None
     line = route.polyline
@@ -80,7 +115,7 @@ def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.
         return None
     reach = (np.hypot(*(obstacles[:, :2] - local.start).T)
              + np.hypot(*(obstacles[:, :2] - local.goal).T) - 2.0 * obstacles[:, 2])
-    return obstacles[reach <= route.length * (1.0 + 1e-9)]
+    return reach <= route.length * (1.0 + 1e-9)
 
 
 def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS) -> Route | None:
@@ -143,6 +178,12 @@ def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS)
     return Route(length, line, 0, 0.0)
 
 
+def auto_path_samples(samples_per_segment: int) -> int:
+    """Most dense samples per path that ``nodes: "auto"`` can lead to, for memory limits."""
+    paper = (MAX_PAPER_AUTO_NODES + 1) * samples_per_segment + 1
+    return max(paper, route_path_samples(MAX_AUTO_NODES, samples_per_segment))
+
+
 def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:
     """Whether the route's X' coordinate never decreases (a 1-D encoding can follow it)."""
     x = to_frame(route.polyline, start, theta)[:, 0]
@@ -156,7 +197,7 @@ def auto_nodes(guidance: Guidance, obstacle_count: int) -> int:
     if route is None or guidance.route is None:  # a grid route knows no arcs
         return MIN_NODES if obstacle_count < 10 else 2 * MIN_NODES
     wanted = 3 + 2 * route.arcs + int(route.turning / (np.pi / 2))
-    return int(np.clip(wanted, MIN_NODES, MAX_AUTO_NODES))
+    return int(np.clip(wanted, MIN_NODES, MAX_PAPER_AUTO_NODES))
 
 
 def route_position(route: Route, encoding: Encoding) -> np.ndarray | None:

@@ -1,0 +1,272 @@
+"""The route search: a curvilinear frame along the shortest route, with a verified clear seed.
+
+The paper's 1-D search fixes stations along the start-goal line and searches each node's
+offset along its normal. Here the line becomes the shortest route itself (computed with a
+small clearance margin): stations are spaced along its arc length, closer where it turns,
+and each variable is a node's offset along the route's normal, bounded by the free space on
+either side. All offsets zero is the route itself, splined; it is checked with the exact
+segment test of the result and stations are added where it fails, so the swarm always
+holds one collision-free path from the first iteration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.encoding import Encoding, route_encoding
+from planner.geometry import segment_point_distance
+from planner.guidance import near_line
+from planner.maps import Map
+from planner.shortest import lazy_shortest_route
+
+# Clearance margins (fractions of the map's longer side) tried for the route: tight first,
+# since the tighter the route, the closer its verified seed to the optimum; then wider ones
+# for a spline that cannot follow so closely; then a tighter one for a route through a gap
+# narrower than twice the first.
+ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
+# String pulling looks this many grid-route vertices ahead (bounds its cost).
+PULL_WINDOW = 256
+# Largest turn of the route between two stations, and the stations a straight route gets.
+STATION_TURN = np.pi / 8
+MIN_INTERVALS = 4
+# How far (fraction of the map) a node may move off the route on either side.
+CORRIDOR = 0.05
+REFINE_ROUNDS = 8
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A verified route frame: its encoding and the clearance margin of its route."""
+
+    encoding: Encoding
+    margin: float
+
+
+def grown_discs(local: Map, discs: np.ndarray, margin: float) -> np.ndarray:
+    """``discs`` grown by ``margin``, but never over start or goal: a disc that nearly
+    touches an end point grows by at most half its clearance from it."""
+    grown = discs.copy()
+    grown[:, 2] += margin
+    for p in (local.start, local.goal):
+        clear = np.hypot(*(discs[:, :2] - p).T) - discs[:, 2]
+        grown[:, 2] = np.minimum(grown[:, 2], discs[:, 2] + 0.5 * np.maximum(clear, 0.0))
+    return grown
+
+
+def shrunk_bounds(local: Map, margin: float) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin``, each wall by at most half its distance to an end."""
+    x_min, x_max, y_min, y_max = local.bounds
+    ends = np.stack([local.start, local.goal])
+    inset = [min(margin, 0.5 * float(gap.min())) for gap in
+             (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])]
+    return x_min + inset[0], x_max - inset[1], y_min + inset[2], y_max - inset[3]
+
+
+def initial_stations(line: np.ndarray, count: int | None = None) -> np.ndarray:
+    """Arc-length stations along the polyline ``line``: at most STATION_TURN of turning and
+    a quarter of the length between two; exactly ``count`` interior ones if given."""
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    heading = np.unwrap(np.arctan2(*np.diff(line, axis=0).T[::-1]))
+    turn = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(heading))), [0.0]])
+    turn[-1] = turn[-2]
+    # A progress measure mixing length and turning; equal steps of it are the stations.
+    progress = MIN_INTERVALS * s / s[-1] + turn / STATION_TURN
+    steps = count + 1 if count is not None else max(MIN_INTERVALS, int(np.ceil(progress[-1])))
+    stations = np.interp(np.linspace(0.0, progress[-1], steps + 1), progress, s)
+    return distinct(stations)
+
+
+def distinct(stations: np.ndarray) -> np.ndarray:
+    """Sorted stations without near-duplicates (the spline needs increasing knots)."""
+    stations = np.unique(stations)
+    keep = np.concatenate([[True], np.diff(stations) > 1e-9 * stations[-1]])
+    keep[-1] = True
+    out = stations[keep]
+    return out if len(out) < 2 or out[-2] < out[-1] - 1e-9 * out[-1] else np.delete(out, -2)
+
+
+def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
+                 bounds: tuple[float, float, float, float],
+                 cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far each point may move along -normal and +normal before it enters a disc or
+    leaves the bounds (at most ``cap``): the per-node range of the route search."""
+    ranges = []
+    for sign in (-1.0, 1.0):
+        d = sign * normals
+        reach = np.full(len(points), cap)
+        x_min, x_max, y_min, y_max = bounds
+        for axis, (lo, hi) in enumerate(((x_min, x_max), (y_min, y_max))):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(d[:, axis] > 0, (hi - points[:, axis]) / d[:, axis],
+                             np.where(d[:, axis] < 0, (lo - points[:, axis]) / d[:, axis], np.inf))
+            reach = np.minimum(reach, np.maximum(t, 0.0))
+        if len(discs):
+            w = discs[None, :, :2] - points[:, None, :]
+            along = np.einsum("pk,pdk->pd", d, w)
+            closest2 = np.einsum("pdk,pdk->pd", w, w) - along**2
+            half2 = discs[None, :, 2] ** 2 - closest2
+            entry = along - np.sqrt(np.maximum(half2, 0.0))
+            hit = (half2 > 0) & (along + np.sqrt(np.maximum(half2, 0.0)) > 0)
+            entry = np.where(hit, np.maximum(entry, 0.0), np.inf)
+            reach = np.minimum(reach, entry.min(axis=1))
+        ranges.append(reach)
+    return -ranges[0], ranges[1]
+
+
+def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray | None:
+    """A point a few margins from the end point ``p``, straight away from the discs and
+    walls that ``p`` nearly touches, clear of all discs grown by ``margin``; ``p`` itself if
+    it is clear already, None if no such step leaves cleanly."""
+    inner = shrunk_bounds_full(local, margin)
+
+    def fits(q: np.ndarray) -> bool:
+        inside = inner[0] <= q[0] <= inner[1] and inner[2] <= q[1] <= inner[3]
+        return inside and bool(np.all(np.hypot(*(discs[:, :2] - q).T) >= discs[:, 2] + margin))
+
+    if fits(p):
+        return p
+    away = p - discs[:, :2]
+    dist = np.linalg.norm(away, axis=1)
+    near = dist - discs[:, 2] < 2.0 * margin
+    direction = (away[near] / dist[near, None]).sum(axis=0)
+    x_min, x_max, y_min, y_max = local.bounds
+    for gap, normal in ((p[0] - x_min, (1, 0)), (x_max - p[0], (-1, 0)),
+                        (p[1] - y_min, (0, 1)), (y_max - p[1], (0, -1))):
+        if gap < 2.0 * margin:
+            direction = direction + normal
+    size = np.linalg.norm(direction)
+    if size < 1e-9:
+        return None
+    direction = direction / size
+    for step in margin * np.array([2.0, 4.0, 8.0, 16.0]):
+        q = p + step * direction
+        leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
+        if fits(q) and np.all(leg >= discs[:, 2]):
+            return q
+    return None
+
+
+def shrunk_bounds_full(local: Map, margin: float) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin`` on every side."""
+    x_min, x_max, y_min, y_max = local.bounds
+    return x_min + margin, x_max - margin, y_min + margin, y_max - margin
+
+
+def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float,
+                 max_discs: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """A polyline from start to goal keeping ``margin`` from discs and walls, and the arc
+    lengths of the points where it left an end point that nearly touched something.
+
+    An end point that nearly touches a disc or wall first steps straight away from it, so
+    the route's first and last legs leave in a clear direction; if no step leaves cleanly,
+    the discs near that end grow by less instead. The route is the lazy exact one among
+    the grown discs, starting from the mask ``first``.
+    """
+    start = lifted(local, local.start, discs, margin)
+    goal = lifted(local, local.goal, discs, margin)
+    if start is None or goal is None:
+        lazy = lazy_shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
+                                   shrunk_bounds(local, margin), first, max_discs)
+        return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
+    grown = discs.copy()
+    grown[:, 2] += margin
+    lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, margin), first,
+                               max_discs)
+    if lazy.route is None:
+        return None
+    line = lazy.route.polyline
+    lifts = []
+    if start is not local.start:
+        line = np.concatenate([[local.start], line])
+        lifts.append(float(np.linalg.norm(start - local.start)))
+    if goal is not local.goal:
+        line = np.concatenate([line, [local.goal]])
+    total = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
+    if goal is not local.goal:
+        lifts.append(total - float(np.linalg.norm(goal - local.goal)))
+    return line, np.array(lifts)
+
+
+def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
+                samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+                nodes: int | None, max_nodes: int) -> Encoding | None:
+    """The route encoding whose zero offsets ``clear`` accepts, refining the stations where
+    it does not; None if it cannot within ``max_nodes`` free nodes.
+
+    ``clear(path)`` returns a boolean per dense segment of the local ``path``; the knots at
+    arc lengths ``lifts`` may also move along the route.
+    """
+    stations = distinct(np.union1d(initial_stations(line, nodes), lifts))
+    for _ in range(REFINE_ROUNDS + 1):
+        if len(stations) - 2 > max_nodes:
+            return None
+        encoding = route_encoding(local, line, stations, samples_per_segment, lifts)
+        lower, upper = free_offsets(encoding.points[encoding.var_knot], encoding.directions,
+                                    obstacles, local.bounds, CORRIDOR)
+        encoding = encoding.with_ranges(lower, upper)
+        ok = clear(encoding.decode(np.zeros((1, len(lower))))[0])
+        if ok.all():
+            return encoding
+        if nodes is not None:
+            return None
+        bad = np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(~ok), side="right") - 1)
+        stations = distinct(np.union1d(stations, 0.5 * (stations[bad] + stations[bad + 1])))
+    return None
+
+
+def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+                clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
+                max_discs: int) -> Frame | None:
+    """The tightest-margin route frame on ``local`` that verifies, or None.
+
+    ``first`` masks the inflated discs the exact route was found among (the margin routes
+    start from them), ``obstacles`` are the optimiser's discs (for the node ranges).
+    """
+    discs = local.inflated
+    for margin in ROUTE_MARGINS:
+        route = margin_route(local, discs, first, margin, max_discs)
+        if route is None:
+            continue
+        encoding = build_frame(local, *route, obstacles, samples_per_segment, clear,
+                               nodes, max_nodes)
+        if encoding is not None:
+            return Frame(encoding, margin)
+    return None
+
+
+def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
+    """The polyline ``line`` with corners cut wherever a straight leg keeps ``margin`` from
+    every disc (string pulling): a grid route becomes a few legs that round the discs."""
+    grown = discs.copy()
+    grown[:, 2] += margin
+    out, i = [line[0]], 0
+    while i < len(line) - 1:
+        ahead = line[i + 1:i + 1 + PULL_WINDOW]
+        rim = segment_point_distance(np.broadcast_to(line[i], ahead.shape), ahead,
+                                     grown[:, :2]) - grown[:, 2:3]
+        blocked = np.flatnonzero((rim < 0).any(axis=0)) if len(grown) else np.zeros(0, int)
+        step = max(1, int(blocked[0]) if len(blocked) else len(ahead))
+        i += step
+        out.append(line[i])
+    return np.array(out)
+
+
+def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+               clear: Callable[[np.ndarray], np.ndarray], max_nodes: int,
+               clearance: float) -> Frame | None:
+    """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
+    margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
+    discs near the grid route count for the pulling; the check is against all."""
+    discs = local.inflated
+    near = near_line(grid, discs, 4.0 * max(ROUTE_MARGINS))
+    for margin in (m for m in ROUTE_MARGINS if m < clearance):
+        line = pulled(grid, discs[near], margin)
+        encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
+                               None, max_nodes)
+        if encoding is not None:
+            return Frame(encoding, margin)
+    return None
