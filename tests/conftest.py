@@ -1,5 +1,7 @@
-"""Shared fixtures: maps, and real uvicorn servers on loopback ports."""
+"""Shared fixtures and hooks: maps, real uvicorn servers on loopback, strict skips and logging."""
 
+import logging
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -9,6 +11,55 @@ from tests.maps import CASE1_OBSTACLES, field_map
 from tests.servers import LiveServer, start_server, stop_server
 
 tune_allocator()
+
+# CI sets this so that a test skipped for a missing part (Redis, chromium, docker) fails.
+REQUIRE_ALL = "PLANNER_REQUIRE_ALL"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo) -> Iterator[None]:
+    outcome = yield
+    report = outcome.get_result()
+    if (report.skipped and os.environ.get(REQUIRE_ALL) == "1"
+            and not hasattr(report, "wasxfail")):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+        report.outcome = "failed"
+        report.longrepr = f"skipped while {REQUIRE_ALL}=1: {reason}"
+
+
+class LoggingErrors(logging.Handler):
+    """Formats every record it sees and keeps those that could not be formatted."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.failures: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self.format(record)
+        except Exception as exc:  # what logging would print as "--- Logging error ---"
+            self.failures.append(f"{record.name} {record.pathname}:{record.lineno} "
+                                 f"{record.msg!r} % {record.args!r}: {exc!r}")
+
+
+@pytest.fixture(autouse=True)
+def fail_on_logging_errors() -> Iterator[None]:
+    """Log the service and planner at INFO, and fail a test whose log calls are broken."""
+    checker = LoggingErrors()
+    root = logging.getLogger()
+    loggers = [logging.getLogger(name) for name in ("service", "planner", "uvicorn")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.INFO)
+    root.addHandler(checker)
+    try:
+        yield
+    finally:
+        root.removeHandler(checker)
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+    if checker.failures:
+        pytest.fail("logging errors:\n" + "\n".join(checker.failures), pytrace=False)
 
 
 @pytest.fixture

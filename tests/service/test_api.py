@@ -170,6 +170,7 @@ async def test_queue_limit_answers_429_with_retry_after(client):
 
 
 async def test_catalog_health_and_metrics(client):
+    assert (await client.post("/v1/plan", json=body())).status_code == 200
     cat = (await client.get("/v1/algorithms")).json()
     assert cat["algorithms"] == ["gwo-woa", "gwo", "woa", "pso"]
     population = next(s for s in cat["settings"] if s["name"] == "population")

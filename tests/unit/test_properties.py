@@ -1,7 +1,7 @@
 """Property tests on random maps: feasibility verdicts hold up, seeded plans repeat."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from planner import Map, MapError, plan
@@ -43,7 +43,7 @@ def test_feasible_verdict_survives_an_independent_dense_check_and_repeats(m, sea
     try:
         Map.from_dict(m).validate()
     except MapError:
-        return
+        assume(False)
     s = {"search": search, "population": 20, "iterations": 25, "seed": seed}
     r = plan(m, s)
     path = np.array(r["path"])
