@@ -2,22 +2,47 @@
 
 from __future__ import annotations
 
-import logging
+import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from starlette.middleware.cors import CORSMiddleware
 
+from service.auth import (
+    DOCS_PATHS,
+    PROBE_PATHS,
+    Authenticate,
+    KeyConfigError,
+    exposure_error,
+    load_keys,
+)
+from service.docs import mount_docs, service_schema
 from service.errors import install_handlers
 from service.jobs import JobManager
+from service.logs import configure_logging
 from service.metrics import Metrics
-from service.middleware import BodyLimit, RequestMetrics
+from service.middleware import JsonBody, RateLimit, RequestMetrics, TrustedHosts
 from service.routes import router
 from service.settings import ServiceSettings
 
 
+class StartupRefused(RuntimeError):
+    """The settings would expose the service unsafely, or do not parse."""
+
+
+def _items(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
 def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     settings = settings or ServiceSettings()
+    try:
+        keys = load_keys(settings)
+    except KeyConfigError as exc:
+        raise StartupRefused(str(exc)) from None
+    if reason := exposure_error(settings, keys):
+        raise StartupRefused(reason)
     metrics = Metrics()
 
     @asynccontextmanager
@@ -35,12 +60,34 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
         version="0.1.0",
         summary="Smooth collision-free paths for mobile robots among circular obstacles",
         lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.metrics = metrics
     install_handlers(app)
     app.include_router(router)
-    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    mount_docs(app)
+
+    def openapi() -> dict:
+        if app.openapi_schema is None:
+            app.openapi_schema = service_schema(app, settings, keyed=keys is not None)
+        return app.openapi_schema
+
+    app.openapi = openapi
+    # Added innermost first: a request meets metrics, hosts, CORS, keys, rate, body, routes.
+    app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s)
+    if settings.rate_limit_per_s > 0:
+        app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
+                           burst=settings.rate_limit_burst,
+                           exempt=(*PROBE_PATHS[:2], "/static/", *DOCS_PATHS))
+    app.add_middleware(Authenticate, keys=keys, settings=settings)
+    if origins := _items(settings.cors_origins):
+        app.add_middleware(CORSMiddleware, allow_origins=origins,
+                           allow_methods=["GET", "POST", "DELETE"],
+                           allow_headers=["Authorization", "Content-Type", "Last-Event-ID"])
+    if hosts := _items(settings.trusted_hosts):
+        app.add_middleware(TrustedHosts, hosts=hosts)
     app.add_middleware(RequestMetrics, metrics=metrics)
     return app
 
@@ -48,8 +95,19 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 def main() -> None:
     import uvicorn
 
+    from service.http import guarded_h11
+
     settings = ServiceSettings()
-    logging.basicConfig(level=settings.log_level.upper(),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level=settings.log_level, timeout_graceful_shutdown=settings.shutdown_grace_s)
+    configure_logging(settings.log_level, settings.log_format)
+    try:
+        app = create_app(settings)
+    except StartupRefused as exc:
+        print(f"planner: {exc}", file=sys.stderr)
+        sys.exit(2)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_config=None,
+                log_level=settings.log_level, access_log=False,
+                timeout_graceful_shutdown=settings.shutdown_grace_s,
+                limit_concurrency=settings.limit_concurrency,
+                timeout_keep_alive=settings.keep_alive_s,
+                h11_max_incomplete_event_size=settings.max_header_bytes,
+                http=guarded_h11(settings.header_timeout_s))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -12,6 +13,11 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from service.schemas import FieldError, Problem
 
 PROBLEM_JSON = "application/problem+json"
+INTERNAL_DETAIL = "unexpected server error"
+# Echoed texts (messages, locations) are cut to this many characters.
+MAX_MSG = 200
+HTTP_CODES = {400: "BAD_REQUEST", 404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED",
+              408: "REQUEST_TIMEOUT", 413: "PAYLOAD_TOO_LARGE", 415: "UNSUPPORTED_MEDIA_TYPE"}
 log = logging.getLogger("service")
 
 
@@ -38,6 +44,23 @@ def problem_response(problem: Problem, headers: dict[str, str] | None = None) ->
                         media_type=PROBLEM_JSON, headers=headers)
 
 
+def _field_error(e: dict) -> FieldError:
+    loc = [p if isinstance(p, int) else str(p)[:MAX_MSG] for p in e["loc"]]
+    return FieldError(loc=loc, msg=str(e["msg"])[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
+
+
+def invalid_request(raw: Sequence[dict], cap: int) -> Problem:
+    """A 400/422 listing the first ``cap`` field errors: a body of a million bad fields
+    gets an answer of bounded size."""
+    errors = [_field_error(e) for e in raw[:cap]]
+    status, code = _validation_code(errors)
+    where = "; ".join(f"{'.'.join(map(str, e.loc))}: {e.msg}" for e in errors[:5])
+    if len(raw) > cap:
+        where += f" (and {len(raw) - cap:,} more errors; the first {cap} are listed)"
+    return Problem(title="Invalid request", status=status, detail=where, code=code,
+                   errors=errors)
+
+
 def _validation_code(errors: list[FieldError]) -> tuple[int, str]:
     if any(e.type == "json_invalid" for e in errors):
         return 400, "INVALID_JSON"
@@ -49,25 +72,25 @@ def _validation_code(errors: list[FieldError]) -> tuple[int, str]:
 def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServiceError)
     async def _service(_: Request, exc: ServiceError) -> JSONResponse:
+        if exc.problem.code == "INTERNAL":
+            # The worker's exception text is for the log, not for the client.
+            log.error("internal error: %s", exc.problem.detail)
+            return problem_response(problem(500, "INTERNAL", INTERNAL_DETAIL), exc.headers)
         return problem_response(exc.problem, exc.headers)
 
     @app.exception_handler(RequestValidationError)
-    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = [FieldError(loc=[str(p) if not isinstance(p, int) else p for p in e["loc"]],
-                             msg=e["msg"], type=e["type"]) for e in exc.errors()]
-        status, code = _validation_code(errors)
-        where = "; ".join(f"{'.'.join(map(str, e.loc))}: {e.msg}" for e in errors[:5])
-        return problem_response(Problem(title="Invalid request", status=status,
-                                        detail=where, code=code, errors=errors))
+    async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return problem_response(invalid_request(exc.errors(),
+                                                request.app.state.settings.max_validation_errors))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
-        code = {404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED"}.get(exc.status_code, "HTTP_ERROR")
-        return problem_response(problem(exc.status_code, code, str(exc.detail)),
+        code = HTTP_CODES.get(exc.status_code, "HTTP_ERROR")
+        return problem_response(problem(exc.status_code, code, str(exc.detail)[:MAX_MSG]),
                                 getattr(exc, "headers", None))
 
     @app.exception_handler(Exception)
     async def _unexpected(_: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error")
         return problem_response(Problem(title="Internal error", status=500,
-                                        detail="unexpected server error", code="INTERNAL"))
+                                        detail=INTERNAL_DETAIL, code="INTERNAL"))

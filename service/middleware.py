@@ -1,62 +1,207 @@
-"""ASGI middleware: a request body size cap and per-route request metrics."""
+"""ASGI middleware of the HTTP edge: JSON bodies (type, size, time, syntax), trusted hosts,
+per-client rate limits, and per-request metrics and log lines."""
 
 from __future__ import annotations
 
+import asyncio
+import json
+import logging
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from service.errors import problem_response
+from service.auth import ANONYMOUS
+from service.errors import problem, problem_response
 from service.metrics import Metrics
-from service.schemas import Problem
+
+log = logging.getLogger("service.http")
+BODY_METHODS = (b"POST", b"PUT", b"PATCH")
+KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
 
 
-class BodyTooLarge(Exception):
-    pass
+class BadBody(Exception):
+    """A request body refused before the app sees it; ``args`` are a problem's fields."""
+
+    def __init__(self, status: int, code: str, detail: str) -> None:
+        super().__init__(status, code, detail)
+        self.status, self.code, self.detail = status, code, detail
 
 
-def too_large(limit: int) -> Problem:
-    return Problem(title="Payload too large", status=413, code="PAYLOAD_TOO_LARGE",
-                   detail=f"request body exceeds {limit:,} bytes")
+def header(scope: Scope, name: bytes) -> bytes | None:
+    return next((v for k, v in scope["headers"] if k == name), None)
 
 
-class BodyLimit:
-    """Refuse bodies over ``limit`` bytes, by Content-Length or while they stream in."""
+def is_json(content_type: bytes | None) -> bool:
+    """Only application/json itself: application/evil+json and text/plain are not it."""
+    if content_type is None:
+        return False
+    media = content_type.split(b";", 1)[0].strip().lower()
+    return media == b"application/json"
 
-    def __init__(self, app: ASGIApp, limit: int) -> None:
-        self.app, self.limit = app, limit
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen: set[str] = set()
+        dup = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise BadBody(400, "INVALID_JSON", f"duplicate key {dup[:100]!r} in a JSON object")
+    return out
+
+
+def check_json(body: bytes) -> None:
+    """Raise BadBody unless ``body`` is JSON in UTF-8 without duplicate keys (NaN and
+    Infinity pass here so that the models can name the field that holds them)."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BadBody(400, "INVALID_JSON", f"body is not UTF-8 (byte {exc.start})") from None
+    try:
+        json.loads(text, object_pairs_hook=_unique_keys)
+    except json.JSONDecodeError as exc:
+        raise BadBody(400, "INVALID_JSON",
+                      f"{exc.msg} at line {exc.lineno} column {exc.colno}") from None
+    except RecursionError:
+        raise BadBody(400, "INVALID_JSON", "JSON nested too deeply") from None
+
+
+class JsonBody:
+    """Bodies of POST, PUT and PATCH: application/json, at most ``limit`` bytes, sent within
+    ``timeout_s``, strict JSON (checked off the event loop); then replayed to the app."""
+
+    def __init__(self, app: ASGIApp, limit: int, timeout_s: float) -> None:
+        self.app, self.limit, self.timeout_s = app, limit, timeout_s
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
+        if scope["type"] != "http" or scope["method"].encode() not in BODY_METHODS:
             await self.app(scope, receive, send)
             return
-        declared = dict(scope["headers"]).get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            await problem_response(too_large(self.limit))(scope, receive, send)
-            return
-        seen = 0
-        started = False
-
-        async def counting_receive() -> Message:
-            nonlocal seen
-            message = await receive()
-            seen += len(message.get("body", b""))
-            if seen > self.limit:
-                raise BodyTooLarge
-            return message
-
-        async def tracking_send(message: Message) -> None:
-            nonlocal started
-            started = started or message["type"] == "http.response.start"
-            await send(message)
-
         try:
-            await self.app(scope, counting_receive, tracking_send)
-        except BodyTooLarge:
-            if not started:
-                await problem_response(too_large(self.limit))(scope, receive, send)
+            body = await self._read(scope, receive)
+        except BadBody as exc:
+            # Close the connection: the rest of an unread body must not be taken as a request.
+            await problem_response(problem(exc.status, exc.code, exc.detail),
+                                   headers={"Connection": "close"})(scope, receive, send)
+            return
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if not replayed:
+                replayed = True
+                return {"type": "http.request", "body": body, "more_body": False}
+            return await receive()  # after the body: a disconnect, when the client leaves
+
+        await self.app(scope, replay, send)
+
+    async def _read(self, scope: Scope, receive: Receive) -> bytes:
+        declared = header(scope, b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            raise BadBody(413, "PAYLOAD_TOO_LARGE", f"request body exceeds {self.limit:,} bytes")
+        if not is_json(header(scope, b"content-type")):
+            raise BadBody(415, "UNSUPPORTED_MEDIA_TYPE",
+                          "send the body as Content-Type: application/json")
+        chunks, size = [], 0
+        try:
+            async with asyncio.timeout(self.timeout_s):
+                while True:
+                    message = await receive()
+                    if message["type"] == "http.disconnect":
+                        raise BadBody(400, "INVALID_JSON", "the client left before the body ended")
+                    size += len(message.get("body", b""))
+                    if size > self.limit:
+                        raise BadBody(413, "PAYLOAD_TOO_LARGE",
+                                      f"request body exceeds {self.limit:,} bytes")
+                    chunks.append(message.get("body", b""))
+                    if not message.get("more_body", False):
+                        break
+        except TimeoutError:
+            raise BadBody(408, "REQUEST_TIMEOUT",
+                          f"the body was not sent within {self.timeout_s:g} s") from None
+        body = b"".join(chunks)
+        await anyio.to_thread.run_sync(check_json, body)
+        return body
+
+
+class TrustedHosts:
+    """Answer 400 INVALID_HOST unless the Host header is one of ``hosts`` (``*.x`` allowed)."""
+
+    def __init__(self, app: ASGIApp, hosts: list[str]) -> None:
+        self.app = app
+        self.exact = {h.lower() for h in hosts if not h.startswith("*.")}
+        self.suffixes = tuple(h[1:].lower() for h in hosts if h.startswith("*."))
+
+    def allowed(self, host: str) -> bool:
+        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+        name = name.lower()
+        return name in self.exact or (bool(self.suffixes) and name.endswith(self.suffixes))
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http":
+            host = (header(scope, b"host") or b"").decode("latin-1")
+            if not self.allowed(host):
+                response = problem_response(problem(400, "INVALID_HOST",
+                                                    "the Host header is not one this service "
+                                                    "answers to"))
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
+
+
+@dataclass
+class Bucket:
+    tokens: float
+    stamp: float
+
+
+class RateLimit:
+    """A token bucket per client (``rate`` a second, ``burst`` at once) for the API paths;
+    past it, 429 RATE_LIMITED with the seconds until the next token in Retry-After."""
+
+    def __init__(self, app: ASGIApp, rate: float, burst: int, exempt: tuple[str, ...],
+                 max_clients: int = 10_000) -> None:
+        self.app, self.rate, self.burst, self.exempt = app, rate, burst, exempt
+        self.max_clients = max_clients
+        self.buckets: OrderedDict[str, Bucket] = OrderedDict()
+
+    def _who(self, scope: Scope) -> str:
+        client = scope.get("state", {}).get("client", ANONYMOUS)
+        if client != ANONYMOUS:
+            return client
+        peer = scope.get("client")
+        return f"{ANONYMOUS}@{peer[0] if peer else '-'}"
+
+    def take(self, who: str, now: float) -> float:
+        """Take a token; 0 if one was there, else the seconds until there is one."""
+        bucket = self.buckets.pop(who, None) or Bucket(float(self.burst), now)
+        bucket.tokens = min(self.burst, bucket.tokens + (now - bucket.stamp) * self.rate)
+        bucket.stamp = now
+        self.buckets[who] = bucket  # most recent last; the longest idle are dropped first
+        while len(self.buckets) > self.max_clients:
+            self.buckets.popitem(last=False)
+        if bucket.tokens >= 1.0:
+            bucket.tokens -= 1.0
+            return 0.0
+        return (1.0 - bucket.tokens) / self.rate
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and not scope["path"].startswith(self.exempt):
+            wait = self.take(self._who(scope), time.monotonic())
+            if wait > 0:
+                response = problem_response(
+                    problem(429, "RATE_LIMITED",
+                            f"more than {self.rate:g} requests a second; retry later"),
+                    headers={"Retry-After": str(max(1, math.ceil(wait)))})
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 class RequestMetrics:
-    """Count requests by method, route template and status."""
+    """Count requests by method, route template and status, and log one line for each."""
 
     def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
         self.app, self.metrics = app, metrics
@@ -66,6 +211,7 @@ class RequestMetrics:
             await self.app(scope, receive, send)
             return
         status = [500]
+        started = time.perf_counter()
 
         async def capture(message: Message) -> None:
             if message["type"] == "http.response.start":
@@ -77,4 +223,12 @@ class RequestMetrics:
         finally:
             route = scope.get("route")
             template = getattr(route, "path", "unmatched")
-            self.metrics.requests.labels(scope["method"], template, str(status[0])).inc()
+            # A label per raw method would let clients grow the registry without bound.
+            method = scope["method"] if scope["method"] in KNOWN_METHODS else "other"
+            self.metrics.requests.labels(method, template, str(status[0])).inc()
+            client = scope.get("state", {}).get("client", ANONYMOUS)
+            log.info("%s %s %d %.1f ms client=%s", method, scope["path"][:200], status[0],
+                     1000 * (time.perf_counter() - started), client,
+                     extra={"method": method, "path": scope["path"][:200],
+                            "route": template, "status": status[0], "client": client,
+                            "duration_ms": round(1000 * (time.perf_counter() - started), 2)})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -43,3 +44,27 @@ class ServiceSettings(BaseSettings):
     max_jobs_kept: int = Field(1_000, ge=1)
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
     shutdown_grace_s: float = Field(10.0, ge=0)
+
+    # --- HTTP edge and access (issue 13, branch i13) ---
+    api_keys: str = Field(
+        "", repr=False, description="comma-separated client-name:key pairs; empty: no keys")
+    api_keys_file: str | None = Field(None, description="file of 'client-name key' lines")
+    allow_anonymous: bool = Field(
+        False, description="serve without keys on a non-loopback address (refused otherwise)")
+    open_docs: bool = Field(True, description="/docs and /openapi.json need no key")
+    open_metrics: bool = Field(False, description="/metrics needs no key")
+    rate_limit_per_s: float = Field(
+        50.0, ge=0, description="requests per second per client (sustained); 0: no limit")
+    rate_limit_burst: int = Field(100, ge=1, description="requests a client may send at once")
+    cors_origins: str = Field("", description="comma-separated allowed origins; empty: no CORS")
+    trusted_hosts: str = Field(
+        "", description="comma-separated Host names (*.example.org allowed); empty: any")
+    log_format: Literal["text", "json"] = Field("text", description="json: one object a line")
+    limit_concurrency: int = Field(
+        1000, ge=1, description="open connections and tasks before uvicorn answers 503")
+    keep_alive_s: float = Field(5.0, gt=0, description="idle keep-alive connection timeout")
+    header_timeout_s: float = Field(10.0, gt=0, description="time to send the request headers")
+    body_timeout_s: float = Field(30.0, gt=0, description="time to send the request body")
+    max_header_bytes: int = Field(
+        16_384, ge=1024, description="h11's cap on an incomplete request head")
+    max_validation_errors: int = Field(20, ge=1, description="field errors listed in a 422")

@@ -1,0 +1,82 @@
+"""API docs that work offline (Swagger UI from the swagger-ui-bundle package) and the
+OpenAPI schema as this service is configured: its limits, its errors, its keys."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, FastAPI
+from fastapi.openapi.docs import get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
+from swagger_ui_bundle import swagger_ui_path
+
+from service.auth import open_path
+from service.settings import ServiceSettings
+
+ASSETS = "/docs/assets"
+PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
+# Answers of the HTTP edge, before a route runs, by what the operation takes.
+EDGE_ANSWERS = {"401": "no valid API key", "429": "rate limit or queue share exceeded"}
+BODY_ANSWERS = {"400": "body is not strict JSON", "408": "body not sent in time",
+                "413": "body too large", "415": "body is not application/json"}
+
+
+def docs_router(app: FastAPI) -> APIRouter:
+    router = APIRouter(include_in_schema=False)
+
+    @router.get("/docs")
+    async def swagger() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url, title=f"{app.title} - docs",
+            swagger_js_url=f"{ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{ASSETS}/favicon-32x32.png",
+            oauth2_redirect_url="/docs/oauth2-redirect")
+
+    @router.get("/docs/oauth2-redirect")
+    async def redirect() -> HTMLResponse:
+        return get_swagger_ui_oauth2_redirect_html()
+
+    return router
+
+
+def mount_docs(app: FastAPI) -> None:
+    app.mount(ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
+    app.include_router(docs_router(app))
+
+
+def _limit(schema: dict, maximum: float) -> None:
+    for option in schema.get("anyOf", [schema]):
+        if "maximum" in option:
+            option["maximum"] = min(option["maximum"], maximum)
+
+
+def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict:
+    """The generated schema with this service's own limits, problem bodies and key."""
+    spec = get_openapi(title=app.title, version=app.version, summary=app.summary,
+                       routes=app.routes)
+    schemas = spec["components"]["schemas"]
+    algo = schemas["AlgorithmSettings"]["properties"]
+    for name, limit in (("population", settings.max_population),
+                        ("iterations", settings.max_iterations), ("nodes", settings.max_nodes),
+                        ("samples_per_segment", settings.max_samples_per_segment)):
+        _limit(algo[name], limit)
+    schemas["MapModel"]["properties"]["obstacles"]["maxItems"] = settings.max_obstacles
+    if keyed:
+        spec["components"]["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
+    for path, operations in spec["paths"].items():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            edge = {} if open_path(path, settings) or not keyed else dict(EDGE_ANSWERS)
+            if not keyed and not open_path(path, settings):
+                edge = {"429": EDGE_ANSWERS["429"]}
+            if "requestBody" in operation:
+                edge |= BODY_ANSWERS
+            for status, description in edge.items():
+                responses.setdefault(status, {"description": description})
+            for status, response in responses.items():
+                if status[0] in "45":
+                    response["content"] = {"application/problem+json": {"schema": PROBLEM_REF}}
+            if keyed and not open_path(path, settings):
+                operation["security"] = [{"bearer": []}]
+    return spec
