@@ -22,7 +22,7 @@ from service.errors import install_handlers
 from service.jobs import JobManager
 from service.logs import configure_logging
 from service.metrics import Metrics
-from service.middleware import JsonBody, RateLimit, RequestMetrics, TrustedHosts
+from service.middleware import BodyShape, JsonBody, RateLimit, RequestMetrics, TrustedHosts
 from service.routes import router
 from service.settings import ServiceSettings
 
@@ -76,7 +76,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 
     app.openapi = openapi
     # Added innermost first: a request meets metrics, hosts, CORS, keys, rate, body, routes.
-    app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s)
+    app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
+                       shape=BodyShape(settings.max_obstacles))
     if settings.rate_limit_per_s > 0:
         app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
                            burst=settings.rate_limit_burst,

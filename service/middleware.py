@@ -43,37 +43,60 @@ def is_json(content_type: bytes | None) -> bool:
     return media == b"application/json"
 
 
-def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
-    out = dict(pairs)
-    if len(out) != len(pairs):
-        seen: set[str] = set()
-        dup = next(k for k, _ in pairs if k in seen or seen.add(k))
-        raise BadBody(400, "INVALID_JSON", f"duplicate key {dup[:100]!r} in a JSON object")
-    return out
+@dataclass(frozen=True)
+class BodyShape:
+    """What a plan request can hold, checked before the models see it: a model's error
+    list grows with the body (600,000 errors for 2.4 MB of bad obstacles took the event
+    loop for seconds), so a body with more obstacles or more keys than a plan of this
+    service's limits could have is refused at once."""
 
+    max_obstacles: int
 
-def check_json(body: bytes) -> None:
-    """Raise BadBody unless ``body`` is JSON in UTF-8 without duplicate keys (NaN and
-    Infinity pass here so that the models can name the field that holds them)."""
-    try:
-        text = body.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise BadBody(400, "INVALID_JSON", f"body is not UTF-8 (byte {exc.start})") from None
-    try:
-        json.loads(text, object_pairs_hook=_unique_keys)
-    except json.JSONDecodeError as exc:
-        raise BadBody(400, "INVALID_JSON",
-                      f"{exc.msg} at line {exc.lineno} column {exc.colno}") from None
-    except RecursionError:
-        raise BadBody(400, "INVALID_JSON", "JSON nested too deeply") from None
+    @property
+    def max_keys(self) -> int:
+        return 3 * self.max_obstacles + 200  # x, y, r per disc; the rest has fewer than 50
+
+    def check(self, body: bytes) -> None:
+        """Raise BadBody unless ``body`` is JSON in UTF-8 without duplicate keys, of a size
+        a plan request can have (NaN and Infinity pass: the models name their field)."""
+        try:
+            text = body.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise BadBody(400, "INVALID_JSON", f"body is not UTF-8 (byte {exc.start})") from None
+        keys = 0
+
+        def unique_keys(pairs: list[tuple[str, object]]) -> dict:
+            nonlocal keys
+            keys += len(pairs)
+            out = dict(pairs)
+            if len(out) != len(pairs):
+                seen: set[str] = set()
+                dup = next(k for k, _ in pairs if k in seen or seen.add(k))
+                raise BadBody(400, "INVALID_JSON", f"duplicate key {dup[:100]!r} in an object")
+            return out
+
+        try:
+            data = json.loads(text, object_pairs_hook=unique_keys)
+        except json.JSONDecodeError as exc:
+            raise BadBody(400, "INVALID_JSON",
+                          f"{exc.msg} at line {exc.lineno} column {exc.colno}") from None
+        except RecursionError:
+            raise BadBody(400, "INVALID_JSON", "JSON nested too deeply") from None
+        obstacles = data.get("map", {}).get("obstacles") if isinstance(data, dict) else None
+        if isinstance(obstacles, list) and len(obstacles) > self.max_obstacles:
+            raise BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
+                          f"this service's limit of {self.max_obstacles}")
+        if keys > self.max_keys:
+            raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a plan "
+                          f"request within this service's limits has at most {self.max_keys}")
 
 
 class JsonBody:
     """Bodies of POST, PUT and PATCH: application/json, at most ``limit`` bytes, sent within
     ``timeout_s``, strict JSON (checked off the event loop); then replayed to the app."""
 
-    def __init__(self, app: ASGIApp, limit: int, timeout_s: float) -> None:
-        self.app, self.limit, self.timeout_s = app, limit, timeout_s
+    def __init__(self, app: ASGIApp, limit: int, timeout_s: float, shape: BodyShape) -> None:
+        self.app, self.limit, self.timeout_s, self.shape = app, limit, timeout_s, shape
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"].encode() not in BODY_METHODS:
@@ -122,7 +145,7 @@ class JsonBody:
             raise BadBody(408, "REQUEST_TIMEOUT",
                           f"the body was not sent within {self.timeout_s:g} s") from None
         body = b"".join(chunks)
-        await anyio.to_thread.run_sync(check_json, body)
+        await anyio.to_thread.run_sync(self.shape.check, body)
         return body
 
 
