@@ -17,6 +17,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from service.auth import ANONYMOUS
 from service.errors import problem, problem_response
 from service.metrics import Metrics
+from service.schemas import FieldError, Problem
 
 log = logging.getLogger("service.http")
 BODY_METHODS = (b"POST", b"PUT", b"PATCH")
@@ -26,9 +27,15 @@ KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPT
 class BadBody(Exception):
     """A request body refused before the app sees it; ``args`` are a problem's fields."""
 
-    def __init__(self, status: int, code: str, detail: str) -> None:
+    def __init__(self, status: int, code: str, detail: str,
+                 loc: list[str | int] | None = None) -> None:
         super().__init__(status, code, detail)
-        self.status, self.code, self.detail = status, code, detail
+        self.status, self.code, self.detail, self.loc = status, code, detail, loc
+
+    def problem(self) -> Problem:
+        errors = None if self.loc is None else [
+            FieldError(loc=self.loc, msg=self.detail, type=self.code.lower())]
+        return problem(self.status, self.code, self.detail, errors=errors)
 
 
 def header(scope: Scope, name: bytes) -> bytes | None:
@@ -85,10 +92,12 @@ class BodyShape:
         obstacles = data.get("map", {}).get("obstacles") if isinstance(data, dict) else None
         if isinstance(obstacles, list) and len(obstacles) > self.max_obstacles:
             raise BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
-                          f"this service's limit of {self.max_obstacles}")
+                          f"this service's limit of {self.max_obstacles}",
+                          ["body", "map", "obstacles"])
         if keys > self.max_keys:
             raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a plan "
-                          f"request within this service's limits has at most {self.max_keys}")
+                          f"request within this service's limits has at most {self.max_keys}",
+                          ["body"])
 
 
 class JsonBody:
@@ -106,7 +115,7 @@ class JsonBody:
             body = await self._read(scope, receive)
         except BadBody as exc:
             # Close the connection: the rest of an unread body must not be taken as a request.
-            await problem_response(problem(exc.status, exc.code, exc.detail),
+            await problem_response(exc.problem(),
                                    headers={"Connection": "close"})(scope, receive, send)
             return
         replayed = False
