@@ -6,6 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+# Map numbers beyond this magnitude overflow the squared lengths and curvatures (1e150 did).
+MAX_COORDINATE = 1e100
+# A span below this (or below RESOLUTION of its coordinates) has no room to plan in.
+MIN_SPAN = 1e-100
+RESOLUTION = 1e-9
+
 
 class MapError(ValueError):
     """A map that cannot have a path; ``code`` is a stable name a client can branch on."""
@@ -68,9 +74,19 @@ class Map:
                                  [self.robot_radius]])
         if not np.all(np.isfinite(values)):
             raise MapError("INVALID_MAP", "map holds a NaN or infinite number")
+        if np.any(np.abs(values) > MAX_COORDINATE):
+            raise MapError("INVALID_MAP", f"map holds a number beyond +-{MAX_COORDINATE:g}; "
+                           "choose a unit closer to the map's size")
         x_min, x_max, y_min, y_max = self.bounds
         if not (x_max > x_min and y_max > y_min):
             raise MapError("INVALID_MAP", "bounds are empty or inverted", ("bounds",))
+        for axis, lo, hi in (("x", x_min, x_max), ("y", y_min, y_max)):
+            floor = max(MIN_SPAN, RESOLUTION * max(abs(lo), abs(hi)))
+            if hi - lo < floor:
+                raise MapError("INVALID_MAP",
+                               f"bounds {axis}_min..{axis}_max span {hi - lo:g}, too small to "
+                               f"plan in (at least {floor:g} at these coordinates)",
+                               ("bounds", f"{axis}_max"))
         if self.robot_radius < 0:
             raise MapError("INVALID_MAP", "robot_radius is negative", ("robot_radius",))
         if np.any(self.obstacles[:, 2] <= 0):

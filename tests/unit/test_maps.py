@@ -40,3 +40,37 @@ def test_normalized_keeps_shape():
     assert n.start * m.scale + m.origin == pytest.approx(m.start)
     assert n.obstacles[0, 2] == pytest.approx(10 / 10000)
     assert np.hypot(*(n.goal - n.start)) * m.scale == pytest.approx(np.hypot(8000, 100))
+
+
+@pytest.mark.parametrize(
+    ("bounds", "loc"),
+    [
+        ((-1e308, 1e308, -1e308, 1e308), ()),  # the span overflows to inf
+        ((0.0, 1e308, 0.0, 1e308), ()),
+        ((0.0, 5e-324, 0.0, 1.0), ("bounds", "x_max")),
+        ((0.0, 1.0, 0.0, 1e-120), ("bounds", "y_max")),
+        ((1e6, 1e6 + 1e-5, 0.0, 1.0), ("bounds", "x_max")),  # below the coordinates' resolution
+    ],
+)
+def test_spans_that_overflow_or_are_too_small_are_invalid(bounds, loc):
+    x0, x1, y0, y1 = bounds
+    m = field_map(bounds=bounds, start=(x0, y0), goal=(x1, y1))
+    with pytest.raises(MapError) as err:
+        Map.from_dict(m).validate()
+    assert err.value.code == "INVALID_MAP" and err.value.location == loc
+
+
+@pytest.mark.parametrize("span", [1e100, 1e-100])
+def test_the_extreme_spans_allowed_are_planned_like_a_unit_map(span):
+    from planner import plan
+
+    def scaled(s: float) -> dict:
+        return field_map([(0.5 * s, 0.5 * s, 0.1 * s)], bounds=(0.0, s, 0.0, s),
+                         start=(0.2 * s, 0.8 * s), goal=(0.8 * s, 0.2 * s),
+                         robot_radius=0.0)
+
+    Map.from_dict(scaled(span)).validate()
+    settings = {"population": 20, "iterations": 30, "seed": 1}
+    unit, far = plan(scaled(1.0), settings), plan(scaled(span), settings)
+    assert far["feasible"] and far["optimality"]["status"] == "exact"
+    assert far["length"] / span == pytest.approx(unit["length"], rel=1e-9)
