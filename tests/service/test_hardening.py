@@ -1,0 +1,395 @@
+"""The HTTP edge under hostile input: each finding of issue 13 that belongs to the edge,
+bounded in time and memory. In-process over ASGI where the app decides, a real uvicorn
+where the server does (timeouts, connection caps, logs, the event loop's latency)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import AsyncIterator, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+from service.app import create_app
+from service.errors import ServiceError
+from service.logs import EveryFewSeconds, JsonFormatter
+from service.settings import ServiceSettings
+from tests.maps import field_map
+from tests.servers import free_port
+from tests.service.conftest import wait_ready
+
+JSON = {"content-type": "application/json"}
+
+
+def plan_body(**settings) -> dict:
+    return {"map": field_map([(50, 50, 10)]),
+            "settings": {"population": 10, "iterations": 10, "nodes": 4, "seed": 1, **settings}}
+
+
+def bad_obstacles(n: int, obstacle: str = '{"x":1}') -> bytes:
+    """A plan body whose ``n`` obstacles each miss fields: ~8 bytes and 2 errors apiece."""
+    head = json.dumps(plan_body())[:-1].replace('"obstacles": [{"x": 50, "y": 50, "r": 10}]',
+                                                '"obstacles": []')
+    return head.replace('"obstacles": []', '"obstacles": [' + ",".join([obstacle] * n) + "]"
+                        ).encode() + b"}"
+
+
+async def _app_client(settings: ServiceSettings, **routes) -> AsyncIterator[httpx.AsyncClient]:
+    app = create_app(settings)
+    for path, endpoint in routes.items():
+        app.add_api_route(f"/{path}", endpoint)
+    async with app.router.lifespan_context(app):
+        transport = httpx.ASGITransport(app=app, raise_app_exceptions=False)
+        async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
+            await wait_ready(c)
+            yield c
+
+
+async def leaks_worker_text() -> None:
+    raise ServiceError(500, "INTERNAL", "planner failed: ValueError('/secret/path 42')")
+
+
+async def crashes() -> None:
+    raise RuntimeError("/secret/path 42")
+
+
+@pytest.fixture(scope="module")
+async def edge(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
+    settings = ServiceSettings(workers=1, rate_limit_per_s=0, max_obstacles=10_000)
+    async for c in _app_client(settings, leak=leaks_worker_text, crash=crashes):
+        yield c
+
+
+pytestmark = pytest.mark.anyio
+
+
+def problem_of(r: httpx.Response, status: int, code: str) -> dict:
+    assert r.status_code == status, r.text[:500]
+    assert r.headers["content-type"] == "application/problem+json"
+    body = r.json()
+    assert body["code"] == code, body
+    return body
+
+
+async def test_a_chunked_body_over_the_limit_is_413(edge):
+    async def chunks():
+        for _ in range(50):
+            yield b" " * 100_000  # 5 MB in all, no Content-Length
+
+    problem_of(await edge.post("/v1/plan", content=chunks(), headers=JSON), 413,
+               "PAYLOAD_TOO_LARGE")
+    declared = {**JSON, "content-length": "5000000"}
+    problem_of(await edge.post("/v1/plan", content=b"{}", headers=declared), 413,
+               "PAYLOAD_TOO_LARGE")
+
+
+@pytest.mark.parametrize(("body", "detail"), [
+    (b"[" * 100_000 + b"]" * 100_000, "nested too deeply"),
+    (b'{"map": {"bounds": "\xff\xfe"}}', "not UTF-8"),
+    (b'{"map": {}, "map": {}}', "duplicate key 'map'"),
+    (json.dumps(plan_body()).replace('"seed": 1', '"seed": 1, "seed": 2').encode(),
+     "duplicate key 'seed'"),
+    (b"", "Expecting value"),
+], ids=["deep nesting", "invalid utf-8", "duplicate top key", "duplicate inner key", "empty"])
+async def test_bodies_that_are_not_strict_json_are_400_invalid_json(edge, body, detail):
+    assert detail in problem_of(await edge.post("/v1/plan", content=body, headers=JSON), 400,
+                                "INVALID_JSON")["detail"]
+
+
+@pytest.mark.parametrize("content_type", ["text/plain", "application/evil+json",
+                                          "application/x-www-form-urlencoded", None])
+async def test_only_application_json_is_accepted(edge, content_type):
+    headers = {} if content_type is None else {"content-type": content_type}
+    r = await edge.post("/v1/jobs", content=json.dumps(plan_body()), headers=headers)
+    problem_of(r, 415, "UNSUPPORTED_MEDIA_TYPE")
+    assert (await edge.get("/v1/jobs")).json()["jobs"] == []  # nothing was queued
+
+
+async def test_json_with_a_charset_parameter_is_json(edge):
+    r = await edge.post("/v1/plan", content=json.dumps(plan_body()),
+                        headers={"content-type": "Application/JSON; charset=utf-8"})
+    assert r.status_code == 200, r.text
+
+
+async def test_300000_invalid_obstacles_get_a_small_answer_at_once(edge):
+    body = bad_obstacles(300_000)
+    assert 2_000_000 < len(body) < 4_000_000
+    started = time.perf_counter()
+    r = await edge.post("/v1/plan", content=body, headers=JSON)
+    took = time.perf_counter() - started
+    problem = problem_of(r, 422, "LIMIT_EXCEEDED")
+    assert problem["errors"][0]["loc"] == ["body", "map", "obstacles"]
+    assert len(r.content) < 2_000 and took < 10  # it was 110 MB and 32 s
+
+
+async def test_validation_errors_are_capped_at_20_with_a_bounded_detail(edge):
+    r = await edge.post("/v1/plan", content=bad_obstacles(10_000, "{}"), headers=JSON)
+    problem = problem_of(r, 422, "INVALID_REQUEST")
+    assert len(problem["errors"]) == 20
+    assert "29,980 more errors" in problem["detail"]
+    assert len(r.content) < 10_000
+    long_loc = {"map": field_map(), "settings": {"x" * 100_000: 1}}
+    problem = problem_of(await edge.post("/v1/plan", json=long_loc), 422, "INVALID_REQUEST")
+    assert len(json.dumps(problem)) < 2_000
+
+
+async def test_more_keys_than_a_plan_within_the_limits_has_are_refused(edge):
+    many = {"map": field_map(), "settings": {f"k{i}": 0 for i in range(40_000)}}
+    problem_of(await edge.post("/v1/plan", json=many), 422, "LIMIT_EXCEEDED")
+
+
+async def test_internal_errors_do_not_show_their_text(edge):
+    for path in ("/leak", "/crash"):
+        r = await edge.get(path)
+        problem = problem_of(r, 500, "INTERNAL")
+        assert "secret" not in r.text and problem["detail"] == "unexpected server error"
+
+
+async def test_metrics_do_not_take_a_raw_method_as_a_label(edge):
+    for i in range(20):
+        await edge.request("X" * 1_000 + str(i), "/healthz")
+    text = (await edge.get("/metrics")).text
+    assert "XXXX" not in text
+    assert 'method="other"' in text and len(text) < 50_000
+
+
+async def test_cors_is_off_by_default(edge):
+    r = await edge.get("/healthz", headers={"Origin": "https://evil.example"})
+    assert "access-control-allow-origin" not in r.headers
+    r = await edge.options("/v1/plan", headers={"Origin": "https://evil.example",
+                                                "Access-Control-Request-Method": "POST"})
+    assert "access-control-allow-origin" not in r.headers
+
+
+async def test_cors_answers_the_allowed_origins_only(anyio_backend):
+    settings = ServiceSettings(workers=1, cors_origins="https://fleet.example",
+                               trusted_hosts="planner, *.fleet.example")
+    async for c in _app_client(settings):
+        ok = await c.options("/v1/plan", headers={"Origin": "https://fleet.example",
+                                                  "Access-Control-Request-Method": "POST"})
+        assert ok.headers["access-control-allow-origin"] == "https://fleet.example"
+        no = await c.get("/healthz", headers={"Origin": "https://evil.example"})
+        assert "access-control-allow-origin" not in no.headers
+        problem_of(await c.get("/healthz", headers={"Host": "evil.example"}), 400,
+                   "INVALID_HOST")
+        assert (await c.get("/healthz", headers={"Host": "a.fleet.example:8000"})
+                ).status_code == 200
+
+
+async def test_rate_limit_answers_429_with_retry_after_per_client(anyio_backend):
+    settings = ServiceSettings(workers=1, rate_limit_per_s=0.5, rate_limit_burst=3)
+    async for c in _app_client(settings):
+        codes = [(await c.get("/v1/algorithms")).status_code for _ in range(3)]
+        assert codes == [200, 200, 200]
+        r = await c.get("/v1/algorithms")
+        problem_of(r, 429, "RATE_LIMITED")
+        assert 1 <= int(r.headers["retry-after"]) <= 2
+        assert (await c.get("/healthz")).status_code == 200  # probes are never limited
+
+
+async def test_docs_work_offline(edge):
+    page = (await edge.get("/docs")).text
+    assert "/docs/assets/swagger-ui-bundle.js" in page
+    assert "https://" not in page and "http://" not in page
+    js = await edge.get("/docs/assets/swagger-ui-bundle.js")
+    assert js.status_code == 200 and len(js.content) > 100_000
+    assert (await edge.get("/docs/assets/swagger-ui.css")).status_code == 200
+
+
+async def test_openapi_has_problem_schemas_and_the_service_limits(anyio_backend):
+    settings = ServiceSettings(workers=1, max_population=300, max_iterations=700, max_nodes=9,
+                               max_obstacles=123)
+    async for c in _app_client(settings):
+        spec = (await c.get("/openapi.json")).json()
+    for path, operations in spec["paths"].items():
+        for name, operation in operations.items():
+            for status, response in operation["responses"].items():
+                if status[0] in "45":
+                    content = response["content"]["application/problem+json"]
+                    assert content["schema"], (path, name, status)
+    assert spec["components"]["schemas"]["Problem"]["properties"]["code"]
+    props = spec["components"]["schemas"]["AlgorithmSettings"]["properties"]
+    assert props["population"]["maximum"] == 300 and props["iterations"]["maximum"] == 700
+    assert props["nodes"]["anyOf"][0]["maximum"] == 9
+    assert spec["components"]["schemas"]["MapModel"]["properties"]["obstacles"]["maxItems"] == 123
+    assert "415" in spec["paths"]["/v1/plan"]["post"]["responses"]
+
+
+def test_accept_failures_are_logged_once_in_a_while_without_tracebacks():
+    quiet = EveryFewSeconds("socket.accept() out of system", interval_s=60)
+    logger = logging.getLogger("test.accept")
+    records = []
+    for _ in range(1_000):
+        record = logger.makeRecord("asyncio", logging.ERROR, __file__, 1,
+                                   "socket.accept() out of system resource\nsocket: <...>",
+                                   None, (OSError, OSError(24, "Too many open files"), None))
+        if quiet.filter(record):
+            records.append(record)
+    assert len(records) == 1 and records[0].exc_info is None
+    other = logger.makeRecord("asyncio", logging.ERROR, __file__, 1, "other", None, None)
+    assert quiet.filter(other)
+
+
+def test_json_log_lines_carry_their_extras():
+    record = logging.getLogger("service.jobs").makeRecord(
+        "service.jobs", logging.INFO, __file__, 1, "job %s done", ("abc",), None,
+        extra={"job_id": "abc", "client": "alice"})
+    line = json.loads(JsonFormatter().format(record))
+    assert line["message"] == "job abc done" and line["job_id"] == "abc"
+    assert line["client"] == "alice" and line["level"] == "INFO"
+
+
+# --- a real uvicorn: what only the server process decides ---------------------------------
+
+
+@dataclass
+class Served:
+    url: str
+    port: int
+    log: Path
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory) -> Iterator[Served]:
+    port = free_port()
+    log = tmp_path_factory.mktemp("edge") / "service.log"
+    env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
+           "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info", "PLANNER_LOG_FORMAT": "json",
+           "PLANNER_HEADER_TIMEOUT_S": "1", "PLANNER_BODY_TIMEOUT_S": "1",
+           "PLANNER_KEEP_ALIVE_S": "1", "PLANNER_LIMIT_CONCURRENCY": "30",
+           "PLANNER_RATE_LIMIT_PER_S": "0"}
+    with log.open("w") as out:
+        process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stdout=out,
+                                   stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        yield Served(url, port, log)
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def closed_within(sock: socket.socket, seconds: float) -> float | None:
+    """Seconds until the server closed ``sock`` (reading what it sent), or None."""
+    started = time.monotonic()
+    sock.settimeout(0.2)
+    while time.monotonic() - started < seconds:
+        try:
+            if sock.recv(65536) == b"":
+                return time.monotonic() - started
+        except TimeoutError:
+            continue
+        except ConnectionResetError:
+            return time.monotonic() - started
+    return None
+
+
+def test_an_idle_connection_is_closed_after_the_head_timeout(served):
+    with socket.create_connection(("127.0.0.1", served.port)) as sock:
+        took = closed_within(sock, 5)
+    assert took is not None and took < 3
+
+
+def test_a_trickled_request_head_is_closed_after_the_head_timeout(served):
+    with socket.create_connection(("127.0.0.1", served.port)) as sock:
+        started = time.monotonic()
+        closed = False
+        for byte in b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Slow: " + b"a" * 100:
+            try:
+                sock.sendall(bytes([byte]))
+            except (BrokenPipeError, ConnectionResetError):
+                closed = True
+                break
+            time.sleep(0.1)
+            if time.monotonic() - started > 5:
+                break
+        closed = closed or closed_within(sock, 1) is not None
+    assert closed and time.monotonic() - started < 5
+
+
+def test_a_body_sent_too_slowly_is_408(served):
+    with socket.create_connection(("127.0.0.1", served.port)) as sock:
+        sock.sendall(b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                     b"Content-Length: 1000\r\n\r\n{\"map\": ")
+        sock.settimeout(5)
+        started = time.monotonic()
+        answer = b""
+        while chunk := sock.recv(65536):  # the server closes the connection after it
+            answer += chunk
+    assert answer.startswith(b"HTTP/1.1 408") and b"REQUEST_TIMEOUT" in answer
+    assert time.monotonic() - started < 4
+
+
+def test_an_oversized_request_head_is_refused_before_it_ends(served):
+    with socket.create_connection(("127.0.0.1", served.port)) as sock:
+        sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 40_000)
+        sock.settimeout(5)
+        answer = sock.recv(65536)
+    assert answer.startswith(b"HTTP/1.1 400")
+
+
+def test_connections_past_the_cap_get_503(served):
+    socks = [socket.create_connection(("127.0.0.1", served.port)) for _ in range(30)]
+    try:
+        time.sleep(0.3)
+        r = httpx.get(f"{served.url}/healthz", timeout=5)
+        assert r.status_code == 503
+    finally:
+        for s in socks:
+            s.close()
+    time.sleep(0.3)
+    assert httpx.get(f"{served.url}/healthz", timeout=5).status_code == 200
+
+
+def healthz_during(url: str, send: callable) -> tuple[httpx.Response, list[float]]:
+    """``send()``'s answer, and /healthz latencies measured while it ran."""
+    answer: list[httpx.Response] = []
+    worker = threading.Thread(target=lambda: answer.append(send()))
+    latencies = []
+    with httpx.Client(timeout=30) as probe:
+        worker.start()
+        while worker.is_alive():
+            started = time.perf_counter()
+            assert probe.get(f"{url}/healthz").status_code == 200
+            latencies.append(time.perf_counter() - started)
+            time.sleep(0.01)
+    worker.join()
+    return answer[0], latencies
+
+
+@pytest.mark.parametrize("body", [bad_obstacles(300_000), bad_obstacles(10_000, '{"a":0,"b":0}')],
+                         ids=["300000 bad obstacles", "10000 obstacles of bad keys"])
+def test_the_event_loop_answers_healthz_during_the_worst_bodies(served, body):
+    r, latencies = healthz_during(served.url, lambda: httpx.post(
+        f"{served.url}/v1/plan", content=body, headers=JSON, timeout=60))
+    assert r.status_code == 422 and len(r.content) < 10_000
+    print(f"\n{len(body):,} bytes: answered {r.status_code} with {len(r.content):,} bytes; "
+          f"/healthz max {max(latencies) * 1000:.0f} ms over {len(latencies)} probes")
+    assert max(latencies) < 2.0  # it was 28 s
+
+
+def test_json_logs_have_one_object_a_line_with_the_request(served):
+    httpx.get(f"{served.url}/v1/jobs/nope")
+    time.sleep(0.2)
+    lines = [json.loads(line) for line in served.log.read_text().splitlines() if line.strip()]
+    request = [x for x in lines if x.get("route") == "/v1/jobs/{job_id}"]
+    assert request and request[-1]["status"] == 404 and request[-1]["client"] == "anonymous"
+    assert request[-1]["method"] == "GET" and request[-1]["duration_ms"] >= 0
