@@ -11,7 +11,9 @@ import json
 import sys
 from pathlib import Path
 
-from planner_client.client import DEFAULT_URL, PlannerClient, request_body
+import httpx
+
+from planner_client.client import API_KEY_ENV, DEFAULT_URL, PlannerClient, request_body
 from planner_client.errors import PlannerError, StreamError
 from planner_client.svg import render_svg
 
@@ -41,7 +43,7 @@ def run_plan(args: argparse.Namespace) -> int:
         settings["seed"] = args.seed
     body = request_body(request, algorithm=args.algorithm, search=args.search,
                         settings=settings)
-    with PlannerClient(args.url, timeout=args.timeout) as client:
+    with PlannerClient(args.url, api_key=args.api_key, timeout=args.timeout) as client:
         if args.job:
             job = client.submit(body)
             print(f"job {job.id} queued", file=sys.stderr)
@@ -85,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("plan", help="plan a map (or a whole request) read from a JSON file")
     p.add_argument("map")
     p.add_argument("--url", default=DEFAULT_URL)
+    p.add_argument("--api-key", help=f"the service's API key (default: ${API_KEY_ENV})")
     p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])
     p.add_argument("--search", choices=["1d", "2d"])
     p.add_argument("--seed", type=int)
@@ -107,6 +110,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         for e in exc.errors:
             print(f"  at {'.'.join(map(str, e['loc']))}: {e['msg']}", file=sys.stderr)
+        return 1
+    except httpx.ConnectError as exc:
+        print(f"error: cannot connect to {args.url}: {exc}", file=sys.stderr)
+        return 1
+    except httpx.TimeoutException as exc:
+        print(f"error: {args.url} did not answer in time ({type(exc).__name__})",
+              file=sys.stderr)
+        return 1
+    except httpx.HTTPError as exc:
+        print(f"error: talking to {args.url} failed: {type(exc).__name__}: {exc}",
+              file=sys.stderr)
         return 1
     except (StreamError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

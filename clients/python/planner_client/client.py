@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import time
 from collections.abc import AsyncIterator, Iterator
 from typing import Any
@@ -16,6 +17,21 @@ from planner_client.models import Job, PlanResult, StreamEvent
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 RETRY_STATUSES = (429, 503)
+API_KEY_ENV = "PLANNER_API_KEY"
+
+
+def auth_headers(api_key: str | None) -> dict[str, str]:
+    """The bearer header for ``api_key``, else for $PLANNER_API_KEY, else none."""
+    key = api_key or os.environ.get(API_KEY_ENV)
+    return {"Authorization": f"Bearer {key}"} if key else {}
+
+
+# Longest wait on a silent event stream when the caller has a deadline.
+DEADLINE_POLL_S = 2.0
+
+
+def remaining(deadline: float) -> float:
+    return deadline - time.monotonic()
 
 
 def request_body(map: dict, algorithm: str | None = None, search: str | None = None,
@@ -45,10 +61,12 @@ def raise_for_problem(response: httpx.Response) -> None:
                        problem.get("detail", response.text[:500]), problem)
 
 
-def retry_delay(response: httpx.Response, attempt: int, backoff: float) -> float:
-    """Seconds to wait before retrying: the server's Retry-After, else exponential backoff."""
+def retry_delay(response: httpx.Response, attempt: int, backoff: float,
+                max_wait: float = 30.0) -> float:
+    """Seconds to wait before retrying: the server's Retry-After, else exponential backoff;
+    never more than ``max_wait``."""
     header = response.headers.get("retry-after", "")
-    return float(header) if header.isdigit() else backoff * 2**attempt
+    return min(max_wait, float(header) if header.isdigit() else backoff * 2**attempt)
 
 
 def _event(sse: Any) -> StreamEvent:
@@ -56,12 +74,17 @@ def _event(sse: Any) -> StreamEvent:
 
 
 class PlannerClient:
-    """Blocking client. Retries 429 and 503 answers (honouring Retry-After) ``retries`` times."""
+    """Blocking client. Retries 429 and 503 answers (honouring Retry-After, at most
+    ``max_retry_wait`` seconds a time) ``retries`` times. ``api_key`` defaults to
+    $PLANNER_API_KEY."""
 
-    def __init__(self, base_url: str = DEFAULT_URL, *, timeout: float = 60.0, retries: int = 3,
-                 backoff: float = 0.5, transport: httpx.BaseTransport | None = None) -> None:
-        self._http = httpx.Client(base_url=base_url, timeout=timeout, transport=transport)
-        self.retries, self.backoff = retries, backoff
+    def __init__(self, base_url: str = DEFAULT_URL, *, api_key: str | None = None,
+                 timeout: float = 60.0, retries: int = 3, backoff: float = 0.5,
+                 max_retry_wait: float = 30.0,
+                 transport: httpx.BaseTransport | None = None) -> None:
+        self._http = httpx.Client(base_url=base_url, timeout=timeout, transport=transport,
+                                  headers=auth_headers(api_key))
+        self.retries, self.backoff, self.max_retry_wait = retries, backoff, max_retry_wait
 
     def __enter__(self) -> PlannerClient:
         return self
@@ -77,7 +100,7 @@ class PlannerClient:
             response = self._http.request(method, path, **kwargs)
             if response.status_code not in RETRY_STATUSES or attempt == self.retries:
                 break
-            time.sleep(retry_delay(response, attempt, self.backoff))
+            time.sleep(retry_delay(response, attempt, self.backoff, self.max_retry_wait))
         raise_for_problem(response)
         return response
 
@@ -101,23 +124,29 @@ class PlannerClient:
         return self._call("GET", "/v1/algorithms").json()
 
     def wait(self, job_id: str, timeout: float | None = None) -> Job:
-        """Follow the job's event stream to its end and return the finished job."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        for _ in self.stream(job_id):
-            if deadline is not None and time.monotonic() > deadline:
-                raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
+        """Follow the job's event stream to its end and return the finished job; raise
+        TimeoutError once ``timeout`` seconds have passed, whether or not events come."""
+        for _ in self.stream(job_id, timeout=timeout):
+            pass
         return self.get(job_id)
 
     def stream(self, job_id: str, last_event_id: int | None = None,
-               reconnects: int = 5) -> Iterator[StreamEvent]:
+               reconnects: int = 5, *, timeout: float | None = None) -> Iterator[StreamEvent]:
         """Yield the job's events to its final one; a dropped connection resumes where it
-        left off (``Last-Event-ID``), at most ``reconnects`` times in a row."""
+        left off (``Last-Event-ID``), at most ``reconnects`` times in a row. Past
+        ``timeout`` seconds, raise TimeoutError, whether or not events are coming."""
+        deadline = None if timeout is None else time.monotonic() + timeout
         last, failures = last_event_id, 0
         while True:
             headers = {} if last is None else {"Last-Event-ID": str(last)}
+            # With a deadline, the read timeout stays within it: an idle stream is
+            # re-opened every few seconds (resuming after ``last``) until the deadline.
+            read = None if deadline is None else min(DEADLINE_POLL_S, remaining(deadline))
+            rearm = False
             try:
                 with connect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
-                                 headers=headers, timeout=httpx.Timeout(None, connect=10)) as s:
+                                 headers=headers,
+                                 timeout=httpx.Timeout(None, connect=10, read=read)) as s:
                     if s.response.status_code >= 400:
                         s.response.read()
                         raise_for_problem(s.response)
@@ -127,25 +156,43 @@ class PlannerClient:
                         yield event
                         if event.final:
                             return
+                        if read is not None and remaining(deadline) < read:
+                            rearm = True
+                            break
+            except httpx.ReadTimeout as exc:
+                if deadline is None:
+                    failures = self._dropped(job_id, failures, reconnects, exc)
+                rearm = True
             except httpx.TransportError as exc:
-                failures += 1
-                if failures > reconnects:
-                    raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
-                time.sleep(self.backoff * 2 ** (failures - 1))
+                failures = self._dropped(job_id, failures, reconnects, exc)
+                rearm = True
+            if deadline is not None and remaining(deadline) <= 0:
+                raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
+            if rearm:
                 continue
             # The server closed the stream without a final event: resume.
             failures += 1
             if failures > reconnects:
                 raise StreamError(f"event stream of job {job_id} ended early")
 
+    def _dropped(self, job_id: str, failures: int, reconnects: int, exc: Exception) -> int:
+        failures += 1
+        if failures > reconnects:
+            raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
+        time.sleep(self.backoff * 2 ** (failures - 1))
+        return failures
+
 
 class AsyncPlannerClient:
     """The same API for asyncio code."""
 
-    def __init__(self, base_url: str = DEFAULT_URL, *, timeout: float = 60.0, retries: int = 3,
-                 backoff: float = 0.5, transport: httpx.AsyncBaseTransport | None = None) -> None:
-        self._http = httpx.AsyncClient(base_url=base_url, timeout=timeout, transport=transport)
-        self.retries, self.backoff = retries, backoff
+    def __init__(self, base_url: str = DEFAULT_URL, *, api_key: str | None = None,
+                 timeout: float = 60.0, retries: int = 3, backoff: float = 0.5,
+                 max_retry_wait: float = 30.0,
+                 transport: httpx.AsyncBaseTransport | None = None) -> None:
+        self._http = httpx.AsyncClient(base_url=base_url, timeout=timeout, transport=transport,
+                                       headers=auth_headers(api_key))
+        self.retries, self.backoff, self.max_retry_wait = retries, backoff, max_retry_wait
 
     async def __aenter__(self) -> AsyncPlannerClient:
         return self
@@ -161,7 +208,8 @@ class AsyncPlannerClient:
             response = await self._http.request(method, path, **kwargs)
             if response.status_code not in RETRY_STATUSES or attempt == self.retries:
                 break
-            await asyncio.sleep(retry_delay(response, attempt, self.backoff))
+            await asyncio.sleep(retry_delay(response, attempt, self.backoff,
+                                            self.max_retry_wait))
         raise_for_problem(response)
         return response
 
