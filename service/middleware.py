@@ -89,7 +89,8 @@ class BodyShape:
                           f"{exc.msg} at line {exc.lineno} column {exc.colno}") from None
         except RecursionError:
             raise BadBody(400, "INVALID_JSON", "JSON nested too deeply") from None
-        obstacles = data.get("map", {}).get("obstacles") if isinstance(data, dict) else None
+        area = data.get("map") if isinstance(data, dict) else None
+        obstacles = area.get("obstacles") if isinstance(area, dict) else None
         if isinstance(obstacles, list) and len(obstacles) > self.max_obstacles:
             raise BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
                           f"this service's limit of {self.max_obstacles}",

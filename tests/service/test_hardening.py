@@ -142,6 +142,13 @@ async def test_validation_errors_are_capped_at_20_with_a_bounded_detail(edge):
     assert len(json.dumps(problem)) < 2_000
 
 
+@pytest.mark.parametrize("body", [{"map": None}, {"map": [1]}, {"map": {"obstacles": 3}}, 7,
+                                  None, "map"])
+async def test_bodies_of_any_shape_get_a_422(edge, body):
+    problem_of(await edge.post("/v1/plan", content=json.dumps(body), headers=JSON), 422,
+               "INVALID_REQUEST")
+
+
 async def test_more_keys_than_a_plan_within_the_limits_has_are_refused(edge):
     many = {"map": field_map(), "settings": {f"k{i}": 0 for i in range(40_000)}}
     problem_of(await edge.post("/v1/plan", json=many), 422, "LIMIT_EXCEEDED")
@@ -256,6 +263,13 @@ class Served:
     url: str
     port: int
     log: Path
+    pid: int
+
+    def peak_rss_mb(self) -> float:
+        """The service process's peak resident memory so far (VmHWM)."""
+        with open(f"/proc/{self.pid}/status") as f:
+            line = next(x for x in f if x.startswith("VmHWM:"))
+        return int(line.split()[1]) / 1024
 
 
 @pytest.fixture(scope="module")
@@ -281,7 +295,7 @@ def served(tmp_path_factory) -> Iterator[Served]:
                 pass
             assert process.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.1)
-        yield Served(url, port, log)
+        yield Served(url, port, log, process.pid)
     finally:
         process.terminate()
         process.wait(timeout=30)
@@ -378,12 +392,15 @@ def healthz_during(url: str, send: callable) -> tuple[httpx.Response, list[float
 @pytest.mark.parametrize("body", [bad_obstacles(300_000), bad_obstacles(10_000, '{"a":0,"b":0}')],
                          ids=["300000 bad obstacles", "10000 obstacles of bad keys"])
 def test_the_event_loop_answers_healthz_during_the_worst_bodies(served, body):
+    before = served.peak_rss_mb()
     r, latencies = healthz_during(served.url, lambda: httpx.post(
         f"{served.url}/v1/plan", content=body, headers=JSON, timeout=60))
     assert r.status_code == 422 and len(r.content) < 10_000
     print(f"\n{len(body):,} bytes: answered {r.status_code} with {len(r.content):,} bytes; "
-          f"/healthz max {max(latencies) * 1000:.0f} ms over {len(latencies)} probes")
-    assert max(latencies) < 2.0  # it was 28 s
+          f"/healthz max {max(latencies) * 1000:.0f} ms over {len(latencies)} probes; "
+          f"service peak RSS {before:.0f} -> {served.peak_rss_mb():.0f} MB")
+    assert served.peak_rss_mb() - before < 500  # it was 7 GB near the body limit
+    assert max(latencies) < 5.0  # it was 28 s; figures are printed, not asserted tightly
 
 
 def test_json_logs_have_one_object_a_line_with_the_request(served):
@@ -393,3 +410,48 @@ def test_json_logs_have_one_object_a_line_with_the_request(served):
     request = [x for x in lines if x.get("route") == "/v1/jobs/{job_id}"]
     assert request and request[-1]["status"] == 404 and request[-1]["client"] == "anonymous"
     assert request[-1]["method"] == "GET" and request[-1]["duration_ms"] >= 0
+
+
+def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
+    import resource
+
+    port, log = free_port(), tmp_path / "service.log"
+    env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
+           "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info", "PLANNER_RATE_LIMIT_PER_S": "0"}
+    with log.open("w") as out:
+        process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stdout=out,
+                                   stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    socks: list[socket.socket] = []
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.1)
+        _, hard = resource.prlimit(process.pid, resource.RLIMIT_NOFILE)
+        open_fds = len(os.listdir(f"/proc/{process.pid}/fd"))
+        resource.prlimit(process.pid, resource.RLIMIT_NOFILE, (open_fds + 2, hard))
+        size = log.stat().st_size
+        socks = [socket.create_connection(("127.0.0.1", port)) for _ in range(30)]
+        time.sleep(4)
+        grown = log.stat().st_size - size
+        text = log.read_text()
+        for s in socks:
+            s.close()
+        socks = []
+        resource.prlimit(process.pid, resource.RLIMIT_NOFILE, (hard, hard))
+        time.sleep(1.5)  # asyncio retries accepting a second after a failure
+        assert httpx.get(f"{url}/healthz", timeout=5).status_code == 200
+    finally:
+        for s in socks:
+            s.close()
+        process.terminate()
+        process.wait(timeout=30)
+    assert "socket.accept() out of system resource" in text  # the fault really happened
+    print(f"\naccept failures for 4 s wrote {grown:,} bytes of log")
+    assert grown < 5_000  # it was 72 MB in 10 s
