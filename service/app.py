@@ -10,8 +10,6 @@ from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
 from service.auth import (
-    DOCS_PATHS,
-    PROBE_PATHS,
     Authenticate,
     KeyConfigError,
     exposure_error,
@@ -25,6 +23,9 @@ from service.metrics import Metrics
 from service.middleware import BodyShape, JsonBody, RateLimit, RequestMetrics, TrustedHosts
 from service.routes import router
 from service.settings import ServiceSettings
+
+# Path prefixes the rate limit leaves alone: probes, the viewer's assets, the docs.
+UNLIMITED = ("/healthz", "/readyz", "/static/", "/docs", "/openapi.json")
 
 
 class StartupRefused(RuntimeError):
@@ -81,7 +82,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     if settings.rate_limit_per_s > 0:
         app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
                            burst=settings.rate_limit_burst,
-                           exempt=(*PROBE_PATHS[:2], "/static/", *DOCS_PATHS))
+                           exempt=UNLIMITED)
     app.add_middleware(Authenticate, keys=keys, settings=settings)
     if origins := _items(settings.cors_origins):
         app.add_middleware(CORSMiddleware, allow_origins=origins,

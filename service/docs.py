@@ -67,9 +67,8 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
     for path, operations in spec["paths"].items():
         for operation in operations.values():
             responses = operation.setdefault("responses", {})
-            edge = {} if open_path(path, settings) or not keyed else dict(EDGE_ANSWERS)
-            if not keyed and not open_path(path, settings):
-                edge = {"429": EDGE_ANSWERS["429"]}
+            guarded = not open_path(path, settings)
+            edge = {s: d for s, d in EDGE_ANSWERS.items() if guarded and (keyed or s != "401")}
             if "requestBody" in operation:
                 edge |= BODY_ANSWERS
             for status, description in edge.items():
@@ -77,6 +76,6 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
             for status, response in responses.items():
                 if status[0] in "45":
                     response["content"] = {"application/problem+json": {"schema": PROBLEM_REF}}
-            if keyed and not open_path(path, settings):
+            if keyed and guarded:
                 operation["security"] = [{"bearer": []}]
     return spec
