@@ -14,6 +14,7 @@ from service.metrics import Metrics
 from service.middleware import BodyLimit, RequestMetrics
 from service.routes import router
 from service.settings import ServiceSettings
+from service.viewer import router as viewer
 
 
 def create_app(settings: ServiceSettings | None = None) -> FastAPI:
@@ -40,6 +41,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app.state.metrics = metrics
     install_handlers(app)
     app.include_router(router)
+    app.include_router(viewer)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(RequestMetrics, metrics=metrics)
     return app

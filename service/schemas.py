@@ -84,6 +84,8 @@ class Optimality(BaseModel):
     detail: str | None
     shortest_length: float | None = Field(description="exact shortest collision-free length")
     length_ratio: float | None = Field(description="length / shortest_length")
+    path: list[tuple[float, float]] | None = Field(
+        None, description="the exact shortest route's polyline; null when none is known")
 
 
 class Timing(BaseModel):

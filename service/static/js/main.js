@@ -1,0 +1,373 @@
+// The page's wiring: load or draw a map, run a job, follow its stream, show the result.
+
+import { ApiError, apiKey, getJson, jobEvents, postJson, remove, setApiKey } from "./api.js";
+import { Chart } from "./chart.js";
+import { PlannerForm } from "./form.js";
+import { Scene } from "./scene.js";
+
+const $ = (id) => document.getElementById(id);
+const REQUESTS = "planner-job-requests";
+const KEPT_REQUESTS = 20;
+const ENDED = new Set(["succeeded", "failed", "cancelled"]);
+
+const state = { map: null, form: null, job: null, abort: null };
+const chart = new Chart($("chart"));
+const scene = new Scene($("scene"), pick);
+
+function blankMap() {
+  return {
+    bounds: { x_min: 0, x_max: 100, y_min: 0, y_max: 100 },
+    start: [10, 10], goal: [90, 90], obstacles: [], robot_radius: 0.5,
+  };
+}
+
+// -- messages ------------------------------------------------------------------------
+function showError(err) {
+  const box = $("error");
+  const p = err instanceof ApiError ? err.problem
+    : { title: "Error", code: "PAGE", detail: String(err.message || err) };
+  const where = (p.errors || []).map((e) => `${e.loc.join(".")}: ${e.msg}`);
+  box.replaceChildren();
+  const head = document.createElement("strong");
+  head.textContent = `${p.title}${p.status ? ` (${p.status}` : ""}${p.code ? ` ${p.code}` : ""}${p.status ? ")" : ""}: `;
+  const detail = document.createElement("span");
+  detail.className = "detail";
+  detail.textContent = p.detail;
+  box.append(head, detail);
+  if (where.length > 1) {
+    const list = document.createElement("ul");
+    list.append(...where.map((w) => Object.assign(document.createElement("li"), { textContent: w })));
+    box.append(list);
+  }
+  box.hidden = false;
+}
+
+function clearError() {
+  $("error").hidden = true;
+  $("error").replaceChildren();
+}
+
+function setStatus(status, detail = "") {
+  $("status").textContent = status;
+  $("status").dataset.status = status;
+  $("status-detail").textContent = detail;
+}
+
+// -- the map -------------------------------------------------------------------------
+function setMap(map) {
+  state.map = map;
+  scene.setMap(map);
+  const b = map.bounds || {};
+  const values = {
+    x_min: b.x_min, x_max: b.x_max, y_min: b.y_min, y_max: b.y_max,
+    start_x: map.start?.[0], start_y: map.start?.[1], goal_x: map.goal?.[0], goal_y: map.goal?.[1],
+    robot_radius: map.robot_radius,
+  };
+  for (const [id, v] of Object.entries(values)) $(id).value = v ?? "";
+  const list = $("obstacle-list");
+  const obstacles = Array.isArray(map.obstacles) ? map.obstacles : [];
+  $("obstacle-count").textContent = obstacles.length;
+  list.replaceChildren(...obstacles.map((o, i) => {
+    const item = document.createElement("li");
+    const button = document.createElement("button");
+    button.type = "button";
+    button.textContent = "remove";
+    button.setAttribute("aria-label", `remove obstacle ${i + 1}`);
+    button.addEventListener("click", () => {
+      map.obstacles.splice(i, 1);
+      setMap(map);
+    });
+    item.append(`(${o?.x}, ${o?.y}) r ${o?.r} `, button);
+    return item;
+  }));
+}
+
+function readNumber(id) {
+  const raw = $(id).value.trim();
+  return raw === "" ? null : Number(raw);
+}
+
+function mapFromFields() {
+  const map = state.map || blankMap();
+  map.bounds = { x_min: readNumber("x_min"), x_max: readNumber("x_max"),
+    y_min: readNumber("y_min"), y_max: readNumber("y_max") };
+  map.start = [readNumber("start_x"), readNumber("start_y")];
+  map.goal = [readNumber("goal_x"), readNumber("goal_y")];
+  map.robot_radius = readNumber("robot_radius") ?? 0;
+  setMap(map);
+}
+
+const NEXT_TOOL = { start: "goal", goal: "obstacle", obstacle: "obstacle" };
+
+function pick(kind, x, y, r) {
+  const map = state.map || blankMap();
+  const round = (v) => Math.round(v * 1000) / 1000;
+  if (kind === "obstacle") {
+    if (!Array.isArray(map.obstacles)) map.obstacles = [];
+    map.obstacles.push({ x: round(x), y: round(y), r: round(r) });
+  } else {
+    map[kind] = [round(x), round(y)];
+  }
+  setMap(map);
+  chooseTool(NEXT_TOOL[kind]);
+}
+
+function chooseTool(tool) {
+  for (const radio of document.querySelectorAll("input[name=tool]")) {
+    radio.checked = radio.value === tool;
+  }
+  scene.setTool(tool || null);
+}
+
+function currentRequest() {
+  return { map: state.map, ...state.form.read() };
+}
+
+/** Show a pasted, uploaded or shipped document: a whole request or a map alone. */
+function loadDocument(doc) {
+  if (!doc || typeof doc !== "object" || Array.isArray(doc)) {
+    throw new Error("the JSON must be an object: a map, or a request with a \"map\"");
+  }
+  const request = "map" in doc ? doc : { map: doc };
+  if (!request.map || typeof request.map !== "object") throw new Error("\"map\" must be an object");
+  setMap(request.map);
+  if ("map" in doc) state.form.load(request);
+  scene.clearRun();
+  chart.clear();
+  showResult(null);
+}
+
+async function loadExample(name) {
+  const response = await fetch(`/static/examples/${encodeURIComponent(name)}.json`);
+  if (!response.ok) throw new Error(`there is no example map named "${name}"`);
+  loadDocument(await response.json());
+  $("example").value = name;
+}
+
+function exportJson() {
+  const text = JSON.stringify(currentRequest(), null, 1);
+  $("json").value = text;
+  const link = document.createElement("a");
+  link.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
+  link.download = "plan-request.json";
+  link.click();
+  setTimeout(() => URL.revokeObjectURL(link.href), 1000);
+}
+
+// -- a job ---------------------------------------------------------------------------
+function remember(jobId, request) {
+  const kept = JSON.parse(localStorage.getItem(REQUESTS) || "[]")
+    .filter((entry) => entry.id !== jobId).slice(-(KEPT_REQUESTS - 1));
+  kept.push({ id: jobId, request });
+  localStorage.setItem(REQUESTS, JSON.stringify(kept));
+}
+
+function recalled(jobId) {
+  const kept = JSON.parse(localStorage.getItem(REQUESTS) || "[]");
+  return kept.find((entry) => entry.id === jobId)?.request || null;
+}
+
+const fmt = (v, digits = 4) => (v === null || v === undefined ? "–"
+  : typeof v === "number" ? String(Number(v.toFixed(digits))) : String(v));
+
+function showResult(result) {
+  const r = result || {};
+  const o = r.optimality || {};
+  const m = r.metrics || {};
+  $("length").textContent = result ? fmt(r.length) : "";
+  $("shortest").textContent = result ? fmt(o.shortest_length) : "";
+  $("ratio").textContent = result ? fmt(o.length_ratio) : "";
+  $("feasible").textContent = result ? (r.feasible ? "yes" : "no") : "";
+  $("clearance").textContent = result ? fmt(m.min_clearance) : "";
+  $("curvature").textContent = result ? fmt(m.max_curvature) : "";
+  $("time").textContent = result
+    ? `${fmt(r.timing?.total_s, 3)} s (optimiser ${fmt(r.timing?.optimize_s, 3)} s)` : "";
+  $("seed").textContent = result ? fmt(r.seed) : "";
+  const waypoints = r.waypoints || [];
+  $("waypoint-count").textContent = waypoints.length;
+  $("waypoints").replaceChildren(...waypoints.map(([x, y]) => Object.assign(
+    document.createElement("li"), { textContent: `(${fmt(x, 3)}, ${fmt(y, 3)})` })));
+  if (!result) return;
+  scene.setPath(r.path);
+  scene.setWaypoints(r.waypoints);
+  scene.setShortest(o.path || null);
+}
+
+function onProgress(p) {
+  setStatus("running", `iteration ${p.iteration} of ${p.iterations}, best length ` +
+    `${fmt(p.best_length)}${p.feasible ? "" : " (not yet collision-free)"}`);
+  chart.add(p.iteration, p.iterations, p.best_length);
+  if (p.path) scene.setPath(p.path);
+}
+
+function running(on) {
+  $("run").disabled = on || !state.form;
+  $("cancel").disabled = !on;
+}
+
+async function follow(job) {
+  state.job = job.id;
+  state.abort?.abort();
+  const abort = new AbortController();
+  state.abort = abort;
+  $("job-link").textContent = job.id;
+  $("job-link").href = `/?job=${encodeURIComponent(job.id)}`;
+  setStatus(job.status);
+  running(!ENDED.has(job.status));
+  try {
+    for await (const event of jobEvents(job.id, abort.signal)) {
+      if (state.job !== job.id) return;
+      if (event.event === "progress") onProgress(event.data);
+      else if (event.event === "result") {
+        showResult(event.data);
+        setStatus("succeeded");
+      } else if (event.event === "error") {
+        setStatus(event.data.code === "CANCELLED" ? "cancelled" : "failed", event.data.detail);
+        if (event.data.code !== "CANCELLED") showError(new ApiError(event.data));
+      }
+    }
+    if (state.job !== job.id) return;
+    // The job's own record has the final word on its status, and a cancelled job's best
+    // path so far, which the stream's error event does not carry.
+    const final = await getJson(`/v1/jobs/${encodeURIComponent(job.id)}`);
+    if (state.job !== job.id) return;
+    if (final.result) showResult(final.result);
+    setStatus(final.status, $("status-detail").textContent);
+  } catch (err) {
+    if (!abort.signal.aborted) showError(err);
+  } finally {
+    if (state.job === job.id) running(false);
+  }
+}
+
+async function run() {
+  clearError();
+  if (!state.map) {
+    showError(new Error("there is no map: choose an example, paste one or draw one"));
+    return;
+  }
+  const request = { ...currentRequest(), progress_path: true };
+  running(true);
+  scene.clearRun();
+  chart.clear();
+  showResult(null);
+  let job;
+  try {
+    job = await postJson("/v1/jobs", request);
+  } catch (err) {
+    showError(err);
+    running(false);
+    return;
+  }
+  remember(job.id, request);
+  history.replaceState(null, "", `/?job=${encodeURIComponent(job.id)}`);
+  await follow(job);
+}
+
+async function cancel() {
+  if (!state.job) return;
+  try {
+    await remove(`/v1/jobs/${encodeURIComponent(state.job)}`);
+  } catch (err) {
+    showError(err);
+  }
+}
+
+async function replay(jobId) {
+  const job = await getJson(`/v1/jobs/${encodeURIComponent(jobId)}`);
+  const request = recalled(jobId);
+  if (request) loadDocument(request);
+  else {
+    state.map = null;
+    scene.setMap(null);
+  }
+  scene.clearRun();
+  chart.clear();
+  await follow(job);
+}
+
+// -- start ---------------------------------------------------------------------------
+function wire() {
+  $("run").addEventListener("click", run);
+  $("cancel").addEventListener("click", cancel);
+  $("new-map").addEventListener("click", () => {
+    clearError();
+    loadDocument(blankMap());
+    state.map.start = null;
+    state.map.goal = null;
+    setMap(state.map);
+    $("example").value = "";
+    chooseTool("start");
+  });
+  $("export").addEventListener("click", exportJson);
+  $("load-json").addEventListener("click", () => {
+    clearError();
+    try {
+      loadDocument(JSON.parse($("json").value));
+      $("example").value = "";
+    } catch (err) {
+      showError(new Error(`could not load the JSON: ${err.message}`));
+    }
+  });
+  $("upload").addEventListener("change", async (e) => {
+    const file = e.target.files[0];
+    if (!file) return;
+    $("json").value = await file.text();
+    $("load-json").click();
+  });
+  $("example").addEventListener("change", async (e) => {
+    clearError();
+    if (!e.target.value) return;
+    try {
+      await loadExample(e.target.value);
+    } catch (err) {
+      showError(err);
+    }
+  });
+  for (const id of ["x_min", "x_max", "y_min", "y_max", "start_x", "start_y", "goal_x",
+    "goal_y", "robot_radius"]) {
+    $(id).addEventListener("change", mapFromFields);
+  }
+  for (const radio of document.querySelectorAll("input[name=tool]")) {
+    radio.addEventListener("change", () => chooseTool(radio.value));
+  }
+  $("add-obstacle").addEventListener("click", () => {
+    const [x, y, r] = ["new-x", "new-y", "new-r"].map(readNumber);
+    const map = state.map || blankMap();
+    if (!Array.isArray(map.obstacles)) map.obstacles = [];
+    map.obstacles.push({ x, y, r });
+    setMap(map);
+  });
+  $("api-key").value = apiKey();
+  $("api-key").addEventListener("change", (e) => {
+    setApiKey(e.target.value.trim());
+    // Without a key the catalog may have been refused: try again with this one.
+    if (!state.form) boot();
+  });
+}
+
+async function boot() {
+  clearError();
+  const params = new URLSearchParams(location.search);
+  try {
+    const [catalog, examples] = await Promise.all([
+      getJson("/v1/algorithms"),
+      getJson("/static/examples.json"),
+    ]);
+    state.form = new PlannerForm($("planner"), catalog);
+    $("example").append(...examples.examples.map((name) => new Option(name, name)));
+    running(false);
+    if (params.get("job")) {
+      await replay(params.get("job"));
+      return;
+    }
+    await loadExample(params.get("example") || "warehouse");
+    if (params.get("run") === "1") await run();
+  } catch (err) {
+    showError(err);
+  }
+}
+
+wire();
+setMap(blankMap());
+boot();

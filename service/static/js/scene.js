@@ -1,0 +1,165 @@
+// The map drawn in SVG in world units (y up): bounds, obstacles and their inflation,
+// start and goal, the best path, the exact shortest route, and the drawing tools.
+
+const NS = "http://www.w3.org/2000/svg";
+
+function el(name, attrs = {}) {
+  const node = document.createElementNS(NS, name);
+  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
+  return node;
+}
+
+export function pointsAttr(points) {
+  return (points || []).map(([x, y]) => `${x},${y}`).join(" ");
+}
+
+const finite = (v) => typeof v === "number" && Number.isFinite(v);
+
+export class Scene {
+  /** `onPick(kind, x, y, r)` is called for a click (start, goal) or a drawn disc. */
+  constructor(svg, onPick) {
+    this.svg = svg;
+    this.onPick = onPick;
+    this.world = svg.querySelector("#world");
+    this.tool = null;
+    this.size = 1;
+    this.draft = null;
+    for (const id of ["bounds", "inflations", "obstacles", "shortest-path", "best-path",
+      "waypoint-marks", "start-marker", "goal-marker", "draft-disc"]) {
+      this[id.replace(/-(\w)/g, (_, c) => c.toUpperCase())] = svg.querySelector(`#${id}`);
+    }
+    svg.addEventListener("pointerdown", (e) => this.down(e));
+    svg.addEventListener("pointermove", (e) => this.move(e));
+    svg.addEventListener("pointerup", (e) => this.up(e));
+    svg.addEventListener("pointercancel", () => this.clearDraft());
+  }
+
+  /** Draw a map (null: no map known; the view then fits the path). */
+  setMap(map) {
+    this.map = map;
+    this.inflations.replaceChildren();
+    this.obstacles.replaceChildren();
+    const b = map && map.bounds;
+    const extent = [];
+    if (b && [b.x_min, b.x_max, b.y_min, b.y_max].every(finite)) {
+      this.bounds.setAttribute("x", Math.min(b.x_min, b.x_max));
+      this.bounds.setAttribute("y", Math.min(b.y_min, b.y_max));
+      this.bounds.setAttribute("width", Math.abs(b.x_max - b.x_min));
+      this.bounds.setAttribute("height", Math.abs(b.y_max - b.y_min));
+      extent.push([b.x_min, b.y_min], [b.x_max, b.y_max]);
+    } else {
+      this.bounds.setAttribute("width", 0);
+    }
+    const robot = map && finite(map.robot_radius) ? Math.max(0, map.robot_radius) : 0;
+    for (const o of (map && Array.isArray(map.obstacles) ? map.obstacles : [])) {
+      if (!o || ![o.x, o.y, o.r].every(finite) || o.r <= 0) continue;
+      this.inflations.append(el("circle", { cx: o.x, cy: o.y, r: o.r + robot }));
+      this.obstacles.append(el("circle", { cx: o.x, cy: o.y, r: o.r }));
+    }
+    for (const [marker, p] of [[this.startMarker, map && map.start],
+      [this.goalMarker, map && map.goal]]) {
+      const ok = Array.isArray(p) && p.length === 2 && p.every(finite);
+      marker.toggleAttribute("hidden", !ok);
+      if (ok) {
+        marker.setAttribute("cx", p[0]);
+        marker.setAttribute("cy", p[1]);
+        extent.push(p);
+      }
+    }
+    this.fit(extent);
+  }
+
+  fit(extent) {
+    let [x0, y0, x1, y1] = [0, 0, 100, 100];
+    if (extent.length) {
+      x0 = Math.min(...extent.map((p) => p[0]));
+      x1 = Math.max(...extent.map((p) => p[0]));
+      y0 = Math.min(...extent.map((p) => p[1]));
+      y1 = Math.max(...extent.map((p) => p[1]));
+    }
+    const size = Math.max(x1 - x0, y1 - y0) || 1;
+    const pad = 0.04 * size;
+    this.size = size;
+    // The world group flips y, so world y in [y0, y1] is drawn at [-y1, -y0].
+    this.svg.setAttribute("viewBox",
+      `${x0 - pad} ${-y1 - pad} ${x1 - x0 + 2 * pad} ${y1 - y0 + 2 * pad}`);
+    const mark = 0.012 * size;
+    this.startMarker.setAttribute("r", mark);
+    this.goalMarker.setAttribute("r", mark);
+    this.world.style.setProperty("--mark", mark);
+  }
+
+  setPath(points) {
+    this.bestPath.setAttribute("points", pointsAttr(points));
+    if (!this.map && points && points.length) this.fit(points);
+  }
+
+  setShortest(points) {
+    this.shortestPath.setAttribute("points", pointsAttr(points));
+  }
+
+  setWaypoints(points) {
+    const r = 0.008 * this.size;
+    this.waypointMarks.replaceChildren(
+      ...(points || []).map(([x, y]) => el("circle", { cx: x, cy: y, r })));
+  }
+
+  clearRun() {
+    this.setPath([]);
+    this.setShortest(null);
+    this.setWaypoints([]);
+  }
+
+  /** Drawing: "start", "goal", "obstacle", or null (looking only). */
+  setTool(tool) {
+    this.tool = tool;
+    this.svg.classList.toggle("drawing", Boolean(tool));
+  }
+
+  toWorld(event) {
+    const p = new DOMPoint(event.clientX, event.clientY).matrixTransform(
+      this.world.getScreenCTM().inverse());
+    return [p.x, p.y];
+  }
+
+  down(event) {
+    if (!this.tool || event.button !== 0) return;
+    const [x, y] = this.toWorld(event);
+    if (this.tool !== "obstacle") {
+      this.onPick(this.tool, x, y);
+      return;
+    }
+    this.svg.setPointerCapture(event.pointerId);
+    this.draft = { x, y, r: 0 };
+    this.showDraft();
+  }
+
+  move(event) {
+    if (!this.draft) return;
+    const [x, y] = this.toWorld(event);
+    this.draft.r = Math.hypot(x - this.draft.x, y - this.draft.y);
+    this.showDraft();
+  }
+
+  up(event) {
+    if (!this.draft) return;
+    this.move(event);
+    const { x, y } = this.draft;
+    // A click without a drag places a disc of a size that suits the map.
+    const r = this.draft.r > 0.005 * this.size ? this.draft.r : 0.04 * this.size;
+    this.clearDraft();
+    this.onPick("obstacle", x, y, r);
+  }
+
+  showDraft() {
+    this.draftDisc.toggleAttribute("hidden", false);
+    this.draftDisc.setAttribute("cx", this.draft.x);
+    this.draftDisc.setAttribute("cy", this.draft.y);
+    this.draftDisc.setAttribute("r", this.draft.r);
+  }
+
+  clearDraft() {
+    this.draft = null;
+    this.draftDisc.toggleAttribute("hidden", true);
+  }
+}

@@ -1,0 +1,254 @@
+"""The live viewer in a real browser: Debian's chromium driven by Playwright against uvicorn."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.servers import LiveServer, start_server, stop_server
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+SHOTS = Path(__file__).resolve().parents[2] / "out" / "browser"
+RUN_TIMEOUT_MS = 90_000
+
+# Records every value #best-path's points held before it was replaced, from page load on,
+# so a test can tell progress drawn during the run from the final result.
+RECORDER = """
+window.__replaced = [];
+document.addEventListener("DOMContentLoaded", () => {
+  const path = document.getElementById("best-path");
+  new MutationObserver((records) => {
+    for (const r of records) window.__replaced.push(r.oldValue || "");
+  }).observe(path, {attributes: true, attributeFilter: ["points"], attributeOldValue: true});
+});
+"""
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[LiveServer]:
+    live = start_server(PLANNER_WORKERS="2", PLANNER_PROGRESS_INTERVAL_S="0.02")
+    yield live
+    stop_server(live)
+
+
+@pytest.fixture(scope="module")
+def playwright():
+    if not CHROMIUM.exists():
+        pytest.skip(f"no chromium at {CHROMIUM}: install Debian's package "
+                    "(apt-get install chromium), as .ci/run does")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        yield p
+
+
+class Page:
+    """A fresh browser profile's page, and the console errors it logged."""
+
+    def __init__(self, context, server: LiveServer) -> None:
+        self.context = context
+        self.url = server.url
+        self.page = context.pages[0] if context.pages else context.new_page()
+        self.errors: list[str] = []
+        self.page.on("console", lambda m: m.type == "error" and self.errors.append(m.text))
+        self.page.on("pageerror", lambda e: self.errors.append(f"uncaught: {e}"))
+        self.page.add_init_script(RECORDER)
+
+    def open(self, query: str = "") -> None:
+        self.page.goto(f"{self.url}/{query}")
+        # The form is built from the catalog; Run is enabled once it is.
+        self.page.wait_for_selector("#run:enabled", timeout=30_000)
+
+    def status(self, text: str) -> None:
+        from playwright.sync_api import expect
+
+        expect(self.page.locator("#status")).to_have_text(text, timeout=RUN_TIMEOUT_MS)
+
+    def points(self) -> list[tuple[float, float]]:
+        return parse_points(self.page.get_attribute("#best-path", "points"))
+
+    def job_id(self) -> str:
+        return self.page.evaluate("new URLSearchParams(location.search).get('job')")
+
+    def shot(self, name: str) -> Path:
+        SHOTS.mkdir(parents=True, exist_ok=True)
+        path = SHOTS / f"{name}.png"
+        self.page.screenshot(path=str(path), full_page=True)
+        return path
+
+    def screen_point(self, x: float, y: float) -> tuple[float, float]:
+        """Where the world point (x, y) of the map is on the screen."""
+        return tuple(self.page.evaluate(
+            """([x, y]) => {
+                 const p = new DOMPoint(x, y).matrixTransform(
+                   document.getElementById("world").getScreenCTM());
+                 return [p.x, p.y];
+               }""", [x, y]))
+
+
+@pytest.fixture
+def browser_page(playwright, server, tmp_path) -> Iterator[Page]:
+    context = playwright.chromium.launch_persistent_context(
+        str(tmp_path / "profile"), executable_path=str(CHROMIUM), headless=True, args=ARGS,
+        viewport={"width": 1280, "height": 800}, accept_downloads=True)
+    try:
+        yield Page(context, server)
+    finally:
+        context.close()
+
+
+def parse_points(text: str | None) -> list[tuple[float, float]]:
+    return [tuple(float(v) for v in pair.split(",")) for pair in (text or "").split()]
+
+
+def job(server: LiveServer, job_id: str) -> dict:
+    return httpx.get(f"{server.url}/v1/jobs/{job_id}", timeout=10).json()
+
+
+def test_example_link_runs_and_redraws_the_path_as_it_converges(browser_page, server):
+    page = browser_page
+    page.open("?example=warehouse&run=1")
+    page.status("succeeded")
+    result = job(server, page.job_id())["result"]
+    assert page.points() == [tuple(p) for p in result["path"]]
+    drawn_before = {v for v in page.page.evaluate("window.__replaced") if v}
+    progress = drawn_before - {page.page.get_attribute("#best-path", "points")}
+    assert len(progress) >= 2, "the path was not redrawn while the job ran"
+    assert page.page.text_content("#length") == str(round(result["length"], 4))
+    ratio = result["optimality"]["length_ratio"]
+    assert page.page.text_content("#ratio") == str(round(ratio, 4))
+    assert page.page.locator("#waypoints li").count() == len(result["waypoints"])
+    chart = parse_points(page.page.get_attribute("#convergence-line", "points"))
+    assert len(chart) >= 3
+    # The warehouse map: eight discs, each with its inflation ring.
+    assert page.page.locator("#obstacles circle").count() == 8
+    assert page.page.locator("#inflations circle").count() == 8
+    r_disc = float(page.page.get_attribute("#obstacles circle >> nth=0", "r"))
+    r_ring = float(page.page.get_attribute("#inflations circle >> nth=0", "r"))
+    assert r_ring == pytest.approx(r_disc + 0.6)
+    page.shot("warehouse-1280x800")
+    assert page.errors == []
+
+
+def test_a_map_drawn_by_clicks_is_planned_round_the_disc(browser_page, server):
+    page = browser_page
+    page.open()
+    page.page.click("#new-map")
+    for x, y in ((10, 10), (90, 90)):  # start, then goal: the tool moves on by itself
+        page.page.mouse.click(*page.screen_point(x, y))
+    cx, cy = page.screen_point(50, 50)
+    edge = page.screen_point(62, 50)
+    page.page.mouse.move(cx, cy)
+    page.page.mouse.down()
+    page.page.mouse.move(*edge, steps=5)
+    page.page.mouse.up()
+    page.page.fill("#setting-iterations", "80")
+    page.page.fill("#setting-seed", "3")
+    with page.page.expect_download() as download:
+        page.page.click("#export")
+    exported = json.loads(Path(download.value.path()).read_text())
+    m = exported["map"]
+    assert m["start"] == pytest.approx([10, 10], abs=0.5)
+    assert m["goal"] == pytest.approx([90, 90], abs=0.5)
+    [disc] = m["obstacles"]
+    assert [disc["x"], disc["y"], disc["r"]] == pytest.approx([50, 50, 12], abs=0.5)
+    assert exported["settings"]["iterations"] == 80 and exported["settings"]["seed"] == 3
+    page.page.click("#run")
+    page.status("succeeded")
+    result = job(server, page.job_id())["result"]
+    assert result["feasible"] and result["seed"] == 3
+    assert page.points() == [tuple(p) for p in result["path"]]
+    clear = disc["r"] + m["robot_radius"]
+    assert min(math.hypot(x - disc["x"], y - disc["y"]) for x, y in page.points()) > clear
+    page.shot("drawn-map")
+    assert page.errors == []
+
+
+def test_an_invalid_pasted_map_shows_the_services_error(browser_page, server):
+    page = browser_page
+    page.open()
+    bad = {"bounds": {"x_min": 0, "x_max": 50, "y_min": 0, "y_max": 50},
+           "start": [5, 5], "goal": [80, 40], "obstacles": [], "robot_radius": 0.5}
+    answer = httpx.post(f"{server.url}/v1/jobs", json={"map": bad}, timeout=10)
+    assert answer.status_code == 422
+    problem = answer.json()
+    page.page.fill("#json", json.dumps(bad))
+    page.page.click("#load-json")
+    page.page.click("#run")
+    error = page.page.locator("#error")
+    error.wait_for(state="visible")
+    text = error.text_content()
+    assert problem["code"] == "GOAL_OUTSIDE_MAP"
+    assert problem["code"] in text and problem["detail"] in text
+    # Chromium logs the refused request itself; nothing else may be logged.
+    assert all("status of 422" in e for e in page.errors), page.errors
+    page.page.fill("#json", "{not json")
+    page.page.click("#load-json")
+    assert "could not load the JSON" in error.text_content()
+
+
+def test_a_job_link_replays_its_history_in_a_fresh_browser(browser_page, server):
+    request = json.loads((Path(__file__).resolve().parents[2]
+                          / "service/static/examples/case1.json").read_text())
+    request.update(progress_path=True, settings={"seed": 11, "iterations": 120})
+    job_id = httpx.post(f"{server.url}/v1/jobs", json=request, timeout=10).json()["id"]
+    deadline = time.monotonic() + 60
+    while job(server, job_id)["status"] != "succeeded" and time.monotonic() < deadline:
+        time.sleep(0.1)
+    result = job(server, job_id)["result"]
+    page = browser_page
+    page.open(f"?job={job_id}")
+    page.status("succeeded")
+    assert page.points() == [tuple(p) for p in result["path"]]
+    assert len({v for v in page.page.evaluate("window.__replaced") if v}) >= 2
+    assert page.page.text_content("#length") == str(round(result["length"], 4))
+    assert page.errors == []
+
+
+def test_cancel_from_the_page_keeps_the_best_so_far(browser_page, server):
+    page = browser_page
+    page.open("?example=clutter-30")
+    page.page.fill("#setting-iterations", "10000")
+    page.page.fill("#setting-population", "300")
+    page.page.click("#run")
+    page.status("running")
+    page.page.click("#cancel")
+    page.status("cancelled")
+    final = job(server, page.job_id())
+    assert final["status"] == "cancelled" and final["result"] is not None
+    assert page.points() == [tuple(p) for p in final["result"]["path"]]
+    assert page.errors == []
+
+
+def test_narrow_screen_keyboard_labels_and_api_key(browser_page, server):
+    page = browser_page
+    page.page.set_viewport_size({"width": 390, "height": 844})
+    page.open()
+    assert page.page.evaluate(
+        "document.documentElement.scrollWidth <= window.innerWidth"), "page scrolls sideways"
+    unlabelled = page.page.evaluate("""() => [...document.querySelectorAll(
+        "input, select, textarea")].filter((e) => !e.labels || e.labels.length === 0)
+        .map((e) => e.id || e.name)""")
+    assert unlabelled == []
+    page.page.focus("#api-key")
+    page.page.keyboard.type("secret-key")
+    page.page.keyboard.press("Tab")
+    seen: list[str | None] = []
+    page.page.on("request", lambda r: r.url.endswith("/v1/algorithms")
+                 and seen.append(r.headers.get("authorization")))
+    page.open("?example=case2")
+    assert seen == ["Bearer secret-key"]
+    # Run is reachable from the keyboard: focus it and press Enter.
+    page.page.focus("#run")
+    page.page.keyboard.press("Enter")
+    page.status("succeeded")
+    page.shot("case2-narrow")
+    assert page.errors == []
