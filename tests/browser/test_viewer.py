@@ -126,6 +126,9 @@ def test_example_link_runs_and_redraws_the_path_as_it_converges(browser_page, se
     ratio = result["optimality"]["length_ratio"]
     assert page.page.text_content("#ratio") == str(round(ratio, 4))
     assert page.page.locator("#waypoints li").count() == len(result["waypoints"])
+    # The exact shortest route is drawn when the result carries one, and only then.
+    shortest = parse_points(page.page.get_attribute("#shortest-path", "points"))
+    assert shortest == [tuple(p) for p in result["optimality"].get("path") or []]
     chart = parse_points(page.page.get_attribute("#convergence-line", "points"))
     assert len(chart) >= 3
     # The warehouse map: eight discs, each with its inflation ring.
@@ -250,5 +253,8 @@ def test_narrow_screen_keyboard_labels_and_api_key(browser_page, server):
     page.page.focus("#run")
     page.page.keyboard.press("Enter")
     page.status("succeeded")
+    # A random seed is up to 2^63: the page shows it exactly, beyond a double's precision.
+    seed = job(server, page.job_id())["result"]["seed"]
+    assert page.page.text_content("#seed") == str(seed)
     page.shot("case2-narrow")
     assert page.errors == []

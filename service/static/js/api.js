@@ -4,6 +4,22 @@ import { readEvents } from "./sse.js";
 
 const KEY = "planner-api-key";
 
+/**
+ * JSON.parse that keeps integers beyond 2^53 (a seed may be up to 2^63) exact, as BigInt,
+ * where the browser gives a reviver the source text.
+ */
+export function parseJson(text) {
+  return JSON.parse(text, (key, value, context) => (
+    typeof value === "number" && Number.isInteger(value) && !Number.isSafeInteger(value)
+      && context && /^-?\d+$/.test(context.source) ? BigInt(context.source) : value));
+}
+
+/** JSON.stringify that writes BigInt values as the integers they are. */
+export function toJson(value, indent) {
+  return JSON.stringify(value, (key, v) => (typeof v === "bigint"
+    ? (JSON.rawJSON ? JSON.rawJSON(String(v)) : Number(v)) : v), indent);
+}
+
 /** An answer other than success; `problem` is the RFC 9457 document (or one made up). */
 export class ApiError extends Error {
   constructor(problem) {
@@ -29,7 +45,7 @@ function headers(extra = {}) {
 async function problemOf(response) {
   const text = await response.text();
   try {
-    const body = JSON.parse(text);
+    const body = parseJson(text);
     if (body && typeof body.detail === "string") return body;
   } catch {
     // not JSON: a proxy's page, say; its text is still the best detail there is
@@ -46,7 +62,7 @@ async function call(method, path, body) {
   const init = { method, headers: headers({ Accept: "application/json" }) };
   if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
-    init.body = JSON.stringify(body);
+    init.body = toJson(body);
   }
   let response;
   try {
@@ -55,7 +71,7 @@ async function call(method, path, body) {
     throw new ApiError({ title: "Network error", status: 0, code: "NETWORK", detail: String(err) });
   }
   if (!response.ok) throw new ApiError(await problemOf(response));
-  return response.json();
+  return parseJson(await response.text());
 }
 
 export const getJson = (path) => call("GET", path);
@@ -86,7 +102,7 @@ export async function* jobEvents(jobId, signal, lastId = 0) {
       for await (const event of readEvents(response.body)) {
         lastId = Number(event.id);
         attempt = 0;
-        yield { ...event, data: JSON.parse(event.data) };
+        yield { ...event, data: parseJson(event.data) };
         if (FINAL.has(event.event)) return;
       }
     } catch (err) {

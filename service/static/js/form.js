@@ -90,7 +90,7 @@ export class PlannerForm {
     if (request.algorithm) this.algorithm.value = request.algorithm;
     if (request.search) this.search.value = request.search;
     for (const [name, value] of Object.entries(request.settings || {})) {
-      if (this.inputs[name]) this.inputs[name].input.value = value ?? "";
+      if (this.inputs[name]) this.inputs[name].input.value = value === null ? "" : String(value);
     }
   }
 
@@ -101,7 +101,8 @@ export class PlannerForm {
       const raw = input.value.trim();
       if (raw === "") continue;
       if (info.choices && info.choices.includes(raw)) settings[name] = raw;
-      else if (raw !== "" && !Number.isNaN(Number(raw))) settings[name] = Number(raw);
+      else if (/^\d+$/.test(raw) && !Number.isSafeInteger(Number(raw))) settings[name] = BigInt(raw);
+      else if (!Number.isNaN(Number(raw))) settings[name] = Number(raw);
       else settings[name] = raw;  // the service says what is wrong with it
     }
     return { algorithm: this.algorithm.value, search: this.search.value, settings };

@@ -1,6 +1,8 @@
 // The page's wiring: load or draw a map, run a job, follow its stream, show the result.
 
-import { ApiError, apiKey, getJson, jobEvents, postJson, remove, setApiKey } from "./api.js";
+import {
+  ApiError, apiKey, getJson, jobEvents, parseJson, postJson, remove, setApiKey, toJson,
+} from "./api.js";
 import { Chart } from "./chart.js";
 import { PlannerForm } from "./form.js";
 import { Scene } from "./scene.js";
@@ -140,12 +142,12 @@ function loadDocument(doc) {
 async function loadExample(name) {
   const response = await fetch(`/static/examples/${encodeURIComponent(name)}.json`);
   if (!response.ok) throw new Error(`there is no example map named "${name}"`);
-  loadDocument(await response.json());
+  loadDocument(parseJson(await response.text()));
   $("example").value = name;
 }
 
 function exportJson() {
-  const text = JSON.stringify(currentRequest(), null, 1);
+  const text = toJson(currentRequest(), 1);
   $("json").value = text;
   const link = document.createElement("a");
   link.href = URL.createObjectURL(new Blob([text], { type: "application/json" }));
@@ -156,14 +158,14 @@ function exportJson() {
 
 // -- a job ---------------------------------------------------------------------------
 function remember(jobId, request) {
-  const kept = JSON.parse(localStorage.getItem(REQUESTS) || "[]")
+  const kept = parseJson(localStorage.getItem(REQUESTS) || "[]")
     .filter((entry) => entry.id !== jobId).slice(-(KEPT_REQUESTS - 1));
   kept.push({ id: jobId, request });
-  localStorage.setItem(REQUESTS, JSON.stringify(kept));
+  localStorage.setItem(REQUESTS, toJson(kept));
 }
 
 function recalled(jobId) {
-  const kept = JSON.parse(localStorage.getItem(REQUESTS) || "[]");
+  const kept = parseJson(localStorage.getItem(REQUESTS) || "[]");
   return kept.find((entry) => entry.id === jobId)?.request || null;
 }
 
@@ -303,7 +305,7 @@ function wire() {
   $("load-json").addEventListener("click", () => {
     clearError();
     try {
-      loadDocument(JSON.parse($("json").value));
+      loadDocument(parseJson($("json").value));
       $("example").value = "";
     } catch (err) {
       showError(new Error(`could not load the JSON: ${err.message}`));
