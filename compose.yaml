@@ -1,0 +1,66 @@
+# The shared mode: one Redis, two API replicas without local workers, two worker nodes.
+#   docker compose up --build        # API replicas on 127.0.0.1:8001 and 127.0.0.1:8002
+# Put a load balancer in front of the API replicas; any replica answers for any job.
+name: planner
+
+x-planner: &planner
+  build: .
+  image: gwo-woa-planner
+  restart: unless-stopped
+  depends_on:
+    redis:
+      condition: service_healthy
+
+x-shared: &shared
+  PLANNER_REDIS_URL: redis://redis:6379/0
+  PLANNER_REDIS_PREFIX: planner
+
+services:
+  redis:
+    image: redis:7
+    command: ["redis-server", "--appendonly", "yes"]
+    volumes: ["redis-data:/data"]
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 5
+
+  api-1:
+    <<: *planner
+    environment:
+      <<: *shared
+      PLANNER_WORKERS: "0"
+    ports: ["127.0.0.1:8001:8000"]
+
+  api-2:
+    <<: *planner
+    environment:
+      <<: *shared
+      PLANNER_WORKERS: "0"
+    ports: ["127.0.0.1:8002:8000"]
+
+  worker-1:
+    <<: *planner
+    command: ["python", "-m", "service.worker"]
+    environment:
+      <<: *shared
+      PLANNER_WORKERS: "2"
+    # A worker node serves no HTTP; the image's check of /healthz is for the API.
+    healthcheck:
+      disable: true
+    # SIGTERM lets running jobs finish or hands them back within PLANNER_SHUTDOWN_GRACE_S.
+    stop_grace_period: 15s
+
+  worker-2:
+    <<: *planner
+    command: ["python", "-m", "service.worker"]
+    environment:
+      <<: *shared
+      PLANNER_WORKERS: "2"
+    healthcheck:
+      disable: true
+    stop_grace_period: 15s
+
+volumes:
+  redis-data:

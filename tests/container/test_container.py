@@ -1,0 +1,159 @@
+"""The container image for real: build it, run the embedded mode, and the shared mode on Redis."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import subprocess
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+import yaml
+
+from service.settings import ServiceSettings
+from tests.servers import free_port
+
+ROOT = Path(__file__).resolve().parents[2]
+REDIS = ("127.0.0.1", 6379)
+PLAN = {"map": json.loads((ROOT / "planner/experiments/maps/case1.json").read_text()),
+        "settings": {"population": 30, "iterations": 40, "seed": 5}}
+
+
+def docker(*args: str, timeout: float = 120, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run(["docker", *args], capture_output=True, text=True, timeout=timeout,
+                          check=check)
+
+
+def wait_for(what: str, probe: Callable[[], bool], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if probe():
+            return
+        time.sleep(0.5)
+    raise TimeoutError(f"{what}: not within {timeout:g} s")
+
+
+def answers(url: str) -> bool:
+    try:
+        return httpx.get(url, timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def image() -> Iterator[str]:
+    if shutil.which("docker") is None:
+        pytest.skip("no docker client: run .ci/container-base.sh (as .ci/run does)")
+    if docker("info", check=False).returncode != 0:
+        pytest.skip("no Docker daemon answers: run .ci/container-base.sh (as .ci/run does)")
+    tag = f"planner-test:{uuid.uuid4().hex[:10]}"
+    build = docker("build", "--network", "host", "-t", tag, str(ROOT), timeout=1500, check=False)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    yield tag
+    docker("rmi", "-f", tag, check=False)
+
+
+@pytest.fixture
+def run_container(image) -> Iterator[Callable[..., str]]:
+    """Start a detached container of the image; every one is removed (logs shown) after."""
+    names: list[str] = []
+
+    def run(*options: str, command: tuple[str, ...] = ()) -> str:
+        name = f"planner-test-{uuid.uuid4().hex[:10]}"
+        docker("run", "-d", "--name", name, *options, image, *command)
+        names.append(name)
+        return name
+
+    yield run
+    for name in names:
+        logs = docker("logs", "--tail", "40", name, check=False)
+        print(f"--- {name}\n{logs.stdout}{logs.stderr}")
+        docker("rm", "-f", name, check=False)
+
+
+def health(name: str) -> str:
+    return docker("inspect", "-f", "{{.State.Health.Status}}", name).stdout.strip()
+
+
+def test_embedded_mode_serves_plans_as_a_non_root_user_and_turns_healthy(image, run_container):
+    port = free_port()
+    name = run_container("-p", f"127.0.0.1:{port}:8000", "-e", "PLANNER_WORKERS=1")
+    url = f"http://127.0.0.1:{port}"
+    wait_for("the container's /readyz", lambda: answers(f"{url}/readyz"), 120)
+    assert httpx.get(f"{url}/healthz", timeout=5).json() == {"status": "ok"}
+    plan = httpx.post(f"{url}/v1/plan", json=PLAN, timeout=60)
+    assert plan.status_code == 200, plan.text
+    assert plan.json()["feasible"] and plan.json()["seed"] == 5
+    # The viewer's files are package data: the installed wheel must carry them.
+    page = httpx.get(url, timeout=5)
+    assert page.status_code == 200 and 'id="best-path"' in page.text
+    assert httpx.get(f"{url}/static/js/main.js", timeout=5).status_code == 200
+    assert docker("inspect", "-f", "{{.Config.User}}", image).stdout.strip() == "planner"
+    status = docker("exec", name, "cat", "/proc/1/status").stdout
+    uid = next(line.split()[1] for line in status.splitlines() if line.startswith("Uid:"))
+    assert uid == "10001", "the service (pid 1) does not run as the unprivileged user"
+    assert docker("exec", name, "id", "-u").stdout.strip() == "10001"
+    wait_for("the HEALTHCHECK", lambda: health(name) == "healthy", 120)
+
+
+def redis_answers() -> bool:
+    try:
+        with socket.create_connection(REDIS, timeout=2) as s:
+            s.sendall(b"PING\r\n")
+            return s.recv(16).startswith(b"+PONG")
+    except OSError:
+        return False
+
+
+def compose_service(name: str) -> dict:
+    return yaml.safe_load((ROOT / "compose.yaml").read_text())["services"][name]
+
+
+def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_container):
+    if "redis_url" not in ServiceSettings.model_fields:
+        pytest.skip("this build has no shared mode (PLANNER_REDIS_URL, issue 11) to run")
+    if not redis_answers():
+        pytest.skip(f"no Redis answers at {REDIS[0]}:{REDIS[1]}")
+    prefix = f"planner-test-{uuid.uuid4().hex[:10]}"
+    port = free_port()
+    # Host networking reaches the host's Redis on loopback; each process binds loopback only.
+    common = ["--network", "host", "-e", "PLANNER_REDIS_URL=redis://127.0.0.1:6379/0",
+              "-e", f"PLANNER_REDIS_PREFIX={prefix}", "-e", "PLANNER_HOST=127.0.0.1"]
+    api, worker = compose_service("api-1"), compose_service("worker-1")
+    api_name = run_container(*common, "-e", f"PLANNER_PORT={port}",
+                             "-e", f"PLANNER_WORKERS={api['environment']['PLANNER_WORKERS']}")
+    # One worker process: the build machine has two cores.
+    run_container(*common, "-e", "PLANNER_WORKERS=1", command=tuple(worker["command"]))
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_for("the API replica's /healthz", lambda: answers(f"{url}/healthz"), 120)
+        job = None
+
+        def submitted() -> bool:
+            nonlocal job
+            answer = httpx.post(f"{url}/v1/jobs", json=PLAN, timeout=10)
+            assert answer.status_code in (202, 503), answer.text
+            job = answer.json() if answer.status_code == 202 else None
+            return job is not None
+
+        wait_for("a job accepted by the API replica", submitted, 60)
+
+        def done() -> bool:
+            nonlocal job
+            job = httpx.get(f"{url}/v1/jobs/{job['id']}", timeout=10).json()
+            return job["status"] in ("succeeded", "failed", "cancelled")
+
+        wait_for("the job planned by the worker container", done, 120)
+        assert job["status"] == "succeeded", job
+        assert job["result"]["feasible"] and job["result"]["seed"] == 5
+    finally:
+        # This run's keys only; the image carries redis-py, this test's environment need not.
+        docker("exec", api_name, "python", "-c",
+               "import redis, sys; r = redis.Redis.from_url('redis://127.0.0.1:6379/0'); "
+               "keys = list(r.scan_iter(match=sys.argv[1] + '*')); keys and r.delete(*keys)",
+               prefix, check=False)
