@@ -33,3 +33,49 @@ def test_dockerfile_runs_the_readme_entry_point_as_non_root():
     assert re.search(r"^EXPOSE 8000$", text, re.M)
     assert "HEALTHCHECK" in text and "/healthz" in text
     assert "PLANNER_HOST=0.0.0.0" in text
+
+
+def test_the_image_installs_the_redis_extra_and_builds_its_kernels_as_the_user():
+    text = (ROOT / "Dockerfile").read_text()
+    assert re.search(r'pip install .*"gwo-woa-planner\[redis\]"', text)
+    assert "ENV" in text and "NUMBA_CACHE_DIR=/home/planner/.cache/numba" in text
+    prepare = 'RUN python -c "from planner.runtime import prepare_process; prepare_process()"'
+    assert prepare in text
+    assert text.index("USER planner") < text.index(prepare), "kernels built as root"
+    assert 'redis = ["redis>=5"]' in (ROOT / "pyproject.toml").read_text()
+
+
+def test_compose_runs_redis_two_api_replicas_and_two_worker_nodes():
+    import yaml
+
+    services = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
+    assert "redis" in services
+    apis = [s for s in services.values() if s.get("environment", {}).get("PLANNER_WORKERS") == "0"]
+    workers = [s for s in services.values()
+               if s.get("command") == ["python", "-m", "service.worker"]]
+    assert len(apis) == 2 and len(workers) == 2
+    for service in apis + workers:
+        assert service["environment"]["PLANNER_REDIS_URL"].startswith("redis://redis:6379")
+        assert service["environment"]["PLANNER_REDIS_PREFIX"]
+
+
+def test_package_data_ships_every_viewer_file():
+    import tomllib
+    from fnmatch import fnmatch
+
+    patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]["service"]
+    static = ROOT / "service"
+    files = [p.relative_to(static).as_posix() for p in (static / "static").rglob("*")
+             if p.is_file()]
+    assert files
+    missing = [f for f in files if not any(fnmatch(f, pat) and f.count("/") == pat.count("/")
+                                           for pat in patterns)]
+    assert missing == []
+
+
+def test_ci_installs_the_browser_and_docker_and_turns_skips_into_failures():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "PLANNER_REQUIRE_ALL=1" in ci
+    assert "chromium" in ci and ".ci/container-base.sh" in ci
+    assert "../shared" not in ci

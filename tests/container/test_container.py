@@ -20,6 +20,8 @@ from tests.servers import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 REDIS = ("127.0.0.1", 6379)
+# Building the image takes minutes on a fresh machine (vfs storage copies every layer).
+pytestmark = pytest.mark.timeout(1500)
 PLAN = {"map": json.loads((ROOT / "planner/experiments/maps/case1.json").read_text()),
         "settings": {"population": 30, "iterations": 40, "seed": 5}}
 
