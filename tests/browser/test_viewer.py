@@ -64,8 +64,8 @@ class Page:
 
     def open(self, query: str = "") -> None:
         self.page.goto(f"{self.url}/{query}")
-        # The form is built from the catalog; Run is enabled once it is.
-        self.page.wait_for_selector("#run:enabled", timeout=30_000)
+        # The form is built from the catalog once it has arrived.
+        self.page.wait_for_selector("#setting-population", state="attached", timeout=30_000)
 
     def status(self, text: str) -> None:
         from playwright.sync_api import expect
@@ -258,3 +258,30 @@ def test_narrow_screen_keyboard_labels_and_api_key(browser_page, server):
     assert page.page.text_content("#seed") == str(seed)
     page.shot("case2-narrow")
     assert page.errors == []
+
+
+def test_a_job_link_follows_a_running_job_live(browser_page, server):
+    request = json.loads((Path(__file__).resolve().parents[2]
+                          / "service/static/examples/clutter-30.json").read_text())
+    request.update(progress_path=True, settings={"seed": 2, "iterations": 10000,
+                                                 "population": 200})
+    job_id = httpx.post(f"{server.url}/v1/jobs", json=request, timeout=10).json()["id"]
+    page = browser_page
+    try:
+        page.open(f"?job={job_id}")
+        page.status("running")
+        page.page.wait_for_function("window.__replaced.filter((v) => v).length >= 2",
+                                    timeout=RUN_TIMEOUT_MS)
+    finally:
+        httpx.delete(f"{server.url}/v1/jobs/{job_id}", timeout=30)
+    page.status("cancelled")
+    assert page.points() == [tuple(p) for p in job(server, job_id)["result"]["path"]]
+    assert page.errors == []
+
+
+def test_an_unknown_job_link_shows_the_services_404(browser_page, server):
+    page = browser_page
+    page.page.goto(f"{server.url}/?job=no-such-job")
+    error = page.page.locator("#error")
+    error.wait_for(state="visible")
+    assert "JOB_NOT_FOUND" in error.text_content()

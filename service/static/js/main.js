@@ -195,8 +195,8 @@ function showResult(result) {
   scene.setShortest(o.path || null);
 }
 
-function onProgress(p) {
-  setStatus("running", `iteration ${p.iteration} of ${p.iterations}, best length ` +
+function onProgress(p, replaying) {
+  setStatus(replaying ? "replaying" : "running", `iteration ${p.iteration} of ${p.iterations}, best length ` +
     `${fmt(p.best_length)}${p.feasible ? "" : " (not yet collision-free)"}`);
   chart.add(p.iteration, p.iterations, p.best_length);
   if (p.path) scene.setPath(p.path);
@@ -214,18 +214,24 @@ async function follow(job) {
   state.abort = abort;
   $("job-link").textContent = job.id;
   $("job-link").href = `/?job=${encodeURIComponent(job.id)}`;
-  setStatus(job.status);
-  running(!ENDED.has(job.status));
+  // A finished job's history is replayed first; its status shows once all of it is drawn.
+  const replaying = ENDED.has(job.status);
+  setStatus(replaying ? "replaying" : job.status);
+  running(!replaying);
+  // A cancelled or failed job's status is shown once its record (with the best path so
+  // far) has been drawn, so that #status never runs ahead of the picture.
+  let ending = null;
+  const endingStatus = () => (ending.code === "CANCELLED" ? "cancelled" : "failed");
   try {
     for await (const event of jobEvents(job.id, abort.signal)) {
       if (state.job !== job.id) return;
-      if (event.event === "progress") onProgress(event.data);
+      if (event.event === "progress") onProgress(event.data, replaying);
       else if (event.event === "result") {
         showResult(event.data);
         setStatus("succeeded");
       } else if (event.event === "error") {
-        setStatus(event.data.code === "CANCELLED" ? "cancelled" : "failed", event.data.detail);
-        if (event.data.code !== "CANCELLED") showError(new ApiError(event.data));
+        ending = event.data;
+        if (ending.code !== "CANCELLED") showError(new ApiError(ending));
       }
     }
     if (state.job !== job.id) return;
@@ -234,9 +240,11 @@ async function follow(job) {
     const final = await getJson(`/v1/jobs/${encodeURIComponent(job.id)}`);
     if (state.job !== job.id) return;
     if (final.result) showResult(final.result);
-    setStatus(final.status, $("status-detail").textContent);
+    setStatus(final.status, ending ? ending.detail : "");
   } catch (err) {
-    if (!abort.signal.aborted) showError(err);
+    if (abort.signal.aborted) return;
+    showError(err);
+    if (ending) setStatus(endingStatus(), ending.detail);
   } finally {
     if (state.job === job.id) running(false);
   }
