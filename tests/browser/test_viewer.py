@@ -164,6 +164,12 @@ def test_a_map_drawn_by_clicks_is_planned_round_the_disc(browser_page, server):
     [disc] = m["obstacles"]
     assert [disc["x"], disc["y"], disc["r"]] == pytest.approx([50, 50, 12], abs=0.5)
     assert exported["settings"]["iterations"] == 80 and exported["settings"]["seed"] == 3
+    # The exported file uploads back into the same map.
+    page.page.click("#new-map")
+    assert page.page.text_content("#obstacle-count") == "0"
+    page.page.set_input_files("#upload", download.value.path())
+    assert page.page.text_content("#obstacle-count") == "1"
+    assert page.page.input_value("#goal_x") == str(m["goal"][0])
     page.page.click("#run")
     page.status("succeeded")
     result = job(server, page.job_id())["result"]
@@ -241,6 +247,10 @@ def test_narrow_screen_keyboard_labels_and_api_key(browser_page, server):
         "input, select, textarea")].filter((e) => !e.labels || e.labels.length === 0)
         .map((e) => e.id || e.name)""")
     assert unlabelled == []
+    # The form is the catalog's: one field per setting, with its default.
+    catalog = httpx.get(f"{server.url}/v1/algorithms", timeout=10).json()
+    names = page.page.eval_on_selector_all("#planner [name]", "els => els.map(e => e.name)")
+    assert sorted(names) == sorted(s["name"] for s in catalog["settings"])
     page.page.focus("#api-key")
     page.page.keyboard.type("secret-key")
     page.page.keyboard.press("Tab")
@@ -249,6 +259,14 @@ def test_narrow_screen_keyboard_labels_and_api_key(browser_page, server):
                  and seen.append(r.headers.get("authorization")))
     page.open("?example=case2")
     assert seen == ["Bearer secret-key"]
+    # case2 sets no settings: every field shows the catalog's default.
+    for setting in catalog["settings"]:
+        shown = page.page.input_value(f"#setting-{setting['name']}")
+        default = setting["default"]
+        if isinstance(default, int | float):
+            assert float(shown) == default, setting
+        else:
+            assert shown == ("" if default is None else default), setting
     # Run is reachable from the keyboard: focus it and press Enter.
     page.page.focus("#run")
     page.page.keyboard.press("Enter")

@@ -212,6 +212,7 @@ async function follow(job) {
   state.abort?.abort();
   const abort = new AbortController();
   state.abort = abort;
+  $("job-label").hidden = false;
   $("job-link").textContent = job.id;
   $("job-link").href = `/?job=${encodeURIComponent(job.id)}`;
   // A finished job's history is replayed first; its status shows once all of it is drawn.
