@@ -199,6 +199,15 @@ def test_an_invalid_pasted_map_shows_the_services_error(browser_page, server):
     assert problem["code"] in text and problem["detail"] in text
     # Chromium logs the refused request itself; nothing else may be logged.
     assert all("status of 422" in e for e in page.errors), page.errors
+    # A pasted request's misspelt setting and unknown algorithm reach the service as typed.
+    page.page.fill("#json", json.dumps({"map": bad | {"goal": [40, 40]}, "algorithm": "gwo-wao",
+                                        "settings": {"populaton": 30}}))
+    page.page.click("#load-json")
+    page.page.click("#run")
+    page.page.wait_for_function(
+        "document.getElementById('error').textContent.includes('INVALID_PLANNER')")
+    text = error.text_content()
+    assert "algorithm" in text and "settings.populaton" in text, text
     page.page.fill("#json", "{not json")
     page.page.click("#load-json")
     assert "could not load the JSON" in error.text_content()

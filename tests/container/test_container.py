@@ -54,10 +54,22 @@ def image() -> Iterator[str]:
     if docker("info", check=False).returncode != 0:
         pytest.skip("no Docker daemon answers: run .ci/container-base.sh (as .ci/run does)")
     tag = f"planner-test:{uuid.uuid4().hex[:10]}"
-    build = docker("build", "--network", "host", "-t", tag, str(ROOT), timeout=1500, check=False)
-    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
-    yield tag
-    docker("rmi", "-f", tag, check=False)
+    before = image_ids()
+    try:
+        build = docker("build", "--network", "host", "-t", tag, str(ROOT), timeout=1500,
+                       check=False)
+        assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+        yield tag
+    finally:
+        # The image and the build stage's layers this run made; older ones are not ours.
+        docker("rmi", "-f", tag, check=False)
+        ours = sorted(image_ids() - before)
+        if ours:
+            docker("rmi", "-f", *ours, check=False)
+
+
+def image_ids() -> set[str]:
+    return set(docker("images", "-aq", "--no-trunc").stdout.split())
 
 
 @pytest.fixture

@@ -79,6 +79,10 @@ export class PlannerForm {
   }
 
   reset() {
+    this.extra = {};
+    for (const node of [this.algorithm, this.search]) {
+      for (const option of [...node.options]) if (option.dataset.foreign) option.remove();
+    }
     this.algorithm.value = this.catalog.algorithms[0];
     this.search.value = this.catalog.searches[0];
     for (const { info, input } of Object.values(this.inputs)) input.value = info.default ?? "";
@@ -87,10 +91,28 @@ export class PlannerForm {
   /** Show a request's planner choices (absent settings show their defaults). */
   load(request) {
     this.reset();
-    if (request.algorithm) this.algorithm.value = request.algorithm;
-    if (request.search) this.search.value = request.search;
-    for (const [name, value] of Object.entries(request.settings || {})) {
+    for (const [node, value] of [[this.algorithm, request.algorithm],
+      [this.search, request.search]]) {
+      if (value === undefined) continue;
+      const text = typeof value === "string" ? value : JSON.stringify(value);
+      if (![...node.options].some((o) => o.value === text)) {
+        // Not one the service offers: keep it, marked, so that the service's answer shows.
+        const option = new Option(`${text} (not offered)`, text);
+        option.dataset.foreign = "1";
+        node.append(option);
+      }
+      node.value = text;
+    }
+    const given = request.settings;
+    // Anything that is not a settings object, or names no setting, is sent on as it came,
+    // so that the service says what is wrong with it.
+    if (given !== undefined && (given === null || typeof given !== "object")) {
+      this.extra = given;
+      return;
+    }
+    for (const [name, value] of Object.entries(given || {})) {
       if (this.inputs[name]) this.inputs[name].input.value = value === null ? "" : String(value);
+      else this.extra[name] = value;
     }
   }
 
@@ -105,6 +127,8 @@ export class PlannerForm {
       else if (!Number.isNaN(Number(raw))) settings[name] = Number(raw);
       else settings[name] = raw;  // the service says what is wrong with it
     }
-    return { algorithm: this.algorithm.value, search: this.search.value, settings };
+    const all = typeof this.extra === "object" && this.extra !== null
+      ? { ...this.extra, ...settings } : this.extra;
+    return { algorithm: this.algorithm.value, search: this.search.value, settings: all };
   }
 }

@@ -12,7 +12,8 @@ const REQUESTS = "planner-job-requests";
 const KEPT_REQUESTS = 20;
 const ENDED = new Set(["succeeded", "failed", "cancelled"]);
 
-const state = { map: null, form: null, job: null, abort: null };
+const state = { map: null, form: null, job: null, abort: null, extra: {} };
+const REQUEST_KEYS = new Set(["map", "algorithm", "search", "settings", "progress_path"]);
 const chart = new Chart($("chart"));
 const scene = new Scene($("scene"), pick);
 
@@ -122,7 +123,7 @@ function chooseTool(tool) {
 }
 
 function currentRequest() {
-  return { map: state.map, ...state.form.read() };
+  return { ...state.extra, map: state.map, ...state.form.read() };
 }
 
 /** Show a pasted, uploaded or shipped document: a whole request or a map alone. */
@@ -133,6 +134,8 @@ function loadDocument(doc) {
   const request = "map" in doc ? doc : { map: doc };
   if (!request.map || typeof request.map !== "object") throw new Error("\"map\" must be an object");
   setMap(request.map);
+  // Keys the page has no control for go to the service as they are: it names the wrong ones.
+  state.extra = Object.fromEntries(Object.entries(request).filter(([k]) => !REQUEST_KEYS.has(k)));
   if ("map" in doc) state.form.load(request);
   scene.clearRun();
   chart.clear();
