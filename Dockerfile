@@ -1,17 +1,16 @@
 # Build wheels of the project and its dependencies in one stage; install only those wheels
 # (no network, no compiler) in a slim runtime that runs as an unprivileged user.
+# Few instructions: with the vfs storage driver every step copies the whole file system.
 FROM python:3.11-slim AS build
-WORKDIR /src
-COPY pyproject.toml README.md ./
-COPY planner ./planner
-COPY service ./service
+# .dockerignore lets in only what the wheel is built from.
+COPY . /src
 # The redis extra: one image serves the embedded mode and the shared (Redis) mode.
-RUN pip wheel --no-cache-dir --wheel-dir /wheels ".[redis]"
+RUN pip wheel --no-cache-dir --wheel-dir /wheels "/src[redis]"
 
 FROM python:3.11-slim
-RUN useradd --create-home --uid 10001 planner
 COPY --from=build /wheels /wheels
-RUN pip install --no-cache-dir --no-index --find-links /wheels "gwo-woa-planner[redis]" \
+RUN useradd --create-home --uid 10001 planner \
+    && pip install --no-cache-dir --no-index --find-links /wheels "gwo-woa-planner[redis]" \
     && rm -rf /wheels
 USER planner
 WORKDIR /home/planner
