@@ -1,5 +1,7 @@
 # The shared mode: one Redis, two API replicas without local workers, two worker nodes.
-#   docker compose up --build        # API replicas on 127.0.0.1:8001 and 127.0.0.1:8002
+#   PLANNER_API_KEYS=fleet:$(openssl rand -hex 16) docker compose up --build
+# API replicas on 127.0.0.1:8001 and 127.0.0.1:8002; they listen on all interfaces of their
+# containers, where the service serves only with API keys.
 # Put a load balancer in front of the API replicas; any replica answers for any job.
 name: planner
 
@@ -31,6 +33,7 @@ services:
     environment:
       <<: *shared
       PLANNER_WORKERS: "0"
+      PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
     ports: ["127.0.0.1:8001:8000"]
 
   api-2:
@@ -38,6 +41,7 @@ services:
     environment:
       <<: *shared
       PLANNER_WORKERS: "0"
+      PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
     ports: ["127.0.0.1:8002:8000"]
 
   worker-1:

@@ -22,6 +22,10 @@ ROOT = Path(__file__).resolve().parents[2]
 REDIS = ("127.0.0.1", 6379)
 # Building the image takes minutes on a fresh machine (vfs storage copies every layer).
 pytestmark = pytest.mark.timeout(1500)
+# The image listens on 0.0.0.0, where the service serves only with API keys (issue 13).
+KEY = uuid.uuid4().hex
+AUTH = {"Authorization": f"Bearer {KEY}"}
+KEYS = ["-e", f"PLANNER_API_KEYS=ci:{KEY}"]
 PLAN = {"map": json.loads((ROOT / "planner/experiments/maps/case1.json").read_text()),
         "settings": {"population": 30, "iterations": 40, "seed": 5}}
 
@@ -96,11 +100,11 @@ def health(name: str) -> str:
 
 def test_embedded_mode_serves_plans_as_a_non_root_user_and_turns_healthy(image, run_container):
     port = free_port()
-    name = run_container("-p", f"127.0.0.1:{port}:8000", "-e", "PLANNER_WORKERS=1")
+    name = run_container("-p", f"127.0.0.1:{port}:8000", "-e", "PLANNER_WORKERS=1", *KEYS)
     url = f"http://127.0.0.1:{port}"
     wait_for("the container's /readyz", lambda: answers(f"{url}/readyz"), 120)
     assert httpx.get(f"{url}/healthz", timeout=5).json() == {"status": "ok"}
-    plan = httpx.post(f"{url}/v1/plan", json=PLAN, timeout=60)
+    plan = httpx.post(f"{url}/v1/plan", json=PLAN, headers=AUTH, timeout=60)
     assert plan.status_code == 200, plan.text
     assert plan.json()["feasible"] and plan.json()["seed"] == 5
     # The viewer's files are package data: the installed wheel must carry them.
@@ -137,7 +141,7 @@ def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_c
     port = free_port()
     # Host networking reaches the host's Redis on loopback; each process binds loopback only.
     common = ["--network", "host", "-e", "PLANNER_REDIS_URL=redis://127.0.0.1:6379/0",
-              "-e", f"PLANNER_REDIS_PREFIX={prefix}", "-e", "PLANNER_HOST=127.0.0.1"]
+              "-e", f"PLANNER_REDIS_PREFIX={prefix}", "-e", "PLANNER_HOST=127.0.0.1", *KEYS]
     api, worker = compose_service("api-1"), compose_service("worker-1")
     api_name = run_container(*common, "-e", f"PLANNER_PORT={port}",
                              "-e", f"PLANNER_WORKERS={api['environment']['PLANNER_WORKERS']}")
@@ -150,7 +154,7 @@ def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_c
 
         def submitted() -> bool:
             nonlocal job
-            answer = httpx.post(f"{url}/v1/jobs", json=PLAN, timeout=10)
+            answer = httpx.post(f"{url}/v1/jobs", json=PLAN, headers=AUTH, timeout=10)
             assert answer.status_code in (202, 503), answer.text
             job = answer.json() if answer.status_code == 202 else None
             return job is not None
@@ -159,7 +163,7 @@ def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_c
 
         def done() -> bool:
             nonlocal job
-            job = httpx.get(f"{url}/v1/jobs/{job['id']}", timeout=10).json()
+            job = httpx.get(f"{url}/v1/jobs/{job['id']}", headers=AUTH, timeout=10).json()
             return job["status"] in ("succeeded", "failed", "cancelled")
 
         wait_for("the job planned by the worker container", done, 120)
