@@ -23,6 +23,7 @@ from service.metrics import Metrics
 from service.middleware import BodyShape, JsonBody, RateLimit, RequestMetrics, TrustedHosts
 from service.routes import router
 from service.settings import ServiceSettings
+from service.viewer import router as viewer
 
 # Path prefixes the rate limit leaves alone: probes, the viewer's assets, the docs.
 UNLIMITED = ("/healthz", "/readyz", "/static/", "/docs", "/openapi.json")
@@ -68,6 +69,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app.state.metrics = metrics
     install_handlers(app)
     app.include_router(router)
+    app.include_router(viewer)
     mount_docs(app)
 
     def openapi() -> dict:
