@@ -168,7 +168,9 @@ def test_a_map_drawn_by_clicks_is_planned_round_the_disc(browser_page, server):
     page.page.click("#new-map")
     assert page.page.text_content("#obstacle-count") == "0"
     page.page.set_input_files("#upload", download.value.path())
-    assert page.page.text_content("#obstacle-count") == "1"
+    # The page reads the file asynchronously (FileReader): wait for it, bounded.
+    page.page.wait_for_function(
+        "document.querySelector('#obstacle-count').textContent === '1'", timeout=10_000)
     assert page.page.input_value("#goal_x") == str(m["goal"][0])
     page.page.click("#run")
     page.status("succeeded")
