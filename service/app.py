@@ -8,11 +8,12 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from service.backends import backends
 from service.errors import install_handlers
 from service.jobs import JobManager
 from service.metrics import Metrics
 from service.middleware import BodyLimit, RequestMetrics
-from service.routes import router
+from service.routers import catalog, jobs, operations, plan
 from service.settings import ServiceSettings
 
 
@@ -22,7 +23,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        manager = JobManager(settings, metrics)
+        chosen = backends(settings)
+        manager = JobManager(settings, metrics, chosen.store, chosen.queue, shared=chosen.shared)
         app.state.manager = manager
         manager.start()
         try:
@@ -39,7 +41,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = metrics
     install_handlers(app)
-    app.include_router(router)
+    for module in (plan, jobs, catalog, operations):
+        app.include_router(module.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(RequestMetrics, metrics=metrics)
     return app

@@ -17,7 +17,8 @@ from multiprocessing.connection import Connection
 from multiprocessing.context import SpawnProcess
 from multiprocessing.synchronize import Event
 
-from service.worker import worker_main
+from service.messages import FromWorker, Ready, Stop, Task
+from service.worker.process import worker_main
 
 log = logging.getLogger("service.pool")
 
@@ -30,6 +31,7 @@ class Worker:
     ready: bool = False
     job_id: str | None = None
     gone: bool = False
+    stopping: bool = False  # the pool means to end it: its exit is no death
     timers: list[asyncio.TimerHandle] = field(default_factory=list)
 
     @property
@@ -37,7 +39,7 @@ class Worker:
         return self.ready and self.job_id is None and not self.gone
 
 
-OnMessage = Callable[[Worker, tuple], None]
+OnMessage = Callable[[Worker, FromWorker], None]
 OnDeath = Callable[[Worker], None]
 
 
@@ -53,6 +55,7 @@ class WorkerPool:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._closing = False
         self._respawn_delay = 0.0  # grows while workers die before they get ready
+        self.spawn_error: str | None = None  # why the last respawn failed, while it does
 
     def start(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -61,19 +64,30 @@ class WorkerPool:
 
     def _spawn(self) -> None:
         parent, child = self._ctx.Pipe(duplex=True)
-        cancel = self._ctx.Event()
-        process = self._ctx.Process(target=worker_main, args=(child, cancel), daemon=True,
-                                    name="planner-worker")
-        process.start()
-        child.close()
+        try:
+            cancel = self._ctx.Event()
+            process = self._ctx.Process(target=worker_main, args=(child, cancel), daemon=True,
+                                        name="planner-worker")
+            process.start()
+        finally:
+            child.close()
         worker = Worker(process, parent, cancel)
         self.workers.append(worker)
         self._loop.add_reader(parent.fileno(), self._readable, worker)
         self._loop.add_reader(process.sentinel, self._exited, worker)
 
     def _respawn(self) -> None:
-        if not self._closing:
+        if self._closing:
+            return
+        try:
             self._spawn()
+        except OSError as exc:  # e.g. EMFILE: try again later rather than lose the slot
+            self.spawn_error = f"cannot start a worker process: {exc}"
+            self._respawn_delay = min(30.0, max(0.5, 2 * self._respawn_delay))
+            log.error("%s; retrying in %.1f s", self.spawn_error, self._respawn_delay)
+            self._loop.call_later(self._respawn_delay, self._respawn)
+        else:
+            self.spawn_error = None
 
     def _readable(self, worker: Worker) -> None:
         try:
@@ -81,7 +95,7 @@ class WorkerPool:
         except (EOFError, OSError):
             self._exited(worker)
             return
-        if message[0] == "ready":
+        if isinstance(message, Ready):
             worker.ready = True
             self._respawn_delay = 0.0
         self._on_message(worker, message)
@@ -108,9 +122,15 @@ class WorkerPool:
     def idle_worker(self) -> Worker | None:
         return next((w for w in self.workers if w.idle), None)
 
-    def run(self, worker: Worker, job_id: str, task: dict) -> None:
-        worker.job_id = job_id
-        worker.conn.send((job_id, task))
+    def run(self, worker: Worker, task: Task) -> None:
+        worker.job_id = task.job_id
+        worker.cancel.clear()  # before sending: a cancel from now on reaches this task
+        worker.conn.send(task)
+
+    def kill(self, worker: Worker) -> None:
+        """End the worker's process now (past a time limit or a cancel's grace)."""
+        worker.stopping = True
+        worker.process.kill()
 
     def finish(self, worker: Worker) -> None:
         """The worker's job is over: drop its timers; during shutdown, let it exit."""
@@ -119,8 +139,9 @@ class WorkerPool:
             handle.cancel()
         worker.timers.clear()
         if self._closing and not worker.gone:
+            worker.stopping = True
             with contextlib.suppress(OSError):
-                worker.conn.send(None)
+                worker.conn.send(Stop())
 
     def later(self, worker: Worker, delay: float, fn: Callable[[], None]) -> None:
         """Run ``fn`` after ``delay`` unless the worker has died by then."""
@@ -134,19 +155,25 @@ class WorkerPool:
     def ready(self) -> int:
         return sum(1 for w in self.workers if w.ready and not w.gone)
 
-    async def close(self, grace: float) -> None:
-        """Stop idle workers at once, give busy ones ``grace`` seconds, then kill."""
+    def begin_close(self) -> None:
+        """Stop replacing workers and let idle ones exit; busy ones carry on."""
         self._closing = True
         for w in list(self.workers):
             if w.job_id is None:
+                w.stopping = True
                 with contextlib.suppress(OSError):
-                    w.conn.send(None)
-            else:
+                    w.conn.send(Stop())
+
+    async def close(self, grace: float, *, cancel: bool = True) -> None:
+        """Stop idle workers at once, give busy ones ``grace`` seconds, then kill."""
+        self.begin_close()
+        if cancel:
+            for w in self.workers:
                 w.cancel.set()
         deadline = self._loop.time() + grace
         while self.workers and self._loop.time() < deadline:
             await asyncio.sleep(0.05)
         for w in list(self.workers):
-            w.process.kill()
+            self.kill(w)
         while self.workers:
             await asyncio.sleep(0.01)

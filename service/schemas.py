@@ -151,8 +151,26 @@ class Job(BaseModel):
     error: Problem | None = None
 
 
+class JobSummary(BaseModel):
+    """A job in a listing: its state without the request and the result's arrays."""
+
+    id: str
+    status: JobStatus
+    algorithm: Algorithm
+    search: Search
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    iteration: int | None = Field(None, description="latest progress")
+    best_length: float | None = None
+    feasible: bool | None = Field(None, description="the result's, once there is one")
+    error_code: str | None = None
+
+
 class JobList(BaseModel):
-    jobs: list[Job]
+    jobs: list[JobSummary]
+    next_before: float | None = Field(
+        None, description="pass as ?before= for the next page (older jobs); null at the end")
 
 
 class SettingInfo(BaseModel):

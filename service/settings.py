@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -21,7 +21,8 @@ class ServiceSettings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
-    workers: int = Field(default_factory=usable_cpus, ge=1, le=256)
+    workers: int = Field(default_factory=usable_cpus, ge=0, le=256,
+                         description="worker processes here; 0: a pure API replica (shared mode)")
     log_level: str = "info"
 
     max_queue: int = Field(64, ge=0, description="queued jobs before 429")
@@ -43,3 +44,22 @@ class ServiceSettings(BaseSettings):
     max_jobs_kept: int = Field(1_000, ge=1)
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
     shutdown_grace_s: float = Field(10.0, ge=0)
+
+    # -- jobs, queue and shared mode (issue 11) --
+    redis_url: str | None = Field(
+        None, description="redis://host:port/db: shared mode (job store and queue in Redis)")
+    redis_prefix: str = Field("planner", min_length=1, description="namespace of every key")
+    redis_timeout_s: float = Field(2.0, gt=0, description="a Redis call slower than this fails")
+    max_attempts: int = Field(
+        1, ge=1, description="runs of a job whose worker died before it fails with WORKER_DIED")
+    claim_idle_s: float = Field(
+        5.0, gt=0, description="a running job whose node sent no heartbeat this long is taken over")
+    heartbeat_s: float = Field(1.0, gt=0, description="how often a worker node says it is alive")
+    max_progress_points: int = Field(
+        200, ge=2, description="vertices of the path in a progress event, at most")
+
+    @model_validator(mode="after")
+    def _someone_plans(self) -> ServiceSettings:
+        if self.workers == 0 and self.redis_url is None:
+            raise ValueError("PLANNER_WORKERS=0 (a pure API replica) needs PLANNER_REDIS_URL")
+        return self

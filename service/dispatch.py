@@ -1,0 +1,306 @@
+"""Who hands a job to a worker: takes jobs from the queue, runs them on the local pool, and
+writes what the workers send back into the job store."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import os
+import socket
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass
+
+from service.endings import ending, finish
+from service.errors import ServiceError, problem
+from service.messages import Failure, FromWorker, Progress, Ready, Result, Task
+from service.metrics import Metrics
+from service.pool import Worker, WorkerPool
+from service.queue import Claim, JobQueue, NodeBeat
+from service.settings import ServiceSettings
+from service.store import FINISHED, JobState, JobStore
+
+log = logging.getLogger("service.dispatch")
+
+
+@dataclass(eq=False)
+class Running:
+    job: JobState
+    claim: Claim
+    worker: Worker
+    kill_reason: str | None = None
+    cancelling: bool = False
+
+
+@dataclass(frozen=True)
+class Death:
+    worker: Worker
+
+
+class Dispatcher:
+    """Runs jobs from ``queue`` on a pool of ``settings.workers`` processes."""
+
+    def __init__(self, settings: ServiceSettings, store: JobStore, queue: JobQueue,
+                 metrics: Metrics) -> None:
+        self.settings = settings
+        self.store = store
+        self.queue = queue
+        self.metrics = metrics
+        self.node = f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+        self.pool = WorkerPool(settings.workers, self._on_message, self._on_death)
+        self.running: dict[str, Running] = {}
+        self._retries: deque[Claim] = deque()
+        self._inbox: asyncio.Queue[tuple[Worker, FromWorker] | Death] = asyncio.Queue()
+        self._slot = asyncio.Event()
+        self._stopping = False
+        self._tasks: list[asyncio.Task] = []
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def start(self) -> None:
+        self.pool.start()
+        loop = asyncio.get_running_loop()
+        self._tasks = [loop.create_task(self._handle_inbox()), loop.create_task(self._feed()),
+                       loop.create_task(self._listen_for_cancels()),
+                       loop.create_task(self._beat())]
+
+    @property
+    def ready(self) -> int:
+        return self.pool.ready
+
+    @property
+    def has_idle_worker(self) -> bool:
+        return not self._stopping and self.pool.idle_worker() is not None
+
+    def pause(self) -> None:
+        """Take no more jobs from the queue."""
+        self._stopping = True
+        self._slot.set()
+
+    async def shutdown(self, grace: float, *, hand_back: bool) -> None:
+        """Take no more jobs; running ones are cancelled (embedded: the whole service stops)
+        or finish within ``grace`` and are then handed back to the queue (a node leaves)."""
+        self.pause()
+        for claim in self._retries:
+            await self._safely(self.queue.hand_back(claim))
+        self._retries.clear()
+        self.pool.begin_close()
+        if not hand_back:
+            for run in self.running.values():
+                run.kill_reason = "SHUTTING_DOWN"
+                run.worker.cancel.set()
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + grace
+        while self.running and loop.time() < deadline:
+            await asyncio.sleep(0.05)
+        if hand_back:
+            for run in list(self.running.values()):
+                self.running.pop(run.job.id, None)
+                await self._safely(self.store.append(
+                    run.job.id, "requeued", {"reason": "its worker node shut down"},
+                    status="queued", started=None))
+                await self._safely(self.queue.hand_back(run.claim))
+        await self.pool.close(max(0.5, deadline - loop.time()), cancel=not hand_back)
+        await self._drain_inbox()
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+    # -- taking jobs -------------------------------------------------------------------
+    async def _feed(self) -> None:
+        while not self._stopping:
+            if self.pool.idle_worker() is None:
+                self._slot.clear()
+                await self._slot.wait()
+                continue
+            claim = self._retries.popleft() if self._retries else await self._take()
+            if claim is None:
+                continue
+            worker = self.pool.idle_worker()
+            if worker is None or self._stopping:
+                self._retries.appendleft(claim)
+                continue
+            await self._safely(self._start(worker, claim))
+
+    async def _take(self) -> Claim | None:
+        try:
+            return await self.queue.take(self.node, timeout=1.0)
+        except ServiceError:
+            await asyncio.sleep(1.0)  # the store is down: try again, without a busy loop
+            return None
+
+    async def _start(self, worker: Worker, claim: Claim) -> None:
+        job = await self.store.get(claim.job_id)
+        if job is None or job.status in FINISHED:
+            await self.queue.done(claim)
+            return
+        attempts = job.attempts + 1
+        if claim.takeover or attempts > 1:
+            if attempts > self.settings.max_attempts:
+                await self._end(job, claim, *ending(
+                    "WORKER_DIED", f"the worker running the job stopped, {job.attempts} "
+                    f"time(s); no attempts left (PLANNER_MAX_ATTEMPTS="
+                    f"{self.settings.max_attempts})"))
+                return
+            await self.store.append(job.id, "retry", {"attempt": attempts,
+                                                      "reason": "its worker stopped"})
+        started = time.time()
+        await self.store.update(job.id, status="running", started=started, attempts=attempts)
+        job.status, job.started, job.attempts = "running", started, attempts
+        request = job.request
+        # A sync plan's deadline runs from its arrival, so time in the queue counts.
+        remaining = job.time_limit_s if job.listed else max(
+            0.05, job.time_limit_s - (started - job.created))
+        settings = dict(request["settings"], algorithm=request["algorithm"],
+                        search=request["search"], time_limit_s=remaining)
+        task = Task(job.id, request["map"], settings, self.settings.progress_interval_s,
+                    request["progress_path"], self.settings.max_progress_points)
+        run = Running(job, claim, worker)
+        self.running[job.id] = run
+        self.pool.run(worker, task)
+        self.pool.later(worker, remaining + self.settings.kill_grace_s,
+                        lambda: self._kill(run, "TIMEOUT"))
+        fresh = await self.store.get(job.id)
+        if fresh is not None and fresh.cancel_requested:
+            self.cancel(job.id)
+
+    # -- cancels -----------------------------------------------------------------------
+    async def _listen_for_cancels(self) -> None:
+        async for job_id in self.queue.cancels():
+            self.cancel(job_id)
+
+    def cancel(self, job_id: str) -> None:
+        """Stop a job running here at its next iteration; kill it past the grace."""
+        run = self.running.get(job_id)
+        if run is None or run.cancelling:
+            return
+        run.cancelling = True
+        run.worker.cancel.set()
+        self.pool.later(run.worker, self.settings.kill_grace_s,
+                        lambda: self._kill(run, "CANCELLED"))
+
+    def _kill(self, run: Running, reason: str) -> None:
+        if self.running.get(run.job.id) is run and not run.worker.gone:
+            run.kill_reason = run.kill_reason or reason
+            log.warning("job %s: stopping worker pid %s (%s)", run.job.id,
+                        run.worker.process.pid, reason)
+            self.pool.kill(run.worker)
+
+    # -- what workers send back --------------------------------------------------------
+    def _on_message(self, worker: Worker, message: FromWorker) -> None:
+        self._inbox.put_nowait((worker, message))
+
+    def _on_death(self, worker: Worker) -> None:
+        self._inbox.put_nowait(Death(worker))
+
+    async def _handle_inbox(self) -> None:
+        while True:
+            item = await self._inbox.get()
+            await self._safely(self._handle(item))
+
+    async def _drain_inbox(self) -> None:
+        while not self._inbox.empty():
+            await self._safely(self._handle(self._inbox.get_nowait()))
+
+    async def _handle(self, item: tuple[Worker, FromWorker] | Death) -> None:
+        if isinstance(item, Death):
+            await self._died(item.worker)
+        else:
+            worker, message = item
+            if isinstance(message, Ready):
+                self._slot.set()
+                return
+            run = self.running.get(message.job_id)
+            if run is None:
+                return
+            if isinstance(message, Progress):
+                run.job.progress = message.payload
+                await self.store.append(run.job.id, "progress", message.payload,
+                                        progress=message.payload)
+                return
+            self.running.pop(run.job.id, None)
+            self.pool.finish(worker)
+            self._slot.set()
+            if isinstance(message, Result):
+                await self._complete(run, message.result)
+            elif isinstance(message, Failure):
+                await self._failed(run, message)
+
+    async def _complete(self, run: Running, result: dict) -> None:
+        job = run.job
+        result["timing"]["queued_s"] = job.started - job.created
+        last = job.progress["iteration"] if job.progress else 0
+        if last < result["iterations"]:
+            final = {"iteration": result["iterations"],
+                     "iterations": job.request["settings"]["iterations"],
+                     "best_fitness": result["fitness"], "best_length": result["length"],
+                     "feasible": result["feasible"]}
+            if job.request["progress_path"]:
+                final["path"] = result["path"]
+            await self.store.append(job.id, "progress", final, progress=final)
+        if run.cancelling or run.kill_reason:
+            code = run.kill_reason or "CANCELLED"
+            status, error = ending(code, "cancelled while running; result holds the best "
+                                   "so far" if code == "CANCELLED" else
+                                   "the service shut down while the job ran; result holds "
+                                   "the best so far")
+            await self._end(job, run.claim, status, error, result=result)
+        else:
+            await self._end(job, run.claim, "succeeded", None, result=result)
+
+    async def _failed(self, run: Running, failure: Failure) -> None:
+        if failure.code == "OUT_OF_MEMORY":
+            status, error = ending(failure.code, failure.detail)
+        else:
+            status = "failed"
+            error = problem(422 if failure.code != "INTERNAL" else 500, failure.code,
+                            failure.detail)
+        await self._end(run.job, run.claim, status, error)
+
+    async def _died(self, worker: Worker) -> None:
+        self._slot.set()
+        run = next((r for r in self.running.values() if r.worker is worker), None)
+        expected = worker.stopping or self._stopping
+        if not expected:
+            self.metrics.worker_deaths.inc()
+        if run is None:
+            return
+        self.running.pop(run.job.id, None)
+        job = run.job
+        code = run.kill_reason or ("CANCELLED" if run.cancelling else "WORKER_DIED")
+        if code == "WORKER_DIED" and job.attempts < self.settings.max_attempts:
+            self._retries.append(run.claim)  # a seeded plan is safe to run again
+            self._slot.set()
+            return
+        detail = {
+            "TIMEOUT": f"the job overran its time limit of {job.time_limit_s:g} s "
+                       "and its worker was stopped",
+            "CANCELLED": "cancelled; the worker did not stop in time and was stopped",
+            "SHUTTING_DOWN": "the service shut down while the job ran",
+        }.get(code, f"the worker process running the job exited unexpectedly "
+                    f"(exit code {worker.process.exitcode}; killed or out of memory)")
+        await self._end(job, run.claim, *ending(code, detail))
+
+    async def _end(self, job: JobState, claim: Claim, status: str, error,
+                   result: dict | None = None) -> None:
+        await finish(self.store, self.queue, self.metrics, job, status, result=result,
+                     error=error)
+        await self.queue.done(claim)
+
+    # -- liveness ----------------------------------------------------------------------
+    async def _beat(self) -> None:
+        while True:
+            beat = NodeBeat(self.node, self.pool.ready, self.pool.busy)
+            claims = [r.claim for r in self.running.values()]
+            await self._safely(self.queue.keep(self.node, claims, beat))
+            await asyncio.sleep(self.settings.heartbeat_s)
+
+    async def _safely(self, step) -> None:
+        """Run a store step; a store outage is logged, and the loop carries on."""
+        try:
+            await step
+        except ServiceError as exc:
+            log.warning("dispatch step failed: %s", exc.problem.detail)

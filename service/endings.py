@@ -1,0 +1,46 @@
+"""How a job ends, the same in every mode: its final event, retention, metrics and log line."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+from service.errors import problem
+from service.metrics import Metrics
+from service.queue import JobQueue
+from service.schemas import Problem
+from service.store import JobState, JobStore
+
+log = logging.getLogger("service.jobs")
+
+# Why a job ended early -> (job status, HTTP status of the job's problem).
+ENDINGS = {"WORKER_DIED": ("failed", 500), "TIMEOUT": ("failed", 504),
+           "CANCELLED": ("cancelled", 409), "SHUTTING_DOWN": ("cancelled", 503),
+           "OUT_OF_MEMORY": ("failed", 507)}
+
+
+def ending(code: str, detail: str) -> tuple[str, Problem]:
+    status, http = ENDINGS[code]
+    return status, problem(http, code, detail)
+
+
+async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobState,
+                 status: str, *, result: dict | None = None,
+                 error: Problem | None = None) -> None:
+    """Close the job's log with its result or error, then let retention take it."""
+    now = time.time()
+    error_doc = None if error is None else error.model_dump(exclude_none=True)
+    event, data = ("error", error_doc) if error is not None else ("result", result)
+    if not await store.append(job.id, event, data, final=True, status=status, finished=now,
+                              result=result, error=error_doc):
+        return  # another worker or replica ended it first
+    await store.retire(job.id)
+    metrics.jobs.labels(status).inc()
+    if job.started is not None:
+        metrics.job_duration.observe(now - job.started)
+        await queue.record_duration(now - job.started)
+    log.info("job %s client=%s %s%s%s", job.id, job.client, status,
+             f" code={error.code}" if error else "",
+             f" feasible={result['feasible']} length={result['length']:.6g} "
+             f"iterations={result['iterations']} seconds={result['timing']['total_s']:.3f}"
+             if result else "")

@@ -1,0 +1,68 @@
+"""The work queue between the API and the workers: the JobQueue contract both modes implement."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from typing import Protocol
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A job a worker node has taken; ``token`` is the queue's handle on it."""
+
+    job_id: str
+    token: str = ""
+    takeover: bool = False  # it was running on a node that stopped answering
+
+
+@dataclass(frozen=True)
+class NodeBeat:
+    """A worker node's heartbeat: it is alive, with this many processes, this many busy."""
+
+    node: str
+    processes: int
+    busy: int
+
+
+class JobQueue(Protocol):
+    """Every call may raise ServiceError 503 if the queue's backing store is down."""
+
+    async def put(self, job_id: str, limit: int) -> bool:
+        """Queue the job unless ``limit`` jobs already wait; False if it did not fit."""
+
+    async def withdraw(self, job_id: str) -> bool:
+        """Take a waiting job out of the queue (a cancel); False if a worker has it."""
+
+    async def take(self, node: str, timeout: float) -> Claim | None:
+        """The next job for ``node``, or one a dead node held; None after ``timeout``."""
+
+    async def done(self, claim: Claim) -> None:
+        """The claimed job has ended; nobody need take it over."""
+
+    async def hand_back(self, claim: Claim) -> None:
+        """Put a claimed job back at the head of the queue (its node is stopping)."""
+
+    async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
+        """Heartbeat: the node is alive and still works on ``claims``."""
+
+    async def depth(self) -> int:
+        """Jobs waiting for a worker, across the deployment."""
+
+    async def live_workers(self) -> tuple[int, int]:
+        """Worker processes of live nodes, and how many of them are busy."""
+
+    async def cancel(self, job_id: str) -> None:
+        """Tell whichever node runs the job to stop it."""
+
+    def cancels(self) -> AsyncIterator[str]:
+        """Ids of jobs someone asked to cancel, as they come."""
+
+    async def record_duration(self, seconds: float) -> None:
+        """A job's run time, for Retry-After estimates."""
+
+    async def mean_duration(self) -> float | None:
+        """Mean run time of recent jobs, if any ran."""
+
+    async def close(self) -> None:
+        """Release connections."""

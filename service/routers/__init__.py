@@ -1,0 +1,20 @@
+"""The HTTP API, one router per resource: plan, jobs, catalog, operations."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from service.jobs import JobManager
+from service.schemas import Problem
+
+ERRORS = {status: {"model": Problem, "content": {"application/problem+json": {}}}
+          for status in (400, 404, 413, 422, 429, 503)}
+
+
+def manager(request: Request) -> JobManager:
+    return request.app.state.manager
+
+
+Manager = Annotated[JobManager, Depends(manager)]

@@ -1,0 +1,38 @@
+"""``GET /v1/algorithms``: what a client may send, with defaults and this service's limits."""
+
+from __future__ import annotations
+
+from typing import get_args
+
+from fastapi import APIRouter
+
+from service.routers import Manager
+from service.schemas import Algorithm, AlgorithmSettings, Catalog, Search, SettingInfo
+
+router = APIRouter(tags=["plan"])
+
+
+@router.get("/v1/algorithms", response_model=Catalog)
+async def algorithms(jobs: Manager) -> Catalog:
+    """What a client may send: algorithms, searches, settings with defaults and limits."""
+    schema = AlgorithmSettings.model_json_schema()["properties"]
+    infos = []
+    for name, field in AlgorithmSettings.model_fields.items():
+        prop = schema[name]
+        options = prop.get("anyOf", [prop])
+        bounds = next((o for o in options if "minimum" in o or "exclusiveMinimum" in o), {})
+        choices = [c for o in options for c in o.get("enum", [o["const"]] if "const" in o else [])]
+        infos.append(SettingInfo(
+            name=name, default=field.default, description=field.description,
+            minimum=bounds.get("minimum", bounds.get("exclusiveMinimum")),
+            maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices or None))
+    s = jobs.settings
+    limits = {"max_obstacles": s.max_obstacles, "max_population": s.max_population,
+              "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,
+              "max_samples_per_segment": s.max_samples_per_segment,
+              "max_path_samples": s.max_path_samples,
+              "max_body_bytes": s.max_body_bytes, "sync_budget": s.sync_budget,
+              "sync_time_limit_s": s.sync_time_limit_s, "max_job_time_s": s.max_job_time_s,
+              "max_queue": s.max_queue}
+    return Catalog(algorithms=list(get_args(Algorithm)), searches=list(get_args(Search)),
+                   settings=infos, limits=limits)

@@ -1,0 +1,56 @@
+"""``POST /v1/plan``: a small plan answered in the same request."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+
+from fastapi import APIRouter, Request
+
+from service.auth import ClientId
+from service.errors import ServiceError
+from service.limits import check_request, check_sync_budget
+from service.routers import ERRORS, Manager
+from service.schemas import PlanRequest, PlanResult
+
+router = APIRouter(tags=["plan"])
+
+
+async def _disconnected(request: Request) -> None:
+    while not await request.is_disconnected():
+        await asyncio.sleep(0.5)
+
+
+@router.post("/v1/plan", response_model=PlanResult, responses=ERRORS)
+async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: Request) -> dict:
+    """Plan synchronously (small jobs); larger ones belong to ``POST /v1/jobs``.
+
+    The time limit counts from arrival, queue included; a client that goes away
+    cancels its plan."""
+    s = jobs.settings
+    check_request(body, s)
+    check_sync_budget(body, s)
+    job = await jobs.submit(body, client, listed=False, time_limit_s=s.sync_time_limit_s)
+    waiting = asyncio.ensure_future(jobs.wait(job.id, s.sync_time_limit_s + s.kill_grace_s))
+    gone = asyncio.ensure_future(_disconnected(request))
+    try:
+        await asyncio.wait([waiting, gone], return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        gone.cancel()
+    if not waiting.done():
+        waiting.cancel()
+        with contextlib.suppress(asyncio.CancelledError, ServiceError):
+            await jobs.cancel(job.id, client)
+        raise ServiceError(499, "CLIENT_CLOSED", "the client went away; the plan was cancelled")
+    try:
+        done = waiting.result()
+    except TimeoutError:
+        await jobs.cancel(job.id, client)
+        raise ServiceError(504, "TIMEOUT", "the plan did not finish within the synchronous "
+                           f"time limit of {s.sync_time_limit_s:g} s") from None
+    if done is None:
+        raise ServiceError(500, "INTERNAL", "the plan's record was lost")
+    if done.status == "succeeded":
+        return done.result
+    error = done.error
+    raise ServiceError(error["status"], error["code"], error["detail"])

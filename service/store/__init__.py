@@ -1,0 +1,106 @@
+"""Where a job's state and its event log live: the JobStore contract both modes implement."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from typing import Any, Protocol
+
+from service.schemas import Job, JobSummary
+
+FINISHED = ("succeeded", "failed", "cancelled")
+
+
+def _stamp(t: float | None) -> datetime | None:
+    return None if t is None else datetime.fromtimestamp(t, UTC)
+
+
+@dataclass
+class JobState:
+    """Plain data (JSON-able), so any replica can read and write it in a shared store."""
+
+    id: str
+    client: str
+    request: dict
+    time_limit_s: float
+    listed: bool
+    created: float
+    status: str = "queued"
+    started: float | None = None
+    finished: float | None = None
+    progress: dict | None = None
+    result: dict | None = None
+    error: dict | None = None
+    attempts: int = 0
+    cancel_requested: bool = False
+    kill_reason: str | None = None
+    closed: bool = field(default=False)  # its event log has its final event
+
+    def fields(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def view(self) -> Job:
+        return Job(id=self.id, status=self.status, algorithm=self.request["algorithm"],
+                   search=self.request["search"], created_at=_stamp(self.created),
+                   started_at=_stamp(self.started), finished_at=_stamp(self.finished),
+                   progress=self.progress, result=self.result, error=self.error)
+
+    def summary(self) -> JobSummary:
+        progress = self.progress or {}
+        return JobSummary(
+            id=self.id, status=self.status, algorithm=self.request["algorithm"],
+            search=self.request["search"], created_at=_stamp(self.created),
+            started_at=_stamp(self.started), finished_at=_stamp(self.finished),
+            iteration=progress.get("iteration"), best_length=progress.get("best_length"),
+            feasible=None if self.result is None else self.result["feasible"],
+            error_code=None if self.error is None else self.error["code"])
+
+
+@dataclass(frozen=True)
+class LoggedEvent:
+    id: int
+    event: str
+    data: dict
+
+
+class JobStore(Protocol):
+    """Job state and event logs. Every call may raise ServiceError 503 if the store is down."""
+
+    async def add(self, job: JobState) -> None:
+        """Keep a new job (its id is fresh)."""
+
+    async def get(self, job_id: str) -> JobState | None:
+        """A snapshot of the job, or None if unknown or forgotten."""
+
+    async def update(self, job_id: str, **fields: Any) -> None:
+        """Set some fields of a known job (other fields are left as they are)."""
+
+    async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
+                     **fields: Any) -> int:
+        """Append to the job's event log and set ``fields``, at once; returns the event id
+        (1, 2, ...), or 0 if the job is unknown or its log already closed."""
+
+    async def events_after(self, job_id: str, last_id: int,
+                           timeout: float) -> tuple[list[LoggedEvent], bool]:
+        """Events with id > last_id (waiting up to ``timeout`` while there are none), and
+        whether those are all the job will ever have."""
+
+    async def retire(self, job_id: str) -> None:
+        """The job has finished: start its retention time, and keep at most MAX_JOBS_KEPT
+        finished listed jobs (the oldest go first)."""
+
+    async def recent(self, client: str, limit: int, status: str | None = None,
+                     before: float | None = None) -> list[JobState]:
+        """The client's listed jobs, newest first, created before ``before``."""
+
+    async def remove(self, job_id: str) -> None:
+        """Forget the job and its events."""
+
+    async def sweep(self) -> None:
+        """Forget finished jobs past their retention time (a no-op where keys expire)."""
+
+    async def ping(self) -> None:
+        """Raise ServiceError 503 unless the store answers."""
+
+    async def close(self) -> None:
+        """Release connections."""

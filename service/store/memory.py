@@ -1,0 +1,79 @@
+"""The embedded mode's job store: job state and event logs in this process's memory."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+from service.store import FINISHED, JobState, LoggedEvent
+from service.store.events import EventLog
+
+
+class MemoryJobStore:
+    def __init__(self, job_ttl_s: float, max_jobs_kept: int) -> None:
+        self._ttl = job_ttl_s
+        self._cap = max_jobs_kept
+        self._jobs: dict[str, JobState] = {}
+        self._logs: dict[str, EventLog] = {}
+
+    async def add(self, job: JobState) -> None:
+        self._jobs[job.id] = dataclasses.replace(job)
+        self._logs[job.id] = EventLog()
+
+    async def get(self, job_id: str) -> JobState | None:
+        job = self._jobs.get(job_id)
+        return None if job is None else dataclasses.replace(job)
+
+    async def update(self, job_id: str, **fields: Any) -> None:
+        job = self._jobs.get(job_id)
+        if job is not None:
+            for name, value in fields.items():
+                setattr(job, name, value)
+
+    async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
+                     **fields: Any) -> int:
+        log = self._logs.get(job_id)
+        if log is None or log.closed:
+            return 0
+        await self.update(job_id, **fields, closed=final)
+        return log.append(event, data, final=final)
+
+    async def events_after(self, job_id: str, last_id: int,
+                           timeout: float) -> tuple[list[LoggedEvent], bool]:
+        log = self._logs.get(job_id)
+        if log is None:
+            return [], True
+        return await log.after(last_id, timeout)
+
+    async def retire(self, job_id: str) -> None:
+        finished = [j for j in self._jobs.values() if j.status in FINISHED and j.listed]
+        for job in finished[: max(0, len(finished) - self._cap)]:
+            await self.remove(job.id)
+
+    async def recent(self, client: str, limit: int, status: str | None = None,
+                     before: float | None = None) -> list[JobState]:
+        picked = []
+        for job in reversed(self._jobs.values()):
+            if len(picked) >= limit:
+                break
+            if (job.listed and job.client == client and (status is None or job.status == status)
+                    and (before is None or job.created < before)):
+                picked.append(dataclasses.replace(job))
+        return picked
+
+    async def remove(self, job_id: str) -> None:
+        self._jobs.pop(job_id, None)
+        self._logs.pop(job_id, None)
+
+    async def sweep(self) -> None:
+        now = time.time()
+        for job in list(self._jobs.values()):
+            if job.status in FINISHED and now - job.finished > self._ttl:
+                await self.remove(job.id)
+
+    async def ping(self) -> None:
+        return None
+
+    async def close(self) -> None:
+        return None

@@ -1,0 +1,1 @@
+"""Workers: the process that plans (``process``), the node (``python -m service.worker``)."""

@@ -1,0 +1,83 @@
+"""What runs inside a worker process: plans one job at a time, streams progress back."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from multiprocessing.connection import Connection
+from multiprocessing.synchronize import Event
+
+import numpy as np
+
+from planner import MapError, PlanProgress, plan
+from planner.runtime import prepare_process
+from service.messages import Failure, Progress, Ready, Result, Stop, Task
+
+
+def thinned(path: np.ndarray, points: int) -> list[list[float]]:
+    """At most ``points`` vertices of ``path``, always keeping both ends."""
+    if len(path) <= points:
+        return path.tolist()
+    keep = np.unique(np.linspace(0, len(path) - 1, points).round().astype(int))
+    return path[keep].tolist()
+
+
+def progress_payload(p: PlanProgress, with_path: bool, points: int) -> dict:
+    payload = {"iteration": p.iteration, "iterations": p.iterations,
+               "best_fitness": p.best_fitness, "best_length": p.best_length,
+               "feasible": p.feasible}
+    if with_path:
+        payload["path"] = thinned(np.asarray(p.best_path), points)
+    return payload
+
+
+def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
+    last_sent = -float("inf")
+
+    def on_progress(p: PlanProgress) -> bool:
+        nonlocal last_sent
+        stop = cancel.is_set() or os.getppid() != parent
+        now = time.monotonic()
+        if stop or p.iteration in (1, p.iterations) or now - last_sent >= task.progress_interval_s:
+            last_sent = now
+            payload = progress_payload(p, task.progress_path, task.progress_points)
+            conn.send(Progress(task.job_id, payload))
+        return stop
+
+    try:
+        result = plan(task.map, task.settings, on_progress=on_progress)
+    except MapError as exc:
+        conn.send(Failure(task.job_id, exc.code, exc.message))
+    except ValueError as exc:
+        conn.send(Failure(task.job_id, "INVALID_REQUEST", str(exc)))
+    except MemoryError:
+        conn.send(Failure(task.job_id, "OUT_OF_MEMORY",
+                          "the job needs more memory than a worker may use"))
+    except Exception as exc:  # a planner bug must fail its job, not the worker
+        conn.send(Failure(task.job_id, "INTERNAL", f"planner failed: {type(exc).__name__}"))
+    else:
+        conn.send(Result(task.job_id, result))
+
+
+def worker_main(conn: Connection, cancel: Event) -> None:
+    """Serve tasks from ``conn`` until it sends Stop or closes.
+
+    Signals meant for the service (Ctrl-C reaches the whole process group) are ignored:
+    the parent decides when a worker stops, and a worker whose parent has gone stops at
+    its next iteration or read. The parent clears ``cancel`` before it sends a task, so a
+    cancel that arrives before the task is read still stops it.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    prepare_process()
+    parent = os.getppid()
+    try:
+        conn.send(Ready())
+        while True:
+            message = conn.recv()
+            if isinstance(message, Stop):
+                return
+            run_job(conn, cancel, message, parent)
+    except (EOFError, BrokenPipeError):
+        return
