@@ -138,7 +138,7 @@ class Dispatcher:
             await self.queue.done(claim)
             return
         attempts = job.attempts + 1
-        if claim.takeover or attempts > 1:
+        if attempts > 1:
             if attempts > self.settings.max_attempts:
                 await self._end(job, claim, *ending(
                     "WORKER_DIED", f"the worker running the job stopped, {job.attempts} "
@@ -296,7 +296,15 @@ class Dispatcher:
             beat = NodeBeat(self.node, self.pool.ready, self.pool.busy)
             claims = [r.claim for r in self.running.values()]
             await self._safely(self.queue.keep(self.node, claims, beat))
+            await self._safely(self._recheck_cancels())
             await asyncio.sleep(self.settings.heartbeat_s)
+
+    async def _recheck_cancels(self) -> None:
+        """The cancel flag in the store, for a cancel whose message was lost (an outage)."""
+        for job_id in list(self.running):
+            job = await self.store.get(job_id)
+            if job is not None and job.cancel_requested:
+                self.cancel(job_id)
 
     async def _safely(self, step) -> None:
         """Run a store step; a store outage is logged, and the loop carries on."""

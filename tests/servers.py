@@ -18,25 +18,44 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def worker_pids_of(pid: int) -> list[int]:
+    """A process's worker processes (spawned interpreters, not the resource tracker)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                cmdline = f.read()
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == pid and b"spawn_main" in cmdline:
+            pids.append(int(entry))
+    return pids
+
+
 @dataclass
 class LiveServer:
     process: subprocess.Popen
     url: str
 
     def worker_pids(self) -> list[int]:
-        """The server's worker processes (spawned interpreters, not the resource tracker)."""
-        pids = []
-        for entry in os.listdir("/proc"):
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-                with open(f"/proc/{entry}/cmdline", "rb") as f:
-                    cmdline = f.read()
-            except (OSError, ValueError, IndexError):
-                continue
-            if ppid == self.process.pid and b"spawn_main" in cmdline:
-                pids.append(int(entry))
-        return pids
+        return worker_pids_of(self.process.pid)
+
+
+@dataclass
+class LiveNode:
+    """A worker node (``python -m service.worker``): no HTTP, only the shared queue."""
+
+    process: subprocess.Popen
+
+    def worker_pids(self) -> list[int]:
+        return worker_pids_of(self.process.pid)
+
+
+def start_node(**env: str) -> LiveNode:
+    environ = {**os.environ, "PLANNER_LOG_LEVEL": "warning", **env}
+    return LiveNode(subprocess.Popen([sys.executable, "-m", "service.worker"], env=environ))
 
 
 def start_server(**env: str) -> LiveServer:
@@ -59,7 +78,7 @@ def start_server(**env: str) -> LiveServer:
     raise TimeoutError("live server never became ready")
 
 
-def stop_server(server: LiveServer) -> None:
+def stop_server(server: LiveServer | LiveNode) -> None:
     if server.process.poll() is None:
         server.process.terminate()
         try:

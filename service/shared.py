@@ -1,0 +1,36 @@
+"""Shared mode: one Redis connection for the job store and the queue, and its outages as 503s."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+from redis.asyncio import Redis
+from redis.asyncio.retry import Retry
+from redis.backoff import ConstantBackoff
+from redis.exceptions import RedisError
+
+from service.errors import ServiceError
+from service.queue.redis_queue import RedisQueue
+from service.settings import ServiceSettings
+from service.store.redis_store import RedisJobStore
+
+
+@contextlib.contextmanager
+def unavailable() -> Iterator[None]:
+    """A Redis failure becomes a 503 the client may retry, never a 500 or a hang."""
+    try:
+        yield
+    except RedisError as exc:
+        raise ServiceError(503, "STORE_UNAVAILABLE",
+                           f"the job store is unreachable ({type(exc).__name__}); retry later",
+                           headers={"Retry-After": "2"}) from exc
+
+
+def connect(settings: ServiceSettings) -> tuple[RedisJobStore, RedisQueue]:
+    t = settings.redis_timeout_s
+    redis = Redis.from_url(settings.redis_url, decode_responses=True, socket_timeout=t,
+                           socket_connect_timeout=t, retry=Retry(ConstantBackoff(0.05), 1),
+                           health_check_interval=10)
+    return (RedisJobStore(redis, settings, unavailable),
+            RedisQueue(redis, settings, unavailable))

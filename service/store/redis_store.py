@@ -1,0 +1,204 @@
+"""The shared mode's job store: a hash per job, a Stream per job as its event log, TTLs.
+
+Event ids are the Stream's own (``0-1``, ``0-2``, ...), so an SSE id means the same on
+every replica and ``Last-Event-ID`` resumes anywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
+from typing import Any
+
+from redis.asyncio import Redis
+
+from service.settings import ServiceSettings
+from service.store import JobState, LoggedEvent
+
+FIELDS = {f.name for f in dataclasses.fields(JobState)}
+# Longest a chunk of a blocking read may take: well inside the socket timeout.
+BLOCK_MS = 1000
+
+APPEND = """
+if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
+if redis.call('HGET', KEYS[1], 'closed') == 'true' then return 0 end
+local n = redis.call('HINCRBY', KEYS[1], 'events', 1)
+redis.call('XADD', KEYS[2], '0-' .. n, 'e', ARGV[1], 'd', ARGV[2])
+local ttl = redis.call('PTTL', KEYS[1])
+if ttl > 0 then redis.call('PEXPIRE', KEYS[2], ttl) end
+if #ARGV > 3 then redis.call('HSET', KEYS[1], unpack(ARGV, 4)) end
+if ARGV[3] == '1' then redis.call('HSET', KEYS[1], 'closed', 'true') end
+return n
+"""
+UPDATE = """
+if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
+redis.call('HSET', KEYS[1], unpack(ARGV))
+return 1
+"""
+# Finished: keep for the TTL; listed jobs count toward the cap, the oldest go first.
+RETIRE = """
+redis.call('EXPIRE', KEYS[1], ARGV[1])
+redis.call('EXPIRE', KEYS[2], ARGV[1])
+redis.call('ZREMRANGEBYSCORE', KEYS[3], '-inf', tonumber(ARGV[3]) - tonumber(ARGV[1]))
+if redis.call('HGET', KEYS[1], 'listed') ~= 'true' then return 0 end
+redis.call('ZADD', KEYS[3], ARGV[3], ARGV[4])
+local over = redis.call('ZCARD', KEYS[3]) - tonumber(ARGV[2])
+if over <= 0 then return 0 end
+local old = redis.call('ZPOPMIN', KEYS[3], over)
+for i = 1, #old, 2 do
+  redis.call('DEL', ARGV[5] .. old[i], ARGV[5] .. old[i] .. ':events')
+end
+return over
+"""
+
+
+def _encode(fields: dict[str, Any]) -> list[str]:
+    return [part for name, value in fields.items() for part in (name, json.dumps(value))]
+
+
+class RedisJobStore:
+    def __init__(self, redis: Redis, settings: ServiceSettings,
+                 unavailable: Callable[[], AbstractContextManager[None]]) -> None:
+        self._redis = redis
+        self._settings = settings
+        self._unavailable = unavailable
+        self._p = settings.redis_prefix
+        self._append = redis.register_script(APPEND)
+        self._update = redis.register_script(UPDATE)
+        self._retire = redis.register_script(RETIRE)
+        # A job nobody finishes (every node gone for good) still goes away eventually.
+        self._safety_ttl = int(settings.job_ttl_s + settings.max_job_time_s
+                               * settings.max_attempts + 86_400)
+
+    def _job(self, job_id: str) -> str:
+        return f"{self._p}:job:{job_id}"
+
+    def _events(self, job_id: str) -> str:
+        return f"{self._p}:job:{job_id}:events"
+
+    def _listing(self, client: str) -> str:
+        return f"{self._p}:jobs:{client}"
+
+    async def add(self, job: JobState) -> None:
+        with self._unavailable():
+            async with self._redis.pipeline(transaction=True) as pipe:
+                pipe.hset(self._job(job.id),
+                          mapping={k: json.dumps(v) for k, v in job.fields().items()})
+                pipe.expire(self._job(job.id), self._safety_ttl)
+                if job.listed:
+                    pipe.zadd(self._listing(job.client), {job.id: job.created})
+                await pipe.execute()
+
+    async def get(self, job_id: str) -> JobState | None:
+        with self._unavailable():
+            raw = await self._redis.hgetall(self._job(job_id))
+        return self._decode(raw)
+
+    @staticmethod
+    def _decode(raw: dict[str, str]) -> JobState | None:
+        if not raw or "id" not in raw:
+            return None
+        return JobState(**{k: json.loads(v) for k, v in raw.items() if k in FIELDS})
+
+    async def update(self, job_id: str, **fields: Any) -> None:
+        with self._unavailable():
+            await self._update(keys=[self._job(job_id)], args=_encode(fields))
+
+    async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
+                     **fields: Any) -> int:
+        args = [event, json.dumps(data), "1" if final else "0", *_encode(fields)]
+        with self._unavailable():
+            return int(await self._append(keys=[self._job(job_id), self._events(job_id)],
+                                          args=args))
+
+    async def events_after(self, job_id: str, last_id: int,
+                           timeout: float) -> tuple[list[LoggedEvent], bool]:
+        deadline = time.monotonic() + timeout
+        key = self._events(job_id)
+        with self._unavailable():
+            while True:
+                # Whether the log was closed is read first: then every event it has is in
+                # the range read next.
+                closed = await self._redis.hget(self._job(job_id), "closed")
+                if closed is None:
+                    return [], True  # unknown or forgotten
+                entries = await self._redis.xrange(key, f"({_sid(last_id)}", "+")
+                if entries or closed == "true":
+                    return [_event(e) for e in entries], closed == "true"
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return [], False
+                block = max(1, min(BLOCK_MS, int(left * 1000)))
+                found = await self._redis.xread({key: _sid(last_id)}, block=block)
+                if found:
+                    entries = found[0][1]
+                    closed = await self._redis.hget(self._job(job_id), "closed")
+                    tail = await self._redis.xrange(key, f"({entries[-1][0]}", "+")
+                    every = [*entries, *tail]
+                    return [_event(e) for e in every], closed == "true" and not tail
+
+    async def retire(self, job_id: str) -> None:
+        s = self._settings
+        with self._unavailable():
+            await self._retire(keys=[self._job(job_id), self._events(job_id),
+                                     f"{self._p}:kept"],
+                               args=[int(s.job_ttl_s), s.max_jobs_kept, time.time(), job_id,
+                                     f"{self._p}:job:"])
+
+    async def recent(self, client: str, limit: int, status: str | None = None,
+                     before: float | None = None) -> list[JobState]:
+        listing = self._listing(client)
+        top = "+inf" if before is None else f"({before!r}"
+        picked: list[JobState] = []
+        offset, page = 0, max(limit, 100)
+        with self._unavailable():
+            while len(picked) < limit:
+                ids = await self._redis.zrevrangebyscore(listing, top, "-inf", start=offset,
+                                                         num=page)
+                if not ids:
+                    break
+                offset += len(ids)
+                async with self._redis.pipeline(transaction=False) as pipe:
+                    for job_id in ids:
+                        pipe.hgetall(self._job(job_id))
+                    raws = await pipe.execute()
+                gone = []
+                for job_id, raw in zip(ids, raws, strict=True):
+                    job = self._decode(raw)
+                    if job is None:
+                        gone.append(job_id)
+                    elif (status is None or job.status == status) and len(picked) < limit:
+                        picked.append(job)
+                if gone:
+                    await self._redis.zrem(listing, *gone)
+                    offset -= len(gone)
+        return picked
+
+    async def remove(self, job_id: str) -> None:
+        with self._unavailable():
+            job = await self.get(job_id)
+            await self._redis.delete(self._job(job_id), self._events(job_id))
+            if job is not None:
+                await self._redis.zrem(self._listing(job.client), job_id)
+
+    async def sweep(self) -> None:
+        return None  # keys expire by themselves
+
+    async def ping(self) -> None:
+        with self._unavailable():
+            await self._redis.ping()
+
+    async def close(self) -> None:
+        await self._redis.aclose()
+
+
+def _sid(event_id: int) -> str:
+    return f"0-{event_id}"
+
+
+def _event(entry: tuple[str, dict[str, str]]) -> LoggedEvent:
+    entry_id, values = entry
+    return LoggedEvent(int(entry_id.split("-")[1]), values["e"], json.loads(values["d"]))
