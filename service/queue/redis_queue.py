@@ -90,17 +90,20 @@ class RedisQueue:
                 log.warning("taking over job %s from a node that stopped answering",
                             values["job"])
                 return Claim(values["job"], entry_id, takeover=True)
-        block = max(1, int(min(timeout, 1.0) * 1000))
-        found = await self._redis.xreadgroup(GROUP, node, {self._stream: ">"}, count=1,
-                                             block=block)
-        if not found or not found[0][1]:
-            return None
-        entry_id, values = found[0][1][0]
-        claim = Claim(values["job"], entry_id)
-        if not await self._redis.zrem(self._waiting, claim.job_id):
-            await self.done(claim)  # cancelled while it waited
-            return None
-        return claim
+        deadline = now + timeout
+        while True:
+            block = max(1, int(min(deadline - time.monotonic(), 1.0) * 1000))
+            found = await self._redis.xreadgroup(GROUP, node, {self._stream: ">"}, count=1,
+                                                 block=block)
+            if not found or not found[0][1]:
+                return None
+            entry_id, values = found[0][1][0]
+            claim = Claim(values["job"], entry_id)
+            if await self._redis.zrem(self._waiting, claim.job_id):
+                return claim
+            await self.done(claim)  # cancelled while it waited: read on
+            if time.monotonic() >= deadline:
+                return None
 
     async def done(self, claim: Claim) -> None:
         if not claim.token:

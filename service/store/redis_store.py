@@ -40,9 +40,9 @@ return 1
 """
 # Finished: keep for the TTL; listed jobs count toward the cap, the oldest go first.
 RETIRE = """
-redis.call('EXPIRE', KEYS[1], ARGV[1])
-redis.call('EXPIRE', KEYS[2], ARGV[1])
-redis.call('ZREMRANGEBYSCORE', KEYS[3], '-inf', tonumber(ARGV[3]) - tonumber(ARGV[1]))
+redis.call('PEXPIRE', KEYS[1], ARGV[1])
+redis.call('PEXPIRE', KEYS[2], ARGV[1])
+redis.call('ZREMRANGEBYSCORE', KEYS[3], '-inf', tonumber(ARGV[3]) - tonumber(ARGV[1]) / 1000)
 if redis.call('HGET', KEYS[1], 'listed') ~= 'true' then return 0 end
 redis.call('ZADD', KEYS[3], ARGV[3], ARGV[4])
 local over = redis.call('ZCARD', KEYS[3]) - tonumber(ARGV[2])
@@ -142,10 +142,11 @@ class RedisJobStore:
 
     async def retire(self, job_id: str) -> None:
         s = self._settings
+        ttl_ms = max(1, int(s.job_ttl_s * 1000))
         with self._unavailable():
             await self._retire(keys=[self._job(job_id), self._events(job_id),
                                      f"{self._p}:kept"],
-                               args=[int(s.job_ttl_s), s.max_jobs_kept, time.time(), job_id,
+                               args=[ttl_ms, s.max_jobs_kept, time.time(), job_id,
                                      f"{self._p}:job:"])
 
     async def recent(self, client: str, limit: int, status: str | None = None,

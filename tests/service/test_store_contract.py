@@ -1,0 +1,200 @@
+"""One contract, two implementations: the in-memory and the Redis job store and queue."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+import uuid
+from collections.abc import AsyncIterator
+
+import pytest
+
+from service.backends import Backends, backends
+from service.queue import Claim, NodeBeat
+from service.settings import ServiceSettings
+from service.store import JobState
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+
+pytestmark = pytest.mark.anyio
+
+
+OVERRIDES = {"job_ttl_s": 1.0, "max_jobs_kept": 2, "claim_idle_s": 0.3, "heartbeat_s": 0.1}
+
+
+@contextlib.asynccontextmanager
+async def on_redis() -> AsyncIterator[tuple[Backends, ServiceSettings]]:
+    sync = redis_or_skip()
+    prefix = fresh_prefix()
+    settings = ServiceSettings(**OVERRIDES, redis_url=REDIS_URL, redis_prefix=prefix)
+    chosen = backends(settings)
+    try:
+        yield chosen, settings
+    finally:
+        await chosen.store.close()
+        delete_prefix(sync, prefix)
+        sync.close()
+
+
+@pytest.fixture
+async def redis_parts(anyio_backend) -> AsyncIterator[tuple[Backends, ServiceSettings]]:
+    async with on_redis() as found:
+        yield found
+
+
+@pytest.fixture(params=["memory", "redis"])
+async def parts(request, anyio_backend) -> AsyncIterator[tuple[Backends, ServiceSettings]]:
+    if request.param == "redis":
+        async with on_redis() as found:
+            yield found
+        return
+    settings = ServiceSettings(**OVERRIDES)
+    yield backends(settings), settings
+
+
+def job(client: str = "alice", *, listed: bool = True, created: float | None = None) -> JobState:
+    request = {"algorithm": "gwo", "search": "1d", "map": {}, "settings": {},
+               "progress_path": False}
+    return JobState(id=uuid.uuid4().hex, client=client, request=request, time_limit_s=5.0,
+                    listed=listed, created=time.time() if created is None else created)
+
+
+async def test_a_job_round_trips_and_updates_keep_other_fields(parts):
+    (chosen, _) = parts
+    store = chosen.store
+    j = job()
+    await store.add(j)
+    assert await store.get(j.id) == j
+    await store.update(j.id, status="running", started=12.5, progress={"iteration": 3})
+    got = await store.get(j.id)
+    assert (got.status, got.started, got.progress, got.client) == (
+        "running", 12.5, {"iteration": 3}, "alice")
+    assert await store.get("nope") is None
+    await store.update("nope", status="running")  # an unknown job stays unknown
+    assert await store.get("nope") is None
+
+
+async def test_events_are_numbered_from_one_and_end_with_the_final_one(parts):
+    store = parts[0].store
+    j = job()
+    await store.add(j)
+    assert await store.append(j.id, "progress", {"i": 1}, progress={"i": 1}) == 1
+    assert await store.append(j.id, "progress", {"i": 2}) == 2
+    events, closed = await store.events_after(j.id, 0, timeout=0.1)
+    assert [(e.id, e.event, e.data) for e in events] == [(1, "progress", {"i": 1}),
+                                                         (2, "progress", {"i": 2})]
+    assert not closed and (await store.get(j.id)).progress == {"i": 1}
+    assert await store.append(j.id, "result", {"ok": True}, final=True, status="succeeded") == 3
+    assert await store.append(j.id, "progress", {"i": 4}) == 0  # closed
+    events, closed = await store.events_after(j.id, 2, timeout=0.1)
+    assert [e.id for e in events] == [3] and closed
+    assert (await store.get(j.id)).status == "succeeded"
+    assert await store.append("nope", "progress", {}) == 0
+    assert await store.events_after("nope", 0, timeout=0.1) == ([], True)
+
+
+async def test_a_waiting_reader_wakes_for_the_next_event_and_times_out_without_one(parts):
+    store = parts[0].store
+    j = job()
+    await store.add(j)
+    t0 = time.monotonic()
+    assert await store.events_after(j.id, 0, timeout=0.3) == ([], False)
+    assert time.monotonic() - t0 >= 0.25
+    reader = asyncio.ensure_future(store.events_after(j.id, 0, timeout=5))
+    await asyncio.sleep(0.2)
+    assert not reader.done()
+    await store.append(j.id, "progress", {"i": 1})
+    events, closed = await asyncio.wait_for(reader, 2)
+    assert [e.id for e in events] == [1] and not closed
+
+
+async def test_listing_is_per_client_newest_first_with_pages_and_a_status_filter(parts):
+    store = parts[0].store
+    now = time.time()
+    mine = [job(created=now + i) for i in range(5)]
+    for j in [*mine, job("bob", created=now + 10), job(listed=False, created=now + 11)]:
+        await store.add(j)
+    await store.update(mine[1].id, status="succeeded")
+    first = await store.recent("alice", 3)
+    assert [j.id for j in first] == [j.id for j in mine[::-1][:3]]
+    rest = await store.recent("alice", 3, before=first[-1].created)
+    assert [j.id for j in rest] == [mine[1].id, mine[0].id]
+    assert [j.id for j in await store.recent("alice", 10, "succeeded")] == [mine[1].id]
+    assert [j.client for j in await store.recent("bob", 10)] == ["bob"]
+
+
+async def test_retention_caps_listed_finished_jobs_and_forgets_after_the_ttl(parts):
+    store = parts[0].store
+    unlisted = job(listed=False)
+    done = [job(created=time.time() + i) for i in range(3)]
+    for j in [unlisted, *done]:
+        await store.add(j)
+    for j in [unlisted, *done]:
+        await store.append(j.id, "result", {}, final=True, status="succeeded",
+                           finished=time.time())
+        await store.retire(j.id)
+    # Cap 2: the oldest listed one goes; the unlisted sync job does not count.
+    assert await store.get(done[0].id) is None
+    assert await store.get(done[1].id) is not None and await store.get(unlisted.id)
+    await asyncio.sleep(1.2)
+    await store.sweep()
+    for j in [unlisted, *done]:
+        assert await store.get(j.id) is None
+        assert await store.events_after(j.id, 0, timeout=0.1) == ([], True)
+
+
+async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(parts):
+    queue = parts[0].queue
+    ids = [uuid.uuid4().hex for _ in range(3)]
+    assert [await queue.put(i, limit=2) for i in ids] == [True, True, False]
+    assert await queue.depth() == 2
+    assert await queue.withdraw(ids[0]) and not await queue.withdraw(ids[0])
+    claim = await queue.take("node-a", timeout=1)
+    assert claim.job_id == ids[1] and not claim.takeover
+    assert await queue.depth() == 0 and not await queue.withdraw(ids[1])
+    assert await queue.take("node-a", timeout=0.2) is None  # the withdrawn one is skipped
+    await queue.done(claim)
+    await queue.hand_back(claim)
+    assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
+
+
+async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
+    queue = parts[0].queue
+    heard: list[str] = []
+
+    async def listen() -> None:
+        async for job_id in queue.cancels():
+            heard.append(job_id)
+
+    listener = asyncio.ensure_future(listen())
+    await asyncio.sleep(0.3)  # subscribed
+    await queue.cancel("job-1")
+    for _ in range(40):
+        if heard:
+            break
+        await asyncio.sleep(0.05)
+    listener.cancel()
+    assert heard == ["job-1"]
+    await queue.keep("node-a", [], NodeBeat("node-a", 2, 1))
+    await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
+    assert await queue.live_workers() == (3, 1)
+    await queue.record_duration(2.0)
+    await queue.record_duration(4.0)
+    assert await queue.mean_duration() == 3.0
+
+
+async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
+    """Redis only: in memory, the one node is this process and cannot fall silent alone."""
+    chosen, settings = redis_parts
+    queue = chosen.queue
+    await queue.put("job-x", limit=5)
+    held = await queue.take("node-a", timeout=1)
+    await queue.keep("node-a", [held], NodeBeat("node-a", 1, 1))
+    assert await queue.take("node-b", timeout=0.1) is None  # still kept alive
+    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
+    taken = None
+    for _ in range(20):
+        taken = await queue.take("node-b", timeout=0.1)
+        if taken:
+            break
+    assert taken == Claim("job-x", held.token, takeover=True)
