@@ -99,7 +99,7 @@ class Dispatcher:
                 self.running.pop(run.job.id, None)
                 await self._safely(self.store.append(
                     run.job.id, "requeued", {"reason": "its worker node shut down"},
-                    status="queued", started=None))
+                    status="queued", started=None, attempts=run.job.attempts - 1))
                 await self._safely(self.queue.hand_back(run.claim))
         await self.pool.close(max(0.5, deadline - loop.time()), cancel=not hand_back)
         await self._drain_inbox()

@@ -1,0 +1,303 @@
+"""Shared mode with real processes on the real Redis: two API replicas, two worker nodes."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import httpx
+import pytest
+
+from tests.maps import CASE1_OBSTACLES, field_map
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+from tests.servers import (
+    LiveNode,
+    LiveServer,
+    free_port,
+    start_node,
+    start_server,
+    stop_server,
+)
+from tests.service.test_live import LONG, MEDIUM, read_events, submit, wait_status
+
+FAST = {"PLANNER_PROGRESS_INTERVAL_S": "0.02", "PLANNER_HEARTBEAT_S": "0.5",
+        "PLANNER_CLAIM_IDLE_S": "2", "PLANNER_SHUTDOWN_GRACE_S": "3"}
+
+
+@dataclass
+class Deployment:
+    prefix: str
+    env: dict[str, str]
+    apis: list[LiveServer] = field(default_factory=list)
+    nodes: list[LiveNode] = field(default_factory=list)
+
+    def add_node(self) -> LiveNode:
+        node = start_node(PLANNER_WORKERS="1", **self.env)
+        self.nodes.append(node)
+        return node
+
+    def wait_workers(self, count: int, timeout: float = 60) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            r = httpx.get(f"{self.apis[0].url}/readyz", timeout=5)
+            if r.status_code == 200 and r.json()["workers"] >= count:
+                return
+            time.sleep(0.1)
+        raise TimeoutError(f"fewer than {count} workers came up")
+
+    def node_running(self, prefix_client) -> LiveNode:
+        """The node whose heartbeat says it is busy."""
+        for _ in range(50):
+            for node in self.nodes:
+                if node.process.poll() is not None:
+                    continue
+                for key in prefix_client.scan_iter(match=f"{self.prefix}:node:*"):
+                    name = key.decode().rsplit(":", 1)[1]
+                    beat = prefix_client.get(key)
+                    if beat and b'"busy": 1' in beat and f"-{node.process.pid}-" in name:
+                        return node
+            time.sleep(0.1)
+        raise TimeoutError("no node reported the job")
+
+
+def deploy(apis: int = 2, nodes: int = 2, **env: str) -> Deployment:
+    prefix = fresh_prefix()
+    d = Deployment(prefix, {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix,
+                            **FAST, **env})
+    try:
+        for _ in range(nodes):
+            d.add_node()
+        for _ in range(apis):
+            d.apis.append(start_server(PLANNER_WORKERS="0", **d.env))
+        d.wait_workers(nodes)
+    except Exception:
+        undeploy(d, None)
+        raise
+    return d
+
+
+def undeploy(d: Deployment, redis_client) -> None:
+    for process in [*d.apis, *d.nodes]:
+        stop_server(process)
+    if redis_client is not None:
+        delete_prefix(redis_client, d.prefix)
+
+
+@pytest.fixture(scope="module")
+def redis_client():
+    client = redis_or_skip()
+    yield client
+    client.close()
+
+
+@pytest.fixture(scope="module")
+def pair(redis_client) -> Iterator[Deployment]:
+    """Two API replicas (no workers of their own) and two one-process worker nodes."""
+    d = deploy(PLANNER_MAX_QUEUE="2")
+    yield d
+    undeploy(d, redis_client)
+
+
+@pytest.fixture
+def own(redis_client, request) -> Iterator[Deployment]:
+    """A deployment of a test's own (it kills parts of it); parameters from the marker."""
+    marker = request.node.get_closest_marker("deployment")
+    d = deploy(**(marker.kwargs if marker else {}))
+    yield d
+    undeploy(d, redis_client)
+
+
+def test_any_replica_reads_lists_and_streams_a_job_submitted_on_another(pair):
+    a, b = pair.apis
+    job = submit(a.url, MEDIUM, progress_path=True)
+    events = read_events(b.url, job["id"])
+    assert [int(e.id) for e in events] == list(range(1, len(events) + 1))
+    assert events[-1].event == "result"
+    done = httpx.get(f"{b.url}/v1/jobs/{job['id']}").json()
+    assert done["status"] == "succeeded" and done["result"]["seed"] == MEDIUM["seed"]
+    listed = httpx.get(f"{b.url}/v1/jobs", params={"limit": 100}).json()["jobs"]
+    assert job["id"] in [j["id"] for j in listed]
+    again = read_events(a.url, job["id"])
+    assert [(e.id, e.event, e.data) for e in again] == [(e.id, e.event, e.data) for e in events]
+
+
+def test_a_stream_resumed_on_another_replica_gets_exactly_the_missed_events(pair):
+    a, b = pair.apis
+    job = submit(a.url, {**MEDIUM, "iterations": 3000})
+    first = read_events(a.url, job["id"], stop_after=3)
+    rest = read_events(b.url, job["id"], last_event_id=int(first[-1].id))
+    whole = read_events(b.url, job["id"])
+    assert [(e.id, e.data) for e in first + rest] == [(e.id, e.data) for e in whole]
+    assert rest[-1].event == "result"
+
+
+def test_a_cancel_on_another_replica_reaches_the_worker_within_a_second(pair):
+    a, b = pair.apis
+    job = submit(a.url, LONG)
+    wait_status(b.url, job["id"], ("running",))
+    t0 = time.monotonic()
+    r = httpx.delete(f"{b.url}/v1/jobs/{job['id']}", timeout=10).json()
+    assert time.monotonic() - t0 < 1.5
+    assert r["status"] == "cancelled" and r["error"]["code"] == "CANCELLED"
+    assert r["result"]["cut_short"] == "stopped"  # the best path so far is kept
+
+
+def test_the_queue_bound_and_429_hold_across_replicas(pair):
+    a, b = pair.apis
+    ids = []
+    try:
+        for i in range(8):
+            url = (a, b)[i % 2].url
+            r = httpx.post(f"{url}/v1/jobs", json={"map": _map(), "settings": LONG}, timeout=10)
+            if r.status_code == 429:
+                break
+            ids.append(r.json()["id"])
+            if len(ids) <= 2:
+                wait_status(url, ids[-1], ("running",))
+        assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+        assert int(r.headers["retry-after"]) >= 1
+        assert len(ids) == 2 + 2  # two nodes busy, two queued (PLANNER_MAX_QUEUE=2)
+        metrics = httpx.get(f"{b.url}/metrics").text
+        assert "planner_queue_depth 2.0" in metrics and "planner_workers 2.0" in metrics
+    finally:
+        for job_id in ids:
+            httpx.delete(f"{b.url}/v1/jobs/{job_id}", timeout=10)
+
+
+def test_a_killed_api_replica_loses_no_job(redis_client):
+    d = deploy(apis=2, nodes=1)
+    try:
+        a, b = d.apis
+        job = submit(a.url, {**MEDIUM, "iterations": 1500})
+        a.process.kill()
+        a.process.wait()
+        done = wait_status(b.url, job["id"], ("succeeded", "failed"), timeout=60)
+        assert done["status"] == "succeeded"
+        assert httpx.post(f"{b.url}/v1/plan", json={"map": _map(), "settings": MEDIUM},
+                          timeout=30).status_code == 200
+    finally:
+        undeploy(d, redis_client)
+
+
+@pytest.mark.deployment(apis=1, nodes=2, PLANNER_MAX_ATTEMPTS="2")
+def test_a_killed_worker_node_s_job_is_taken_over_by_another(own, redis_client):
+    (api,) = own.apis
+    job = submit(api.url, {**LONG, "iterations": 600})
+    wait_status(api.url, job["id"], ("running",))
+    victim = own.node_running(redis_client)
+    t0 = time.monotonic()
+    victim.process.send_signal(signal.SIGKILL)
+    done = wait_status(api.url, job["id"], ("succeeded", "failed"), timeout=60)
+    assert done["status"] == "succeeded", done["error"]
+    events = read_events(api.url, job["id"])
+    retries = [e.json() for e in events if e.event == "retry"]
+    assert retries and retries[0]["attempt"] == 2
+    assert time.monotonic() - t0 < 60
+    assert [int(e.id) for e in events] == list(range(1, len(events) + 1))
+
+
+@pytest.mark.deployment(apis=1, nodes=2)
+def test_a_killed_worker_node_s_job_fails_with_worker_died_within_15_s(own, redis_client):
+    (api,) = own.apis
+    job = submit(api.url, LONG)
+    wait_status(api.url, job["id"], ("running",))
+    victim = own.node_running(redis_client)
+    t0 = time.monotonic()
+    victim.process.send_signal(signal.SIGKILL)
+    failed = wait_status(api.url, job["id"], ("failed", "succeeded"), timeout=15)
+    assert time.monotonic() - t0 < 15
+    assert failed["status"] == "failed" and failed["error"]["code"] == "WORKER_DIED"
+
+
+@pytest.mark.deployment(apis=1, nodes=1)
+def test_a_killed_worker_process_fails_its_job_and_is_replaced(own):
+    (api,) = own.apis
+    (node,) = own.nodes
+    victim = submit(api.url, LONG)
+    wait_status(api.url, victim["id"], ("running",))
+    (pid,) = node.worker_pids()
+    os.kill(pid, signal.SIGKILL)
+    failed = wait_status(api.url, victim["id"], ("failed",), timeout=15)
+    assert failed["error"]["code"] == "WORKER_DIED"
+    after = submit(api.url, MEDIUM)
+    assert wait_status(api.url, after["id"], ("succeeded",), timeout=60)["result"]["feasible"]
+
+
+@pytest.mark.deployment(apis=1, nodes=1)
+def test_a_worker_node_hands_back_its_job_on_sigterm(own):
+    (api,) = own.apis
+    (node,) = own.nodes
+    job = submit(api.url, LONG)
+    wait_status(api.url, job["id"], ("running",))
+    t0 = time.monotonic()
+    node.process.send_signal(signal.SIGTERM)
+    assert node.process.wait(timeout=15) == 0
+    assert time.monotonic() - t0 < 3 + 3  # the grace, and then some
+    assert httpx.get(f"{api.url}/v1/jobs/{job['id']}").json()["status"] == "queued"
+    own.add_node()
+    wait_status(api.url, job["id"], ("running",), timeout=60)
+    httpx.delete(f"{api.url}/v1/jobs/{job['id']}", timeout=10)
+
+
+def test_a_redis_outage_gives_503s_and_recovery_without_a_restart(redis_client, tmp_path):
+    port = free_port()
+    server = _redis_server(port, tmp_path)
+    prefix = fresh_prefix()
+    env = {"PLANNER_REDIS_URL": f"redis://127.0.0.1:{port}/0", "PLANNER_REDIS_PREFIX": prefix,
+           "PLANNER_REDIS_TIMEOUT_S": "1", **FAST}
+    d = Deployment(prefix, env)
+    try:
+        d.add_node()
+        d.apis.append(start_server(PLANNER_WORKERS="0", **env))
+        d.wait_workers(1)
+        (api,) = d.apis
+        assert _plan(api.url).status_code == 200
+        server.terminate()
+        server.wait()
+        t0 = time.monotonic()
+        while httpx.get(f"{api.url}/readyz", timeout=10).status_code != 503:
+            assert time.monotonic() - t0 < 5
+            time.sleep(0.1)
+        for method, path in (("POST", "/v1/jobs"), ("POST", "/v1/plan"),
+                             ("GET", "/v1/jobs"), ("GET", "/v1/jobs/x")):
+            r = httpx.request(method, f"{api.url}{path}", timeout=10,
+                              json={"map": _map(), "settings": MEDIUM})
+            assert r.status_code == 503, (path, r.text)
+            assert r.json()["code"] == "STORE_UNAVAILABLE" and int(r.headers["retry-after"]) >= 1
+        assert httpx.get(f"{api.url}/healthz").status_code == 200
+        server = _redis_server(port, tmp_path)
+        d.wait_workers(1, timeout=30)
+        assert _plan(api.url).status_code == 200
+    finally:
+        undeploy(d, None)
+        server.terminate()
+        server.wait()
+
+
+def _redis_server(port: int, where) -> subprocess.Popen:
+    server = subprocess.Popen(["redis-server", "--port", str(port), "--bind", "127.0.0.1",
+                               "--save", "", "--appendonly", "no", "--dir", str(where)],
+                              stdout=subprocess.DEVNULL)
+    import redis  # the test skipped already if the extra were missing
+
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            redis.Redis(port=port, socket_timeout=1).ping()
+            return server
+        except redis.RedisError:
+            time.sleep(0.05)
+    server.kill()
+    raise TimeoutError("redis-server did not start")
+
+
+def _map() -> dict:
+    return field_map(CASE1_OBSTACLES)
+
+
+def _plan(url: str) -> httpx.Response:
+    return httpx.post(f"{url}/v1/plan", json={"map": _map(), "settings": MEDIUM}, timeout=30)
