@@ -54,10 +54,11 @@ def mutated(draw):
     return body
 
 
-@settings(max_examples=150, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(body=mutated())
-async def test_mutated_requests_never_get_a_5xx(client, body):
+FUZZ = settings(max_examples=150, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+
+async def never_a_5xx(client, body: dict) -> None:
     text = json.dumps(body, allow_nan=True)
     for route in ("/v1/plan", "/v1/jobs"):
         r = await client.post(route, content=text, headers={"content-type": "application/json"})
@@ -67,3 +68,15 @@ async def test_mutated_requests_never_get_a_5xx(client, body):
             assert problem["code"] and problem["detail"]
         elif route == "/v1/jobs":
             await client.delete(f"/v1/jobs/{r.json()['id']}")
+
+
+@FUZZ
+@given(body=mutated())
+async def test_mutated_requests_never_get_a_5xx(client, body):
+    await never_a_5xx(client, body)
+
+
+@FUZZ
+@given(body=mutated())
+async def test_mutated_requests_never_get_a_5xx_in_shared_mode(shared_client, body):
+    await never_a_5xx(shared_client, body)
