@@ -49,7 +49,8 @@ class Dispatcher:
         self.queue = queue
         self.metrics = metrics
         self.node = f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
-        self.pool = WorkerPool(settings.workers, self._on_message, self._on_death)
+        self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
+                               settings.worker_memory_mb)
         self.running: dict[str, Running] = {}
         self._retries: deque[Claim] = deque()
         self._inbox: asyncio.Queue[tuple[Worker, FromWorker] | Death] = asyncio.Queue()

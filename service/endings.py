@@ -16,7 +16,7 @@ log = logging.getLogger("service.jobs")
 # Why a job ended early -> (job status, HTTP status of the job's problem).
 ENDINGS = {"WORKER_DIED": ("failed", 500), "TIMEOUT": ("failed", 504),
            "CANCELLED": ("cancelled", 409), "SHUTTING_DOWN": ("cancelled", 503),
-           "OUT_OF_MEMORY": ("failed", 507)}
+           "OUT_OF_MEMORY": ("failed", 422)}
 
 
 def ending(code: str, detail: str) -> tuple[str, Problem]:

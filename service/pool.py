@@ -46,8 +46,10 @@ OnDeath = Callable[[Worker], None]
 class WorkerPool:
     """Spawns ``size`` workers and replaces any that die; messages arrive via callbacks."""
 
-    def __init__(self, size: int, on_message: OnMessage, on_death: OnDeath) -> None:
+    def __init__(self, size: int, on_message: OnMessage, on_death: OnDeath,
+                 memory_limit_mb: int | None = None) -> None:
         self.size = size
+        self._memory_limit_mb = memory_limit_mb
         self._ctx = mp.get_context("spawn")
         self._on_message = on_message
         self._on_death = on_death
@@ -66,8 +68,9 @@ class WorkerPool:
         parent, child = self._ctx.Pipe(duplex=True)
         try:
             cancel = self._ctx.Event()
-            process = self._ctx.Process(target=worker_main, args=(child, cancel), daemon=True,
-                                        name="planner-worker")
+            process = self._ctx.Process(
+                target=worker_main, args=(child, cancel, self._memory_limit_mb), daemon=True,
+                name="planner-worker")
             process.start()
         finally:
             child.close()

@@ -55,6 +55,9 @@ class ServiceSettings(BaseSettings):
     claim_idle_s: float = Field(
         5.0, gt=0, description="a running job whose node sent no heartbeat this long is taken over")
     heartbeat_s: float = Field(1.0, gt=0, description="how often a worker node says it is alive")
+    worker_memory_mb: int | None = Field(
+        None, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
+        "a job that needs more fails alone with OUT_OF_MEMORY")
     max_progress_points: int = Field(
         200, ge=2, description="vertices of the path in a progress event, at most")
 

@@ -1,0 +1,175 @@
+"""Job-side findings of issue 13, each a test that failed on the code before the fix."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+
+import anyio
+import httpx
+import pytest
+
+from service.app import create_app
+from service.messages import Ready, Result, Task
+from service.pool import WorkerPool
+from service.settings import ServiceSettings
+from tests.maps import CASE1_OBSTACLES, field_map
+from tests.service.conftest import wait_ready
+
+pytestmark = pytest.mark.anyio
+LONG = {"population": 200, "iterations": 10_000, "seed": 1}
+
+
+def body(**settings) -> dict:
+    return {"map": field_map(CASE1_OBSTACLES), "settings": {"population": 30,
+                                                            "iterations": 60, **settings}}
+
+
+class app_client:
+    """An app of a test's own (its settings) with its real pool, over ASGI."""
+
+    def __init__(self, **settings) -> None:
+        self.app = create_app(ServiceSettings(**settings))
+
+    async def __aenter__(self) -> httpx.AsyncClient:
+        self._life = self.app.router.lifespan_context(self.app)
+        await self._life.__aenter__()
+        self._client = httpx.AsyncClient(transport=httpx.ASGITransport(app=self.app),
+                                         base_url="http://planner")
+        await wait_ready(self._client)
+        return self._client
+
+    async def __aexit__(self, *exc) -> None:
+        await self._client.aclose()
+        await self._life.__aexit__(*exc)
+
+
+async def test_a_cancel_sent_before_the_worker_reads_its_task_still_stops_it(anyio_backend):
+    """The flag used to be cleared after the worker's recv, so the cancel was lost."""
+    inbox: asyncio.Queue = asyncio.Queue()
+    pool = WorkerPool(1, lambda w, m: inbox.put_nowait(m), lambda w: inbox.put_nowait(None))
+    pool.start()
+    try:
+        assert isinstance(await asyncio.wait_for(inbox.get(), 60), Ready)
+        (worker,) = pool.workers
+        settings = {**LONG, "algorithm": "gwo", "search": "1d", "nodes": 3}
+        pool.run(worker, Task("j1", field_map(CASE1_OBSTACLES), settings, 10.0, False, 200))
+        worker.cancel.set()  # before the worker has read the task
+        while not isinstance(message := await asyncio.wait_for(inbox.get(), 10), Result):
+            pass
+        assert message.result["cut_short"] == "stopped"
+        assert message.result["iterations"] < 10
+    finally:
+        await pool.close(1.0)
+
+
+async def test_a_sync_plan_s_deadline_counts_its_time_in_the_queue(anyio_backend):
+    async with app_client(workers=1, sync_time_limit_s=1.0, kill_grace_s=0.5) as c:
+        blocker = (await c.post("/v1/jobs", json=body(**LONG))).json()
+        t0 = time.monotonic()
+        r = await c.post("/v1/plan", json=body(seed=3))
+        assert time.monotonic() - t0 < 4
+        assert r.status_code == 504 and r.json()["code"] == "TIMEOUT"
+        await c.delete(f"/v1/jobs/{blocker['id']}")
+
+
+def test_a_sync_plan_is_cancelled_when_its_client_goes_away(lone_server):
+    url = lone_server.url
+    slow = body(population=100, iterations=10_000, seed=4)
+    with pytest.raises(httpx.ReadTimeout):
+        httpx.post(f"{url}/v1/plan", json=slow, timeout=1.0)
+    deadline = time.monotonic() + 3
+    while httpx.get(f"{url}/readyz").json()["busy"]:
+        assert time.monotonic() < deadline, "the abandoned plan still runs"
+        time.sleep(0.1)
+
+
+async def test_listing_returns_summaries_in_pages(client):
+    ids = [(await client.post("/v1/jobs", json=body(seed=i))).json()["id"] for i in range(3)]
+    page = (await client.get("/v1/jobs", params={"limit": 2})).json()
+    assert [j["id"] for j in page["jobs"]] == ids[::-1][:2]
+    assert not {"result", "request", "progress"} & set(page["jobs"][0])
+    more = (await client.get("/v1/jobs", params={"limit": 2,
+                                                 "before": page["next_before"]})).json()
+    assert more["jobs"][0]["id"] == ids[0]
+
+
+async def test_progress_paths_are_thinned_and_the_result_is_not(anyio_backend):
+    async with app_client(workers=1, max_progress_points=50) as c:
+        request = body(nodes=20, samples_per_segment=100, population=4, iterations=5)
+        job = (await c.post("/v1/jobs", json={**request, "progress_path": True})).json()
+        for _ in range(200):
+            job = (await c.get(f"/v1/jobs/{job['id']}")).json()
+            if job["status"] == "succeeded":
+                break
+            await anyio.sleep(0.05)
+        r = await c.get(f"/v1/jobs/{job['id']}/events")
+        progress = [json.loads(line[len("data: "):]) for line in r.text.splitlines()
+                    if line.startswith("data: ") and '"iteration"' in line]
+        full = job["result"]["path"]
+        assert len(full) == 21 * 100 + 1
+        assert progress
+        for p in progress:
+            assert 2 <= len(p["path"]) <= 50
+            assert p["path"][0] == pytest.approx(full[0])
+            assert p["path"][-1] == pytest.approx(full[-1])
+
+
+async def test_a_job_with_auto_nodes_logs_without_a_formatting_error(client):
+    """``nodes=%d`` with nodes "auto" raised inside logging (a traceback per job)."""
+
+    class Strict(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            record.getMessage()  # raises on a bad format, as the real handlers would report
+
+    logger = logging.getLogger("service.jobs")
+    handler, level = Strict(), logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        r = await client.post("/v1/jobs", json=body(nodes="auto"))
+        assert r.status_code == 202
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    await client.delete(f"/v1/jobs/{r.json()['id']}")
+
+
+async def test_shutdown_ends_jobs_with_503_and_counts_no_worker_deaths(anyio_backend):
+    app = create_app(ServiceSettings(workers=2, shutdown_grace_s=3))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        await wait_ready(c)
+        running = (await c.post("/v1/jobs", json=body(**LONG))).json()
+        await c.post("/v1/jobs", json=body(**LONG))
+        queued = (await c.post("/v1/jobs", json=body(**LONG))).json()
+        for _ in range(100):
+            if (await c.get(f"/v1/jobs/{running['id']}")).json()["status"] == "running":
+                break
+            await anyio.sleep(0.05)
+        manager = app.state.manager
+        await c.aclose()
+    for job_id in (running["id"], queued["id"]):
+        job = await manager.store.get(job_id)
+        assert job.status == "cancelled"
+        assert job.error["code"] == "SHUTTING_DOWN" and job.error["status"] == 503
+    assert (await manager.store.get(running["id"])).result["cut_short"] == "stopped"
+    assert app.state.metrics.worker_deaths._value.get() == 0
+
+
+async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
+    async with app_client(workers=1, worker_memory_mb=600, max_path_samples=20_000_000) as c:
+        huge = body(population=2000, nodes=40, samples_per_segment=200, iterations=2, seed=1)
+        r = await c.post("/v1/jobs", json=huge)
+        assert r.status_code == 202, r.text
+        job = r.json()
+        for _ in range(600):
+            job = (await c.get(f"/v1/jobs/{job['id']}")).json()
+            if job["status"] in ("succeeded", "failed"):
+                break
+            await anyio.sleep(0.05)
+        assert job["status"] == "failed" and job["error"]["code"] == "OUT_OF_MEMORY"
+        after = await c.post("/v1/plan", json=body(seed=2))
+        assert after.status_code == 200  # the same worker plans on
