@@ -103,12 +103,19 @@ class JobManager:
                        time_limit_s=limit, listed=listed, created=time.time())
         await self.store.add(job)
         # An idle local worker takes the job at once, so it never waits in the queue.
-        room = self.settings.max_queue + (1 if self._local_idle() else 0)
-        if not await self.queue.put(job.id, room):
+        extra = 1 if self._local_idle() else 0
+        share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
+        admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
+                                        share + extra)
+        if admitted != "queued":
             await self.store.remove(job.id)
+            retry = {"Retry-After": str(await self._retry_after())}
+            if admitted == "client_full":
+                raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
+                                   "queued, its share of the queue; retry later", headers=retry)
             depth = await self.queue.depth()
             raise ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
-                               headers={"Retry-After": str(await self._retry_after())})
+                               headers=retry)
         s = request.settings
         log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
                  "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
@@ -128,7 +135,7 @@ class JobManager:
 
     async def cancel(self, job_id: str, client: str) -> JobState:
         job = await self.get(job_id, client)
-        if job.status == "queued" and await self.queue.withdraw(job.id):
+        if job.status == "queued" and await self.queue.withdraw(job.id, job.client):
             await finish(self.store, self.queue, self.metrics, job, "cancelled",
                          error=problem(409, "CANCELLED", "cancelled before it ran"))
         elif job.status not in FINISHED and not job.cancel_requested:

@@ -58,6 +58,8 @@ class ServiceSettings(BaseSettings):
     worker_memory_mb: int | None = Field(
         None, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
         "a job that needs more fails alone with OUT_OF_MEMORY")
+    queue_share: float = Field(
+        0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take")
     max_progress_points: int = Field(
         200, ge=2, description="vertices of the path in a progress event, at most")
 

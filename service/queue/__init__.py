@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Literal, Protocol
+
+# What became of a job offered to the queue.
+Admission = Literal["queued", "full", "client_full"]
 
 
 @dataclass(frozen=True)
@@ -12,6 +15,7 @@ class Claim:
     """A job a worker node has taken; ``token`` is the queue's handle on it."""
 
     job_id: str
+    client: str
     token: str = ""
     takeover: bool = False  # it was running on a node that stopped answering
 
@@ -28,10 +32,11 @@ class NodeBeat:
 class JobQueue(Protocol):
     """Every call may raise ServiceError 503 if the queue's backing store is down."""
 
-    async def put(self, job_id: str, limit: int) -> bool:
-        """Queue the job unless ``limit`` jobs already wait; False if it did not fit."""
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
+        """Queue the job unless ``limit`` jobs already wait, or ``client_limit`` of the
+        client's own (one client cannot fill the queue for everyone)."""
 
-    async def withdraw(self, job_id: str) -> bool:
+    async def withdraw(self, job_id: str, client: str) -> bool:
         """Take a waiting job out of the queue (a cancel); False if a worker has it."""
 
     async def take(self, node: str, timeout: float) -> Claim | None:
@@ -41,7 +46,7 @@ class JobQueue(Protocol):
         """The claimed job has ended; nobody need take it over."""
 
     async def hand_back(self, claim: Claim) -> None:
-        """Put a claimed job back at the head of the queue (its node is stopping)."""
+        """Put a claimed job back in the queue (its node is stopping)."""
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
         """Heartbeat: the node is alive and still works on ``claims``."""

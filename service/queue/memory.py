@@ -3,32 +3,37 @@
 from __future__ import annotations
 
 import asyncio
-from collections import deque
+from collections import Counter, deque
 from collections.abc import AsyncIterator
 
-from service.queue import Claim, NodeBeat
+from service.queue import Admission, Claim, NodeBeat
 
 
 class MemoryQueue:
     def __init__(self) -> None:
-        self._waiting: deque[str] = deque()
+        self._waiting: deque[Claim] = deque()
+        self._per_client: Counter[str] = Counter()
         self._changed = asyncio.Event()
         self._subscribers: list[asyncio.Queue[str]] = []
         self._durations: deque[float] = deque(maxlen=50)
         self._beats: dict[str, NodeBeat] = {}
 
-    async def put(self, job_id: str, limit: int) -> bool:
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
         if len(self._waiting) >= limit:
-            return False
-        self._waiting.append(job_id)
+            return "full"
+        if self._per_client[client] >= client_limit:
+            return "client_full"
+        self._waiting.append(Claim(job_id, client))
+        self._per_client[client] += 1
         self._changed.set()
-        return True
+        return "queued"
 
-    async def withdraw(self, job_id: str) -> bool:
+    async def withdraw(self, job_id: str, client: str) -> bool:
         try:
-            self._waiting.remove(job_id)
+            self._waiting.remove(Claim(job_id, client))
         except ValueError:
             return False
+        self._per_client[client] -= 1
         return True
 
     async def take(self, node: str, timeout: float) -> Claim | None:
@@ -38,13 +43,18 @@ class MemoryQueue:
                 await asyncio.wait_for(self._changed.wait(), timeout)
             except TimeoutError:
                 return None
-        return Claim(self._waiting.popleft()) if self._waiting else None
+        if not self._waiting:
+            return None
+        claim = self._waiting.popleft()
+        self._per_client[claim.client] -= 1
+        return claim
 
     async def done(self, claim: Claim) -> None:
         return None
 
     async def hand_back(self, claim: Claim) -> None:
-        self._waiting.appendleft(claim.job_id)
+        self._waiting.appendleft(Claim(claim.job_id, claim.client))
+        self._per_client[claim.client] += 1
         self._changed.set()
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:

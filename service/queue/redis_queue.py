@@ -19,16 +19,18 @@ from contextlib import AbstractContextManager
 from redis.asyncio import Redis
 from redis.exceptions import RedisError, ResponseError
 
-from service.queue import Claim, NodeBeat
+from service.queue import Admission, Claim, NodeBeat
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.queue")
 GROUP = "workers"
 PUT = """
-if redis.call('ZCARD', KEYS[1]) >= tonumber(ARGV[1]) then return 0 end
-redis.call('ZADD', KEYS[1], ARGV[3], ARGV[2])
-redis.call('XADD', KEYS[2], '*', 'job', ARGV[2])
-return 1
+if redis.call('ZCARD', KEYS[1]) >= tonumber(ARGV[1]) then return 'full' end
+if redis.call('ZCARD', KEYS[2]) >= tonumber(ARGV[2]) then return 'client_full' end
+redis.call('ZADD', KEYS[1], ARGV[4], ARGV[3])
+redis.call('ZADD', KEYS[2], ARGV[4], ARGV[3])
+redis.call('XADD', KEYS[3], '*', 'job', ARGV[3], 'client', ARGV[5])
+return 'queued'
 """
 
 
@@ -56,16 +58,26 @@ class RedisQueue:
                 raise
         self._group_ready = True
 
-    async def put(self, job_id: str, limit: int) -> bool:
+    def _client_waiting(self, client: str) -> str:
+        return f"{self._waiting}:{client}"
+
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
         with self._unavailable():
             await self._ensure_group()
-            added = await self._put(keys=[self._waiting, self._stream],
-                                    args=[limit, job_id, time.time()])
-        return bool(added)
+            return await self._put(
+                keys=[self._waiting, self._client_waiting(client), self._stream],
+                args=[limit, client_limit, job_id, time.time(), client])
 
-    async def withdraw(self, job_id: str) -> bool:
+    async def _unwait(self, job_id: str, client: str) -> bool:
+        async with self._redis.pipeline(transaction=True) as pipe:
+            pipe.zrem(self._waiting, job_id)
+            pipe.zrem(self._client_waiting(client), job_id)
+            removed, _ = await pipe.execute()
+        return bool(removed)
+
+    async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
-            return bool(await self._redis.zrem(self._waiting, job_id))
+            return await self._unwait(job_id, client)
 
     async def take(self, node: str, timeout: float) -> Claim | None:
         with self._unavailable():
@@ -89,7 +101,7 @@ class RedisQueue:
                 entry_id, values = entries[0]
                 log.warning("taking over job %s from a node that stopped answering",
                             values["job"])
-                return Claim(values["job"], entry_id, takeover=True)
+                return Claim(values["job"], values["client"], entry_id, takeover=True)
         deadline = now + timeout
         while True:
             block = max(1, int(min(deadline - time.monotonic(), 1.0) * 1000))
@@ -98,8 +110,8 @@ class RedisQueue:
             if not found or not found[0][1]:
                 return None
             entry_id, values = found[0][1][0]
-            claim = Claim(values["job"], entry_id)
-            if await self._redis.zrem(self._waiting, claim.job_id):
+            claim = Claim(values["job"], values["client"], entry_id)
+            if await self._unwait(claim.job_id, claim.client):
                 return claim
             await self.done(claim)  # cancelled while it waited: read on
             if time.monotonic() >= deadline:
@@ -118,7 +130,8 @@ class RedisQueue:
         with self._unavailable():
             async with self._redis.pipeline(transaction=True) as pipe:
                 pipe.zadd(self._waiting, {claim.job_id: time.time()})
-                pipe.xadd(self._stream, {"job": claim.job_id})
+                pipe.zadd(self._client_waiting(claim.client), {claim.job_id: time.time()})
+                pipe.xadd(self._stream, {"job": claim.job_id, "client": claim.client})
                 if claim.token:
                     pipe.xack(self._stream, GROUP, claim.token)
                     pipe.xdel(self._stream, claim.token)

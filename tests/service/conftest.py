@@ -15,7 +15,7 @@ from service.settings import ServiceSettings
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
 TEST_LIMITS = {"workers": 2, "max_queue": 8, "max_body_bytes": 200_000, "max_obstacles": 500,
-               "sync_budget": 2_000_000}
+               "sync_budget": 2_000_000, "queue_share": 1.0}
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from service.messages import Ready, Result, Task
 from service.pool import WorkerPool
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
-from tests.service.conftest import wait_ready
+from tests.service.conftest import as_client, wait_ready
 
 pytestmark = pytest.mark.anyio
 LONG = {"population": 200, "iterations": 10_000, "seed": 1}
@@ -173,3 +173,27 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
         assert job["status"] == "failed" and job["error"]["code"] == "OUT_OF_MEMORY"
         after = await c.post("/v1/plan", json=body(seed=2))
         assert after.status_code == 200  # the same worker plans on
+
+
+async def test_one_client_cannot_fill_the_queue_for_everyone(anyio_backend):
+    app = create_app(ServiceSettings(workers=1, max_queue=4, queue_share=0.5))
+    async with app.router.lifespan_context(app):
+        alice, bob = (httpx.AsyncClient(transport=httpx.ASGITransport(app=as_client(app, n)),
+                                        base_url="http://p") for n in ("alice", "bob"))
+        await wait_ready(alice)
+        ids = []
+        for _ in range(4):
+            r = await alice.post("/v1/jobs", json=body(**LONG))
+            if r.status_code != 202:
+                break
+            ids.append((alice, r.json()["id"]))
+            await anyio.sleep(0.2)  # the first one reaches the worker
+        assert r.status_code == 429 and r.json()["code"] == "CLIENT_QUEUE_FULL"
+        assert len(ids) == 1 + 2 and int(r.headers["retry-after"]) >= 1
+        r = await bob.post("/v1/jobs", json=body(**LONG))
+        assert r.status_code == 202, r.text
+        ids.append((bob, r.json()["id"]))
+        for who, job_id in ids:
+            await who.delete(f"/v1/jobs/{job_id}")
+        await alice.aclose()
+        await bob.aclose()

@@ -97,7 +97,7 @@ def redis_client():
 @pytest.fixture(scope="module")
 def pair(redis_client) -> Iterator[Deployment]:
     """Two API replicas (no workers of their own) and two one-process worker nodes."""
-    d = deploy(PLANNER_MAX_QUEUE="2")
+    d = deploy(PLANNER_MAX_QUEUE="2", PLANNER_QUEUE_SHARE="1")
     yield d
     undeploy(d, redis_client)
 

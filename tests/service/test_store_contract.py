@@ -146,16 +146,28 @@ async def test_retention_caps_listed_finished_jobs_and_forgets_after_the_ttl(par
 async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(parts):
     queue = parts[0].queue
     ids = [uuid.uuid4().hex for _ in range(3)]
-    assert [await queue.put(i, limit=2) for i in ids] == [True, True, False]
+    assert [await queue.put(i, "alice", 2, 2) for i in ids] == ["queued", "queued", "full"]
     assert await queue.depth() == 2
-    assert await queue.withdraw(ids[0]) and not await queue.withdraw(ids[0])
+    assert await queue.withdraw(ids[0], "alice") and not await queue.withdraw(ids[0], "alice")
     claim = await queue.take("node-a", timeout=1)
-    assert claim.job_id == ids[1] and not claim.takeover
-    assert await queue.depth() == 0 and not await queue.withdraw(ids[1])
+    assert (claim.job_id, claim.client, claim.takeover) == (ids[1], "alice", False)
+    assert await queue.depth() == 0 and not await queue.withdraw(ids[1], "alice")
     assert await queue.take("node-a", timeout=0.2) is None  # the withdrawn one is skipped
     await queue.done(claim)
     await queue.hand_back(claim)
     assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
+
+
+async def test_one_client_cannot_fill_the_queue(parts):
+    queue = parts[0].queue
+    assert [await queue.put(f"a{i}", "alice", 4, 2) for i in range(3)] == [
+        "queued", "queued", "client_full"]
+    assert await queue.put("b0", "bob", 4, 2) == "queued"
+    taken = await queue.take("node-a", timeout=1)
+    assert taken.job_id == "a0"
+    assert await queue.put("a2", "alice", 4, 2) == "queued"  # a slot of hers freed
+    assert await queue.withdraw("a1", "alice")
+    assert await queue.put("a3", "alice", 4, 2) == "queued"
 
 
 async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
@@ -187,7 +199,7 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
     """Redis only: in memory, the one node is this process and cannot fall silent alone."""
     chosen, settings = redis_parts
     queue = chosen.queue
-    await queue.put("job-x", limit=5)
+    await queue.put("job-x", "alice", 5, 5)
     held = await queue.take("node-a", timeout=1)
     await queue.keep("node-a", [held], NodeBeat("node-a", 1, 1))
     assert await queue.take("node-b", timeout=0.1) is None  # still kept alive
@@ -197,4 +209,4 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
         taken = await queue.take("node-b", timeout=0.1)
         if taken:
             break
-    assert taken == Claim("job-x", held.token, takeover=True)
+    assert taken == Claim("job-x", "alice", held.token, takeover=True)
