@@ -9,6 +9,8 @@ import logging
 import math
 import time
 import uuid
+from collections import Counter
+from collections.abc import Iterator
 
 from service.dispatch import Dispatcher
 from service.endings import finish
@@ -34,6 +36,7 @@ class JobManager:
                            if settings.workers > 0 else None)
         self.accepting = False
         self._janitor: asyncio.Task | None = None
+        self._subscribers: Counter[str] = Counter()
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -148,6 +151,23 @@ class JobManager:
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float = 15.0) -> tuple[list[LoggedEvent], bool]:
         return await self.store.events_after(job_id, last_id, timeout)
+
+    def check_subscribers(self, job_id: str) -> None:
+        """429 if the job already has as many open streams here as a job may."""
+        if self._subscribers[job_id] >= self.settings.max_subscribers_per_job:
+            raise ServiceError(429, "TOO_MANY_SUBSCRIBERS",
+                               f"job {job_id} already has {self._subscribers[job_id]} open "
+                               "event streams here; retry later", headers={"Retry-After": "5"})
+
+    @contextlib.contextmanager
+    def subscribed(self, job_id: str) -> Iterator[None]:
+        self._subscribers[job_id] += 1
+        try:
+            yield
+        finally:
+            self._subscribers[job_id] -= 1
+            if not self._subscribers[job_id]:
+                del self._subscribers[job_id]
 
     async def wait(self, job_id: str, timeout: float | None) -> JobState | None:
         """The job once its log is closed; TimeoutError after ``timeout`` seconds."""

@@ -60,6 +60,13 @@ class ServiceSettings(BaseSettings):
         "a job that needs more fails alone with OUT_OF_MEMORY")
     queue_share: float = Field(
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take")
+    max_event_log_bytes: int = Field(
+        2_000_000, ge=10_000, description="a job's event log; later progress is not logged")
+    max_event_logs_bytes: int = Field(
+        200_000_000, ge=100_000,
+        description="all event logs of the embedded store together (Redis: its maxmemory)")
+    max_subscribers_per_job: int = Field(
+        32, ge=1, description="open event streams of one job on one replica, then 429")
     max_progress_points: int = Field(
         200, ge=2, description="vertices of the path in a progress event, at most")
 

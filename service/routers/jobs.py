@@ -25,6 +25,12 @@ async def owned_job(job_id: str, jobs: Manager, client: ClientId) -> JobState:
 OwnedJob = Annotated[JobState, Depends(owned_job)]
 
 
+async def streamable_job(job: OwnedJob, jobs: Manager) -> JobState:
+    """The caller's job, if it has room for one more event stream."""
+    jobs.check_subscribers(job.id)
+    return job
+
+
 @router.post("/v1/jobs", status_code=202, response_model=Job, responses=ERRORS)
 async def submit(body: PlanRequest, jobs: Manager, client: ClientId, response: Response) -> Job:
     """Queue a plan; follow it with ``GET /v1/jobs/{id}`` or its event stream."""
@@ -60,7 +66,7 @@ async def cancel_job(job_id: str, jobs: Manager, client: ClientId) -> Job:
 
 @router.get("/v1/jobs/{job_id}/events", response_class=EventSourceResponse, responses=ERRORS)
 async def job_events(
-    job: OwnedJob, jobs: Manager,
+    job: Annotated[JobState, Depends(streamable_job)], jobs: Manager,
     last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
     """``progress`` events, then one ``result`` or ``error``; the stream then ends.
@@ -70,10 +76,11 @@ async def job_events(
     whose worker stopped and that another worker took over says so in a ``retry`` event.
     """
     last = last_event_id or 0
-    while True:
-        events, closed = await jobs.events_after(job.id, last)
-        for event in events:
-            yield ServerSentEvent(data=event.data, event=event.event, id=str(event.id))
-            last = event.id
-        if closed:
-            return
+    with jobs.subscribed(job.id):
+        while True:
+            events, closed = await jobs.events_after(job.id, last)
+            for event in events:
+                yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
+                last = event.id
+            if closed:
+                return

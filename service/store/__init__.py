@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Protocol
@@ -58,9 +59,15 @@ class JobState:
 
 @dataclass(frozen=True)
 class LoggedEvent:
+    """One event; ``text`` is its data as JSON, encoded once for every subscriber."""
+
     id: int
     event: str
-    data: dict
+    text: str
+
+    @property
+    def data(self) -> dict:
+        return json.loads(self.text)
 
 
 class JobStore(Protocol):
@@ -78,7 +85,8 @@ class JobStore(Protocol):
     async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
                      **fields: Any) -> int:
         """Append to the job's event log and set ``fields``, at once; returns the event id
-        (1, 2, ...), or 0 if the job is unknown or its log already closed."""
+        (1, 2, ...), or 0 if the job is unknown, its log closed, or (for a non-final
+        event, whose fields are still set) the log is at its byte cap."""
 
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float) -> tuple[list[LoggedEvent], bool]:

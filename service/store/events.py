@@ -14,12 +14,14 @@ class EventLog:
         self._events: list[LoggedEvent] = []
         self._changed = asyncio.Event()
         self.closed = False
+        self.bytes = 0
 
-    def append(self, event: str, data: dict, *, final: bool = False) -> int:
+    def append(self, event: str, text: str, *, final: bool = False) -> int:
         if self.closed:
             return 0
-        logged = LoggedEvent(len(self._events) + 1, event, data)
+        logged = LoggedEvent(len(self._events) + 1, event, text)
         self._events.append(logged)
+        self.bytes += len(text)
         self.closed = final
         self._changed.set()
         self._changed = asyncio.Event()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from typing import Any
 
@@ -11,9 +12,13 @@ from service.store.events import EventLog
 
 
 class MemoryJobStore:
-    def __init__(self, job_ttl_s: float, max_jobs_kept: int) -> None:
+    def __init__(self, job_ttl_s: float, max_jobs_kept: int, log_bytes: int,
+                 all_logs_bytes: int) -> None:
         self._ttl = job_ttl_s
         self._cap = max_jobs_kept
+        self._log_bytes = log_bytes
+        self._all_logs_bytes = all_logs_bytes
+        self._bytes = 0
         self._jobs: dict[str, JobState] = {}
         self._logs: dict[str, EventLog] = {}
 
@@ -37,7 +42,12 @@ class MemoryJobStore:
         if log is None or log.closed:
             return 0
         await self.update(job_id, **fields, closed=final)
-        return log.append(event, data, final=final)
+        text = json.dumps(data)
+        if not final and (log.bytes + len(text) > self._log_bytes
+                          or self._bytes + len(text) > self._all_logs_bytes):
+            return 0  # progress past a byte cap is shown by GET, not kept in the log
+        self._bytes += len(text)
+        return log.append(event, text, final=final)
 
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float) -> tuple[list[LoggedEvent], bool]:
@@ -64,7 +74,9 @@ class MemoryJobStore:
 
     async def remove(self, job_id: str) -> None:
         self._jobs.pop(job_id, None)
-        self._logs.pop(job_id, None)
+        log = self._logs.pop(job_id, None)
+        if log is not None:
+            self._bytes -= log.bytes
 
     async def sweep(self) -> None:
         now = time.time()

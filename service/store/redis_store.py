@@ -25,11 +25,15 @@ BLOCK_MS = 1000
 APPEND = """
 if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
 if redis.call('HGET', KEYS[1], 'closed') == 'true' then return 0 end
+if #ARGV > 4 then redis.call('HSET', KEYS[1], unpack(ARGV, 5)) end
+local size = string.len(ARGV[2])
+local used = tonumber(redis.call('HGET', KEYS[1], 'bytes') or '0')
+if ARGV[3] ~= '1' and used + size > tonumber(ARGV[4]) then return 0 end
+redis.call('HINCRBY', KEYS[1], 'bytes', size)
 local n = redis.call('HINCRBY', KEYS[1], 'events', 1)
 redis.call('XADD', KEYS[2], '0-' .. n, 'e', ARGV[1], 'd', ARGV[2])
 local ttl = redis.call('PTTL', KEYS[1])
 if ttl > 0 then redis.call('PEXPIRE', KEYS[2], ttl) end
-if #ARGV > 3 then redis.call('HSET', KEYS[1], unpack(ARGV, 4)) end
 if ARGV[3] == '1' then redis.call('HSET', KEYS[1], 'closed', 'true') end
 return n
 """
@@ -109,7 +113,8 @@ class RedisJobStore:
 
     async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
                      **fields: Any) -> int:
-        args = [event, json.dumps(data), "1" if final else "0", *_encode(fields)]
+        args = [event, json.dumps(data), "1" if final else "0",
+                self._settings.max_event_log_bytes, *_encode(fields)]
         with self._unavailable():
             return int(await self._append(keys=[self._job(job_id), self._events(job_id)],
                                           args=args))
@@ -202,4 +207,4 @@ def _sid(event_id: int) -> str:
 
 def _event(entry: tuple[str, dict[str, str]]) -> LoggedEvent:
     entry_id, values = entry
-    return LoggedEvent(int(entry_id.split("-")[1]), values["e"], json.loads(values["d"]))
+    return LoggedEvent(int(entry_id.split("-")[1]), values["e"], values["d"])

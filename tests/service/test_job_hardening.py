@@ -16,6 +16,7 @@ from service.messages import Ready, Result, Task
 from service.pool import WorkerPool
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
+from tests.servers import start_server, stop_server
 from tests.service.conftest import as_client, wait_ready
 
 pytestmark = pytest.mark.anyio
@@ -197,3 +198,87 @@ async def test_one_client_cannot_fill_the_queue_for_everyone(anyio_backend):
             await who.delete(f"/v1/jobs/{job_id}")
         await alice.aclose()
         await bob.aclose()
+
+
+async def test_an_event_log_stops_growing_at_its_byte_cap_and_still_ends(anyio_backend):
+    async with app_client(workers=1, max_event_log_bytes=20_000, progress_interval_s=0) as c:
+        request = body(population=10, iterations=300, nodes=10, seed=3)
+        job = (await c.post("/v1/jobs", json={**request, "progress_path": True})).json()
+        r = await c.get(f"/v1/jobs/{job['id']}/events")
+        data = [line[len("data: "):] for line in r.text.splitlines() if line.startswith("data: ")]
+        assert sum(len(d) for d in data[:-1]) <= 20_000
+        assert len(data) - 1 < 300  # progress stopped being logged...
+        assert '"feasible"' in data[-1] and "event: result" in r.text  # ...the result was
+        done = (await c.get(f"/v1/jobs/{job['id']}")).json()
+        assert done["progress"]["iteration"] == 300  # and GET still shows the latest
+
+
+def test_a_job_s_event_streams_are_capped():
+    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_SUBSCRIBERS_PER_JOB="2")
+    try:
+        r = httpx.post(f"{server.url}/v1/jobs", json=body(**LONG), timeout=10)
+        url = f"{server.url}/v1/jobs/{r.json()['id']}/events"
+        with httpx.stream("GET", url, timeout=10) as one, \
+                httpx.stream("GET", url, timeout=10) as two:
+            # Both are streaming events (the line iterators are kept: dropping one closes
+            # its response).
+            lines = [stream.iter_lines() for stream in (one, two)]
+            assert [next(it).startswith("event:") for it in lines] == [True, True]
+            third = httpx.get(url, timeout=10)
+            assert third.status_code == 429 and third.json()["code"] == "TOO_MANY_SUBSCRIBERS"
+        httpx.delete(url.removesuffix("/events"), timeout=10)
+    finally:
+        stop_server(server)
+
+
+async def test_retry_after_is_when_a_slot_frees_not_when_the_queue_drains(anyio_backend):
+    app = create_app(ServiceSettings(workers=2, max_queue=8, queue_share=1.0))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        for _ in range(600):
+            if (await c.get("/readyz")).json().get("workers") == 2:
+                break
+            await anyio.sleep(0.05)
+        await app.state.manager.queue.record_duration(10.0)  # jobs here take 10 s
+        ids = []
+        for _ in range(12):
+            r = await c.post("/v1/jobs", json=body(**LONG))
+            if r.status_code == 429:
+                break
+            ids.append(r.json()["id"])
+            await anyio.sleep(0.05)
+        assert r.status_code == 429 and len(ids) == 10
+        # Two workers, 10 s a job: a slot frees within 5 s (a drain of 8 would be 40 s).
+        assert r.headers["retry-after"] == "5"
+        for job_id in ids:
+            await c.delete(f"/v1/jobs/{job_id}")
+        await c.aclose()
+
+
+async def test_a_failed_respawn_is_retried_and_reported(anyio_backend, monkeypatch):
+    """A respawn that hit EMFILE used to raise out of the timer: the slot was lost."""
+    inbox: asyncio.Queue = asyncio.Queue()
+    pool = WorkerPool(1, lambda w, m: inbox.put_nowait(m), lambda w: inbox.put_nowait(None))
+    pool.start()
+    try:
+        assert isinstance(await asyncio.wait_for(inbox.get(), 60), Ready)
+        real = pool._ctx.Process
+        failures = [OSError(24, "Too many open files")]
+
+        def flaky(*args, **kwargs):
+            if failures:
+                raise failures.pop()
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(pool._ctx, "Process", flaky)
+        pool.kill(pool.workers[0])
+        assert await asyncio.wait_for(inbox.get(), 10) is None  # the death
+        for _ in range(100):
+            if pool.spawn_error:
+                break
+            await asyncio.sleep(0.05)
+        assert "Too many open files" in pool.spawn_error and pool.ready == 0
+        assert isinstance(await asyncio.wait_for(inbox.get(), 60), Ready)
+        assert pool.ready == 1 and pool.spawn_error is None
+    finally:
+        await pool.close(1.0)
