@@ -15,13 +15,14 @@ from service.auth import (
     exposure_error,
     load_keys,
 )
+from service.backends import backends
 from service.docs import mount_docs, service_schema
 from service.errors import install_handlers
 from service.jobs import JobManager
 from service.logs import configure_logging
 from service.metrics import Metrics
 from service.middleware import BodyShape, JsonBody, RateLimit, RequestMetrics, TrustedHosts
-from service.routes import router
+from service.routers import catalog, jobs, operations, plan
 from service.settings import ServiceSettings
 from service.viewer import router as viewer
 
@@ -49,7 +50,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        manager = JobManager(settings, metrics)
+        chosen = backends(settings)
+        manager = JobManager(settings, metrics, chosen.store, chosen.queue, shared=chosen.shared)
         app.state.manager = manager
         manager.start()
         try:
@@ -68,7 +70,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = metrics
     install_handlers(app)
-    app.include_router(router)
+    for module in (plan, jobs, catalog, operations):
+        app.include_router(module.router)
     app.include_router(viewer)
     mount_docs(app)
 

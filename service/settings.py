@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -22,7 +22,8 @@ class ServiceSettings(BaseSettings):
 
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
-    workers: int = Field(default_factory=usable_cpus, ge=1, le=256)
+    workers: int = Field(default_factory=usable_cpus, ge=0, le=256,
+                         description="worker processes here; 0: a pure API replica (shared mode)")
     log_level: str = "info"
 
     max_queue: int = Field(64, ge=0, description="queued jobs before 429")
@@ -68,3 +69,34 @@ class ServiceSettings(BaseSettings):
     max_header_bytes: int = Field(
         16_384, ge=1024, description="h11's cap on an incomplete request head")
     max_validation_errors: int = Field(20, ge=1, description="field errors listed in a 422")
+
+    # -- jobs, queue and shared mode (issue 11) --
+    redis_url: str | None = Field(
+        None, description="redis://host:port/db: shared mode (job store and queue in Redis)")
+    redis_prefix: str = Field("planner", min_length=1, description="namespace of every key")
+    redis_timeout_s: float = Field(2.0, gt=0, description="a Redis call slower than this fails")
+    max_attempts: int = Field(
+        1, ge=1, description="runs of a job whose worker died before it fails with WORKER_DIED")
+    claim_idle_s: float = Field(
+        5.0, gt=0, description="a running job whose node sent no heartbeat this long is taken over")
+    heartbeat_s: float = Field(1.0, gt=0, description="how often a worker node says it is alive")
+    worker_memory_mb: int | None = Field(
+        None, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
+        "a job that needs more fails alone with OUT_OF_MEMORY")
+    queue_share: float = Field(
+        0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take")
+    max_event_log_bytes: int = Field(
+        2_000_000, ge=10_000, description="a job's event log; later progress is not logged")
+    max_event_logs_bytes: int = Field(
+        200_000_000, ge=100_000,
+        description="all event logs of the embedded store together (Redis: its maxmemory)")
+    max_subscribers_per_job: int = Field(
+        32, ge=1, description="open event streams of one job on one replica, then 429")
+    max_progress_points: int = Field(
+        200, ge=2, description="vertices of the path in a progress event, at most")
+
+    @model_validator(mode="after")
+    def _someone_plans(self) -> ServiceSettings:
+        if self.workers == 0 and self.redis_url is None:
+            raise ValueError("PLANNER_WORKERS=0 (a pure API replica) needs PLANNER_REDIS_URL")
+        return self
