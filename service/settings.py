@@ -81,7 +81,7 @@ class ServiceSettings(BaseSettings):
         5.0, gt=0, description="a running job whose node sent no heartbeat this long is taken over")
     heartbeat_s: float = Field(1.0, gt=0, description="how often a worker node says it is alive")
     worker_memory_mb: int | None = Field(
-        None, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
+        4096, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
         "a job that needs more fails alone with OUT_OF_MEMORY")
     queue_share: float = Field(
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take")

@@ -8,7 +8,7 @@ from collections.abc import AsyncIterator, Callable
 import anyio
 import httpx
 import pytest
-from starlette.types import ASGIApp, Receive, Scope, Send
+from starlette.types import ASGIApp
 
 from service.app import create_app
 from service.settings import ServiceSettings
@@ -23,15 +23,16 @@ def anyio_backend() -> str:
     return "asyncio"
 
 
-def as_client(app: ASGIApp, name: str) -> ASGIApp:
-    """The app as seen by client ``name``: what authentication would put in the scope."""
+# Two clients with real API keys, for tests of per-client isolation and fairness.
+KEYS = {"alice": "alice-key-0123456789abcdef", "bob": "bob-key-0123456789abcdef0"}
+API_KEYS = ",".join(f"{name}:{key}" for name, key in KEYS.items())
 
-    async def wrapped(scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] == "http":
-            scope = {**scope, "state": {**scope.get("state", {}), "client": name}}
-        await app(scope, receive, send)
 
-    return wrapped
+def keyed_client(app: ASGIApp, name: str | None) -> httpx.AsyncClient:
+    """A client of ``app`` that sends ``name``'s key (no key at all for None)."""
+    headers = {"Authorization": f"Bearer {KEYS[name]}"} if name else {}
+    return httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://planner",
+                             headers=headers)
 
 
 @pytest.fixture(scope="session")
@@ -51,16 +52,22 @@ async def client(service_app) -> AsyncIterator[httpx.AsyncClient]:
         yield c
 
 
+@pytest.fixture(scope="session")
+async def keyed_app(anyio_backend) -> AsyncIterator[ASGIApp]:
+    """An app that authenticates alice and bob by their keys, with one worker."""
+    app = create_app(ServiceSettings(**{**TEST_LIMITS, "workers": 1}, api_keys=API_KEYS))
+    async with app.router.lifespan_context(app):
+        yield app
+
+
 @pytest.fixture
-async def client_as(service_app) -> AsyncIterator[Callable[[str], httpx.AsyncClient]]:
-    """Clients of the session's app under other names."""
+async def client_as(keyed_app) -> AsyncIterator[Callable[[str | None], httpx.AsyncClient]]:
+    """Clients of the keyed app under a name (None: no key)."""
     opened: list[httpx.AsyncClient] = []
 
-    def make(name: str) -> httpx.AsyncClient:
-        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=as_client(service_app, name)),
-                              base_url="http://planner")
-        opened.append(c)
-        return c
+    def make(name: str | None) -> httpx.AsyncClient:
+        opened.append(keyed_client(keyed_app, name))
+        return opened[-1]
 
     yield make
     for c in opened:

@@ -211,15 +211,16 @@ async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_back
 
 
 async def test_each_client_sees_only_its_own_jobs(client_as):
-    alice, bob = client_as("alice"), client_as("bob")
+    alice, bob, nobody = client_as("alice"), client_as("bob"), client_as(None)
     job = (await alice.post("/v1/jobs", json=body())).json()
     assert (await alice.get(f"/v1/jobs/{job['id']}")).status_code == 200
-    for other in (bob, client_as("anonymous")):
-        for method, path in (("GET", ""), ("GET", "/events"), ("DELETE", "")):
-            r = await other.request(method, f"/v1/jobs/{job['id']}{path}")
-            assert r.status_code == 404 and r.json()["code"] == "JOB_NOT_FOUND", (method, path)
-        listed = (await other.get("/v1/jobs", params={"limit": 1000})).json()["jobs"]
-        assert job["id"] not in [j["id"] for j in listed]
+    for method, path in (("GET", ""), ("GET", "/events"), ("DELETE", "")):
+        r = await bob.request(method, f"/v1/jobs/{job['id']}{path}")
+        assert r.status_code == 404 and r.json()["code"] == "JOB_NOT_FOUND", (method, path)
+        r = await nobody.request(method, f"/v1/jobs/{job['id']}{path}")
+        assert r.status_code == 401 and r.json()["code"] == "UNAUTHORIZED", (method, path)
+    listed = (await bob.get("/v1/jobs", params={"limit": 1000})).json()["jobs"]
+    assert job["id"] not in [j["id"] for j in listed]
     listed = (await alice.get("/v1/jobs")).json()["jobs"]
     assert [j["id"] for j in listed] == [job["id"]]
     done = (await alice.delete(f"/v1/jobs/{job['id']}")).json()

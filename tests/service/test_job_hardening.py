@@ -17,7 +17,7 @@ from service.pool import WorkerPool
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.servers import start_server, stop_server
-from tests.service.conftest import as_client, wait_ready
+from tests.service.conftest import API_KEYS, keyed_client, wait_ready
 
 pytestmark = pytest.mark.anyio
 LONG = {"population": 200, "iterations": 10_000, "seed": 1}
@@ -100,7 +100,9 @@ async def test_listing_returns_summaries_in_pages(client):
 async def test_progress_paths_are_thinned_and_the_result_is_not(anyio_backend):
     async with app_client(workers=1, max_progress_points=50) as c:
         request = body(nodes=20, samples_per_segment=100, population=4, iterations=5)
-        job = (await c.post("/v1/jobs", json={**request, "progress_path": True})).json()
+        # The paper's 1-D search samples every interval alike: a path of known length.
+        job = (await c.post("/v1/jobs", json={**request, "search": "1d",
+                                              "progress_path": True})).json()
         for _ in range(200):
             job = (await c.get(f"/v1/jobs/{job['id']}")).json()
             if job["status"] == "succeeded":
@@ -161,9 +163,12 @@ async def test_shutdown_ends_jobs_with_503_and_counts_no_worker_deaths(anyio_bac
 
 
 async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
-    async with app_client(workers=1, worker_memory_mb=600, max_path_samples=20_000_000) as c:
-        huge = body(population=2000, nodes=40, samples_per_segment=200, iterations=2, seed=1)
-        r = await c.post("/v1/jobs", json=huge)
+    # A worker with its compiled kernels loaded maps about 500 MB; one population of this
+    # request's paths alone is 8,000 x 10,201 points x 16 bytes = 1.3 GB.
+    async with app_client(workers=1, worker_memory_mb=1000, max_population=8000,
+                          max_path_samples=100_000_000) as c:
+        huge = body(population=8000, nodes=50, samples_per_segment=200, iterations=2, seed=1)
+        r = await c.post("/v1/jobs", json={**huge, "search": "2d"})
         assert r.status_code == 202, r.text
         job = r.json()
         for _ in range(600):
@@ -177,10 +182,9 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
 
 
 async def test_one_client_cannot_fill_the_queue_for_everyone(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=4, queue_share=0.5))
+    app = create_app(ServiceSettings(workers=1, max_queue=4, queue_share=0.5, api_keys=API_KEYS))
     async with app.router.lifespan_context(app):
-        alice, bob = (httpx.AsyncClient(transport=httpx.ASGITransport(app=as_client(app, n)),
-                                        base_url="http://p") for n in ("alice", "bob"))
+        alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await wait_ready(alice)
         ids = []
         for _ in range(4):
@@ -203,7 +207,9 @@ async def test_one_client_cannot_fill_the_queue_for_everyone(anyio_backend):
 async def test_an_event_log_stops_growing_at_its_byte_cap_and_still_ends(anyio_backend):
     async with app_client(workers=1, max_event_log_bytes=20_000, progress_interval_s=0) as c:
         request = body(population=10, iterations=300, nodes=10, seed=3)
-        job = (await c.post("/v1/jobs", json={**request, "progress_path": True})).json()
+        # The paper's 1-D search samples every interval alike: a path of known length.
+        job = (await c.post("/v1/jobs", json={**request, "search": "1d",
+                                              "progress_path": True})).json()
         r = await c.get(f"/v1/jobs/{job['id']}/events")
         data = [line[len("data: "):] for line in r.text.splitlines() if line.startswith("data: ")]
         assert sum(len(d) for d in data[:-1]) <= 20_000
