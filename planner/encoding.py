@@ -79,7 +79,11 @@ class Encoding:
 
     def decode(self, X: np.ndarray) -> np.ndarray:
         """Dense smoothed paths, shape (n, S, 2), start first and goal last (Eq. 15)."""
-        return self.basis @ self.knots(X)
+        paths = self.basis @ self.knots(X)
+        # The spline passes through its end knots; pinning them keeps the matrix product's
+        # rounding from moving start or goal a hair outside a wall they lie on.
+        paths[:, 0], paths[:, -1] = self.start, self.goal
+        return paths
 
 
 def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> Encoding:
