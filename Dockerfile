@@ -19,7 +19,8 @@ WORKDIR /home/planner
 ENV PLANNER_HOST=0.0.0.0 \
     PLANNER_PORT=8000 \
     PYTHONUNBUFFERED=1 \
-    NUMBA_CACHE_DIR=/home/planner/.cache/numba
+    NUMBA_CACHE_DIR=/home/planner/.cache/numba \
+    NUMBA_CPU_NAME=generic
 # Compile (or load) the planner's kernels once at build time, as the user that runs them,
 # so that a new container's workers are ready without compiling.
 RUN python -c "from planner.runtime import prepare_process; prepare_process()"
