@@ -143,6 +143,7 @@ class Problem(BaseModel):
 class Job(BaseModel):
     id: str
     status: JobStatus
+    request: PlanRequest = Field(description="what the job was asked to plan")
     algorithm: Algorithm
     search: Search
     created_at: datetime

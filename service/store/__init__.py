@@ -41,7 +41,8 @@ class JobState:
         return asdict(self)
 
     def view(self) -> Job:
-        return Job(id=self.id, status=self.status, algorithm=self.request["algorithm"],
+        return Job(id=self.id, status=self.status, request=self.request,
+                   algorithm=self.request["algorithm"],
                    search=self.request["search"], created_at=_stamp(self.created),
                    started_at=_stamp(self.started), finished_at=_stamp(self.finished),
                    progress=self.progress, result=self.result, error=self.error)

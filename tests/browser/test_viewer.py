@@ -228,6 +228,8 @@ def test_a_job_link_replays_its_history_in_a_fresh_browser(browser_page, server)
     page.open(f"?job={job_id}")
     page.status("succeeded")
     assert page.points() == [tuple(p) for p in result["path"]]
+    # The job's own request brings its map, though this browser never submitted it.
+    assert page.page.text_content("#obstacle-count") == str(len(request["map"]["obstacles"]))
     assert len({v for v in page.page.evaluate("window.__replaced") if v}) >= 2
     assert page.page.text_content("#length") == str(round(result["length"], 4))
     assert page.errors == []

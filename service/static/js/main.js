@@ -8,8 +8,6 @@ import { PlannerForm } from "./form.js";
 import { Scene } from "./scene.js";
 
 const $ = (id) => document.getElementById(id);
-const REQUESTS = "planner-job-requests";
-const KEPT_REQUESTS = 20;
 const ENDED = new Set(["succeeded", "failed", "cancelled"]);
 
 const state = { map: null, form: null, job: null, abort: null, extra: {} };
@@ -160,18 +158,6 @@ function exportJson() {
 }
 
 // -- a job ---------------------------------------------------------------------------
-function remember(jobId, request) {
-  const kept = parseJson(localStorage.getItem(REQUESTS) || "[]")
-    .filter((entry) => entry.id !== jobId).slice(-(KEPT_REQUESTS - 1));
-  kept.push({ id: jobId, request });
-  localStorage.setItem(REQUESTS, toJson(kept));
-}
-
-function recalled(jobId) {
-  const kept = parseJson(localStorage.getItem(REQUESTS) || "[]");
-  return kept.find((entry) => entry.id === jobId)?.request || null;
-}
-
 const fmt = (v, digits = 4) => (v === null || v === undefined ? "–"
   : typeof v === "number" ? String(Number(v.toFixed(digits))) : String(v));
 
@@ -273,7 +259,6 @@ async function run() {
     running(false);
     return;
   }
-  remember(job.id, request);
   history.replaceState(null, "", `/?job=${encodeURIComponent(job.id)}`);
   await follow(job);
 }
@@ -289,12 +274,8 @@ async function cancel() {
 
 async function replay(jobId) {
   const job = await getJson(`/v1/jobs/${encodeURIComponent(jobId)}`);
-  const request = recalled(jobId);
-  if (request) loadDocument(request);
-  else {
-    state.map = null;
-    scene.setMap(null);
-  }
+  // The job carries its own request, so a link shows the same map in any browser.
+  loadDocument(job.request);
   scene.clearRun();
   chart.clear();
   await follow(job);
