@@ -14,7 +14,7 @@ def sphere(X: np.ndarray) -> np.ndarray:
 
 
 def schwefel_2_22(X: np.ndarray) -> np.ndarray:
-    """sum|x| + prod|x| (the standard form; Table 1 prints x^2 in the sum, NOTES.md item 12)."""
+    """sum|x| + prod|x| (the standard form; Table 1 prints x^2 in the sum, reading R12)."""
     a = np.abs(X)
     return a.sum(axis=-1) + a.prod(axis=-1)
 

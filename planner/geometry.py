@@ -8,7 +8,7 @@ from planner import kernels
 
 
 def frame_angle(start: np.ndarray, goal: np.ndarray) -> float:
-    """Angle of the X' axis that runs from start to goal (Eq. 20, as corrected in NOTES.md)."""
+    """Angle of the X' axis that runs from start to goal (Eq. 20, corrected as reading R6)."""
     d = np.asarray(goal, float) - np.asarray(start, float)
     return float(np.arctan2(d[1], d[0]))
 

@@ -38,7 +38,7 @@ class Map:
 
     @classmethod
     def from_dict(cls, data: dict) -> Map:
-        """Build from the JSON shape of DESIGN.md (``bounds`` as a dict, obstacles as dicts)."""
+        """Build from the contract's MapModel shape (``bounds`` a dict, obstacles dicts)."""
         b = data["bounds"]
         obstacles = np.array(
             [[o["x"], o["y"], o["r"]] for o in data.get("obstacles", [])], float

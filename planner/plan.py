@@ -41,7 +41,7 @@ ROUTE_SEED_SPREAD = 0.05
 
 @dataclass(frozen=True)
 class PlanSettings:
-    """Algorithm settings; every field has a default (DESIGN.md, "The contract")."""
+    """Algorithm settings; every field has a default (the contract's AlgorithmSettings)."""
 
     algorithm: str = "gwo-woa"
     search: str = "auto"
@@ -220,7 +220,7 @@ def plan(
     settings: PlanSettings | dict | None = None,
     on_progress: ProgressCallback | None = None,
 ) -> dict:
-    """Plan a smooth collision-free path; returns plain data in the shape of DESIGN.md.
+    """Plan a smooth collision-free path; returns plain data in the contract's result shape.
 
     ``on_progress`` is called once per iteration and may return True to stop early; the
     result then carries the best path so far and ``cut_short: "stopped"``. A time limit in

@@ -1,4 +1,4 @@
-"""The JSON contract (DESIGN.md) as pydantic models: requests, results, jobs, problems."""
+"""The service's JSON contract as pydantic models: requests, results, jobs, problems."""
 
 from __future__ import annotations
 

@@ -32,7 +32,7 @@ class Grid:
 
 FULL_GRID = Grid()
 QUICK_GRID = Grid((10,), (8,), (10, 20))
-# Shekel is 4-D whatever the sweep's dimension (NOTES.md item 12).
+# Shekel is 4-D whatever the sweep's dimension (reading R12).
 FIXED_DIM = {"F4": 4}
 
 

@@ -13,7 +13,7 @@ def encircle(leader: np.ndarray, X: np.ndarray, a: float,
              rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """A and D of Eqs. (4), (6), (7) for every wolf and dimension against one leader."""
     A = 2.0 * a * rng.random(X.shape) - a  # Eq. (6)
-    C = 2.0 * rng.random(X.shape)  # Eq. (7), read as 2 * r2 (NOTES.md item 2)
+    C = 2.0 * rng.random(X.shape)  # Eq. (7), read as 2 * r2 (reading R2)
     return A, np.abs(C * leader - X)  # Eq. (4)
 
 

@@ -17,7 +17,7 @@ MEMBERS = ("coordinate", "whole")
 
 @dataclass(frozen=True)
 class GWOWOA:
-    """Section 3 with the readings of NOTES.md (items 2-5); every other reading is a field.
+    """Section 3 with readings R2-R5 (README, "Reading the paper"); every other reading is a field.
 
     Per wolf, with probability 1/2 it encircles (Eqs. 4-5 towards alpha when |A| < 1,
     Eqs. 12-13 towards a random member when |A| >= 1, as Section 3.4 says); otherwise it
@@ -46,7 +46,7 @@ class GWOWOA:
       agents, which the synchronous default does not have.
 
     The tent map's q and its re-seeding belong to the initial population: ``init`` is
-    "tent" (re-seeded, NOTES.md item 1), "tent-unguarded" or "uniform", and q is
+    "tent" (re-seeded, reading R1), "tent-unguarded" or "uniform", and q is
     ``minimize``'s ``tent_q``.
     """
 
@@ -77,7 +77,7 @@ class GWOWOA:
         shape = (n, d) if self.draws == "dimension" else (n, 1)
 
         A = 2.0 * a * rng.random(shape) - a  # Eq. (6)
-        C = 2.0 * rng.random(shape)  # Eq. (7), read as 2 * r2 (NOTES.md item 2)
+        C = 2.0 * rng.random(shape)  # Eq. (7), read as 2 * r2 (reading R2)
         members = rng.integers(n, size=(n, d) if self.member == "coordinate" else (n, 1))
         far = np.abs(A) >= 1.0
         towards_member = far if self.exploration == "section" else ~far

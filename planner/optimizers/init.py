@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# Values the tent map sends to 0 in a few steps in binary floating point (NOTES.md, item 1).
+# Values the tent map sends to 0 in a few steps in binary floating point (reading R1).
 _TRAPS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 
 
@@ -17,7 +17,7 @@ def tent_sequence(n: int, dim: int, q: float, rng: np.random.Generator,
                   reseed: bool = True) -> np.ndarray:
     """n successive tent-map iterates of a random start in (0, 1)^dim, shape (n, dim).
 
-    Eq. (2) with the second branch (1 - r)/(1 - q), the usual tent map (NOTES.md item 1).
+    Eq. (2) with the second branch (1 - r)/(1 - q), the usual tent map (reading R1).
     With ``reseed`` an iterate that lands on or next to a trap value is re-seeded from
     ``rng``; without it (the paper's plain map, kept for the ablation) q = 0.5 collapses.
     """

@@ -40,7 +40,7 @@ def test_tent_population_stays_spread_over_the_box():
 
 
 def test_tent_map_with_q_one_half_does_not_collapse():
-    # NOTES.md item 1: the naive map with q = 0.5 reaches exactly 0 after ~50 steps.
+    # Reading R1: the naive map with q = 0.5 reaches exactly 0 after ~50 steps.
     r = tent_sequence(400, 8, 0.5, np.random.default_rng(0))
     assert r[-100:].std(axis=0).min() > 0.1
     assert np.all((r > 0) & (r < 1))
@@ -153,7 +153,7 @@ def test_in_place_updates_differ_only_through_already_moved_members():
 
 
 def test_unguarded_tent_map_with_q_one_half_collapses():
-    # What the re-seeding guard prevents (NOTES.md item 1): 300 wolves, most at the bound.
+    # What the re-seeding guard prevents (reading R1): 300 wolves, most at the bound.
     lo, hi = np.full(30, -100.0), np.full(30, 100.0)
     X = initial_population("tent-unguarded", 300, lo, hi, np.random.default_rng(0), 0.5)
     assert np.all(X[100:] == -100.0)

@@ -36,7 +36,7 @@ def remaining(deadline: float) -> float:
 
 def request_body(map: dict, algorithm: str | None = None, search: str | None = None,
                  settings: dict | None = None, progress_path: bool = False) -> dict:
-    """The request of DESIGN.md; ``map`` may also be a whole request (it has a "map" key)."""
+    """The service's PlanRequest; ``map`` may also be a whole request (it has a "map" key)."""
     body = dict(map) if "map" in map else {"map": map}
     for key, value in (("algorithm", algorithm), ("search", search)):
         if value is not None:
