@@ -55,8 +55,10 @@ def path_metrics(path: np.ndarray, obstacles: np.ndarray,
     discs), memory O(segments) whatever the number of discs.
     """
     length, rim, outside, max_kappa, bend = kernels.path_metrics(path, obstacles, bounds)
+    # NaN compares false everywhere, so without this a NaN vertex would pass every test.
+    finite = bool(np.isfinite(path).all())
     return {
-        "feasible": bool(outside == 0.0 and rim >= 0.0),
+        "feasible": finite and bool(outside == 0.0 and rim >= 0.0),
         "length": length,
         "min_clearance": rim if len(obstacles) else None,
         "max_curvature": max_kappa,

@@ -190,3 +190,10 @@ print(after.alloc - before.alloc, after.free - before.free)
     assert out.returncode == 0, out.stderr
     allocated, freed = map(int, out.stdout.split())
     assert allocated >= 100 and allocated == freed
+
+
+def test_a_path_with_a_nan_vertex_is_never_feasible():
+    # The segment (0, 0) -> (1, 1) runs through the disc; a NaN between must not hide it.
+    path = np.array([[0.0, 0.0], [np.nan, np.nan], [1.0, 1.0]])
+    metrics = path_metrics(path, np.array([[0.5, 0.5, 0.2]]), (0.0, 1.0, 0.0, 1.0))
+    assert metrics["feasible"] is False
