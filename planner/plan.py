@@ -13,7 +13,7 @@ import numpy as np
 
 from planner.corridor import grid_frame, route_frame
 from planner.encoding import Encoding, make_encoding
-from planner.geometry import frame_angle, headings, segment_point_distance
+from planner.geometry import frame_angle, headings, polyline_lengths, segment_point_distance
 from planner.guidance import (
     GRID_CLEARANCE,
     MAX_AUTO_NODES,
@@ -209,7 +209,7 @@ class PlanProgress:
 
     @cached_property
     def best_length(self) -> float:
-        return float(np.linalg.norm(np.diff(self.best_path, axis=0), axis=1).sum())
+        return float(polyline_lengths(self.best_path))
 
 
 ProgressCallback = Callable[[PlanProgress], bool | None]
