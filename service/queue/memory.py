@@ -1,8 +1,11 @@
-"""The embedded mode's queue: a deque in this process, handed out to the local pool."""
+"""The embedded mode's queue: per-client lines in this process, handed out to the local pool
+so that the next free worker goes to the waiting client with the fewest running jobs, the
+least recently served first among equals (round-robin)."""
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 from collections import Counter, deque
 from collections.abc import AsyncIterator
 
@@ -11,30 +14,39 @@ from service.queue import Admission, Claim, NodeBeat
 
 class MemoryQueue:
     def __init__(self) -> None:
-        self._waiting: deque[Claim] = deque()
-        self._per_client: Counter[str] = Counter()
+        # Each client's waiting jobs as (arrival number, job id): the number breaks ties
+        # between equally served clients in arrival order.
+        self._lines: dict[str, deque[tuple[int, str]]] = {}
+        self._arrivals = itertools.count()
+        self._waiting = 0
+        self._running: Counter[str] = Counter()
+        self._served: dict[str, int] = {}  # when each active client last got a worker
+        self._turns = itertools.count()
         self._changed = asyncio.Event()
         self._subscribers: list[asyncio.Queue[str]] = []
         self._durations: deque[float] = deque(maxlen=50)
         self._beats: dict[str, NodeBeat] = {}
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
-        if len(self._waiting) >= limit:
+        if self._waiting >= limit:
             return "full"
-        if self._per_client[client] >= client_limit:
+        line = self._lines.setdefault(client, deque())
+        if len(line) >= client_limit:
             return "client_full"
-        self._waiting.append(Claim(job_id, client))
-        self._per_client[client] += 1
+        line.append((next(self._arrivals), job_id))
+        self._waiting += 1
         self._changed.set()
         return "queued"
 
     async def withdraw(self, job_id: str, client: str) -> bool:
-        try:
-            self._waiting.remove(Claim(job_id, client))
-        except ValueError:
-            return False
-        self._per_client[client] -= 1
-        return True
+        line = self._lines.get(client, ())
+        for entry in line:
+            if entry[1] == job_id:
+                line.remove(entry)
+                self._waiting -= 1
+                self._drop_if_empty(client)
+                return True
+        return False
 
     async def take(self, node: str, timeout: float) -> Claim | None:
         if not self._waiting:
@@ -45,23 +57,45 @@ class MemoryQueue:
                 return None
         if not self._waiting:
             return None
-        claim = self._waiting.popleft()
-        self._per_client[claim.client] -= 1
-        return claim
+        client = min(self._lines, key=lambda c: (self._running[c], self._served.get(c, -1),
+                                                 self._lines[c][0][0]))
+        _, job_id = self._lines[client].popleft()
+        self._waiting -= 1
+        self._drop_if_empty(client)
+        self._running[client] += 1
+        self._served[client] = next(self._turns)
+        return Claim(job_id, client)
+
+    def _drop_if_empty(self, client: str) -> None:
+        if not self._lines[client]:
+            del self._lines[client]
+            self._forget_if_idle(client)
+
+    def _stopped(self, client: str) -> None:
+        self._running[client] -= 1
+        if self._running[client] <= 0:
+            del self._running[client]
+            self._forget_if_idle(client)
+
+    def _forget_if_idle(self, client: str) -> None:
+        """A client with nothing waiting or running keeps no state here."""
+        if client not in self._lines and client not in self._running:
+            self._served.pop(client, None)
 
     async def done(self, claim: Claim) -> None:
-        return None
+        self._stopped(claim.client)
 
     async def hand_back(self, claim: Claim) -> None:
-        self._waiting.appendleft(Claim(claim.job_id, claim.client))
-        self._per_client[claim.client] += 1
+        self._stopped(claim.client)
+        self._lines.setdefault(claim.client, deque()).appendleft((-1, claim.job_id))
+        self._waiting += 1
         self._changed.set()
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
         self._beats[node] = beat
 
     async def depth(self) -> int:
-        return len(self._waiting)
+        return self._waiting
 
     async def live_workers(self) -> tuple[int, int]:
         beats = self._beats.values()
