@@ -22,6 +22,7 @@ from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent
 
 log = logging.getLogger("service.jobs")
+MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
 
 
 class JobManager:
@@ -37,6 +38,8 @@ class JobManager:
         self.accepting = False
         self._janitor: asyncio.Task | None = None
         self._subscribers: Counter[str] = Counter()
+        # When each client (and, under "", the whole queue) was last told a slot frees.
+        self._promised: dict[str, float] = {}
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -112,7 +115,8 @@ class JobManager:
                                         share + extra)
         if admitted != "queued":
             await self.store.remove(job.id)
-            retry = {"Retry-After": str(await self._retry_after())}
+            retry = {"Retry-After": str(await self._retry_after(
+                client if admitted == "client_full" else "", share))}
             if admitted == "client_full":
                 raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
                                    "queued, its share of the queue; retry later", headers=retry)
@@ -188,11 +192,22 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _retry_after(self) -> int:
-        """Seconds until a worker is likely to free a slot: a mean run over the workers."""
+    async def _retry_after(self, line: str, share: int) -> int:
+        """Seconds until a slot frees for this request: a slot frees every mean run over the
+        workers (for a client's own share, times the clients whose shares are full, as the
+        dispatch is fair), and each earlier 429 on the same line was promised one of them, so
+        a crowd of retries is spread over the slots instead of all coming back at once."""
         mean = await self.queue.mean_duration() or 1.0
         workers, _ = await self.workers()
-        return max(1, math.ceil(mean / max(1, workers)))
+        interval = mean / max(1, workers)
+        if line:
+            interval *= max(1.0, await self.queue.depth() / max(1, share))
+        now = time.monotonic()
+        at = max(now, self._promised.get(line, now)) + interval
+        if len(self._promised) >= MAX_PROMISES:
+            self._promised = {k: t for k, t in self._promised.items() if t > now}
+        self._promised[line] = at
+        return max(1, math.ceil(at - now))  # HTTP counts whole seconds: never early
 
     async def _sweep_forever(self) -> None:
         while True:
