@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -103,6 +104,7 @@ def main() -> None:
     import uvicorn
 
     from service.http import guarded_h11
+    from service.server import PlannerServer
 
     settings = ServiceSettings()
     configure_logging(settings.log_level, settings.log_format)
@@ -111,10 +113,15 @@ def main() -> None:
     except StartupRefused as exc:
         print(f"planner: {exc}", file=sys.stderr)
         sys.exit(2)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_config=None,
-                log_level=settings.log_level, access_log=False,
-                timeout_graceful_shutdown=settings.shutdown_grace_s,
-                limit_concurrency=settings.limit_concurrency,
-                timeout_keep_alive=settings.keep_alive_s,
-                h11_max_incomplete_event_size=settings.max_header_bytes,
-                http=guarded_h11(settings.header_timeout_s))
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_config=None,
+                            log_level=settings.log_level, access_log=False,
+                            timeout_graceful_shutdown=settings.shutdown_grace_s,
+                            limit_concurrency=settings.limit_concurrency,
+                            timeout_keep_alive=settings.keep_alive_s,
+                            h11_max_incomplete_event_size=settings.max_header_bytes,
+                            http=guarded_h11(settings.header_timeout_s))
+    server = PlannerServer(config, app)
+    with contextlib.suppress(KeyboardInterrupt):
+        server.run()
+    if not server.started:
+        sys.exit(3)  # uvicorn's code for a failed startup (a port in use, a lifespan error)

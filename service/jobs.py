@@ -36,6 +36,7 @@ class JobManager:
         self.dispatcher = (Dispatcher(settings, store, queue, metrics)
                            if settings.workers > 0 else None)
         self.accepting = False
+        self._ended = False
         self._janitor: asyncio.Task | None = None
         self._subscribers: Counter[str] = Counter()
         # When each client (and, under "", the whole queue) was last told a slot frees.
@@ -49,8 +50,19 @@ class JobManager:
         self._janitor = asyncio.get_running_loop().create_task(self._sweep_forever())
 
     async def shutdown(self) -> None:
+        """End the jobs here (see ``end_jobs``), then release the store and the queue."""
+        await self.end_jobs()
+        await self.queue.close()
+        await self.store.close()
+
+    async def end_jobs(self) -> None:
         """Embedded: cancel queued jobs, let running ones stop within the grace period.
-        Shared: the jobs belong to the deployment; local ones are handed back."""
+        Shared: the jobs belong to the deployment; local ones are handed back. Runs once:
+        the server calls it before it drains connections, so open event streams get their
+        final event, and the lifespan's shutdown calls it again."""
+        if self._ended:
+            return
+        self._ended = True
         self.accepting = False
         if self._janitor:
             self._janitor.cancel()
@@ -66,8 +78,6 @@ class JobManager:
         if self.dispatcher is not None:
             await self.dispatcher.shutdown(self.settings.shutdown_grace_s,
                                            hand_back=self.shared)
-        await self.queue.close()
-        await self.store.close()
 
     async def readiness(self) -> dict:
         """What /readyz reports; raises 503 when this replica cannot serve."""

@@ -1,0 +1,98 @@
+"""Shutdown with event streams open: SIGTERM ends the jobs first, so each stream gets its
+final ``error`` event (SHUTTING_DOWN) and the process exits within its grace, quietly."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+
+from tests.maps import CASE1_OBSTACLES, field_map
+from tests.servers import free_port
+
+GRACE_S = 8.0
+LONG = {"map": field_map(CASE1_OBSTACLES),
+        "settings": {"population": 200, "iterations": 10_000, "seed": 1}}
+
+
+def start_logged_server(log_path: str) -> tuple[subprocess.Popen, str]:
+    """A real service process on loopback whose stderr (its log) goes to ``log_path``."""
+    port = free_port()
+    env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
+           "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info",
+           "PLANNER_SHUTDOWN_GRACE_S": str(GRACE_S)}
+    with open(log_path, "wb") as log:
+        process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stderr=log)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                return process, url
+        except httpx.TransportError:
+            pass
+        assert process.poll() is None, f"server exited with {process.returncode}"
+        time.sleep(0.1)
+    process.kill()
+    raise TimeoutError("server never became ready")
+
+
+def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path):
+    log_path = str(tmp_path / "service.log")
+    process, url = start_logged_server(log_path)
+    try:
+        jobs = [httpx.post(f"{url}/v1/jobs", json=LONG, timeout=10).json()["id"]
+                for _ in range(2)]  # one running, one queued
+        streams = [httpx.stream("GET", f"{url}/v1/jobs/{j}/events", timeout=30) for j in jobs]
+        events: list[list[tuple[str, dict]]] = [[] for _ in jobs]
+        lines = []
+        for stream in streams:
+            response = stream.__enter__()
+            assert response.status_code == 200
+            lines.append(response.iter_lines())
+        # The running job's stream has begun (a progress event) before the signal.
+        while not events[0]:
+            read_event(lines[0], events[0])
+        signalled = time.monotonic()
+        process.send_signal(signal.SIGTERM)
+        for it, got in zip(lines, events, strict=True):
+            while not got or got[-1][0] not in ("result", "error"):
+                read_event(it, got)
+        streams_ended = time.monotonic() - signalled
+        process.wait(timeout=GRACE_S + 5)
+        exited = time.monotonic() - signalled
+        for stream in streams:
+            stream.__exit__(None, None, None)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    for got in events:
+        kind, data = got[-1]
+        assert kind == "error" and data["code"] == "SHUTTING_DOWN", got[-1]
+    assert streams_ended < GRACE_S and exited < GRACE_S, (streams_ended, exited)
+    # uvicorn raises the signal it caught again once it has shut down cleanly.
+    assert process.returncode in (0, -signal.SIGTERM)
+    with open(log_path, encoding="utf-8", errors="replace") as f:
+        log = f.read()
+    assert "Shutting down" in log  # the log was written at all
+    assert "Traceback" not in log and " ERROR " not in log and "ERROR:" not in log, log
+
+
+def read_event(lines, got: list[tuple[str, dict]]) -> None:
+    """Read one SSE event (``event:`` then ``data:`` lines, a blank line) into ``got``."""
+    kind, data = "", ""
+    for line in lines:
+        if line.startswith("event:"):
+            kind = line.split(":", 1)[1].strip()
+        elif line.startswith("data:"):
+            data = line.split(":", 1)[1].strip()
+        elif not line and kind:
+            got.append((kind, json.loads(data)))
+            return
+    raise AssertionError(f"the stream ended without a final event after {got[-1:]}")
