@@ -22,6 +22,7 @@ from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent
 
 log = logging.getLogger("service.jobs")
+MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
 
 
 class JobManager:
@@ -35,8 +36,11 @@ class JobManager:
         self.dispatcher = (Dispatcher(settings, store, queue, metrics)
                            if settings.workers > 0 else None)
         self.accepting = False
+        self._ended = False
         self._janitor: asyncio.Task | None = None
         self._subscribers: Counter[str] = Counter()
+        # When each client (and, under "", the whole queue) was last told a slot frees.
+        self._promised: dict[str, float] = {}
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -46,8 +50,19 @@ class JobManager:
         self._janitor = asyncio.get_running_loop().create_task(self._sweep_forever())
 
     async def shutdown(self) -> None:
+        """End the jobs here (see ``end_jobs``), then release the store and the queue."""
+        await self.end_jobs()
+        await self.queue.close()
+        await self.store.close()
+
+    async def end_jobs(self) -> None:
         """Embedded: cancel queued jobs, let running ones stop within the grace period.
-        Shared: the jobs belong to the deployment; local ones are handed back."""
+        Shared: the jobs belong to the deployment; local ones are handed back. Runs once:
+        the server calls it before it drains connections, so open event streams get their
+        final event, and the lifespan's shutdown calls it again."""
+        if self._ended:
+            return
+        self._ended = True
         self.accepting = False
         if self._janitor:
             self._janitor.cancel()
@@ -63,8 +78,6 @@ class JobManager:
         if self.dispatcher is not None:
             await self.dispatcher.shutdown(self.settings.shutdown_grace_s,
                                            hand_back=self.shared)
-        await self.queue.close()
-        await self.store.close()
 
     async def readiness(self) -> dict:
         """What /readyz reports; raises 503 when this replica cannot serve."""
@@ -112,7 +125,8 @@ class JobManager:
                                         share + extra)
         if admitted != "queued":
             await self.store.remove(job.id)
-            retry = {"Retry-After": str(await self._retry_after())}
+            retry = {"Retry-After": str(await self._retry_after(
+                client if admitted == "client_full" else "", share))}
             if admitted == "client_full":
                 raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
                                    "queued, its share of the queue; retry later", headers=retry)
@@ -188,11 +202,22 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _retry_after(self) -> int:
-        """Seconds until a worker is likely to free a slot: a mean run over the workers."""
+    async def _retry_after(self, line: str, share: int) -> int:
+        """Seconds until a slot frees for this request: a slot frees every mean run over the
+        workers (for a client's own share, times the clients whose shares are full, as the
+        dispatch is fair), and each earlier 429 on the same line was promised one of them, so
+        a crowd of retries is spread over the slots instead of all coming back at once."""
         mean = await self.queue.mean_duration() or 1.0
         workers, _ = await self.workers()
-        return max(1, math.ceil(mean / max(1, workers)))
+        interval = mean / max(1, workers)
+        if line:
+            interval *= max(1.0, await self.queue.depth() / max(1, share))
+        now = time.monotonic()
+        at = max(now, self._promised.get(line, now)) + interval
+        if len(self._promised) >= MAX_PROMISES:
+            self._promised = {k: t for k, t in self._promised.items() if t > now}
+        self._promised[line] = at
+        return max(1, math.ceil(at - now))  # HTTP counts whole seconds: never early
 
     async def _sweep_forever(self) -> None:
         while True:
