@@ -295,7 +295,9 @@ class Dispatcher:
     async def _beat(self) -> None:
         while True:
             beat = NodeBeat(self.node, self.pool.ready, self.pool.busy)
-            claims = [r.claim for r in self.running.values()]
+            # Claims waiting for a respawned worker are this node's too: kept alive, no other
+            # node takes them over while the replacement loads.
+            claims = [r.claim for r in self.running.values()] + list(self._retries)
             await self._safely(self.queue.keep(self.node, claims, beat))
             await self._safely(self._recheck_cancels())
             await asyncio.sleep(self.settings.heartbeat_s)

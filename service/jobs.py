@@ -121,8 +121,14 @@ class JobManager:
         # An idle local worker takes the job at once, so it never waits in the queue.
         extra = 1 if self._local_idle() else 0
         share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
-        admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
-                                        share + extra)
+        try:
+            admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
+                                            share + extra)
+        except ServiceError:
+            # The queue is unreachable: the client hears 503, so the job must not stay
+            # listed as queued where nothing will ever run it.
+            await self.store.remove(job.id)
+            raise
         if admitted != "queued":
             await self.store.remove(job.id)
             retry = {"Retry-After": str(await self._retry_after(
