@@ -7,6 +7,7 @@ import logging
 import signal
 
 from service.dispatch import Dispatcher
+from service.logs import configure_logging
 from service.metrics import Metrics
 from service.settings import ServiceSettings
 
@@ -35,8 +36,7 @@ async def run_node(settings: ServiceSettings) -> None:
 
 def main() -> None:
     settings = ServiceSettings()
-    logging.basicConfig(level=settings.log_level.upper(),
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    configure_logging(settings.log_level, settings.log_format)
     if settings.redis_url is None:
         raise SystemExit("python -m service.worker needs PLANNER_REDIS_URL (shared mode)")
     if settings.workers < 1:
