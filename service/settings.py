@@ -72,7 +72,8 @@ class ServiceSettings(BaseSettings):
 
     # -- jobs, queue and shared mode (issue 11) --
     redis_url: str | None = Field(
-        None, description="redis://host:port/db: shared mode (job store and queue in Redis)")
+        None, repr=False,
+        description="redis://host:port/db: shared mode (job store and queue in Redis)")
     redis_prefix: str = Field("planner", min_length=1, description="namespace of every key")
     redis_timeout_s: float = Field(2.0, gt=0, description="a Redis call slower than this fails")
     max_attempts: int = Field(
