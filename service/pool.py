@@ -96,7 +96,9 @@ class WorkerPool:
         try:
             message = worker.conn.recv()
         except (EOFError, OSError):
-            self._exited(worker)
+            # The pipe closes a moment before the process exits: its sentinel ends it, so
+            # the event loop never waits for an exit here.
+            self._loop.remove_reader(worker.conn.fileno())
             return
         if isinstance(message, Ready):
             worker.ready = True
@@ -111,6 +113,8 @@ class WorkerPool:
             handle.cancel()
         self._loop.remove_reader(worker.conn.fileno())
         self._loop.remove_reader(worker.process.sentinel)
+        # Only the sentinel calls this: the process is exiting, so the join waits at most
+        # for the kernel to finish that (a zero timeout could miss the exit code).
         worker.process.join(timeout=1)
         worker.conn.close()
         self.workers.remove(worker)

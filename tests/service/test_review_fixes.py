@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import subprocess
@@ -10,8 +11,12 @@ import time
 
 import pytest
 
+import service.pool
+from service.pool import WorkerPool
 from service.settings import ServiceSettings
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+
+pytestmark = pytest.mark.anyio
 
 
 def test_a_password_in_the_redis_url_stays_out_of_the_settings_repr():
@@ -42,3 +47,31 @@ def test_a_worker_node_logs_one_json_object_a_line_when_asked(tmp_path):
     record = json.loads(lines[0])
     assert record["logger"] == "service.worker" and record["level"] == "INFO"
 
+
+
+def close_pipe_then_linger(conn, cancel, memory_limit_mb) -> None:
+    """A worker whose pipe closes well before its process exits."""
+    conn.close()
+    time.sleep(3)
+
+
+async def test_a_worker_is_reported_dead_once_its_process_has_exited(monkeypatch):
+    """EOF on the pipe used to end the worker at once, joining it on the event loop for up
+    to 1 s and then reporting a death whose process was still running."""
+    monkeypatch.setattr(service.pool, "worker_main", close_pipe_then_linger)
+    deaths: list[int | None] = []
+    lags: list[float] = []
+    pool = WorkerPool(1, lambda worker, message: None,
+                      lambda worker: deaths.append(worker.process.exitcode))
+    pool.start()
+    loop = asyncio.get_running_loop()
+    try:
+        deadline = loop.time() + 30
+        while not deaths and loop.time() < deadline:
+            before = loop.time()
+            await asyncio.sleep(0.01)
+            lags.append(loop.time() - before)
+    finally:
+        await pool.close(0)
+    assert deaths and deaths[0] is not None, deaths
+    print(f"longest event-loop pause while the worker exited: {max(lags):.3f} s")
