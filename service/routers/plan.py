@@ -9,6 +9,7 @@ from fastapi import APIRouter, Request
 
 from service.auth import ClientId
 from service.errors import ServiceError
+from service.jobs import JobManager
 from service.limits import check_request, check_sync_budget
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
@@ -31,7 +32,17 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
     check_request(body, s)
     check_sync_budget(body, s)
     job = await jobs.submit(body, client, listed=False, time_limit_s=s.sync_time_limit_s)
-    waiting = asyncio.ensure_future(jobs.wait(job.id, s.sync_time_limit_s + s.kill_grace_s))
+    try:
+        return await _answer(job.id, jobs, client, request)
+    finally:
+        # Nobody can read a sync plan once it is answered: keep neither it nor its log.
+        with contextlib.suppress(ServiceError):
+            await jobs.store.remove(job.id)
+
+
+async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) -> dict:
+    s = jobs.settings
+    waiting = asyncio.ensure_future(jobs.wait(job_id, s.sync_time_limit_s + s.kill_grace_s))
     gone = asyncio.ensure_future(_disconnected(request))
     try:
         await asyncio.wait([waiting, gone], return_when=asyncio.FIRST_COMPLETED)
@@ -40,16 +51,20 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
     if not waiting.done():
         waiting.cancel()
         with contextlib.suppress(asyncio.CancelledError, ServiceError):
-            await jobs.cancel(job.id, client)
+            await jobs.cancel(job_id, client)
         raise ServiceError(499, "CLIENT_CLOSED", "the client went away; the plan was cancelled")
     try:
         done = waiting.result()
     except TimeoutError:
-        await jobs.cancel(job.id, client)
+        await jobs.cancel(job_id, client)
         raise ServiceError(504, "TIMEOUT", "the plan did not finish within the synchronous "
                            f"time limit of {s.sync_time_limit_s:g} s") from None
     if done is None:
-        raise ServiceError(500, "INTERNAL", "the plan's record was lost")
+        # Its record left the store (expired or evicted) while it waited: stop its worker.
+        with contextlib.suppress(ServiceError):
+            await jobs.queue.cancel(job_id)
+        raise ServiceError(503, "STORE_UNAVAILABLE", "the plan's record left the job store "
+                           "before it finished; retry", headers={"Retry-After": "2"})
     if done.status == "succeeded":
         return done.result
     error = done.error

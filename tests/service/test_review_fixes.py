@@ -3,18 +3,25 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import subprocess
 import sys
 import time
+from collections.abc import AsyncIterator, Iterator
 
+import httpx
 import pytest
 
 import service.pool
+from service.app import create_app
+from service.jobs import JobManager
 from service.pool import WorkerPool
 from service.settings import ServiceSettings
+from tests.maps import CASE1_OBSTACLES, field_map
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+from tests.service.conftest import wait_ready
 
 pytestmark = pytest.mark.anyio
 
@@ -75,3 +82,71 @@ async def test_a_worker_is_reported_dead_once_its_process_has_exited(monkeypatch
         await pool.close(0)
     assert deaths and deaths[0] is not None, deaths
     print(f"longest event-loop pause while the worker exited: {max(lags):.3f} s")
+
+
+def body(**settings) -> dict:
+    return {"map": field_map(CASE1_OBSTACLES), "settings": {"population": 30,
+                                                            "iterations": 60, **settings}}
+
+
+@contextlib.asynccontextmanager
+async def app_client(**settings) -> AsyncIterator[tuple[httpx.AsyncClient, JobManager]]:
+    """An app of a test's own (its settings) with its real pool, over ASGI, and its manager."""
+    app = create_app(ServiceSettings(**settings))
+    async with app.router.lifespan_context(app), httpx.AsyncClient(
+            transport=httpx.ASGITransport(app=app), base_url="http://planner") as c:
+        await wait_ready(c)
+        yield c, app.state.manager
+
+
+@contextlib.contextmanager
+def redis_prefix() -> Iterator[tuple[object, str]]:
+    """The test Redis and a key prefix of this test's own, deleted afterwards."""
+    sync = redis_or_skip()
+    prefix = fresh_prefix()
+    try:
+        yield sync, prefix
+    finally:
+        delete_prefix(sync, prefix)
+        sync.close()
+
+
+def queued_ids(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.args[0] for r in caplog.records
+            if r.name == "service.jobs" and "queued" in r.getMessage()]
+
+
+@pytest.mark.parametrize("mode", ["embedded", "shared"])
+async def test_an_answered_sync_plan_leaves_nothing_in_the_store(mode, caplog):
+    """Sync plans used to stay for job_ttl_s, their logs counting toward the byte cap."""
+    with redis_prefix() if mode == "shared" else contextlib.nullcontext((None, None)) as (
+            sync, prefix):
+        shared = {"redis_url": REDIS_URL, "redis_prefix": prefix} if mode == "shared" else {}
+        async with app_client(workers=1, **shared) as (c, manager):
+            ok = await c.post("/v1/plan", json=body(seed=1))
+            assert ok.status_code == 200, ok.text
+            ids = queued_ids(caplog)
+            assert len(ids) == 1
+            for job_id in ids:
+                assert await manager.store.get(job_id) is None
+            if sync is not None:
+                assert not [k for k in sync.scan_iter(match=f"{prefix}:job*")]
+
+
+async def test_a_sync_plan_whose_record_left_redis_gets_a_503_not_a_500(caplog):
+    with redis_prefix() as (sync, prefix):
+        async with app_client(workers=1, redis_url=REDIS_URL, redis_prefix=prefix,
+                              sync_budget=10**9) as (c, _):
+            plan = asyncio.ensure_future(c.post("/v1/plan", json=body(
+                population=200, iterations=10_000, seed=1, time_limit_s=10)))
+            key = None
+            for _ in range(600):
+                ids = queued_ids(caplog)
+                key = f"{prefix}:job:{ids[0]}" if ids else None
+                if key and sync.hget(key, "status") == b'"running"':
+                    break
+                await asyncio.sleep(0.05)
+            sync.delete(key, f"{key}:events")  # as if it had expired or been evicted
+            r = await plan
+            assert r.status_code == 503, r.text
+            assert r.json()["code"] == "STORE_UNAVAILABLE" and int(r.headers["retry-after"]) >= 1
