@@ -87,7 +87,8 @@ class JobStore(Protocol):
                      **fields: Any) -> int:
         """Append to the job's event log and set ``fields``, at once; returns the event id
         (1, 2, ...), or 0 if the job is unknown, its log closed, or (for a non-final
-        event, whose fields are still set) the log is at its byte cap."""
+        event, whose fields are still set) the log is at its byte cap or the job is
+        unlisted (a sync plan, whose log nobody follows)."""
 
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float) -> tuple[list[LoggedEvent], bool]:

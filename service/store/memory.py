@@ -42,6 +42,8 @@ class MemoryJobStore:
         if log is None or log.closed:
             return 0
         await self.update(job_id, **fields, closed=final)
+        if not final and not self._jobs[job_id].listed:
+            return 0  # nobody follows a sync plan's log: it keeps only its final event
         text = json.dumps(data)
         if not final and (log.bytes + len(text) > self._log_bytes
                           or self._bytes + len(text) > self._all_logs_bytes):

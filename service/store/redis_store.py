@@ -26,6 +26,7 @@ APPEND = """
 if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
 if redis.call('HGET', KEYS[1], 'closed') == 'true' then return 0 end
 if #ARGV > 4 then redis.call('HSET', KEYS[1], unpack(ARGV, 5)) end
+if ARGV[3] ~= '1' and redis.call('HGET', KEYS[1], 'listed') ~= 'true' then return 0 end
 local size = string.len(ARGV[2])
 local used = tonumber(redis.call('HGET', KEYS[1], 'bytes') or '0')
 if ARGV[3] ~= '1' and used + size > tonumber(ARGV[4]) then return 0 end

@@ -22,6 +22,7 @@ from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 from tests.service.conftest import wait_ready
+from tests.service.test_store_contract import job, parts  # noqa: F401 (parts: a fixture)
 
 pytestmark = pytest.mark.anyio
 
@@ -150,3 +151,15 @@ async def test_a_sync_plan_whose_record_left_redis_gets_a_503_not_a_500(caplog):
             r = await plan
             assert r.status_code == 503, r.text
             assert r.json()["code"] == "STORE_UNAVAILABLE" and int(r.headers["retry-after"]) >= 1
+
+
+async def test_an_unlisted_job_logs_only_its_final_event(parts):  # noqa: F811 (the fixture)
+    store = parts[0].store
+    sync_plan = job(listed=False)
+    await store.add(sync_plan)
+    progress = {"iteration": 1}
+    assert await store.append(sync_plan.id, "progress", progress, progress=progress) == 0
+    assert (await store.get(sync_plan.id)).progress == progress  # GET still shows it
+    assert await store.append(sync_plan.id, "result", {"ok": 1}, final=True) == 1
+    events, closed = await store.events_after(sync_plan.id, 0, 0.1)
+    assert [e.event for e in events] == ["result"] and closed
