@@ -25,10 +25,12 @@ async def owned_job(job_id: str, jobs: Manager, client: ClientId) -> JobState:
 OwnedJob = Annotated[JobState, Depends(owned_job)]
 
 
-async def streamable_job(job: OwnedJob, jobs: Manager) -> JobState:
-    """The caller's job, if it has room for one more event stream."""
+async def streamable_job(job: OwnedJob, jobs: Manager) -> AsyncIterator[JobState]:
+    """The caller's job, if it has room for one more event stream: the slot is taken here,
+    with no await between check and count, and freed once the response has been sent."""
     jobs.check_subscribers(job.id)
-    return job
+    with jobs.subscribed(job.id):
+        yield job
 
 
 @router.post("/v1/jobs", status_code=202, response_model=Job, responses=ERRORS)
@@ -76,11 +78,10 @@ async def job_events(
     whose worker stopped and that another worker took over says so in a ``retry`` event.
     """
     last = last_event_id or 0
-    with jobs.subscribed(job.id):
-        while True:
-            events, closed = await jobs.events_after(job.id, last)
-            for event in events:
-                yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
-                last = event.id
-            if closed:
-                return
+    while True:
+        events, closed = await jobs.events_after(job.id, last)
+        for event in events:
+            yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
+            last = event.id
+        if closed:
+            return

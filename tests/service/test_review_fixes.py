@@ -163,3 +163,22 @@ async def test_an_unlisted_job_logs_only_its_final_event(parts):  # noqa: F811 (
     assert await store.append(sync_plan.id, "result", {"ok": 1}, final=True) == 1
     events, closed = await store.events_after(sync_plan.id, 0, 0.1)
     assert [e.event for e in events] == ["result"] and closed
+
+
+async def test_simultaneous_event_streams_of_a_job_stay_within_the_cap(caplog):
+    """The cap was checked before the count rose (in the stream), so connects at the same
+    moment all got in."""
+    async with app_client(workers=1, max_subscribers_per_job=2) as (c, _):
+        job = (await c.post("/v1/jobs", json=body(population=200, iterations=10_000,
+                                                  seed=1))).json()
+        url = f"/v1/jobs/{job['id']}/events"
+        streams = [asyncio.ensure_future(c.get(url)) for _ in range(5)]
+        for _ in range(200):
+            if sum(s.done() for s in streams) >= 3:
+                break
+            await asyncio.sleep(0.05)
+        await c.delete(f"/v1/jobs/{job['id']}")  # ends the streams that got in
+        codes = sorted(r.status_code for r in await asyncio.gather(*streams))
+        assert codes == [200, 200, 429, 429, 429], codes
+        again = await c.get(url)  # the slots were freed when their streams ended
+        assert again.status_code == 200 and "event: error" in again.text
