@@ -32,6 +32,27 @@ redis.call('ZADD', KEYS[2], ARGV[4], ARGV[3])
 redis.call('XADD', KEYS[3], '*', 'job', ARGV[3], 'client', ARGV[5])
 return 'queued'
 """
+# A node's heartbeat: its own key (read by operators) and its expiry in the set of nodes,
+# both on Redis's clock so replicas with skewed clocks agree on who is alive.
+BEAT = """
+local t = redis.call('TIME')
+local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
+redis.call('SET', KEYS[1], ARGV[1], 'PX', ARGV[2])
+redis.call('ZREMRANGEBYSCORE', KEYS[2], '-inf', now)
+redis.call('ZADD', KEYS[2], now + tonumber(ARGV[2]) / 1000, ARGV[3])
+redis.call('PEXPIRE', KEYS[2], ARGV[2])
+return 1
+"""
+# The heartbeats of live nodes: a range of the set of nodes, never a SCAN of the keyspace.
+LIVE = """
+local t = redis.call('TIME')
+local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
+redis.call('ZREMRANGEBYSCORE', KEYS[1], '-inf', now)
+local nodes = redis.call('ZRANGEBYSCORE', KEYS[1], now, '+inf')
+if #nodes == 0 then return {} end
+for i, node in ipairs(nodes) do nodes[i] = ARGV[1] .. node end
+return redis.call('MGET', unpack(nodes))
+"""
 
 
 class RedisQueue:
@@ -44,7 +65,10 @@ class RedisQueue:
         self._p = p
         self._stream, self._waiting = f"{p}:queue", f"{p}:waiting"
         self._channel, self._durations = f"{p}:cancel", f"{p}:durations"
+        self._nodes = f"{p}:nodes"
         self._put = redis.register_script(PUT)
+        self._beat = redis.register_script(BEAT)
+        self._live = redis.register_script(LIVE)
         self._group_ready = False
         self._last_sweep = 0.0
 
@@ -139,15 +163,13 @@ class RedisQueue:
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
         ttl_ms = int(max(3 * self._settings.heartbeat_s, 1.0) * 1000)
+        tokens = [c.token for c in claims if c.token]
         with self._unavailable():
-            async with self._redis.pipeline(transaction=False) as pipe:
-                tokens = [c.token for c in claims if c.token]
-                if tokens:
-                    pipe.xclaim(self._stream, GROUP, node, 0, tokens, justid=True)
-                pipe.set(f"{self._p}:node:{node}",
-                         json.dumps({"processes": beat.processes, "busy": beat.busy}),
-                         px=ttl_ms)
-                await pipe.execute()
+            if tokens:
+                await self._redis.xclaim(self._stream, GROUP, node, 0, tokens, justid=True)
+            await self._beat(keys=[f"{self._p}:node:{node}", self._nodes],
+                             args=[json.dumps({"processes": beat.processes, "busy": beat.busy}),
+                                   ttl_ms, node])
 
     async def depth(self) -> int:
         with self._unavailable():
@@ -155,9 +177,8 @@ class RedisQueue:
 
     async def live_workers(self) -> tuple[int, int]:
         with self._unavailable():
-            keys = [k async for k in self._redis.scan_iter(match=f"{self._p}:node:*",
-                                                            count=100)]
-            beats = [json.loads(v) for v in await self._redis.mget(keys) if v] if keys else []
+            raw = await self._live(keys=[self._nodes], args=[f"{self._p}:node:"])
+        beats = [json.loads(v) for v in raw if v]
         return sum(b["processes"] for b in beats), sum(b["busy"] for b in beats)
 
     async def cancel(self, job_id: str) -> None:

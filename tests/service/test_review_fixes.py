@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import AsyncIterator, Iterator
 
@@ -18,11 +19,12 @@ import service.pool
 from service.app import create_app
 from service.jobs import JobManager
 from service.pool import WorkerPool
+from service.queue import NodeBeat
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 from tests.service.conftest import wait_ready
-from tests.service.test_store_contract import job, parts  # noqa: F401 (parts: a fixture)
+from tests.service.test_store_contract import job, on_redis, parts  # noqa: F401 (parts: a fixture)
 
 pytestmark = pytest.mark.anyio
 
@@ -182,3 +184,34 @@ async def test_simultaneous_event_streams_of_a_job_stay_within_the_cap(caplog):
         assert codes == [200, 200, 429, 429, 429], codes
         again = await c.get(url)  # the slots were freed when their streams ended
         assert again.status_code == 200 and "event: error" in again.text
+
+
+async def test_live_workers_reads_the_node_set_and_never_scans_the_keyspace(anyio_backend):
+    async with on_redis() as (chosen, settings):
+        queue, prefix = chosen.queue, settings.redis_prefix
+        monitor_client = redis_or_skip()
+        heard: list[str] = []
+        done = f"{prefix}:done"
+
+        def watch(ready: threading.Event) -> None:
+            with monitor_client.monitor() as monitor:
+                ready.set()
+                while done not in (command := monitor.next_command()["command"]):
+                    if prefix in command:
+                        heard.append(command)
+
+        ready = threading.Event()
+        watcher = threading.Thread(target=watch, args=(ready,), daemon=True)
+        watcher.start()
+        ready.wait(5)
+        await queue.keep("node-a", [], NodeBeat("node-a", 2, 1))
+        await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
+        assert await queue.live_workers() == (3, 1)
+        await asyncio.sleep(max(3 * settings.heartbeat_s, 1.0) + 0.2)
+        assert await queue.live_workers() == (0, 0)  # their heartbeats ran out
+        sync = redis_or_skip()
+        sync.echo(done)
+        watcher.join(10)
+        sync.close()
+        monitor_client.close()
+        assert heard and not [c for c in heard if c.upper().startswith("SCAN")], heard
