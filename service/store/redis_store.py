@@ -43,8 +43,20 @@ if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
 redis.call('HSET', KEYS[1], unpack(ARGV))
 return 1
 """
-# Finished: keep for the TTL; listed jobs count toward the cap, the oldest go first.
+# Finished: keep for the TTL; listed jobs count toward the cap, the oldest go first. A
+# client's listing loses the jobs the cap took and the oldest few whose keys expired, so
+# it does not grow for a client that never lists.
 RETIRE = """
+local function listing(job)
+  local client = redis.call('HGET', job, 'client')
+  if client then return ARGV[6] .. cjson.decode(client) end
+end
+local mine = listing(KEYS[1])
+if mine then
+  for _, id in ipairs(redis.call('ZRANGE', mine, 0, tonumber(ARGV[7]) - 1)) do
+    if redis.call('EXISTS', ARGV[5] .. id) == 0 then redis.call('ZREM', mine, id) end
+  end
+end
 redis.call('PEXPIRE', KEYS[1], ARGV[1])
 redis.call('PEXPIRE', KEYS[2], ARGV[1])
 redis.call('ZREMRANGEBYSCORE', KEYS[3], '-inf', tonumber(ARGV[3]) - tonumber(ARGV[1]) / 1000)
@@ -54,10 +66,14 @@ local over = redis.call('ZCARD', KEYS[3]) - tonumber(ARGV[2])
 if over <= 0 then return 0 end
 local old = redis.call('ZPOPMIN', KEYS[3], over)
 for i = 1, #old, 2 do
+  local theirs = listing(ARGV[5] .. old[i])
+  if theirs then redis.call('ZREM', theirs, old[i]) end
   redis.call('DEL', ARGV[5] .. old[i], ARGV[5] .. old[i] .. ':events')
 end
 return over
 """
+# Expired jobs a retire looks for at the old end of its client's listing.
+PRUNE_PER_RETIRE = 16
 
 
 def _encode(fields: dict[str, Any]) -> list[str]:
@@ -95,6 +111,8 @@ class RedisJobStore:
                 pipe.expire(self._job(job.id), self._safety_ttl)
                 if job.listed:
                     pipe.zadd(self._listing(job.client), {job.id: job.created})
+                    # Outlives each of its jobs; a client gone that long leaves nothing.
+                    pipe.expire(self._listing(job.client), self._safety_ttl)
                 await pipe.execute()
 
     async def get(self, job_id: str) -> JobState | None:
@@ -153,7 +171,8 @@ class RedisJobStore:
             await self._retire(keys=[self._job(job_id), self._events(job_id),
                                      f"{self._p}:kept"],
                                args=[ttl_ms, s.max_jobs_kept, time.time(), job_id,
-                                     f"{self._p}:job:"])
+                                     f"{self._p}:job:", f"{self._p}:jobs:",
+                                     PRUNE_PER_RETIRE])
 
     async def recent(self, client: str, limit: int, status: str | None = None,
                      before: float | None = None) -> list[JobState]:

@@ -215,3 +215,26 @@ async def test_live_workers_reads_the_node_set_and_never_scans_the_keyspace(anyi
         sync.close()
         monitor_client.close()
         assert heard and not [c for c in heard if c.upper().startswith("SCAN")], heard
+
+
+async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing(anyio_backend):
+    """jobs:{client} had no expiry and lost entries only when its client listed."""
+    async with on_redis() as (chosen, settings):
+        store, sync = chosen.store, redis_or_skip()
+        listing = f"{settings.redis_prefix}:jobs:alice"
+
+        async def finished() -> str:
+            j = job()
+            await store.add(j)
+            await store.append(j.id, "result", {}, final=True, status="succeeded",
+                               finished=time.time())
+            await store.retire(j.id)
+            return j.id
+
+        first = await finished()
+        assert sync.ttl(listing) > 0
+        await asyncio.sleep(settings.job_ttl_s + 0.2)  # the first job's keys expire
+        kept = [await finished() for _ in range(3)]  # the cap (2) takes the oldest
+        assert await store.get(first) is None and await store.get(kept[0]) is None
+        assert sorted(m.decode() for m in sync.zrange(listing, 0, -1)) == sorted(kept[1:])
+        sync.close()
