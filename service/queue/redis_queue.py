@@ -4,7 +4,8 @@ XREADGROUP hands each job to one node; the entry stays pending until XACK, and a
 refreshes its pending entries' idle time with every heartbeat, so XAUTOCLAIM finds exactly
 the jobs of nodes that stopped answering. A sorted set holds the jobs still waiting: it
 bounds the queue across the deployment (checked and filled in one script) and lets a
-cancel take a waiting job out before any node reads it.
+cancel take a waiting job out before any node reads it. Another sorted set holds each
+node's heartbeat expiry, so counting live workers reads a range, not the keyspace.
 """
 
 from __future__ import annotations
