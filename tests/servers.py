@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import os
 import socket
 import subprocess
@@ -86,3 +87,24 @@ def stop_server(server: LiveServer | LiveNode) -> None:
         except subprocess.TimeoutExpired:
             server.process.kill()
             server.process.wait()
+
+
+def wait_workers(url: str, count: int, timeout: float = 60) -> None:
+    """Wait until the service at ``url`` reports at least ``count`` ready workers."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        r = httpx.get(f"{url}/readyz", timeout=5)
+        if r.status_code == 200 and r.json()["workers"] >= count:
+            return
+        time.sleep(0.1)
+    raise TimeoutError(f"fewer than {count} workers came up")
+
+
+async def plans_per_second(url: str, body: dict, jobs: int) -> float:
+    """Throughput of ``jobs`` identical POST /v1/plan requests sent at once."""
+    async with httpx.AsyncClient(base_url=url, timeout=120) as c:
+        t0 = time.perf_counter()
+        results = await asyncio.gather(*(c.post("/v1/plan", json=body) for _ in range(jobs)))
+        elapsed = time.perf_counter() - t0
+    assert all(r.status_code == 200 for r in results), [r.text for r in results][:1]
+    return jobs / elapsed

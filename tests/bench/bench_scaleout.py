@@ -12,36 +12,15 @@ from __future__ import annotations
 import argparse
 import asyncio
 import statistics
-import time
 
-import httpx
 import redis
 
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.redis_help import delete_prefix, fresh_prefix
-from tests.servers import start_node, start_server, stop_server
+from tests.servers import plans_per_second, start_node, start_server, stop_server, wait_workers
 
 SMALL = {"population": 50, "iterations": 200, "seed": 1}
-
-
-async def rate(url: str, jobs: int) -> float:
-    body = {"map": field_map(CASE1_OBSTACLES), "settings": SMALL}
-    async with httpx.AsyncClient(base_url=url, timeout=120) as c:
-        t0 = time.perf_counter()
-        results = await asyncio.gather(*(c.post("/v1/plan", json=body) for _ in range(jobs)))
-        elapsed = time.perf_counter() - t0
-    assert all(r.status_code == 200 for r in results), [r.text for r in results][:1]
-    return jobs / elapsed
-
-
-def wait_workers(url: str, count: int, timeout: float = 60) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        r = httpx.get(f"{url}/readyz", timeout=5)
-        if r.status_code == 200 and r.json()["workers"] >= count:
-            return
-        time.sleep(0.1)
-    raise TimeoutError(f"fewer than {count} workers came up")
+BODY = {"map": field_map(CASE1_OBSTACLES), "settings": SMALL}
 
 
 def main() -> None:
@@ -64,11 +43,11 @@ def main() -> None:
         wait_workers(api.url, 2)
         rates: dict[str, list[float]] = {"embedded": [], "shared": []}
         for url in (embedded.url, api.url):  # warm-up: first plans, allocator, caches
-            asyncio.run(rate(url, max(4, args.jobs // 4)))
+            asyncio.run(plans_per_second(url, BODY, max(4, args.jobs // 4)))
         # Rounds alternate between the modes, so load from elsewhere hits both alike.
         for _ in range(args.rounds):
-            rates["embedded"].append(asyncio.run(rate(embedded.url, args.jobs)))
-            rates["shared"].append(asyncio.run(rate(api.url, args.jobs)))
+            rates["embedded"].append(asyncio.run(plans_per_second(embedded.url, BODY, args.jobs)))
+            rates["shared"].append(asyncio.run(plans_per_second(api.url, BODY, args.jobs)))
     finally:
         for process in started:
             stop_server(process)

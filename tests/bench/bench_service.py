@@ -23,7 +23,7 @@ from planner import plan
 from planner.experiments.paths import load_map
 from planner.runtime import prepare_process
 from tests.maps import CASE1_OBSTACLES, field_map
-from tests.servers import start_server, stop_server
+from tests.servers import plans_per_second, start_server, stop_server
 
 TINY = {"population": 10, "iterations": 10, "seed": 1}
 SMALL = {"population": 50, "iterations": 200, "seed": 1}
@@ -44,16 +44,6 @@ def latency(url: str, n: int) -> tuple[float, float]:
             served.append(time.perf_counter() - t0)
             r.raise_for_status()
     return statistics.median(direct), statistics.median(served)
-
-
-async def throughput(url: str, jobs: int) -> float:
-    body = {"map": field_map(CASE1_OBSTACLES), "settings": SMALL}
-    async with httpx.AsyncClient(base_url=url, timeout=120) as c:
-        t0 = time.perf_counter()
-        results = await asyncio.gather(*(c.post("/v1/plan", json=body) for _ in range(jobs)))
-        elapsed = time.perf_counter() - t0
-    assert all(r.status_code == 200 for r in results), [r.text for r in results][:1]
-    return jobs / elapsed
 
 
 def paper_job(url: str, n: int) -> tuple[float, float]:
@@ -93,7 +83,8 @@ def main() -> None:
                               PLANNER_LOG_LEVEL="warning")
         try:
             direct, served = latency(server.url, args.requests)
-            rate = asyncio.run(throughput(server.url, args.jobs))
+            rate = asyncio.run(plans_per_second(
+                server.url, {"map": field_map(CASE1_OBSTACLES), "settings": SMALL}, args.jobs))
         finally:
             stop_server(server)
         print(f"| {workers} | {direct * 1e3:.2f} | {served * 1e3:.2f} | {served / direct:.1f} | "

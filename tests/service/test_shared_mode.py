@@ -21,6 +21,7 @@ from tests.servers import (
     start_node,
     start_server,
     stop_server,
+    wait_workers,
 )
 from tests.service.test_live import LONG, MEDIUM, read_events, submit, wait_status
 
@@ -41,13 +42,7 @@ class Deployment:
         return node
 
     def wait_workers(self, count: int, timeout: float = 60) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            r = httpx.get(f"{self.apis[0].url}/readyz", timeout=5)
-            if r.status_code == 200 and r.json()["workers"] >= count:
-                return
-            time.sleep(0.1)
-        raise TimeoutError(f"fewer than {count} workers came up")
+        wait_workers(self.apis[0].url, count, timeout)
 
     def node_running(self, prefix_client) -> LiveNode:
         """The node whose heartbeat says it is busy."""
