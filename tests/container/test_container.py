@@ -15,7 +15,6 @@ import httpx
 import pytest
 import yaml
 
-from service.settings import ServiceSettings
 from tests.servers import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -133,8 +132,6 @@ def compose_service(name: str) -> dict:
 
 
 def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_container):
-    if "redis_url" not in ServiceSettings.model_fields:
-        pytest.skip("this build has no shared mode (PLANNER_REDIS_URL, issue 11) to run")
     if not redis_answers():
         pytest.skip(f"no Redis answers at {REDIS[0]}:{REDIS[1]}")
     prefix = f"planner-test-{uuid.uuid4().hex[:10]}"
