@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from planner import Map, MapError, plan
@@ -169,13 +169,15 @@ def test_default_plan_is_feasible_whenever_the_exact_route_exists(m, seed):
     try:
         Map.from_dict(m).validate()
     except MapError:
-        return
+        assume(False)
     s = {"population": 20, "iterations": 25, "seed": seed}
     r = plan(m, s)
     world = Map.from_dict(m)
-    if r["optimality"]["status"] != "exact":
-        assert not r["feasible"] or r["optimality"]["status"] == "skipped"
+    if r["optimality"]["status"] == "no_path":
+        assert not r["feasible"]
         return
+    # At most 12 discs: the yardstick is never skipped on these maps.
+    assert r["optimality"]["status"] == "exact"
     # The route search's verified seed makes this hold for every map and seed, not by luck.
     assert r["feasible"] and r["search"] == "route"
     path = np.array(r["path"])
