@@ -57,8 +57,8 @@ def split(m: dict, settings: dict) -> Split:
     """CPU seconds of one optimisation by part (seed 0)."""
     settings = PlanSettings.from_dict({**settings, "seed": 0})
     world = Map.from_dict(m)
-    search, nodes, _ = resolve(world.normalized(), settings)
-    problem = build_problem(world, settings, search, nodes)
+    search, nodes, _, frame = resolve(world, world.normalized(), settings)
+    problem = build_problem(world, settings, search, nodes, frame)
     algorithm = make_algorithm(settings.algorithm)
     out = Split()
 
