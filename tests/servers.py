@@ -65,11 +65,18 @@ def start_server(**env: str) -> LiveServer:
                "PLANNER_LOG_LEVEL": "warning", **env}
     process = subprocess.Popen([sys.executable, "-m", "service"], env=environ)
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
+    wait_until_ready(url, process)
+    return LiveServer(process, url)
+
+
+def wait_until_ready(url: str, process: subprocess.Popen, timeout: float = 60) -> None:
+    """Wait for the service process at ``url`` to answer /readyz with 200; kill it and
+    raise if it exits or does not get ready within ``timeout``."""
+    deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                return LiveServer(process, url)
+                return
         except httpx.TransportError:
             pass
         if process.poll() is not None:

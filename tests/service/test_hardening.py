@@ -24,7 +24,7 @@ from service.errors import ServiceError
 from service.logs import EveryFewSeconds, JsonFormatter
 from service.settings import ServiceSettings
 from tests.maps import field_map
-from tests.servers import free_port
+from tests.servers import free_port, wait_until_ready
 from tests.service.conftest import wait_ready
 
 JSON = {"content-type": "application/json"}
@@ -286,15 +286,7 @@ def served(tmp_path_factory) -> Iterator[Served]:
                                    stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert process.poll() is None and time.monotonic() < deadline, log.read_text()
-            time.sleep(0.1)
+        wait_until_ready(url, process)
         yield Served(url, port, log, process.pid)
     finally:
         process.terminate()
@@ -424,15 +416,7 @@ def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
     url = f"http://127.0.0.1:{port}"
     socks: list[socket.socket] = []
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert process.poll() is None and time.monotonic() < deadline
-            time.sleep(0.1)
+        wait_until_ready(url, process)
         _, hard = resource.prlimit(process.pid, resource.RLIMIT_NOFILE)
         open_fds = len(os.listdir(f"/proc/{process.pid}/fd"))
         resource.prlimit(process.pid, resource.RLIMIT_NOFILE, (open_fds + 2, hard))
