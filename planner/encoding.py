@@ -77,13 +77,28 @@ class Encoding:
         ends = np.broadcast_to(self.start, (n, 1, 2)), np.broadcast_to(self.goal, (n, 1, 2))
         return np.concatenate([ends[0], mid, ends[1]], axis=1)
 
+    @cached_property
+    def affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(W, b) with decode(X) == X @ W + b, flattened to S * 2 columns.
+
+        Knots are affine in X and the spline is linear in its knots, so one matrix of the
+        population's paths comes from one product, whatever the search. The end columns
+        are pinned: W's are zero and b's are start and goal exactly, so that rounding never
+        moves start or goal a hair outside a wall they lie on.
+        """
+        d = len(self.lower)
+        offset = self.basis @ self.knots(np.zeros((1, d)))[0]
+        unit = self.basis @ self.knots(np.eye(d)) - offset
+        W, b = unit.reshape(d, -1), offset.reshape(-1)
+        W[:, [0, 1, -2, -1]] = 0.0
+        b[[0, 1]], b[[-2, -1]] = self.start, self.goal
+        return W, b
+
     def decode(self, X: np.ndarray) -> np.ndarray:
         """Dense smoothed paths, shape (n, S, 2), start first and goal last (Eq. 15)."""
-        paths = self.basis @ self.knots(X)
-        # The spline passes through its end knots; pinning them keeps the matrix product's
-        # rounding from moving start or goal a hair outside a wall they lie on.
-        paths[:, 0], paths[:, -1] = self.start, self.goal
-        return paths
+        W, b = self.affine
+        X = np.atleast_2d(X)
+        return (X @ W + b).reshape(len(X), -1, 2)
 
 
 def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> Encoding:

@@ -63,29 +63,82 @@ def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
 
 
 @_compiled
-def _segment_near(ax, ay, dx, dy, len2, obstacles, members, first, last, reach):
-    """Summed depth max(0, 1 - d/r) and smallest rim distance (at most ``reach``, 0 when
-    ``reach`` is 0) of the segment a -> a + d (len2 = |d|^2) against the discs
-    ``members[first:last]``."""
-    inv = 1.0 / len2 if len2 > 0.0 else 0.0
-    depth, nearest = 0.0, reach
-    for k in range(first, last):
-        j = members[k]
-        r = obstacles[j, 2]
-        wx, wy = obstacles[j, 0] - ax, obstacles[j, 1] - ay
-        t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-        wx -= t * dx
-        wy -= t * dy
-        dist2 = wx * wx + wy * wy
-        lim = r + nearest if nearest > 0.0 else r
-        if dist2 > lim * lim * _SKIP_SLACK:
-            continue
-        rim = math.sqrt(dist2) - r
-        if rim < 0.0:
-            depth += -rim / r
-        if rim < nearest and reach > 0.0:
-            nearest = rim
-    return depth, nearest
+def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+          x_min, x_max, y_min, y_max, bending, near, terms):
+    """One pass over the polyline ``path`` (S vertices) that fills ``terms`` (5, S): per
+    segment k its length (row 0), summed depth max(0, 1 - d/r) over the discs (row 1),
+    smallest rim distance, at most ``reach`` and 0 when ``reach`` is 0 (row 2), and, if
+    ``bending``, the bending energy at vertex k + 1 (row 3); per vertex its distance
+    outside the bounds (row 4).
+
+    With one cell (few discs) a run of segments first keeps, in ``near``, only the discs
+    within r + reach of the run's bounding box; with a grid the segment's cell has done so.
+    Both are written out here rather than called per run or segment: a call that passes
+    arrays costs a reference-count round trip, which was half of the fitness time.
+    """
+    segments = path.shape[0] - 1
+    ox, oy = origin[0], origin[1]
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    # Chosen once: assigning an array inside the loop would cost a reference count each time.
+    ids = near if single else members
+    ax, ay = path[0, 0], path[0, 1]
+    terms[4, 0] = (max(0.0, x_min - ax) + max(0.0, ax - x_max)
+                   + max(0.0, y_min - ay) + max(0.0, ay - y_max))
+    qx = qy = 0.0
+    kept = 0
+    for c0 in range(0, segments, _RUN):
+        c1 = min(c0 + _RUN, segments)
+        if single:
+            lo_x = hi_x = path[c0, 0]
+            lo_y = hi_y = path[c0, 1]
+            for k in range(c0 + 1, c1 + 1):
+                lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
+                lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
+            kept = 0
+            for j in range(obstacles.shape[0]):
+                cx, cy = obstacles[j, 0], obstacles[j, 1]
+                gx = max(lo_x - cx, 0.0, cx - hi_x)
+                gy = max(lo_y - cy, 0.0, cy - hi_y)
+                lim = obstacles[j, 2] + reach
+                if not gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+                    near[kept] = j
+                    kept += 1
+        for k in range(c0, c1):
+            bx, by = path[k + 1, 0], path[k + 1, 1]
+            dx, dy = bx - ax, by - ay
+            len2 = dx * dx + dy * dy
+            ds = math.sqrt(len2)
+            terms[0, k] = ds
+            terms[4, k + 1] = (max(0.0, x_min - bx) + max(0.0, bx - x_max)
+                               + max(0.0, y_min - by) + max(0.0, by - y_max))
+            if bending and k > 0:
+                kappa = _menger(qx, qy, ax, ay, bx, by)
+                terms[3, k - 1] = kappa * kappa * 0.5 * (ds + terms[0, k - 1])
+            if single:
+                first, last = 0, kept
+            else:
+                cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+                first, last = starts[cell], starts[cell + 1]
+            inv = 1.0 / len2 if len2 > 0.0 else 0.0
+            total, nearest = 0.0, reach
+            for m in range(first, last):
+                j = ids[m]
+                r = obstacles[j, 2]
+                wx, wy = obstacles[j, 0] - ax, obstacles[j, 1] - ay
+                t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+                wx -= t * dx
+                wy -= t * dy
+                dist2 = wx * wx + wy * wy
+                lim = r + nearest if nearest > 0.0 else r
+                if dist2 > lim * lim * _SKIP_SLACK:
+                    continue
+                gap = math.sqrt(dist2) - r
+                if gap < 0.0:
+                    total += -gap / r
+                if gap < nearest and reach > 0.0:
+                    nearest = gap
+            terms[1, k], terms[2, k] = total, nearest
+            qx, qy, ax, ay = ax, ay, bx, by
 
 
 @_compiled
@@ -95,50 +148,17 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
     n, s = paths.shape[0], paths.shape[1]
     segments = s - 1
     cells = max(1, obstacles.shape[0]) * segments
-    ox, oy = origin[0], origin[1]
     smooth = smoothness_weight != 0.0
     safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
-    # With one cell (few discs) a run of segments first keeps only the discs that come
-    # within r + reach of the run's bounding box; with a grid the segment's cell has done so.
-    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
-    near = np.empty(obstacles.shape[0] if single else 0, dtype=np.int64)
-    # Per-vertex and per-segment terms of one path, summed pairwise like numpy's sum.
+    near = np.empty(obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, s))
-    ds_, depth_, close_, bend_, out_ = terms[0], terms[1], terms[2], terms[3], terms[4]
     for i in range(n):
-        px, py = paths[i, 0, 0], paths[i, 0, 1]
-        out_[0] = (max(0.0, x_min - px) + max(0.0, px - x_max)
-                   + max(0.0, y_min - py) + max(0.0, py - y_max))
-        qx = qy = 0.0
-        for c0 in range(0, segments, _RUN):
-            c1 = min(c0 + _RUN, segments)
-            if single:
-                kept = _near_box(paths[i], c0, c1, obstacles, reach, near)
-            for k in range(c0, c1):
-                bx, by = paths[i, k + 1, 0], paths[i, k + 1, 1]
-                ex, ey = bx - px, by - py
-                len2 = ex * ex + ey * ey
-                ds = math.sqrt(len2)
-                ds_[k] = ds
-                out_[k + 1] = (max(0.0, x_min - bx) + max(0.0, bx - x_max)
-                               + max(0.0, y_min - by) + max(0.0, by - y_max))
-                if single:
-                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, near, 0, kept,
-                                           reach)
-                else:
-                    cell = _cell(px, py, ex, ey, len2, cell0, ox, oy, columns, rows, bases)
-                    d, rim = _segment_near(px, py, ex, ey, len2, obstacles, members,
-                                           starts[cell], starts[cell + 1], reach)
-                depth_[k] = d
-                if safety:
-                    close_[k] = min(max(1.0 - rim / safety_margin, 0.0), 1.0)
-                if smooth and k > 0:
-                    kappa = _menger(qx, qy, px, py, bx, by)
-                    bend_[k - 1] = kappa * kappa * 0.5 * (ds + ds_[k - 1])
-                qx, qy, px, py = px, py, bx, by
-        length = _sum(ds_, 0, segments)  # Eq. (18)
-        depth = _sum(depth_, 0, segments)
-        outside = _sum(out_, 0, s)
+        _walk(paths[i], obstacles, cell0, origin, columns, rows, bases, starts, members,
+              reach, x_min, x_max, y_min, y_max, smooth, near, terms)
+        # Summed pairwise like numpy's sum (see _sum).
+        length = _sum(terms[0], 0, segments)  # Eq. (18)
+        depth = _sum(terms[1], 0, segments)
+        outside = _sum(terms[4], 0, s)
         violation = depth / cells + outside / s
         infeasible = violation > 0.0
         if flat:  # the paper's "very big value" (Section 4.1, Step 3)
@@ -148,9 +168,11 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
             if infeasible:
                 cost += INFEASIBLE_OFFSET
         if smooth:
-            cost += smoothness_weight * _sum(bend_, 0, segments - 1)
+            cost += smoothness_weight * _sum(terms[3], 0, segments - 1)
         if safety:
-            cost += safety_weight * length * (_sum(close_, 0, segments) / segments)
+            for k in range(segments):
+                terms[2, k] = min(max(1.0 - terms[2, k] / safety_margin, 0.0), 1.0)
+            cost += safety_weight * length * (_sum(terms[2], 0, segments) / segments)
         out[i] = cost
 
 
@@ -219,27 +241,6 @@ def _sum(a, lo, n):
 
 
 @_compiled
-def _near_box(path, c0, c1, obstacles, reach, near):
-    """Write into ``near`` the discs that come within r + reach of the bounding box of the
-    vertices c0..c1 of ``path``; returns how many."""
-    lo_x = hi_x = path[c0, 0]
-    lo_y = hi_y = path[c0, 1]
-    for k in range(c0 + 1, c1 + 1):
-        lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
-        lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
-    kept = 0
-    for j in range(obstacles.shape[0]):
-        cx, cy = obstacles[j, 0], obstacles[j, 1]
-        gx = max(lo_x - cx, 0.0, cx - hi_x)
-        gy = max(lo_y - cy, 0.0, cy - hi_y)
-        lim = obstacles[j, 2] + reach
-        if not gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
-            near[kept] = j
-            kept += 1
-    return kept
-
-
-@_compiled
 def _menger(ax, ay, bx, by, cx, cy):
     """Menger curvature 4*area/(|ab||bc||ca|) of the triple a, b, c (0 when two coincide)."""
     abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
@@ -253,13 +254,14 @@ def _menger(ax, ay, bx, by, cx, cy):
 @_compiled
 def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts, members,
                    reach, depth, rim):
+    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    pair = np.empty((2, 2))
+    terms = np.zeros((5, 2))
     for k in range(a.shape[0]):
-        dx, dy = b[k, 0] - a[k, 0], b[k, 1] - a[k, 1]
-        len2 = dx * dx + dy * dy
-        cell = _cell(a[k, 0], a[k, 1], dx, dy, len2, cell0, origin[0], origin[1], columns,
-                     rows, bases)
-        depth[k], rim[k] = _segment_near(a[k, 0], a[k, 1], dx, dy, len2, obstacles, members,
-                                         starts[cell], starts[cell + 1], reach)
+        pair[0], pair[1] = a[k], b[k]
+        _walk(pair, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+              -math.inf, math.inf, -math.inf, math.inf, False, near, terms)
+        depth[k], rim[k] = terms[1, 0], terms[2, 0]
 
 
 @_compiled
@@ -361,7 +363,7 @@ def fitness(paths: np.ndarray, grid, bounds: tuple[float, float, float, float], 
 
 
 def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.ndarray]:
-    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _segment_near)."""
+    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _contacts)."""
     shape = np.shape(a)[:-1]
     a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
     depth, rim = np.empty(len(a2)), np.empty(len(a2))
