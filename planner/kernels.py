@@ -21,7 +21,7 @@ from numba import njit
 INFEASIBLE_OFFSET = 1.0e3
 
 
-def _compiled(fn):
+def compiled(fn):
     """numba-compile ``fn`` with an on-disk cache, or without one where no cache directory
     is writable (a read-only install with a read-only home): the process then compiles
     once at start-up instead of loading."""
@@ -41,7 +41,7 @@ _RUN = 8
 _BLOCK = 128
 
 
-@_compiled
+@compiled
 def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
     finest level whose cell size is at least the segment's half-length, the cell holding
@@ -62,7 +62,7 @@ def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     return bases[level] + iy * cols + ix
 
 
-@_compiled
+@compiled
 def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
           x_min, x_max, y_min, y_max, bending, near, terms):
     """One pass over the polyline ``path`` (S vertices) that fills ``terms`` (5, S): per
@@ -141,7 +141,7 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
             qx, qy, ax, ay = ax, ay, bx, by
 
 
-@_compiled
+@compiled
 def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
              x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
              safety_weight, safety_margin, out):
@@ -176,7 +176,7 @@ def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, memb
         out[i] = cost
 
 
-@_compiled
+@compiled
 def _block(a, lo, n):
     """a[lo:lo + n].sum() for n <= 128 as numpy adds it: eight lanes, then the rest."""
     if n < 8:
@@ -203,7 +203,7 @@ def _block(a, lo, n):
     return res
 
 
-@_compiled
+@compiled
 def _sum(a, lo, n):
     """a[lo:lo + n].sum() to the last bit as numpy adds (pairwise: halves cut at multiples
     of 8 down to blocks of at most 128), so that the fitness, and with it every comparison
@@ -240,7 +240,7 @@ def _sum(a, lo, n):
     return values[0]
 
 
-@_compiled
+@compiled
 def _menger(ax, ay, bx, by, cx, cy):
     """Menger curvature 4*area/(|ab||bc||ca|) of the triple a, b, c (0 when two coincide)."""
     abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
@@ -251,7 +251,7 @@ def _menger(ax, ay, bx, by, cx, cy):
     return 0.0
 
 
-@_compiled
+@compiled
 def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts, members,
                    reach, depth, rim):
     near = np.empty(obstacles.shape[0], dtype=np.int64)
@@ -264,7 +264,7 @@ def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts,
         depth[k], rim[k] = terms[1, 0], terms[2, 0]
 
 
-@_compiled
+@compiled
 def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
     """(length, smallest rim distance over every segment and disc, summed distance outside
     the bounds, largest curvature, bending energy) of one polyline."""
@@ -294,7 +294,7 @@ def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
     return (_sum(ds_, 0, len(ds_)), nearest, outside, max_kappa, _sum(bend_, 0, len(bend_)))
 
 
-@_compiled
+@compiled
 def _nearest_rim(path, c0, c1, obstacles, nearest):
     """min(nearest, every rim distance of the segments c0..c1 of ``path``): a disc whose
     centre is farther from the segments' bounding box than r + nearest cannot lower it."""
@@ -325,7 +325,7 @@ def _nearest_rim(path, c0, c1, obstacles, nearest):
     return nearest
 
 
-@_compiled
+@compiled
 def _segment_point_distance(a, b, c, out):
     for k in range(a.shape[0]):
         ax, ay = a[k, 0], a[k, 1]

@@ -6,6 +6,7 @@ import ctypes
 import ctypes.util
 
 from planner import kernels
+from planner.optimizers import gwo_woa, init
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -35,3 +36,5 @@ def prepare_process() -> None:
     set, else next to the source if writable, else the user's cache directory)."""
     tune_allocator()
     kernels.warm_up()
+    gwo_woa.warm_up()
+    init.warm_up()

@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from planner.kernels import compiled
 from planner.optimizers.base import Move, StepContext, Swarm
-from planner.optimizers.woa import spiral
 
 EXPLORATIONS = ("section", "algorithm")
 DRAWS = ("mixed", "agent", "dimension", "leader")
 UPDATES = ("synchronous", "in-place")
-MEMBERS = ("coordinate", "whole")
+MEMBERS = ("whole", "coordinate")
 
 
 @dataclass(frozen=True)
@@ -36,14 +37,12 @@ class GWOWOA:
       dimension (as GWO) and l, p once per agent and leader. "agent": one A, C, l and p
       per agent for everything. "dimension": all of them per agent and dimension, afresh
       for each leader. "leader": one A, C, l, p per agent and leader.
-    - ``member``: X_rand of Eq. (12). "coordinate" takes each coordinate from its own
-      random member (as this project's WOA does); "whole" takes one random individual, as
-      the text ("a randomly selected individual") and the original WOA code do.
+    - ``member``: X_rand of Eq. (12). "whole" takes one random individual, as the text
+      ("a randomly selected individual") and the original WOA code do; "coordinate" takes
+      each coordinate from its own random member.
     - ``update``: "synchronous" moves every agent from this iteration's positions;
       "in-place" moves agent by agent, as the original GWO and WOA MATLAB codes do, so a
       random member may be an agent already moved this iteration (unclipped, as there).
-      In-place is an ablation option only: it is the one place with a Python loop over
-      agents, which the synchronous default does not have.
 
     The tent map's q and its re-seeding belong to the initial population: ``init`` is
     "tent" (re-seeded, reading R1), "tent-unguarded" or "uniform", and q is
@@ -55,7 +54,7 @@ class GWOWOA:
     l_min: float = -1.0
     exploration: str = "section"
     draws: str = "mixed"
-    member: str = "coordinate"
+    member: str = "whole"
     update: str = "synchronous"
     name: str = "gwo-woa"
     init: str = "tent"
@@ -72,57 +71,69 @@ class GWOWOA:
     def step(self, swarm: Swarm, ctx: StepContext) -> Move:
         X, rng = swarm.X, ctx.rng
         n, d = X.shape
-        a = 2.0 * (1.0 - ctx.progress)  # Eq. (6): a from 2 to 0 linearly
-        leaders = swarm.leaders(3)
-        shape = (n, d) if self.draws == "dimension" else (n, 1)
+        # Every uniform number of the step in one draw (slots below), every member in another;
+        # a reading that draws per agent reads coordinate 0 of its slot.
+        uniforms = rng.random((_SLOTS, n, d))
+        members = rng.integers(n, size=(n, d))
+        out = np.empty_like(X)
+        _move(np.ascontiguousarray(X), swarm.leaders(3), 2.0 * (1.0 - ctx.progress),  # Eq. (6)
+              uniforms, members, self.P, self.b, self.l_min, self.exploration == "section",
+              self.member == "whole", self.update == "in-place", DRAWS.index(self.draws), out)
+        return Move(out)
 
-        A = 2.0 * a * rng.random(shape) - a  # Eq. (6)
-        C = 2.0 * rng.random(shape)  # Eq. (7), read as 2 * r2 (reading R2)
-        members = rng.integers(n, size=(n, d) if self.member == "coordinate" else (n, 1))
-        far = np.abs(A) >= 1.0
-        towards_member = far if self.exploration == "section" else ~far
-        hunted = self._hunt(X, leaders, a, A, C, rng)
-        explore = rng.random(shape) < 0.5  # Algorithm 1, line 12
 
-        if self.update == "in-place":
-            return Move(self._in_place(X, leaders[0], members, towards_member, A, C,
-                                       explore, hunted))
-        target = np.where(towards_member, X[members, np.arange(d)], leaders[0])  # X_rand
-        encircled = target - A * np.abs(C * target - X)  # Eqs. (4)-(5) / (12)-(13)
-        return Move(np.where(explore, encircled, hunted))
+# Slots of the step's uniform draw: the encircle branch's A, C and branch choice, then A, C,
+# l and p for each of the three leaders.
+_ENCIRCLE_A, _ENCIRCLE_C, _EXPLORE, _HUNT = 0, 1, 2, 3
+_SLOTS = _HUNT + 3 * 4
+_MIXED, _AGENT, _DIMENSION, _LEADER = range(len(DRAWS))
 
-    def _hunt(self, X: np.ndarray, leaders: np.ndarray, a: float, A: np.ndarray,
-              C: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Eqs. (8)-(11): each leader's GWO step or spiral, averaged over the three.
 
-        ``A`` and ``C`` are the encircle branch's, shared with the hunt when drawn per agent.
-        """
-        n, d = X.shape
-        per_leader = (n, 1) if self.draws in ("mixed", "leader") else (n, d)
-        A_k, C_k = A, C
-        if self.draws == "agent":
-            l = rng.uniform(self.l_min, 1.0, size=(n, 1))
-            p = rng.random((n, 1))
-        total = np.zeros_like(X)
-        for leader in leaders:
-            if self.draws != "agent":
-                ac_shape = (n, 1) if self.draws == "leader" else (n, d)
-                A_k = 2.0 * a * rng.random(ac_shape) - a  # Eq. (6)
-                C_k = 2.0 * rng.random(ac_shape)  # Eq. (7)
-                l = rng.uniform(self.l_min, 1.0, size=per_leader)
-                p = rng.random(per_leader)
-            D = np.abs(C_k * leader - X)  # D_alpha, D_beta, D_delta
-            total += np.where(p < self.P, leader - A_k * D, spiral(D, leader, self.b, l))
-        return total / len(leaders)  # Eq. (11)
+@compiled
+def _move(X, leaders, a, uniforms, members, P, b, l_min, section, whole, in_place, draws, out):
+    """One GWO-WOA step of every wolf into ``out`` (see GWOWOA for the readings)."""
+    n, d = X.shape
+    for i in range(n):
+        for j in range(d):
+            # Per agent or per coordinate, as the reading draws them.
+            e = j if draws == _DIMENSION else 0
+            h = j if draws in (_MIXED, _DIMENSION) else 0
+            q = j if draws == _DIMENSION else 0
+            x = X[i, j]
+            if uniforms[_EXPLORE, i, e] < 0.5:  # Algorithm 1, line 12: encircle
+                A = 2.0 * a * uniforms[_ENCIRCLE_A, i, e] - a  # Eq. (6)
+                C = 2.0 * uniforms[_ENCIRCLE_C, i, e]  # Eq. (7), read as 2 * r2 (R2)
+                if (abs(A) >= 1.0) == section:
+                    # X_rand of Eq. (12): a random member, its coordinate j or all of it.
+                    k = members[i, 0] if whole else members[i, j]
+                    target = out[k, j] if in_place and k < i else X[k, j]
+                else:
+                    target = leaders[0, j]
+                out[i, j] = target - A * abs(C * target - x)  # Eqs. (4)-(5) / (12)-(13)
+                continue
+            total = 0.0
+            for m in range(3):  # Eqs. (8)-(11): each leader's GWO step or spiral
+                slot = _HUNT + 4 * m
+                if draws == _AGENT:  # one A, C, l, p per wolf for everything
+                    A = 2.0 * a * uniforms[_ENCIRCLE_A, i, 0] - a
+                    C = 2.0 * uniforms[_ENCIRCLE_C, i, 0]
+                    slot, q = _HUNT, 0
+                else:
+                    A = 2.0 * a * uniforms[slot, i, h] - a  # Eq. (6)
+                    C = 2.0 * uniforms[slot + 1, i, h]  # Eq. (7)
+                l = l_min + (1.0 - l_min) * uniforms[slot + 2, i, q]
+                leader = leaders[m, j]
+                D = abs(C * leader - x)  # D_alpha, D_beta, D_delta
+                if uniforms[slot + 3, i, q] < P:
+                    total += leader - A * D
+                else:
+                    total += D * math.exp(b * l) * math.cos(2.0 * math.pi * l) + leader
+            out[i, j] = total / 3.0  # Eq. (11)
 
-    def _in_place(self, X: np.ndarray, alpha: np.ndarray, members: np.ndarray,
-                  towards_member: np.ndarray, A: np.ndarray, C: np.ndarray,
-                  explore: np.ndarray, hunted: np.ndarray) -> np.ndarray:
-        """Agent by agent over one copy of the population (a Python loop: ablation only)."""
-        new = X.copy()
-        columns = np.arange(X.shape[1])
-        for i in range(len(X)):
-            target = np.where(towards_member[i], new[members[i], columns], alpha)
-            encircled = target - A[i] * np.abs(C[i] * target - X[i])  # Eqs. (4)-(5), (12)-(13)
-            new[i] = np.where(explore[i], encircled, hunted[i])
-        return new
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the step for the argument types ``step`` passes."""
+    swarm_X = np.zeros((2, 1))
+    _move(swarm_X, np.zeros((3, 1)), 1.0, np.zeros((_SLOTS, 2, 1)),
+          np.zeros((2, 1), dtype=np.int64), 0.5, 1.0, -1.0, True, False, False, 0,
+          np.empty((2, 1)))

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from planner.kernels import compiled
+
 # Values the tent map sends to 0 in a few steps in binary floating point (reading R1).
 _TRAPS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 
@@ -23,15 +25,29 @@ def tent_sequence(n: int, dim: int, q: float, rng: np.random.Generator,
     """
     if not 0.0 < q < 1.0:
         raise ValueError("tent parameter q must lie in (0, 1)")
+    start = rng.random(dim)
+    # With reseed, one row of fresh numbers per iterate, drawn whether used or not: the same
+    # stream as drawing a row at each step.
+    fresh = rng.random((n if reseed else 0, dim))
     out = np.empty((n, dim))
-    r = rng.random(dim)
-    for i in range(n):
-        r = np.where(r < q, r / q, (1.0 - r) / (1.0 - q))
-        if reseed:
-            trapped = np.isclose(r[:, None], _TRAPS, rtol=0.0, atol=1e-9).any(axis=1)
-            r = np.where(trapped, rng.random(dim), r)
-        out[i] = r
+    _tent(start, float(q), fresh, bool(reseed), _TRAPS, out)
     return out
+
+
+@compiled
+def _tent(r, q, fresh, reseed, traps, out):
+    n, dim = out.shape
+    r = r.copy()
+    for i in range(n):
+        for j in range(dim):
+            v = r[j] / q if r[j] < q else (1.0 - r[j]) / (1.0 - q)  # Eq. (2)
+            if reseed:
+                for trap in traps:
+                    if abs(v - trap) <= 1e-9:
+                        v = fresh[i, j]
+                        break
+            r[j] = v
+            out[i, j] = v
 
 
 def tent_population(n: int, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
@@ -47,3 +63,8 @@ def initial_population(kind: str, n: int, lower: np.ndarray, upper: np.ndarray,
     if kind in ("tent", "tent-unguarded"):
         return tent_population(n, lower, upper, rng, q, reseed=kind == "tent")
     raise ValueError(f"unknown initialisation {kind!r}")
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the tent map for the types ``tent_sequence`` passes."""
+    tent_sequence(2, 1, 0.7, np.random.default_rng(0))

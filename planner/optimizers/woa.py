@@ -9,12 +9,6 @@ import numpy as np
 from planner.optimizers.base import Move, StepContext, Swarm
 
 
-def random_members(X: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """For each wolf and dimension, that coordinate of a randomly chosen member (Eq. 12)."""
-    n, d = X.shape
-    return X[rng.integers(n, size=(n, d)), np.arange(d)]
-
-
 def spiral(distance: np.ndarray, target: np.ndarray, b: float, l: np.ndarray) -> np.ndarray:
     """The logarithmic spiral towards ``target``: D * e^(b l) * cos(2 pi l) + target."""
     return distance * np.exp(b * l) * np.cos(2.0 * np.pi * l) + target
@@ -38,7 +32,8 @@ class WOA:
         l = ((a2 - 1.0) * rng.random(n) + 1.0)[:, None]
         p = rng.random(n)[:, None]
         best = swarm.leaders(1)[0]
-        target = np.where(np.abs(A) >= 1.0, random_members(X, rng), best)
+        # X_rand: one whole random individual per whale, as the original code takes it.
+        target = np.where(np.abs(A) >= 1.0, X[rng.integers(n, size=n)], best)
         encircled = target - A * np.abs(C * target - X)
         spiralled = spiral(np.abs(best - X), best, self.b, l)
         return Move(np.where(p < 0.5, encircled, spiralled))

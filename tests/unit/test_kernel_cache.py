@@ -98,4 +98,4 @@ def test_no_writable_cache_anywhere_compiles_per_process(monkeypatch):
     monkeypatch.setattr(impl, "_locator_classes", [])
     with pytest.raises(RuntimeError, match="no locator"):
         njit(cache=True)(double)
-    assert kernels._compiled(double)(21) == 42
+    assert kernels.compiled(double)(21) == 42
