@@ -114,12 +114,12 @@ def minimize(
         fitness = objective(X)
         evaluations += len(X)
         better = fitness < swarm.best_f
-        swarm.best_X[better] = X[better]
-        swarm.best_f[better] = fitness[better]
+        np.copyto(swarm.best_X, X, where=better[:, None])
+        np.copyto(swarm.best_f, fitness, where=better)
         swarm.X, swarm.fitness = X, fitness
         if move.velocity is not None:
             swarm.velocity = move.velocity
-        best = int(np.argmin(swarm.best_f))
+        best = int(swarm.best_f.argmin())
         convergence.append(float(swarm.best_f[best]))
         if on_progress is not None and on_progress(
             Progress(t + 1, iterations, convergence[-1], swarm.best_X[best], evaluations)

@@ -71,26 +71,25 @@ class GWOWOA:
     def step(self, swarm: Swarm, ctx: StepContext) -> Move:
         X, rng = swarm.X, ctx.rng
         n, d = X.shape
-        # Every uniform number of the step in one draw (slots below), every member in another;
-        # a reading that draws per agent reads coordinate 0 of its slot.
+        # Every random number of the step in one draw (slots below); a reading that draws
+        # per agent reads coordinate 0 of its slot.
         uniforms = rng.random((_SLOTS, n, d))
-        members = rng.integers(n, size=(n, d))
-        out = np.empty_like(X)
+        out = np.empty((n, d))
         _move(np.ascontiguousarray(X), swarm.leaders(3), 2.0 * (1.0 - ctx.progress),  # Eq. (6)
-              uniforms, members, self.P, self.b, self.l_min, self.exploration == "section",
+              uniforms, self.P, self.b, self.l_min, self.exploration == "section",
               self.member == "whole", self.update == "in-place", DRAWS.index(self.draws), out)
         return Move(out)
 
 
-# Slots of the step's uniform draw: the encircle branch's A, C and branch choice, then A, C,
-# l and p for each of the three leaders.
-_ENCIRCLE_A, _ENCIRCLE_C, _EXPLORE, _HUNT = 0, 1, 2, 3
+# Slots of the step's uniform draw: the encircle branch's A, C, branch choice and random
+# member, then A, C, l and p for each of the three leaders.
+_ENCIRCLE_A, _ENCIRCLE_C, _EXPLORE, _MEMBER, _HUNT = range(5)
 _SLOTS = _HUNT + 3 * 4
 _MIXED, _AGENT, _DIMENSION, _LEADER = range(len(DRAWS))
 
 
 @compiled
-def _move(X, leaders, a, uniforms, members, P, b, l_min, section, whole, in_place, draws, out):
+def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws, out):
     """One GWO-WOA step of every wolf into ``out`` (see GWOWOA for the readings)."""
     n, d = X.shape
     for i in range(n):
@@ -105,7 +104,7 @@ def _move(X, leaders, a, uniforms, members, P, b, l_min, section, whole, in_plac
                 C = 2.0 * uniforms[_ENCIRCLE_C, i, e]  # Eq. (7), read as 2 * r2 (R2)
                 if (abs(A) >= 1.0) == section:
                     # X_rand of Eq. (12): a random member, its coordinate j or all of it.
-                    k = members[i, 0] if whole else members[i, j]
+                    k = min(int(uniforms[_MEMBER, i, 0 if whole else j] * n), n - 1)
                     target = out[k, j] if in_place and k < i else X[k, j]
                 else:
                     target = leaders[0, j]
@@ -134,6 +133,5 @@ def _move(X, leaders, a, uniforms, members, P, b, l_min, section, whole, in_plac
 def warm_up() -> None:
     """Compile (or load from the cache) the step for the argument types ``step`` passes."""
     swarm_X = np.zeros((2, 1))
-    _move(swarm_X, np.zeros((3, 1)), 1.0, np.zeros((_SLOTS, 2, 1)),
-          np.zeros((2, 1), dtype=np.int64), 0.5, 1.0, -1.0, True, False, False, 0,
-          np.empty((2, 1)))
+    _move(swarm_X, np.zeros((3, 1)), 1.0, np.zeros((_SLOTS, 2, 1)), 0.5, 1.0, -1.0, True,
+          False, False, 0, np.empty((2, 1)))

@@ -13,7 +13,7 @@ from planner.optimizers.gwo_woa import _SLOTS, DRAWS, EXPLORATIONS, MEMBERS, UPD
 
 
 def numpy_step(alg: GWOWOA, X: np.ndarray, leaders: np.ndarray, a: float,
-               uniforms: np.ndarray, members: np.ndarray) -> np.ndarray:
+               uniforms: np.ndarray) -> np.ndarray:
     """Eqs. (4)-(13) over the whole population, from the same random numbers."""
     n, d = X.shape
     per_dim = np.arange(d)[None, :]
@@ -30,7 +30,7 @@ def numpy_step(alg: GWOWOA, X: np.ndarray, leaders: np.ndarray, a: float,
     explore = draw(2, enc) < 0.5
     total = np.zeros_like(X)
     for m in range(3):
-        slot = 3 if alg.draws == "agent" else 3 + 4 * m
+        slot = 4 if alg.draws == "agent" else 4 + 4 * m
         A_k, C_k = (A, C) if alg.draws == "agent" else (2 * a * draw(slot, hunt_ac) - a,
                                                         2 * draw(slot + 1, hunt_ac))
         l = alg.l_min + (1 - alg.l_min) * draw(slot + 2, hunt_lp)
@@ -38,6 +38,7 @@ def numpy_step(alg: GWOWOA, X: np.ndarray, leaders: np.ndarray, a: float,
         spiral = D * np.exp(alg.b * l) * np.cos(2 * np.pi * l) + leaders[m]  # Eq. (10)
         total += np.where(draw(slot + 3, hunt_lp) < alg.P, leaders[m] - A_k * D, spiral)
     hunted = total / 3  # Eq. (11)
+    members = np.minimum((uniforms[3] * n).astype(int), n - 1)  # a uniform member index
     k = np.broadcast_to(members[:, :1] if alg.member == "whole" else members, (n, d))
     towards_member = (np.abs(A) >= 1) == (alg.exploration == "section")
     out = np.empty_like(X)
@@ -66,6 +67,6 @@ def test_compiled_step_is_the_equations(options, t):
     got = alg.step(swarm, StepContext(np.random.default_rng(7), t, iterations,
                                       np.full(d, -10.0), np.full(d, 10.0))).X
     replay = np.random.default_rng(7)
-    uniforms, members = replay.random((_SLOTS, n, d)), replay.integers(n, size=(n, d))
-    want = numpy_step(alg, X, swarm.leaders(3), 2 * (1 - t / iterations), uniforms, members)
+    uniforms = replay.random((_SLOTS, n, d))
+    want = numpy_step(alg, X, swarm.leaders(3), 2 * (1 - t / iterations), uniforms)
     assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
