@@ -22,8 +22,10 @@ PROBE_PATHS = ("/healthz", "/readyz", "/")
 DOCS_PATHS = ("/docs", "/openapi.json")
 
 
-def client_id(request: Request) -> str:
-    """The authenticated client's name, or ANONYMOUS when authentication is off."""
+async def client_id(request: Request) -> str:
+    """The authenticated client's name, or ANONYMOUS when authentication is off.
+
+    async although it never waits: FastAPI runs a plain function dependency in a thread."""
     return getattr(request.state, "client", ANONYMOUS)
 
 

@@ -71,8 +71,8 @@ class Dispatcher:
         return self.pool.ready
 
     @property
-    def has_idle_worker(self) -> bool:
-        return not self._stopping and self.pool.idle_worker() is not None
+    def idle_workers(self) -> int:
+        return 0 if self._stopping else self.pool.idle
 
     def pause(self) -> None:
         """Take no more jobs from the queue."""

@@ -118,8 +118,9 @@ class JobManager:
         job = JobState(id=uuid.uuid4().hex, client=client, request=request.model_dump(),
                        time_limit_s=limit, listed=listed, created=time.time())
         await self.store.add(job)
-        # An idle local worker takes the job at once, so it never waits in the queue.
-        extra = 1 if self._local_idle() else 0
+        # Idle local workers take that many queued jobs at once, before the queue's bound
+        # applies: a burst of submissions may arrive before the dispatcher has run.
+        extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
         share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
         try:
             admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
@@ -144,9 +145,6 @@ class JobManager:
                  "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
                  s.population, s.iterations, s.nodes, len(request.map.obstacles))
         return job
-
-    def _local_idle(self) -> bool:
-        return self.dispatcher is not None and self.dispatcher.has_idle_worker
 
     async def get(self, job_id: str, client: str) -> JobState:
         """The client's job; another client's job is as unknown as a missing one."""

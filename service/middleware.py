@@ -22,6 +22,9 @@ from service.schemas import FieldError, Problem
 log = logging.getLogger("service.http")
 BODY_METHODS = (b"POST", b"PUT", b"PATCH")
 KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
+# Bodies up to this size are parsed on the event loop (well under a millisecond); larger
+# ones in a thread, so that a megabyte of JSON never holds up other requests.
+INLINE_CHECK_BYTES = 64 * 1024
 
 
 class BadBody(Exception):
@@ -103,7 +106,8 @@ class BodyShape:
 
 class JsonBody:
     """Bodies of POST, PUT and PATCH: application/json, at most ``limit`` bytes, sent within
-    ``timeout_s``, strict JSON (checked off the event loop); then replayed to the app."""
+    ``timeout_s``, strict JSON (large ones checked off the event loop); then replayed to
+    the app."""
 
     def __init__(self, app: ASGIApp, limit: int, timeout_s: float, shape: BodyShape) -> None:
         self.app, self.limit, self.timeout_s, self.shape = app, limit, timeout_s, shape
@@ -155,7 +159,10 @@ class JsonBody:
             raise BadBody(408, "REQUEST_TIMEOUT",
                           f"the body was not sent within {self.timeout_s:g} s") from None
         body = b"".join(chunks)
-        await anyio.to_thread.run_sync(self.shape.check, body)
+        if len(body) > INLINE_CHECK_BYTES:
+            await anyio.to_thread.run_sync(self.shape.check, body)
+        else:
+            self.shape.check(body)
         return body
 
 

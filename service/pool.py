@@ -129,6 +129,10 @@ class WorkerPool:
     def idle_worker(self) -> Worker | None:
         return next((w for w in self.workers if w.idle), None)
 
+    @property
+    def idle(self) -> int:
+        return sum(1 for w in self.workers if w.idle)
+
     def run(self, worker: Worker, task: Task) -> None:
         worker.job_id = task.job_id
         worker.cancel.clear()  # before sending: a cancel from now on reaches this task

@@ -13,7 +13,8 @@ ERRORS = {status: {"model": Problem, "content": {"application/problem+json": {}}
           for status in (400, 404, 413, 422, 429, 503)}
 
 
-def manager(request: Request) -> JobManager:
+async def manager(request: Request) -> JobManager:
+    """async although it never waits: FastAPI runs a plain function dependency in a thread."""
     return request.app.state.manager
 
 

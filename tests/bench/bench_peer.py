@@ -11,7 +11,10 @@ of planner/experiments/maps, 1-D search, 3 nodes, no route seeding): mealpy call
 agent at a time, as its API requires; ours scores the whole population per call. Prints
 path length, feasibility (exact check) and time per plan, and the speed ratio, from one
 run each. Then the same budget for GWO-WOA through a real service: ``POST /v1/plan`` on a
-uvicorn on loopback (median of ``--requests``), against mealpy's GWO_WOA in-process.
+uvicorn on loopback (median of ``--requests``), against mealpy's GWO_WOA in-process, once
+scoring with this project's compiled fitness (the strict comparison: mealpy's time is then
+almost all its own) and once with the numpy implementation of the same fitness that the
+kernel replaced (tests/fitness_oracle.py; how the comparison was first measured).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from planner.objectives import path_metrics
 from planner.optimizers import make_algorithm, minimize
 from planner.plan import PlanSettings, build_problem
 from planner.runtime import prepare_process
+from tests import fitness_oracle
 from tests.servers import start_server, stop_server
 
 
@@ -55,10 +59,16 @@ def main() -> None:
         metrics = path_metrics(path, m.inflated, m.bounds)
         return metrics["length"], metrics["feasible"]
 
-    def mealpy_run(peer, population: int, iterations: int) -> tuple[np.ndarray, float]:
+    def compiled_cost(x: np.ndarray) -> float:
+        return float(problem.cost(x[None])[0])
+
+    def numpy_cost(x: np.ndarray) -> float:
+        return float(fitness_oracle.path_cost(problem.cost, enc.decode(x[None]))[0])
+
+    def mealpy_run(peer, population: int, iterations: int,
+                   objective=compiled_cost) -> tuple[np.ndarray, float]:
         spec = {"bounds": FloatVar(lb=enc.lower.tolist(), ub=enc.upper.tolist()),
-                "minmax": "min", "obj_func": lambda x: float(problem.cost(x[None])[0]),
-                "log_to": None}
+                "minmax": "min", "obj_func": objective, "log_to": None}
         model = peer(epoch=iterations, pop_size=population)
         t0 = time.perf_counter()
         best = model.solve(spec, seed=args.seed)
@@ -86,6 +96,7 @@ def main() -> None:
 
     pop, its = args.service_population, args.service_iterations
     x_peer, t_peer = mealpy_run(GWO.GWO_WOA, pop, its)
+    x_numpy, t_numpy = mealpy_run(GWO.GWO_WOA, pop, its, numpy_cost)
     body = {"map": world, "algorithm": "gwo-woa", "search": "1d",
             "settings": {"nodes": 3, "seeding": "none", "population": pop, "iterations": its}}
     server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning")
@@ -104,14 +115,17 @@ def main() -> None:
     finally:
         stop_server(server)
     t_served = statistics.median(served)
-    length, feasible = verdict(x_peer)
     print(f"\nGWO-WOA, {pop} agents x {its} iterations, case 1 (7 discs), 1-D, 3 nodes, "
           "no seeding\n")
-    print("| run | length | s/plan | speed-up |")
+    print("| run | length | s/plan | POST /v1/plan is faster by |")
     print("|---|---|---|---|")
-    print(f"| mealpy GWO_WOA in-process | {length:.3f} (feasible {feasible}) | {t_peer:.3f} | |")
+    for label, x, t in (("mealpy GWO_WOA in-process, compiled fitness", x_peer, t_peer),
+                        ("mealpy GWO_WOA in-process, numpy fitness", x_numpy, t_numpy)):
+        length, feasible = verdict(x)
+        print(f"| {label} | {length:.3f} (feasible {feasible}) | {t:.3f} | "
+              f"{t / t_served:.0f}x |")
     print(f"| POST /v1/plan, median of {len(served)} | {statistics.median(lengths):.3f} | "
-          f"{t_served:.3f} | {t_peer / t_served:.0f}x |")
+          f"{t_served:.3f} | |")
 
 
 if __name__ == "__main__":

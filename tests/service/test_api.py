@@ -142,6 +142,10 @@ async def test_job_lifecycle_over_http(client):
 async def test_cancel_a_queued_job_at_once(client):
     long = body(settings={"population": 200, "iterations": 10_000, "seed": 1})
     running = [(await client.post("/v1/jobs", json=long)).json()["id"] for _ in range(2)]
+    for job_id in running:  # both workers have reported an iteration: a best path exists
+        with anyio.fail_after(30):
+            while (await client.get(f"/v1/jobs/{job_id}")).json()["progress"] is None:
+                await anyio.sleep(0.02)
     queued = (await client.post("/v1/jobs", json=long)).json()
     assert queued["status"] == "queued"
     cancelled = (await client.delete(f"/v1/jobs/{queued['id']}")).json()
