@@ -9,7 +9,7 @@ swarm starts in the right corridor of a cluttered map.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -39,10 +39,11 @@ class Guidance:
     route: Route | None
     seed_route: Route | None
     considered: np.ndarray | None = None  # mask of the discs the exact route was found among
+    reach: np.ndarray | None = None  # mask of the discs a path no longer than known can meet
 
 
 def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
-          with_seed_route: bool = True) -> Guidance:
+          seeded: bool = True) -> Guidance:
     """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
 
     The exact route is found among as few discs as it needs (planner.shortest's lazy
@@ -51,6 +52,7 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     route) stays inside the ellipse with foci start and goal, and the discs near that grid
     route are where the search starts. If the exact route needs more than
     ``max_obstacles`` discs, the exact yardstick is skipped and the grid route guides.
+    ``seeded`` adds the seed route (``with_seed_route``) to an exact answer.
     """
     reach = np.ones(len(obstacles), bool)
     first = blocking(local.start, local.goal, obstacles)
@@ -75,9 +77,15 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
         return Guidance("no_path", "no collision-free path exists between start and goal "
                         "among the inflated obstacles within the bounds", None, None,
                         considered)
-    seed_route = route
-    near = obstacles[reach]
-    for margin in SEED_MARGINS if with_seed_route else ():
+    exact = Guidance("exact", None, route, route, considered, reach)
+    return with_seed_route(local, obstacles, exact) if seeded else exact
+
+
+def with_seed_route(local: Map, obstacles: np.ndarray, guidance: Guidance) -> Guidance:
+    """``guidance`` (an exact one) with its seed route: the shortest route that keeps the
+    widest margin of SEED_MARGINS that still lets one through, else the exact route."""
+    near = obstacles[guidance.reach]
+    for margin in SEED_MARGINS:
         grown = near.copy()
         grown[:, 2] += margin
         clear_ends = all(np.all(np.hypot(*(grown[:, :2] - p).T) >= grown[:, 2])
@@ -85,9 +93,8 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
         candidate = shortest_route(local.start, local.goal, grown, local.bounds) \
             if clear_ends else None
         if candidate is not None:
-            seed_route = candidate
-            break
-    return Guidance("exact", None, route, seed_route, considered)
+            return replace(guidance, seed_route=candidate)
+    return guidance
 
 
 def near_line(line: np.ndarray, discs: np.ndarray, band: float, stride: int = 8) -> np.ndarray:

@@ -23,6 +23,7 @@ from planner.guidance import (
     route_position,
     runs_forward,
     seed_rows,
+    with_seed_route,
 )
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
@@ -161,8 +162,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
     search = settings.search
     wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
     guidance = guide(local, local.inflated, settings.reference_max_obstacles,
-                     with_seed_route=not wants_route and (settings.seeding == "route"
-                                                          or auto_count))
+                     seeded=not wants_route and (settings.seeding == "route" or auto_count))
     if wants_route and guidance.route is not None:
         frame = route_frame(local, guidance.considered, guarded(local),
                             settings.samples_per_segment, clear_segments(m),
@@ -178,9 +178,10 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
             clear_segments(m), MAX_AUTO_NODES, GRID_CLEARANCE)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
-    if wants_route and guidance.route is not None:  # no frame: 1d or 2d, seeded as before
-        guidance = guide(local, local.inflated, settings.reference_max_obstacles,
-                         with_seed_route=settings.seeding == "route" or auto_count)
+    if wants_route and guidance.route is not None and (settings.seeding == "route"
+                                                       or auto_count):
+        # No frame: 1d or 2d, seeded as before.
+        guidance = with_seed_route(local, local.inflated, guidance)
     if search in ("auto", "route"):
         route = guidance.route or guidance.seed_route
         forward = route is None or runs_forward(route, local.start,
