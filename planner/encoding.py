@@ -9,6 +9,7 @@ from functools import cached_property
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from planner import kernels
 from planner.geometry import frame_angle, from_frame
 from planner.maps import Map
 
@@ -89,16 +90,14 @@ class Encoding:
         d = len(self.lower)
         offset = self.basis @ self.knots(np.zeros((1, d)))[0]
         unit = self.basis @ self.knots(np.eye(d)) - offset
-        W, b = unit.reshape(d, -1), offset.reshape(-1)
+        W, b = np.ascontiguousarray(unit.reshape(d, -1)), offset.reshape(-1).copy()
         W[:, [0, 1, -2, -1]] = 0.0
         b[[0, 1]], b[[-2, -1]] = self.start, self.goal
         return W, b
 
     def decode(self, X: np.ndarray) -> np.ndarray:
         """Dense smoothed paths, shape (n, S, 2), start first and goal last (Eq. 15)."""
-        W, b = self.affine
-        X = np.atleast_2d(X)
-        return (X @ W + b).reshape(len(X), -1, 2)
+        return kernels.decode(X, *self.affine)
 
 
 def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> Encoding:

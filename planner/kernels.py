@@ -142,38 +142,81 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
 
 
 @compiled
-def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-             x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
-             safety_weight, safety_margin, out):
-    n, s = paths.shape[0], paths.shape[1]
+def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+               x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
+               safety_weight, safety_margin, near, terms):
+    """The fitness of one path (see objectives.PathCost); ``near`` and ``terms`` are
+    scratch buffers of _walk's sizes."""
+    s = path.shape[0]
     segments = s - 1
     cells = max(1, obstacles.shape[0]) * segments
     smooth = smoothness_weight != 0.0
     safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
+    _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+          x_min, x_max, y_min, y_max, smooth, near, terms)
+    # Summed pairwise like numpy's sum (see _sum).
+    length = _sum(terms[0], 0, segments)  # Eq. (18)
+    depth = _sum(terms[1], 0, segments)
+    outside = _sum(terms[4], 0, s)
+    violation = depth / cells + outside / s
+    infeasible = violation > 0.0
+    if flat:  # the paper's "very big value" (Section 4.1, Step 3)
+        cost = INFEASIBLE_OFFSET if infeasible else length
+    else:
+        cost = length * (1.0 + penalty_weight * violation)
+        if infeasible:
+            cost += INFEASIBLE_OFFSET
+    if smooth:
+        cost += smoothness_weight * _sum(terms[3], 0, segments - 1)
+    if safety:
+        for k in range(segments):
+            terms[2, k] = min(max(1.0 - terms[2, k] / safety_margin, 0.0), 1.0)
+        cost += safety_weight * length * (_sum(terms[2], 0, segments) / segments)
+    return cost
+
+
+@compiled
+def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
+             x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
+             safety_weight, safety_margin, out):
+    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    terms = np.zeros((5, paths.shape[1]))
+    for i in range(paths.shape[0]):
+        out[i] = _path_cost(paths[i], obstacles, cell0, origin, columns, rows, bases, starts,
+                            members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                            smoothness_weight, safety_weight, safety_margin, near, terms)
+
+
+@compiled
+def _affine_path(x, W, b, path):
+    """path (S, 2) = x @ W + b, W (d, 2 S): one agent's decoded path (encoding.affine)."""
+    flat = path.reshape(-1)
+    flat[:] = b
+    for j in range(x.shape[0]):  # a row of W at a time: contiguous, so it vectorises
+        xj = x[j]
+        for c in range(flat.shape[0]):
+            flat[c] += xj * W[j, c]
+
+
+@compiled
+def _decode(X, W, b, out):
+    for i in range(X.shape[0]):
+        _affine_path(X[i], W, b, out[i])
+
+
+@compiled
+def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, bases, starts,
+                          members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                          smoothness_weight, safety_weight, safety_margin, out):
+    s = b.shape[0] // 2
     near = np.empty(obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, s))
-    for i in range(n):
-        _walk(paths[i], obstacles, cell0, origin, columns, rows, bases, starts, members,
-              reach, x_min, x_max, y_min, y_max, smooth, near, terms)
-        # Summed pairwise like numpy's sum (see _sum).
-        length = _sum(terms[0], 0, segments)  # Eq. (18)
-        depth = _sum(terms[1], 0, segments)
-        outside = _sum(terms[4], 0, s)
-        violation = depth / cells + outside / s
-        infeasible = violation > 0.0
-        if flat:  # the paper's "very big value" (Section 4.1, Step 3)
-            cost = INFEASIBLE_OFFSET if infeasible else length
-        else:
-            cost = length * (1.0 + penalty_weight * violation)
-            if infeasible:
-                cost += INFEASIBLE_OFFSET
-        if smooth:
-            cost += smoothness_weight * _sum(terms[3], 0, segments - 1)
-        if safety:
-            for k in range(segments):
-                terms[2, k] = min(max(1.0 - terms[2, k] / safety_margin, 0.0), 1.0)
-            cost += safety_weight * length * (_sum(terms[2], 0, segments) / segments)
-        out[i] = cost
+    path = np.empty((s, 2))
+    for i in range(X.shape[0]):
+        _affine_path(X[i], W, b, path)
+        out[i] = _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts,
+                            members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                            smoothness_weight, safety_weight, safety_margin, near, terms)
 
 
 @compiled
@@ -362,6 +405,29 @@ def fitness(paths: np.ndarray, grid, bounds: tuple[float, float, float, float], 
     return out
 
 
+def fitness_of_positions(X: np.ndarray, W: np.ndarray, b: np.ndarray, grid,
+                         bounds: tuple[float, float, float, float], flat: bool,
+                         penalty_weight: float, smoothness_weight: float,
+                         safety_weight: float, safety_margin: float) -> np.ndarray:
+    """``fitness`` of the paths X @ W + b (decode's), computed one at a time: no array of
+    the population's paths is made."""
+    X = _points(np.atleast_2d(X))
+    out = np.empty(X.shape[0])
+    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
+    _fitness_of_positions(X, W, b, *_grid_args(grid), x_min, x_max, y_min, y_max,
+                          bool(flat), float(penalty_weight), float(smoothness_weight),
+                          float(safety_weight), float(safety_margin), out)
+    return out
+
+
+def decode(X: np.ndarray, W: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Paths X @ W + b as (n, S, 2), added up in the order fitness_of_positions uses."""
+    X = _points(np.atleast_2d(X))
+    out = np.empty((X.shape[0], b.shape[0] // 2, 2))
+    _decode(X, W, b, out)
+    return out
+
+
 def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.ndarray]:
     """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _contacts)."""
     shape = np.shape(a)[:-1]
@@ -399,6 +465,10 @@ def warm_up() -> None:
     grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
     paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
     fitness(paths, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)
+    W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
+    fitness_of_positions(np.zeros((2, 1)), W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0,
+                         1.0, 0.01)
+    decode(np.zeros((2, 1)), W, b)
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])

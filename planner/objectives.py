@@ -38,7 +38,10 @@ class PathCost:
     safety_margin: float = 0.0
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        return self.of_paths(self.encoding.decode(X))
+        """Cost of each wolf's decoded path, X (n, d) -> (n,)."""
+        return kernels.fitness_of_positions(
+            X, *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
+            self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
 
     def of_paths(self, paths: np.ndarray) -> np.ndarray:
         """Cost of each path of ``paths`` (n, S, 2), (n,)."""

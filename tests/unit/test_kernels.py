@@ -62,8 +62,12 @@ def test_fitness_matches_oracle(seed, count, grid, flat, penalty_weight, smoothn
     assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
     assert ((got >= INFEASIBLE_OFFSET) == (want >= INFEASIBLE_OFFSET)).all()
     X = encoding.lower + rng.random((30, 3)) * (encoding.upper - encoding.lower)
-    assert cost(X) == pytest.approx(oracle.path_cost(cost, encoding.decode(X)), rel=1e-9,
-                                    abs=1e-12)
+    decoded = encoding.decode(X)
+    assert cost(X) == pytest.approx(oracle.path_cost(cost, decoded), rel=1e-9, abs=1e-12)
+    # Scoring positions decodes each path as decode() does, to the last bit.
+    assert np.array_equal(cost(X), cost.of_paths(decoded))
+    W, b = encoding.affine
+    assert decoded.reshape(30, -1) == pytest.approx(X @ W + b, rel=1e-12, abs=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(8))
