@@ -76,7 +76,8 @@ class GWOWOA:
         uniforms = rng.random((_SLOTS, n, d))
         out = np.empty((n, d))
         _move(np.ascontiguousarray(X), swarm.leaders(3), 2.0 * (1.0 - ctx.progress),  # Eq. (6)
-              uniforms, self.P, self.b, self.l_min, self.exploration == "section",
+              uniforms, float(self.P), float(self.b), float(self.l_min),
+              self.exploration == "section",
               self.member == "whole", self.update == "in-place", DRAWS.index(self.draws), out)
         return Move(out)
 
