@@ -42,7 +42,7 @@ def quality(algorithms: list[str], seeds: int) -> None:
             print(f"| {label} | {algorithm} | {feasible}/{seeds} | {med} | {worst} | {t:.2f} |")
 
 
-def generated(classes: list[str], maps: int, seeds: int) -> None:
+def generated(classes: list[str], maps: int, seeds: int, algorithm: str) -> None:
     """Per class: runs feasible among runs whose map has an exact route, ratios, seconds."""
     print("| class | maps | runs feasible | median ratio | worst ratio | median s | no path "
           "| rejected | yardstick skipped: feasible |")
@@ -55,7 +55,7 @@ def generated(classes: list[str], maps: int, seeds: int) -> None:
             m = generate(name, index)
             for seed in range(seeds):
                 try:
-                    r = plan(m, {"seed": seed})
+                    r = plan(m, {"seed": seed, "algorithm": algorithm})
                 except MapError:
                     rejected += 1
                     break
@@ -124,7 +124,8 @@ def scaling(counts: list[int], seeds: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--algorithms", default="gwo-woa,gwo,woa,pso")
+    parser.add_argument("--algorithms", default="gwo-woa,gwo,woa,pso",
+                        help="for --generated, the first one only (default gwo-woa)")
     parser.add_argument("--counts", default="10,100,1000,10000")
     parser.add_argument("--generated", action="store_true",
                         help="the generated map classes instead of the hard-map suite")
@@ -133,7 +134,8 @@ def main() -> None:
     args = parser.parse_args()
     tune_allocator()
     if args.generated:
-        generated(args.classes.split(","), args.maps, args.seeds)
+        generated(args.classes.split(","), args.maps, args.seeds,
+                  args.algorithms.split(",")[0])
         return
     quality(args.algorithms.split(","), args.seeds)
     scaling([int(c) for c in args.counts.split(",")], max(1, min(args.seeds, 3)))
