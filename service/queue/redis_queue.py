@@ -1,11 +1,12 @@
-"""The shared mode's queue: a Redis Stream read by a consumer group of worker nodes.
+"""The shared mode's queue: per-client lines in Redis, handed out fairly by Lua scripts.
 
-XREADGROUP hands each job to one node; the entry stays pending until XACK, and a node
-refreshes its pending entries' idle time with every heartbeat, so XAUTOCLAIM finds exactly
-the jobs of nodes that stopped answering. A sorted set holds the jobs still waiting: it
-bounds the queue across the deployment (checked and filled in one script) and lets a
-cancel take a waiting job out before any node reads it. Another sorted set holds each
-node's heartbeat expiry, so counting live workers reads a range, not the keyspace.
+Each client's waiting jobs form a line (a sorted set by arrival), and a take gives the
+next free worker to the waiting client with the fewest running jobs deployment-wide, the
+least recently served first among equals, as the embedded queue does. A take is one
+script, so two nodes never get the same job. A taken job is a claim with a lease on
+Redis's clock: every heartbeat renews its node's leases, and a take hands out a job whose
+lease lapsed (its node stopped answering) before any waiting one. A doorbell list, rung
+once per queued job, lets idle nodes block in BLPOP instead of polling.
 """
 
 from __future__ import annotations
@@ -18,20 +19,144 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractContextManager
 
 from redis.asyncio import Redis
-from redis.exceptions import RedisError, ResponseError
+from redis.exceptions import RedisError
 
 from service.queue import Admission, Claim, NodeBeat
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.queue")
-GROUP = "workers"
-PUT = """
-if redis.call('ZCARD', KEYS[1]) >= tonumber(ARGV[1]) then return 'full' end
-if redis.call('ZCARD', KEYS[2]) >= tonumber(ARGV[2]) then return 'client_full' end
-redis.call('ZADD', KEYS[1], ARGV[4], ARGV[3])
-redis.call('ZADD', KEYS[2], ARGV[4], ARGV[3])
-redis.call('XADD', KEYS[3], '*', 'job', ARGV[3], 'client', ARGV[5])
+# Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
+# (by their first job's place), running jobs per client, each client's last turn, claims
+# (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell.
+# ARGV[1]: the prefix of a client's line key.
+LINES = """
+local waiting, lines, running, served, claims, held, seq, doorbell = unpack(KEYS, 1, 8)
+local function line_of(client) return ARGV[1] .. client end
+local function now()
+  local t = redis.call('TIME')
+  return tonumber(t[1]) + tonumber(t[2]) / 1000000
+end
+-- A client with nothing waiting or running keeps no turn here.
+local function forget_if_idle(client)
+  if not redis.call('ZSCORE', lines, client) and redis.call('HEXISTS', running, client) == 0
+  then redis.call('HDEL', served, client) end
+end
+-- A client's place among the lines is its first waiting job's place.
+local function relist(client)
+  local first = redis.call('ZRANGE', line_of(client), 0, 0, 'WITHSCORES')
+  if first[2] then redis.call('ZADD', lines, first[2], client)
+  else redis.call('ZREM', lines, client); forget_if_idle(client) end
+end
+-- At most one ring per waiting job: a ring left by a job another node took wakes a
+-- node once for nothing, and never more often than jobs wait.
+local function ring(more)
+  if more then redis.call('RPUSH', doorbell, 1) end
+  local depth = redis.call('ZCARD', waiting)
+  if depth == 0 then redis.call('DEL', doorbell)
+  else redis.call('LTRIM', doorbell, -depth, -1) end
+end
+-- End a claim of this job; the client's running count follows the claims exactly.
+local function release(token, job)
+  local raw = redis.call('HGET', held, token)
+  if not raw then return end
+  local claim = cjson.decode(raw)
+  if claim.job ~= job then return end  -- a token of before Redis lost its data
+  redis.call('HDEL', held, token)
+  redis.call('ZREM', claims, token)
+  if redis.call('HINCRBY', running, claim.client, -1) <= 0 then
+    redis.call('HDEL', running, claim.client)
+  end
+  forget_if_idle(claim.client)
+end
+"""
+# ARGV: line prefix, limit, client limit, job, client, wall time.
+PUT = LINES + """
+if redis.call('ZCARD', waiting) >= tonumber(ARGV[2]) then return 'full' end
+local client = ARGV[5]
+if redis.call('ZCARD', line_of(client)) >= tonumber(ARGV[3]) then return 'client_full' end
+local place = redis.call('INCR', seq)
+redis.call('ZADD', waiting, ARGV[6], ARGV[4])
+redis.call('ZADD', line_of(client), place, ARGV[4])
+if not redis.call('ZSCORE', lines, client) then redis.call('ZADD', lines, place, client) end
+ring(true)
 return 'queued'
+"""
+# ARGV: line prefix, node, lease seconds. Returns job, client, token, 1 if a takeover.
+TAKE = LINES + """
+local t = now()
+local node, lease = ARGV[2], t + tonumber(ARGV[3])
+local lapsed = redis.call('ZRANGEBYSCORE', claims, '-inf', t, 'LIMIT', 0, 1)[1]
+local raw = lapsed and redis.call('HGET', held, lapsed)
+-- A lease without its claim (no script leaves one) would stop every later takeover.
+if lapsed and not raw then redis.call('ZREM', claims, lapsed) end
+if raw then
+  local claim = cjson.decode(raw)
+  claim.node = node
+  redis.call('HSET', held, lapsed, cjson.encode(claim))
+  redis.call('ZADD', claims, lease, lapsed)
+  return {claim.job, claim.client, lapsed, 1}
+end
+-- Lines come in the order of their first jobs, so among equals the earliest wins; there
+-- are at most as many as jobs wait (PLANNER_MAX_QUEUE).
+local found = redis.call('ZRANGE', lines, 0, -1)
+local best, fewest, longest
+for _, client in ipairs(found) do
+  local r = tonumber(redis.call('HGET', running, client) or 0)
+  local s = tonumber(redis.call('HGET', served, client) or -1)
+  if not best or r < fewest or (r == fewest and s < longest) then
+    best, fewest, longest = client, r, s
+  end
+end
+if not best then return false end
+local job = redis.call('ZRANGE', line_of(best), 0, 0)[1]
+redis.call('ZREM', line_of(best), job)
+redis.call('ZREM', waiting, job)
+redis.call('HINCRBY', running, best, 1)
+redis.call('HSET', served, best, redis.call('INCR', seq))
+relist(best)
+local token = tostring(redis.call('INCR', seq))
+redis.call('HSET', held, token, cjson.encode({job = job, client = best, node = node}))
+redis.call('ZADD', claims, lease, token)
+ring(false)
+return {job, best, token, 0}
+"""
+# ARGV: line prefix, job, client.
+WITHDRAW = LINES + """
+if redis.call('ZREM', line_of(ARGV[3]), ARGV[2]) == 0 then return 0 end
+redis.call('ZREM', waiting, ARGV[2])
+relist(ARGV[3])
+ring(false)
+return 1
+"""
+# ARGV: line prefix, token, job.
+DONE = LINES + """
+release(ARGV[2], ARGV[3])
+return 1
+"""
+# ARGV: line prefix, token (may be empty), job, client, wall time. Back to the front of
+# its client's line, as the embedded queue does; a job already waiting stays as it is.
+HAND_BACK = LINES + """
+local job, client = ARGV[3], ARGV[4]
+release(ARGV[2], job)
+if redis.call('ZSCORE', waiting, job) then return 0 end
+local first = redis.call('ZRANGE', line_of(client), 0, 0, 'WITHSCORES')[2]
+redis.call('ZADD', waiting, ARGV[5], job)
+redis.call('ZADD', line_of(client), first and tonumber(first) - 1 or 0, job)
+relist(client)
+ring(true)
+return 1
+"""
+# ARGV: line prefix, node, lease seconds, tokens: renew the leases the node still holds
+# (a claim another node took over stays with it).
+KEEP = LINES + """
+local node, lease = ARGV[2], now() + tonumber(ARGV[3])
+for i = 4, #ARGV do
+  local raw = redis.call('HGET', held, ARGV[i])
+  if raw and cjson.decode(raw).node == node then
+    redis.call('ZADD', claims, 'XX', lease, ARGV[i])
+  end
+end
+return 1
 """
 # A node's heartbeat: its own key (read by operators) and its expiry in the set of nodes,
 # both on Redis's clock so replicas with skewed clocks agree on who is alive.
@@ -64,110 +189,65 @@ class RedisQueue:
         self._unavailable = unavailable
         p = settings.redis_prefix
         self._p = p
-        self._stream, self._waiting = f"{p}:queue", f"{p}:waiting"
+        self._waiting, self._doorbell = f"{p}:waiting", f"{p}:doorbell"
+        self._keys = [self._waiting, f"{p}:lines", f"{p}:running", f"{p}:served",
+                      f"{p}:claims", f"{p}:held", f"{p}:seq", self._doorbell]
+        self._line = f"{p}:line:"
         self._channel, self._durations = f"{p}:cancel", f"{p}:durations"
         self._nodes = f"{p}:nodes"
-        self._put = redis.register_script(PUT)
+        self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
+            redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
         self._beat = redis.register_script(BEAT)
         self._live = redis.register_script(LIVE)
-        self._group_ready = False
-        self._last_sweep = 0.0
+        # A BLPOP must end before the socket timeout; it also bounds how long a lapsed
+        # claim waits for an idle node that has no new job to wake it.
+        self._block_s = min(1.0, settings.redis_timeout_s / 2)
 
-    async def _ensure_group(self) -> None:
-        if self._group_ready:
-            return
-        try:
-            await self._redis.xgroup_create(self._stream, GROUP, id="0", mkstream=True)
-        except ResponseError as exc:
-            if "BUSYGROUP" not in str(exc):
-                raise
-        self._group_ready = True
-
-    def _client_waiting(self, client: str) -> str:
-        return f"{self._waiting}:{client}"
+    async def _run(self, script, *args: object):
+        return await script(keys=self._keys, args=[self._line, *args])
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
         with self._unavailable():
-            await self._ensure_group()
-            return await self._put(
-                keys=[self._waiting, self._client_waiting(client), self._stream],
-                args=[limit, client_limit, job_id, time.time(), client])
-
-    async def _unwait(self, job_id: str, client: str) -> bool:
-        async with self._redis.pipeline(transaction=True) as pipe:
-            pipe.zrem(self._waiting, job_id)
-            pipe.zrem(self._client_waiting(client), job_id)
-            removed, _ = await pipe.execute()
-        return bool(removed)
+            return await self._run(self._put, limit, client_limit, job_id, client, time.time())
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
-            return await self._unwait(job_id, client)
+            return bool(await self._run(self._withdraw, job_id, client))
 
     async def take(self, node: str, timeout: float) -> Claim | None:
+        deadline = time.monotonic() + timeout
         with self._unavailable():
-            await self._ensure_group()
-            try:
-                return await self._take(node, timeout)
-            except ResponseError as exc:
-                if "NOGROUP" not in str(exc):
-                    raise
-                self._group_ready = False  # Redis lost its data: make the group again
-                return None
-
-    async def _take(self, node: str, timeout: float) -> Claim | None:
-        now = time.monotonic()
-        if now - self._last_sweep >= self._settings.heartbeat_s:
-            self._last_sweep = now
-            _, entries, _ = await self._redis.xautoclaim(
-                self._stream, GROUP, node, int(self._settings.claim_idle_s * 1000), "0-0",
-                count=1)
-            if entries:
-                entry_id, values = entries[0]
-                log.warning("taking over job %s from a node that stopped answering",
-                            values["job"])
-                return Claim(values["job"], values["client"], entry_id, takeover=True)
-        deadline = now + timeout
-        while True:
-            block = max(1, int(min(deadline - time.monotonic(), 1.0) * 1000))
-            found = await self._redis.xreadgroup(GROUP, node, {self._stream: ">"}, count=1,
-                                                 block=block)
-            if not found or not found[0][1]:
-                return None
-            entry_id, values = found[0][1][0]
-            claim = Claim(values["job"], values["client"], entry_id)
-            if await self._unwait(claim.job_id, claim.client):
-                return claim
-            await self.done(claim)  # cancelled while it waited: read on
-            if time.monotonic() >= deadline:
-                return None
+            while True:
+                found = await self._run(self._take, node, self._settings.claim_idle_s)
+                if found:
+                    job_id, client, token, takeover = found
+                    if takeover:
+                        log.warning("taking over job %s from a node that stopped answering",
+                                    job_id)
+                    return Claim(job_id, client, token, takeover=bool(takeover))
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                await self._redis.blpop([self._doorbell],
+                                        timeout=round(max(0.01, min(left, self._block_s)), 3))
 
     async def done(self, claim: Claim) -> None:
         if not claim.token:
             return
         with self._unavailable():
-            async with self._redis.pipeline(transaction=True) as pipe:
-                pipe.xack(self._stream, GROUP, claim.token)
-                pipe.xdel(self._stream, claim.token)
-                await pipe.execute()
+            await self._run(self._done, claim.token, claim.job_id)
 
     async def hand_back(self, claim: Claim) -> None:
         with self._unavailable():
-            async with self._redis.pipeline(transaction=True) as pipe:
-                pipe.zadd(self._waiting, {claim.job_id: time.time()})
-                pipe.zadd(self._client_waiting(claim.client), {claim.job_id: time.time()})
-                pipe.xadd(self._stream, {"job": claim.job_id, "client": claim.client})
-                if claim.token:
-                    pipe.xack(self._stream, GROUP, claim.token)
-                    pipe.xdel(self._stream, claim.token)
-                await pipe.execute()
+            await self._run(self._hand_back, claim.token, claim.job_id, claim.client,
+                            time.time())
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
         ttl_ms = int(max(3 * self._settings.heartbeat_s, 1.0) * 1000)
         tokens = [c.token for c in claims if c.token]
         with self._unavailable():
             if tokens:
-                await self._redis.xclaim(self._stream, GROUP, node, 0, tokens, justid=True)
+                await self._run(self._keep, node, self._settings.claim_idle_s, *tokens)
             await self._beat(keys=[f"{self._p}:node:{node}", self._nodes],
                              args=[json.dumps({"processes": beat.processes, "busy": beat.busy}),
                                    ttl_ms, node])

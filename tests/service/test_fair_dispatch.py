@@ -1,23 +1,53 @@
-"""Fair dispatch: a free worker goes to the waiting client with the fewest running jobs."""
+"""Fair dispatch, embedded and shared alike: a free worker goes to the waiting client with
+the fewest running jobs."""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import AsyncIterator, Iterator
 from datetime import datetime
 
 import anyio
 import pytest
 
 from service.app import create_app
+from service.queue import JobQueue
 from service.queue.memory import MemoryQueue
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 from tests.service.conftest import API_KEYS, keyed_client, wait_ready
+from tests.service.test_store_contract import on_redis
 
 pytestmark = pytest.mark.anyio
 
 
-async def test_the_queue_serves_the_client_with_fewest_running_then_round_robin(anyio_backend):
-    queue = MemoryQueue()
+@pytest.fixture(params=["memory", "redis"])
+async def queue(request, anyio_backend) -> AsyncIterator[JobQueue]:
+    if request.param == "memory":
+        yield MemoryQueue()
+        return
+    async with on_redis() as (chosen, _):
+        yield chosen.queue
+
+
+@contextlib.contextmanager
+def mode_settings(mode: str, **fields) -> Iterator[ServiceSettings]:
+    """Settings of an embedded or a shared (real Redis, a prefix of its own) service."""
+    if mode == "embedded":
+        yield ServiceSettings(**fields)
+        return
+    sync = redis_or_skip()
+    prefix = fresh_prefix()
+    try:
+        yield ServiceSettings(**fields, redis_url=REDIS_URL, redis_prefix=prefix,
+                              heartbeat_s=0.2)
+    finally:
+        delete_prefix(sync, prefix)
+        sync.close()
+
+
+async def test_the_queue_serves_the_client_with_fewest_running_then_round_robin(queue):
     for i in range(4):
         assert await queue.put(f"a{i}", "alice", 10, 10) == "queued"
     first = await queue.take("n", timeout=0)
@@ -33,11 +63,16 @@ async def test_the_queue_serves_the_client_with_fewest_running_then_round_robin(
     assert await queue.depth() == 1
 
 
-async def test_one_client_s_queued_jobs_do_not_delay_another_s_single_job(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=16, queue_share=1.0,
-                                     api_keys=API_KEYS))
+@pytest.mark.parametrize("mode", ["embedded", "shared"])
+async def test_one_client_s_queued_jobs_do_not_delay_another_s_single_job(anyio_backend, mode):
     job = {"map": field_map(CASE1_OBSTACLES), "settings": {"population": 30,
                                                            "iterations": 100}}
+    with mode_settings(mode, workers=1, max_queue=16, queue_share=1.0,
+                       api_keys=API_KEYS) as settings:
+        await _one_job_among_many(create_app(settings), job)
+
+
+async def _one_job_among_many(app, job: dict) -> None:
     async with app.router.lifespan_context(app):
         alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await wait_ready(alice)

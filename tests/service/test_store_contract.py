@@ -210,3 +210,45 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
         if taken:
             break
     assert taken == Claim("job-x", "alice", held.token, takeover=True)
+
+
+async def test_several_nodes_taking_at_once_get_each_job_once(parts):
+    queue = parts[0].queue
+    ids = {f"j{i}" for i in range(12)}
+    for i, job_id in enumerate(sorted(ids)):
+        assert await queue.put(job_id, ("alice", "bob", "carol")[i % 3], 20, 20) == "queued"
+    # No waiting: the leases (0.3 s here) would lapse, unrenewed, and be taken over.
+    claims = await asyncio.gather(*(queue.take(f"node-{i}", timeout=0) for i in range(16)))
+    taken = [c.job_id for c in claims if c is not None]
+    assert sorted(taken) == sorted(ids) and await queue.depth() == 0
+
+
+async def test_a_handed_back_job_goes_first_in_its_client_s_line(parts):
+    queue = parts[0].queue
+    for job_id in ("a0", "a1", "a2"):
+        await queue.put(job_id, "alice", 10, 10)
+    first = await queue.take("node-a", timeout=1)
+    await queue.hand_back(first)
+    assert await queue.depth() == 3
+    order = [(await queue.take("node-a", timeout=1)).job_id for _ in range(3)]
+    assert order == ["a0", "a1", "a2"]
+
+
+async def test_a_taken_over_job_still_counts_as_its_client_s_running_job(redis_parts):
+    """Fairness holds across a takeover, and the silent node's late heartbeat does not
+    take the job back."""
+    chosen, settings = redis_parts
+    queue = chosen.queue
+    await queue.put("a0", "alice", 10, 10)
+    held = await queue.take("node-a", timeout=1)
+    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
+    taken = await queue.take("node-b", timeout=1)
+    assert taken.takeover and taken.job_id == "a0"
+    await queue.keep("node-a", [held], NodeBeat("node-a", 1, 1))  # back, too late
+    await queue.put("a1", "alice", 10, 10)
+    await queue.put("b0", "bob", 10, 10)
+    # Alice still runs one (on node-b), Bob none: Bob's goes first.
+    assert (await queue.take("node-c", timeout=1)).job_id == "b0"
+    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-b renews nothing either
+    again = await queue.take("node-c", timeout=1)
+    assert again.takeover and again.job_id in ("a0", "b0")
