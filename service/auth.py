@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
+import logging
+import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -12,8 +15,11 @@ from typing import Annotated
 from fastapi import Depends, Request
 from starlette.types import ASGIApp, Receive, Scope, Send
 
+from service.auth_throttle import FailureThrottle, source_of
 from service.errors import problem, problem_response
 from service.settings import ServiceSettings
+
+log = logging.getLogger("service.auth")
 
 # The one client of a service that runs without keys (loopback only by default).
 ANONYMOUS = "anonymous"
@@ -40,9 +46,12 @@ class KeyRing:
 
     entries: tuple[tuple[bytes, str], ...]
 
-    def client(self, key: bytes) -> str | None:
+    def client(self, key: bytes, among: tuple[str, ...] | None = None) -> str | None:
+        """The client of ``key``, looked for only among the named clients if ``among``."""
         found = None
         for candidate, name in self.entries:
+            if among is not None and name not in among:
+                continue
             # No early exit: the time taken does not tell which key (or prefix) matched.
             if hmac.compare_digest(candidate, key):
                 found = name
@@ -136,10 +145,16 @@ def bearer(scope: Scope) -> bytes | None:
 
 
 class Authenticate:
-    """Set ``scope["state"]["client"]`` from the bearer key, or answer 401."""
+    """Set ``scope["state"]["client"]`` from the bearer key, or answer 401. An address past
+    its budget of failed checks gets 429 AUTH_THROTTLED instead of a check, so it cannot
+    go on guessing; only the keys of clients that authenticated from it before are still
+    checked, so a client behind the same NAT or proxy keeps working."""
 
     def __init__(self, app: ASGIApp, keys: KeyRing | None, settings: ServiceSettings) -> None:
         self.app, self.keys, self.settings = app, keys, settings
+        self.throttle = FailureThrottle(settings.auth_failure_budget,
+                                        settings.auth_failure_window_s,
+                                        settings.max_auth_sources)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -148,11 +163,32 @@ class Authenticate:
         state = scope.setdefault("state", {})
         if self.keys is None:
             state["client"] = ANONYMOUS
-        elif (token := bearer(scope)) and (name := self.keys.client(token)):
+            await self.app(scope, receive, send)
+            return
+        now = time.monotonic()
+        # The peer as uvicorn gives it: behind a proxy that is the proxy, unless uvicorn
+        # takes the client from X-Forwarded-For (FORWARDED_ALLOW_IPS names the proxy).
+        source = source_of(scope["client"][0] if scope.get("client") else None)
+        wait = self.throttle.wait(source, now)
+        token = bearer(scope)
+        name = token and self.keys.client(
+            token, among=None if wait == 0 else self.throttle.known(source))
+        if name:
+            self.throttle.succeeded(source, name, now)
             state["client"] = name
         elif open_path(scope["path"], self.settings):
             state["client"] = ANONYMOUS
+        elif wait > 0:
+            response = problem_response(
+                problem(429, "AUTH_THROTTLED", "too many failed authentications from this "
+                        "address; retry later"),
+                headers={"Retry-After": str(max(1, math.ceil(wait)))})
+            await response(scope, receive, send)
+            return
         else:
+            if self.throttle.failed(source, now):
+                log.warning("%s spent its budget of %d failed key checks; throttled",
+                            source, self.settings.auth_failure_budget)
             detail = ("a valid API key is required: send Authorization: Bearer <key>"
                       if token is None else "the API key is not valid")
             response = problem_response(

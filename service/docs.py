@@ -16,7 +16,8 @@ from service.settings import ServiceSettings
 ASSETS = "/docs/assets"
 PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
 # Answers of the HTTP edge, before a route runs, by what the operation takes.
-EDGE_ANSWERS = {"401": "no valid API key", "429": "rate limit or queue share exceeded"}
+EDGE_ANSWERS = {"401": "no valid API key",
+                "429": "rate limit, queue share or failed-key budget exceeded"}
 BODY_ANSWERS = {"400": "body is not strict JSON", "408": "body not sent in time",
                 "413": "body too large", "415": "body is not application/json"}
 

@@ -57,6 +57,12 @@ class ServiceSettings(BaseSettings):
     rate_limit_per_s: float = Field(
         50.0, ge=0, description="requests per second per client (sustained); 0: no limit")
     rate_limit_burst: int = Field(100, ge=1, description="requests a client may send at once")
+    auth_failure_budget: int = Field(
+        30, ge=1, description="failed key checks an address may make at once, then 429")
+    auth_failure_window_s: float = Field(
+        60.0, gt=0, description="how long an address takes to earn its whole budget back")
+    max_auth_sources: int = Field(
+        10_000, ge=1, description="addresses the failed-key throttle remembers at once")
     cors_origins: str = Field("", description="comma-separated allowed origins; empty: no CORS")
     trusted_hosts: str = Field(
         "", description="comma-separated Host names (*.example.org allowed); empty: any")

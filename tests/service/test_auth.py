@@ -24,7 +24,10 @@ ALICE, BOB = "alice-key-0123456789abcdef", "bob-key-fedcba9876543210"
 
 @pytest.fixture(scope="module")
 async def keyed(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
-    app = create_app(ServiceSettings(workers=1, api_keys=f"alice:{ALICE}, bob:{BOB}"))
+    # These tests send dozens of wrong keys from one address on purpose: a budget above
+    # that, so they see 401s (the throttle past it: test_auth_throttle.py).
+    app = create_app(ServiceSettings(workers=1, api_keys=f"alice:{ALICE}, bob:{BOB}",
+                                     auth_failure_budget=1000))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:

@@ -1,0 +1,111 @@
+"""The throttle of failed key checks: 429 past an address's budget, clients already known
+at that address still served, other addresses untouched, a bounded table of addresses."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator, Callable
+
+import httpx
+import pytest
+
+from service.app import create_app
+from service.auth_throttle import FailureThrottle, source_of
+from service.settings import ServiceSettings
+from tests.service.conftest import API_KEYS, KEYS, wait_ready
+
+pytestmark = pytest.mark.anyio
+BUDGET = 3
+WRONG = "wrong-key-0123456789abcdef"
+
+
+@pytest.fixture(scope="module")
+async def peer(anyio_backend) -> AsyncIterator[Callable[..., httpx.AsyncClient]]:
+    """Clients of one keyed app as seen from a given address, with a key or none. Each
+    test spends the budgets of addresses of its own."""
+    app = create_app(ServiceSettings(workers=1, api_keys=API_KEYS,
+                                     auth_failure_budget=BUDGET, auth_failure_window_s=600))
+    opened: list[httpx.AsyncClient] = []
+
+    def make(host: str, key: str | None = None) -> httpx.AsyncClient:
+        headers = {"Authorization": f"Bearer {key}"} if key else {}
+        opened.append(httpx.AsyncClient(
+            transport=httpx.ASGITransport(app=app, client=(host, 40000)),
+            base_url="http://planner", headers=headers))
+        return opened[-1]
+
+    async with app.router.lifespan_context(app):
+        await wait_ready(make("192.0.2.254"))
+        yield make
+    for c in opened:
+        await c.aclose()
+
+
+async def spend(c: httpx.AsyncClient) -> None:
+    for _ in range(BUDGET):
+        assert (await c.get("/v1/algorithms")).status_code == 401
+
+
+async def test_an_address_past_its_budget_gets_429_and_no_more_checks(peer):
+    wrong = peer("198.51.100.1", WRONG)
+    await spend(wrong)
+    r = await wrong.get("/v1/jobs")
+    assert r.status_code == 429 and r.headers["content-type"] == "application/problem+json"
+    assert r.json()["code"] == "AUTH_THROTTLED" and int(r.headers["retry-after"]) >= 1
+    # No key, a spoofed X-Forwarded-For, even a right key never used from here: not
+    # checked, so the address cannot go on guessing.
+    assert (await peer("198.51.100.1").get("/v1/jobs")).status_code == 429
+    assert (await wrong.get("/v1/jobs", headers={"X-Forwarded-For": "203.0.113.9"})
+            ).status_code == 429
+    assert (await peer("198.51.100.1", KEYS["bob"]).get("/v1/jobs")).status_code == 429
+    assert (await wrong.get("/healthz")).status_code == 200  # probes stay open
+    # Other addresses keep their own budgets.
+    assert (await peer("198.51.100.2", WRONG).get("/v1/jobs")).status_code == 401
+    assert (await peer("198.51.100.2", KEYS["bob"]).get("/v1/jobs")).status_code == 200
+
+
+async def test_a_client_that_authenticated_from_the_address_is_not_locked_out(peer):
+    alice = peer("198.51.100.3", KEYS["alice"])
+    assert (await alice.get("/v1/jobs")).status_code == 200
+    wrong = peer("198.51.100.3", WRONG)
+    await spend(wrong)
+    assert (await wrong.get("/v1/jobs")).status_code == 429
+    for _ in range(3):
+        r = await alice.get("/v1/jobs")
+        assert r.status_code == 200, r.text
+    assert (await peer("198.51.100.3", KEYS["bob"]).get("/v1/jobs")).status_code == 429
+
+
+async def test_addresses_of_one_ipv6_64_share_a_budget(peer):
+    await spend(peer("2001:db8:1:2::1", WRONG))
+    assert (await peer("2001:db8:1:2:ffff::9", WRONG).get("/v1/jobs")).status_code == 429
+    assert (await peer("2001:db8:1:3::1", WRONG).get("/v1/jobs")).status_code == 401
+
+
+def test_a_spent_budget_is_earned_back_over_the_window():
+    throttle = FailureThrottle(budget=2, window_s=10.0, max_sources=10)
+    assert [throttle.failed("a", 0.0) for _ in range(2)] == [False, True]
+    assert throttle.wait("a", 0.0) == pytest.approx(5.0)  # one check every 5 s
+    assert throttle.wait("a", 4.0) == pytest.approx(1.0)
+    assert throttle.wait("a", 5.0) == 0.0
+    assert throttle.failed("a", 5.0) and throttle.wait("a", 5.0) > 0
+    assert throttle.wait("a", 100.0) == 0.0 and not throttle.failed("a", 100.0)  # 2 again
+
+
+def test_the_table_of_addresses_stays_bounded_and_keeps_the_recent_ones():
+    throttle = FailureThrottle(budget=1, window_s=60.0, max_sources=100)
+    throttle.succeeded("10.0.0.1", "alice", 0.0)
+    for i in range(10_000):
+        throttle.failed(f"10.1.{i // 256}.{i % 256}", float(i) / 1000)
+        if i % 50 == 0:  # alice keeps coming back
+            throttle.succeeded("10.0.0.1", "alice", float(i) / 1000)
+    assert len(throttle.sources) == 100
+    assert throttle.known("10.0.0.1") == ("alice",)
+    assert throttle.wait("10.1.39.15", 10.0) > 0  # the last one is still throttled
+    assert throttle.known("10.1.0.0") == () and throttle.wait("10.1.0.0", 10.0) == 0.0
+
+
+def test_sources_are_addresses_ipv6_by_64_and_mapped_ipv4_as_ipv4():
+    assert source_of("198.51.100.7") == "198.51.100.7"
+    assert source_of("2001:db8::1") == source_of("2001:db8::ffff:1") == "2001:db8::/64"
+    assert source_of("::ffff:198.51.100.7") == "198.51.100.7"
+    assert source_of(None) == "-" and source_of("unix-socket") == "unix-socket"
