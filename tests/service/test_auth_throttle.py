@@ -11,6 +11,7 @@ import pytest
 from service.app import create_app
 from service.auth_throttle import FailureThrottle, source_of
 from service.settings import ServiceSettings
+from tests.servers import start_server, stop_server
 from tests.service.conftest import API_KEYS, KEYS, wait_ready
 
 pytestmark = pytest.mark.anyio
@@ -109,3 +110,20 @@ def test_sources_are_addresses_ipv6_by_64_and_mapped_ipv4_as_ipv4():
     assert source_of("2001:db8::1") == source_of("2001:db8::ffff:1") == "2001:db8::/64"
     assert source_of("::ffff:198.51.100.7") == "198.51.100.7"
     assert source_of(None) == "-" and source_of("unix-socket") == "unix-socket"
+
+
+def test_a_real_server_throttles_a_flood_of_wrong_keys_and_keeps_serving_alice():
+    server = start_server(PLANNER_WORKERS="1", PLANNER_API_KEYS=API_KEYS,
+                          PLANNER_AUTH_FAILURE_BUDGET=str(BUDGET))
+    try:
+        with httpx.Client(base_url=server.url, timeout=10) as c:
+            alice = {"Authorization": f"Bearer {KEYS['alice']}"}
+            assert c.get("/v1/jobs", headers=alice).status_code == 200
+            wrong = {"Authorization": f"Bearer {WRONG}"}
+            codes = [c.get("/v1/jobs", headers=wrong).status_code for _ in range(BUDGET + 20)]
+            assert codes == [401] * BUDGET + [429] * 20
+            r = c.get("/v1/jobs", headers=wrong)
+            assert r.json()["code"] == "AUTH_THROTTLED" and int(r.headers["retry-after"]) >= 1
+            assert c.get("/v1/jobs", headers=alice).status_code == 200
+    finally:
+        stop_server(server)
