@@ -8,6 +8,7 @@ import subprocess
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from datetime import datetime
 
 import httpx
 import pytest
@@ -23,6 +24,7 @@ from tests.servers import (
     stop_server,
     wait_workers,
 )
+from tests.service.conftest import API_KEYS, KEYS
 from tests.service.test_live import LONG, MEDIUM, read_events, submit, wait_status
 
 FAST = {"PLANNER_PROGRESS_INTERVAL_S": "0.02", "PLANNER_HEARTBEAT_S": "0.5",
@@ -238,6 +240,38 @@ def test_a_worker_node_hands_back_its_job_on_sigterm(own):
     own.add_node()
     wait_status(api.url, job["id"], ("running",), timeout=60)
     httpx.delete(f"{api.url}/v1/jobs/{job['id']}", timeout=10)
+
+
+@pytest.mark.deployment(apis=1, nodes=2, PLANNER_API_KEYS=API_KEYS, PLANNER_MAX_QUEUE="16",
+                        PLANNER_QUEUE_SHARE="1")
+def test_one_client_s_flood_does_not_delay_another_s_job_on_any_node(own):
+    (api,) = own.apis
+    body = {"map": _map(), "settings": {"population": 60, "iterations": 2000}}
+
+    def post(name: str, seed: int) -> str:
+        r = httpx.post(f"{api.url}/v1/jobs", timeout=10,
+                       headers={"Authorization": f"Bearer {KEYS[name]}"},
+                       json={**body, "settings": {**body["settings"], "seed": seed}})
+        assert r.status_code == 202, r.text
+        return r.json()["id"]
+
+    theirs = [post("alice", seed) for seed in range(8)]
+    mine = post("bob", 0)
+    started = {}
+    deadline = time.monotonic() + 120
+    for name, job_id in [("bob", mine)] + [("alice", j) for j in theirs]:
+        while (job := httpx.get(f"{api.url}/v1/jobs/{job_id}", timeout=5, headers={
+                "Authorization": f"Bearer {KEYS[name]}"}).json())["status"] in (
+                "queued", "running"):
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        assert job["status"] == "succeeded", job
+        started[job_id] = datetime.fromisoformat(job["started_at"])
+    before = sorted(started[j] for j in theirs if started[j] < started[mine])
+    # Both nodes ran one of Alice's when Bob's came; the next free one takes Bob's, as
+    # Alice runs more (one more may have started first in a race). First in, first out,
+    # all eight went first.
+    assert len(before) <= 3, (before, started[mine])
 
 
 def test_a_redis_outage_gives_503s_and_recovery_without_a_restart(redis_client, tmp_path):
