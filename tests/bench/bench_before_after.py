@@ -8,10 +8,11 @@ map the median times, the speed-up, and whether the two returned the identical p
 length.
 
 With ``--scaling`` the maps are bench_quality's obstacle-count series instead (a 1 km site
-with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles).
+with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles); with
+``--generated N`` maps 0..N-1 of every class of tests/generated_maps.py, one row per class.
 
 Run: python -m tests.bench.bench_before_after --before /tmp/before [--seeds N] [--settings JSON]
-     [--scaling]
+     [--scaling | --generated N]
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import sys
 from pathlib import Path
 
 from tests.bench.bench_quality import clutter, site
+from tests.generated_maps import CLASSES, generate
 from tests.hard_maps import SUITE
 
 WORKER = """
@@ -68,30 +70,37 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--settings", default="{}", help="plan settings as JSON")
     parser.add_argument("--scaling", action="store_true")
+    parser.add_argument("--generated", type=int, metavar="N", default=0)
     args = parser.parse_args()
-    maps = ([(f"{label} {n:,}", make(n)) for label, make in (("site", site), ("clutter", clutter))
-             for n in (10, 100, 1000, 10_000)] if args.scaling
-            else [(name, m) for name, m, _ in SUITE])
+    if args.scaling:
+        maps = [(f"{label} {n:,}", [make(n)]) for label, make in (("site", site),
+                                                                 ("clutter", clutter))
+                for n in (10, 100, 1000, 10_000)]
+    elif args.generated:
+        maps = [(name, [generate(name, i) for i in range(args.generated)]) for name in CLASSES]
+    else:
+        maps = [(name, [m]) for name, m, _ in SUITE]
     extra = json.loads(args.settings)
     here = Path(__file__).resolve().parents[2]
     before, after = Worker(args.before), Worker(here)
     print(f"settings {extra or 'defaults'}, seeds 0..{args.seeds - 1}, interleaved\n")
     print("| map | before median s (cpu) | after median s (cpu) | speed-up wall | speed-up cpu "
-          "| identical paths |")
-    print("|---|---|---|---|---|---|")
+          "| identical paths | feasible before, after |")
+    print("|---|---|---|---|---|---|---|")
     all_b, all_a = [], []
     try:
-        for name, m in maps:
+        for name, group in maps:
             runs = []
-            for seed in range(args.seeds):
-                settings = {**extra, "seed": seed}
-                # Alternate who goes first, so neither always meets a warmer machine.
-                if seed % 2:
-                    y = after.plan(m, settings)
-                    runs.append((before.plan(m, settings), y))
-                else:
-                    x = before.plan(m, settings)
-                    runs.append((x, after.plan(m, settings)))
+            for m in group:
+                for seed in range(args.seeds):
+                    settings = {**extra, "seed": seed}
+                    # Alternate who goes first, so neither always meets a warmer machine.
+                    if (seed + len(runs)) % 2:
+                        y = after.plan(m, settings)
+                        runs.append((before.plan(m, settings), y))
+                    else:
+                        x = before.plan(m, settings)
+                        runs.append((x, after.plan(m, settings)))
             b = [r[0] for r in runs]
             a = [r[1] for r in runs]
             same = sum(x["path"] == y["path"] and x["length"] == y["length"] for x, y in runs)
@@ -99,15 +108,17 @@ def main() -> None:
             aw, ac = (statistics.median(r[k] for r in a) for k in ("wall", "cpu"))
             all_b += b
             all_a += a
+            feasible = f"{sum(r['feasible'] for r in b)}, {sum(r['feasible'] for r in a)}"
             print(f"| {name} | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-                  f"{bc / ac:.1f}x | {same}/{len(runs)} |")
+                  f"{bc / ac:.1f}x | {same}/{len(runs)} | {feasible} |", flush=True)
     finally:
         before.close()
         after.close()
     bw, bc = (statistics.median(r[k] for r in all_b) for k in ("wall", "cpu"))
     aw, ac = (statistics.median(r[k] for r in all_a) for k in ("wall", "cpu"))
+    feasible = f"{sum(r['feasible'] for r in all_b)}, {sum(r['feasible'] for r in all_a)}"
     print(f"| all plans (median) | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-          f"{bc / ac:.1f}x | |")
+          f"{bc / ac:.1f}x | | {feasible} |")
 
 
 if __name__ == "__main__":

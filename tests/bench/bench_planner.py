@@ -1,12 +1,13 @@
 """Planner speed and memory: time per plan, evaluations per second, peak memory, and where
-the optimiser's time goes (decoding, the fitness kernel, the algorithm's update, the loop).
+the optimiser's time goes (the fitness kernel, which decodes each path as it scores it;
+the algorithm's update; the loop).
 
 Run: python -m tests.bench.bench_planner [--repeats N]
 
 Wall time is what a caller waits; CPU time (process_time) is the steadier figure on a shared
 machine. The split runs the same problem once more through ``minimize`` with timers around
-the decoder, the fitness kernel and the algorithm's step; the rest of ``minimize`` is the
-loop's own overhead.
+the objective and the algorithm's step; the rest of ``minimize`` is the loop's own
+overhead.
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ def layouts() -> dict:
 
 @dataclass
 class Split:
-    decode: float = 0.0
     fitness: float = 0.0
     step: float = 0.0
     total: float = 0.0
@@ -62,13 +62,10 @@ def split(m: dict, settings: dict) -> Split:
     algorithm = make_algorithm(settings.algorithm)
     out = Split()
 
-    def objective(X: np.ndarray) -> np.ndarray:  # what problem.cost(X) does, timed by part
-        t0 = time.process_time()
-        paths = problem.encoding.decode(X)
-        t1 = time.process_time()
-        f = problem.cost.of_paths(paths)
-        out.decode += t1 - t0
-        out.fitness += time.process_time() - t1
+    def objective(X: np.ndarray) -> np.ndarray:
+        t = time.process_time()
+        f = problem.cost(X)
+        out.fitness += time.process_time() - t
         return f
 
     class Timed:
@@ -119,13 +116,13 @@ def main() -> None:
         print(f"| {name} | {layout} | {r['wall']:.3f} | {r['cpu']:.3f} | "
               f"{r['evals_per_s']:,.0f} | {r['peak_mib']:.1f} | {r['median_length']:.3f} |")
     print("\nWhere an optimisation's CPU time goes (seed 0):\n")
-    print("| case | layout | decode s | fitness kernel s | algorithm update s "
+    print("| case | layout | fitness kernel (with decoding) s | algorithm update s "
           "| loop overhead s | total s |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     for name, (layout, settings) in CASES.items():
         s = split(maps[layout], settings)
-        print(f"| {name} | {layout} | {s.decode:.3f} | {s.fitness:.3f} | {s.step:.3f} | "
-              f"{s.total - s.decode - s.fitness - s.step:.3f} | {s.total:.3f} |")
+        print(f"| {name} | {layout} | {s.fitness:.3f} | {s.step:.3f} | "
+              f"{s.total - s.fitness - s.step:.3f} | {s.total:.3f} |")
 
 
 if __name__ == "__main__":
