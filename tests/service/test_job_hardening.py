@@ -163,11 +163,12 @@ async def test_shutdown_ends_jobs_with_503_and_counts_no_worker_deaths(anyio_bac
 
 
 async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
-    # A worker with its compiled kernels loaded maps about 500 MB; one population of this
-    # request's paths alone is 8,000 x 10,201 points x 16 bytes = 1.3 GB.
-    async with app_client(workers=1, worker_memory_mb=1000, max_population=8000,
+    # A worker with its compiled kernels loaded maps about 500 MB; the decoder of this
+    # request's paths alone (100 coordinates x 510,001 points x 2, planner.encoding's
+    # affine map) is 0.8 GB, built twice over on the way.
+    async with app_client(workers=1, worker_memory_mb=1000, max_samples_per_segment=10_000,
                           max_path_samples=100_000_000) as c:
-        huge = body(population=8000, nodes=50, samples_per_segment=200, iterations=2, seed=1)
+        huge = body(population=10, nodes=50, samples_per_segment=10_000, iterations=2, seed=1)
         r = await c.post("/v1/jobs", json={**huge, "search": "2d"})
         assert r.status_code == 202, r.text
         job = r.json()
