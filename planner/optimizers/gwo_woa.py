@@ -93,6 +93,7 @@ _MIXED, _AGENT, _DIMENSION, _LEADER = range(len(DRAWS))
 def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws, out):
     """One GWO-WOA step of every wolf into ``out`` (see GWOWOA for the readings)."""
     n, d = X.shape
+    hunters = leaders.shape[0]  # three, or fewer in a swarm smaller than that
     for i in range(n):
         for j in range(d):
             # Per agent or per coordinate, as the reading draws them.
@@ -112,7 +113,7 @@ def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws,
                 out[i, j] = target - A * abs(C * target - x)  # Eqs. (4)-(5) / (12)-(13)
                 continue
             total = 0.0
-            for m in range(3):  # Eqs. (8)-(11): each leader's GWO step or spiral
+            for m in range(hunters):  # Eqs. (8)-(11): each leader's GWO step or spiral
                 slot = _HUNT + 4 * m
                 if draws == _AGENT:  # one A, C, l, p per wolf for everything
                     A = 2.0 * a * uniforms[_ENCIRCLE_A, i, 0] - a
@@ -128,7 +129,7 @@ def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws,
                     total += leader - A * D
                 else:
                     total += D * math.exp(b * l) * math.cos(2.0 * math.pi * l) + leader
-            out[i, j] = total / 3.0  # Eq. (11)
+            out[i, j] = total / hunters  # Eq. (11)
 
 
 def warm_up() -> None:

@@ -29,7 +29,7 @@ def numpy_step(alg: GWOWOA, X: np.ndarray, leaders: np.ndarray, a: float,
     A, C = 2 * a * draw(0, enc) - a, 2 * draw(1, enc)  # Eqs. (6)-(7)
     explore = draw(2, enc) < 0.5
     total = np.zeros_like(X)
-    for m in range(3):
+    for m in range(len(leaders)):
         slot = 4 if alg.draws == "agent" else 4 + 4 * m
         A_k, C_k = (A, C) if alg.draws == "agent" else (2 * a * draw(slot, hunt_ac) - a,
                                                         2 * draw(slot + 1, hunt_ac))
@@ -37,7 +37,7 @@ def numpy_step(alg: GWOWOA, X: np.ndarray, leaders: np.ndarray, a: float,
         D = np.abs(C_k * leaders[m] - X)
         spiral = D * np.exp(alg.b * l) * np.cos(2 * np.pi * l) + leaders[m]  # Eq. (10)
         total += np.where(draw(slot + 3, hunt_lp) < alg.P, leaders[m] - A_k * D, spiral)
-    hunted = total / 3  # Eq. (11)
+    hunted = total / len(leaders)  # Eq. (11)
     members = np.minimum((uniforms[3] * n).astype(int), n - 1)  # a uniform member index
     k = np.broadcast_to(members[:, :1] if alg.member == "whole" else members, (n, d))
     towards_member = (np.abs(A) >= 1) == (alg.exploration == "section")
@@ -56,11 +56,12 @@ READINGS = [dict(exploration=e, draws=dr, member=m, update=u)
 
 
 @pytest.mark.parametrize("options", READINGS, ids=lambda o: "-".join(o.values()))
-@pytest.mark.parametrize("t", [0, 500, 999])
-def test_compiled_step_is_the_equations(options, t):
+@pytest.mark.parametrize(("t", "n"), [(0, 23), (500, 23), (999, 23), (0, 2), (500, 2)])
+def test_compiled_step_is_the_equations(options, t, n):
+    # n = 2: fewer wolves than leaders, so the hunt averages over the two there are.
     alg = GWOWOA(P=0.4, l_min=-1.0 if options["draws"] != "leader" else 0.0, **options)
     rng = np.random.default_rng(t)
-    n, d, iterations = 23, 5, 1000
+    d, iterations = 5, 1000
     X = rng.uniform(-10, 10, (n, d))
     f = np.sum(X**2, axis=1)
     swarm = Swarm(X, f, X.copy(), f.copy(), np.zeros_like(X))
