@@ -48,12 +48,9 @@ class KeyRing:
 
     entries: tuple[tuple[bytes, str], ...]
 
-    def client(self, key: bytes, among: tuple[str, ...] | None = None) -> str | None:
-        """The client of ``key``, looked for only among the named clients if ``among``."""
+    def client(self, key: bytes) -> str | None:
         found = None
         for candidate, name in self.entries:
-            if among is not None and name not in among:
-                continue
             # No early exit: the time taken does not tell which key (or prefix) matched.
             if hmac.compare_digest(candidate, key):
                 found = name
@@ -149,8 +146,9 @@ def bearer(scope: Scope) -> bytes | None:
 class Authenticate:
     """Set ``scope["state"]["client"]`` from the bearer key, or answer 401. An address past
     its budget of failed checks gets 429 AUTH_THROTTLED instead of a check, so it cannot
-    go on guessing; only the keys of clients that authenticated from it before are still
-    checked, so a client behind the same NAT or proxy keeps working."""
+    go on guessing; only keys that authenticated from it before still work (matched by
+    digest, not checked against the key ring), so a client behind the same NAT or proxy
+    keeps working."""
 
     def __init__(self, app: ASGIApp, keys: KeyRing | None, settings: ServiceSettings) -> None:
         self.app, self.keys, self.settings = app, keys, settings
@@ -173,12 +171,23 @@ class Authenticate:
         source = source_of(scope["client"][0] if scope.get("client") else None)
         wait = self.throttle.wait(source, now)
         token = bearer(scope)
-        name = token and self.keys.client(
-            token, among=None if wait == 0 else self.throttle.known(source))
+        # A throttled source gets no key checked, only keys seen to work from it before.
+        name = None if token is None else (
+            self.keys.client(token) if wait == 0 else self.throttle.known(source, token))
         if name:
-            self.throttle.succeeded(source, name, now)
+            self.throttle.succeeded(source, token, name, now)
             state["client"] = name
-        elif open_path(scope["path"], self.settings):
+            await self.app(scope, receive, send)
+            return
+        open_path_ = open_path(scope["path"], self.settings)
+        # A wrong key counts wherever it is sent: on an open path too, or the answers
+        # there (served as anonymous, or rate-limited apart from the key's client) would
+        # tell right keys from wrong ones without spending the budget.
+        if wait == 0 and (token is not None or not open_path_) \
+                and self.throttle.failed(source, now):
+            log.warning("%s spent its budget of %d failed key checks; throttled",
+                        source, self.settings.auth_failure_budget)
+        if open_path_:
             state["client"] = ANONYMOUS
         elif wait > 0:
             response = problem_response(
@@ -188,9 +197,6 @@ class Authenticate:
             await response(scope, receive, send)
             return
         else:
-            if self.throttle.failed(source, now):
-                log.warning("%s spent its budget of %d failed key checks; throttled",
-                            source, self.settings.auth_failure_budget)
             detail = ("a valid API key is required: send Authorization: Bearer <key>"
                       if token is None else "the API key is not valid")
             response = problem_response(

@@ -76,6 +76,23 @@ async def test_a_client_that_authenticated_from_the_address_is_not_locked_out(pe
     assert (await peer("198.51.100.3", KEYS["bob"]).get("/v1/jobs")).status_code == 429
 
 
+async def test_wrong_keys_on_open_paths_spend_the_budget_and_tell_nothing(peer):
+    # Served as anonymous there, a wrong key must still count: else the open page (and its
+    # rate limit, kept per client) would tell right keys from wrong ones for free.
+    wrong = peer("198.51.100.4", WRONG)
+    for _ in range(BUDGET):
+        assert (await wrong.get("/")).status_code == 200
+    assert (await wrong.get("/v1/jobs")).status_code == 429
+    # A right key never used from here is not checked: the same answers as a wrong one.
+    bob = peer("198.51.100.4", KEYS["bob"])
+    assert (await bob.get("/v1/jobs")).status_code == 429
+    assert (await bob.get("/")).status_code == 200
+    # No key on an open path is no failed check.
+    for _ in range(BUDGET + 1):
+        assert (await peer("198.51.100.5").get("/")).status_code == 200
+    assert (await peer("198.51.100.5", KEYS["bob"]).get("/v1/jobs")).status_code == 200
+
+
 async def test_addresses_of_one_ipv6_64_share_a_budget(peer):
     await spend(peer("2001:db8:1:2::1", WRONG))
     assert (await peer("2001:db8:1:2:ffff::9", WRONG).get("/v1/jobs")).status_code == 429
@@ -88,21 +105,26 @@ def test_a_spent_budget_is_earned_back_over_the_window():
     assert throttle.wait("a", 0.0) == pytest.approx(5.0)  # one check every 5 s
     assert throttle.wait("a", 4.0) == pytest.approx(1.0)
     assert throttle.wait("a", 5.0) == 0.0
-    assert throttle.failed("a", 5.0) and throttle.wait("a", 5.0) > 0
+    # Throttled again before the budget was full: counted, but reported only once.
+    assert not throttle.failed("a", 5.0) and throttle.wait("a", 5.0) > 0
     assert throttle.wait("a", 100.0) == 0.0 and not throttle.failed("a", 100.0)  # 2 again
+    assert throttle.failed("a", 100.0)  # a new throttling after a full budget is reported
 
 
 def test_the_table_of_addresses_stays_bounded_and_keeps_the_recent_ones():
     throttle = FailureThrottle(budget=1, window_s=60.0, max_sources=100)
-    throttle.succeeded("10.0.0.1", "alice", 0.0)
+    throttle.succeeded("10.0.0.1", b"alice-key", "alice", 0.0)
     for i in range(10_000):
         throttle.failed(f"10.1.{i // 256}.{i % 256}", float(i) / 1000)
         if i % 50 == 0:  # alice keeps coming back
-            throttle.succeeded("10.0.0.1", "alice", float(i) / 1000)
+            throttle.succeeded("10.0.0.1", b"alice-key", "alice", float(i) / 1000)
+        throttle.wait(f"10.2.{i // 256}.{i % 256}", float(i) / 1000)  # clean: not kept
     assert len(throttle.sources) == 100
-    assert throttle.known("10.0.0.1") == ("alice",)
+    assert throttle.known("10.0.0.1", b"alice-key") == "alice"
+    assert throttle.known("10.0.0.1", b"alice-kez") is None  # only the exact key
     assert throttle.wait("10.1.39.15", 10.0) > 0  # the last one is still throttled
-    assert throttle.known("10.1.0.0") == () and throttle.wait("10.1.0.0", 10.0) == 0.0
+    assert throttle.known("10.1.0.0", b"alice-key") is None
+    assert throttle.wait("10.1.0.0", 10.0) == 0.0
 
 
 def test_sources_are_addresses_ipv6_by_64_and_mapped_ipv4_as_ipv4():
