@@ -55,18 +55,21 @@ local function ring(more)
   if depth == 0 then redis.call('DEL', doorbell)
   else redis.call('LTRIM', doorbell, -depth, -1) end
 end
--- End a claim of this job; the client's running count follows the claims exactly.
+-- End a claim of this job; the client's running count follows the claims exactly. False
+-- if the token holds no claim of it: taken over since (a takeover issues a new token), or
+-- a token of before Redis lost its data.
 local function release(token, job)
   local raw = redis.call('HGET', held, token)
-  if not raw then return end
+  if not raw then return false end
   local claim = cjson.decode(raw)
-  if claim.job ~= job then return end  -- a token of before Redis lost its data
+  if claim.job ~= job then return false end
   redis.call('HDEL', held, token)
   redis.call('ZREM', claims, token)
   if redis.call('HINCRBY', running, claim.client, -1) <= 0 then
     redis.call('HDEL', running, claim.client)
   end
   forget_if_idle(claim.client)
+  return true
 end
 """
 # ARGV: line prefix, limit, client limit, job, client, wall time.
@@ -90,11 +93,16 @@ local raw = lapsed and redis.call('HGET', held, lapsed)
 -- A lease without its claim (no script leaves one) would stop every later takeover.
 if lapsed and not raw then redis.call('ZREM', claims, lapsed) end
 if raw then
+  -- A new token: the node that stopped answering may yet wake up, and its done or
+  -- hand-back must not end the claim that is now another node's.
   local claim = cjson.decode(raw)
   claim.node = node
-  redis.call('HSET', held, lapsed, cjson.encode(claim))
-  redis.call('ZADD', claims, lease, lapsed)
-  return {claim.job, claim.client, lapsed, 1}
+  local token = tostring(redis.call('INCR', seq))
+  redis.call('HDEL', held, lapsed)
+  redis.call('ZREM', claims, lapsed)
+  redis.call('HSET', held, token, cjson.encode(claim))
+  redis.call('ZADD', claims, lease, token)
+  return {claim.job, claim.client, token, 1}
 end
 -- Lines come in the order of their first jobs, so among equals the earliest wins; there
 -- are at most as many as jobs wait (PLANNER_MAX_QUEUE).
@@ -137,7 +145,7 @@ return 1
 # its client's line, as the embedded queue does; a job already waiting stays as it is.
 HAND_BACK = LINES + """
 local job, client = ARGV[3], ARGV[4]
-release(ARGV[2], job)
+if ARGV[2] ~= '' and not release(ARGV[2], job) then return 0 end  -- not this node's now
 if redis.call('ZSCORE', waiting, job) then return 0 end
 local first = redis.call('ZRANGE', line_of(client), 0, 0, 'WITHSCORES')[2]
 redis.call('ZADD', waiting, ARGV[5], job)
@@ -239,7 +247,7 @@ class RedisQueue:
 
     async def hand_back(self, claim: Claim) -> None:
         with self._unavailable():
-            await self._run(self._hand_back, claim.token, claim.job_id, claim.client,
+            await self._run(self._hand_back, claim.token or "", claim.job_id, claim.client,
                             time.time())
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:

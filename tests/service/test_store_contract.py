@@ -11,7 +11,7 @@ from collections.abc import AsyncIterator
 import pytest
 
 from service.backends import Backends, backends
-from service.queue import Claim, NodeBeat
+from service.queue import NodeBeat
 from service.settings import ServiceSettings
 from service.store import JobState
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
@@ -153,7 +153,6 @@ async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(part
     assert (claim.job_id, claim.client, claim.takeover) == (ids[1], "alice", False)
     assert await queue.depth() == 0 and not await queue.withdraw(ids[1], "alice")
     assert await queue.take("node-a", timeout=0.2) is None  # the withdrawn one is skipped
-    await queue.done(claim)
     await queue.hand_back(claim)
     assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
 
@@ -209,7 +208,30 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
         taken = await queue.take("node-b", timeout=0.1)
         if taken:
             break
-    assert taken == Claim("job-x", "alice", held.token, takeover=True)
+    assert (taken.job_id, taken.client, taken.takeover) == ("job-x", "alice", True)
+    assert taken.token != held.token  # the silent node's token no longer holds it
+
+
+async def test_a_silent_node_that_wakes_up_cannot_end_or_requeue_a_job_taken_over(
+        redis_parts):
+    """Redis only. The late node's done and hand-back are of a claim it no longer holds:
+    the job stays the new node's, counted for its client, and is not queued twice."""
+    chosen, settings = redis_parts
+    queue = chosen.queue
+    await queue.put("a0", "alice", 10, 10)
+    held = await queue.take("node-a", timeout=1)
+    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
+    taken = await queue.take("node-b", timeout=1)
+    assert taken.takeover and taken.job_id == "a0"
+    await queue.hand_back(held)  # node-a wakes up and hands its job back, too late
+    await queue.done(held)
+    assert await queue.depth() == 0  # not queued again while node-b runs it
+    await queue.put("a1", "alice", 10, 10)
+    await queue.put("b0", "bob", 10, 10)
+    # Alice still runs one (node-b's claim survived): Bob's goes first.
+    assert (await queue.take("node-c", timeout=1)).job_id == "b0"
+    await queue.done(taken)
+    assert (await queue.take("node-c", timeout=1)).job_id == "a1"
 
 
 async def test_several_nodes_taking_at_once_get_each_job_once(parts):
