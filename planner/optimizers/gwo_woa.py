@@ -38,8 +38,9 @@ class GWOWOA:
       per agent for everything. "dimension": all of them per agent and dimension, afresh
       for each leader. "leader": one A, C, l, p per agent and leader.
     - ``member``: X_rand of Eq. (12). "whole" takes one random individual, as the text
-      ("a randomly selected individual") and the original WOA code do; "coordinate" takes
-      each coordinate from its own random member.
+      says ("a randomly selected individual"); "coordinate" takes each coordinate from its
+      own random member, as the original WOA MATLAB code does (it draws the member inside
+      its loop over coordinates).
     - ``update``: "synchronous" moves every agent from this iteration's positions;
       "in-place" moves agent by agent, as the original GWO and WOA MATLAB codes do, so a
       random member may be an agent already moved this iteration (unclipped, as there).

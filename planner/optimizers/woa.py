@@ -32,7 +32,8 @@ class WOA:
         l = ((a2 - 1.0) * rng.random(n) + 1.0)[:, None]
         p = rng.random(n)[:, None]
         best = swarm.leaders(1)[0]
-        # X_rand: one whole random individual per whale, as the original code takes it.
+        # X_rand: one whole random whale, as the WOA paper's text has it (its MATLAB code
+        # draws a member per coordinate instead).
         target = np.where(np.abs(A) >= 1.0, X[rng.integers(n, size=n)], best)
         encircled = target - A * np.abs(C * target - X)
         spiralled = spiral(np.abs(best - X), best, self.b, l)
