@@ -176,18 +176,6 @@ def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, mem
 
 
 @compiled
-def _fitness(paths, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-             x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
-             safety_weight, safety_margin, out):
-    near = np.empty(obstacles.shape[0], dtype=np.int64)
-    terms = np.zeros((5, paths.shape[1]))
-    for i in range(paths.shape[0]):
-        out[i] = _path_cost(paths[i], obstacles, cell0, origin, columns, rows, bases, starts,
-                            members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
-                            smoothness_weight, safety_weight, safety_margin, near, terms)
-
-
-@compiled
 def _affine_path(x, W, b, path):
     """path (S, 2) = x @ W + b, W (d, 2 S): one agent's decoded path (encoding.affine)."""
     flat = path.reshape(-1)
@@ -392,25 +380,13 @@ def _grid_args(grid) -> tuple:
             grid.bases, grid.starts, grid.members, float(grid.reach))
 
 
-def fitness(paths: np.ndarray, grid, bounds: tuple[float, float, float, float], flat: bool,
-            penalty_weight: float, smoothness_weight: float, safety_weight: float,
-            safety_margin: float) -> np.ndarray:
-    """Cost of each path of ``paths`` (n, S, 2) against a planner.spatial.GridIndex, (n,)."""
-    paths = _points(paths)
-    out = np.empty(paths.shape[0])
-    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
-    _fitness(paths, *_grid_args(grid), x_min, x_max, y_min, y_max, bool(flat),
-             float(penalty_weight), float(smoothness_weight), float(safety_weight),
-             float(safety_margin), out)
-    return out
-
-
 def fitness_of_positions(X: np.ndarray, W: np.ndarray, b: np.ndarray, grid,
                          bounds: tuple[float, float, float, float], flat: bool,
                          penalty_weight: float, smoothness_weight: float,
                          safety_weight: float, safety_margin: float) -> np.ndarray:
-    """``fitness`` of the paths X @ W + b (decode's), computed one at a time: no array of
-    the population's paths is made."""
+    """Cost of each path X @ W + b (decode's) of a population X (n, d) against a
+    planner.spatial.GridIndex, (n,), one path at a time: no array of the population's
+    paths is made."""
     X = _points(np.atleast_2d(X))
     out = np.empty(X.shape[0])
     x_min, x_max, y_min, y_max = (float(v) for v in bounds)
@@ -429,7 +405,7 @@ def decode(X: np.ndarray, W: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.ndarray]:
-    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _contacts)."""
+    """Per segment a -> b (shape (..., 2)): summed depth and nearest rim (see _walk)."""
     shape = np.shape(a)[:-1]
     a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
     depth, rim = np.empty(len(a2)), np.empty(len(a2))
@@ -464,7 +440,6 @@ def warm_up() -> None:
 
     grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
     paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
-    fitness(paths, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)
     W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
     fitness_of_positions(np.zeros((2, 1)), W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0,
                          1.0, 0.01)

@@ -43,12 +43,6 @@ class PathCost:
             X, *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
             self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
 
-    def of_paths(self, paths: np.ndarray) -> np.ndarray:
-        """Cost of each path of ``paths`` (n, S, 2), (n,)."""
-        return kernels.fitness(paths, self.index.grid, self.bounds, self.penalty == "flat",
-                               self.penalty_weight, self.smoothness_weight,
-                               self.safety_weight, self.safety_margin)
-
 
 def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                  bounds: tuple[float, float, float, float]) -> dict:

@@ -94,7 +94,7 @@ def bending_energy(paths: np.ndarray) -> np.ndarray:
 
 
 def path_cost(cost, paths: np.ndarray) -> np.ndarray:
-    """What ``cost.of_paths(paths)`` returned before the kernels (cost: a PathCost)."""
+    """The cost (a PathCost) of the paths (n, S, 2), as the numpy code computed it."""
     length = polyline_lengths(paths)  # Eq. (18)
     near = stats(cost.index, paths[..., :-1, :], paths[..., 1:, :])
     cells = max(1, cost.index.count) * near.depth.shape[-1]

@@ -24,8 +24,8 @@ from planner import kernels, plan
 from planner.optimizers import gwo_woa, init
 from planner.runtime import prepare_process
 prepare_process()
-entry = [kernels._fitness, kernels._segment_stats, kernels._path_metrics,
-         kernels._segment_point_distance, gwo_woa._move, init._tent]
+entry = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
+         kernels._path_metrics, kernels._segment_point_distance, gwo_woa._move, init._tent]
 r = plan(json.loads(sys.argv[1]), {"population": 10, "iterations": 5, "seed": 3})
 print(json.dumps({"file": kernels.__file__, "feasible": r["feasible"], "length": r["length"],
                   "hits": sum(sum(k.stats.cache_hits.values()) for k in entry),
@@ -75,7 +75,7 @@ def test_read_only_install_caches_in_numba_cache_dir(install, tmp_path, case1_ma
     assert list(cache.rglob("*.nbi")), "no index written to NUMBA_CACHE_DIR"
     assert not [p for p in install.rglob("*") if p.suffix in (".nbi", ".nbc")]
     second = run(install, cache, home, case1_map)
-    assert second["misses"] == 0 and second["hits"] >= 6
+    assert second["misses"] == 0 and second["hits"] >= 7
     assert second["length"] == first["length"]
 
 

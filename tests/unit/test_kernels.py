@@ -15,12 +15,23 @@ from hypothesis import strategies as st
 from planner import kernels, plan
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
+from planner.optimizers import gwo_woa, init
 from planner.plan import PlanSettings, build_problem
 from planner.runtime import prepare_process
 from planner.spatial import AllObstacles, GridIndex, build_index
 from tests import fitness_oracle as oracle
 
 BOUNDS = (0.0, 1.0, 0.0, 0.7)
+
+
+def of_paths(cost: PathCost, paths: np.ndarray) -> np.ndarray:
+    """The kernel's cost of given polylines (n, S, 2): scored as the positions whose
+    decoder is the identity, so each path reaches the kernel exactly as given."""
+    n, s, _ = paths.shape
+    return kernels.fitness_of_positions(
+        paths.reshape(n, -1), np.eye(2 * s), np.zeros(2 * s), cost.index.grid, cost.bounds,
+        cost.penalty == "flat", cost.penalty_weight, cost.smoothness_weight,
+        cost.safety_weight, cost.safety_margin)
 
 
 def random_discs(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -58,14 +69,14 @@ def test_fitness_matches_oracle(seed, count, grid, flat, penalty_weight, smoothn
     cost = PathCost(encoding, index, BOUNDS, "flat" if flat else "graded", penalty_weight,
                     smoothness_weight, safety_weight, safety_margin)
     paths = random_paths(rng, 40, int(rng.integers(3, 90)))
-    got, want = cost.of_paths(paths), oracle.path_cost(cost, paths)
+    got, want = of_paths(cost, paths), oracle.path_cost(cost, paths)
     assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
     assert ((got >= INFEASIBLE_OFFSET) == (want >= INFEASIBLE_OFFSET)).all()
     X = encoding.lower + rng.random((30, 3)) * (encoding.upper - encoding.lower)
     decoded = encoding.decode(X)
     assert cost(X) == pytest.approx(oracle.path_cost(cost, decoded), rel=1e-9, abs=1e-12)
     # Scoring positions decodes each path as decode() does, to the last bit.
-    assert np.array_equal(cost(X), cost.of_paths(decoded))
+    assert np.array_equal(cost(X), of_paths(cost, decoded))
     W, b = encoding.affine
     assert decoded.reshape(30, -1) == pytest.approx(X @ W + b, rel=1e-12, abs=1e-12)
 
@@ -83,12 +94,12 @@ def test_fitness_sees_both_verdicts_and_every_term(seed):
     assert isinstance(index, GridIndex) and len(index.columns) > 1
 
     paths = random_paths(rng, 200, 60)
-    plain = PathCost(None, index, BOUNDS).of_paths(paths)
+    plain = of_paths(PathCost(None, index, BOUNDS), paths)
     assert (plain < INFEASIBLE_OFFSET).any() and (plain >= INFEASIBLE_OFFSET).any()
     for change in ({"smoothness_weight": 1.0}, {"safety_weight": 1.0, "safety_margin": 0.03},
                    {"penalty": "flat"}):
         other = PathCost(None, index, BOUNDS, **change)
-        got = other.of_paths(paths)
+        got = of_paths(other, paths)
         assert not np.array_equal(got, plain)
         assert got == pytest.approx(oracle.path_cost(other, paths), rel=1e-9, abs=1e-12)
 
@@ -103,7 +114,7 @@ def test_kernels_add_in_numpys_order(seed):
     for change in ({}, {"smoothness_weight": 0.7, "safety_weight": 0.4, "safety_margin": 0.03}):
         cost = PathCost(None, index, BOUNDS, **change)
         paths = random_paths(rng, 20, int(rng.choice([9, 81, 129, 700])))
-        assert np.array_equal(cost.of_paths(paths), oracle.path_cost(cost, paths))
+        assert np.array_equal(of_paths(cost, paths), oracle.path_cost(cost, paths))
         assert path_metrics(paths[0], obstacles, BOUNDS) == oracle.path_metrics(
             paths[0], obstacles, BOUNDS)
 
@@ -152,8 +163,9 @@ def test_no_compilation_after_prepare_process(case1_map):
     """prepare_process compiles every signature a plan uses: plans of every kind add none."""
     prepare_process()
     # The kernels the wrappers call; the helpers they call are compiled into them.
-    dispatchers = [kernels._fitness, kernels._segment_stats, kernels._path_metrics,
-                   kernels._segment_point_distance]
+    dispatchers = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
+                   kernels._path_metrics, kernels._segment_point_distance, gwo_woa._move,
+                   init._tent]
     before = {d: list(d.signatures) for d in dispatchers}
     assert all(before.values())
     crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
@@ -178,10 +190,14 @@ kernels.warm_up()
 rng = np.random.default_rng(0)
 discs = np.column_stack([rng.uniform(0, 1, (80, 2)), rng.uniform(0.01, 0.03, 80)])
 paths = rng.uniform(0, 1, (20, 300, 2))
+W, b = rng.uniform(0, 0.01, (60, 600)), paths[0].reshape(-1).copy()
 before = rtsys.get_allocation_stats()
 for index in (AllObstacles(discs[:5], 0.01), build_index(discs, (0, 1, 0, 1), 0.01, 0.01)):
     for _ in range(50):
-        kernels.fitness(paths, index.grid, (0, 1, 0, 1), False, 1.0, 1.0, 1.0, 0.01)
+        X = paths.reshape(20, -1)
+        kernels.fitness_of_positions(X[:, :60], W, b, index.grid, (0, 1, 0, 1), False, 1.0,
+                                     1.0, 1.0, 0.01)
+        kernels.decode(X[:, :60], W, b)
         kernels.segment_stats(paths[:, :-1], paths[:, 1:], index.grid)
         kernels.path_metrics(paths[0], discs, (0, 1, 0, 1))
         kernels.segment_point_distance(paths[0, :-1], paths[0, 1:], discs[:, :2])
