@@ -22,9 +22,10 @@ from service.schemas import FieldError, Problem
 log = logging.getLogger("service.http")
 BODY_METHODS = (b"POST", b"PUT", b"PATCH")
 KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
-# Bodies up to this size are parsed on the event loop (well under a millisecond); larger
-# ones in a thread, so that a megabyte of JSON never holds up other requests.
-INLINE_CHECK_BYTES = 64 * 1024
+# Bodies up to this size are parsed on the event loop (about a millisecond at worst, for
+# 16 kB of empty objects; a map of a hundred discs is under 5 kB); larger ones in a thread,
+# so that a megabyte of JSON never holds up other requests.
+INLINE_CHECK_BYTES = 16 * 1024
 
 
 class BadBody(Exception):
