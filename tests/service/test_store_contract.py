@@ -11,7 +11,7 @@ from collections.abc import AsyncIterator
 import pytest
 
 from service.backends import Backends, backends
-from service.queue import NodeBeat
+from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
 from service.store import JobState
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
@@ -212,17 +212,23 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
     assert taken.token != held.token  # the silent node's token no longer holds it
 
 
+async def taken_over(queue: JobQueue, settings: ServiceSettings) -> tuple[Claim, Claim]:
+    """Alice's job a0 as node-a took it before it fell silent, and as node-b took it over."""
+    await queue.put("a0", "alice", 10, 10)
+    held = await queue.take("node-a", timeout=1)
+    await asyncio.sleep(settings.claim_idle_s + 0.2)
+    taken = await queue.take("node-b", timeout=1)
+    assert taken.takeover and taken.job_id == "a0"
+    return held, taken
+
+
 async def test_a_silent_node_that_wakes_up_cannot_end_or_requeue_a_job_taken_over(
         redis_parts):
     """Redis only. The late node's done and hand-back are of a claim it no longer holds:
     the job stays the new node's, counted for its client, and is not queued twice."""
     chosen, settings = redis_parts
     queue = chosen.queue
-    await queue.put("a0", "alice", 10, 10)
-    held = await queue.take("node-a", timeout=1)
-    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
-    taken = await queue.take("node-b", timeout=1)
-    assert taken.takeover and taken.job_id == "a0"
+    held, taken = await taken_over(queue, settings)
     await queue.hand_back(held)  # node-a wakes up and hands its job back, too late
     await queue.done(held)
     assert await queue.depth() == 0  # not queued again while node-b runs it
@@ -261,11 +267,7 @@ async def test_a_taken_over_job_still_counts_as_its_client_s_running_job(redis_p
     take the job back."""
     chosen, settings = redis_parts
     queue = chosen.queue
-    await queue.put("a0", "alice", 10, 10)
-    held = await queue.take("node-a", timeout=1)
-    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
-    taken = await queue.take("node-b", timeout=1)
-    assert taken.takeover and taken.job_id == "a0"
+    held, taken = await taken_over(queue, settings)
     await queue.keep("node-a", [held], NodeBeat("node-a", 1, 1))  # back, too late
     await queue.put("a1", "alice", 10, 10)
     await queue.put("b0", "bob", 10, 10)
