@@ -121,9 +121,13 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
 
 
 def guarded(local: Map) -> np.ndarray:
-    """The optimiser's obstacles: inflated, and grown by CLEARANCE_GUARD."""
+    """The optimiser's obstacles: inflated, and grown by CLEARANCE_GUARD, but never over
+    the start or goal: a disc grows by at most half its gap to the nearer of them, so an
+    end point on (or a hair off) a rim still has a clear first step."""
     obstacles = local.inflated
-    obstacles[:, 2] += CLEARANCE_GUARD
+    gap = np.min([np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]
+                  for p in (local.start, local.goal)], axis=0)
+    obstacles[:, 2] += np.clip(0.5 * gap, 0.0, CLEARANCE_GUARD)
     return obstacles
 
 

@@ -185,3 +185,18 @@ def test_default_plan_is_feasible_whenever_the_exact_route_exists(m, seed):
         assert dense_clearance(path, world.inflated) >= -rounding(path, world.scale)
     assert r["length"] >= r["optimality"]["shortest_length"] * (1 - 1e-9)
     assert plan(m, s)["path"] == r["path"]
+
+
+@pytest.mark.parametrize("offset", [1e-12, 1e-9, 1e-7, 1e-5])
+def test_a_start_a_hair_off_a_rim_still_plans_clear(offset):
+    # The optimiser's discs are grown by a guard (1e-7 of the map); an end point closer to
+    # a rim than that must not find itself inside, or no candidate ever counts as clear.
+    rim = 10.0 + 0.5
+    m = {"bounds": {"x_min": 0, "x_max": 100, "y_min": 0, "y_max": 100},
+         "start": [50.0 - rim - offset, 50.0], "goal": [90.0, 62.0],
+         "obstacles": [{"x": 50.0, "y": 50.0, "r": 10.0}, {"x": 70.0, "y": 30.0, "r": 5.0}],
+         "robot_radius": 0.5}
+    for seed in (0, 1):
+        r = plan(m, {"seed": seed})
+        assert r["feasible"] and r["optimality"]["status"] == "exact"
+        assert r["optimality"]["length_ratio"] < 1.01
