@@ -27,6 +27,9 @@ from planner.shortest import lazy_shortest_route
 # for a spline that cannot follow so closely; then a tighter one for a route through a gap
 # narrower than twice the first.
 ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
+# A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
+# never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
+SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
 # String pulling looks this many grid-route vertices ahead (bounds its cost).
 PULL_WINDOW = 256
 # Largest turn of the route between two stations, and the stations a straight route gets.
@@ -218,6 +221,15 @@ def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.n
     return None
 
 
+def route_margins(local: Map) -> list[float]:
+    """ROUTE_MARGINS for ``local``: shrunk with start and goal closer than a tenth of the
+    map (a margin of the map's scale would dwarf a short route's discs and send it the long
+    way round), but always several times the optimiser's clearance guard."""
+    straight = float(np.hypot(*(local.goal - local.start)))
+    factor = min(1.0, straight / SHORT_ROUTE)
+    return [max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS]
+
+
 def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
                 clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
                 max_discs: int) -> Frame | None:
@@ -227,7 +239,7 @@ def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_pe
     start from them), ``obstacles`` are the optimiser's discs (for the node ranges).
     """
     discs = local.inflated
-    for margin in ROUTE_MARGINS:
+    for margin in route_margins(local):
         route = margin_route(local, discs, first, margin, max_discs)
         if route is None:
             continue

@@ -200,3 +200,15 @@ def test_a_start_a_hair_off_a_rim_still_plans_clear(offset):
         r = plan(m, {"seed": seed})
         assert r["feasible"] and r["optimality"]["status"] == "exact"
         assert r["optimality"]["length_ratio"] < 1.01
+
+
+@pytest.mark.parametrize("gap", [1.0, 0.01, 0.001])
+def test_start_and_goal_close_together_get_a_short_path(gap):
+    # Route margins are fractions of the map; around a disc far smaller than that they
+    # once sent the path the long way round (74 times the shortest at gap 0.001).
+    m = {"bounds": {"x_min": 0, "x_max": 100, "y_min": 0, "y_max": 100},
+         "start": [50 - gap / 2, 50.0], "goal": [50 + gap / 2, 50.0],
+         "obstacles": [{"x": 50.0, "y": 50.0, "r": 0.3 * gap}], "robot_radius": 0.0}
+    r = plan(m, {"seed": 0})
+    assert r["feasible"] and r["optimality"]["status"] == "exact"
+    assert r["optimality"]["length_ratio"] < 1.02
