@@ -20,6 +20,7 @@ from planner.encoding import Encoding, route_encoding
 from planner.geometry import segment_point_distance
 from planner.guidance import near_line
 from planner.maps import Map
+from planner.objectives import TOUCH
 from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
@@ -148,7 +149,7 @@ def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.nd
     for step in margin * np.array([2.0, 4.0, 8.0, 16.0]):
         q = p + step * direction
         leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
-        if fits(q) and np.all(leg >= discs[:, 2]):
+        if fits(q) and np.all(leg >= discs[:, 2] - 2.0 * TOUCH):  # p may touch a rim
             return q
     return None
 

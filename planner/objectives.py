@@ -11,6 +11,9 @@ from planner.encoding import Encoding
 from planner.kernels import INFEASIBLE_OFFSET
 from planner.spatial import AllObstacles, GridIndex
 
+# A path may touch a rim to within this fraction of the map (rounding), never enter it.
+TOUCH = 1e-12
+
 __all__ = ["INFEASIBLE_OFFSET", "PathCost", "path_metrics"]
 
 
@@ -44,6 +47,13 @@ class PathCost:
             self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
 
 
+def touching(bounds: tuple[float, float, float, float]) -> float:
+    """How far inside a rim still counts as touching it, not entering: TOUCH of the map's
+    longer side, a few roundings of a coordinate (a start placed on a rim is allowed)."""
+    x_min, x_max, y_min, y_max = bounds
+    return TOUCH * max(x_max - x_min, y_max - y_min)
+
+
 def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                  bounds: tuple[float, float, float, float]) -> dict:
     """Exact verdict and metrics of one polyline (world units): every segment, not only vertices.
@@ -55,7 +65,7 @@ def path_metrics(path: np.ndarray, obstacles: np.ndarray,
     # NaN compares false everywhere, so without this a NaN vertex would pass every test.
     finite = bool(np.isfinite(path).all())
     return {
-        "feasible": finite and bool(outside == 0.0 and rim >= 0.0),
+        "feasible": finite and bool(outside == 0.0 and rim >= -touching(bounds)),
         "length": length,
         "min_clearance": rim if len(obstacles) else None,
         "max_curvature": max_kappa,

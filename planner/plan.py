@@ -26,7 +26,7 @@ from planner.guidance import (
     with_seed_route,
 )
 from planner.maps import Map
-from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
+from planner.objectives import INFEASIBLE_OFFSET, TOUCH, PathCost, path_metrics, touching
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
 from planner.spatial import build_index
@@ -127,7 +127,10 @@ def guarded(local: Map) -> np.ndarray:
     obstacles = local.inflated
     gap = np.min([np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]
                   for p in (local.start, local.goal)], axis=0)
-    obstacles[:, 2] += np.clip(0.5 * gap, 0.0, CLEARANCE_GUARD)
+    # A disc an end point touches shrinks by twice the touching tolerance instead, so that
+    # rounding cannot put the end point inside it.
+    obstacles[:, 2] += np.where(gap > 2.0 * TOUCH, np.minimum(0.5 * gap, CLEARANCE_GUARD),
+                                -2.0 * TOUCH)
     return obstacles
 
 
@@ -137,6 +140,7 @@ def clear_segments(m: Map) -> Callable[[np.ndarray], np.ndarray]:
     bounds, and no segment nearer a disc centre than its inflated radius)."""
     local = m.normalized()
     world_discs, local_discs = m.inflated, guarded(local)
+    world_discs[:, 2] -= touching(m.bounds)  # as path_metrics judges
     x_min, x_max, y_min, y_max = m.bounds
 
     def outside(a: np.ndarray, b: np.ndarray, discs: np.ndarray) -> np.ndarray:

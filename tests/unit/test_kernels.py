@@ -217,3 +217,17 @@ def test_a_path_with_a_nan_vertex_is_never_feasible():
     path = np.array([[0.0, 0.0], [np.nan, np.nan], [1.0, 1.0]])
     metrics = path_metrics(path, np.array([[0.5, 0.5, 0.2]]), (0.0, 1.0, 0.0, 1.0))
     assert metrics["feasible"] is False
+
+
+def test_touching_a_rim_is_clear_and_entering_it_is_not():
+    # A start placed on an inflated rim is a valid map: leaving it straight away is clear
+    # (to TOUCH of the map: rounding), going in by a billionth of the map is not.
+    disc = np.array([[50.0, 50.0, 10.0]])
+    bounds = (0.0, 100.0, 0.0, 100.0)
+    start = np.array([50.0 - 10.0 / np.sqrt(2), 50.0 - 10.0 / np.sqrt(2)])
+    away = np.array([start, start - [5.0, 5.0]])
+    assert path_metrics(away, disc, bounds)["feasible"]
+    towards = np.array([[30.0, 50.0 - 10.0 + 1e-7], [70.0, 50.0 - 10.0 + 1e-7]])
+    assert not path_metrics(towards, disc, bounds)["feasible"]
+    grazing = np.array([[30.0, 40.0], [70.0, 40.0]])  # tangent: the rim, exactly
+    assert path_metrics(grazing, disc, bounds)["feasible"]

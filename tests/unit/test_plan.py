@@ -187,10 +187,11 @@ def test_default_plan_is_feasible_whenever_the_exact_route_exists(m, seed):
     assert plan(m, s)["path"] == r["path"]
 
 
-@pytest.mark.parametrize("offset", [1e-12, 1e-9, 1e-7, 1e-5])
-def test_a_start_a_hair_off_a_rim_still_plans_clear(offset):
+@pytest.mark.parametrize("offset", [0.0, 1e-12, 1e-9, 1e-7, 1e-5])
+def test_a_start_on_or_a_hair_off_a_rim_still_plans_clear(offset):
     # The optimiser's discs are grown by a guard (1e-7 of the map); an end point closer to
     # a rim than that must not find itself inside, or no candidate ever counts as clear.
+    # On the rim itself (offset 0) rounding must not put it inside either.
     rim = 10.0 + 0.5
     m = {"bounds": {"x_min": 0, "x_max": 100, "y_min": 0, "y_max": 100},
          "start": [50.0 - rim - offset, 50.0], "goal": [90.0, 62.0],
