@@ -149,7 +149,7 @@ def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.nd
     for step in margin * np.array([2.0, 4.0, 8.0, 16.0]):
         q = p + step * direction
         leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
-        if fits(q) and np.all(leg >= discs[:, 2] - 2.0 * TOUCH):  # p may touch a rim
+        if fits(q) and np.all(leg >= discs[:, 2] - TOUCH):  # p may touch a rim
             return q
     return None
 

@@ -127,10 +127,11 @@ def guarded(local: Map) -> np.ndarray:
     obstacles = local.inflated
     gap = np.min([np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]
                   for p in (local.start, local.goal)], axis=0)
-    # A disc an end point touches shrinks by twice the touching tolerance instead, so that
-    # rounding cannot put the end point inside it.
-    obstacles[:, 2] += np.where(gap > 2.0 * TOUCH, np.minimum(0.5 * gap, CLEARANCE_GUARD),
-                                -2.0 * TOUCH)
+    # A disc an end point touches shrinks by half the touching tolerance instead: enough
+    # that rounding cannot put the end point inside it, and no path the optimiser then
+    # finds clear enters the disc by more than the verdict allows.
+    obstacles[:, 2] += np.where(gap > TOUCH, np.minimum(0.5 * gap, CLEARANCE_GUARD),
+                                -0.5 * TOUCH)
     return obstacles
 
 
