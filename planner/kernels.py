@@ -1,4 +1,4 @@
-"""Compiled kernels: a population's fitness, one path's exact metrics, segment-disc distances.
+"""Compiled kernels: the affine path decoder, a population's fitness, one path's metrics, distances.
 
 Each kernel walks a path once, segment by segment, against only the discs that can touch
 that segment (those near a run of segments, or those the obstacle grid of planner.spatial
