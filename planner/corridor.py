@@ -31,6 +31,9 @@ ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
 # A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
 # never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
 SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
+# A margin route's arcs are drawn with chords inside the grown rim by at most this share of
+# the margin, so the polyline (and the frame's knots on it) keeps most of the margin.
+ARC_SAG = 0.25
 # String pulling looks this many grid-route vertices ahead (bounds its cost).
 PULL_WINDOW = 256
 # Largest turn of the route between two stations, and the stations a straight route gets.
@@ -170,16 +173,17 @@ def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float
     the discs near that end grow by less instead. The route is the lazy exact one among
     the grown discs, starting from the mask ``first``.
     """
+    sagitta = ARC_SAG * margin
     start = lifted(local, local.start, discs, margin)
     goal = lifted(local, local.goal, discs, margin)
     if start is None or goal is None:
         lazy = lazy_shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
-                                   shrunk_bounds(local, margin), first, max_discs)
+                                   shrunk_bounds(local, margin), first, max_discs, sagitta)
         return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
     grown = discs.copy()
     grown[:, 2] += margin
     lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, margin), first,
-                               max_discs)
+                               max_discs, sagitta)
     if lazy.route is None:
         return None
     line = lazy.route.polyline

@@ -18,6 +18,8 @@ from scipy.sparse.csgraph import dijkstra
 from planner.geometry import segment_point_distance
 
 TWO_PI = 2.0 * np.pi
+# Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
+ARC_STEP = np.pi / 32
 
 
 @dataclass(frozen=True)
@@ -68,10 +70,11 @@ def _covered_intervals(discs: np.ndarray, bounds: tuple[float, float, float, flo
 
 def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
                    bounds: tuple[float, float, float, float], tol: float = 1e-9,
-                   arc_step: float = np.pi / 32) -> Route | None:
+                   max_sagitta: float = np.inf) -> Route | None:
     """Shortest collision-free route from start to goal among ``discs`` (x, y, r), or None.
 
     ``tol`` is the slack (in map units) allowed when a segment touches a rim it is tangent to.
+    The polyline's chords of an arc lie inside the rim by at most ``max_sagitta``.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     m = len(discs)
@@ -173,7 +176,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
             c, r = centres[point_disc[u]], radii[point_disc[u]]
             t0 = np.arctan2(points[u][1] - c[1], points[u][0] - c[0])
             sweep = sweeps[(u, v)]
-            steps = max(2, int(np.ceil(abs(sweep) / arc_step)) + 1)
+            steps = max(2, int(np.ceil(abs(sweep) / arc_step(r, max_sagitta))) + 1)
             t = t0 + np.linspace(0.0, sweep, steps)[1:]
             polyline.extend(c + r * np.stack([np.cos(t), np.sin(t)], axis=1))
             arcs += 1
@@ -181,6 +184,14 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
         else:
             polyline.append(points[v])
     return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
+
+
+def arc_step(radius: float, max_sagitta: float) -> float:
+    """The angle between chord ends on a rim of ``radius``: ARC_STEP, or less so that a
+    chord lies inside the rim by at most ``max_sagitta``."""
+    if radius * (1.0 - np.cos(ARC_STEP / 2)) <= max_sagitta:
+        return ARC_STEP
+    return 2.0 * float(np.arccos(1.0 - max_sagitta / radius))
 
 
 @dataclass(frozen=True)
@@ -194,7 +205,7 @@ class LazyRoute:
 
 def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
                         bounds: tuple[float, float, float, float], first: np.ndarray,
-                        max_discs: int, arc_step: float = np.pi / 32,
+                        max_discs: int, max_sagitta: float = np.inf,
                         band: float = 0.03) -> LazyRoute:
     """The exact shortest route among all ``discs``, computed among as few as it needs.
 
@@ -212,14 +223,16 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     while True:
         if considered.sum() > max_discs:
             return LazyRoute(None, considered, False)
-        route = shortest_route(start, goal, discs[considered], bounds, arc_step=arc_step)
+        route = shortest_route(start, goal, discs[considered], bounds,
+                               max_sagitta=max_sagitta)
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
         if not len(others):
             return LazyRoute(route, considered, True)
         radii = discs[considered, 2]
-        sagitta = float(radii.max()) * (1.0 - np.cos(arc_step / 2)) if len(radii) else 0.0
+        sagitta = (min(max_sagitta, float(radii.max()) * (1.0 - np.cos(ARC_STEP / 2)))
+                   if len(radii) else 0.0)
         line = route.polyline
         gap = np.empty(len(others))
         chunk = max(1, 2_000_000 // len(line))

@@ -256,6 +256,30 @@ def bent_walls(rng: np.random.Generator) -> dict:
                      robot_radius=robot)
 
 
+def channel(rng: np.random.Generator) -> dict:
+    """A curved channel between a big disc and a wall of discs round it, with 2e-4 to 2e-2
+    of the map to spare; start and goal lie in the channel, near its two ends."""
+    robot = 0.5
+    centre = rng.uniform(40, 60, 2)
+    big, r = rng.uniform(10, 40), rng.uniform(2, 6)
+    gap = 10 ** rng.uniform(np.log10(0.02), np.log10(2.0))  # between inflated rims
+    first = rng.uniform(0, 2 * np.pi)
+    span = np.deg2rad(rng.uniform(100, 300))
+    ring = big + gap + r
+    count = int(np.ceil(span * ring / (1.2 * r))) + 1
+    discs: list[Disc] = [(*centre, big - robot)]
+    discs += [(centre[0] + ring * np.cos(a), centre[1] + ring * np.sin(a), r - robot)
+              for a in np.linspace(first, first + span, count)]
+    inset = np.deg2rad(rng.uniform(10, 30, 2)) * 20 / big
+    mid = big + 0.5 * gap
+
+    def on_channel(a: float) -> tuple[float, float]:
+        return centre[0] + mid * np.cos(a), centre[1] + mid * np.sin(a)
+
+    return field_map(discs, start=on_channel(first + inset[0]),
+                     goal=on_channel(first + span - inset[1]), robot_radius=robot)
+
+
 BASES: dict[str, Callable[[np.random.Generator], dict]] = {
     "maze": maze, "s-corridor": s_corridor, "spiral": spiral, "touching": touching,
     "corners": corners, "case2-hug": case2_hug, "slalom": slalom, "forest": forest,
@@ -289,7 +313,9 @@ def far_copy(rng: np.random.Generator) -> dict:
     return transformed(base, scale, offset, int(rng.integers(4)))
 
 
-CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {**BASES, "far-copy": far_copy}
+# Not among BASES, so that far_copy draws the same maps as before the channel came.
+CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {**BASES, "channel": channel,
+                                                             "far-copy": far_copy}
 
 
 def generate(name: str, index: int) -> dict:

@@ -36,6 +36,18 @@ def test_polyline_is_clear_and_as_long_as_the_route():
     assert poly <= r.length + 1e-9
 
 
+@pytest.mark.parametrize("max_sagitta", [1e-2, 1e-4, 1e-6])
+def test_arcs_keep_to_the_sagitta_asked_for(max_sagitta):
+    discs = np.array([(50, 50, 30), (50, 95, 3)], float)
+    r = shortest_route(np.array([15.0, 50.0]), np.array([85.0, 50.0]), discs, FIELD,
+                       max_sagitta=max_sagitta)
+    # A chord's midpoint is its deepest point: the rim's loss to the chords is their sagitta.
+    mid = 0.5 * (r.polyline[:-1] + r.polyline[1:])
+    depth = discs[0, 2] - np.hypot(*(mid - discs[0, :2]).T)
+    assert 0.0 < depth.max() <= max_sagitta * (1 + 1e-6)
+    assert np.linalg.norm(np.diff(r.polyline, axis=0), axis=1).sum() <= r.length + 1e-9
+
+
 def test_overlapping_discs_act_as_one_wall():
     # Two discs overlapping across the line: no way between them, round the outside.
     hair = route((10, 50), (90, 50), [(50, 60 - 1e-3, 10), (50, 40 + 1e-3, 10)])
