@@ -12,6 +12,7 @@ request never meets a signature that was not compiled beforehand.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -21,14 +22,24 @@ from numba import njit
 INFEASIBLE_OFFSET = 1.0e3
 
 
+def _jit(fn, **options):
+    try:
+        return njit(cache=True, nogil=True, **options)(fn)
+    except RuntimeError:
+        return njit(nogil=True, **options)(fn)
+
+
 def compiled(fn):
     """numba-compile ``fn`` with an on-disk cache, or without one where no cache directory
     is writable (a read-only install with a read-only home): the process then compiles
     once at start-up instead of loading."""
-    try:
-        return njit(cache=True, nogil=True)(fn)
-    except RuntimeError:
-        return njit(nogil=True)(fn)
+    return _jit(fn)
+
+
+def inlined(fn):
+    """``compiled``, and inlined into every kernel that calls it: a compiled call that
+    passes arrays costs a reference-count round trip (a sixth of the fitness time)."""
+    return _jit(fn, inline="always")
 
 
 # A disc is scored exactly only if its centre may lie within r (+ the nearest rim so far)
@@ -41,7 +52,7 @@ _RUN = 8
 _BLOCK = 128
 
 
-@compiled
+@inlined
 def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
     finest level whose cell size is at least the segment's half-length, the cell holding
@@ -62,7 +73,7 @@ def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     return bases[level] + iy * cols + ix
 
 
-@compiled
+@inlined
 def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
           x_min, x_max, y_min, y_max, bending, near, terms):
     """One pass over the polyline ``path`` (S vertices) that fills ``terms`` (5, S): per
@@ -141,7 +152,7 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
             qx, qy, ax, ay = ax, ay, bx, by
 
 
-@compiled
+@inlined
 def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
                x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
                safety_weight, safety_margin, near, terms):
@@ -175,7 +186,7 @@ def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, mem
     return cost
 
 
-@compiled
+@inlined
 def _affine_path(x, W, b, path):
     """path (S, 2) = x @ W + b, W (d, 2 S): one agent's decoded path (encoding.affine)."""
     flat = path.reshape(-1)
@@ -207,7 +218,7 @@ def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, base
                             smoothness_weight, safety_weight, safety_margin, near, terms)
 
 
-@compiled
+@inlined
 def _block(a, lo, n):
     """a[lo:lo + n].sum() for n <= 128 as numpy adds it: eight lanes, then the rest."""
     if n < 8:
@@ -234,7 +245,7 @@ def _block(a, lo, n):
     return res
 
 
-@compiled
+@inlined
 def _sum(a, lo, n):
     """a[lo:lo + n].sum() to the last bit as numpy adds (pairwise: halves cut at multiples
     of 8 down to blocks of at most 128), so that the fitness, and with it every comparison
@@ -271,7 +282,7 @@ def _sum(a, lo, n):
     return values[0]
 
 
-@compiled
+@inlined
 def _menger(ax, ay, bx, by, cx, cy):
     """Menger curvature 4*area/(|ab||bc||ca|) of the triple a, b, c (0 when two coincide)."""
     abx, aby, bcx, bcy, cax, cay = bx - ax, by - ay, cx - bx, cy - by, ax - cx, ay - cy
@@ -325,7 +336,7 @@ def _path_metrics(path, obstacles, x_min, x_max, y_min, y_max):
     return (_sum(ds_, 0, len(ds_)), nearest, outside, max_kappa, _sum(bend_, 0, len(bend_)))
 
 
-@compiled
+@inlined
 def _nearest_rim(path, c0, c1, obstacles, nearest):
     """min(nearest, every rim distance of the segments c0..c1 of ``path``): a disc whose
     centre is farther from the segments' bounding box than r + nearest cannot lower it."""
@@ -380,24 +391,29 @@ def _grid_args(grid) -> tuple:
             grid.bases, grid.starts, grid.members, float(grid.reach))
 
 
-def fitness_of_positions(X: np.ndarray, W: np.ndarray, b: np.ndarray, grid,
-                         bounds: tuple[float, float, float, float], flat: bool,
-                         penalty_weight: float, smoothness_weight: float,
-                         safety_weight: float, safety_margin: float) -> np.ndarray:
-    """Cost of each path X @ W + b (decode's) of a population X (n, d) against a
+def fitness_function(W: np.ndarray, b: np.ndarray, grid,
+                     bounds: tuple[float, float, float, float], flat: bool,
+                     penalty_weight: float, smoothness_weight: float, safety_weight: float,
+                     safety_margin: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The cost of each path X @ W + b (decode's) of a population X (n, d) against a
     planner.spatial.GridIndex, (n,), one path at a time: no array of the population's
-    paths is made."""
-    X = _points(np.atleast_2d(X))
-    out = np.empty(X.shape[0])
-    x_min, x_max, y_min, y_max = (float(v) for v in bounds)
-    _fitness_of_positions(X, W, b, *_grid_args(grid), x_min, x_max, y_min, y_max,
-                          bool(flat), float(penalty_weight), float(smoothness_weight),
-                          float(safety_weight), float(safety_margin), out)
-    return out
+    paths is made. The arguments are converted once here, not on every call (the
+    optimiser calls it once per iteration)."""
+    fixed = (W, b, *_grid_args(grid), *(float(v) for v in bounds), bool(flat),
+             float(penalty_weight), float(smoothness_weight), float(safety_weight),
+             float(safety_margin))
+
+    def cost(X: np.ndarray) -> np.ndarray:
+        X = _points(np.atleast_2d(X))
+        out = np.empty(X.shape[0])
+        _fitness_of_positions(X, *fixed, out)
+        return out
+
+    return cost
 
 
 def decode(X: np.ndarray, W: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Paths X @ W + b as (n, S, 2), added up in the order fitness_of_positions uses."""
+    """Paths X @ W + b as (n, S, 2), added up in the order fitness_function scores them."""
     X = _points(np.atleast_2d(X))
     out = np.empty((X.shape[0], b.shape[0] // 2, 2))
     _decode(X, W, b, out)
@@ -441,8 +457,8 @@ def warm_up() -> None:
     grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
     paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
     W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
-    fitness_of_positions(np.zeros((2, 1)), W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0,
-                         1.0, 0.01)
+    fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
+        np.zeros((2, 1)))
     decode(np.zeros((2, 1)), W, b)
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,8 +44,12 @@ class PathCost:
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Cost of each wolf's decoded path, X (n, d) -> (n,)."""
-        return kernels.fitness_of_positions(
-            X, *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
+        return self._cost(X)
+
+    @cached_property
+    def _cost(self) -> Callable[[np.ndarray], np.ndarray]:
+        return kernels.fitness_function(
+            *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
             self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
 
 

@@ -28,10 +28,10 @@ def of_paths(cost: PathCost, paths: np.ndarray) -> np.ndarray:
     """The kernel's cost of given polylines (n, S, 2): scored as the positions whose
     decoder is the identity, so each path reaches the kernel exactly as given."""
     n, s, _ = paths.shape
-    return kernels.fitness_of_positions(
-        paths.reshape(n, -1), np.eye(2 * s), np.zeros(2 * s), cost.index.grid, cost.bounds,
-        cost.penalty == "flat", cost.penalty_weight, cost.smoothness_weight,
-        cost.safety_weight, cost.safety_margin)
+    return kernels.fitness_function(
+        np.eye(2 * s), np.zeros(2 * s), cost.index.grid, cost.bounds, cost.penalty == "flat",
+        cost.penalty_weight, cost.smoothness_weight, cost.safety_weight,
+        cost.safety_margin)(paths.reshape(n, -1))
 
 
 def random_discs(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -195,8 +195,8 @@ before = rtsys.get_allocation_stats()
 for index in (AllObstacles(discs[:5], 0.01), build_index(discs, (0, 1, 0, 1), 0.01, 0.01)):
     for _ in range(50):
         X = paths.reshape(20, -1)
-        kernels.fitness_of_positions(X[:, :60], W, b, index.grid, (0, 1, 0, 1), False, 1.0,
-                                     1.0, 1.0, 0.01)
+        kernels.fitness_function(W, b, index.grid, (0, 1, 0, 1), False, 1.0, 1.0, 1.0,
+                                 0.01)(X[:, :60])
         kernels.decode(X[:, :60], W, b)
         kernels.segment_stats(paths[:, :-1], paths[:, 1:], index.grid)
         kernels.path_metrics(paths[0], discs, (0, 1, 0, 1))
