@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.encoding import Encoding, route_encoding
+from planner.encoding import Encoding, route_counts, route_encoding
 from planner.geometry import segment_point_distance
 from planner.guidance import near_line
 from planner.maps import Map
@@ -28,6 +28,11 @@ from planner.shortest import lazy_shortest_route
 # for a spline that cannot follow so closely; then a tighter one for a route through a gap
 # narrower than twice the first.
 ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
+# A margin route longer than the exact shortest by more than this many margins goes
+# another way (round a disc the exact route threads past); it is kept only if no margin
+# gives one that does not. Routes the same way measured up to about ten margins longer
+# (a maze's many turns, each arc a margin wider).
+DETOUR_MARGINS = 16.0
 # A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
 # never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
 SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
@@ -42,6 +47,8 @@ MIN_INTERVALS = 4
 # How far (fraction of the map) a node may move off the route on either side.
 CORRIDOR = 0.05
 REFINE_ROUNDS = 8
+# Samples per sample at which a failing interval is probed for the spline's own strays.
+PROBE = 8
 
 
 @dataclass(frozen=True)
@@ -201,29 +208,70 @@ def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float
 
 def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
                 samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
-                nodes: int | None, max_nodes: int) -> Encoding | None:
-    """The route encoding whose zero offsets ``clear`` accepts, refining the stations where
-    it does not; None if it cannot within ``max_nodes`` free nodes.
+                nodes: int | None, max_nodes: int, max_samples: int) -> Encoding | None:
+    """The route encoding whose zero offsets ``clear`` accepts, refining it where it does
+    not; None if it cannot within ``max_nodes`` free nodes and ``max_samples`` samples.
 
     ``clear(path)`` returns a boolean per dense segment of the local ``path``; the knots at
-    arc lengths ``lifts`` may also move along the route.
+    arc lengths ``lifts`` may also move along the route. A failing interval gets a station
+    in its middle while free nodes are left (unless ``nodes`` fixes them), then twice its
+    samples. If that runs out of nodes or samples, the refinement starts again and tells
+    the two faults apart: an interval whose spline is clear at PROBE times its samples
+    only has chords cutting a rim, and gets twice the samples; the others get a station.
+    Fewer nodes that way, but splitting everywhere measured better on the generated maps,
+    where both work.
     """
+    for probe in (False, True):
+        encoding = _refined(local, line, lifts, obstacles, samples_per_segment, clear, nodes,
+                            max_nodes, max_samples, probe)
+        if encoding is not None:
+            return encoding
+    return None
+
+
+def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
+             samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+             nodes: int | None, max_nodes: int, max_samples: int,
+             probe: bool) -> Encoding | None:
     stations = distinct(np.union1d(initial_stations(line, nodes), lifts))
+    if len(stations) - 2 > max_nodes:
+        return None
+    boost = np.ones(len(stations) - 1, int)
     for _ in range(REFINE_ROUNDS + 1):
-        if len(stations) - 2 > max_nodes:
+        counts = route_counts(stations, samples_per_segment) * boost
+        if counts.sum() + 1 > max_samples:
             return None
-        encoding = route_encoding(local, line, stations, samples_per_segment, lifts)
-        lower, upper = free_offsets(encoding.points[encoding.var_knot], encoding.directions,
-                                    obstacles, local.bounds, CORRIDOR)
-        encoding = encoding.with_ranges(lower, upper)
-        ok = clear(encoding.decode(np.zeros((1, len(lower))))[0])
+        encoding = _frame(local, line, stations, counts, lifts, obstacles)
+        ok = clear(encoding.decode(np.zeros((1, len(encoding.lower))))[0])
         if ok.all():
             return encoding
-        if nodes is not None:
-            return None
-        bad = np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(~ok), side="right") - 1)
-        stations = distinct(np.union1d(stations, 0.5 * (stations[bad] + stations[bad + 1])))
+        bad = _intervals(encoding, ~ok)
+        room = 0 if nodes is not None else max_nodes - (len(stations) - 2)
+        # Spline knots must stay distinct: an interval this short is not split.
+        splittable = bad[np.diff(stations)[bad] > 1e-8 * stations[-1]]
+        if probe:
+            fine = _frame(local, line, stations, counts * PROBE, lifts, obstacles)
+            strays = _intervals(fine, ~clear(fine.decode(np.zeros((1, len(fine.lower))))[0]))
+            splittable = np.intersect1d(splittable, strays)
+        split = splittable[:room]
+        boost[np.setdiff1d(bad, split)] *= 2
+        stations = np.insert(stations, split + 1, 0.5 * (stations[split] + stations[split + 1]))
+        boost = np.insert(boost, split + 1, boost[split])
     return None
+
+
+def _frame(local: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
+           lifts: np.ndarray, obstacles: np.ndarray) -> Encoding:
+    encoding = route_encoding(local, line, stations, counts, lifts)
+    lower, upper = free_offsets(encoding.points[encoding.var_knot], encoding.directions,
+                                obstacles, local.bounds, CORRIDOR)
+    return encoding.with_ranges(lower, upper)
+
+
+def _intervals(encoding: Encoding, segments: np.ndarray) -> np.ndarray:
+    """The intervals between stations that hold the dense segments in the mask."""
+    return np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(segments),
+                                     side="right") - 1)
 
 
 def route_margins(local: Map) -> list[float]:
@@ -237,22 +285,31 @@ def route_margins(local: Map) -> list[float]:
 
 def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
                 clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
-                max_discs: int) -> Frame | None:
-    """The tightest-margin route frame on ``local`` that verifies, or None.
+                max_discs: int, shortest: float, max_samples: int) -> Frame | None:
+    """The route frame on ``local`` that verifies, from the first margin whose route runs
+    the way of the exact one (of length ``shortest``), else the shortest that verifies;
+    None if none does.
 
     ``first`` masks the inflated discs the exact route was found among (the margin routes
     start from them), ``obstacles`` are the optimiser's discs (for the node ranges).
     """
     discs = local.inflated
+    detour: tuple[float, Frame] | None = None
     for margin in route_margins(local):
         route = margin_route(local, discs, first, margin, max_discs)
         if route is None:
             continue
+        length = float(np.linalg.norm(np.diff(route[0], axis=0), axis=1).sum())
+        if detour is not None and length >= detour[0]:
+            continue
         encoding = build_frame(local, *route, obstacles, samples_per_segment, clear,
-                               nodes, max_nodes)
-        if encoding is not None:
+                               nodes, max_nodes, max_samples)
+        if encoding is None:
+            continue
+        if length <= shortest + DETOUR_MARGINS * margin:
             return Frame(encoding, margin)
-    return None
+        detour = (length, Frame(encoding, margin))
+    return None if detour is None else detour[1]
 
 
 def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
@@ -274,7 +331,7 @@ def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
 
 def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
                clear: Callable[[np.ndarray], np.ndarray], max_nodes: int,
-               clearance: float) -> Frame | None:
+               clearance: float, max_samples: int) -> Frame | None:
     """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
     margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
     discs near the grid route count for the pulling; the check is against all."""
@@ -283,7 +340,7 @@ def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_
     for margin in (m for m in ROUTE_MARGINS if m < clearance):
         line = pulled(grid, discs[near], margin)
         encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
-                               None, max_nodes)
+                               None, max_nodes, max_samples)
         if encoding is not None:
             return Frame(encoding, margin)
     return None

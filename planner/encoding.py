@@ -100,10 +100,16 @@ class Encoding:
         return kernels.decode(X, *self.affine)
 
 
+def path_samples(nodes: int, samples_per_segment: int) -> int:
+    """Dense samples of a path with ``nodes`` free nodes in the 1-D and 2-D encodings, and
+    the most a route encoding of as many nodes may grow to."""
+    return (nodes + 1) * samples_per_segment + 1
+
+
 def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> Encoding:
     """The 1-D (rotated frame, Section 4.2) or 2-D (Section 4.1) encoding of ``m``."""
     k = nodes + 2
-    dense = np.linspace(0.0, 1.0, (k - 1) * samples_per_segment + 1)
+    dense = np.linspace(0.0, 1.0, path_samples(nodes, samples_per_segment))
     x_min, x_max, y_min, y_max = m.bounds
     theta = frame_angle(m.start, m.goal)
     if search == "1d":
@@ -121,16 +127,24 @@ def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> 
     return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
 
 
-def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_segment: int,
+def route_counts(stations: np.ndarray, samples_per_segment: int) -> np.ndarray:
+    """Dense samples per interval between ``stations``: a short interval gets fewer than a
+    long one (``samples_per_segment`` per 1/ROUTE_SPANS of the route, at least
+    ROUTE_MIN_SAMPLES and at most ``samples_per_segment`` per interval), so that stations
+    packed round a disc do not multiply the cost of each path."""
+    lengths = np.diff(stations)
+    return np.clip(np.ceil(ROUTE_SPANS * samples_per_segment * lengths / stations[-1]),
+                   ROUTE_MIN_SAMPLES, samples_per_segment).astype(int)
+
+
+def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
                    two_way: np.ndarray | None = None) -> Encoding:
     """The route search's frame along the polyline ``line`` at arc-length ``stations``
-    (first 0, last the route's length); node ranges are left open for the caller.
+    (first 0, last the route's length), ``counts`` dense samples per interval between
+    them; node ranges are left open for the caller.
 
     Every interior knot moves along the route's normal; the knots at the stations in
-    ``two_way`` also along the route itself. Knots are splined over arc length. A short
-    interval gets fewer samples than a long one (``samples_per_segment`` per half of the
-    route, at least ROUTE_MIN_SAMPLES per interval), so that stations packed round a disc do not
-    multiply the cost of each path.
+    ``two_way`` also along the route itself. Knots are splined over arc length.
     """
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -153,10 +167,6 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_s
         extra = np.searchsorted(stations, two_way)
         var_knot = np.concatenate([var_knot, extra])
         directions = np.concatenate([normals, tangent[extra - 1]])
-    lengths = np.diff(stations)
-    counts = np.clip(np.ceil(ROUTE_SPANS * samples_per_segment * lengths / total),
-                     ROUTE_MIN_SAMPLES,
-                     samples_per_segment).astype(int)
     t = stations / total
     dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
                             for i, c in enumerate(counts)] + [[1.0]])
@@ -168,8 +178,8 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, samples_per_s
 
 
 def route_path_samples(nodes: int, samples_per_segment: int) -> int:
-    """Most dense samples a route encoding of ``nodes`` free nodes can have (each interval
-    has at most ``samples_per_segment`` and max(k, ceil(x)) <= x + k of them)."""
+    """Most dense samples a route encoding of ``nodes`` free nodes has at route_counts
+    (each interval has at most ``samples_per_segment`` and max(k, ceil(x)) <= x + k)."""
     intervals = nodes + 1
     return min(intervals * samples_per_segment,
                ROUTE_SPANS * samples_per_segment + ROUTE_MIN_SAMPLES * intervals) + 1

@@ -15,7 +15,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.encoding import Encoding, route_path_samples
+from planner.encoding import Encoding, path_samples, route_path_samples
 from planner.geometry import segment_point_distance, to_frame
 from planner.maps import Map
 from planner.shortest import Route, blocking, lazy_shortest_route, shortest_route
@@ -25,7 +25,7 @@ from planner.spatial import build_index
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 48.
-MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 48
+MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
 GRID_ROUTE_CELLS = 512
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
@@ -187,8 +187,8 @@ def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS)
 
 def auto_path_samples(samples_per_segment: int) -> int:
     """Most dense samples per path that ``nodes: "auto"`` can lead to, for memory limits."""
-    paper = (MAX_PAPER_AUTO_NODES + 1) * samples_per_segment + 1
-    return max(paper, route_path_samples(MAX_AUTO_NODES, samples_per_segment))
+    return max(path_samples(MAX_PAPER_AUTO_NODES, samples_per_segment),
+               route_path_samples(MAX_AUTO_NODES, samples_per_segment))
 
 
 def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:

@@ -12,13 +12,14 @@ from functools import cached_property
 import numpy as np
 
 from planner.corridor import grid_frame, route_frame
-from planner.encoding import Encoding, make_encoding
+from planner.encoding import Encoding, make_encoding, path_samples
 from planner.geometry import frame_angle, headings, polyline_lengths, segment_point_distance
 from planner.guidance import (
     GRID_CLEARANCE,
     MAX_AUTO_NODES,
     Guidance,
     auto_nodes,
+    auto_path_samples,
     guide,
     route_position,
     runs_forward,
@@ -172,19 +173,22 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
     wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
     guidance = guide(local, local.inflated, settings.reference_max_obstacles,
                      seeded=not wants_route and (settings.seeding == "route" or auto_count))
+    sps = settings.samples_per_segment
+    max_samples = (auto_path_samples(sps) if auto_count
+                   else path_samples(int(settings.nodes), sps))
     if wants_route and guidance.route is not None:
-        frame = route_frame(local, guidance.considered, guarded(local),
-                            settings.samples_per_segment, clear_segments(m),
-                            None if auto_count else int(settings.nodes),
+        frame = route_frame(local, guidance.considered, guarded(local), sps,
+                            clear_segments(m), None if auto_count else int(settings.nodes),
                             MAX_AUTO_NODES if auto_count else int(settings.nodes),
-                            settings.reference_max_obstacles)
+                            settings.reference_max_obstacles, guidance.route.length,
+                            max_samples)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route and guidance.status == "skipped":
         grid = guidance.seed_route
         frame = None if grid is None or not auto_count else grid_frame(
-            local, grid.polyline, guarded(local), settings.samples_per_segment,
-            clear_segments(m), MAX_AUTO_NODES, GRID_CLEARANCE)
+            local, grid.polyline, guarded(local), sps, clear_segments(m), MAX_AUTO_NODES,
+            GRID_CLEARANCE, max_samples)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route and guidance.route is not None and (settings.seeding == "route"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from planner import Map, MapError
+from planner.encoding import path_samples
 from planner.guidance import auto_path_samples
 from service.errors import ServiceError
 from service.schemas import FieldError, PlanRequest
@@ -33,7 +34,7 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
     ) if e is not None]
     if not errors:
         per_path = (auto_path_samples(s.samples_per_segment) if s.nodes == "auto"
-                    else (s.nodes + 1) * s.samples_per_segment + 1)
+                    else path_samples(s.nodes, s.samples_per_segment))
         samples = s.population * per_path
         over = _over(["body", "settings"], samples, settings.max_path_samples,
                      "population x spline samples per path")

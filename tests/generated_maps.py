@@ -280,6 +280,37 @@ def channel(rng: np.random.Generator) -> dict:
                      goal=on_channel(first + span - inset[1]), robot_radius=robot)
 
 
+def angled_slit(rng: np.random.Generator) -> dict:
+    """Two big discs with a slit 1e-4 to 1e-2 of the map wider than the robot between
+    them, turned at random; start and goal on opposite sides, so the route threads the
+    slit at an angle (an S round both discs)."""
+    robot, big = rng.uniform(0.2, 1.5), rng.uniform(15, 30)
+    gap = 10 ** rng.uniform(-2, 0)  # between inflated rims, on a 100 m map
+    a = rng.uniform(0, np.pi)
+    across, along = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    centre = rng.uniform(47, 53, 2)
+    half = big + robot + gap / 2
+    off = rng.uniform(0.3, 0.8) * big
+    reach = np.sqrt((big + robot + 1) ** 2 - (half - off) ** 2) + rng.uniform(2, 10)
+    start = np.clip(centre - reach * along + off * across, 0.5, 99.5)
+    goal = np.clip(centre + reach * along - off * across, 0.5, 99.5)
+    discs = [(*(centre + half * across), big), (*(centre - half * across), big)]
+    return field_map(_clear_of(discs, (start, goal), robot), start=tuple(start),
+                     goal=tuple(goal), robot_radius=robot)
+
+
+def big_robot(rng: np.random.Generator) -> dict:
+    """A robot of radius 3-8 among 20-150 small discs: inflated, they merge into blobs
+    with thin necks between them."""
+    robot = rng.uniform(3, 8)
+    discs = [(*rng.uniform(0, 100, 2), rng.uniform(0.05, 1))
+             for _ in range(int(rng.integers(20, 151)))]
+    start, goal = (rng.uniform(0, 15), rng.uniform(0, 100)), (rng.uniform(85, 100),
+                                                              rng.uniform(0, 100))
+    return field_map(_clear_of(discs, (start, goal), robot), start=start, goal=goal,
+                     robot_radius=robot)
+
+
 BASES: dict[str, Callable[[np.random.Generator], dict]] = {
     "maze": maze, "s-corridor": s_corridor, "spiral": spiral, "touching": touching,
     "corners": corners, "case2-hug": case2_hug, "slalom": slalom, "forest": forest,
@@ -313,9 +344,10 @@ def far_copy(rng: np.random.Generator) -> dict:
     return transformed(base, scale, offset, int(rng.integers(4)))
 
 
-# Not among BASES, so that far_copy draws the same maps as before the channel came.
-CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {**BASES, "channel": channel,
-                                                             "far-copy": far_copy}
+# Not among BASES, so that far_copy draws the same maps as before these came.
+CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {
+    **BASES, "channel": channel, "angled-slit": angled_slit, "big-robot": big_robot,
+    "far-copy": far_copy}
 
 
 def generate(name: str, index: int) -> dict:

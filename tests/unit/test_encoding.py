@@ -40,14 +40,15 @@ def test_1d_zero_offsets_is_the_straight_segment_and_ranges_stay_in_bounds():
 
 
 def test_route_encoding_is_linear_and_hits_its_knots():
-    from planner.encoding import route_encoding, route_path_samples
+    from planner.encoding import route_counts, route_encoding, route_path_samples
 
     m = Map.from_dict(field_map(start=(10, 10), goal=(90, 30)))
     line = np.array([m.start, [40.0, 60.0], [70.0, 50.0], m.goal])
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     stations = np.array([0.0, 10.0, s[1], 60.0, s[2], s[3] - 5.0, s[3]])
-    enc = route_encoding(m, line, stations, 20, two_way=np.array([10.0]))
+    enc = route_encoding(m, line, stations, route_counts(stations, 20),
+                         two_way=np.array([10.0]))
     assert len(enc.var_knot) == enc.nodes + 1  # one knot also moves along the route
     X = np.random.default_rng(0).normal(size=(5, len(enc.var_knot)))
     knots = enc.knots(X)

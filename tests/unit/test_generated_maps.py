@@ -1,5 +1,6 @@
-"""A fixed map of every generated class is solved at default settings on every seed run,
-close to the exact shortest route and never longer than the route search's clear seed."""
+"""A fixed map of every generated class (its first with a path) is solved at default
+settings on every seed run, close to the exact shortest route and never longer than the
+route search's clear seed."""
 
 import numpy as np
 import pytest
@@ -15,15 +16,30 @@ WORST_RATIO_BOUND = 1.05
 MEDIAN_RATIO_BOUND = 1.005
 
 
+def first_with_path(name: str) -> int:
+    """The first map index of the class ``name`` with a path (big robots seal some)."""
+    for index in range(5):
+        r = plan(generate(name, index), {"seed": 0, "iterations": 1})
+        if r["optimality"]["status"] != "no_path":
+            return index
+        assert not r["feasible"]
+    raise AssertionError(f"no map of {name} has a path")
+
+
 @pytest.fixture(scope="module")
-def results():
-    return {(name, seed): plan(generate(name, 0), {"seed": seed})
+def maps():
+    return {name: generate(name, first_with_path(name)) for name in CLASSES}
+
+
+@pytest.fixture(scope="module")
+def results(maps):
+    return {(name, seed): plan(maps[name], {"seed": seed})
             for name in CLASSES for seed in SEEDS}
 
 
 @pytest.mark.parametrize("name", list(CLASSES))
-def test_each_class_is_solved_on_every_seed(results, name):
-    m = generate(name, 0)
+def test_each_class_is_solved_on_every_seed(maps, results, name):
+    m = maps[name]
     world = Map.from_dict(m)
     for seed in SEEDS:
         r = results[(name, seed)]
@@ -43,3 +59,20 @@ def test_each_class_is_solved_on_every_seed(results, name):
 def test_median_ratio(results):
     ratios = [r["optimality"]["length_ratio"] for r in results.values() if r["feasible"]]
     assert np.median(ratios) <= MEDIAN_RATIO_BOUND
+
+
+# Maps that failed before a fix, of classes whose first map the test above plans: the
+# margin route kept round a disc where the exact route threads a slit (1.73 times the
+# shortest); a channel whose margin route's coarse arcs cut the inner disc (the 1-D
+# fallback came back infeasible); the same channel with a node count given, whose frame
+# only more samples per interval can make clear.
+@pytest.mark.parametrize("name, index, settings", [
+    ("angled-slit", 1, {}), ("channel", 0, {}), ("channel", 0, {"nodes": 12}),
+    ("channel", 4, {"nodes": 6})])
+def test_maps_that_once_failed(name, index, settings):
+    for seed in SEEDS:
+        r = plan(generate(name, index), {"seed": seed, **settings})
+        assert r["feasible"] and r["search"] == "route", (name, index, seed)
+        assert r["optimality"]["length_ratio"] <= 1.01, (name, index, seed)
+        if "nodes" in settings:
+            assert r["nodes"] == settings["nodes"]
