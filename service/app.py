@@ -22,7 +22,14 @@ from service.errors import install_handlers
 from service.jobs import JobManager
 from service.logs import configure_logging
 from service.metrics import Metrics
-from service.middleware import BodyShape, JsonBody, RateLimit, RequestMetrics, TrustedHosts
+from service.middleware import (
+    BodyShape,
+    ClientGone,
+    JsonBody,
+    RateLimit,
+    RequestMetrics,
+    TrustedHosts,
+)
 from service.routers import catalog, jobs, operations, plan
 from service.settings import ServiceSettings
 from service.viewer import router as viewer
@@ -82,7 +89,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
         return app.openapi_schema
 
     app.openapi = openapi
-    # Added innermost first: a request meets metrics, hosts, CORS, keys, rate, body, routes.
+    # Added innermost first: a request meets client-gone, metrics, hosts, CORS, keys, rate,
+    # body, routes.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
                        shape=BodyShape(settings.max_obstacles))
     if settings.rate_limit_per_s > 0:
@@ -97,6 +105,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     if hosts := _items(settings.trusted_hosts):
         app.add_middleware(TrustedHosts, hosts=hosts)
     app.add_middleware(RequestMetrics, metrics=metrics)
+    app.add_middleware(ClientGone)
     return app
 
 

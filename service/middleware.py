@@ -1,5 +1,5 @@
 """ASGI middleware of the HTTP edge: JSON bodies (type, size, time, syntax), trusted hosts,
-per-client rate limits, and per-request metrics and log lines."""
+per-client rate limits, per-request metrics and log lines, and clients that leave a stream."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
+import anyio
 import anyio.to_thread
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -239,6 +240,31 @@ class RateLimit:
                 await response(scope, receive, send)
                 return
         await self.app(scope, receive, send)
+
+
+class ClientGone:
+    """A streamed answer whose client has left ends quietly. FastAPI's SSE keep-alive
+    task may be writing when the client disconnects and then raises anyio's
+    BrokenResourceError (fastapi discussion #15725): without this, about one stream in
+    three that a client closed was logged as an unhandled error with its traceback."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        started = False
+
+        async def watch(message: Message) -> None:
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, watch)
+        except* (anyio.BrokenResourceError, anyio.ClosedResourceError):
+            if not started:  # not a client that left mid-answer: a real fault
+                raise
+            log.debug("client left during the answer to %s", scope.get("path"))
 
 
 class RequestMetrics:

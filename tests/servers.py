@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from typing import IO
 
 import httpx
 
@@ -59,11 +60,13 @@ def start_node(**env: str) -> LiveNode:
     return LiveNode(subprocess.Popen([sys.executable, "-m", "service.worker"], env=environ))
 
 
-def start_server(**env: str) -> LiveServer:
+def start_server(output: IO | None = None, **env: str) -> LiveServer:
+    """A service process on a free loopback port; its log goes to ``output`` if given."""
     port = free_port()
     environ = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
                "PLANNER_LOG_LEVEL": "warning", **env}
-    process = subprocess.Popen([sys.executable, "-m", "service"], env=environ)
+    process = subprocess.Popen([sys.executable, "-m", "service"], env=environ, stdout=output,
+                               stderr=output)
     url = f"http://127.0.0.1:{port}"
     wait_until_ready(url, process)
     return LiveServer(process, url)

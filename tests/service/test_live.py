@@ -11,6 +11,7 @@ import pytest
 from httpx_sse import connect_sse
 
 from tests.maps import CASE1_OBSTACLES, field_map
+from tests.servers import start_server, stop_server
 
 MEDIUM = {"population": 60, "iterations": 400, "seed": 11}
 LONG = {"population": 200, "iterations": 10_000, "seed": 2}
@@ -135,3 +136,20 @@ def test_shutdown_stops_running_jobs_and_leaves_no_orphans(lone_server):
 def _zombie(pid: int) -> bool:
     with open(f"/proc/{pid}/stat") as f:
         return f.read().split()[2] == "Z"
+
+
+def test_clients_that_leave_a_stream_leave_no_error_in_the_log(tmp_path):
+    # FastAPI's SSE keep-alive raised on about one disconnect in three (logged as an
+    # unhandled error with a traceback); twenty disconnects made that near certain.
+    log_path = tmp_path / "server.log"
+    with log_path.open("w") as output:
+        server = start_server(output=output)
+        try:
+            job = submit(server.url, LONG)
+            for _ in range(20):
+                assert len(read_events(server.url, job["id"], stop_after=1)) == 1
+            assert httpx.delete(f"{server.url}/v1/jobs/{job['id']}").status_code == 200
+        finally:
+            stop_server(server)
+    log = log_path.read_text()
+    assert "Traceback" not in log and "unhandled error" not in log, log[:2000]
