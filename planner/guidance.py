@@ -50,7 +50,8 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     search), starting from those across the straight line. A large map is first cut down
     to the discs a short path can reach: a path no longer than a known clear one (the grid
     route) stays inside the ellipse with foci start and goal, and the discs near that grid
-    route are where the search starts. If the exact route needs more than
+    route are where the search starts (the discs across the straight line, among all of
+    them, when the grid finds no clear route). If the exact route needs more than
     ``max_obstacles`` discs, the exact yardstick is skipped and the grid route guides.
     ``seeded`` adds the seed route (``with_seed_route``) to an exact answer.
     """
@@ -59,14 +60,15 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     grid = None
     if len(obstacles) > max_obstacles:
         grid = grid_route(local, obstacles)
-        reach = _within_reach(local, obstacles, grid)
-        if reach is not None:
+        near = _within_reach(local, obstacles, grid)
+        # Without a clear grid route (aisles narrower than a cell, say) the lazy search
+        # still runs, from the discs across the straight line, among all the discs.
+        if near is not None:
+            reach = near
             first = reach & near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
-    lazy = None
-    if reach is not None:
-        lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
-                                   first[reach], max_obstacles)
-    if lazy is None or not lazy.complete:
+    lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
+                               first[reach], max_obstacles)
+    if not lazy.complete:
         return Guidance("skipped", f"the exact shortest path is computed among at most "
                         f"{max_obstacles} obstacles; this map has {len(obstacles)} and the "
                         f"route needs more of them", None, grid)
