@@ -25,9 +25,9 @@ from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
 # since the tighter the route, the closer its verified seed to the optimum; then wider ones
-# for a spline that cannot follow so closely; then a tighter one for a route through a gap
-# narrower than twice the first.
-ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5)
+# for a spline that cannot follow so closely; then tighter ones for a route through a gap
+# narrower than twice the first (down to 1e-5 of the map to spare).
+ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5, 5e-6)
 # A margin route longer than the exact shortest by more than this many margins goes
 # another way (round a disc the exact route threads past); it is kept only if no margin
 # gives one that does not. Routes the same way measured up to about ten margins longer

@@ -311,6 +311,29 @@ def big_robot(rng: np.random.Generator) -> dict:
                      robot_radius=robot)
 
 
+def warehouse(rng: np.random.Generator) -> dict:
+    """Racks: rows of overlapping discs with 1-3 cross aisles; the robot is sized so that
+    an aisle leaves 1e-3 to 0.3 of its width to spare. Start and goal lie in aisles."""
+    r, aisle = rng.uniform(1.2, 2.5), rng.uniform(2.0, 5.0)
+    robot = 0.5 * aisle * (1 - 10 ** rng.uniform(-3, np.log10(0.3)))
+    rows = 10 + np.arange(int(rng.integers(4, 10))) * (2 * r + aisle)
+    rows = rows[rows < 92]
+    cross = np.sort(rng.uniform(15, 85, int(rng.integers(1, 4))))
+    width = 2 * robot + rng.uniform(0.5, 3)
+    cuts = [8.0, *np.ravel([(c - width / 2 - r - robot, c + width / 2 + r + robot)
+                            for c in cross]), 92.0]
+    discs: list[Disc] = []
+    for y in rows:
+        for x0, x1 in zip(cuts[::2], cuts[1::2], strict=True):
+            if x1 - x0 > 2 * r:
+                discs += _wall((x0, y), (x1, y), r)
+    i, j = rng.choice(len(rows) - 1, 2, replace=len(rows) < 3)
+    start = (rng.uniform(10, 90), (rows[i] + rows[i + 1]) / 2)
+    goal = (rng.uniform(10, 90), (rows[j] + rows[j + 1]) / 2)
+    return field_map(_clear_of(discs, (start, goal), robot), start=start, goal=goal,
+                     robot_radius=robot)
+
+
 BASES: dict[str, Callable[[np.random.Generator], dict]] = {
     "maze": maze, "s-corridor": s_corridor, "spiral": spiral, "touching": touching,
     "corners": corners, "case2-hug": case2_hug, "slalom": slalom, "forest": forest,
@@ -347,7 +370,7 @@ def far_copy(rng: np.random.Generator) -> dict:
 # Not among BASES, so that far_copy draws the same maps as before these came.
 CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {
     **BASES, "channel": channel, "angled-slit": angled_slit, "big-robot": big_robot,
-    "far-copy": far_copy}
+    "warehouse": warehouse, "far-copy": far_copy}
 
 
 def generate(name: str, index: int) -> dict:

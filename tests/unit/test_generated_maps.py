@@ -65,10 +65,12 @@ def test_median_ratio(results):
 # margin route kept round a disc where the exact route threads a slit (1.73 times the
 # shortest); a channel whose margin route's coarse arcs cut the inner disc (the 1-D
 # fallback came back infeasible); the same channel with a node count given, whose frame
-# only more samples per interval can make clear.
+# only more samples per interval can make clear; warehouse aisles narrower than a grid
+# cell among more than 200 discs (yardstick skipped, the 1-D search infeasible), and one
+# with 3e-5 of the map to spare that only the tightest margin follows (1.31).
 @pytest.mark.parametrize("name, index, settings", [
     ("angled-slit", 1, {}), ("channel", 0, {}), ("channel", 0, {"nodes": 12}),
-    ("channel", 4, {"nodes": 6})])
+    ("channel", 4, {"nodes": 6}), ("warehouse", 1, {}), ("warehouse", 2, {})])
 def test_maps_that_once_failed(name, index, settings):
     for seed in SEEDS:
         r = plan(generate(name, index), {"seed": seed, **settings})
