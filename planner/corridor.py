@@ -5,8 +5,8 @@ offset along its normal. Here the line becomes the shortest route itself (comput
 small clearance margin): stations are spaced along its arc length, closer where it turns,
 and each variable is a node's offset along the route's normal, bounded by the free space on
 either side. All offsets zero is the route itself, splined; it is checked with the exact
-segment test of the result and stations are added where it fails, so the swarm always
-holds one collision-free path from the first iteration.
+segment test of the result and stations, or samples, are added where it fails, so the
+swarm always holds one collision-free path from the first iteration.
 """
 
 from __future__ import annotations
@@ -28,11 +28,14 @@ from planner.shortest import lazy_shortest_route
 # for a spline that cannot follow so closely; then tighter ones for a route through a gap
 # narrower than twice the first (down to 1e-5 of the map to spare).
 ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5, 5e-6)
-# A margin route longer than the exact shortest by more than this many margins goes
-# another way (round a disc the exact route threads past); it is kept only if no margin
-# gives one that does not. Routes the same way measured up to about ten margins longer
-# (a maze's many turns, each arc a margin wider).
-DETOUR_MARGINS = 16.0
+# A margin route the same way as the exact one is longer by about the margin times its
+# turning (each arc a margin wider; measured within one margin of that on the generated
+# maps), plus twice each lifted end's step; one longer by more than DETOUR_SLACK margins
+# on top goes another way (round a disc the exact route threads past) and is kept only if
+# no margin gives one that does not.
+DETOUR_SLACK = 4.0
+# An end point that nearly touches something steps this many margins away from it.
+LIFT_STEPS = (2.0, 4.0, 8.0, 16.0)
 # A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
 # never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
 SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
@@ -84,8 +87,7 @@ def initial_stations(line: np.ndarray, count: int | None = None) -> np.ndarray:
     a quarter of the length between two; exactly ``count`` interior ones if given."""
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    heading = np.unwrap(np.arctan2(*np.diff(line, axis=0).T[::-1]))
-    turn = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(heading))), [0.0]])
+    turn = np.concatenate([[0.0], np.cumsum(turns(line)), [0.0]])
     turn[-1] = turn[-2]
     # A progress measure mixing length and turning; equal steps of it are the stations.
     progress = MIN_INTERVALS * s / s[-1] + turn / STATION_TURN
@@ -156,7 +158,7 @@ def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.nd
     if size < 1e-9:
         return None
     direction = direction / size
-    for step in margin * np.array([2.0, 4.0, 8.0, 16.0]):
+    for step in margin * np.array(LIFT_STEPS):
         q = p + step * direction
         leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
         if fits(q) and np.all(leg >= discs[:, 2] - TOUCH):  # p may touch a rim
@@ -215,13 +217,14 @@ def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.n
     ``clear(path)`` returns a boolean per dense segment of the local ``path``; the knots at
     arc lengths ``lifts`` may also move along the route. A failing interval gets a station
     in its middle while free nodes are left (unless ``nodes`` fixes them), then twice its
-    samples. If that runs out of nodes or samples, the refinement starts again and tells
+    samples. If that fails with ``nodes`` free, the refinement starts again and tells
     the two faults apart: an interval whose spline is clear at PROBE times its samples
     only has chords cutting a rim, and gets twice the samples; the others get a station.
     Fewer nodes that way, but splitting everywhere measured better on the generated maps,
     where both work.
     """
-    for probe in (False, True):
+    # With ``nodes`` given no station is added, so a second pass would repeat the first.
+    for probe in (False,) if nodes is not None else (False, True):
         encoding = _refined(local, line, lifts, obstacles, samples_per_segment, clear, nodes,
                             max_nodes, max_samples, probe)
         if encoding is not None:
@@ -233,7 +236,11 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
              samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
              nodes: int | None, max_nodes: int, max_samples: int,
              probe: bool) -> Encoding | None:
-    stations = distinct(np.union1d(initial_stations(line, nodes), lifts))
+    # Lifted end points bring a station each; a count given includes them.
+    count = None if nodes is None else nodes - len(lifts)
+    if count is not None and count < 0:
+        return None
+    stations = distinct(np.union1d(initial_stations(line, count), lifts))
     if len(stations) - 2 > max_nodes:
         return None
     boost = np.ones(len(stations) - 1, int)
@@ -249,8 +256,10 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
         room = 0 if nodes is not None else max_nodes - (len(stations) - 2)
         # Spline knots must stay distinct: an interval this short is not split.
         splittable = bad[np.diff(stations)[bad] > 1e-8 * stations[-1]]
-        if probe:
-            fine = _frame(local, line, stations, counts * PROBE, lifts, obstacles)
+        if probe:  # at most PROBE times max_samples, for one path
+            fine = _frame(local, line, stations,
+                          np.where(np.isin(np.arange(len(counts)), bad), PROBE * counts, counts),
+                          lifts, obstacles)
             strays = _intervals(fine, ~clear(fine.decode(np.zeros((1, len(fine.lower))))[0]))
             splittable = np.intersect1d(splittable, strays)
         split = splittable[:room]
@@ -280,7 +289,7 @@ def route_margins(local: Map) -> list[float]:
     way round), but always several times the optimiser's clearance guard."""
     straight = float(np.hypot(*(local.goal - local.start)))
     factor = min(1.0, straight / SHORT_ROUTE)
-    return [max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS]
+    return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
 
 
 def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
@@ -299,17 +308,25 @@ def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_pe
         route = margin_route(local, discs, first, margin, max_discs)
         if route is None:
             continue
-        length = float(np.linalg.norm(np.diff(route[0], axis=0), axis=1).sum())
+        line, lifts = route
+        length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
         if detour is not None and length >= detour[0]:
             continue
-        encoding = build_frame(local, *route, obstacles, samples_per_segment, clear,
+        encoding = build_frame(local, line, lifts, obstacles, samples_per_segment, clear,
                                nodes, max_nodes, max_samples)
         if encoding is None:
             continue
-        if length <= shortest + DETOUR_MARGINS * margin:
+        same_way = margin * (turns(line).sum() + DETOUR_SLACK + 2 * LIFT_STEPS[-1] * len(lifts))
+        if length <= shortest + same_way:
             return Frame(encoding, margin)
         detour = (length, Frame(encoding, margin))
     return None if detour is None else detour[1]
+
+
+def turns(line: np.ndarray) -> np.ndarray:
+    """The absolute turn at each inner vertex of the polyline ``line``, in radians."""
+    heading = np.unwrap(np.arctan2(*np.diff(line, axis=0).T[::-1]))
+    return np.abs(np.diff(heading))
 
 
 def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:

@@ -24,9 +24,12 @@ from planner.spatial import build_index
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
-# tests/hard_maps.py); the route search takes as many as its route needs, up to 48.
+# tests/hard_maps.py); the route search takes as many as its route needs, up to 96.
 MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
 GRID_ROUTE_CELLS = 512
+# Most discs the exact search may need where no grid route focuses it (about a second on
+# 10,000 discs; the reference_max_obstacles a client sets otherwise).
+GRIDLESS_MAX_DISCS = 300
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
 GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS
@@ -52,22 +55,26 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     route) stays inside the ellipse with foci start and goal, and the discs near that grid
     route are where the search starts (the discs across the straight line, among all of
     them, when the grid finds no clear route). If the exact route needs more than
-    ``max_obstacles`` discs, the exact yardstick is skipped and the grid route guides.
+    ``max_obstacles`` discs (GRIDLESS_MAX_DISCS without a grid route), the exact
+    yardstick is skipped and the grid route, if any, guides.
     ``seeded`` adds the seed route (``with_seed_route``) to an exact answer.
     """
     reach = np.ones(len(obstacles), bool)
     first = blocking(local.start, local.goal, obstacles)
-    grid = None
+    grid, cap = None, max_obstacles
     if len(obstacles) > max_obstacles:
         grid = grid_route(local, obstacles)
         near = _within_reach(local, obstacles, grid)
-        # Without a clear grid route (aisles narrower than a cell, say) the lazy search
-        # still runs, from the discs across the straight line, among all the discs.
         if near is not None:
             reach = near
             first = reach & near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
+        else:
+            # No clear grid route (aisles narrower than a cell, say): the search runs
+            # among all the discs, from those across the straight line. Unfocused, each
+            # of its rounds may add a band of discs, so it stops sooner.
+            cap = min(max_obstacles, GRIDLESS_MAX_DISCS)
     lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
-                               first[reach], max_obstacles)
+                               first[reach], cap)
     if not lazy.complete:
         return Guidance("skipped", f"the exact shortest path is computed among at most "
                         f"{max_obstacles} obstacles; this map has {len(obstacles)} and the "

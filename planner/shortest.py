@@ -188,10 +188,12 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
 
 def arc_step(radius: float, max_sagitta: float) -> float:
     """The angle between chord ends on a rim of ``radius``: ARC_STEP, or less so that a
-    chord lies inside the rim by at most ``max_sagitta``."""
+    chord lies inside the rim by at most ``max_sagitta``, but not under ARC_STEP / 32 (a
+    route's polyline stays at most 32 times its default size; that floor binds only for a
+    sagitta under 1.2e-6 of the disc's radius)."""
     if radius * (1.0 - np.cos(ARC_STEP / 2)) <= max_sagitta:
         return ARC_STEP
-    return 2.0 * float(np.arccos(1.0 - max_sagitta / radius))
+    return max(2.0 * float(np.arccos(1.0 - max_sagitta / radius)), ARC_STEP / 32)
 
 
 @dataclass(frozen=True)

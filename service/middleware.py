@@ -242,6 +242,9 @@ class RateLimit:
         await self.app(scope, receive, send)
 
 
+GONE = (anyio.BrokenResourceError, anyio.ClosedResourceError)
+
+
 class ClientGone:
     """A streamed answer whose client has left ends quietly. FastAPI's SSE keep-alive
     task may be writing when the client disconnects and then raises anyio's
@@ -261,8 +264,9 @@ class ClientGone:
 
         try:
             await self.app(scope, receive, watch)
-        except* (anyio.BrokenResourceError, anyio.ClosedResourceError):
-            if not started:  # not a client that left mid-answer: a real fault
+        except (*GONE, BaseExceptionGroup) as exc:
+            rest = exc.split(GONE)[1] if isinstance(exc, BaseExceptionGroup) else None
+            if not started or rest is not None:  # not only a client that left mid-answer
                 raise
             log.debug("client left during the answer to %s", scope.get("path"))
 

@@ -16,19 +16,20 @@ WORST_RATIO_BOUND = 1.05
 MEDIAN_RATIO_BOUND = 1.005
 
 
-def first_with_path(name: str) -> int:
-    """The first map index of the class ``name`` with a path (big robots seal some)."""
-    for index in range(5):
-        r = plan(generate(name, index), {"seed": 0, "iterations": 1})
-        if r["optimality"]["status"] != "no_path":
-            return index
-        assert not r["feasible"]
-    raise AssertionError(f"no map of {name} has a path")
+# The first map of each class with a path: map 0, but big robots seal some maps.
+FIRST_WITH_PATH = {"big-robot": 1}
 
 
 @pytest.fixture(scope="module")
 def maps():
-    return {name: generate(name, first_with_path(name)) for name in CLASSES}
+    return {name: generate(name, FIRST_WITH_PATH.get(name, 0)) for name in CLASSES}
+
+
+@pytest.mark.parametrize("name, first", FIRST_WITH_PATH.items())
+def test_the_maps_passed_over_are_sealed(name, first):
+    for index in range(first):
+        r = plan(generate(name, index), {"seed": 0, "iterations": 1})
+        assert r["optimality"]["status"] == "no_path" and not r["feasible"], (name, index)
 
 
 @pytest.fixture(scope="module")

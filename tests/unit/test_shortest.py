@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.shortest import shortest_route
+from planner.shortest import ARC_STEP, shortest_route
 from tests.unit.test_properties import dense_clearance
 
 FIELD = (0.0, 100.0, 0.0, 100.0)
@@ -37,14 +37,16 @@ def test_polyline_is_clear_and_as_long_as_the_route():
 
 
 @pytest.mark.parametrize("max_sagitta", [1e-2, 1e-4, 1e-6])
-def test_arcs_keep_to_the_sagitta_asked_for(max_sagitta):
+def test_arcs_keep_to_the_sagitta_asked_for_down_to_a_floor(max_sagitta):
     discs = np.array([(50, 50, 30), (50, 95, 3)], float)
     r = shortest_route(np.array([15.0, 50.0]), np.array([85.0, 50.0]), discs, FIELD,
                        max_sagitta=max_sagitta)
     # A chord's midpoint is its deepest point: the rim's loss to the chords is their sagitta.
     mid = 0.5 * (r.polyline[:-1] + r.polyline[1:])
     depth = discs[0, 2] - np.hypot(*(mid - discs[0, :2]).T)
-    assert 0.0 < depth.max() <= max_sagitta * (1 + 1e-6)
+    floor = discs[0, 2] * (1 - np.cos(ARC_STEP / 64))  # chords at least ARC_STEP / 32 apart
+    assert 0.0 < depth.max() <= max(max_sagitta, floor) * (1 + 1e-6)
+    assert len(r.polyline) < 32 * np.pi / ARC_STEP + 10
     assert np.linalg.norm(np.diff(r.polyline, axis=0), axis=1).sum() <= r.length + 1e-9
 
 
