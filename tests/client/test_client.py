@@ -11,11 +11,11 @@ import pytest
 from planner_client import AsyncPlannerClient, PlannerClient, PlannerError
 
 from tests.client.proxy import DroppingProxy
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
 
 MEDIUM = {"population": 40, "iterations": 300, "seed": 4}
-LONG = {"population": 200, "iterations": 10_000, "seed": 2}
+LONG = {**LONG_JOB, "seed": 2}
 
 
 def test_plan_submit_get_wait_stream(live):

@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 from planner_client import AsyncPlannerClient, PlannerClient, PlannerError
 
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import free_port, start_server, stop_server
 
-LONG = {"population": 200, "iterations": 10_000, "nodes": 5, "seed": 2}
+LONG = {**LONG_JOB, "nodes": 5, "seed": 2}
 KEY = "fleet-key-0123456789abcdef"
 EXAMPLE = Path(__file__).resolve().parents[2] / "clients" / "python" / "examples" / "warehouse.json"
 

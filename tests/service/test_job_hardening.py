@@ -15,12 +15,12 @@ from service.app import create_app
 from service.messages import Ready, Result, Task
 from service.pool import WorkerPool
 from service.settings import ServiceSettings
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
 from tests.service.conftest import API_KEYS, keyed_client, wait_ready
 
 pytestmark = pytest.mark.anyio
-LONG = {"population": 200, "iterations": 10_000, "seed": 1}
+LONG = {**LONG_JOB, "seed": 1}
 
 
 def body(**settings) -> dict:

@@ -10,11 +10,11 @@ import httpx
 import pytest
 from httpx_sse import connect_sse
 
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
 
 MEDIUM = {"population": 60, "iterations": 400, "seed": 11}
-LONG = {"population": 200, "iterations": 10_000, "seed": 2}
+LONG = {**LONG_JOB, "seed": 2}
 
 
 def submit(url: str, settings: dict, **extra) -> dict:

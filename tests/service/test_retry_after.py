@@ -8,12 +8,12 @@ import pytest
 
 from service.app import create_app
 from service.settings import ServiceSettings
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.service.conftest import API_KEYS, keyed_client
 
 pytestmark = pytest.mark.anyio
 LONG = {"map": field_map(CASE1_OBSTACLES),
-        "settings": {"population": 200, "iterations": 10_000, "seed": 1}}
+        "settings": {**LONG_JOB, "seed": 1}}
 
 
 async def both_workers_up(c: httpx.AsyncClient) -> None:

@@ -183,8 +183,8 @@ def test_a_killed_api_replica_loses_no_job(redis_client):
 @pytest.mark.deployment(apis=1, nodes=2, PLANNER_MAX_ATTEMPTS="2")
 def test_a_killed_worker_node_s_job_is_taken_over_by_another(own, redis_client):
     (api,) = own.apis
-    # Long enough (a few seconds with the compiled fitness) to be killed while it runs,
-    # short enough to run twice within the test's minute.
+    # Long enough (several seconds) to be killed while it runs, short enough to run twice
+    # within the test's minute.
     job = submit(api.url, {**LONG, "iterations": 4000})
     wait_status(api.url, job["id"], ("running",))
     victim = own.node_running(redis_client)

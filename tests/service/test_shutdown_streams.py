@@ -12,12 +12,12 @@ import time
 
 import httpx
 
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import free_port
 
 GRACE_S = 8.0
 LONG = {"map": field_map(CASE1_OBSTACLES),
-        "settings": {"population": 200, "iterations": 10_000, "seed": 1}}
+        "settings": {**LONG_JOB, "seed": 1}}
 
 
 def start_logged_server(log_path: str) -> tuple[subprocess.Popen, str]:
