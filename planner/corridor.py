@@ -257,9 +257,9 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
         # Spline knots must stay distinct: an interval this short is not split.
         splittable = bad[np.diff(stations)[bad] > 1e-8 * stations[-1]]
         if probe:  # at most PROBE times max_samples, for one path
-            fine = _frame(local, line, stations,
-                          np.where(np.isin(np.arange(len(counts)), bad), PROBE * counts, counts),
-                          lifts, obstacles)
+            denser = counts.copy()
+            denser[bad] *= PROBE
+            fine = _frame(local, line, stations, denser, lifts, obstacles)
             strays = _intervals(fine, ~clear(fine.decode(np.zeros((1, len(fine.lower))))[0]))
             splittable = np.intersect1d(splittable, strays)
         split = splittable[:room]
