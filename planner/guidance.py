@@ -77,7 +77,7 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
                                first[reach], cap)
     if not lazy.complete:
         return Guidance("skipped", f"the exact shortest path is computed among at most "
-                        f"{max_obstacles} obstacles; this map has {len(obstacles)} and the "
+                        f"{cap} obstacles; this map has {len(obstacles)} and the "
                         f"route needs more of them", None, grid)
     considered = np.zeros(len(obstacles), bool)
     considered[np.flatnonzero(reach)[lazy.considered]] = True

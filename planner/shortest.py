@@ -196,6 +196,12 @@ def arc_step(radius: float, max_sagitta: float) -> float:
     return max(2.0 * float(np.arccos(1.0 - max_sagitta / radius)), ARC_STEP / 32)
 
 
+def chord_depth(radius: float, max_sagitta: float) -> float:
+    """How far inside a rim of ``radius`` its chords lie (arc_step's sagitta); it grows
+    with the radius, so the largest disc's is every disc's bound."""
+    return radius * (1.0 - float(np.cos(arc_step(radius, max_sagitta) / 2)))
+
+
 @dataclass(frozen=True)
 class LazyRoute:
     """The exact shortest route found by adding discs as they get in the way, and which."""
@@ -233,8 +239,7 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
         if not len(others):
             return LazyRoute(route, considered, True)
         radii = discs[considered, 2]
-        sagitta = (min(max_sagitta, float(radii.max()) * (1.0 - np.cos(ARC_STEP / 2)))
-                   if len(radii) else 0.0)
+        sagitta = chord_depth(float(radii.max()), max_sagitta) if len(radii) else 0.0
         line = route.polyline
         gap = np.empty(len(others))
         chunk = max(1, 2_000_000 // len(line))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.shortest import ARC_STEP, shortest_route
+from planner.shortest import ARC_STEP, chord_depth, shortest_route
 from tests.unit.test_properties import dense_clearance
 
 FIELD = (0.0, 100.0, 0.0, 100.0)
@@ -46,6 +46,8 @@ def test_arcs_keep_to_the_sagitta_asked_for_down_to_a_floor(max_sagitta):
     depth = discs[0, 2] - np.hypot(*(mid - discs[0, :2]).T)
     floor = discs[0, 2] * (1 - np.cos(ARC_STEP / 64))  # chords at least ARC_STEP / 32 apart
     assert 0.0 < depth.max() <= max(max_sagitta, floor) * (1 + 1e-6)
+    # What the lazy search allows for, the floor included.
+    assert depth.max() <= chord_depth(discs[0, 2], max_sagitta) * (1 + 1e-6)
     assert len(r.polyline) < 32 * np.pi / ARC_STEP + 10
     assert np.linalg.norm(np.diff(r.polyline, axis=0), axis=1).sum() <= r.length + 1e-9
 
