@@ -382,6 +382,25 @@ def _segment_point_distance(a, b, c, out):
             out[j, k] = math.sqrt(wx * wx + wy * wy)
 
 
+@compiled
+def _segments_clear(a, b, discs, tol, out):
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        clear = True
+        for j in range(discs.shape[0]):
+            wx, wy = discs[j, 0] - ax, discs[j, 1] - ay
+            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+            wx -= t * dx
+            wy -= t * dy
+            if not math.sqrt(wx * wx + wy * wy) - discs[j, 2] >= -tol:
+                clear = False
+                break
+        out[k] = clear
+
+
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -449,6 +468,17 @@ def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
     return out.reshape((len(c2), *shape))
 
 
+def segments_clear(a: np.ndarray, b: np.ndarray, discs: np.ndarray,
+                   tol: float = 0.0) -> np.ndarray:
+    """Per segment a -> b (n, 2): whether every disc (m, 3) has its rim at most ``tol``
+    inside the segment's distance, (segment_point_distance - r >= -tol).all(axis=0), in
+    memory O(n); the scan of a segment stops at the first disc it enters."""
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    out = np.empty(len(a2), dtype=np.bool_)
+    _segments_clear(a2, b2, _points(discs).reshape(-1, 3), float(tol), out)
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
     pass, so that no request pays for compilation."""
@@ -463,3 +493,4 @@ def warm_up() -> None:
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
+    segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)

@@ -16,6 +16,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner.geometry import segment_point_distance
+from planner.kernels import segments_clear
 
 TWO_PI = 2.0 * np.pi
 # Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
@@ -68,19 +69,63 @@ def _covered_intervals(discs: np.ndarray, bounds: tuple[float, float, float, flo
     return out
 
 
+def _arcs(points: np.ndarray, point_disc: np.ndarray, discs: np.ndarray,
+          covered: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The free rim arcs between angularly consecutive points of each disc, as node pairs
+    u < v sorted by (u, v), with the signed sweep from u to v (counter-clockwise positive).
+    Of two arcs between the same pair (a disc with two points), the shorter is kept, the
+    first found on a tie."""
+    on = np.flatnonzero(point_disc >= 0)
+    rel = points[on] - discs[point_disc[on], :2]
+    angles = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), TWO_PI)
+    order = np.lexsort((angles, point_disc[on]))
+    on, angles = on[order], angles[order]
+    owner = point_disc[on]
+    cuts = np.flatnonzero(np.diff(owner)) + 1
+    us, vs, sweeps = [], [], []
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(on)]]),
+                      strict=True):
+        if hi - lo < 2:
+            continue
+        idx, ang = on[lo:hi], angles[lo:hi]
+        nxt = np.roll(np.arange(len(idx)), -1)
+        span = np.mod(ang[nxt] - ang, TWO_PI)
+        centre_angles, halves = covered[owner[lo]]
+        free = np.ones(len(idx), bool)
+        if len(centre_angles):
+            offset = np.mod(centre_angles[None, :] - ang[:, None], TWO_PI)
+            free = ~(np.any(halves >= np.pi) | np.any(offset < span[:, None], axis=1))
+        us.append(idx[free])
+        vs.append(idx[nxt][free])
+        sweeps.append(span[free])
+    if not us:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+    u, v, sweep = np.concatenate(us), np.concatenate(vs), np.concatenate(sweeps)
+    flip = u > v
+    u, v = np.where(flip, v, u), np.where(flip, u, v)
+    sweep = np.where(flip, -sweep, sweep)
+    order = np.lexsort((np.abs(sweep), v, u))  # stable: a tie keeps the first found
+    u, v, sweep = u[order], v[order], sweep[order]
+    first = np.ones(len(u), bool)
+    first[1:] = (u[1:] != u[:-1]) | (v[1:] != v[:-1])
+    return u[first], v[first], sweep[first]
+
+
 def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
                    bounds: tuple[float, float, float, float], tol: float = 1e-9,
-                   max_sagitta: float = np.inf) -> Route | None:
+                   max_sagitta: float | np.ndarray = np.inf) -> Route | None:
     """Shortest collision-free route from start to goal among ``discs`` (x, y, r), or None.
 
     ``tol`` is the slack (in map units) allowed when a segment touches a rim it is tangent to.
-    The polyline's chords of an arc lie inside the rim by at most ``max_sagitta``.
+    The polyline's chords of an arc lie inside the rim by at most ``max_sagitta`` (one
+    bound, or one per disc).
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     m = len(discs)
     if m == 0:
         return Route(float(np.linalg.norm(goal - start)), np.stack([start, goal]), 0, 0.0)
     centres, radii = discs[:, :2], discs[:, 2]
+    sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (m,))
 
     # Candidate segments as (point a, point b, disc of a or -1, disc of b or -1).
     seg_a, seg_b, disc_a, disc_b = [start[None]], [goal[None]], [np.array([-1])], [np.array([-1])]
@@ -111,10 +156,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
     free = inside(a) & inside(b)
-    chunk = max(1, 2_000_000 // m)
-    for k in range(0, len(a), chunk):
-        rim = segment_point_distance(a[k:k + chunk], b[k:k + chunk], centres) - radii[:, None]
-        free[k:k + chunk] &= (rim >= -tol).all(axis=0)
+    free[free] = segments_clear(a[free], b[free], discs, tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
@@ -128,38 +170,16 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     points = np.concatenate([[start, goal], ends[on_disc]])
     point_disc = np.concatenate([[-1, -1], end_disc[on_disc]])
     half = len(a)
-    rows, cols = list(node[:half]), list(node[half:])
-    weights = list(np.linalg.norm(b - a, axis=1))
 
-    covered = _covered_intervals(discs, bounds)
-    sweeps: dict[tuple[int, int], float] = {}  # (u, v) -> signed sweep from u to v
-    for disc in range(m):
-        idx = np.flatnonzero(point_disc == disc)
-        if len(idx) < 2:
-            continue
-        rel = points[idx] - centres[disc]
-        ang = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), TWO_PI)
-        order = np.argsort(ang)
-        idx, ang = idx[order], ang[order]
-        nxt = np.roll(np.arange(len(idx)), -1)
-        span = np.mod(ang[nxt] - ang, TWO_PI)
-        centre_angles, halves = covered[disc]
-        blocked = np.zeros(len(idx), bool)
-        if len(centre_angles):
-            offset = np.mod(centre_angles[None, :] - ang[:, None], TWO_PI)
-            blocked = np.any(halves >= np.pi) | np.any(offset < span[:, None], axis=1)
-        for u, v, sweep in zip(idx[~blocked], idx[nxt][~blocked], span[~blocked], strict=True):
-            u, v = int(u), int(v)
-            if abs(sweeps.get((u, v), np.inf)) > sweep:
-                sweeps[(u, v)], sweeps[(v, u)] = float(sweep), -float(sweep)
-    arc_keys = [k for k in sweeps if k[0] < k[1]]
-    rows += [u for u, _ in arc_keys]
-    cols += [v for _, v in arc_keys]
-    weights += [radii[point_disc[u]] * abs(sweeps[(u, v)]) for u, v in arc_keys]
+    arc_u, arc_v, arc_sweep = _arcs(points, point_disc, discs, _covered_intervals(discs, bounds))
+    rows = np.concatenate([node[:half], arc_u])
+    cols = np.concatenate([node[half:], arc_v])
+    weights = np.concatenate([np.linalg.norm(b - a, axis=1),
+                              radii[point_disc[arc_u]] * np.abs(arc_sweep)])
     n_nodes = len(points)
     # Parallel segments between the same two nodes keep the shortest.
     order = np.lexsort((weights, cols, rows))
-    r_, c_, w_ = np.array(rows)[order], np.array(cols)[order], np.array(weights)[order]
+    r_, c_, w_ = rows[order], cols[order], weights[order]
     first = np.ones(len(r_), bool)
     first[1:] = (r_[1:] != r_[:-1]) | (c_[1:] != c_[:-1])
     graph = coo_matrix((w_[first], (r_[first], c_[first])), shape=(n_nodes, n_nodes)).tocsr()
@@ -170,13 +190,21 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     while chain[-1] != 0:
         chain.append(int(pred[chain[-1]]))
     chain.reverse()
+    arc_key = arc_u * n_nodes + arc_v  # sorted: _arcs returns the arcs in this order
     polyline, arcs, turning = [points[0]], 0, 0.0
     for u, v in zip(chain[:-1], chain[1:], strict=True):
-        if (u, v) in sweeps and point_disc[u] == point_disc[v]:
+        # Two points of one disc are joined only by an arc (segments join different discs);
+        # two tangent points that coincide, by an arc of no sweep, which is no turn.
+        sweep = 0.0
+        if point_disc[u] >= 0 and point_disc[u] == point_disc[v]:
+            lo, hi = min(u, v), max(u, v)
+            sweep = float(arc_sweep[np.searchsorted(arc_key, lo * n_nodes + hi)])
+            sweep = sweep if u == lo else -sweep
+        if sweep != 0.0:
             c, r = centres[point_disc[u]], radii[point_disc[u]]
             t0 = np.arctan2(points[u][1] - c[1], points[u][0] - c[0])
-            sweep = sweeps[(u, v)]
-            steps = max(2, int(np.ceil(abs(sweep) / arc_step(r, max_sagitta))) + 1)
+            disc = point_disc[u]
+            steps = max(2, int(np.ceil(abs(sweep) / arc_step(r, sagittas[disc]))) + 1)
             t = t0 + np.linspace(0.0, sweep, steps)[1:]
             polyline.extend(c + r * np.stack([np.cos(t), np.sin(t)], axis=1))
             arcs += 1
@@ -186,20 +214,22 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
 
 
-def arc_step(radius: float, max_sagitta: float) -> float:
+def arc_step(radius, max_sagitta):
     """The angle between chord ends on a rim of ``radius``: ARC_STEP, or less so that a
     chord lies inside the rim by at most ``max_sagitta``, but not under ARC_STEP / 32 (a
     route's polyline stays at most 32 times its default size; that floor binds only for a
-    sagitta under 1.2e-6 of the disc's radius)."""
-    if radius * (1.0 - np.cos(ARC_STEP / 2)) <= max_sagitta:
-        return ARC_STEP
-    return max(2.0 * float(np.arccos(1.0 - max_sagitta / radius)), ARC_STEP / 32)
+    sagitta under 1.2e-6 of the disc's radius). Elementwise over arrays."""
+    radius, max_sagitta = np.asarray(radius, float), np.asarray(max_sagitta, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fine = 2.0 * np.arccos(np.clip(1.0 - max_sagitta / radius, -1.0, 1.0))
+    coarse = radius * (1.0 - np.cos(ARC_STEP / 2)) <= max_sagitta
+    return np.where(coarse, ARC_STEP, np.maximum(fine, ARC_STEP / 32))[()]
 
 
-def chord_depth(radius: float, max_sagitta: float) -> float:
+def chord_depth(radius, max_sagitta):
     """How far inside a rim of ``radius`` its chords lie (arc_step's sagitta); it grows
-    with the radius, so the largest disc's is every disc's bound."""
-    return radius * (1.0 - float(np.cos(arc_step(radius, max_sagitta) / 2)))
+    with the radius. Elementwise over arrays."""
+    return (np.asarray(radius, float) * (1.0 - np.cos(arc_step(radius, max_sagitta) / 2)))[()]
 
 
 @dataclass(frozen=True)
@@ -213,7 +243,7 @@ class LazyRoute:
 
 def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
                         bounds: tuple[float, float, float, float], first: np.ndarray,
-                        max_discs: int, max_sagitta: float = np.inf,
+                        max_discs: int, max_sagitta: float | np.ndarray = np.inf,
                         band: float = 0.03) -> LazyRoute:
     """The exact shortest route among all ``discs``, computed among as few as it needs.
 
@@ -228,18 +258,19 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     considered = np.asarray(first, bool).copy()
+    sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (len(discs),))
     while True:
         if considered.sum() > max_discs:
             return LazyRoute(None, considered, False)
         route = shortest_route(start, goal, discs[considered], bounds,
-                               max_sagitta=max_sagitta)
+                               max_sagitta=sagittas[considered])
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
         if not len(others):
             return LazyRoute(route, considered, True)
-        radii = discs[considered, 2]
-        sagitta = chord_depth(float(radii.max()), max_sagitta) if len(radii) else 0.0
+        depths = chord_depth(discs[considered, 2], sagittas[considered])
+        sagitta = float(np.max(depths)) if np.size(depths) else 0.0
         line = route.polyline
         gap = np.empty(len(others))
         chunk = max(1, 2_000_000 // len(line))

@@ -143,6 +143,24 @@ def test_path_metrics_matches_oracle(seed, count):
         assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
 
 
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tol", [0.0, 1e-9, 0.05])
+def test_segments_clear_is_the_distance_test(seed, tol):
+    """The early-exit scan gives (distance - r >= -tol) for every disc, NaN counted as
+    blocked; with no disc every segment is clear."""
+    rng = np.random.default_rng(seed)
+    discs = random_discs(rng, 40)
+    a, b = rng.uniform(0, 1, (500, 2)), rng.uniform(0, 1, (500, 2))
+    b[:50] = a[:50]  # points
+    a[-3] = np.nan
+    want = (kernels.segment_point_distance(a, b, discs[:, :2]) - discs[:, 2:3]
+            >= -tol).all(axis=0)
+    got = kernels.segments_clear(a, b, discs, tol)
+    assert 50 < want.sum() < 450 and not got[-3]
+    np.testing.assert_array_equal(got, want)
+    assert kernels.segments_clear(a, b, np.zeros((0, 3)), tol).all()
+
+
 def test_path_metrics_is_bounded_in_memory():
     """10,000 discs against a 10,201-point path (50 nodes x 200 samples): the numpy version
     held every (disc, segment) pair at once (800 MB per array here); the kernel keeps two
@@ -164,8 +182,8 @@ def test_no_compilation_after_prepare_process(case1_map):
     prepare_process()
     # The kernels the wrappers call; the helpers they call are compiled into them.
     dispatchers = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
-                   kernels._path_metrics, kernels._segment_point_distance, gwo_woa._move,
-                   init._tent]
+                   kernels._path_metrics, kernels._segment_point_distance,
+                   kernels._segments_clear, gwo_woa._move, init._tent]
     before = {d: list(d.signatures) for d in dispatchers}
     assert all(before.values())
     crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
