@@ -39,6 +39,10 @@ LIFT_STEPS = (2.0, 4.0, 8.0, 16.0)
 # A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
 # never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
 SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
+# Near a gap narrower than the margin allows, a disc (or wall) keeps at most this share of
+# the gap instead, so that the margin route still passes where the exact one does; a gap
+# that would leave it less than MIN_MARGIN stays closed.
+GAP_SHARE = 0.3
 # A margin route's arcs are drawn with chords inside the grown rim by at most this share of
 # the margin, so the polyline (and the frame's knots on it) keeps most of the margin.
 ARC_SAG = 0.25
@@ -62,9 +66,40 @@ class Frame:
     margin: float
 
 
-def grown_discs(local: Map, discs: np.ndarray, margin: float) -> np.ndarray:
-    """``discs`` grown by ``margin``, but never over start or goal: a disc that nearly
-    touches an end point grows by at most half its clearance from it."""
+@dataclass(frozen=True)
+class Clearances:
+    """What a margin route keeps from each disc (``discs``, per disc) and from each wall
+    (``walls``: x_min, x_max, y_min, y_max)."""
+
+    discs: np.ndarray
+    walls: np.ndarray
+
+
+def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -> Clearances:
+    """``margin`` everywhere, except that a disc of the mask ``near`` (the discs the exact
+    route was found among) and a wall keep at most GAP_SHARE of the narrowest open gap
+    between them: the margin then narrows only where the exact route squeezes through."""
+    grow, walls = np.full(len(discs), margin), np.full(4, margin)
+    idx = np.flatnonzero(near)
+    if not len(idx):
+        return Clearances(grow, walls)
+    centres, radii = discs[idx, :2], discs[idx, 2]
+    x_min, x_max, y_min, y_max = local.bounds
+    to_walls = np.stack([centres[:, 0] - x_min, x_max - centres[:, 0],
+                         centres[:, 1] - y_min, y_max - centres[:, 1]], axis=1) - radii[:, None]
+    between = np.hypot(*(centres[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+    between -= radii[:, None] + radii[None, :]
+    np.fill_diagonal(between, np.inf)
+    shares = [GAP_SHARE * g for g in (between, to_walls)]
+    between, to_walls = (np.where(g >= MIN_MARGIN, g, np.inf) for g in shares)
+    grow[idx] = np.minimum(margin, np.minimum(between.min(axis=1), to_walls.min(axis=1)))
+    walls = np.minimum(margin, to_walls.min(axis=0))
+    return Clearances(grow, walls)
+
+
+def grown_discs(local: Map, discs: np.ndarray, margin: float | np.ndarray) -> np.ndarray:
+    """``discs`` grown by ``margin`` (one, or one per disc), but never over start or goal:
+    a disc that nearly touches an end point grows by at most half its clearance from it."""
     grown = discs.copy()
     grown[:, 2] += margin
     for p in (local.start, local.goal):
@@ -73,12 +108,14 @@ def grown_discs(local: Map, discs: np.ndarray, margin: float) -> np.ndarray:
     return grown
 
 
-def shrunk_bounds(local: Map, margin: float) -> tuple[float, float, float, float]:
-    """The bounds moved in by ``margin``, each wall by at most half its distance to an end."""
+def shrunk_bounds(local: Map, margin: float | np.ndarray) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin`` (one, or x_min, x_max, y_min, y_max's), each wall
+    by at most half its distance to an end."""
     x_min, x_max, y_min, y_max = local.bounds
     ends = np.stack([local.start, local.goal])
-    inset = [min(margin, 0.5 * float(gap.min())) for gap in
-             (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])]
+    gaps = (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])
+    inset = [min(float(m), 0.5 * float(gap.min()))
+             for m, gap in zip(np.broadcast_to(margin, 4), gaps, strict=True)]
     return x_min + inset[0], x_max - inset[1], y_min + inset[2], y_max - inset[3]
 
 
@@ -166,10 +203,12 @@ def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.nd
     return None
 
 
-def shrunk_bounds_full(local: Map, margin: float) -> tuple[float, float, float, float]:
-    """The bounds moved in by ``margin`` on every side."""
+def shrunk_bounds_full(local: Map, margin: float | np.ndarray) -> tuple[float, float, float,
+                                                                        float]:
+    """The bounds moved in by ``margin`` (one, or x_min, x_max, y_min, y_max's)."""
     x_min, x_max, y_min, y_max = local.bounds
-    return x_min + margin, x_max - margin, y_min + margin, y_max - margin
+    left, right, bottom, top = (float(m) for m in np.broadcast_to(margin, 4))
+    return x_min + left, x_max - right, y_min + bottom, y_max - top
 
 
 def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float,
@@ -180,18 +219,21 @@ def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float
     An end point that nearly touches a disc or wall first steps straight away from it, so
     the route's first and last legs leave in a clear direction; if no step leaves cleanly,
     the discs near that end grow by less instead. The route is the lazy exact one among
-    the grown discs, starting from the mask ``first``.
+    the grown discs, starting from the mask ``first``; near the gaps it squeezes through,
+    the margin narrows (``clearances``).
     """
-    sagitta = ARC_SAG * margin
+    keep = clearances(local, discs, first, margin)
+    sagitta = ARC_SAG * keep.discs
     start = lifted(local, local.start, discs, margin)
     goal = lifted(local, local.goal, discs, margin)
     if start is None or goal is None:
-        lazy = lazy_shortest_route(local.start, local.goal, grown_discs(local, discs, margin),
-                                   shrunk_bounds(local, margin), first, max_discs, sagitta)
+        lazy = lazy_shortest_route(local.start, local.goal,
+                                   grown_discs(local, discs, keep.discs),
+                                   shrunk_bounds(local, keep.walls), first, max_discs, sagitta)
         return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
     grown = discs.copy()
-    grown[:, 2] += margin
-    lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, margin), first,
+    grown[:, 2] += keep.discs
+    lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, keep.walls), first,
                                max_discs, sagitta)
     if lazy.route is None:
         return None
