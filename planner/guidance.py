@@ -29,7 +29,7 @@ MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
 GRID_ROUTE_CELLS = 512
 # Most discs the exact search may need where no grid route focuses it (about a second on
 # 10,000 discs; the reference_max_obstacles a client sets otherwise).
-GRIDLESS_MAX_DISCS = 300
+GRIDLESS_MAX_DISCS = 400
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
 GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS

@@ -53,7 +53,7 @@ class PlanSettings:
     seed: int | None = None
     seeding: str = "route"
     seed_fraction: float = 0.2
-    reference_max_obstacles: int = 200
+    reference_max_obstacles: int = 400
     samples_per_segment: int = 20
     init: str | None = None
     tent_q: float = 0.7
