@@ -76,24 +76,33 @@ class Clearances:
 
 
 def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -> Clearances:
-    """``margin`` everywhere, except that a disc of the mask ``near`` (the discs the exact
-    route was found among) and a wall keep at most GAP_SHARE of the narrowest open gap
-    between them: the margin then narrows only where the exact route squeezes through."""
+    """``margin`` everywhere, except at the open gaps next to a disc of the mask ``near``
+    (the discs the exact route was found among): both discs of such a gap, and a wall,
+    keep at most GAP_SHARE of it, so the margin narrows only where the exact route may
+    squeeze through. Time and memory O(near x discs), in blocks."""
     grow, walls = np.full(len(discs), margin), np.full(4, margin)
     idx = np.flatnonzero(near)
-    if not len(idx):
-        return Clearances(grow, walls)
-    centres, radii = discs[idx, :2], discs[idx, 2]
+    centres, radii = discs[:, :2], discs[:, 2]
+
+    def usable(gap: np.ndarray) -> np.ndarray:
+        share = GAP_SHARE * gap
+        return np.where(share >= MIN_MARGIN, share, np.inf)
+
     x_min, x_max, y_min, y_max = local.bounds
-    to_walls = np.stack([centres[:, 0] - x_min, x_max - centres[:, 0],
-                         centres[:, 1] - y_min, y_max - centres[:, 1]], axis=1) - radii[:, None]
-    between = np.hypot(*(centres[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
-    between -= radii[:, None] + radii[None, :]
-    np.fill_diagonal(between, np.inf)
-    shares = [GAP_SHARE * g for g in (between, to_walls)]
-    between, to_walls = (np.where(g >= MIN_MARGIN, g, np.inf) for g in shares)
-    grow[idx] = np.minimum(margin, np.minimum(between.min(axis=1), to_walls.min(axis=1)))
-    walls = np.minimum(margin, to_walls.min(axis=0))
+    block = max(1, 1_000_000 // max(1, len(discs)))
+    for k in range(0, len(idx), block):
+        part = idx[k:k + block]
+        between = np.hypot(*(centres[part, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+        between -= radii[part, None] + radii[None, :]
+        between[np.arange(len(part)), part] = np.inf
+        c, r = centres[part], radii[part]
+        to_walls = usable(np.stack([c[:, 0] - x_min, x_max - c[:, 0], c[:, 1] - y_min,
+                                    y_max - c[:, 1]], axis=1) - r[:, None])
+        between = usable(between)
+        grow[part] = np.minimum(grow[part], np.minimum(between.min(axis=1),
+                                                       to_walls.min(axis=1)))
+        grow = np.minimum(grow, between.min(axis=0))
+        walls = np.minimum(walls, to_walls.min(axis=0))
     return Clearances(grow, walls)
 
 
