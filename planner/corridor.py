@@ -42,7 +42,7 @@ SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
 # Near a gap narrower than the margin allows, a disc (or wall) keeps at most this share of
 # the gap instead, so that the margin route still passes where the exact one does; a gap
 # that would leave it less than MIN_MARGIN stays closed.
-GAP_SHARE = 0.3
+GAP_SHARE = 0.4
 # A margin route's arcs are drawn with chords inside the grown rim by at most this share of
 # the margin, so the polyline (and the frame's knots on it) keeps most of the margin.
 ARC_SAG = 0.25
@@ -68,19 +68,28 @@ class Frame:
 
 @dataclass(frozen=True)
 class Clearances:
-    """What a margin route keeps from each disc (``discs``, per disc) and from each wall
-    (``walls``: x_min, x_max, y_min, y_max)."""
+    """What a margin route keeps from each disc (``discs``, per disc, the least it keeps
+    anywhere round it) and from each wall (``walls``: x_min, x_max, y_min, y_max), and the
+    discs it goes round (``grown``: each disc grown by ``margin``, but one with a single
+    narrow gap leans away from it, so that only the side facing the gap comes closer)."""
 
     discs: np.ndarray
     walls: np.ndarray
+    grown: np.ndarray
 
 
 def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -> Clearances:
     """``margin`` everywhere, except at the open gaps next to a disc of the mask ``near``
     (the discs the exact route was found among): both discs of such a gap, and a wall,
     keep at most GAP_SHARE of it, so the margin narrows only where the exact route may
-    squeeze through. Time and memory O(near x discs), in blocks."""
-    grow, walls = np.full(len(discs), margin), np.full(4, margin)
+    squeeze through. A disc with one such gap keeps ``margin`` elsewhere: grown by it but
+    moved away from the gap by the difference, its rim facing the gap keeps the share, and
+    more the farther round it, so a route round it needs no finer spline than before.
+    Time and memory O(near x discs), in blocks."""
+    n = len(discs)
+    keep, walls = np.full(n, margin), np.full(4, margin)
+    tight = np.zeros(n, int)  # narrow gaps per disc
+    away = np.zeros((n, 2))  # unit vector from the narrowest gap's other side
     idx = np.flatnonzero(near)
     centres, radii = discs[:, :2], discs[:, 2]
 
@@ -89,21 +98,49 @@ def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -
         return np.where(share >= MIN_MARGIN, share, np.inf)
 
     x_min, x_max, y_min, y_max = local.bounds
-    block = max(1, 1_000_000 // max(1, len(discs)))
+    normals = np.array([(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)])  # out of each wall
+    block = max(1, 1_000_000 // max(1, n))
     for k in range(0, len(idx), block):
         part = idx[k:k + block]
-        between = np.hypot(*(centres[part, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+        rows = np.arange(len(part))
+        offset = centres[None, :, :] - centres[part, None, :]
+        between = np.hypot(offset[..., 0], offset[..., 1])
         between -= radii[part, None] + radii[None, :]
-        between[np.arange(len(part)), part] = np.inf
+        between[rows, part] = np.inf
         c, r = centres[part], radii[part]
         to_walls = usable(np.stack([c[:, 0] - x_min, x_max - c[:, 0], c[:, 1] - y_min,
                                     y_max - c[:, 1]], axis=1) - r[:, None])
         between = usable(between)
-        grow[part] = np.minimum(grow[part], np.minimum(between.min(axis=1),
-                                                       to_walls.min(axis=1)))
-        grow = np.minimum(grow, between.min(axis=0))
+        # The considered disc's own gaps, to any disc or wall.
+        both = np.concatenate([between, to_walls], axis=1)
+        nearest = both.argmin(axis=1)
+        keep[part] = np.minimum(keep[part], both[rows, nearest])
+        tight[part] = (both < margin).sum(axis=1)
+        to_disc = nearest < n
+        toward = np.where(to_disc[:, None], offset[rows, np.minimum(nearest, n - 1)],
+                          normals[np.maximum(nearest - n, 0)])
+        away[part] = -_unit(toward)
+        # The other side of each gap, when it is not a considered disc itself.
+        other = ~near
+        column = between.argmin(axis=0)
+        share = between[column, np.arange(n)]
+        narrower = other & (share < keep)
+        keep[narrower] = share[narrower]
+        tight[other] += (between[:, other] < margin).sum(axis=0)
+        lean = offset[column, np.arange(n)]
+        away[narrower] = _unit(lean[narrower])
         walls = np.minimum(walls, to_walls.min(axis=0))
-    return Clearances(grow, walls)
+    grown = discs.copy()
+    one = tight == 1
+    grown[:, 2] += np.where(one, margin, keep)
+    grown[one, :2] += away[one] * (margin - keep[one])[:, None]
+    return Clearances(keep, walls, grown)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` scaled to length 1 (a zero row stays zero)."""
+    size = np.linalg.norm(v, axis=1, keepdims=True)
+    return v / np.where(size > 0.0, size, 1.0)
 
 
 def grown_discs(local: Map, discs: np.ndarray, margin: float | np.ndarray) -> np.ndarray:
@@ -240,9 +277,8 @@ def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float
                                    grown_discs(local, discs, keep.discs),
                                    shrunk_bounds(local, keep.walls), first, max_discs, sagitta)
         return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
-    grown = discs.copy()
-    grown[:, 2] += keep.discs
-    lazy = lazy_shortest_route(start, goal, grown, shrunk_bounds_full(local, keep.walls), first,
+    lazy = lazy_shortest_route(start, goal, keep.grown, shrunk_bounds_full(local, keep.walls),
+                               first,
                                max_discs, sagitta)
     if lazy.route is None:
         return None
