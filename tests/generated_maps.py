@@ -334,6 +334,48 @@ def warehouse(rng: np.random.Generator) -> dict:
                      robot_radius=robot)
 
 
+def doors(rng: np.random.Generator) -> dict:
+    """Rooms in a row: each wall has one door that leaves 3e-4 to 0.1 of the robot's
+    diameter to spare, and now and then a pillar splitting it into a door that fits and
+    one a little too narrow."""
+    robot, r = rng.uniform(0.3, 1.0), rng.uniform(1.0, 2.0)
+    walls = np.linspace(0.0, 100.0, int(rng.integers(3, 6)) + 1)[1:-1]
+    discs: list[Disc] = []
+    for x in walls:
+        y = rng.uniform(20, 80)
+        fits = 2 * robot * (1 + 10 ** rng.uniform(-3.5, -1))
+        if rng.random() < 0.5:
+            discs += _wall((x, -r), (x, y - fits / 2 - r), r)
+            discs += _wall((x, y + fits / 2 + r), (x, 100 + r), r)
+        else:
+            pillar = rng.uniform(0.2, 1.5)
+            narrow = 2 * robot * (1 - 10 ** rng.uniform(-4, -2))
+            discs += _wall((x, -r), (x, y - pillar - fits - r), r) + [(x, y, pillar)]
+            discs += _wall((x, y + pillar + narrow + r), (x, 100 + r), r)
+    start = (rng.uniform(2, walls[0] - r - robot - 1), rng.uniform(5, 95))
+    goal = (rng.uniform(walls[-1] + r + robot + 1, 98), rng.uniform(5, 95))
+    return field_map(discs, start=start, goal=goal, robot_radius=robot)
+
+
+def dead_end(rng: np.random.Generator) -> dict:
+    """Racks hanging from the top wall, so every aisle is a dead end open at the bottom;
+    start and goal deep in two aisles that leave 1e-3 to 0.3 of the robot's width to
+    spare: down one, round the racks' ends, up the other (the yardstick needs 200-400
+    discs)."""
+    r, aisle = rng.uniform(0.8, 1.6), rng.uniform(2.0, 4.0)
+    robot = 0.5 * aisle * (1 - 10 ** rng.uniform(-3, np.log10(0.3)))
+    racks = 8 + np.arange(int(rng.integers(5, 12))) * (2 * r + aisle)
+    racks = racks[racks < 95]
+    bottom = rng.uniform(15, 35)
+    discs: list[Disc] = []
+    for x in racks:
+        discs += _wall((x, bottom), (x, 100 + r), r)
+    i, j = rng.choice(len(racks) - 1, 2, replace=False)
+    middle = (racks[:-1] + racks[1:]) / 2
+    return field_map(discs, start=(middle[i], rng.uniform(85, 99)),
+                     goal=(middle[j], rng.uniform(85, 99)), robot_radius=robot)
+
+
 BASES: dict[str, Callable[[np.random.Generator], dict]] = {
     "maze": maze, "s-corridor": s_corridor, "spiral": spiral, "touching": touching,
     "corners": corners, "case2-hug": case2_hug, "slalom": slalom, "forest": forest,
@@ -370,7 +412,7 @@ def far_copy(rng: np.random.Generator) -> dict:
 # Not among BASES, so that far_copy draws the same maps as before these came.
 CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {
     **BASES, "channel": channel, "angled-slit": angled_slit, "big-robot": big_robot,
-    "warehouse": warehouse, "far-copy": far_copy}
+    "warehouse": warehouse, "doors": doors, "dead-end": dead_end, "far-copy": far_copy}
 
 
 def generate(name: str, index: int) -> dict:

@@ -68,10 +68,13 @@ def test_median_ratio(results):
 # fallback came back infeasible); the same channel with a node count given, whose frame
 # only more samples per interval can make clear; warehouse aisles narrower than a grid
 # cell among more than 200 discs (yardstick skipped, the 1-D search infeasible), and one
-# with 3e-5 of the map to spare that only the tightest margin follows (1.31).
+# with 3e-5 of the map to spare that only the tightest margin follows (1.31); doors with
+# 1e-6 to 1e-5 of the map to spare that no margin fitted (the 1-D fallback infeasible);
+# dead-end aisles whose yardstick needed more than 200 discs (skipped, 1-D infeasible).
 @pytest.mark.parametrize("name, index, settings", [
     ("angled-slit", 1, {}), ("channel", 0, {}), ("channel", 0, {"nodes": 12}),
-    ("channel", 4, {"nodes": 6}), ("warehouse", 1, {}), ("warehouse", 2, {})])
+    ("channel", 4, {"nodes": 6}), ("warehouse", 1, {}), ("warehouse", 2, {}),
+    ("doors", 4, {}), ("doors", 8, {}), ("dead-end", 2, {}), ("dead-end", 9, {})])
 def test_maps_that_once_failed(name, index, settings):
     for seed in SEEDS:
         r = plan(generate(name, index), {"seed": seed, **settings})
