@@ -13,7 +13,7 @@ from datetime import datetime
 import httpx
 import pytest
 
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 from tests.servers import (
     LiveNode,
@@ -246,7 +246,10 @@ def test_a_worker_node_hands_back_its_job_on_sigterm(own):
                         PLANNER_QUEUE_SHARE="1")
 def test_one_client_s_flood_does_not_delay_another_s_job_on_any_node(own):
     (api,) = own.apis
-    body = {"map": _map(), "settings": {"population": 60, "iterations": 2000}}
+    # A twentieth of LONG_JOB (a second or so): much longer than posting eight, which is
+    # what lets both nodes be busy with Alice's when Bob's comes.
+    body = {"map": _map(), "settings": {"population": LONG_JOB["population"] // 4,
+                                        "iterations": LONG_JOB["iterations"] // 5}}
 
     def post(name: str, seed: int) -> str:
         r = httpx.post(f"{api.url}/v1/jobs", timeout=10,
