@@ -278,8 +278,7 @@ def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float
                                    shrunk_bounds(local, keep.walls), first, max_discs, sagitta)
         return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
     lazy = lazy_shortest_route(start, goal, keep.grown, shrunk_bounds_full(local, keep.walls),
-                               first,
-                               max_discs, sagitta)
+                               first, max_discs, sagitta)
     if lazy.route is None:
         return None
     line = lazy.route.polyline

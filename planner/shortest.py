@@ -214,7 +214,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
 
 
-def arc_step(radius, max_sagitta):
+def arc_step(radius: float | np.ndarray,
+             max_sagitta: float | np.ndarray) -> float | np.ndarray:
     """The angle between chord ends on a rim of ``radius``: ARC_STEP, or less so that a
     chord lies inside the rim by at most ``max_sagitta``, but not under ARC_STEP / 32 (a
     route's polyline stays at most 32 times its default size; that floor binds only for a
@@ -226,7 +227,8 @@ def arc_step(radius, max_sagitta):
     return np.where(coarse, ARC_STEP, np.maximum(fine, ARC_STEP / 32))[()]
 
 
-def chord_depth(radius, max_sagitta):
+def chord_depth(radius: float | np.ndarray,
+                max_sagitta: float | np.ndarray) -> float | np.ndarray:
     """How far inside a rim of ``radius`` its chords lie (arc_step's sagitta); it grows
     with the radius. Elementwise over arrays."""
     return (np.asarray(radius, float) * (1.0 - np.cos(arc_step(radius, max_sagitta) / 2)))[()]
