@@ -97,6 +97,10 @@ class ServiceSettings(BaseSettings):
     max_event_logs_bytes: int = Field(
         200_000_000, ge=100_000,
         description="all event logs of the embedded store together (Redis: its maxmemory)")
+    max_kept_jobs_bytes: int = Field(
+        50_000_000, ge=10_000_000,
+        description="finished jobs' requests and results the embedded store keeps, as JSON "
+        "(held in memory at a few times that); the oldest go first")
     max_subscribers_per_job: int = Field(
         32, ge=1, description="open event streams of one job on one replica, then 429")
     max_progress_points: int = Field(

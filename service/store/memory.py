@@ -13,14 +13,17 @@ from service.store.events import EventLog
 
 class MemoryJobStore:
     def __init__(self, job_ttl_s: float, max_jobs_kept: int, log_bytes: int,
-                 all_logs_bytes: int) -> None:
+                 all_logs_bytes: int, kept_bytes: int) -> None:
         self._ttl = job_ttl_s
         self._cap = max_jobs_kept
         self._log_bytes = log_bytes
         self._all_logs_bytes = all_logs_bytes
+        self._kept_cap = kept_bytes
         self._bytes = 0
         self._jobs: dict[str, JobState] = {}
         self._logs: dict[str, EventLog] = {}
+        # Finished jobs' request and result as JSON, by size: what retention is bounded by.
+        self._kept: dict[str, int] = {}
 
     async def add(self, job: JobState) -> None:
         self._jobs[job.id] = dataclasses.replace(job)
@@ -59,9 +62,18 @@ class MemoryJobStore:
         return await log.after(last_id, timeout)
 
     async def retire(self, job_id: str) -> None:
-        finished = [j for j in self._jobs.values() if j.status in FINISHED and j.listed]
-        for job in finished[: max(0, len(finished) - self._cap)]:
-            await self.remove(job.id)
+        job = self._jobs.get(job_id)
+        if job is not None and job.listed:
+            self._kept[job_id] = sum(len(json.dumps(part)) for part in
+                                     (job.request, job.result, job.error))
+        # Oldest first, until at most MAX_JOBS_KEPT and MAX_KEPT_JOBS_BYTES remain: a client
+        # sending the largest maps cannot make the store outgrow the process.
+        finished = [j.id for j in self._jobs.values() if j.id in self._kept]
+        total = sum(self._kept.values())
+        while finished and (len(finished) > self._cap or total > self._kept_cap):
+            oldest = finished.pop(0)
+            total -= self._kept[oldest]
+            await self.remove(oldest)
 
     async def recent(self, client: str, limit: int, status: str | None = None,
                      before: float | None = None) -> list[JobState]:
@@ -76,6 +88,7 @@ class MemoryJobStore:
 
     async def remove(self, job_id: str) -> None:
         self._jobs.pop(job_id, None)
+        self._kept.pop(job_id, None)
         log = self._logs.pop(job_id, None)
         if log is not None:
             self._bytes -= log.bytes

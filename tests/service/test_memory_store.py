@@ -1,0 +1,49 @@
+"""The embedded store's retention is bounded by bytes as well as by count."""
+
+import asyncio
+import json
+import time
+
+from service.store import JobState
+from service.store.memory import MemoryJobStore
+from tests.maps import field_map
+
+
+def _job(job_id: str, obstacles: int) -> JobState:
+    discs = [(1.0 + 0.001 * k, 50.0, 0.1) for k in range(obstacles)]
+    request = {"map": field_map(discs), "settings": {}, "algorithm": "gwo-woa",
+               "search": "auto", "progress_path": False}
+    return JobState(job_id, "alice", request, 10.0, True, time.time())
+
+
+async def _finish(store: MemoryJobStore, job_id: str) -> None:
+    await store.append(job_id, "result", {"feasible": True}, final=True,
+                       status="succeeded", finished=time.time(), result={"feasible": True})
+    await store.retire(job_id)
+
+
+def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
+    async def scenario() -> list[bool]:
+        # The cap holds three of these jobs' JSON, the count ten.
+        size = len(json.dumps(_job("x", 1000).request)) + len(json.dumps({"feasible": True}))
+        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size))
+        for k in range(6):
+            await store.add(_job(f"j{k}", 1000))
+            await _finish(store, f"j{k}")
+        running = _job("live", 1000)
+        await store.add(running)
+        return [await store.get(f"j{k}") is not None for k in range(6)] + [
+            await store.get("live") is not None]
+
+    assert asyncio.run(scenario()) == [False, False, False, True, True, True, True]
+
+
+def test_small_jobs_are_still_kept_up_to_the_count():
+    async def scenario() -> list[bool]:
+        store = MemoryJobStore(3600.0, 3, 1_000_000, 10_000_000, 50_000_000)
+        for k in range(5):
+            await store.add(_job(f"j{k}", 3))
+            await _finish(store, f"j{k}")
+        return [await store.get(f"j{k}") is not None for k in range(5)]
+
+    assert asyncio.run(scenario()) == [False, False, True, True, True]
