@@ -7,6 +7,7 @@ import asyncio
 import json
 import logging
 import math
+import sys
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -94,6 +95,11 @@ class BodyShape:
                           f"{exc.msg} at line {exc.lineno} column {exc.colno}") from None
         except RecursionError:
             raise BadBody(400, "INVALID_JSON", "JSON nested too deeply") from None
+        except ValueError:
+            # Not a JSONDecodeError: an integer literal longer than Python converts
+            # (sys.set_int_max_str_digits), which would otherwise end as a 500.
+            raise BadBody(400, "INVALID_JSON", "an integer in the body has more than "
+                          f"{sys.get_int_max_str_digits():,} digits") from None
         area = data.get("map") if isinstance(data, dict) else None
         obstacles = area.get("obstacles") if isinstance(area, dict) else None
         if isinstance(obstacles, list) and len(obstacles) > self.max_obstacles:

@@ -105,6 +105,17 @@ async def test_bodies_that_are_not_strict_json_are_400_invalid_json(edge, body, 
                                 "INVALID_JSON")["detail"]
 
 
+async def test_an_integer_too_long_to_read_is_400_invalid_json_on_any_route(edge, caplog):
+    """Past Python's int-string limit json.loads raises a plain ValueError: it was a 500
+    with two tracebacks in the log, on every route a body reaches."""
+    huge = b'{"map": ' + b"1" * 4_301 + b"}"
+    for path in ("/v1/jobs", "/v1/plan", "/no/such/route"):
+        problem = problem_of(await edge.post(path, content=huge, headers=JSON), 400,
+                             "INVALID_JSON")
+        assert "more than 4,300 digits" in problem["detail"]
+    assert not [r for r in caplog.records if r.levelno >= logging.ERROR]
+
+
 @pytest.mark.parametrize("content_type", ["text/plain", "application/evil+json",
                                           "application/x-www-form-urlencoded", None])
 async def test_only_application_json_is_accepted(edge, content_type):
