@@ -17,7 +17,7 @@ from service.endings import finish
 from service.errors import ServiceError, problem
 from service.metrics import Metrics
 from service.queue import JobQueue
-from service.schemas import PlanRequest
+from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent
 
@@ -169,6 +169,17 @@ class JobManager:
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float = 15.0) -> tuple[list[LoggedEvent], bool]:
         return await self.store.events_after(job_id, last_id, timeout)
+
+    async def check_resume(self, job_id: str, last_id: int) -> None:
+        """422 if a stream's ``Last-Event-ID`` is past the job's last event: no such event
+        was sent, and a stream after it would skip the events up to it, or (for an ended
+        log) send nothing and close without the final event."""
+        newest = await self.store.last_event_id(job_id)
+        if last_id > newest:
+            detail = (f"Last-Event-ID is past this job's last event, id {newest}; resume "
+                      f"with an id from 0 to {newest}")
+            raise ServiceError(422, "INVALID_REQUEST", detail, errors=[FieldError(
+                loc=["header", "Last-Event-ID"], msg=detail, type="invalid_request")])
 
     def check_subscribers(self, job_id: str) -> None:
         """429 if the job already has as many open streams here as a job may."""

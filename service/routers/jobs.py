@@ -25,6 +25,17 @@ async def owned_job(job_id: str, jobs: Manager, client: ClientId) -> JobState:
 OwnedJob = Annotated[JobState, Depends(owned_job)]
 
 
+async def resume_after(
+    job: OwnedJob, jobs: Manager,
+    last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0)] = None,
+) -> int:
+    """The event id a stream starts after (0: the whole history), checked against the
+    job's log here, so that a 422 comes before the stream starts."""
+    if last_event_id:
+        await jobs.check_resume(job.id, last_event_id)
+    return last_event_id or 0
+
+
 async def streamable_job(job: OwnedJob, jobs: Manager) -> AsyncIterator[JobState]:
     """The caller's job, if it has room for one more event stream: the slot is taken here,
     with no await between check and count, and freed once the response has been sent."""
@@ -68,16 +79,16 @@ async def cancel_job(job_id: str, jobs: Manager, client: ClientId) -> Job:
 
 @router.get("/v1/jobs/{job_id}/events", response_class=EventSourceResponse, responses=ERRORS)
 async def job_events(
+    last: Annotated[int, Depends(resume_after)],
     job: Annotated[JobState, Depends(streamable_job)], jobs: Manager,
-    last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0)] = None,
 ) -> AsyncIterator[ServerSentEvent]:
     """``progress`` events, then one ``result`` or ``error``; the stream then ends.
 
     Ids increase from 1: reconnect with ``Last-Event-ID`` to get only what was missed.
     A late subscriber gets the whole history. Leaving does not cancel the job. A job
     whose worker stopped and that another worker took over says so in a ``retry`` event.
+    An id past the job's last event is a 422.
     """
-    last = last_event_id or 0
     while True:
         events, closed = await jobs.events_after(job.id, last)
         for event in events:

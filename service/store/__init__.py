@@ -95,6 +95,9 @@ class JobStore(Protocol):
         """Events with id > last_id (waiting up to ``timeout`` while there are none), and
         whether those are all the job will ever have."""
 
+    async def last_event_id(self, job_id: str) -> int:
+        """The id of the job's latest logged event; 0 if it has none or is unknown."""
+
     async def retire(self, job_id: str) -> None:
         """The job has finished: start its retention time, and keep at most MAX_JOBS_KEPT
         finished listed jobs (the oldest go first)."""

@@ -27,6 +27,10 @@ class EventLog:
         self._changed = asyncio.Event()
         return logged.id
 
+    @property
+    def last_id(self) -> int:
+        return len(self._events)
+
     async def after(self, last_id: int, timeout: float) -> tuple[list[LoggedEvent], bool]:
         changed, closed = self._changed, self.closed
         if last_id >= len(self._events) and not closed:

@@ -58,6 +58,10 @@ class MemoryJobStore:
             return [], True
         return await log.after(last_id, timeout)
 
+    async def last_event_id(self, job_id: str) -> int:
+        log = self._logs.get(job_id)
+        return 0 if log is None else log.last_id
+
     async def retire(self, job_id: str) -> None:
         finished = [j for j in self._jobs.values() if j.status in FINISHED and j.listed]
         for job in finished[: max(0, len(finished) - self._cap)]:

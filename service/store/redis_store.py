@@ -164,6 +164,11 @@ class RedisJobStore:
                     every = [*entries, *tail]
                     return [_event(e) for e in every], closed == "true" and not tail
 
+    async def last_event_id(self, job_id: str) -> int:
+        with self._unavailable():
+            count = await self._redis.hget(self._job(job_id), "events")  # APPEND's counter
+        return int(count or 0)
+
     async def retire(self, job_id: str) -> None:
         s = self._settings
         ttl_ms = max(1, int(s.job_ttl_s * 1000))

@@ -10,12 +10,13 @@ import pytest
 
 from service.app import create_app
 from service.settings import ServiceSettings
-from tests.maps import CASE1_OBSTACLES, field_map
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.service.conftest import wait_ready
 
 pytestmark = pytest.mark.anyio
 
 SMALL = {"population": 30, "iterations": 60, "seed": 5}
+LONG = {**LONG_JOB, "seed": 1}
 
 
 def body(**overrides) -> dict:
@@ -137,6 +138,38 @@ async def test_job_lifecycle_over_http(client):
     assert job["id"] in [j["id"] for j in done]
     assert all(j["status"] == "succeeded" for j in done)
     assert (await client.get("/v1/jobs", params={"status": "bogus"})).status_code == 422
+
+
+async def test_a_resume_past_the_last_event_is_422_naming_the_header(client):
+    """Last-Event-ID beyond the log's last id was a 200 that sent nothing and ended without
+    the final event (a running job's stream skipped the events up to it)."""
+    job_id = (await client.post("/v1/jobs", json=body())).json()["id"]
+    url = f"/v1/jobs/{job_id}/events"
+    history = (await client.get(url)).text  # the whole stream, once the job has ended
+    last = max(int(line[3:]) for line in history.splitlines() if line.startswith("id:"))
+    for beyond in (last + 1, 100_000, 99999999999999999999999):
+        r = await client.get(url, headers={"Last-Event-ID": str(beyond)})
+        assert r.status_code == 422 and r.headers["content-type"] == "application/problem+json"
+        problem = r.json()
+        assert problem["code"] == "INVALID_REQUEST" and problem["errors"][0]["loc"] == [
+            "header", "Last-Event-ID"]
+        assert "Last-Event-ID" in problem["detail"] and f"id {last}" in problem["detail"]
+    rest = await client.get(url, headers={"Last-Event-ID": str(last - 1)})
+    assert rest.status_code == 200 and rest.text.count("id:") == 1 and "event: result" in rest.text
+    at_end = await client.get(url, headers={"Last-Event-ID": str(last)})
+    assert at_end.status_code == 200 and "id:" not in at_end.text
+    running = (await client.post("/v1/jobs", json=body(settings=LONG))).json()["id"]
+    try:
+        with anyio.fail_after(30):
+            while (await client.get(f"/v1/jobs/{running}")).json()["progress"] is None:
+                await anyio.sleep(0.02)
+        with anyio.fail_after(5):  # it was a stream that waited for the job's end
+            r = await client.get(f"/v1/jobs/{running}/events",
+                                 headers={"Last-Event-ID": "100000"})
+        assert r.status_code == 422 and r.json()["code"] == "INVALID_REQUEST"
+        assert (await client.get(f"/v1/jobs/{running}")).json()["status"] == "running"
+    finally:
+        await client.delete(f"/v1/jobs/{running}")
 
 
 async def test_cancel_a_queued_job_at_once(client):

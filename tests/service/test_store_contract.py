@@ -78,8 +78,10 @@ async def test_events_are_numbered_from_one_and_end_with_the_final_one(parts):
     store = parts[0].store
     j = job()
     await store.add(j)
+    assert await store.last_event_id(j.id) == 0
     assert await store.append(j.id, "progress", {"i": 1}, progress={"i": 1}) == 1
     assert await store.append(j.id, "progress", {"i": 2}) == 2
+    assert await store.last_event_id(j.id) == 2
     events, closed = await store.events_after(j.id, 0, timeout=0.1)
     assert [(e.id, e.event, e.data) for e in events] == [(1, "progress", {"i": 1}),
                                                          (2, "progress", {"i": 2})]
@@ -87,10 +89,11 @@ async def test_events_are_numbered_from_one_and_end_with_the_final_one(parts):
     assert await store.append(j.id, "result", {"ok": True}, final=True, status="succeeded") == 3
     assert await store.append(j.id, "progress", {"i": 4}) == 0  # closed
     events, closed = await store.events_after(j.id, 2, timeout=0.1)
-    assert [e.id for e in events] == [3] and closed
+    assert [e.id for e in events] == [3] and closed and await store.last_event_id(j.id) == 3
     assert (await store.get(j.id)).status == "succeeded"
     assert await store.append("nope", "progress", {}) == 0
     assert await store.events_after("nope", 0, timeout=0.1) == ([], True)
+    assert await store.last_event_id("nope") == 0
 
 
 async def test_a_waiting_reader_wakes_for_the_next_event_and_times_out_without_one(parts):
