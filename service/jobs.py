@@ -23,6 +23,7 @@ from service.store import FINISHED, JobState, JobStore, LoggedEvent
 
 log = logging.getLogger("service.jobs")
 MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
+SHUTDOWN_RETRY_AFTER = "5"  # seconds, in every SHUTTING_DOWN answer
 
 
 class JobManager:
@@ -83,7 +84,7 @@ class JobManager:
         """What /readyz reports; raises 503 when this replica cannot serve."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": "5"})
+                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         await self.store.ping()
         local = self.dispatcher.ready if self.dispatcher else 0
         if self.dispatcher is not None and local == 0:
@@ -112,7 +113,7 @@ class JobManager:
                      time_limit_s: float | None = None) -> JobState:
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": "5"})
+                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         limit = min(time_limit_s or self.settings.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
         job = JobState(id=uuid.uuid4().hex, client=client, request=request.model_dump(),

@@ -9,7 +9,7 @@ from fastapi import APIRouter, Request
 
 from service.auth import ClientId
 from service.errors import ServiceError
-from service.jobs import JobManager
+from service.jobs import SHUTDOWN_RETRY_AFTER, JobManager
 from service.limits import check_request, check_sync_budget
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
@@ -68,4 +68,6 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
     if done.status == "succeeded":
         return done.result
     error = done.error
-    raise ServiceError(error["status"], error["code"], error["detail"])
+    # The job's own 503 (SHUTTING_DOWN) needs the Retry-After every 503 of the API carries.
+    retry = {"Retry-After": SHUTDOWN_RETRY_AFTER} if error["status"] == 503 else None
+    raise ServiceError(error["status"], error["code"], error["detail"], headers=retry)

@@ -1,6 +1,9 @@
-"""Retry-After under overload: each 429 is promised its own freeing slot, not all the same."""
+"""Retry-After under overload: each 429 is promised its own freeing slot, not all the same;
+and on every 503."""
 
 from __future__ import annotations
+
+import asyncio
 
 import anyio
 import httpx
@@ -9,7 +12,7 @@ import pytest
 from service.app import create_app
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
-from tests.service.conftest import API_KEYS, keyed_client
+from tests.service.conftest import API_KEYS, keyed_client, wait_ready
 
 pytestmark = pytest.mark.anyio
 LONG = {"map": field_map(CASE1_OBSTACLES),
@@ -53,3 +56,21 @@ async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_back
             await who.delete(f"/v1/jobs/{job_id}")
         await alice.aclose()
         await bob.aclose()
+
+
+async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio_backend):
+    """/v1/plan re-raised its job's SHUTTING_DOWN error without the job's headers: the
+    one 503 without Retry-After."""
+    app = create_app(ServiceSettings(workers=1, shutdown_grace_s=3, sync_budget=10**9))
+    async with app.router.lifespan_context(app), httpx.AsyncClient(
+            transport=httpx.ASGITransport(app=app), base_url="http://planner") as c:
+        await wait_ready(c)
+        manager = app.state.manager
+        plan = asyncio.ensure_future(c.post("/v1/plan", json=LONG))
+        with anyio.fail_after(30):
+            while not manager.dispatcher.running:
+                await anyio.sleep(0.02)
+        await manager.end_jobs()  # what the server does first when it is told to stop
+        r = await plan
+    assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
+    assert r.headers["retry-after"] == "5"
