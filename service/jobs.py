@@ -14,7 +14,7 @@ from collections.abc import Iterator
 
 from service.dispatch import Dispatcher
 from service.endings import finish
-from service.errors import ServiceError, problem
+from service.errors import MAX_MSG, ServiceError, problem
 from service.metrics import Metrics
 from service.queue import JobQueue
 from service.schemas import FieldError, PlanRequest
@@ -151,7 +151,7 @@ class JobManager:
         """The client's job; another client's job is as unknown as a missing one."""
         job = await self.store.get(job_id)
         if job is None or job.client != client:
-            raise ServiceError(404, "JOB_NOT_FOUND", f"no job with id {job_id!r} "
+            raise ServiceError(404, "JOB_NOT_FOUND", f"no job with id {job_id[:MAX_MSG]!r} "
                                "(unknown, or finished longer ago than the retention time)")
         return job
 

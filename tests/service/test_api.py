@@ -119,6 +119,17 @@ async def test_unknown_job_and_route(client):
     assert (await client.get("/v2/plan")).json()["code"] == "NOT_FOUND"
 
 
+async def test_an_unknown_job_s_id_is_echoed_cut_to_200_characters(client):
+    """The 404 echoed the whole id: 60 kB of answer for 60 kB of path."""
+    long_id = "a" * 60_000
+    for method, path in (("GET", f"/v1/jobs/{long_id}"), ("DELETE", f"/v1/jobs/{long_id}"),
+                         ("GET", f"/v1/jobs/{long_id}/events")):
+        r = await client.request(method, path)
+        assert r.status_code == 404 and r.json()["code"] == "JOB_NOT_FOUND"
+        detail = r.json()["detail"]
+        assert "a" * 200 in detail and "a" * 201 not in detail and len(r.content) < 1_000
+
+
 async def test_job_lifecycle_over_http(client):
     r = await client.post("/v1/jobs", json=body())
     assert r.status_code == 202
