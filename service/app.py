@@ -25,6 +25,7 @@ from service.metrics import Metrics
 from service.middleware import (
     BodyShape,
     ClientGone,
+    HeaderLimit,
     JsonBody,
     RateLimit,
     RequestMetrics,
@@ -89,8 +90,9 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
         return app.openapi_schema
 
     app.openapi = openapi
-    # Added innermost first: a request meets client-gone, metrics, hosts, CORS, keys, rate,
-    # body, routes.
+    # Added innermost first: a request meets client-gone, metrics, header size, hosts, CORS,
+    # keys, rate, body, routes. The header check is inside metrics, so its 431s are counted
+    # and logged like every other answer.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
                        shape=BodyShape(settings.max_obstacles))
     if settings.rate_limit_per_s > 0:
@@ -104,6 +106,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
                            allow_headers=["Authorization", "Content-Type", "Last-Event-ID"])
     if hosts := _items(settings.trusted_hosts):
         app.add_middleware(TrustedHosts, hosts=hosts)
+    app.add_middleware(HeaderLimit, limit=settings.max_header_bytes)
     app.add_middleware(RequestMetrics, metrics=metrics)
     app.add_middleware(ClientGone)
     return app

@@ -20,6 +20,7 @@ EDGE_ANSWERS = {"401": "no valid API key",
                 "429": "rate limit, queue share or failed-key budget exceeded"}
 BODY_ANSWERS = {"400": "body is not strict JSON", "408": "body not sent in time",
                 "413": "body too large", "415": "body is not application/json"}
+HEADER_ANSWERS = {"431": "request headers too large"}  # on every path
 
 
 def docs_router(app: FastAPI) -> APIRouter:
@@ -70,6 +71,7 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
             responses = operation.setdefault("responses", {})
             guarded = not open_path(path, settings)
             edge = {s: d for s, d in EDGE_ANSWERS.items() if guarded and (keyed or s != "401")}
+            edge |= HEADER_ANSWERS
             if "requestBody" in operation:
                 edge |= BODY_ANSWERS
             for status, description in edge.items():

@@ -1,5 +1,6 @@
-"""ASGI middleware of the HTTP edge: JSON bodies (type, size, time, syntax), trusted hosts,
-per-client rate limits, per-request metrics and log lines, and clients that leave a stream."""
+"""ASGI middleware of the HTTP edge: JSON bodies (type, size, time, syntax), header size,
+trusted hosts, per-client rate limits, per-request metrics and log lines, and clients that
+leave a stream."""
 
 from __future__ import annotations
 
@@ -172,6 +173,29 @@ class JsonBody:
         else:
             self.shape.check(body)
         return body
+
+
+class HeaderLimit:
+    """431 HEADERS_TOO_LARGE for request headers over ``limit`` bytes. uvicorn's h11 cap
+    (``h11_max_incomplete_event_size``) counts only a head still arriving: one that comes
+    in a single read passes it at any size, as one huge header or thousands of small ones."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http":
+            # Each as sent: name, ": ", value, CRLF.
+            size = sum(len(name) + len(value) + 4 for name, value in scope["headers"])
+            if size > self.limit:
+                response = problem_response(
+                    problem(431, "HEADERS_TOO_LARGE",
+                            f"request headers exceed {self.limit:,} bytes"),
+                    # An unread body must not be taken as the next request.
+                    headers={"Connection": "close"})
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 class TrustedHosts:

@@ -165,6 +165,16 @@ async def test_more_keys_than_a_plan_within_the_limits_has_are_refused(edge):
     problem_of(await edge.post("/v1/plan", json=many), 422, "LIMIT_EXCEEDED")
 
 
+async def test_request_headers_over_the_limit_are_431_in_any_shape(edge):
+    """uvicorn's h11 cap counts only a head still arriving: one that came in one read got
+    through at any size, as one 70,000-byte header or 5,000 small ones."""
+    for headers in ({"x-big": "a" * 70_000}, [(f"x-h{i}", "v") for i in range(5_000)]):
+        r = await edge.get("/healthz", headers=headers)
+        problem = problem_of(r, 431, "HEADERS_TOO_LARGE")
+        assert "16,384 bytes" in problem["detail"] and r.headers["connection"] == "close"
+    assert (await edge.get("/healthz", headers={"x-big": "a" * 15_000})).status_code == 200
+
+
 async def test_internal_errors_do_not_show_their_text(edge):
     for path in ("/leak", "/crash"):
         r = await edge.get(path)
@@ -240,6 +250,7 @@ async def test_openapi_has_problem_schemas_and_the_service_limits(anyio_backend)
     assert props["nodes"]["anyOf"][0]["maximum"] == 9
     assert spec["components"]["schemas"]["MapModel"]["properties"]["obstacles"]["maxItems"] == 123
     assert "415" in spec["paths"]["/v1/plan"]["post"]["responses"]
+    assert "431" in spec["paths"]["/healthz"]["get"]["responses"]  # every path
 
 
 def test_accept_failures_are_logged_once_in_a_while_without_tracebacks():
@@ -361,6 +372,16 @@ def test_an_oversized_request_head_is_refused_before_it_ends(served):
         sock.settimeout(5)
         answer = sock.recv(65536)
     assert answer.startswith(b"HTTP/1.1 400")
+
+
+def test_a_request_head_over_the_limit_in_one_write_is_431(served):
+    with socket.create_connection(("127.0.0.1", served.port)) as sock:
+        sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 20_000 + b"\r\n\r\n")
+        sock.settimeout(5)
+        answer = b""
+        while chunk := sock.recv(65536):  # the server closes the connection after it
+            answer += chunk
+    assert answer.startswith(b"HTTP/1.1 431") and b"HEADERS_TOO_LARGE" in answer, answer[:300]
 
 
 def test_connections_past_the_cap_get_503(served):
