@@ -14,15 +14,16 @@ from collections.abc import Iterator
 
 from service.dispatch import Dispatcher
 from service.endings import finish
-from service.errors import ServiceError, problem
+from service.errors import MAX_MSG, ServiceError, problem
 from service.metrics import Metrics
 from service.queue import JobQueue
-from service.schemas import PlanRequest
+from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent
 
 log = logging.getLogger("service.jobs")
 MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
+SHUTDOWN_RETRY_AFTER = "5"  # seconds, in every SHUTTING_DOWN answer
 
 
 class JobManager:
@@ -83,7 +84,7 @@ class JobManager:
         """What /readyz reports; raises 503 when this replica cannot serve."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": "5"})
+                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         await self.store.ping()
         local = self.dispatcher.ready if self.dispatcher else 0
         if self.dispatcher is not None and local == 0:
@@ -112,7 +113,7 @@ class JobManager:
                      time_limit_s: float | None = None) -> JobState:
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": "5"})
+                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         limit = min(time_limit_s or self.settings.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
         job = JobState(id=uuid.uuid4().hex, client=client, request=request.model_dump(),
@@ -150,7 +151,7 @@ class JobManager:
         """The client's job; another client's job is as unknown as a missing one."""
         job = await self.store.get(job_id)
         if job is None or job.client != client:
-            raise ServiceError(404, "JOB_NOT_FOUND", f"no job with id {job_id!r} "
+            raise ServiceError(404, "JOB_NOT_FOUND", f"no job with id {job_id[:MAX_MSG]!r} "
                                "(unknown, or finished longer ago than the retention time)")
         return job
 
@@ -169,6 +170,17 @@ class JobManager:
     async def events_after(self, job_id: str, last_id: int,
                            timeout: float = 15.0) -> tuple[list[LoggedEvent], bool]:
         return await self.store.events_after(job_id, last_id, timeout)
+
+    async def check_resume(self, job_id: str, last_id: int) -> None:
+        """422 if a stream's ``Last-Event-ID`` is past the job's last event: no such event
+        was sent, and a stream after it would skip the events up to it, or (for an ended
+        log) send nothing and close without the final event."""
+        newest = await self.store.last_event_id(job_id)
+        if last_id > newest:
+            detail = (f"Last-Event-ID is past this job's last event, id {newest}; resume "
+                      f"with an id from 0 to {newest}")
+            raise ServiceError(422, "INVALID_REQUEST", detail, errors=[FieldError(
+                loc=["header", "Last-Event-ID"], msg=detail, type="invalid_request")])
 
     def check_subscribers(self, job_id: str) -> None:
         """429 if the job already has as many open streams here as a job may."""

@@ -61,6 +61,10 @@ class MemoryJobStore:
             return [], True
         return await log.after(last_id, timeout)
 
+    async def last_event_id(self, job_id: str) -> int:
+        log = self._logs.get(job_id)
+        return 0 if log is None else log.last_id
+
     async def retire(self, job_id: str) -> None:
         job = self._jobs.get(job_id)
         if job is not None and job.listed:
