@@ -11,6 +11,7 @@ swarm always holds one collision-free path from the first iteration.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -380,17 +381,21 @@ def route_margins(local: Map) -> list[float]:
 
 def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
                 clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
-                max_discs: int, shortest: float, max_samples: int) -> Frame | None:
+                max_discs: int, shortest: float, max_samples: int,
+                deadline: float | None = None) -> Frame | None:
     """The route frame on ``local`` that verifies, from the first margin whose route runs
     the way of the exact one (of length ``shortest``), else the shortest that verifies;
     None if none does.
 
     ``first`` masks the inflated discs the exact route was found among (the margin routes
-    start from them), ``obstacles`` are the optimiser's discs (for the node ranges).
+    start from them), ``obstacles`` are the optimiser's discs (for the node ranges). Past
+    ``deadline`` (time.perf_counter) no further margin is tried.
     """
     discs = local.inflated
     detour: tuple[float, Frame] | None = None
     for margin in route_margins(local):
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
         route = margin_route(local, discs, first, margin, max_discs)
         if route is None:
             continue

@@ -46,7 +46,7 @@ class Guidance:
 
 
 def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
-          seeded: bool = True) -> Guidance:
+          seeded: bool = True, deadline: float | None = None) -> Guidance:
     """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
 
     The exact route is found among as few discs as it needs (planner.shortest's lazy
@@ -57,7 +57,8 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
     them, when the grid finds no clear route). If the exact route needs more than
     ``max_obstacles`` discs (GRIDLESS_MAX_DISCS without a grid route), the exact
     yardstick is skipped and the grid route, if any, guides.
-    ``seeded`` adds the seed route (``with_seed_route``) to an exact answer.
+    ``seeded`` adds the seed route (``with_seed_route``) to an exact answer. A search
+    still running at ``deadline`` (time.perf_counter) is skipped too.
     """
     reach = np.ones(len(obstacles), bool)
     first = blocking(local.start, local.goal, obstacles)
@@ -74,7 +75,10 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
             # of its rounds may add a band of discs, so it stops sooner.
             cap = min(max_obstacles, GRIDLESS_MAX_DISCS)
     lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
-                               first[reach], cap)
+                               first[reach], cap, deadline=deadline)
+    if not lazy.complete and lazy.considered.sum() <= cap:
+        return Guidance("skipped", "the exact shortest path was not found within the "
+                        "plan's time limit", None, grid)
     if not lazy.complete:
         return Guidance("skipped", f"the exact shortest path is computed among at most "
                         f"{cap} obstacles; this map has {len(obstacles)} and the "

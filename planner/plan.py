@@ -164,15 +164,17 @@ def clear_segments(m: Map) -> Callable[[np.ndarray], np.ndarray]:
     return clear
 
 
-def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guidance,
-                                                                Encoding | None]:
+def resolve(m: Map, local: Map, settings: PlanSettings,
+            deadline: float | None = None) -> tuple[str, int, Guidance, Encoding | None]:
     """The search and node count to use on the normalised map ``local`` of ``m``, the
-    guidance of the exact shortest route, and the route frame when the route search runs."""
+    guidance of the exact shortest route, and the route frame when the route search runs;
+    the route searches give up at ``deadline`` (time.perf_counter)."""
     auto_count = settings.nodes == "auto"
     search = settings.search
     wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
     guidance = guide(local, local.inflated, settings.reference_max_obstacles,
-                     seeded=not wants_route and (settings.seeding == "route" or auto_count))
+                     seeded=not wants_route and (settings.seeding == "route" or auto_count),
+                     deadline=deadline)
     sps = settings.samples_per_segment
     max_samples = (auto_path_samples(sps) if auto_count
                    else path_samples(int(settings.nodes), sps))
@@ -181,7 +183,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings) -> tuple[str, int, Guida
                             clear_segments(m), None if auto_count else int(settings.nodes),
                             MAX_AUTO_NODES if auto_count else int(settings.nodes),
                             settings.reference_max_obstacles, guidance.route.length,
-                            max_samples)
+                            max_samples, deadline)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route and guidance.status == "skipped":
@@ -248,7 +250,9 @@ def plan(
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
     m.validate()
-    search, nodes, guidance, frame = resolve(m, m.normalized(), settings)
+    # The route searches before the optimiser count against a time limit too.
+    deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
+    search, nodes, guidance, frame = resolve(m, m.normalized(), settings, deadline)
     problem = build_problem(m, settings, search, nodes, frame)
     rng = np.random.default_rng(seed)
     enc = problem.encoding
@@ -268,7 +272,6 @@ def plan(
             count = max(1, round(settings.seed_fraction * settings.population))
             initial[-count:] = seed_rows(position, count, SEED_SPREAD, rng)
 
-    deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
     cut_short: list[str] = []
 
     def report(progress: Progress) -> bool:

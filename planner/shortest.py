@@ -9,6 +9,7 @@ centre angle lies inside the arc. Dijkstra over the graph then gives the length.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -246,7 +247,7 @@ class LazyRoute:
 def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
                         bounds: tuple[float, float, float, float], first: np.ndarray,
                         max_discs: int, max_sagitta: float | np.ndarray = np.inf,
-                        band: float = 0.03) -> LazyRoute:
+                        band: float = 0.03, deadline: float | None = None) -> LazyRoute:
     """The exact shortest route among all ``discs``, computed among as few as it needs.
 
     Starting from the discs in the mask ``first``, the route among the considered discs
@@ -256,13 +257,15 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     at all. Arcs are drawn as chords, which lie inside the true arc by at most the
     sagitta, so a disc is in reach when it comes within that much more than its radius.
     With a disc that gets in the way, every disc within ``band`` of the route joins too
-    (fewer rounds on maps of walls; more discs never change the answer).
+    (fewer rounds on maps of walls; more discs never change the answer). Past
+    ``deadline`` (time.perf_counter) no new round starts, and the search is incomplete.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     considered = np.asarray(first, bool).copy()
     sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (len(discs),))
     while True:
-        if considered.sum() > max_discs:
+        late = deadline is not None and time.perf_counter() >= deadline
+        if considered.sum() > max_discs or late:
             return LazyRoute(None, considered, False)
         route = shortest_route(start, goal, discs[considered], bounds,
                                max_sagitta=sagittas[considered])

@@ -77,6 +77,17 @@ def test_map_errors_name_the_problem():
             plan(field_map(), bad)
 
 
+def test_a_time_limit_also_bounds_the_route_search():
+    """A yardstick that needs 1-2 s (400 discs of dead-end racks) stops at a 0.05 s limit:
+    the plan says why and that it was cut short, instead of overrunning the limit."""
+    from tests.generated_maps import generate
+
+    r = plan(generate("dead-end", 2), {"seed": 0, "time_limit_s": 0.05})
+    assert r["optimality"]["status"] == "skipped"
+    assert "time limit" in r["optimality"]["detail"]
+    assert r["cut_short"] == "time_limit" and r["iterations"] == 1
+
+
 def test_callback_stops_and_time_limit_cuts_short(case1_map):
     seen = []
     r = plan(case1_map, {**FAST, "iterations": 500},
