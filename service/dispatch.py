@@ -4,7 +4,6 @@ writes what the workers send back into the job store."""
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import os
 import socket
@@ -23,6 +22,7 @@ from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore
 
 log = logging.getLogger("service.dispatch")
+TASK_STOP_GRACE_S = 5.0
 
 
 @dataclass(eq=False)
@@ -106,9 +106,18 @@ class Dispatcher:
         await self._drain_inbox()
         for task in self._tasks:
             task.cancel()
-        for task in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
+        # A task inside a library's teardown that waits out a cancellation (redis-py's
+        # pub/sub close waits for its lock and socket, shielded) must not hold the shutdown
+        # forever: past a grace it is left behind, and said so.
+        done, pending = (await asyncio.wait(self._tasks, timeout=TASK_STOP_GRACE_S)
+                         if self._tasks else (set(), set()))
+        for task in done:
+            if not task.cancelled() and task.exception() is not None:
+                log.warning("dispatch task %s ended with %r", task.get_name(),
+                            task.exception())
+        for task in pending:
+            log.warning("dispatch task %s did not stop within %.0f s; left behind",
+                        task.get_name(), TASK_STOP_GRACE_S)
 
     # -- taking jobs -------------------------------------------------------------------
     async def _feed(self) -> None:

@@ -6,8 +6,10 @@ every replica and ``Last-Event-ID`` resumes anywhere.
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import json
+import logging
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
@@ -18,7 +20,9 @@ from redis.asyncio import Redis
 from service.settings import ServiceSettings
 from service.store import JobState, LoggedEvent
 
+log = logging.getLogger("service.store")
 FIELDS = {f.name for f in dataclasses.fields(JobState)}
+CLOSE_GRACE_S = 5.0
 # Longest a chunk of a blocking read may take: well inside the socket timeout.
 BLOCK_MS = 1000
 
@@ -223,7 +227,12 @@ class RedisJobStore:
             await self._redis.ping()
 
     async def close(self) -> None:
-        await self._redis.aclose()
+        # Closing waits for each socket; one held by a task that did not stop (see
+        # Dispatcher.shutdown) could keep the service from ever exiting.
+        try:
+            await asyncio.wait_for(self._redis.aclose(), CLOSE_GRACE_S)
+        except TimeoutError:
+            log.warning("the Redis connections did not close within %.0f s", CLOSE_GRACE_S)
 
 
 def _sid(event_id: int) -> str:
