@@ -27,8 +27,8 @@ SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 96.
 MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
 GRID_ROUTE_CELLS = 512
-# Most discs the exact search may need where no grid route focuses it (about a second on
-# 10,000 discs; the reference_max_obstacles a client sets otherwise).
+# Most discs the exact search may need where no grid route focuses it (routes needing
+# 220-350 discs took 0.6-1.9 s; the reference_max_obstacles a client sets otherwise).
 GRIDLESS_MAX_DISCS = 400
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
