@@ -52,6 +52,51 @@ _RUN = 8
 _BLOCK = 128
 
 
+# Obstacle rows as the kernels read them: a capsule (the segment a -> a + e, radius r) with
+# 1 / |e|^2 precomputed; a disc is a capsule with e = 0 (and inv 0).
+AX, AY, EX, EY, EINV, RADIUS = range(6)
+
+
+@inlined
+def _point_segment2(px, py, ax, ay, dx, dy, inv):
+    """Squared distance from p to the segment a -> a + d (inv = 1 / |d|^2, 0 if d = 0)."""
+    wx, wy = px - ax, py - ay
+    t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
+    wx -= t * dx
+    wy -= t * dy
+    return wx * wx + wy * wy
+
+
+@inlined
+def _capsule2(ax, ay, dx, dy, inv, obstacles, j):
+    """Squared distance from the segment a -> a + d to obstacle row j's segment; for a disc
+    the arithmetic is the point test's, so disc maps score exactly as they always did."""
+    qx, qy, ex, ey = obstacles[j, AX], obstacles[j, AY], obstacles[j, EX], obstacles[j, EY]
+    if ex == 0.0 and ey == 0.0:
+        return _point_segment2(qx, qy, ax, ay, dx, dy, inv)
+    c1 = dx * (qy - ay) - dy * (qx - ax)
+    c2 = dx * (qy + ey - ay) - dy * (qx + ex - ax)
+    c3 = ex * (ay - qy) - ey * (ax - qx)
+    c4 = ex * (ay + dy - qy) - ey * (ax + dx - qx)
+    if ((c1 < 0.0 < c2) or (c2 < 0.0 < c1)) and ((c3 < 0.0 < c4) or (c4 < 0.0 < c3)):
+        return 0.0  # the two segments cross
+    einv = obstacles[j, EINV]
+    return min(_point_segment2(qx, qy, ax, ay, dx, dy, inv),
+               _point_segment2(qx + ex, qy + ey, ax, ay, dx, dy, inv),
+               _point_segment2(ax, ay, qx, qy, ex, ey, einv),
+               _point_segment2(ax + dx, ay + dy, qx, qy, ex, ey, einv))
+
+
+@inlined
+def _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j):
+    """Squared distance from the box to obstacle row j's segment's bounding box."""
+    ax, ex = obstacles[j, AX], obstacles[j, EX]
+    ay, ey = obstacles[j, AY], obstacles[j, EY]
+    gx = max(lo_x - max(ax, ax + ex), 0.0, min(ax, ax + ex) - hi_x)
+    gy = max(lo_y - max(ay, ay + ey), 0.0, min(ay, ay + ey) - hi_y)
+    return gx * gx + gy * gy
+
+
 @inlined
 def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
@@ -107,11 +152,8 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
                 lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
             kept = 0
             for j in range(obstacles.shape[0]):
-                cx, cy = obstacles[j, 0], obstacles[j, 1]
-                gx = max(lo_x - cx, 0.0, cx - hi_x)
-                gy = max(lo_y - cy, 0.0, cy - hi_y)
-                lim = obstacles[j, 2] + reach
-                if not gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+                lim = obstacles[j, RADIUS] + reach
+                if not _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
                     near[kept] = j
                     kept += 1
         for k in range(c0, c1):
@@ -134,12 +176,8 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
             total, nearest = 0.0, reach
             for m in range(first, last):
                 j = ids[m]
-                r = obstacles[j, 2]
-                wx, wy = obstacles[j, 0] - ax, obstacles[j, 1] - ay
-                t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-                wx -= t * dx
-                wy -= t * dy
-                dist2 = wx * wx + wy * wy
+                r = obstacles[j, RADIUS]
+                dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
                 lim = r + nearest if nearest > 0.0 else r
                 if dist2 > lim * lim * _SKIP_SLACK:
                     continue
@@ -154,13 +192,13 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
 
 @inlined
 def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-               x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
+               units, x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
                safety_weight, safety_margin, near, terms):
     """The fitness of one path (see objectives.PathCost); ``near`` and ``terms`` are
     scratch buffers of _walk's sizes."""
     s = path.shape[0]
     segments = s - 1
-    cells = max(1, obstacles.shape[0]) * segments
+    cells = max(1, units) * segments
     smooth = smoothness_weight != 0.0
     safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
     _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
@@ -205,7 +243,7 @@ def _decode(X, W, b, out):
 
 @compiled
 def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, bases, starts,
-                          members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                          members, reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
                           smoothness_weight, safety_weight, safety_margin, out):
     s = b.shape[0] // 2
     near = np.empty(obstacles.shape[0], dtype=np.int64)
@@ -214,7 +252,7 @@ def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, base
     for i in range(X.shape[0]):
         _affine_path(X[i], W, b, path)
         out[i] = _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts,
-                            members, reach, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                            members, reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
                             smoothness_weight, safety_weight, safety_margin, near, terms)
 
 
@@ -346,22 +384,16 @@ def _nearest_rim(path, c0, c1, obstacles, nearest):
         lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
         lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
     for j in range(obstacles.shape[0]):
-        cx, cy, r = obstacles[j, 0], obstacles[j, 1], obstacles[j, 2]
+        r = obstacles[j, RADIUS]
         lim = r + nearest
-        gx = max(lo_x - cx, 0.0, cx - hi_x)
-        gy = max(lo_y - cy, 0.0, cy - hi_y)
-        if lim < 0.0 or gx * gx + gy * gy > lim * lim * _SKIP_SLACK:
+        if lim < 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
             continue
         for k in range(c0, c1):
             ax, ay = path[k, 0], path[k, 1]
             dx, dy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
             len2 = dx * dx + dy * dy
             inv = 1.0 / len2 if len2 > 0.0 else 0.0
-            wx, wy = cx - ax, cy - ay
-            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-            wx -= t * dx
-            wy -= t * dy
-            rim = math.sqrt(wx * wx + wy * wy) - r
+            rim = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) - r
             if rim < nearest:
                 nearest = rim
     return nearest
@@ -383,30 +415,154 @@ def _segment_point_distance(a, b, c, out):
 
 
 @compiled
-def _segments_clear(a, b, discs, tol, out):
+def _segment_capsule_distance(a, b, obstacles, out):
     for k in range(a.shape[0]):
         ax, ay = a[k, 0], a[k, 1]
         dx, dy = b[k, 0] - ax, b[k, 1] - ay
         len2 = dx * dx + dy * dy
         inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        for j in range(obstacles.shape[0]):
+            out[j, k] = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
+
+
+@compiled
+def _segments_clear(a, b, obstacles, tol, out):
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        lo_x, hi_x = min(ax, ax + dx), max(ax, ax + dx)
+        lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
         clear = True
-        for j in range(discs.shape[0]):
-            wx, wy = discs[j, 0] - ax, discs[j, 1] - ay
-            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-            wx -= t * dx
-            wy -= t * dy
-            if not math.sqrt(wx * wx + wy * wy) - discs[j, 2] >= -tol:
+        for j in range(obstacles.shape[0]):
+            lim = obstacles[j, RADIUS] - tol
+            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+                continue
+            if not math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) \
+                    - obstacles[j, RADIUS] >= -tol:
                 clear = False
                 break
         out[k] = clear
+
+
+@inlined
+def _on_arc(x, y, cx, cy, t0, sweep):
+    """Whether the direction from the centre to (x, y) lies on the arc t0 .. t0 + sweep."""
+    return (math.atan2(y - cy, x - cx) - t0) % (2.0 * math.pi) <= sweep
+
+
+@inlined
+def _arc_capsule2(cx, cy, R, t0, sweep, obstacles, j):
+    """Squared distance from the arc of (cx, cy, R) from angle t0 counter-clockwise by
+    ``sweep`` to obstacle row j's segment: the least of the candidates where the distance
+    between a circular arc and a segment can be smallest (arc ends to the segment, segment
+    ends to the arc, a crossing, the circle's point nearest the segment's line)."""
+    qx, qy, ex, ey, einv = (obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
+                            obstacles[j, EY], obstacles[j, EINV])
+    best = math.inf
+    for angle in (t0, t0 + sweep):
+        px, py = cx + R * math.cos(angle), cy + R * math.sin(angle)
+        best = min(best, _point_segment2(px, py, qx, qy, ex, ey, einv))
+    for s in (0.0, 1.0):
+        px, py = qx + s * ex, qy + s * ey
+        if _on_arc(px, py, cx, cy, t0, sweep):
+            gap = math.sqrt((px - cx) ** 2 + (py - cy) ** 2) - R
+            best = min(best, gap * gap)
+        if ex == 0.0 and ey == 0.0:
+            return best
+    t = ((cx - qx) * ex + (cy - qy) * ey) * einv
+    fx, fy = qx + t * ex, qy + t * ey
+    h = math.sqrt((fx - cx) ** 2 + (fy - cy) ** 2)
+    if h >= R:
+        if 0.0 <= t <= 1.0 and _on_arc(fx, fy, cx, cy, t0, sweep):
+            best = min(best, (h - R) ** 2)
+    else:
+        half = math.sqrt((R * R - h * h) * einv)
+        for u in (t - half, t + half):
+            if 0.0 <= u <= 1.0 and _on_arc(qx + u * ex, qy + u * ey, cx, cy, t0, sweep):
+                return 0.0
+    return best
+
+
+@compiled
+def _arcs_clear(arcs, obstacles, tol, out):
+    for k in range(arcs.shape[0]):
+        cx, cy, R, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
+        lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
+        clear = True
+        for j in range(obstacles.shape[0]):
+            lim = obstacles[j, RADIUS] - tol
+            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+                continue
+            if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
+                    - obstacles[j, RADIUS] >= -tol:
+                clear = False
+                break
+        out[k] = clear
+
+
+@compiled
+def _ray_entries(points, dirs, obstacles, cap, out):
+    """Per point p and unit direction d: the least t in [0, cap] at which p + t d is within
+    some obstacle's radius of its segment (cap if none); 0 where p already is."""
+    for k in range(points.shape[0]):
+        px, py, dx, dy = points[k, 0], points[k, 1], dirs[k, 0], dirs[k, 1]
+        best = cap
+        lo_x, hi_x = min(px, px + cap * dx), max(px, px + cap * dx)
+        lo_y, hi_y = min(py, py + cap * dy), max(py, py + cap * dy)
+        for j in range(obstacles.shape[0]):
+            r = obstacles[j, RADIUS]
+            if _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > r * r:
+                continue
+            ax, ay, ex, ey = obstacles[j, AX], obstacles[j, AY], obstacles[j, EX], obstacles[j, EY]
+            if _point_segment2(px, py, ax, ay, ex, ey, obstacles[j, EINV]) <= r * r:
+                best = 0.0
+                break
+            for cx, cy in ((ax, ay), (ax + ex, ay + ey)):
+                wx, wy = px - cx, py - cy
+                half = wx * dx + wy * dy
+                disc = half * half - (wx * wx + wy * wy - r * r)
+                if disc >= 0.0:
+                    t = -half - math.sqrt(disc)
+                    if 0.0 <= t < best:
+                        best = t
+            length = math.sqrt(ex * ex + ey * ey)
+            if length > 0.0:
+                ux, uy = ex / length, ey / length
+                denom = dx * uy - dy * ux
+                if denom != 0.0:
+                    for side in (-1.0, 1.0):
+                        qx, qy = ax - side * r * uy - px, ay + side * r * ux - py
+                        t = (qx * uy - qy * ux) / denom
+                        along = (qx * dy - qy * dx) / denom
+                        if 0.0 <= t < best and 0.0 <= along <= length:
+                            best = t
+        out[k] = best
 
 
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+def kernel_rows(obstacles: np.ndarray) -> np.ndarray:
+    """Obstacles as the kernels read them, (m, 6): ax, ay, ex, ey, 1 / |e|^2 (0 for a disc),
+    r; from discs (m, 3: x, y, r) or capsules (m, 5: ax, ay, bx, by, r)."""
+    o = _points(obstacles)
+    o = o.reshape(-1, o.shape[-1] if o.size else 3)
+    rows = np.zeros((len(o), 6))
+    if o.shape[1] == 3:
+        rows[:, AX], rows[:, AY], rows[:, RADIUS] = o[:, 0], o[:, 1], o[:, 2]
+        return rows
+    rows[:, AX], rows[:, AY], rows[:, RADIUS] = o[:, 0], o[:, 1], o[:, 4]
+    rows[:, EX], rows[:, EY] = o[:, 2] - o[:, 0], o[:, 3] - o[:, 1]
+    len2 = rows[:, EX] ** 2 + rows[:, EY] ** 2
+    rows[:, EINV] = np.divide(1.0, len2, out=np.zeros(len(o)), where=len2 > 0.0)
+    return rows
+
+
 def _grid_args(grid) -> tuple:
-    return (grid.obstacles, float(grid.cell0), grid.origin, grid.columns, grid.rows,
+    return (grid.rows, float(grid.cell0), grid.origin, grid.columns, grid.rows_per_level,
             grid.bases, grid.starts, grid.members, float(grid.reach))
 
 
@@ -418,7 +574,7 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     planner.spatial.GridIndex, (n,), one path at a time: no array of the population's
     paths is made. The arguments are converted once here, not on every call (the
     optimiser calls it once per iteration)."""
-    fixed = (W, b, *_grid_args(grid), *(float(v) for v in bounds), bool(flat),
+    fixed = (W, b, *_grid_args(grid), int(grid.units), *(float(v) for v in bounds), bool(flat),
              float(penalty_weight), float(smoothness_weight), float(safety_weight),
              float(safety_margin))
 
@@ -451,10 +607,10 @@ def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.nd
 def path_metrics(path: np.ndarray, obstacles: np.ndarray,
                  bounds: tuple[float, float, float, float]) -> tuple[float, ...]:
     """(length, min rim distance, summed outside distance, max curvature, bending energy)
-    of one polyline (S, 2) against every disc of ``obstacles`` (m, 3); memory O(S)."""
+    of one polyline (S, 2) against every obstacle (discs (m, 3) or capsules (m, 5));
+    memory O(S)."""
     x_min, x_max, y_min, y_max = (float(v) for v in bounds)
-    return _path_metrics(_points(path), _points(obstacles).reshape(-1, 3),
-                         x_min, x_max, y_min, y_max)
+    return _path_metrics(_points(path), kernel_rows(obstacles), x_min, x_max, y_min, y_max)
 
 
 def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -468,14 +624,45 @@ def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
     return out.reshape((len(c2), *shape))
 
 
-def segments_clear(a: np.ndarray, b: np.ndarray, discs: np.ndarray,
+def segment_capsule_distance(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """Distance from each obstacle's segment (discs (m, 3): their centre; capsules (m, 5))
+    to each segment a -> b (..., 2), radii not subtracted: shape (m, ...)."""
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    shape = a.shape[:-1]
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    rows = kernel_rows(obstacles)
+    out = np.empty((len(rows), len(a2)))
+    _segment_capsule_distance(a2, b2, rows, out)
+    return out.reshape((len(rows), *shape))
+
+
+def segments_clear(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray,
                    tol: float = 0.0) -> np.ndarray:
-    """Per segment a -> b (n, 2): whether every disc (m, 3) has its rim at most ``tol``
-    inside the segment's distance, (segment_point_distance - r >= -tol).all(axis=0), in
-    memory O(n); the scan of a segment stops at the first disc it enters."""
+    """Per segment a -> b (n, 2): whether every obstacle (discs (m, 3) or capsules (m, 5))
+    has its rim at most ``tol`` inside the segment's distance, in memory O(n); the scan of
+    a segment stops at the first obstacle it enters."""
     a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
     out = np.empty(len(a2), dtype=np.bool_)
-    _segments_clear(a2, b2, _points(discs).reshape(-1, 3), float(tol), out)
+    _segments_clear(a2, b2, kernel_rows(obstacles), float(tol), out)
+    return out
+
+
+def arcs_clear(arcs: np.ndarray, obstacles: np.ndarray, tol: float = 0.0) -> np.ndarray:
+    """Per arc (n, 5: centre x, y, radius, start angle, counter-clockwise sweep >= 0):
+    whether every obstacle's rim stays at most ``tol`` inside the arc's distance to it."""
+    out = np.empty(len(arcs), dtype=np.bool_)
+    _arcs_clear(_points(arcs).reshape(-1, 5), kernel_rows(obstacles), float(tol), out)
+    return out
+
+
+def ray_entries(points: np.ndarray, directions: np.ndarray, obstacles: np.ndarray,
+                cap: float) -> np.ndarray:
+    """How far each point may move along its unit direction, at most ``cap``, before it comes
+    within an obstacle's radius (discs (m, 3) or capsules (m, 5)); 0 for a point already
+    there."""
+    p, d = _points(points).reshape(-1, 2), _points(directions).reshape(-1, 2)
+    out = np.empty(len(p))
+    _ray_entries(p, d, kernel_rows(obstacles), float(cap), out)
     return out
 
 
@@ -493,4 +680,7 @@ def warm_up() -> None:
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
+    segment_capsule_distance(paths[0, :-1], paths[0, 1:], grid.obstacles)
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
+    arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
+    ray_entries(paths[0], paths[0], grid.obstacles, 1.0)

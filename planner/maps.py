@@ -1,33 +1,35 @@
-"""The map model: bounds, circular obstacles, start, goal, robot radius; validation and scaling."""
+"""The map model: bounds, discs, polygons, an occupancy grid, start, goal, robot radius; checks."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
+
+from planner.errors import MapError
+from planner.grids import OccupancyGrid
+
+__all__ = ["Map", "MapError", "OccupancyGrid"]
 
 # Map numbers beyond this magnitude overflow the squared lengths and curvatures (1e150 did).
 MAX_COORDINATE = 1e100
 # A span below this (or below RESOLUTION of its coordinates) has no room to plan in.
 MIN_SPAN = 1e-100
 RESOLUTION = 1e-9
-
-
-class MapError(ValueError):
-    """A map that cannot have a path; ``code`` is a stable name a client can branch on."""
-
-    def __init__(self, code: str, message: str, location: tuple[str | int, ...] = ()) -> None:
-        super().__init__(message)
-        self.code = code
-        self.message = message
-        self.location = location
+# A point robot (robot_radius 0) keeps this fraction of the map from polygons and cells, so
+# that crossing an edge is never a touch: see planner.scene.edge_radius.
+POINT_ROBOT = 1e-9
 
 
 @dataclass(frozen=True)
 class Map:
-    """A rectangular field with static circular obstacles (Assumptions 1-2 of the paper).
+    """A rectangular field with static obstacles; the robot is a disc (Assumptions 1-2 of the
+    paper, with polygons and cells beside the discs).
 
-    ``bounds`` is (x_min, x_max, y_min, y_max); ``obstacles`` has one row (x, y, r) per disc.
+    ``bounds`` is (x_min, x_max, y_min, y_max); ``obstacles`` has one row (x, y, r) per disc;
+    ``polygons`` one (k, 2) array of vertices each. ``disc_index`` and ``polygon_index`` give
+    each disc's and polygon's place in the request's obstacle list.
     """
 
     bounds: tuple[float, float, float, float]
@@ -35,25 +37,50 @@ class Map:
     goal: np.ndarray
     obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     robot_radius: float = 0.0
+    polygons: tuple[np.ndarray, ...] = ()
+    grid: OccupancyGrid | None = None
+    disc_index: np.ndarray | None = None
+    polygon_index: np.ndarray | None = None
 
     @classmethod
     def from_dict(cls, data: dict) -> Map:
-        """Build from the contract's MapModel shape (``bounds`` a dict, obstacles dicts)."""
-        b = data["bounds"]
-        obstacles = np.array(
-            [[o["x"], o["y"], o["r"]] for o in data.get("obstacles", [])], float
-        ).reshape(-1, 3)
+        """Build from the contract's map shape (``bounds`` a dict, obstacles dicts)."""
+        discs, polygons, disc_index, polygon_index = [], [], [], []
+        for i, o in enumerate(data.get("obstacles", [])):
+            kind = o.get("type", "circle")
+            if kind == "polygon":
+                polygons.append(_vertices(o.get("points"), i))
+                polygon_index.append(i)
+            elif kind == "circle":
+                discs.append([o["x"], o["y"], o["r"]])
+                disc_index.append(i)
+            else:
+                raise MapError("INVALID_OBSTACLE", f"obstacle {i} has type {kind!r}; "
+                               "types are 'circle' and 'polygon'", ("obstacles", i, "type"))
+        grid = OccupancyGrid.from_dict(data["grid"]) if data.get("grid") is not None else None
+        b = data.get("bounds")
+        if b is None:
+            if grid is None:
+                raise MapError("INVALID_MAP", "bounds are needed unless a grid gives them",
+                               ("bounds",))
+            bounds = grid.extent
+        else:
+            bounds = (float(b["x_min"]), float(b["x_max"]), float(b["y_min"]), float(b["y_max"]))
         return cls(
-            bounds=(float(b["x_min"]), float(b["x_max"]), float(b["y_min"]), float(b["y_max"])),
+            bounds=bounds,
             start=np.asarray(data["start"], float),
             goal=np.asarray(data["goal"], float),
-            obstacles=obstacles,
+            obstacles=np.array(discs, float).reshape(-1, 3),
             robot_radius=float(data.get("robot_radius", 0.0)),
+            polygons=tuple(polygons),
+            grid=grid,
+            disc_index=np.array(disc_index, int),
+            polygon_index=np.array(polygon_index, int),
         )
 
     @property
     def inflated(self) -> np.ndarray:
-        """Obstacles with the robot radius added to each radius (Assumption 2)."""
+        """Discs with the robot radius added to each radius (Assumption 2)."""
         out = self.obstacles.copy()
         out[:, 2] += self.robot_radius
         return out
@@ -67,6 +94,11 @@ class Map:
     def origin(self) -> np.ndarray:
         x_min, _, y_min, _ = self.bounds
         return np.array([x_min, y_min])
+
+    def request_index(self, kind: str, k: int) -> int:
+        """The place in the request's obstacle list of disc or polygon ``k``."""
+        index = self.disc_index if kind == "disc" else self.polygon_index
+        return int(index[k]) if index is not None and len(index) > k else k
 
     def validate(self) -> None:
         """Raise MapError for a map on which no path can exist."""
@@ -90,29 +122,43 @@ class Map:
         if self.robot_radius < 0:
             raise MapError("INVALID_MAP", "robot_radius is negative", ("robot_radius",))
         if np.any(self.obstacles[:, 2] <= 0):
-            i = int(np.argmax(self.obstacles[:, 2] <= 0))
+            k = int(np.argmax(self.obstacles[:, 2] <= 0))
+            i = self.request_index("disc", k)
             raise MapError("INVALID_MAP", f"obstacle {i} has a radius <= 0", ("obstacles", i, "r"))
+        for k, points in enumerate(self.polygons):
+            _check_polygon(points, self.request_index("polygon", k))
+        if self.grid is not None and np.any(np.abs(np.asarray(self.grid.extent))
+                                            > MAX_COORDINATE):
+            raise MapError("INVALID_GRID", "the grid reaches beyond +-"
+                           f"{MAX_COORDINATE:g}", ("grid", "origin"))
         for name, point in (("start", self.start), ("goal", self.goal)):
             if not (x_min <= point[0] <= x_max and y_min <= point[1] <= y_max):
                 raise MapError(f"{name.upper()}_OUTSIDE_MAP",
                                f"{name} {point.tolist()} lies outside the bounds", (name,))
-            inside = self.inside_obstacles(point)
-            if inside.size:
-                i = int(inside[0])
-                raise MapError(
-                    f"{name.upper()}_OCCUPIED",
-                    f"{name} {point.tolist()} lies inside obstacle {i} "
-                    f"(inflated by robot_radius {self.robot_radius})",
-                    (name,),
-                )
+            what = self.occupant(point)
+            if what is not None:
+                raise MapError(f"{name.upper()}_OCCUPIED",
+                               f"{name} {point.tolist()} lies inside {what} (inflated by "
+                               f"robot_radius {self.robot_radius})", (name,))
         if np.allclose(self.start, self.goal, rtol=0.0, atol=1e-9 * self.scale):
             raise MapError("INVALID_MAP", "start and goal are the same point", ("goal",))
 
-    def inside_obstacles(self, point: np.ndarray) -> np.ndarray:
-        """Indices of the inflated obstacles whose interior holds ``point``."""
+    def occupant(self, point: np.ndarray) -> str | None:
+        """What inflated obstacle holds ``point`` in its interior, named for a client, or None."""
         inf = self.inflated
-        d = np.hypot(inf[:, 0] - point[0], inf[:, 1] - point[1])
-        return np.flatnonzero(d < inf[:, 2])
+        inside = np.flatnonzero(np.hypot(inf[:, 0] - point[0], inf[:, 1] - point[1]) < inf[:, 2])
+        if inside.size:
+            return f"obstacle {self.request_index('disc', int(inside[0]))}"
+        reach = max(self.robot_radius, POINT_ROBOT * self.scale)
+        p = shapely.Point(point)
+        for k, vertices in enumerate(self.polygons):
+            if shapely.Polygon(vertices).distance(p) < reach:
+                return f"obstacle {self.request_index('polygon', k)} (a polygon)"
+        if self.grid is not None:
+            cell = _occupied_cell_near(self.grid, np.asarray(point, float), reach)
+            if cell is not None:
+                return f"the grid's occupied cell at row {cell[0]}, column {cell[1]}"
+        return None
 
     def normalized(self) -> Map:
         """The same map scaled so that the bounds' longer side is 1 and x_min, y_min is 0.
@@ -131,4 +177,62 @@ class Map:
             goal=(self.goal - o) / s,
             obstacles=obstacles,
             robot_radius=self.robot_radius / s,
+            polygons=tuple((p - o) / s for p in self.polygons),
+            grid=None if self.grid is None else self.grid.scaled(o, s),
+            disc_index=self.disc_index,
+            polygon_index=self.polygon_index,
         )
+
+
+def _vertices(points: object, i: int) -> np.ndarray:
+    """A polygon's vertices as an (k, 2) array, without repeats of a vertex just before."""
+    try:
+        vertices = np.asarray(points, float).reshape(-1, 2)
+    except (TypeError, ValueError):
+        raise MapError("INVALID_OBSTACLE", f"obstacle {i}: points must be a list of [x, y] pairs",
+                       ("obstacles", i, "points")) from None
+    if len(vertices) and np.array_equal(vertices[0], vertices[-1]):
+        vertices = vertices[:-1]  # a ring closed as in GeoJSON
+    keep = np.ones(len(vertices), bool)
+    keep[1:] = np.any(vertices[1:] != vertices[:-1], axis=1)
+    return vertices[keep]
+
+
+def _check_polygon(vertices: np.ndarray, i: int) -> None:
+    where = ("obstacles", i, "points")
+    if not np.all(np.isfinite(vertices)) or np.any(np.abs(vertices) > MAX_COORDINATE):
+        raise MapError("INVALID_OBSTACLE", f"obstacle {i}: a vertex is not a finite number "
+                       f"within +-{MAX_COORDINATE:g}", where)
+    if len(vertices) < 3:
+        raise MapError("INVALID_OBSTACLE", f"obstacle {i}: a polygon needs at least 3 distinct "
+                       f"vertices, not {len(vertices)}", where)
+    polygon = shapely.Polygon(vertices)
+    if not polygon.is_valid:
+        reason = shapely.is_valid_reason(polygon)
+        raise MapError("INVALID_OBSTACLE", f"obstacle {i}: not a simple polygon ({reason})", where)
+    if not polygon.area > 0:
+        raise MapError("INVALID_OBSTACLE", f"obstacle {i}: the polygon has no area", where)
+
+
+def _occupied_cell_near(grid: OccupancyGrid, point: np.ndarray,
+                        reach: float) -> tuple[int, int] | None:
+    """(row, column) of the occupied cell nearest ``point`` within ``reach`` of it, if any."""
+    res = grid.resolution
+    lo = np.floor((point - reach - grid.origin) / res).astype(int)
+    hi = np.floor((point + reach - grid.origin) / res).astype(int)
+    lo = np.maximum(lo, 0)
+    hi = np.minimum(hi, [grid.width - 1, grid.height - 1])
+    if np.any(hi < lo):
+        return None
+    block = grid.occupied[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1]
+    rows, cols = np.nonzero(block)
+    if not rows.size:
+        return None
+    rows, cols = rows + lo[1], cols + lo[0]
+    x0 = grid.origin[0] + cols * res
+    y0 = grid.origin[1] + rows * res
+    dx = np.maximum(0.0, np.maximum(x0 - point[0], point[0] - (x0 + res)))
+    dy = np.maximum(0.0, np.maximum(y0 - point[1], point[1] - (y0 + res)))
+    d = np.hypot(dx, dy)
+    k = int(np.argmin(d))
+    return (int(rows[k]), int(cols[k])) if d[k] < reach else None

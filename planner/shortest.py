@@ -1,10 +1,11 @@
-"""The exact shortest path among discs: tangent segments and arcs, searched as a graph.
+"""The exact shortest path among inflated obstacles: tangent segments and arcs, as a graph.
 
-Among static discs in a convex field, a shortest path is a chain of tangent segments
-(start/goal to disc, disc to disc) and arcs along disc rims. Every candidate segment is
-checked exactly against every disc; an arc is blocked exactly when another disc (or a
-wall) covers part of it, which with both ends uncovered means the covered interval's
-centre angle lies inside the arc. Dijkstra over the graph then gives the length.
+Among static obstacles in a convex field whose inflated union is bounded by straight
+pieces and circular arcs (discs, and polygons and cells with round corners: see
+planner.scene), a shortest path is a chain of tangent segments (start/goal to circle,
+circle to circle) and arcs along the circles. Every candidate segment and every arc is
+checked exactly against every capsule of the scene and against the walls. Dijkstra over
+the graph then gives the length.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.geometry import segment_point_distance
-from planner.kernels import segments_clear
+from planner.kernels import arcs_clear, segment_capsule_distance, segments_clear
+from planner.scene import SMALL_GROUP, Scene, as_scene
 
 TWO_PI = 2.0 * np.pi
 # Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
@@ -44,87 +45,89 @@ def _tangent_dirs(d: np.ndarray, cos_a: np.ndarray) -> tuple[np.ndarray, np.ndar
     return c * u + s * perp, c * u - s * perp
 
 
-def _covered_intervals(discs: np.ndarray, bounds: tuple[float, float, float, float]):
-    """Per disc: centre angles and half-widths of the rim parts that other discs cover or
-    that lie outside the bounds (a half-width of pi is the whole rim)."""
-    centres, radii = discs[:, :2], discs[:, 2]
-    diff = centres[None, :, :] - centres[:, None, :]
-    dist = np.linalg.norm(diff, axis=-1)
-    ri, rj = radii[:, None], radii[None, :]
-    touches = (dist < ri + rj) & ~np.eye(len(discs), dtype=bool) & (dist + rj > ri)
-    cos_half = (ri**2 + dist**2 - rj**2) / (2.0 * ri * np.where(dist > 0, dist, 1.0))
-    half = np.where(dist + ri <= rj, np.pi, np.arccos(np.clip(cos_half, -1.0, 1.0)))
-    centre = np.arctan2(diff[..., 1], diff[..., 0])
-    x_min, x_max, y_min, y_max = bounds
-    # Each wall as (angle of the outward normal, distance from the disc centre to the wall).
-    walls = [(np.pi, centres[:, 0] - x_min), (0.0, x_max - centres[:, 0]),
-             (-np.pi / 2, centres[:, 1] - y_min), (np.pi / 2, y_max - centres[:, 1])]
-    out = []
-    for i in range(len(discs)):
-        angles, halves = list(centre[i, touches[i]]), list(half[i, touches[i]])
-        for angle, gap in walls:
-            if gap[i] < radii[i]:
-                angles.append(angle)
-                halves.append(float(np.arccos(np.clip(gap[i] / radii[i], -1.0, 1.0))))
-        out.append((np.array(angles), np.array(halves)))
-    return out
-
-
-def _arcs(points: np.ndarray, point_disc: np.ndarray, discs: np.ndarray,
-          covered: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The free rim arcs between angularly consecutive points of each disc, as node pairs
+def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
+          capsules: np.ndarray, bounds: tuple[float, float, float, float],
+          tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The free arcs between angularly consecutive points of each circle, as node pairs
     u < v sorted by (u, v), with the signed sweep from u to v (counter-clockwise positive).
-    Of two arcs between the same pair (a disc with two points), the shorter is kept, the
+    Of two arcs between the same pair (a circle with two points), the shorter is kept, the
     first found on a tie."""
-    on = np.flatnonzero(point_disc >= 0)
-    rel = points[on] - discs[point_disc[on], :2]
+    on = np.flatnonzero(point_circle >= 0)
+    rel = points[on] - circles[point_circle[on], :2]
     angles = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), TWO_PI)
-    order = np.lexsort((angles, point_disc[on]))
+    order = np.lexsort((angles, point_circle[on]))
     on, angles = on[order], angles[order]
-    owner = point_disc[on]
-    cuts = np.flatnonzero(np.diff(owner)) + 1
-    us, vs, sweeps = [], [], []
-    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(on)]]),
-                      strict=True):
-        if hi - lo < 2:
-            continue
-        idx, ang = on[lo:hi], angles[lo:hi]
-        nxt = np.roll(np.arange(len(idx)), -1)
-        span = np.mod(ang[nxt] - ang, TWO_PI)
-        centre_angles, halves = covered[owner[lo]]
-        free = np.ones(len(idx), bool)
-        if len(centre_angles):
-            offset = np.mod(centre_angles[None, :] - ang[:, None], TWO_PI)
-            free = ~(np.any(halves >= np.pi) | np.any(offset < span[:, None], axis=1))
-        us.append(idx[free])
-        vs.append(idx[nxt][free])
-        sweeps.append(span[free])
-    if not us:
-        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
-    u, v, sweep = np.concatenate(us), np.concatenate(vs), np.concatenate(sweeps)
+    owner = point_circle[on]
+    # Each point's counter-clockwise neighbour on its circle (the first one after the last).
+    first = np.concatenate([[True], owner[1:] != owner[:-1]])
+    last = np.concatenate([owner[1:] != owner[:-1], [True]])
+    nxt = np.arange(len(on)) + 1
+    group_first = np.maximum.accumulate(np.where(first, np.arange(len(on)), 0))
+    nxt[last] = group_first[last]
+    pairs = nxt != np.arange(len(on))
+    u, v, t0 = on[pairs], on[nxt[pairs]], angles[pairs]
+    span = np.mod(angles[nxt[pairs]] - t0, TWO_PI)
+    c = circles[point_circle[u]]
+    arcs = np.column_stack([c, t0, span])
+    free = _arcs_inside(arcs, bounds, tol)
+    free[free] = arcs_clear(arcs[free], capsules, tol)
+    u, v, sweep = u[free], v[free], span[free]
     flip = u > v
     u, v = np.where(flip, v, u), np.where(flip, u, v)
     sweep = np.where(flip, -sweep, sweep)
     order = np.lexsort((np.abs(sweep), v, u))  # stable: a tie keeps the first found
     u, v, sweep = u[order], v[order], sweep[order]
-    first = np.ones(len(u), bool)
-    first[1:] = (u[1:] != u[:-1]) | (v[1:] != v[:-1])
-    return u[first], v[first], sweep[first]
+    keep = np.ones(len(u), bool)
+    keep[1:] = (u[1:] != u[:-1]) | (v[1:] != v[:-1])
+    return u[keep], v[keep], sweep[keep]
 
 
-def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
+def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
+                 tol: float) -> np.ndarray:
+    """Per arc (cx, cy, r, t0, sweep): whether it stays within the bounds (to ``tol``): its
+    extreme points are its ends and the circle's axis points that lie on it."""
+    cx, cy, r, t0, sweep = arcs.T
+    ends = t0[:, None] + np.stack([np.zeros_like(sweep), sweep], axis=1)
+    xs, ys = cx[:, None] + r[:, None] * np.cos(ends), cy[:, None] + r[:, None] * np.sin(ends)
+    x_lo, x_hi = xs.min(axis=1), xs.max(axis=1)
+    y_lo, y_hi = ys.min(axis=1), ys.max(axis=1)
+    for angle, pick in ((0.0, "x_hi"), (np.pi / 2, "y_hi"), (np.pi, "x_lo"),
+                        (1.5 * np.pi, "y_lo")):
+        on = np.mod(angle - t0, TWO_PI) <= sweep
+        if pick == "x_hi":
+            x_hi = np.where(on, cx + r, x_hi)
+        elif pick == "y_hi":
+            y_hi = np.where(on, cy + r, y_hi)
+        elif pick == "x_lo":
+            x_lo = np.where(on, cx - r, x_lo)
+        else:
+            y_lo = np.where(on, cy - r, y_lo)
+    x_min, x_max, y_min, y_max = bounds
+    return ((x_lo >= x_min - tol) & (x_hi <= x_max + tol)
+            & (y_lo >= y_min - tol) & (y_hi <= y_max + tol))
+
+
+def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                    bounds: tuple[float, float, float, float], tol: float = 1e-9,
-                   max_sagitta: float | np.ndarray = np.inf) -> Route | None:
-    """Shortest collision-free route from start to goal among ``discs`` (x, y, r), or None.
+                   max_sagitta: float | np.ndarray = np.inf,
+                   capsules: np.ndarray | None = None) -> Route | None:
+    """Shortest collision-free route from start to goal that bends on ``circles`` (x, y, r)
+    and keeps clear of ``capsules`` (ax, ay, bx, by, r; default: the circles as discs), or
+    None if there is none.
 
     ``tol`` is the slack (in map units) allowed when a segment touches a rim it is tangent to.
     The polyline's chords of an arc lie inside the rim by at most ``max_sagitta`` (one
-    bound, or one per disc).
+    bound, or one per circle).
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
+    discs = np.asarray(circles, float).reshape(-1, 3)
+    if capsules is None:
+        capsules = np.column_stack([discs[:, :2], discs[:, :2], discs[:, 2]])
     m = len(discs)
     if m == 0:
-        return Route(float(np.linalg.norm(goal - start)), np.stack([start, goal]), 0, 0.0)
+        clear = segments_clear(start[None], goal[None], capsules, tol)[0]
+        return Route(float(np.linalg.norm(goal - start)), np.stack([start, goal]), 0, 0.0) \
+            if clear else None
     centres, radii = discs[:, :2], discs[:, 2]
     sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (m,))
 
@@ -157,7 +160,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
     free = inside(a) & inside(b)
-    free[free] = segments_clear(a[free], b[free], discs, tol)
+    free[free] = segments_clear(a[free], b[free], capsules, tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
@@ -172,7 +175,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
     point_disc = np.concatenate([[-1, -1], end_disc[on_disc]])
     half = len(a)
 
-    arc_u, arc_v, arc_sweep = _arcs(points, point_disc, discs, _covered_intervals(discs, bounds))
+    arc_u, arc_v, arc_sweep = _arcs(points, point_disc, discs, capsules, bounds, tol)
     rows = np.concatenate([node[:half], arc_u])
     cols = np.concatenate([node[half:], arc_v])
     weights = np.concatenate([np.linalg.norm(b - a, axis=1),
@@ -237,60 +240,100 @@ def chord_depth(radius: float | np.ndarray,
 
 @dataclass(frozen=True)
 class LazyRoute:
-    """The exact shortest route found by adding discs as they get in the way, and which."""
+    """The exact shortest route found by adding obstacles as they get in the way, and which."""
 
     route: Route | None
-    considered: np.ndarray  # boolean mask over the discs
-    complete: bool  # False when more than the allowed number of discs were needed
+    considered: np.ndarray  # boolean mask over the scene's capsules
+    complete: bool  # False when more than the allowed number of circles were needed
 
 
-def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, discs: np.ndarray,
+def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | np.ndarray,
                         bounds: tuple[float, float, float, float], first: np.ndarray,
-                        max_discs: int, max_sagitta: float | np.ndarray = np.inf,
+                        max_circles: int, max_sagitta: float | np.ndarray = np.inf,
                         band: float = 0.03, deadline: float | None = None) -> LazyRoute:
-    """The exact shortest route among all ``discs``, computed among as few as it needs.
+    """The exact shortest route among all ``obstacles`` (a scene, or inflated discs),
+    computed among as few as it needs.
 
-    Starting from the discs in the mask ``first``, the route among the considered discs
-    is checked against the others; any disc within reach of it joins and the route is
-    computed again. A route among a subset that no other disc touches is the shortest
-    among all (more discs can only lengthen it), and no route among a subset means none
-    at all. Arcs are drawn as chords, which lie inside the true arc by at most the
-    sagitta, so a disc is in reach when it comes within that much more than its radius.
-    With a disc that gets in the way, every disc within ``band`` of the route joins too
-    (fewer rounds on maps of walls; more discs never change the answer). Past
-    ``deadline`` (time.perf_counter) no new round starts, and the search is incomplete.
+    Starting from the capsules in the mask ``first``, the route among the considered
+    capsules (bending on their circles) is checked against the others; any capsule within
+    reach of it joins and the route is computed again. A route among a subset that no other
+    capsule touches is the shortest among all (more obstacles can only lengthen it), and no
+    route among a subset means none at all. A polygon or grid component of at most
+    SMALL_GROUP edges joins whole, so that its inner (reflex) corners, which a path from
+    outside cannot touch, need no circle; a larger one joins edge by edge with every corner.
+    Arcs are drawn as chords, which lie inside the true arc by at most the sagitta, so a
+    capsule is in reach when it comes within that much more than its radius. With one that
+    gets in the way, every capsule within ``band`` of the route joins too (fewer rounds on
+    maps of walls; more obstacles never change the answer). ``max_sagitta`` is one bound or
+    one per capsule; ``max_circles`` caps the circles the graph may hold. Past ``deadline``
+    (time.perf_counter) no new round starts, and the search is incomplete.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    considered = np.asarray(first, bool).copy()
-    sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (len(discs),))
+    scene = as_scene(obstacles, bounds)
+    capsules, ends = scene.capsules, scene.ends
+    whole = np.bincount(scene.group)[scene.group] <= SMALL_GROUP if len(capsules) else \
+        np.zeros(0, bool)
+    on_whole = np.zeros(len(scene.circles), bool)
+    on_whole[ends[whole].ravel()] = True
+    skip = scene.reflex & on_whole
+    sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (len(capsules),))
+    circle_sagitta = np.full(len(scene.circles), np.inf)
+    for side in (0, 1):
+        np.minimum.at(circle_sagitta, ends[:, side], sagittas)
+    considered = _with_groups(scene, np.asarray(first, bool), whole)
     while True:
+        nodes = np.unique(ends[considered].ravel())
+        nodes = nodes[~skip[nodes]]
         late = deadline is not None and time.perf_counter() >= deadline
-        if considered.sum() > max_discs or late:
+        if len(nodes) > max_circles or late:
             return LazyRoute(None, considered, False)
-        route = shortest_route(start, goal, discs[considered], bounds,
-                               max_sagitta=sagittas[considered])
+        route = shortest_route(start, goal, scene.circles[nodes], bounds,
+                               max_sagitta=circle_sagitta[nodes], capsules=capsules[considered])
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
         if not len(others):
             return LazyRoute(route, considered, True)
-        depths = chord_depth(discs[considered, 2], sagittas[considered])
+        depths = chord_depth(scene.circles[nodes, 2], circle_sagitta[nodes])
         sagitta = float(np.max(depths)) if np.size(depths) else 0.0
-        line = route.polyline
-        gap = np.empty(len(others))
-        chunk = max(1, 2_000_000 // len(line))
-        for k in range(0, len(others), chunk):
-            part = others[k:k + chunk]
-            gap[k:k + chunk] = segment_point_distance(line[:-1], line[1:],
-                                                      discs[part, :2]).min(axis=1)
-        near = gap < discs[others, 2] + sagitta + 1e-9
+        gap = route_gaps(route.polyline, capsules[others], band + sagitta)
+        near = gap < capsules[others, 4] + sagitta + 1e-9
         if not near.any():
             return LazyRoute(route, considered, True)
-        considered[others[near | (gap < discs[others, 2] + band)]] = True
+        considered[others[near | (gap < capsules[others, 4] + band)]] = True
+        considered = _with_groups(scene, considered, whole)
 
 
-def blocking(start: np.ndarray, goal: np.ndarray, discs: np.ndarray) -> np.ndarray:
-    """Mask of the discs that the straight segment from start to goal enters."""
-    d = segment_point_distance(np.asarray(start, float)[None], np.asarray(goal, float)[None],
-                               discs[:, :2])[:, 0]
-    return d < discs[:, 2]
+def _with_groups(scene: Scene, mask: np.ndarray, whole: np.ndarray) -> np.ndarray:
+    """``mask`` with every small group that it touches made whole."""
+    groups = np.unique(scene.group[mask & whole])
+    return mask | (whole & np.isin(scene.group, groups))
+
+
+def route_gaps(line: np.ndarray, capsules: np.ndarray, reach: float) -> np.ndarray:
+    """Distance from the polyline ``line`` to each capsule's segment (radius not
+    subtracted), exact where it is below the capsule's radius + ``reach``, and at least
+    that (perhaps inf) elsewhere. Memory bounded: capsules far from the line's bounding
+    box are not measured."""
+    gap = np.full(len(capsules), np.inf)
+    if not len(capsules):
+        return gap
+    lo, hi = line.min(axis=0), line.max(axis=0)
+    box_lo = np.minimum(capsules[:, :2], capsules[:, 2:4])
+    box_hi = np.maximum(capsules[:, :2], capsules[:, 2:4])
+    apart = np.maximum(np.maximum(lo - box_hi, box_lo - hi), 0.0)
+    near = np.flatnonzero(np.hypot(*apart.T) <= capsules[:, 4] + reach)
+    chunk = max(1, 2_000_000 // len(line))
+    for k in range(0, len(near), chunk):
+        part = near[k:k + chunk]
+        gap[part] = segment_capsule_distance(line[:-1], line[1:], capsules[part]).min(axis=1) \
+            if len(line) > 1 else np.hypot(*(capsules[part, :2] - line[0]).T)
+    return gap
+
+
+def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """Mask of the obstacles (discs (n, 3) or capsules (n, 5)) that the straight segment
+    from start to goal enters."""
+    d = segment_capsule_distance(np.asarray(start, float)[None], np.asarray(goal, float)[None],
+                                 obstacles)[:, 0]
+    return d < np.asarray(obstacles)[:, -1]

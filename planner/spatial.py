@@ -14,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.kernels import segment_stats
+from planner.kernels import AX, AY, EX, EY, RADIUS, kernel_rows, segment_stats
 
 # Below this many obstacles, checking all of them is faster than any index.
 GRID_THRESHOLD = 48
@@ -37,15 +37,17 @@ class GridIndex:
     kernels of planner.kernels walk directly. Arrays are float64 / int64, C-contiguous.
     """
 
-    obstacles: np.ndarray
+    obstacles: np.ndarray  # discs (n, 3) or capsules (n, 5), as given
     cell0: float
     origin: np.ndarray
     columns: np.ndarray  # per level
-    rows: np.ndarray  # per level
+    rows_per_level: np.ndarray
     bases: np.ndarray  # first global cell id of each level
     starts: np.ndarray  # CSR offsets into ``members``, one per global cell, plus the end
     members: np.ndarray
     reach: float
+    units: int  # obstacles the penalty's mean counts (a polygon once, not per edge)
+    rows: np.ndarray  # the obstacles as planner.kernels reads them (kernel_rows)
 
     @property
     def count(self) -> int:
@@ -66,6 +68,7 @@ class AllObstacles:
 
     obstacles: np.ndarray
     reach: float = 0.0
+    units: int | None = None
 
     @property
     def count(self) -> int:
@@ -74,40 +77,44 @@ class AllObstacles:
     @cached_property
     def grid(self) -> GridIndex:
         """The index as the kernels read it: one cell at every scale, listing every disc."""
-        obstacles = _discs(self.obstacles)
+        rows = kernel_rows(self.obstacles)
         one = np.ones(1, dtype=np.int64)
-        return GridIndex(obstacles, 1.0, np.zeros(2), one, one, np.zeros(1, dtype=np.int64),
-                         np.array([0, len(obstacles)], dtype=np.int64),
-                         np.arange(len(obstacles), dtype=np.int64), float(self.reach))
+        units = len(rows) if self.units is None else self.units
+        return GridIndex(self.obstacles, 1.0, np.zeros(2), one, one, np.zeros(1, dtype=np.int64),
+                         np.array([0, len(rows)], dtype=np.int64),
+                         np.arange(len(rows), dtype=np.int64), float(self.reach), units, rows)
 
     def stats(self, a: np.ndarray, b: np.ndarray) -> SegmentStats:
         return self.grid.stats(a, b)
 
 
-def _discs(obstacles: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
-
-
 def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float],
-                typical_half: float, reach: float = 0.0) -> AllObstacles | GridIndex:
-    """The cheaper exact index for these obstacles; ``typical_half`` is the expected
-    half-length of a path segment, ``reach`` how far beyond a rim distances matter."""
+                typical_half: float, reach: float = 0.0,
+                units: int | None = None) -> AllObstacles | GridIndex:
+    """The cheaper exact index for these obstacles (discs (n, 3) or capsules (n, 5));
+    ``typical_half`` is the expected half-length of a path segment, ``reach`` how far
+    beyond a rim distances matter, ``units`` how many obstacles the penalty's mean counts
+    (default one per row)."""
     if len(obstacles) < GRID_THRESHOLD:
-        return AllObstacles(obstacles, reach)
+        return AllObstacles(obstacles, reach, units)
     x_min, x_max, y_min, y_max = bounds
     extent = max(x_max - x_min, y_max - y_min)
     cell0 = max(typical_half, extent / MAX_LEVEL0_CELLS_PER_SIDE)
-    x, y, r = obstacles[:, 0], obstacles[:, 1], obstacles[:, 2]
+    rows_ = kernel_rows(obstacles)
+    ax, ay, r = rows_[:, AX], rows_[:, AY], rows_[:, RADIUS]
+    bx, by = ax + rows_[:, EX], ay + rows_[:, EY]
+    x0, x1 = np.minimum(ax, bx), np.maximum(ax, bx)
+    y0, y1 = np.minimum(ay, by), np.maximum(ay, by)
     shapes, cells, owners, base = [], [], [], 0
     size = cell0
     while True:
         cols = max(1, int(np.ceil((x_max - x_min) / size)))
         rows = max(1, int(np.ceil((y_max - y_min) / size)))
         grow = r + size + reach
-        lo_x = np.clip(((x - grow - x_min) // size).astype(int), 0, cols - 1)
-        hi_x = np.clip(((x + grow - x_min) // size).astype(int), 0, cols - 1)
-        lo_y = np.clip(((y - grow - y_min) // size).astype(int), 0, rows - 1)
-        hi_y = np.clip(((y + grow - y_min) // size).astype(int), 0, rows - 1)
+        lo_x = np.clip(((x0 - grow - x_min) // size).astype(int), 0, cols - 1)
+        hi_x = np.clip(((x1 + grow - x_min) // size).astype(int), 0, cols - 1)
+        lo_y = np.clip(((y0 - grow - y_min) // size).astype(int), 0, rows - 1)
+        hi_y = np.clip(((y1 + grow - y_min) // size).astype(int), 0, rows - 1)
         cell, owner = _registrations(lo_x, hi_x, lo_y, hi_y, cols)
         shapes.append((cols, rows))
         cells.append(cell + base)
@@ -122,10 +129,10 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
     columns, rows = (np.array(v) for v in zip(*shapes, strict=True))
     bases = np.concatenate([[0], np.cumsum(columns * rows)[:-1]])
     ints = {"dtype": np.int64}
-    return GridIndex(_discs(obstacles), float(cell0), np.array([x_min, y_min], dtype=float),
+    return GridIndex(obstacles, float(cell0), np.array([x_min, y_min], dtype=float),
                      np.array(columns, **ints), np.array(rows, **ints), np.array(bases, **ints),
                      np.array(starts, **ints), np.ascontiguousarray(owner[order], **ints),
-                     float(reach))
+                     float(reach), len(rows_) if units is None else units, rows_)
 
 
 def _registrations(lo_x, hi_x, lo_y, hi_y, cols) -> tuple[np.ndarray, np.ndarray]:

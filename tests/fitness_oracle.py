@@ -55,7 +55,7 @@ def grid_stats(index: GridIndex, a: np.ndarray, b: np.ndarray) -> SegmentStats:
     half = 0.5 * np.sqrt(np.einsum("ij,ij->i", d, d))
     level = np.ceil(np.log2(np.maximum(half / index.cell0, 1.0))).astype(int)
     level = np.minimum(level, len(index.columns) - 1)
-    cols, rows = index.columns[level], index.rows[level]
+    cols, rows = index.columns[level], index.rows_per_level[level]
     cell = (a2 + 0.5 * d - index.origin) / (index.cell0 * np.exp2(level))[:, None]
     ix = np.clip(cell[:, 0].astype(int), 0, cols - 1)
     iy = np.clip(cell[:, 1].astype(int), 0, rows - 1)

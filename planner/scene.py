@@ -1,0 +1,143 @@
+"""The obstacle scene: every obstacle kind as inflated capsules, and the circles a route bends on.
+
+A disc of radius r is a capsule of length zero; an edge of a polygon or of the traced grid
+is a capsule of radius robot_radius round the edge. Their union is exactly the inflated
+obstacle region (the Minkowski sum with the robot's disc): a path from a free start that
+keeps every capsule's radius from every capsule never enters a polygon or a cell, since it
+would have to cross an edge first. So one exact distance test, segment to capsule, serves
+the fitness, the verdict and the yardstick alike.
+
+A shortest path bends only on the convex parts of that union's boundary: the discs, and
+the round corners, circles of radius robot_radius at the polygons' and cells' corners.
+Those are the tangent graph's ``circles``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.maps import POINT_ROBOT, Map
+
+AX, AY, BX, BY, R = range(5)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A map's obstacles, inflated, as capsules (ax, ay, bx, by, r) and corner circles.
+
+    Discs come first, in the map's order: disc k is capsule k and circle k. Each capsule's
+    ends are circles ``ends`` (a disc's both its own); ``group`` numbers the obstacle a
+    capsule belongs to (a disc, a polygon, a connected set of grid edges), and a group of
+    at most SMALL_GROUP capsules is always searched whole. ``reflex`` marks corners on the
+    inside of their polygon, which no shortest path touches once the polygon is whole.
+    """
+
+    capsules: np.ndarray  # (n, 5)
+    ends: np.ndarray  # (n, 2) int: circle at each end
+    circles: np.ndarray  # (c, 3): x, y, r
+    reflex: np.ndarray  # (c,) bool
+    group: np.ndarray  # (n,) int
+    bounds: tuple[float, float, float, float]
+    discs: int
+    polygons: int
+    grid_cells: int
+
+    @property
+    def units(self) -> int:
+        """Obstacles for the penalty's mean: a disc, a polygon, a set of grid edges each."""
+        return int(len(np.unique(self.group))) if len(self.group) else 0
+
+    @property
+    def summary(self) -> dict:
+        """What the obstacles became, for the result's ``scene`` block."""
+        return {"discs": self.discs, "polygons": self.polygons, "grid_cells": self.grid_cells,
+                "edges": len(self.capsules) - self.discs,
+                "vertices": len(self.circles) - self.discs, "simplified": False,
+                "detail": None}
+
+    def with_capsules(self, capsules: np.ndarray) -> Scene:
+        """The same scene with the capsules grown, and discs (never edges) moved; a corner
+        circle takes the largest radius of the capsules that end there."""
+        circles = self.circles.copy()
+        circles[:self.discs, :2] = capsules[:self.discs, :2]
+        circles[:, 2] = 0.0
+        for side in (0, 1):
+            np.maximum.at(circles[:, 2], self.ends[:, side], capsules[:, R])
+        return Scene(capsules, self.ends, circles, self.reflex, self.group, self.bounds,
+                     self.discs, self.polygons, self.grid_cells)
+
+
+# Polygons and grid components of at most this many edges join the exact search whole.
+SMALL_GROUP = 64
+
+
+def edge_radius(m: Map) -> float:
+    """The capsule radius of edges: the robot's, but at least POINT_ROBOT of the map, so that
+    a point robot crossing an edge is always inside the capsule, never on its rim."""
+    return max(m.robot_radius, POINT_ROBOT * m.scale)
+
+
+def build_scene(m: Map) -> Scene:
+    """The scene of the (valid) map ``m`` in its own units."""
+    discs = m.inflated
+    n = len(discs)
+    capsules = [np.column_stack([discs[:, :2], discs[:, :2], discs[:, 2]])]
+    ends = [np.repeat(np.arange(n)[:, None], 2, axis=1)]
+    centres, reflex, groups = [discs[:, :2]], [np.zeros(n, bool)], [np.arange(n)]
+    circles = n
+    group = n
+    radius = edge_radius(m)
+    for vertices in m.polygons:
+        k = len(vertices)
+        nxt = np.roll(vertices, -1, axis=0)
+        capsules.append(np.column_stack([vertices, nxt, np.full(k, radius)]))
+        ends.append(circles + np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1))
+        centres.append(vertices)
+        reflex.append(~_convex_corners(vertices))
+        groups.append(np.full(k, group))
+        circles += k
+        group += 1
+    cells = 0
+    if m.grid is not None:
+        tracing = m.grid.tracing
+        res, origin = m.grid.resolution, m.grid.origin
+        corners = origin + tracing.corners * res
+        edges = np.column_stack([origin + tracing.edges[:, :2] * res,
+                                 origin + tracing.edges[:, 2:] * res])
+        capsules.append(np.column_stack([edges, np.full(len(edges), radius)]))
+        ends.append(circles + tracing.edge_corners)
+        centres.append(corners)
+        reflex.append(~tracing.convex)
+        groups.append(group + tracing.component)
+        cells = int(m.grid.occupied.sum())
+    centre = np.concatenate(centres)
+    radii = np.concatenate([discs[:, 2], np.full(len(centre) - n, radius)])
+    return Scene(np.concatenate(capsules), np.concatenate(ends).astype(np.int64),
+                 np.column_stack([centre, radii]), np.concatenate(reflex),
+                 np.concatenate(groups).astype(np.int64), m.bounds, n, len(m.polygons), cells)
+
+
+def _convex_corners(vertices: np.ndarray) -> np.ndarray:
+    """Per vertex of a simple polygon: whether its interior angle is under 180 degrees."""
+    prev = vertices - np.roll(vertices, 1, axis=0)
+    nxt = np.roll(vertices, -1, axis=0) - vertices
+    cross = prev[:, 0] * nxt[:, 1] - prev[:, 1] * nxt[:, 0]
+    x, y = vertices[:, 0], vertices[:, 1]
+    area = np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    return cross * np.sign(area) > 0.0
+
+
+def disc_scene(discs: np.ndarray, bounds: tuple[float, float, float, float]) -> Scene:
+    """A scene of inflated discs (x, y, r) alone."""
+    discs = np.asarray(discs, float).reshape(-1, 3)
+    n = len(discs)
+    return Scene(np.column_stack([discs[:, :2], discs[:, :2], discs[:, 2]]),
+                 np.repeat(np.arange(n)[:, None], 2, axis=1), discs.copy(), np.zeros(n, bool),
+                 np.arange(n), bounds, n, 0, 0)
+
+
+def as_scene(obstacles: Scene | np.ndarray, bounds: tuple[float, float, float, float]) -> Scene:
+    """``obstacles`` as a scene: itself, or a scene of the discs (n, 3) it holds."""
+    return obstacles if isinstance(obstacles, Scene) else disc_scene(obstacles, bounds)
