@@ -1,0 +1,71 @@
+"""The README and docs/: the generated configuration page is current, and every relative
+link (and anchor) in README.md and docs/*.md points at something that exists."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def gen_config():
+    spec = importlib.util.spec_from_file_location("gen_config", ROOT / "docs" / "gen_config.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def prose(text: str) -> str:
+    """The text without fenced code blocks or inline code."""
+    text = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    return re.sub(r"`[^`\n]*`", "", text)
+
+
+def anchors(page: Path) -> set[str]:
+    """GitHub's ids for the page's headings."""
+    ids = set()
+    for title in re.findall(r"^#+ (.+)$", prose(page.read_text()), re.M):
+        slug = re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
+        ids.add(slug)
+    return ids
+
+
+def test_the_configuration_page_is_generated_from_the_settings():
+    module = gen_config()
+    assert (ROOT / "docs" / "configuration.md").read_text() == module.render(), (
+        "docs/configuration.md is out of date: run python docs/gen_config.py")
+
+
+def test_the_configuration_page_names_every_setting_with_a_description():
+    from service.settings import ServiceSettings
+
+    module = gen_config()
+    text = (ROOT / "docs" / "configuration.md").read_text()
+    for name in ServiceSettings.model_fields:
+        assert f"`PLANNER_{name.upper()}`" in text
+        assert module.describe(name).strip(". ")
+
+
+def test_every_relative_link_resolves():
+    broken = []
+    for page in PAGES:
+        for target in LINK.findall(prose(page.read_text())):
+            if re.match(r"[a-z]+:", target):
+                continue  # http:, https:, mailto:
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            if not dest.exists():
+                broken.append(f"{page.relative_to(ROOT)}: {target}")
+            elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
+                broken.append(f"{page.relative_to(ROOT)}: {target} (no such heading)")
+    assert broken == []
+
+
+def test_every_docs_page_is_linked_from_the_readme():
+    readme = (ROOT / "README.md").read_text()
+    for page in (ROOT / "docs").glob("*.md"):
+        assert f"(docs/{page.name})" in readme, page.name
