@@ -18,10 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.encoding import Encoding, route_counts, route_encoding
-from planner.geometry import segment_point_distance
 from planner.guidance import near_line
+from planner.kernels import ray_entries, segment_capsule_distance, segments_clear
 from planner.maps import Map
 from planner.objectives import TOUCH
+from planner.scene import Scene, point_gaps
 from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
@@ -69,30 +70,35 @@ class Frame:
 
 @dataclass(frozen=True)
 class Clearances:
-    """What a margin route keeps from each disc (``discs``, per disc, the least it keeps
-    anywhere round it) and from each wall (``walls``: x_min, x_max, y_min, y_max), and the
-    discs it goes round (``grown``: each disc grown by ``margin``, but one with a single
-    narrow gap leans away from it, so that only the side facing the gap comes closer)."""
+    """What a margin route keeps from each capsule (``kept``, per capsule, the least it
+    keeps anywhere round it) and from each wall (``walls``: x_min, x_max, y_min, y_max),
+    and the obstacles it goes round (``grown``: each capsule grown by ``margin``, but a
+    disc with a single narrow gap leans away from it, so that only the side facing the gap
+    comes closer)."""
 
-    discs: np.ndarray
+    kept: np.ndarray
     walls: np.ndarray
-    grown: np.ndarray
+    grown: Scene
 
 
-def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -> Clearances:
-    """``margin`` everywhere, except at the open gaps next to a disc of the mask ``near``
-    (the discs the exact route was found among): both discs of such a gap, and a wall,
-    keep at most GAP_SHARE of it, so the margin narrows only where the exact route may
-    squeeze through. A disc with one such gap keeps ``margin`` elsewhere: grown by it but
-    moved away from the gap by the difference, its rim facing the gap keeps the share, and
-    more the farther round it, so a route round it needs no finer spline than before.
-    Time and memory O(near x discs), in blocks."""
-    n = len(discs)
+def clearances(local: Map, scene: Scene, near: np.ndarray, margin: float) -> Clearances:
+    """``margin`` everywhere, except at the open gaps next to a capsule of the mask ``near``
+    (those the exact route was found among): both sides of such a gap, and a wall, keep at
+    most GAP_SHARE of it, so the margin narrows only where the exact route may squeeze
+    through. Gaps between two edges of one polygon or grid component are not counted: most
+    lie across the obstacle's inside. A disc with one such gap to another disc or a wall
+    keeps ``margin`` elsewhere: grown by it but moved away from the gap by the difference,
+    its rim facing the gap keeps the share, and more the farther round it, so a route round
+    it needs no finer spline than before. Time and memory O(near x capsules), in blocks."""
+    capsules = scene.capsules
+    n = len(capsules)
     keep, walls = np.full(n, margin), np.full(4, margin)
-    tight = np.zeros(n, int)  # narrow gaps per disc
-    away = np.zeros((n, 2))  # unit vector from the narrowest gap's other side
+    tight = np.zeros(n, int)  # narrow gaps per capsule
+    away = np.zeros((n, 2))  # unit vector from the narrowest gap's other side (discs)
+    leans = np.zeros(n, bool)  # that other side is a disc or a wall
     idx = np.flatnonzero(near)
-    centres, radii = discs[:, :2], discs[:, 2]
+    radii = capsules[:, 4]
+    is_disc = np.arange(n) < scene.discs
 
     def usable(gap: np.ndarray) -> np.ndarray:
         share = GAP_SHARE * gap
@@ -100,42 +106,48 @@ def clearances(local: Map, discs: np.ndarray, near: np.ndarray, margin: float) -
 
     x_min, x_max, y_min, y_max = local.bounds
     normals = np.array([(-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0)])  # out of each wall
+    lo = np.minimum(capsules[:, :2], capsules[:, 2:4])
+    hi = np.maximum(capsules[:, :2], capsules[:, 2:4])
+    to_walls_all = np.stack([lo[:, 0] - x_min, x_max - hi[:, 0], lo[:, 1] - y_min,
+                             y_max - hi[:, 1]], axis=1) - radii[:, None]
     block = max(1, 1_000_000 // max(1, n))
     for k in range(0, len(idx), block):
         part = idx[k:k + block]
         rows = np.arange(len(part))
-        offset = centres[None, :, :] - centres[part, None, :]
-        between = np.hypot(offset[..., 0], offset[..., 1])
+        between = segment_capsule_distance(capsules[part, :2], capsules[part, 2:4],
+                                           capsules).T
         between -= radii[part, None] + radii[None, :]
-        between[rows, part] = np.inf
-        c, r = centres[part], radii[part]
-        to_walls = usable(np.stack([c[:, 0] - x_min, x_max - c[:, 0], c[:, 1] - y_min,
-                                    y_max - c[:, 1]], axis=1) - r[:, None])
+        between[scene.group[part, None] == scene.group[None, :]] = np.inf
+        to_walls = usable(to_walls_all[part])
         between = usable(between)
-        # The considered disc's own gaps, to any disc or wall.
+        # The considered capsule's own gaps, to any capsule or wall.
         both = np.concatenate([between, to_walls], axis=1)
         nearest = both.argmin(axis=1)
         keep[part] = np.minimum(keep[part], both[rows, nearest])
         tight[part] = (both < margin).sum(axis=1)
-        to_disc = nearest < n
-        toward = np.where(to_disc[:, None], offset[rows, np.minimum(nearest, n - 1)],
-                          normals[np.maximum(nearest - n, 0)])
+        to_disc = nearest < scene.discs
+        offset = capsules[np.minimum(nearest, n - 1), :2] - capsules[part, :2]
+        toward = np.where(to_disc[:, None], offset, normals[np.maximum(nearest - n, 0)])
         away[part] = -_unit(toward)
-        # The other side of each gap, when it is not a considered disc itself.
+        leans[part] = to_disc | (nearest >= n)
+        # The other side of each gap, when it is not a considered capsule itself.
         other = ~near
         column = between.argmin(axis=0)
         share = between[column, np.arange(n)]
         narrower = other & (share < keep)
         keep[narrower] = share[narrower]
         tight[other] += (between[:, other] < margin).sum(axis=0)
-        lean = offset[column, np.arange(n)]
+        lean = capsules[np.arange(n), :2] - capsules[part[column], :2]
         away[narrower] = _unit(lean[narrower])
+        leans[narrower] = is_disc[part[column]][narrower]
         walls = np.minimum(walls, to_walls.min(axis=0))
-    grown = discs.copy()
-    one = tight == 1
-    grown[:, 2] += np.where(one, margin, keep)
-    grown[one, :2] += away[one] * (margin - keep[one])[:, None]
-    return Clearances(keep, walls, grown)
+    grown = capsules.copy()
+    one = (tight == 1) & is_disc & leans
+    grown[:, 4] += np.where(one, margin, keep)
+    shift = away[one] * (margin - keep[one])[:, None]
+    grown[one, :2] += shift
+    grown[one, 2:4] += shift
+    return Clearances(keep, walls, scene.with_capsules(grown))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -144,26 +156,28 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.where(size > 0.0, size, 1.0)
 
 
-def grown_discs(local: Map, discs: np.ndarray, margin: float | np.ndarray) -> np.ndarray:
-    """``discs`` grown by ``margin`` (one, or one per disc), but never over start or goal:
-    a disc that nearly touches an end point grows by at most half its clearance from it."""
-    grown = discs.copy()
-    grown[:, 2] += margin
-    for p in (local.start, local.goal):
-        clear = np.hypot(*(discs[:, :2] - p).T) - discs[:, 2]
-        grown[:, 2] = np.minimum(grown[:, 2], discs[:, 2] + 0.5 * np.maximum(clear, 0.0))
-    return grown
+def grown_capsules(local: Map, scene: Scene, margin: float | np.ndarray) -> Scene:
+    """The scene grown by ``margin`` (one, or one per capsule), but never over start or
+    goal: a capsule that nearly touches an end point grows by at most half its clearance
+    from it."""
+    grown = scene.capsules.copy()
+    grown[:, 4] += margin
+    clear = np.maximum(point_gaps(np.stack([local.start, local.goal]), scene.capsules), 0.0)
+    grown[:, 4] = np.minimum(grown[:, 4], scene.capsules[:, 4] + 0.5 * clear.min(axis=0))
+    return scene.with_capsules(grown)
 
 
-def shrunk_bounds(local: Map, margin: float | np.ndarray) -> tuple[float, float, float, float]:
-    """The bounds moved in by ``margin`` (one, or x_min, x_max, y_min, y_max's), each wall
-    by at most half its distance to an end."""
+def shrunk_bounds(local: Map, margin: float | np.ndarray,
+                  clamp: bool = True) -> tuple[float, float, float, float]:
+    """The bounds moved in by ``margin`` (one, or x_min, x_max, y_min, y_max's); with
+    ``clamp``, each wall by at most half its distance to an end."""
     x_min, x_max, y_min, y_max = local.bounds
-    ends = np.stack([local.start, local.goal])
-    gaps = (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])
-    inset = [min(float(m), 0.5 * float(gap.min()))
-             for m, gap in zip(np.broadcast_to(margin, 4), gaps, strict=True)]
-    return x_min + inset[0], x_max - inset[1], y_min + inset[2], y_max - inset[3]
+    margins = [float(m) for m in np.broadcast_to(margin, 4)]
+    if clamp:
+        ends = np.stack([local.start, local.goal])
+        gaps = (ends[:, 0] - x_min, x_max - ends[:, 0], ends[:, 1] - y_min, y_max - ends[:, 1])
+        margins = [min(m, 0.5 * float(gap.min())) for m, gap in zip(margins, gaps, strict=True)]
+    return x_min + margins[0], x_max - margins[1], y_min + margins[2], y_max - margins[3]
 
 
 def initial_stations(line: np.ndarray, count: int | None = None) -> np.ndarray:
@@ -189,11 +203,11 @@ def distinct(stations: np.ndarray) -> np.ndarray:
     return out if len(out) < 2 or out[-2] < out[-1] - 1e-9 * out[-1] else np.delete(out, -2)
 
 
-def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
+def free_offsets(points: np.ndarray, normals: np.ndarray, capsules: np.ndarray,
                  bounds: tuple[float, float, float, float],
                  cap: float) -> tuple[np.ndarray, np.ndarray]:
-    """How far each point may move along -normal and +normal before it enters a disc or
-    leaves the bounds (at most ``cap``): the per-node range of the route search."""
+    """How far each point may move along -normal and +normal before it enters an obstacle
+    or leaves the bounds (at most ``cap``): the per-node range of the route search."""
     ranges = []
     for sign in (-1.0, 1.0):
         d = sign * normals
@@ -204,35 +218,29 @@ def free_offsets(points: np.ndarray, normals: np.ndarray, discs: np.ndarray,
                 t = np.where(d[:, axis] > 0, (hi - points[:, axis]) / d[:, axis],
                              np.where(d[:, axis] < 0, (lo - points[:, axis]) / d[:, axis], np.inf))
             reach = np.minimum(reach, np.maximum(t, 0.0))
-        if len(discs):
-            w = discs[None, :, :2] - points[:, None, :]
-            along = np.einsum("pk,pdk->pd", d, w)
-            closest2 = np.einsum("pdk,pdk->pd", w, w) - along**2
-            half2 = discs[None, :, 2] ** 2 - closest2
-            entry = along - np.sqrt(np.maximum(half2, 0.0))
-            hit = (half2 > 0) & (along + np.sqrt(np.maximum(half2, 0.0)) > 0)
-            entry = np.where(hit, np.maximum(entry, 0.0), np.inf)
-            reach = np.minimum(reach, entry.min(axis=1))
+        if len(capsules):
+            reach = np.minimum(reach, ray_entries(points, d, capsules, cap))
         ranges.append(reach)
     return -ranges[0], ranges[1]
 
 
-def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray | None:
-    """A point a few margins from the end point ``p``, straight away from the discs and
-    walls that ``p`` nearly touches, clear of all discs grown by ``margin``; ``p`` itself if
-    it is clear already, None if no such step leaves cleanly."""
-    inner = shrunk_bounds_full(local, margin)
+def lifted(local: Map, p: np.ndarray, capsules: np.ndarray, margin: float) -> np.ndarray | None:
+    """A point a few margins from the end point ``p``, straight away from the obstacles and
+    walls that ``p`` nearly touches, clear of all capsules grown by ``margin``; ``p`` itself
+    if it is clear already, None if no such step leaves cleanly."""
+    inner = shrunk_bounds(local, margin, clamp=False)
 
     def fits(q: np.ndarray) -> bool:
         inside = inner[0] <= q[0] <= inner[1] and inner[2] <= q[1] <= inner[3]
-        return inside and bool(np.all(np.hypot(*(discs[:, :2] - q).T) >= discs[:, 2] + margin))
+        return inside and bool(np.all(point_gaps(q, capsules)[0] >= margin))
 
     if fits(p):
         return p
-    away = p - discs[:, :2]
+    nearest = _nearest_points(p, capsules)
+    away = p - nearest
     dist = np.linalg.norm(away, axis=1)
-    near = dist - discs[:, 2] < 2.0 * margin
-    direction = (away[near] / dist[near, None]).sum(axis=0)
+    near = dist - capsules[:, 4] < 2.0 * margin
+    direction = (away[near] / np.where(dist[near] > 0, dist[near], 1.0)[:, None]).sum(axis=0)
     x_min, x_max, y_min, y_max = local.bounds
     for gap, normal in ((p[0] - x_min, (1, 0)), (x_max - p[0], (-1, 0)),
                         (p[1] - y_min, (0, 1)), (y_max - p[1], (0, -1))):
@@ -244,42 +252,41 @@ def lifted(local: Map, p: np.ndarray, discs: np.ndarray, margin: float) -> np.nd
     direction = direction / size
     for step in margin * np.array(LIFT_STEPS):
         q = p + step * direction
-        leg = segment_point_distance(p[None], q[None], discs[:, :2])[:, 0]
-        if fits(q) and np.all(leg >= discs[:, 2] - TOUCH):  # p may touch a rim
+        if fits(q) and segments_clear(p[None], q[None], capsules, TOUCH)[0]:  # p may touch a rim
             return q
     return None
 
 
-def shrunk_bounds_full(local: Map, margin: float | np.ndarray) -> tuple[float, float, float,
-                                                                        float]:
-    """The bounds moved in by ``margin`` (one, or x_min, x_max, y_min, y_max's)."""
-    x_min, x_max, y_min, y_max = local.bounds
-    left, right, bottom, top = (float(m) for m in np.broadcast_to(margin, 4))
-    return x_min + left, x_max - right, y_min + bottom, y_max - top
+def _nearest_points(p: np.ndarray, capsules: np.ndarray) -> np.ndarray:
+    """The point of each capsule's segment nearest ``p``."""
+    a, d = capsules[:, :2], capsules[:, 2:4] - capsules[:, :2]
+    len2 = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    return a + t[:, None] * d
 
 
-def margin_route(local: Map, discs: np.ndarray, first: np.ndarray, margin: float,
-                 max_discs: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """A polyline from start to goal keeping ``margin`` from discs and walls, and the arc
-    lengths of the points where it left an end point that nearly touched something.
+def margin_route(local: Map, scene: Scene, first: np.ndarray, margin: float,
+                 max_circles: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """A polyline from start to goal keeping ``margin`` from obstacles and walls, and the
+    arc lengths of the points where it left an end point that nearly touched something.
 
-    An end point that nearly touches a disc or wall first steps straight away from it, so
-    the route's first and last legs leave in a clear direction; if no step leaves cleanly,
-    the discs near that end grow by less instead. The route is the lazy exact one among
-    the grown discs, starting from the mask ``first``; near the gaps it squeezes through,
-    the margin narrows (``clearances``).
+    An end point that nearly touches an obstacle or wall first steps straight away from it,
+    so the route's first and last legs leave in a clear direction; if no step leaves
+    cleanly, the obstacles near that end grow by less instead. The route is the lazy exact
+    one among the grown obstacles, starting from the mask ``first``; near the gaps it
+    squeezes through, the margin narrows (``clearances``).
     """
-    keep = clearances(local, discs, first, margin)
-    sagitta = ARC_SAG * keep.discs
-    start = lifted(local, local.start, discs, margin)
-    goal = lifted(local, local.goal, discs, margin)
+    keep = clearances(local, scene, first, margin)
+    sagitta = ARC_SAG * keep.kept
+    start = lifted(local, local.start, scene.capsules, margin)
+    goal = lifted(local, local.goal, scene.capsules, margin)
     if start is None or goal is None:
         lazy = lazy_shortest_route(local.start, local.goal,
-                                   grown_discs(local, discs, keep.discs),
-                                   shrunk_bounds(local, keep.walls), first, max_discs, sagitta)
+                                   grown_capsules(local, scene, keep.kept),
+                                   shrunk_bounds(local, keep.walls), first, max_circles, sagitta)
         return None if lazy.route is None else (lazy.route.polyline, np.zeros(0))
-    lazy = lazy_shortest_route(start, goal, keep.grown, shrunk_bounds_full(local, keep.walls),
-                               first, max_discs, sagitta)
+    lazy = lazy_shortest_route(start, goal, keep.grown, shrunk_bounds(local, keep.walls, False),
+                               first, max_circles, sagitta)
     if lazy.route is None:
         return None
     line = lazy.route.polyline
@@ -379,7 +386,8 @@ def route_margins(local: Map) -> list[float]:
     return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
 
 
-def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
+def route_frame(local: Map, scene: Scene, first: np.ndarray, obstacles: np.ndarray,
+                samples_per_segment: int,
                 clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
                 max_discs: int, shortest: float, max_samples: int,
                 deadline: float | None = None) -> Frame | None:
@@ -387,16 +395,16 @@ def route_frame(local: Map, first: np.ndarray, obstacles: np.ndarray, samples_pe
     the way of the exact one (of length ``shortest``), else the shortest that verifies;
     None if none does.
 
-    ``first`` masks the inflated discs the exact route was found among (the margin routes
-    start from them), ``obstacles`` are the optimiser's discs (for the node ranges). Past
+    ``first`` masks the capsules of ``scene`` (the inflated obstacles) the exact route was
+    found among (the margin routes start from them), ``obstacles`` are the optimiser's
+    capsules (for the node ranges). Past
     ``deadline`` (time.perf_counter) no further margin is tried.
     """
-    discs = local.inflated
     detour: tuple[float, Frame] | None = None
     for margin in route_margins(local):
         if deadline is not None and time.perf_counter() >= deadline:
             break
-        route = margin_route(local, discs, first, margin, max_discs)
+        route = margin_route(local, scene, first, margin, max_discs)
         if route is None:
             continue
         line, lifts = route
@@ -420,33 +428,32 @@ def turns(line: np.ndarray) -> np.ndarray:
     return np.abs(np.diff(heading))
 
 
-def pulled(line: np.ndarray, discs: np.ndarray, margin: float) -> np.ndarray:
+def pulled(line: np.ndarray, capsules: np.ndarray, margin: float) -> np.ndarray:
     """The polyline ``line`` with corners cut wherever a straight leg keeps ``margin`` from
-    every disc (string pulling): a grid route becomes a few legs that round the discs."""
-    grown = discs.copy()
-    grown[:, 2] += margin
+    every capsule (string pulling): a grid route becomes a few legs that round the obstacles."""
+    grown = capsules.copy()
+    grown[:, 4] += margin
     out, i = [line[0]], 0
     while i < len(line) - 1:
         ahead = line[i + 1:i + 1 + PULL_WINDOW]
-        rim = segment_point_distance(np.broadcast_to(line[i], ahead.shape), ahead,
-                                     grown[:, :2]) - grown[:, 2:3]
-        blocked = np.flatnonzero((rim < 0).any(axis=0)) if len(grown) else np.zeros(0, int)
+        clear = segments_clear(np.broadcast_to(line[i], ahead.shape), ahead, grown)
+        blocked = np.flatnonzero(~clear)
         step = max(1, int(blocked[0]) if len(blocked) else len(ahead))
         i += step
         out.append(line[i])
     return np.array(out)
 
 
-def grid_frame(local: Map, grid: np.ndarray, obstacles: np.ndarray, samples_per_segment: int,
-               clear: Callable[[np.ndarray], np.ndarray], max_nodes: int,
-               clearance: float, max_samples: int) -> Frame | None:
+def grid_frame(local: Map, scene: Scene, grid: np.ndarray, obstacles: np.ndarray,
+               samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+               max_nodes: int, clearance: float, max_samples: int) -> Frame | None:
     """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
     margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
-    discs near the grid route count for the pulling; the check is against all."""
-    discs = local.inflated
-    near = near_line(grid, discs, 4.0 * max(ROUTE_MARGINS))
+    obstacles near the grid route count for the pulling; the check is against all."""
+    capsules = scene.capsules
+    near = near_line(grid, capsules, 4.0 * max(ROUTE_MARGINS))
     for margin in (m for m in ROUTE_MARGINS if m < clearance):
-        line = pulled(grid, discs[near], margin)
+        line = pulled(grid, capsules[near], margin)
         encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
                                None, max_nodes, max_samples)
         if encoding is not None:

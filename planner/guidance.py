@@ -16,9 +16,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from planner.encoding import Encoding, path_samples, route_path_samples
-from planner.geometry import segment_point_distance, to_frame
+from planner.geometry import to_frame
 from planner.maps import Map
-from planner.shortest import Route, blocking, lazy_shortest_route, shortest_route
+from planner.scene import Scene, point_gaps
+from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
@@ -41,49 +42,51 @@ class Guidance:
     detail: str | None
     route: Route | None
     seed_route: Route | None
-    considered: np.ndarray | None = None  # mask of the discs the exact route was found among
-    reach: np.ndarray | None = None  # mask of the discs a path no longer than known can meet
+    considered: np.ndarray | None = None  # mask of the capsules the exact route was found among
+    reach: np.ndarray | None = None  # mask of the capsules a path no longer than known can meet
 
 
-def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
+def guide(local: Map, scene: Scene, max_obstacles: int,
           seeded: bool = True, deadline: float | None = None) -> Guidance:
-    """Shortest routes on the normalised map ``local`` among inflated ``obstacles``.
+    """Shortest routes on the normalised map ``local`` among the inflated obstacles of
+    ``scene`` (in the same units).
 
-    The exact route is found among as few discs as it needs (planner.shortest's lazy
+    The exact route is found among as few obstacles as it needs (planner.shortest's lazy
     search), starting from those across the straight line. A large map is first cut down
-    to the discs a short path can reach: a path no longer than a known clear one (the grid
-    route) stays inside the ellipse with foci start and goal, and the discs near that grid
-    route are where the search starts (the discs across the straight line, among all of
-    them, when the grid finds no clear route). If the exact route needs more than
-    ``max_obstacles`` discs (GRIDLESS_MAX_DISCS without a grid route), the exact
-    yardstick is skipped and the grid route, if any, guides.
+    to the obstacles a short path can reach: a path no longer than a known clear one (the
+    grid route) stays inside the ellipse with foci start and goal, and the obstacles near
+    that grid route are where the search starts (those across the straight line, among
+    all of them, when the grid finds no clear route). If the exact route needs more than
+    ``max_obstacles`` circles (discs and corners; GRIDLESS_MAX_DISCS without a grid
+    route), the exact yardstick is skipped and the grid route, if any, guides.
     ``seeded`` adds the seed route (``with_seed_route``) to an exact answer. A search
     still running at ``deadline`` (time.perf_counter) is skipped too.
     """
-    reach = np.ones(len(obstacles), bool)
-    first = blocking(local.start, local.goal, obstacles)
+    capsules = scene.capsules
+    reach = np.ones(len(capsules), bool)
+    first = blocking(local.start, local.goal, capsules)
     grid, cap = None, max_obstacles
-    if len(obstacles) > max_obstacles:
-        grid = grid_route(local, obstacles)
-        near = _within_reach(local, obstacles, grid)
+    if len(scene.circles) > max_obstacles:
+        grid = grid_route(local, capsules)
+        near = _within_reach(local, scene, grid)
         if near is not None:
             reach = near
-            first = reach & near_line(grid.polyline, obstacles, 2.0 / GRID_ROUTE_CELLS)
+            first = reach & near_line(grid.polyline, capsules, 2.0 / GRID_ROUTE_CELLS)
         else:
             # No clear grid route (aisles narrower than a cell, say): the search runs
-            # among all the discs, from those across the straight line. Unfocused, each
-            # of its rounds may add a band of discs, so it stops sooner.
+            # among all the obstacles, from those across the straight line. Unfocused,
+            # each of its rounds may add a band of them, so it stops sooner.
             cap = min(max_obstacles, GRIDLESS_MAX_DISCS)
-    lazy = lazy_shortest_route(local.start, local.goal, obstacles[reach], local.bounds,
+    lazy = lazy_shortest_route(local.start, local.goal, scene.subset(reach), local.bounds,
                                first[reach], cap, deadline=deadline)
-    if not lazy.complete and lazy.considered.sum() <= cap:
+    if lazy.late:
         return Guidance("skipped", "the exact shortest path was not found within the "
                         "plan's time limit", None, grid)
     if not lazy.complete:
         return Guidance("skipped", f"the exact shortest path is computed among at most "
-                        f"{cap} obstacles; this map has {len(obstacles)} and the "
-                        f"route needs more of them", None, grid)
-    considered = np.zeros(len(obstacles), bool)
+                        f"{cap} obstacles (discs and corners); this map has "
+                        f"{len(scene.circles)} and the route needs more of them", None, grid)
+    considered = np.zeros(len(capsules), bool)
     considered[np.flatnonzero(reach)[lazy.considered]] = True
     route = lazy.route
     if route is None:
@@ -91,78 +94,85 @@ def guide(local: Map, obstacles: np.ndarray, max_obstacles: int,
                         "among the inflated obstacles within the bounds", None, None,
                         considered)
     exact = Guidance("exact", None, route, route, considered, reach)
-    return with_seed_route(local, obstacles, exact) if seeded else exact
+    return with_seed_route(local, scene, exact) if seeded else exact
 
 
-def with_seed_route(local: Map, obstacles: np.ndarray, guidance: Guidance) -> Guidance:
+def with_seed_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
     """``guidance`` (an exact one) with its seed route: the shortest route that keeps the
     widest margin of SEED_MARGINS that still lets one through, else the exact route."""
-    near = obstacles[guidance.reach]
+    near = scene.subset(guidance.reach)
+    first = guidance.considered[guidance.reach]
+    ends = np.stack([local.start, local.goal])
     for margin in SEED_MARGINS:
-        grown = near.copy()
-        grown[:, 2] += margin
-        clear_ends = all(np.all(np.hypot(*(grown[:, :2] - p).T) >= grown[:, 2])
-                         for p in (local.start, local.goal))
-        candidate = shortest_route(local.start, local.goal, grown, local.bounds) \
-            if clear_ends else None
-        if candidate is not None:
-            return replace(guidance, seed_route=candidate)
+        grown = near.grown(margin)
+        if np.any(point_gaps(ends, grown.capsules) < 0.0):
+            continue
+        lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds, first,
+                                   len(grown.circles))
+        if lazy.route is not None:
+            return replace(guidance, seed_route=lazy.route)
     return guidance
 
 
-def near_line(line: np.ndarray, discs: np.ndarray, band: float, stride: int = 8) -> np.ndarray:
-    """Mask of the discs that come within ``band`` of the polyline ``line`` (and perhaps a
-    few more): measured against every ``stride``-th vertex's chord, with the band widened
-    by how far the skipped vertices can lie from it."""
-    if not len(discs):
+def near_line(line: np.ndarray, capsules: np.ndarray, band: float,
+              stride: int = 8) -> np.ndarray:
+    """Mask of the capsules (or discs) that come within ``band`` of the polyline ``line``
+    (and perhaps a few more): measured against every ``stride``-th vertex's chord, with the
+    band widened by how far the skipped vertices can lie from it."""
+    if not len(capsules):
         return np.zeros(0, bool)
     keep = np.unique(np.concatenate([np.arange(0, len(line), stride), [len(line) - 1]]))
     coarse = line[keep]
     legs = np.linalg.norm(np.diff(line, axis=0), axis=1)
     slack = float(np.add.reduceat(legs, keep[:-1]).max()) if len(keep) > 1 else 0.0
-    d = segment_point_distance(coarse[:-1], coarse[1:], discs[:, :2]).min(axis=1) \
-        if len(coarse) > 1 else np.hypot(*(discs[:, :2] - coarse[0]).T)
-    return d < discs[:, 2] + band + slack
+    if len(coarse) == 1:
+        coarse = np.concatenate([coarse, coarse])
+    radii = np.asarray(capsules)[:, -1]
+    return route_gaps(coarse, capsules, band + slack) < radii + band + slack
 
 
-def _within_reach(local: Map, obstacles: np.ndarray, route: Route | None) -> np.ndarray | None:
-    """Mask of the discs that a path no longer than ``route`` can touch, if it is clear."""
+def _within_reach(local: Map, scene: Scene, route: Route | None) -> np.ndarray | None:
+    """Mask of the capsules that a path no longer than ``route`` can touch, if it is clear."""
     if route is None:
         return None
     line = route.polyline
     half = 0.5 * float(np.linalg.norm(np.diff(line, axis=0), axis=1).max())
-    if build_index(obstacles, local.bounds, half).stats(line[:-1], line[1:]).depth.any():
+    index = build_index(scene.capsules, local.bounds, half)
+    if index.stats(line[:-1], line[1:]).depth.any():
         return None
-    reach = (np.hypot(*(obstacles[:, :2] - local.start).T)
-             + np.hypot(*(obstacles[:, :2] - local.goal).T) - 2.0 * obstacles[:, 2])
-    return reach <= route.length * (1.0 + 1e-9)
+    gaps = point_gaps(np.stack([local.start, local.goal]), scene.capsules)
+    return gaps.sum(axis=0) <= route.length * (1.0 + 1e-9)
 
 
-def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS) -> Route | None:
+def grid_route(local: Map, capsules: np.ndarray,
+               cells: int = GRID_ROUTE_CELLS) -> Route | None:
     """A shortest 8-connected route over grid cells clear of every obstacle, or None.
 
-    A cell is free when its centre is at least r + a quarter cell from each disc centre:
-    moves between free neighbours may graze a rim by a fraction of a cell, which the
-    optimiser, seeded near the route, then clears.
+    A cell is free when its centre is at least r + a quarter cell from each capsule's
+    segment: moves between free neighbours may graze a rim by a fraction of a cell, which
+    the optimiser, seeded near the route, then clears.
     """
     x_min, x_max, y_min, y_max = local.bounds
     size = max(x_max - x_min, y_max - y_min) / cells
     cols = max(1, int(np.ceil((x_max - x_min) / size)))
     rows = max(1, int(np.ceil((y_max - y_min) / size)))
     blocked = np.zeros(cols * rows, bool)
-    grow = obstacles[:, 2] + 0.25 * size
-    lo = np.floor((obstacles[:, :2] - grow[:, None] - [x_min, y_min]) / size).astype(int)
-    hi = np.floor((obstacles[:, :2] + grow[:, None] - [x_min, y_min]) / size).astype(int)
+    grow = capsules[:, 4] + 0.25 * size
+    low = np.minimum(capsules[:, :2], capsules[:, 2:4])
+    high = np.maximum(capsules[:, :2], capsules[:, 2:4])
+    lo = np.floor((low - grow[:, None] - [x_min, y_min]) / size).astype(int)
+    hi = np.floor((high + grow[:, None] - [x_min, y_min]) / size).astype(int)
     lo, hi = np.maximum(lo, 0), np.minimum(hi, [cols - 1, rows - 1])
     span = np.maximum(hi - lo + 1, 0)
     per = span[:, 0] * span[:, 1]
-    owner = np.repeat(np.arange(len(obstacles)), per)
-    k = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-    ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)
-    iy = lo[owner, 1] + k // np.maximum(span[owner, 0], 1)
-    centre = np.stack([x_min + (ix + 0.5) * size, y_min + (iy + 0.5) * size], axis=1)
-    near = np.hypot(*(centre - obstacles[owner, :2]).T) < grow[owner]
-    blocked[iy[near] * cols + ix[near]] = True
+    for block in _blocks(per, 4_000_000):
+        owner = np.repeat(block, per[block])
+        k = np.arange(len(owner)) - np.repeat(np.cumsum(per[block]) - per[block], per[block])
+        ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)
+        iy = lo[owner, 1] + k // np.maximum(span[owner, 0], 1)
+        centre = np.stack([x_min + (ix + 0.5) * size, y_min + (iy + 0.5) * size], axis=1)
+        near = _pair_distance(centre, capsules[owner]) < grow[owner]
+        blocked[iy[near] * cols + ix[near]] = True
 
     def cell_of(p: np.ndarray) -> int:
         i = min(cols - 1, max(0, int((p[0] - x_min) / size)))
@@ -196,6 +206,22 @@ def grid_route(local: Map, obstacles: np.ndarray, cells: int = GRID_ROUTE_CELLS)
     line = np.concatenate([[local.start], inner, [local.goal]])
     length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
     return Route(length, line, 0, 0.0)
+
+
+def _blocks(per: np.ndarray, budget: int) -> list[np.ndarray]:
+    """Index blocks of ``per`` whose sums stay near ``budget`` (bounds temporary memory)."""
+    cuts = np.searchsorted(np.cumsum(per), np.arange(budget, int(per.sum()) + budget, budget))
+    edges = np.unique(np.concatenate([[0], np.minimum(cuts + 1, len(per)), [len(per)]]))
+    return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def _pair_distance(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
+    """Distance from point k to capsule k's segment, elementwise."""
+    a, b = capsules[:, :2], capsules[:, 2:4]
+    d = b - a
+    len2 = np.einsum("ij,ij->i", d, d)
+    t = np.clip(np.einsum("ij,ij->i", points - a, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(points - a - t[:, None] * d, axis=1)
 
 
 def auto_path_samples(samples_per_segment: int) -> int:

@@ -13,7 +13,7 @@ import numpy as np
 
 from planner.corridor import grid_frame, route_frame
 from planner.encoding import Encoding, make_encoding, path_samples
-from planner.geometry import frame_angle, headings, polyline_lengths, segment_point_distance
+from planner.geometry import frame_angle, headings, polyline_lengths
 from planner.guidance import (
     GRID_CLEARANCE,
     MAX_AUTO_NODES,
@@ -30,11 +30,14 @@ from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, TOUCH, PathCost, path_metrics, touching
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
+from planner.scene import Scene, build_scene, point_gaps
 from planner.spatial import build_index
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
 CLEARANCE_GUARD = 1e-7
+# Dense samples per unit of route length the route search starts from (its index's cell).
+ROUTE_SAMPLES_PER_UNIT = 400
 # Standard deviation of the jitter around a route-seeded wolf (normalised map units).
 SEED_SPREAD = 0.01
 # ... and around the route search's clear seed, as a fraction of each node's range.
@@ -98,11 +101,14 @@ class Problem:
 
 
 def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
-                  nodes: int | None = None, encoding: Encoding | None = None) -> Problem:
-    """The optimisation problem of the valid map ``m``; ``search`` and ``nodes`` override
-    the settings', ``encoding`` (a route frame) both."""
+                  nodes: int | None = None, encoding: Encoding | None = None,
+                  scene: Scene | None = None) -> Problem:
+    """The optimisation problem of the valid map ``m`` (``scene``: its normalised scene, if
+    built already); ``search`` and ``nodes`` override the settings', ``encoding`` (a route
+    frame) both."""
     local = m.normalized()
-    obstacles = guarded(local)
+    scene = scene or build_scene(local)
+    obstacles = guarded(local, scene)
     encoding = encoding or make_encoding(local, search or settings.search,
                                          nodes or settings.nodes, settings.samples_per_segment)
     segments = encoding.basis.shape[0] - 1
@@ -110,7 +116,8 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     margin = settings.safety_margin / m.scale
     cost = PathCost(
         encoding=encoding,
-        index=build_index(obstacles, local.bounds, 0.5 * straight / segments, margin),
+        index=build_index(obstacles, local.bounds, 0.5 * straight / segments, margin,
+                          scene.units),
         bounds=local.bounds,
         penalty=settings.penalty,
         penalty_weight=settings.penalty_weight,
@@ -121,66 +128,67 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     return Problem(m, local, encoding, cost)
 
 
-def guarded(local: Map) -> np.ndarray:
-    """The optimiser's obstacles: inflated, and grown by CLEARANCE_GUARD, but never over
-    the start or goal: a disc grows by at most half its gap to the nearer of them, so an
+def guarded(local: Map, scene: Scene) -> np.ndarray:
+    """The optimiser's capsules: inflated, and grown by CLEARANCE_GUARD, but never over
+    the start or goal: a capsule grows by at most half its gap to the nearer of them, so an
     end point on (or a hair off) a rim still has a clear first step."""
-    obstacles = local.inflated
-    gap = np.min([np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2]
-                  for p in (local.start, local.goal)], axis=0)
-    # A disc an end point touches shrinks by half the touching tolerance instead: enough
+    obstacles = scene.capsules.copy()
+    gap = point_gaps(np.stack([local.start, local.goal]), obstacles).min(axis=0)
+    # A capsule an end point touches shrinks by half the touching tolerance instead: enough
     # that rounding cannot put the end point inside it, and no path the optimiser then
-    # finds clear enters the disc by more than the verdict allows.
-    obstacles[:, 2] += np.where(gap > TOUCH, np.minimum(0.5 * gap, CLEARANCE_GUARD),
+    # finds clear enters it by more than the verdict allows.
+    obstacles[:, 4] += np.where(gap > TOUCH, np.minimum(0.5 * gap, CLEARANCE_GUARD),
                                 -0.5 * TOUCH)
     return obstacles
 
 
-def clear_segments(m: Map) -> Callable[[np.ndarray], np.ndarray]:
-    """Per dense segment of a normalised path: clear both for the optimiser (guarded discs)
-    and for the result's exact test in world units (path_metrics' semantics: inside the
-    bounds, and no segment nearer a disc centre than its inflated radius)."""
+def clear_segments(m: Map, world: Scene, scene: Scene) -> Callable[[np.ndarray], np.ndarray]:
+    """Per dense segment of a normalised path: clear both for the optimiser (guarded
+    capsules of the normalised ``scene``) and for the result's exact test in world units
+    (path_metrics' semantics against ``world``: inside the bounds, and no segment nearer a
+    capsule than its radius)."""
     local = m.normalized()
-    world_discs, local_discs = m.inflated, guarded(local)
-    world_discs[:, 2] -= touching(m.bounds)  # as path_metrics judges
+    world_capsules, local_capsules = world.capsules.copy(), guarded(local, scene)
+    world_capsules[:, 4] -= touching(m.bounds)  # as path_metrics judges
     x_min, x_max, y_min, y_max = m.bounds
-
-    def outside(a: np.ndarray, b: np.ndarray, discs: np.ndarray) -> np.ndarray:
-        ok = np.ones(len(a), bool)
-        chunk = max(1, 2_000_000 // max(1, len(a)))
-        for k in range(0, len(discs), chunk):
-            part = discs[k:k + chunk]
-            ok &= (segment_point_distance(a, b, part[:, :2]) >= part[:, 2:3]).all(axis=0)
-        return ok
+    # A dense segment is about this long (normalised units): the indexes' cell size.
+    half = 0.5 / ROUTE_SAMPLES_PER_UNIT
+    world_index = build_index(world_capsules, m.bounds, half * m.scale)
+    local_index = build_index(local_capsules, local.bounds, half)
 
     def clear(path: np.ndarray) -> np.ndarray:
-        world = path * m.scale + m.origin
-        world[0], world[-1] = m.start, m.goal
-        inside = ((world[:, 0] >= x_min) & (world[:, 0] <= x_max)
-                  & (world[:, 1] >= y_min) & (world[:, 1] <= y_max))
-        return (inside[:-1] & inside[1:] & outside(world[:-1], world[1:], world_discs)
-                & outside(path[:-1], path[1:], local_discs))
+        world_path = path * m.scale + m.origin
+        world_path[0], world_path[-1] = m.start, m.goal
+        inside = ((world_path[:, 0] >= x_min) & (world_path[:, 0] <= x_max)
+                  & (world_path[:, 1] >= y_min) & (world_path[:, 1] <= y_max))
+        return (inside[:-1] & inside[1:]
+                & (world_index.stats(world_path[:-1], world_path[1:]).depth == 0.0)
+                & (local_index.stats(path[:-1], path[1:]).depth == 0.0))
 
     return clear
 
 
-def resolve(m: Map, local: Map, settings: PlanSettings,
-            deadline: float | None = None) -> tuple[str, int, Guidance, Encoding | None]:
-    """The search and node count to use on the normalised map ``local`` of ``m``, the
-    guidance of the exact shortest route, and the route frame when the route search runs;
-    the route searches give up at ``deadline`` (time.perf_counter)."""
+def resolve(m: Map, local: Map, settings: PlanSettings, deadline: float | None = None,
+            world: Scene | None = None,
+            scene: Scene | None = None) -> tuple[str, int, Guidance, Encoding | None]:
+    """The search and node count to use on the normalised map ``local`` of ``m`` (their
+    scenes ``world`` and ``scene``, if built already), the guidance of the exact shortest
+    route, and the route frame when the route search runs; the route searches give up at
+    ``deadline`` (time.perf_counter)."""
+    world, scene = world or build_scene(m), scene or build_scene(local)
     auto_count = settings.nodes == "auto"
     search = settings.search
     wants_route = search == "route" or (search == "auto" and settings.seeding == "route")
-    guidance = guide(local, local.inflated, settings.reference_max_obstacles,
+    guidance = guide(local, scene, settings.reference_max_obstacles,
                      seeded=not wants_route and (settings.seeding == "route" or auto_count),
                      deadline=deadline)
     sps = settings.samples_per_segment
     max_samples = (auto_path_samples(sps) if auto_count
                    else path_samples(int(settings.nodes), sps))
+    clear = clear_segments(m, world, scene)
     if wants_route and guidance.route is not None:
-        frame = route_frame(local, guidance.considered, guarded(local), sps,
-                            clear_segments(m), None if auto_count else int(settings.nodes),
+        frame = route_frame(local, scene, guidance.considered, guarded(local, scene), sps,
+                            clear, None if auto_count else int(settings.nodes),
                             MAX_AUTO_NODES if auto_count else int(settings.nodes),
                             settings.reference_max_obstacles, guidance.route.length,
                             max_samples, deadline)
@@ -189,20 +197,20 @@ def resolve(m: Map, local: Map, settings: PlanSettings,
     if wants_route and guidance.status == "skipped":
         grid = guidance.seed_route
         frame = None if grid is None or not auto_count else grid_frame(
-            local, grid.polyline, guarded(local), sps, clear_segments(m), MAX_AUTO_NODES,
+            local, scene, grid.polyline, guarded(local, scene), sps, clear, MAX_AUTO_NODES,
             GRID_CLEARANCE, max_samples)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route and guidance.route is not None and (settings.seeding == "route"
                                                        or auto_count):
-        # No frame: 1d or 2d, seeded as before.
-        guidance = with_seed_route(local, local.inflated, guidance)
+        # No frame: the 1-D or 2-D search, with the seed route.
+        guidance = with_seed_route(local, scene, guidance)
     if search in ("auto", "route"):
         route = guidance.route or guidance.seed_route
         forward = route is None or runs_forward(route, local.start,
                                                 frame_angle(local.start, local.goal))
         search = "1d" if forward else "2d"
-    nodes = auto_nodes(guidance, len(local.obstacles)) if auto_count else int(settings.nodes)
+    nodes = auto_nodes(guidance, len(scene.circles)) if auto_count else int(settings.nodes)
     return search, nodes, guidance, None
 
 
@@ -252,8 +260,10 @@ def plan(
     m.validate()
     # The route searches before the optimiser count against a time limit too.
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
-    search, nodes, guidance, frame = resolve(m, m.normalized(), settings, deadline)
-    problem = build_problem(m, settings, search, nodes, frame)
+    local = m.normalized()
+    world, scene = build_scene(m), build_scene(local)
+    search, nodes, guidance, frame = resolve(m, local, settings, deadline, world, scene)
+    problem = build_problem(m, settings, search, nodes, frame, scene)
     rng = np.random.default_rng(seed)
     enc = problem.encoding
     initial = initial_population(settings.init or algorithm.init, settings.population,
@@ -291,7 +301,7 @@ def plan(
     path = problem.to_world(problem.encoding.decode(opt.x[None])[0])
     path[0], path[-1] = m.start, m.goal
     waypoints = problem.to_world(problem.encoding.knots(opt.x[None])[0])
-    metrics = path_metrics(path, m.inflated, m.bounds)
+    metrics = path_metrics(path, world.capsules, m.bounds)
     scale = m.scale
     return {
         "feasible": metrics["feasible"],
@@ -311,6 +321,7 @@ def plan(
         "iterations": opt.iterations,
         "evaluations": opt.evaluations,
         "cut_short": cut_short[0] if cut_short else None,
+        "scene": world.summary,
     }
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.kernels import segment_capsule_distance
 from planner.maps import POINT_ROBOT, Map
 
 AX, AY, BX, BY, R = range(5)
@@ -67,6 +68,28 @@ class Scene:
             np.maximum.at(circles[:, 2], self.ends[:, side], capsules[:, R])
         return Scene(capsules, self.ends, circles, self.reflex, self.group, self.bounds,
                      self.discs, self.polygons, self.grid_cells)
+
+
+    def subset(self, mask: np.ndarray) -> Scene:
+        """The scene of the capsules in ``mask`` and the circles at their ends."""
+        used = np.unique(self.ends[mask].ravel())
+        remap = np.full(len(self.circles), -1)
+        remap[used] = np.arange(len(used))
+        return Scene(self.capsules[mask], remap[self.ends[mask]], self.circles[used],
+                     self.reflex[used], self.group[mask], self.bounds,
+                     int(np.count_nonzero(mask[:self.discs])), self.polygons, self.grid_cells)
+
+    def grown(self, margin: float | np.ndarray) -> Scene:
+        """Every capsule grown by ``margin`` (one, or one per capsule)."""
+        capsules = self.capsules.copy()
+        capsules[:, R] += margin
+        return self.with_capsules(capsules)
+
+
+def point_gaps(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
+    """Distance from each point (p, 2) to each capsule's rim, (p, n): negative inside."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    return segment_capsule_distance(points, points, capsules).T - capsules[:, R]
 
 
 # Polygons and grid components of at most this many edges join the exact search whole.

@@ -245,6 +245,7 @@ class LazyRoute:
     route: Route | None
     considered: np.ndarray  # boolean mask over the scene's capsules
     complete: bool  # False when more than the allowed number of circles were needed
+    late: bool = False  # incomplete because the deadline passed
 
 
 def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | np.ndarray,
@@ -286,7 +287,7 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         nodes = nodes[~skip[nodes]]
         late = deadline is not None and time.perf_counter() >= deadline
         if len(nodes) > max_circles or late:
-            return LazyRoute(None, considered, False)
+            return LazyRoute(None, considered, False, late and len(nodes) <= max_circles)
         route = shortest_route(start, goal, scene.circles[nodes], bounds,
                                max_sagitta=circle_sagitta[nodes], capsules=capsules[considered])
         if route is None:

@@ -16,6 +16,7 @@ from planner.maps import Map
 from planner.objectives import path_metrics
 from planner.optimizers import GWOWOA, minimize
 from planner.plan import PlanSettings, build_problem
+from planner.scene import build_scene
 
 DEFAULT = GWOWOA()
 DEFAULT_Q = PlanSettings().tent_q
@@ -100,7 +101,7 @@ def plan_path(m: Map, algorithm: GWOWOA, tent_q: float, agents: int, iterations:
                    np.random.default_rng(seed), tent_q=tent_q)
     path = problem.to_world(enc.decode(opt.x[None])[0])
     path[0], path[-1] = m.start, m.goal
-    metrics = path_metrics(path, m.inflated, m.bounds)
+    metrics = path_metrics(path, build_scene(m).capsules, m.bounds)
     return PathRun(bool(metrics["feasible"]), float(metrics["length"]))
 
 

@@ -32,6 +32,7 @@ from planner.objectives import path_metrics
 from planner.optimizers import make_algorithm, minimize
 from planner.plan import PlanSettings, build_problem
 from planner.runtime import prepare_process
+from planner.scene import build_scene
 from tests import fitness_oracle
 from tests.servers import start_server, stop_server
 
@@ -56,7 +57,7 @@ def main() -> None:
 
     def verdict(x: np.ndarray) -> tuple[float, bool]:
         path = problem.to_world(enc.decode(x[None])[0])
-        metrics = path_metrics(path, m.inflated, m.bounds)
+        metrics = path_metrics(path, build_scene(m).capsules, m.bounds)
         return metrics["length"], metrics["feasible"]
 
     def compiled_cost(x: np.ndarray) -> float:
