@@ -541,6 +541,25 @@ def _ray_entries(points, dirs, obstacles, cap, out):
         out[k] = best
 
 
+@compiled
+def _points_clear_of(points, owners, obstacles, tol, out):
+    """Per point k: whether it keeps to ``tol`` clear of the obstacle rows owners[k, :]
+    (-1: none)."""
+    for k in range(points.shape[0]):
+        px, py = points[k, 0], points[k, 1]
+        clear = True
+        for m in range(owners.shape[1]):
+            j = owners[k, m]
+            if j < 0:
+                continue
+            d2 = _point_segment2(px, py, obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
+                                 obstacles[j, EY], obstacles[j, EINV])
+            if not math.sqrt(d2) - obstacles[j, RADIUS] >= -tol:
+                clear = False
+                break
+        out[k] = clear
+
+
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -666,6 +685,17 @@ def ray_entries(points: np.ndarray, directions: np.ndarray, obstacles: np.ndarra
     return out
 
 
+def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
+                    tol: float = 0.0) -> np.ndarray:
+    """Per point (n, 2): whether it keeps clear, to ``tol``, of each obstacle its row of
+    ``owners`` (n, k) names (-1: none)."""
+    out = np.empty(len(points), dtype=np.bool_)
+    _points_clear_of(_points(points).reshape(-1, 2),
+                     np.ascontiguousarray(owners, dtype=np.int64).reshape(len(out), -1),
+                     kernel_rows(obstacles), float(tol), out)
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
     pass, so that no request pays for compilation."""
@@ -684,3 +714,4 @@ def warm_up() -> None:
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
+    points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)

@@ -17,7 +17,12 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.kernels import arcs_clear, segment_capsule_distance, segments_clear
+from planner.kernels import (
+    arcs_clear,
+    points_clear_of,
+    segment_capsule_distance,
+    segments_clear,
+)
 from planner.scene import SMALL_GROUP, Scene, as_scene
 
 TWO_PI = 2.0 * np.pi
@@ -82,6 +87,14 @@ def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
     return u[keep], v[keep], sweep[keep]
 
 
+def _outside_own(points: np.ndarray, circle: np.ndarray, capsules: np.ndarray,
+                 adjacent: np.ndarray, tol: float) -> np.ndarray:
+    """Per point on ``circle`` (-1: none): whether it keeps clear of the capsules that end on
+    that circle (to ``tol``), as the full segment test would find."""
+    owners = np.where(circle[:, None] >= 0, adjacent[np.maximum(circle, 0)], -1)
+    return points_clear_of(points, owners, capsules, tol)
+
+
 def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
                  tol: float) -> np.ndarray:
     """Per arc (cx, cy, r, t0, sweep): whether it stays within the bounds (to ``tol``): its
@@ -110,14 +123,17 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
 def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                    bounds: tuple[float, float, float, float], tol: float = 1e-9,
                    max_sagitta: float | np.ndarray = np.inf,
-                   capsules: np.ndarray | None = None) -> Route | None:
+                   capsules: np.ndarray | None = None,
+                   adjacent: np.ndarray | None = None) -> Route | None:
     """Shortest collision-free route from start to goal that bends on ``circles`` (x, y, r)
     and keeps clear of ``capsules`` (ax, ay, bx, by, r; default: the circles as discs), or
     None if there is none.
 
     ``tol`` is the slack (in map units) allowed when a segment touches a rim it is tangent to.
     The polyline's chords of an arc lie inside the rim by at most ``max_sagitta`` (one
-    bound, or one per circle).
+    bound, or one per circle). ``adjacent`` (circles, k) lists the capsules that end on
+    each circle (-1 for none): a tangent point inside one of them is dropped before the
+    full test (most of a polygon corner's circle lies inside its two edges).
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     discs = np.asarray(circles, float).reshape(-1, 3)
@@ -160,6 +176,9 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
     free = inside(a) & inside(b)
+    if adjacent is not None:
+        free &= _outside_own(a, da, capsules, adjacent, tol)
+        free &= _outside_own(b, db, capsules, adjacent, tol)
     free[free] = segments_clear(a[free], b[free], capsules, tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
@@ -289,7 +308,8 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         if len(nodes) > max_circles or late:
             return LazyRoute(None, considered, False, late and len(nodes) <= max_circles)
         route = shortest_route(start, goal, scene.circles[nodes], bounds,
-                               max_sagitta=circle_sagitta[nodes], capsules=capsules[considered])
+                               max_sagitta=circle_sagitta[nodes], capsules=capsules[considered],
+                               adjacent=_adjacency(ends[considered], nodes))
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
@@ -303,6 +323,26 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
             return LazyRoute(route, considered, True)
         considered[others[near | (gap < capsules[others, 4] + band)]] = True
         considered = _with_groups(scene, considered, whole)
+
+
+def _adjacency(ends: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Per node circle (ids ``nodes``), the capsules (rows of ``ends``) ending on it, at
+    most two (a corner's edges; a disc's own capsule), -1 where fewer."""
+    out = np.full((len(nodes), 2), -1)
+    where = np.full(max(int(ends.max(initial=-1)), int(nodes.max(initial=-1))) + 1, -1)
+    where[nodes] = np.arange(len(nodes))
+    rows = np.concatenate([np.arange(len(ends)), np.arange(len(ends))])
+    circle = where[np.concatenate([ends[:, 0], ends[:, 1]])]
+    # A disc ends twice on its own circle: count it once.
+    second = np.arange(len(rows)) >= len(ends)
+    keep = (circle >= 0) & ~(second & (ends[:, 0] == ends[:, 1])[rows])
+    rows, circle = rows[keep], circle[keep]
+    order = np.argsort(circle, kind="stable")
+    rows, circle = rows[order], circle[order]
+    rank = np.arange(len(circle)) - np.searchsorted(circle, circle)
+    two = rank < 2
+    out[circle[two], rank[two]] = rows[two]
+    return out
 
 
 def _with_groups(scene: Scene, mask: np.ndarray, whole: np.ndarray) -> np.ndarray:
