@@ -17,9 +17,10 @@ MAX_COORDINATE = 1e100
 # A span below this (or below RESOLUTION of its coordinates) has no room to plan in.
 MIN_SPAN = 1e-100
 RESOLUTION = 1e-9
-# A point robot (robot_radius 0) keeps this fraction of the map from polygons and cells, so
+# A point robot (robot_radius 0) keeps this fraction of the map from polygons and cells (a
+# hundred times the exact search's tolerance, so that the edges count there), so
 # that crossing an edge is never a touch: see planner.scene.edge_radius.
-POINT_ROBOT = 1e-9
+POINT_ROBOT = 1e-7
 
 
 @dataclass(frozen=True)
