@@ -28,6 +28,7 @@ SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 96.
 MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
 GRID_ROUTE_CELLS = 512
+MAX_ROUTE_CELLS = 2048
 # Most discs the exact search may need where no grid route focuses it (routes needing
 # 220-350 discs took 0.6-1.9 s; the reference_max_obstacles a client sets otherwise).
 GRIDLESS_MAX_DISCS = 400
@@ -67,7 +68,7 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     first = blocking(local.start, local.goal, capsules)
     grid, cap = None, max_obstacles
     if len(scene.circles) > max_obstacles:
-        grid = grid_route(local, capsules)
+        grid = grid_route(local, capsules, route_cells(local))
         near = _within_reach(local, scene, grid)
         if near is not None:
             reach = near
@@ -206,6 +207,16 @@ def grid_route(local: Map, capsules: np.ndarray,
     line = np.concatenate([[local.start], inner, [local.goal]])
     length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
     return Route(length, line, 0, 0.0)
+
+
+def route_cells(local: Map) -> int:
+    """Cells across the grid route's raster: GRID_ROUTE_CELLS, or as fine as the map's own
+    occupancy grid up to MAX_ROUTE_CELLS, so that its narrowest doors stay open."""
+    if local.grid is None:
+        return GRID_ROUTE_CELLS
+    x_min, x_max, y_min, y_max = local.bounds
+    across = max(x_max - x_min, y_max - y_min) / local.grid.resolution
+    return int(np.clip(np.ceil(across), GRID_ROUTE_CELLS, MAX_ROUTE_CELLS))
 
 
 def _blocks(per: np.ndarray, budget: int) -> list[np.ndarray]:

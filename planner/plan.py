@@ -16,11 +16,13 @@ from planner.encoding import Encoding, make_encoding, path_samples
 from planner.geometry import frame_angle, headings, polyline_lengths
 from planner.guidance import (
     GRID_CLEARANCE,
+    GRID_ROUTE_CELLS,
     MAX_AUTO_NODES,
     Guidance,
     auto_nodes,
     auto_path_samples,
     guide,
+    route_cells,
     route_position,
     runs_forward,
     seed_rows,
@@ -198,7 +200,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings, deadline: float | None =
         grid = guidance.seed_route
         frame = None if grid is None or not auto_count else grid_frame(
             local, scene, grid.polyline, guarded(local, scene), sps, clear, MAX_AUTO_NODES,
-            GRID_CLEARANCE, max_samples)
+            GRID_CLEARANCE * GRID_ROUTE_CELLS / route_cells(local), max_samples)
         if frame is not None:
             return "route", frame.encoding.nodes, guidance, frame.encoding
     if wants_route and guidance.route is not None and (settings.seeding == "route"
