@@ -94,7 +94,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     # keys, rate, body, routes. The header check is inside metrics, so its 431s are counted
     # and logged like every other answer.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
-                       shape=BodyShape(settings.max_obstacles))
+                       shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices))
     if settings.rate_limit_per_s > 0:
         app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
                            burst=settings.rate_limit_burst,

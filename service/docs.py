@@ -64,6 +64,7 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
                         ("samples_per_segment", settings.max_samples_per_segment)):
         _limit(algo[name], limit)
     schemas["MapModel"]["properties"]["obstacles"]["maxItems"] = settings.max_obstacles
+    schemas["PolygonObstacle"]["properties"]["points"]["maxItems"] = settings.max_polygon_vertices
     if keyed:
         spec["components"]["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
     for path, operations in spec["paths"].items():

@@ -10,7 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from service.schemas import FieldError, Problem
+from service.schemas import OBSTACLE_TAGS, FieldError, Problem
 
 PROBLEM_JSON = "application/problem+json"
 INTERNAL_DETAIL = "unexpected server error"
@@ -44,8 +44,19 @@ def problem_response(problem: Problem, headers: dict[str, str] | None = None) ->
                         media_type=PROBLEM_JSON, headers=headers)
 
 
+def _obstacle_kind(loc: Sequence) -> str | None:
+    """The union tag in an obstacle's location (body.map.obstacles.3.polygon.points)."""
+    if (tuple(loc[:3]) == ("body", "map", "obstacles") and len(loc) > 4
+            and isinstance(loc[3], int) and loc[4] in OBSTACLE_TAGS):
+        return loc[4]
+    return None
+
+
 def _field_error(e: dict) -> FieldError:
-    loc = [p if isinstance(p, int) else str(p)[:MAX_MSG] for p in e["loc"]]
+    loc = list(e["loc"])
+    if _obstacle_kind(loc):
+        del loc[4]  # the client wrote obstacles[3].points, not obstacles[3].polygon.points
+    loc = [p if isinstance(p, int) else str(p)[:MAX_MSG] for p in loc]
     return FieldError(loc=loc, msg=str(e["msg"])[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
 
 
@@ -53,7 +64,7 @@ def invalid_request(raw: Sequence[dict], cap: int) -> Problem:
     """A 400/422 listing the first ``cap`` field errors: a body of a million bad fields
     gets an answer of bounded size."""
     errors = [_field_error(e) for e in raw[:cap]]
-    status, code = _validation_code(errors)
+    status, code = _validation_code(raw[:cap], errors)
     where = "; ".join(f"{'.'.join(map(str, e.loc))}: {e.msg}" for e in errors[:5])
     if len(raw) > cap:
         where += f" (and {len(raw) - cap:,} more errors; the first {cap} are listed)"
@@ -61,11 +72,17 @@ def invalid_request(raw: Sequence[dict], cap: int) -> Problem:
                    errors=errors)
 
 
-def _validation_code(errors: list[FieldError]) -> tuple[int, str]:
+def _validation_code(raw: Sequence[dict], errors: list[FieldError]) -> tuple[int, str]:
     if any(e.type == "json_invalid" for e in errors):
         return 400, "INVALID_JSON"
     if any(e.loc[1:2] in (["algorithm"], ["search"]) for e in errors):
         return 422, "INVALID_PLANNER"
+    if any(e.loc[1:3] == ["map", "grid"] for e in errors):
+        return 422, "INVALID_GRID"
+    # A polygon's faults and an obstacle of no known type; a disc's stay INVALID_REQUEST
+    # as they were before polygons.
+    if any(_obstacle_kind(e["loc"]) == "polygon" or e["type"] == "obstacle_type" for e in raw):
+        return 422, "INVALID_OBSTACLE"
     return 422, "INVALID_REQUEST"
 
 

@@ -116,7 +116,10 @@ class JobManager:
                                headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         limit = min(time_limit_s or self.settings.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
-        job = JobState(id=uuid.uuid4().hex, client=client, request=request.model_dump(),
+        # Absent optional parts (a map's bounds or grid, a seed) stay absent: the worker
+        # hands the map to the planner as the contract spells it.
+        job = JobState(id=uuid.uuid4().hex, client=client,
+                       request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time())
         await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound

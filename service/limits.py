@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from planner import Map, MapError
 from planner.encoding import path_samples
 from planner.guidance import auto_path_samples
 from service.errors import ServiceError
-from service.schemas import FieldError, PlanRequest
+from service.schemas import FieldError, MapModel, PlanRequest
 from service.settings import ServiceSettings
 
 
@@ -19,10 +21,14 @@ def _over(loc: list[str | int], value: int, limit: int, what: str) -> FieldError
 
 def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
     """Raise a 422 naming each limit exceeded, or the map's first geometric fault."""
-    s = request.settings
+    s, area = request.settings, request.map
     errors = [e for e in (
-        _over(["body", "map", "obstacles"], len(request.map.obstacles), settings.max_obstacles,
+        _over(["body", "map", "obstacles"], len(area.obstacles), settings.max_obstacles,
               "obstacle count"),
+        _over(["body", "map", "obstacles"], polygon_vertices(area),
+              settings.max_polygon_vertices, "polygon vertex count"),
+        _over(["body", "map", "grid"], area.grid.width * area.grid.height,
+              settings.max_grid_cells, "grid cells") if area.grid else None,
         _over(["body", "settings", "population"], s.population, settings.max_population,
               "population"),
         _over(["body", "settings", "iterations"], s.iterations, settings.max_iterations,
@@ -43,19 +49,43 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
         raise ServiceError(422, "LIMIT_EXCEEDED", "; ".join(e.msg for e in errors),
                            errors=errors)
     try:
-        Map.from_dict(request.map.model_dump()).validate()
+        Map.from_dict(map_dict(area)).validate()
     except MapError as exc:
         loc = ["body", "map", *exc.location]
         raise ServiceError(422, exc.code, exc.message,
                            errors=[FieldError(loc=loc, msg=exc.message, type=exc.code)]) from None
 
 
+def map_dict(area: MapModel) -> dict:
+    """The map as the contract spells it, for the planner: absent bounds and grid stay
+    absent, a base64 grid stays a string."""
+    return area.model_dump(exclude_none=True)
+
+
+def polygon_vertices(area: MapModel) -> int:
+    return sum(len(p.points) for p in area.polygons)
+
+
+def boundary_cells(area: MapModel) -> int:
+    """Occupied grid cells with a free 4-neighbour (outside the grid is free): the cells
+    whose edges the planner traces."""
+    if area.grid is None:
+        return 0
+    occupied = np.pad(area.grid.occupied(), 1)
+    inner = occupied[1:-1, 1:-1]
+    enclosed = (occupied[:-2, 1:-1] & occupied[2:, 1:-1]
+                & occupied[1:-1, :-2] & occupied[1:-1, 2:])
+    return int(np.count_nonzero(inner & ~enclosed))
+
+
 def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
-    s = request.settings
-    cost = s.population * s.iterations * max(1, len(request.map.obstacles))
+    s, area = request.settings, request.map
+    parts = len(area.discs) + polygon_vertices(area) + boundary_cells(area)
+    cost = s.population * s.iterations * max(1, parts)
     if cost > settings.sync_budget:
         raise ServiceError(
             422, "SYNC_BUDGET_EXCEEDED",
-            f"population x iterations x obstacles = {cost:,} exceeds the synchronous budget "
-            f"of {settings.sync_budget:,}; submit it as a job with POST /v1/jobs",
+            f"population x iterations x (discs + polygon vertices + grid boundary cells) = "
+            f"{cost:,} exceeds the synchronous budget of {settings.sync_budget:,}; submit it "
+            "as a job with POST /v1/jobs",
         )

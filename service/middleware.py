@@ -62,9 +62,11 @@ class BodyShape:
     """What a plan request can hold, checked before the models see it: a model's error
     list grows with the body (600,000 errors for 2.4 MB of bad obstacles took the event
     loop for seconds), so a body with more obstacles or more keys than a plan of this
-    service's limits could have is refused at once."""
+    service's limits could have is refused at once; so is one with more polygon vertices
+    (each bad vertex is an error of its own)."""
 
     max_obstacles: int
+    max_polygon_vertices: int
 
     @property
     def max_keys(self) -> int:
@@ -107,6 +109,13 @@ class BodyShape:
             raise BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
                           f"this service's limit of {self.max_obstacles}",
                           ["body", "map", "obstacles"])
+        if isinstance(obstacles, list):
+            vertices = sum(len(o["points"]) for o in obstacles
+                           if isinstance(o, dict) and isinstance(o.get("points"), list))
+            if vertices > self.max_polygon_vertices:
+                raise BadBody(422, "LIMIT_EXCEEDED", f"polygon vertex count {vertices} "
+                              f"exceeds this service's limit of {self.max_polygon_vertices}",
+                              ["body", "map", "obstacles"])
         if keys > self.max_keys:
             raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a plan "
                           f"request within this service's limits has at most {self.max_keys}",

@@ -2,13 +2,30 @@
 
 from __future__ import annotations
 
+import base64
+import binascii
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    StrictInt,
+    Tag,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Point = tuple[Finite, Finite]
+# A map's numbers: "1.5" is an error there, not 1.5 (an int is still a number).
+MapNumber = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+MapPoint = tuple[MapNumber, MapNumber]
 Algorithm = Literal["gwo-woa", "gwo", "woa", "pso"]
 Search = Literal["auto", "1d", "2d", "route"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -19,24 +36,142 @@ class Strict(BaseModel):
 
 
 class Bounds(Strict):
-    x_min: Finite
-    x_max: Finite
-    y_min: Finite
-    y_max: Finite
+    x_min: MapNumber
+    x_max: MapNumber
+    y_min: MapNumber
+    y_max: MapNumber
 
 
 class Obstacle(Strict):
-    x: Finite
-    y: Finite
-    r: Finite = Field(gt=0, description="radius; the robot radius is added to it")
+    """A disc."""
+
+    type: Literal["circle"] = "circle"
+    x: MapNumber
+    y: MapNumber
+    r: MapNumber = Field(gt=0, description="radius; the robot radius is added to it")
+
+
+class PolygonObstacle(Strict):
+    """A simple polygon: either orientation, convex or not (the planner checks that it is
+    simple and has an area)."""
+
+    type: Literal["polygon"]
+    points: list[MapPoint] = Field(min_length=3, description="its vertices, [x, y] each")
+
+
+def _obstacle_kind(value: Any) -> str | None:
+    kind = value.get("type", "circle") if isinstance(value, dict) else getattr(value, "type", None)
+    return kind if kind in ("circle", "polygon") else None
+
+
+# Chosen by "type" (absent: a disc) rather than tried in turn, so that an error names the
+# field of the obstacle that was meant; errors.py drops the tag from the location.
+AnyObstacle = Annotated[
+    Annotated[Obstacle, Tag("circle")] | Annotated[PolygonObstacle, Tag("polygon")],
+    Discriminator(_obstacle_kind, custom_error_type="obstacle_type",
+                  custom_error_message='an obstacle is a disc {"x", "y", "r"} or '
+                  '{"type": "polygon", "points": [[x, y], ...]}')]
+OBSTACLE_TAGS = ("circle", "polygon")
+GRID_MIN, GRID_MAX = -1, 100
+GridValue = Annotated[int, Field(ge=GRID_MIN, le=GRID_MAX)]
+
+
+def _grid_error(message: str) -> PydanticCustomError:
+    return PydanticCustomError("invalid_grid", message)
+
+
+def grid_values(data: list[int] | str) -> np.ndarray:
+    """The cells of a grid's ``data`` (a list of ints or base64 of signed bytes), flat."""
+    if isinstance(data, str):
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except (binascii.Error, ValueError):
+            raise _grid_error("data is neither a list of ints nor valid base64") from None
+        return np.frombuffer(raw, np.int8)
+    if not isinstance(data, list):
+        raise _grid_error("data must be a list of ints or a base64 string")
+    if not set(map(type, data)) <= {int}:  # bool is not int here, nor is 1.0
+        i = next(i for i, v in enumerate(data) if type(v) is not int)
+        raise _grid_error(f"data[{i}] is {str(data[i])[:20]!r}, not an integer")
+    try:
+        return np.array(data, np.int64)
+    except OverflowError:
+        i = next(i for i, v in enumerate(data) if not GRID_MIN <= v <= GRID_MAX)
+        raise _grid_error(f"data[{i}] lies outside {GRID_MIN}..{GRID_MAX}") from None
+
+
+class Grid(Strict):
+    """An occupancy grid in ROS nav_msgs/OccupancyGrid conventions."""
+
+    resolution: MapNumber = Field(gt=0, description="metres (map units) per cell")
+    origin: MapPoint = Field(description="world position of the lower-left corner of cell (0, 0)")
+    width: StrictInt = Field(ge=1, description="cells per row")
+    height: StrictInt = Field(ge=1, description="rows")
+    data: list[int] | str = Field(
+        description="width x height cells, row-major, row 0 the bottom row (lowest y): "
+        "-1 unknown, 0..100 occupancy; a list of ints or base64 of signed bytes")
+    # 65 as ROS map_saver writes it: a cell at 65 or more is occupied.
+    occupied_thresh: StrictInt = Field(65, ge=0, le=100,
+                                       description="a cell with a value >= this is occupied")
+    unknown: Literal["occupied", "free"] = Field("occupied", description="how -1 cells count")
+
+    @field_validator("data", mode="plain", json_schema_input_type=list[GridValue] | str)
+    @classmethod
+    def _cells(cls, data: Any, info: ValidationInfo) -> list[int] | str:
+        # Checked here with numpy: a million cells as pydantic items would take a second
+        # and list a million errors.
+        values = grid_values(data)
+        width, height = info.data.get("width"), info.data.get("height")
+        if width is not None and height is not None and values.size != width * height:
+            raise _grid_error(f"data holds {values.size:,} cells; width x height is "
+                              f"{width * height:,}")
+        bad = (values < GRID_MIN) | (values > GRID_MAX)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise _grid_error(f"data[{i}] = {int(values[i])} lies outside {GRID_MIN}..{GRID_MAX}")
+        return data
+
+    def occupied(self) -> np.ndarray:
+        """The occupied cells as a (height, width) bool array, row 0 the bottom row."""
+        values = grid_values(self.data).reshape(self.height, self.width)
+        return (values >= self.occupied_thresh) | ((values < 0) & (self.unknown == "occupied"))
+
+
+class _Omitted:
+    """Stands for bounds left out of a map without a grid, so that the error names them."""
 
 
 class MapModel(Strict):
-    bounds: Bounds
-    start: Point
-    goal: Point
-    obstacles: list[Obstacle] = []
-    robot_radius: Finite = Field(0.0, ge=0)
+    bounds: Bounds | None = Field(
+        None, description="may be omitted when a grid is given: then the grid's extent")
+    start: MapPoint
+    goal: MapPoint
+    obstacles: list[AnyObstacle] = []
+    robot_radius: MapNumber = Field(0.0, ge=0)
+    grid: Grid | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _bounds_or_grid(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("bounds") is None and data.get("grid") is None:
+            return {**data, "bounds": _Omitted()}
+        return data
+
+    @field_validator("bounds", mode="before")
+    @classmethod
+    def _required_without_grid(cls, bounds: Any) -> Any:
+        if isinstance(bounds, _Omitted):
+            raise PydanticCustomError("missing", "Field required: a map without a grid needs "
+                                      "bounds")
+        return bounds
+
+    @property
+    def discs(self) -> list[Obstacle]:
+        return [o for o in self.obstacles if isinstance(o, Obstacle)]
+
+    @property
+    def polygons(self) -> list[PolygonObstacle]:
+        return [o for o in self.obstacles if isinstance(o, PolygonObstacle)]
 
 
 class AlgorithmSettings(Strict):
@@ -88,6 +223,18 @@ class Optimality(BaseModel):
         None, description="the exact shortest route's polyline; null when none is known")
 
 
+class Scene(BaseModel):
+    """What the map's obstacles became for the planner."""
+
+    discs: int
+    polygons: int
+    grid_cells: int = Field(description="occupied cells")
+    edges: int = Field(description="after tracing the grid and merging collinear cell edges")
+    vertices: int
+    simplified: bool = Field(description="a conservative simplification beyond that was applied")
+    detail: str | None = Field(description="what the simplification did")
+
+
 class Timing(BaseModel):
     total_s: float
     optimize_s: float
@@ -105,6 +252,7 @@ class PlanResult(BaseModel):
     convergence: list[float]
     timing: Timing
     optimality: Optimality
+    scene: Scene
     algorithm: Algorithm
     search: Literal["1d", "2d", "route"]
     seed: int

@@ -34,10 +34,14 @@ class ServiceSettings(BaseSettings):
     max_samples_per_segment: int = Field(200, ge=2)
     max_path_samples: int = Field(
         500_000, ge=1000, description="agents x spline samples per path: bounds worker memory")
-    max_body_bytes: int = Field(4_000_000, ge=1024)
+    max_polygon_vertices: int = Field(100_000, ge=0, description="all polygons' vertices")
+    max_grid_cells: int = Field(4_000_000, ge=0, description="width x height of the grid")
+    # A 1000 x 1000 grid is 1.3 MB as base64 and, as a list of ints, 4.0 MB compact and
+    # 5.0 MB as json.dumps writes it ("100, " a cell at worst).
+    max_body_bytes: int = Field(6_000_000, ge=1024)
     sync_budget: int = Field(
-        3_000_000, ge=1, description="agents x iterations x max(1, obstacles) for /v1/plan"
-    )
+        3_000_000, ge=1, description="agents x iterations x max(1, discs + polygon vertices + "
+        "grid boundary cells) for /v1/plan")
     sync_time_limit_s: float = Field(30.0, gt=0)
     max_job_time_s: float = Field(600.0, gt=0, description="per-job time limit")
     kill_grace_s: float = Field(5.0, gt=0, description="past a limit or cancel, then kill")

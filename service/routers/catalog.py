@@ -27,7 +27,8 @@ async def algorithms(jobs: Manager) -> Catalog:
             minimum=bounds.get("minimum", bounds.get("exclusiveMinimum")),
             maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices or None))
     s = jobs.settings
-    limits = {"max_obstacles": s.max_obstacles, "max_population": s.max_population,
+    limits = {"max_obstacles": s.max_obstacles, "max_polygon_vertices": s.max_polygon_vertices,
+              "max_grid_cells": s.max_grid_cells, "max_population": s.max_population,
               "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,
               "max_samples_per_segment": s.max_samples_per_segment,
               "max_path_samples": s.max_path_samples,
