@@ -8,9 +8,12 @@ from planner_client.models import (
     Optimality,
     PlanResult,
     Progress,
+    Scene,
     StreamEvent,
     Timing,
 )
+from planner_client.rosmap import RosMapError, load_ros_map
 
 __all__ = ["AsyncPlannerClient", "Job", "Metrics", "Optimality", "PlanResult", "PlannerClient",
-           "PlannerError", "Progress", "StreamError", "StreamEvent", "Timing"]
+           "PlannerError", "Progress", "RosMapError", "Scene", "StreamError", "StreamEvent",
+           "Timing", "load_ros_map"]

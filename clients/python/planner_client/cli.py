@@ -1,6 +1,7 @@
 """Command line: plan a map file against a service, show live progress, write JSON and SVG.
 
     planner-client plan MAP.json [--url URL] [--job] [--out RESULT.json] [--svg PATH.svg]
+    planner-client plan --ros-map office.yaml --start X,Y --goal X,Y [--robot-radius R] ...
     planner-client svg MAP.json RESULT.json --svg PATH.svg
 """
 
@@ -15,7 +16,10 @@ import httpx
 
 from planner_client.client import API_KEY_ENV, DEFAULT_URL, PlannerClient, request_body
 from planner_client.errors import PlannerError, StreamError
+from planner_client.rosmap import RosMapError, load_ros_map
 from planner_client.svg import render_svg
+
+SEARCHES = ["auto", "1d", "2d", "route"]
 
 
 def parse_setting(text: str) -> tuple[str, object]:
@@ -28,6 +32,27 @@ def parse_setting(text: str) -> tuple[str, object]:
         return key, value
 
 
+def parse_point(text: str) -> list[float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y, got {text!r}") from None
+    return [x, y]
+
+
+def read_map(args: argparse.Namespace) -> dict:
+    """The map (or whole request) of a JSON file, or one built from a ROS map_server map;
+    --start, --goal and --robot-radius override either's."""
+    if args.ros_map is not None:
+        request: dict = {"map": {"grid": load_ros_map(args.ros_map)}}
+    else:
+        request = json.loads(Path(args.map).read_text())
+        request = dict(request) if "map" in request else {"map": request}
+    overrides = {"start": args.start, "goal": args.goal, "robot_radius": args.robot_radius}
+    request["map"] = {**request["map"], **{k: v for k, v in overrides.items() if v is not None}}
+    return request
+
+
 def progress_bar(iteration: int, total: int, best_length: float, feasible: bool,
                  width: int = 30) -> str:
     filled = int(width * iteration / max(1, total))
@@ -37,7 +62,7 @@ def progress_bar(iteration: int, total: int, best_length: float, feasible: bool,
 
 
 def run_plan(args: argparse.Namespace) -> int:
-    request = json.loads(Path(args.map).read_text())
+    request = read_map(args)
     settings = dict(args.set or [])
     if args.seed is not None:
         settings["seed"] = args.seed
@@ -84,12 +109,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="planner-client", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("plan", help="plan a map (or a whole request) read from a JSON file")
-    p.add_argument("map")
+    p = sub.add_parser("plan", help="plan a map (or a whole request) read from a JSON file, "
+                       "or a ROS map_server map")
+    p.add_argument("map", nargs="?", help="a JSON map or request")
+    p.add_argument("--ros-map", metavar="MAP.yaml",
+                   help="a ROS map_server YAML file (and its PGM or PNG image) as the grid")
+    p.add_argument("--start", type=parse_point, metavar="X,Y")
+    p.add_argument("--goal", type=parse_point, metavar="X,Y")
+    p.add_argument("--robot-radius", type=float, metavar="R")
     p.add_argument("--url", default=DEFAULT_URL)
     p.add_argument("--api-key", help=f"the service's API key (default: ${API_KEY_ENV})")
     p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])
-    p.add_argument("--search", choices=["1d", "2d"])
+    p.add_argument("--search", choices=SEARCHES)
     p.add_argument("--seed", type=int)
     p.add_argument("--set", type=parse_setting, action="append", metavar="KEY=VALUE",
                    help="an algorithm setting, e.g. --set population=300")
@@ -104,6 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--svg", required=True)
     s.set_defaults(run=run_svg)
     args = parser.parse_args(argv)
+    if args.command == "plan":
+        if (args.map is None) == (args.ros_map is None):
+            parser.error("plan: give a map file or --ros-map, not both")
+        if args.ros_map is not None and (args.start is None or args.goal is None):
+            parser.error("plan: --ros-map needs --start X,Y and --goal X,Y")
     try:
         return args.run(args)
     except PlannerError as exc:
@@ -122,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: talking to {args.url} failed: {type(exc).__name__}: {exc}",
               file=sys.stderr)
         return 1
-    except (StreamError, OSError) as exc:
+    except (StreamError, RosMapError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
 

@@ -31,6 +31,20 @@ class Optimality:
     detail: str | None
     shortest_length: float | None
     length_ratio: float | None
+    path: list[tuple[float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the map's obstacles became for the planner."""
+
+    discs: int
+    polygons: int
+    grid_cells: int
+    edges: int
+    vertices: int
+    simplified: bool
+    detail: str | None = None
 
 
 @dataclass(frozen=True)
@@ -52,6 +66,7 @@ class PlanResult:
     iterations: int
     evaluations: int
     cut_short: str | None = None
+    scene: Scene | None = None  # None from a server older than polygon and grid maps
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -61,7 +76,12 @@ class PlanResult:
         values["waypoints"] = [tuple(p) for p in data["waypoints"]]
         values["metrics"] = Metrics(**_pick(Metrics, data["metrics"]))
         values["timing"] = Timing(**_pick(Timing, data["timing"]))
-        values["optimality"] = Optimality(**_pick(Optimality, data["optimality"]))
+        optimality = _pick(Optimality, data["optimality"])
+        if optimality.get("path") is not None:
+            optimality["path"] = [tuple(p) for p in optimality["path"]]
+        values["optimality"] = Optimality(**optimality)
+        if data.get("scene") is not None:
+            values["scene"] = Scene(**_pick(Scene, data["scene"]))
         return cls(**values, raw=data)
 
 

@@ -2,11 +2,51 @@
 
 from __future__ import annotations
 
+import base64
+import re
+from collections.abc import Callable
 from xml.sax.saxutils import quoteattr
+
+# A grid cell's class, by its value as a signed byte: u unknown, o occupied, f free.
+RUN = re.compile(rb"o+|u+")
+
+
+def grid_extent(grid: dict) -> dict:
+    """The bounds a grid covers (a map without bounds has these)."""
+    (ox, oy), res = grid["origin"], grid["resolution"]
+    return {"x_min": ox, "x_max": ox + grid["width"] * res,
+            "y_min": oy, "y_max": oy + grid["height"] * res}
+
+
+def grid_rows(grid: dict) -> list[bytes]:
+    """Each row of the grid (row 0 the bottom) as one byte per cell: o, u or f."""
+    data = grid["data"]
+    raw = base64.b64decode(data) if isinstance(data, str) else bytes(v & 0xFF for v in data)
+    thresh = grid.get("occupied_thresh", 65)
+    table = bytes(ord("u") if b >= 128 else ord("o") if b >= thresh else ord("f")
+                  for b in range(256))
+    classes, width = raw.translate(table), grid["width"]
+    return [classes[i * width:(i + 1) * width] for i in range(grid["height"])]
+
+
+def _grid_parts(grid: dict, flip: Callable[[float, float], str]) -> list[str]:
+    """Occupied and unknown cells as rectangles, one per run of a row, so that a 1000 x
+    1000 map stays a few thousand elements."""
+    (ox, oy), res = grid["origin"], grid["resolution"]
+    runs: dict[bytes, list[str]] = {b"o": [], b"u": []}
+    for i, row in enumerate(grid_rows(grid)):
+        for run in RUN.finditer(row):
+            x, y = flip(ox + run.start() * res, oy + (i + 1) * res).split(",")
+            runs[run.group()[:1]].append(
+                f'<rect x="{x}" y="{y}" width="{(run.end() - run.start()) * res:.6g}" '
+                f'height="{res:.6g}"/>')
+    return ['<g class="occupied" fill="#555">', *runs[b"o"], "</g>",
+            '<g class="unknown" fill="#bbb">', *runs[b"u"], "</g>"]
 
 
 def render_svg(map: dict, result: dict | None = None, width_px: int = 800) -> str:
-    b = map["bounds"]
+    grid = map.get("grid")
+    b = map.get("bounds") or grid_extent(grid)
     w, h = b["x_max"] - b["x_min"], b["y_max"] - b["y_min"]
     stroke = max(w, h) / 400
 
@@ -20,8 +60,21 @@ def render_svg(map: dict, result: dict | None = None, width_px: int = 800) -> st
         f'<rect x="0" y="0" width="{w:.6g}" height="{h:.6g}" fill="#fafafa" stroke="#333" '
         f'stroke-width="{stroke:.3g}"/>',
     ]
+    if grid:
+        parts += _grid_parts(grid, flip)
     robot = map.get("robot_radius", 0.0)
     for o in map.get("obstacles", []):
+        if o.get("type") == "polygon":
+            points = " ".join(flip(x, y) for x, y in o["points"])
+            if robot > 0:
+                # A stroke of twice the radius with round joins is the Minkowski sum's rim;
+                # the group's opacity keeps the fill under it from showing twice.
+                parts.append(f'<g class="inflated" opacity="0.3"><polygon points="{points}" '
+                             f'fill="#c88" stroke="#c88" stroke-width="{2 * robot:.6g}" '
+                             'stroke-linejoin="round"/></g>')
+            parts.append(f'<polygon class="obstacle" points="{points}" fill="#d9534f" '
+                         'fill-opacity="0.6"/>')
+            continue
         cx, cy = flip(o["x"], o["y"]).split(",")
         if robot > 0:
             parts.append(f'<circle class="inflated" cx="{cx}" cy="{cy}" r="{o["r"] + robot:.6g}" '
