@@ -60,7 +60,7 @@ def _pixels(image: Image.Image, mode: str) -> tuple[list[int], list[bool], int]:
     elif image.mode not in ("L", "LA", "RGB", "RGBA"):
         image = image.convert("RGB")
     alpha = image.mode in ("LA", "RGBA")
-    bands = [list(band.getdata()) for band in image.split()]
+    bands = [band.tobytes() for band in image.split()]
     colours = bands[:-1] if alpha else bands
     if len(colours) == 1:  # grey: red, green and blue are all the one value
         colours = colours * 3
