@@ -114,9 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("map", nargs="?", help="a JSON map or request")
     p.add_argument("--ros-map", metavar="MAP.yaml",
                    help="a ROS map_server YAML file (and its PGM or PNG image) as the grid")
-    p.add_argument("--start", type=parse_point, metavar="X,Y")
-    p.add_argument("--goal", type=parse_point, metavar="X,Y")
-    p.add_argument("--robot-radius", type=float, metavar="R")
+    p.add_argument("--start", type=parse_point, metavar="X,Y",
+                   help="overrides the map's; --start=-1,2 when X is negative")
+    p.add_argument("--goal", type=parse_point, metavar="X,Y", help="overrides the map's")
+    p.add_argument("--robot-radius", type=float, metavar="R", help="overrides the map's")
     p.add_argument("--url", default=DEFAULT_URL)
     p.add_argument("--api-key", help=f"the service's API key (default: ${API_KEY_ENV})")
     p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])
