@@ -176,7 +176,8 @@ async def test_the_planners_map_checks_answer_with_their_code(client, case, requ
     assert r.status_code == 422, r.text
     problem = r.json()
     assert problem["code"] == code, problem
-    assert loc in [e["loc"] for e in problem["errors"]]
+    # The obstacle's index at least; the planner may name its field further on.
+    assert loc in [e["loc"][:len(loc)] for e in problem["errors"]], problem["errors"]
 
 
 async def test_an_occupied_start_names_the_polygon_or_the_cell(client):
