@@ -12,6 +12,7 @@ from service.app import create_app
 from service.schemas import PlanRequest
 from service.settings import ServiceSettings
 from tests.hard_maps import SUITE
+from tests.viewer_maps import VIEWER_MAPS
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "service" / "static" / "examples"
@@ -37,7 +38,7 @@ async def test_the_page_and_its_modules_are_served(client):
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     for hook in ('id="best-path"', 'id="status"', 'id="length"', 'id="shortest-path"'):
         assert hook in page.text
-    for name in ("main", "api", "sse", "scene", "chart", "form"):
+    for name in ("main", "api", "sse", "scene", "chart", "form", "grid", "polytool"):
         module = await client.get(f"/static/js/{name}.js")
         assert module.status_code == 200
         assert "javascript" in module.headers["content-type"]
@@ -49,7 +50,7 @@ async def test_the_page_and_its_modules_are_served(client):
 async def test_the_example_list_is_the_directory(client):
     listed = (await client.get("/static/examples.json")).json()["examples"]
     assert listed == sorted(p.stem for p in EXAMPLES.glob("*.json"))
-    assert {"warehouse", "case1", "case2"} <= set(listed)
+    assert {"warehouse", "case1", "case2", "polygon-warehouse", "grid-office"} <= set(listed)
 
 
 def test_every_example_is_a_valid_request():
@@ -66,9 +67,11 @@ def test_examples_are_copies_of_their_sources():
     for case in ("case1", "case2"):
         source = json.loads((ROOT / f"planner/experiments/maps/{case}.json").read_text())
         assert shipped(case) == {"map": source}
+    for stem, build in VIEWER_MAPS.items():
+        assert shipped(stem) == build(), f"{stem}.json: rerun python -m tests.viewer_maps"
     hard = {name: m for name, m, _ in SUITE}
     exported = [p.stem for p in EXAMPLES.glob("*.json")
-                if p.stem not in ("warehouse", "case1", "case2")]
+                if p.stem not in {"warehouse", "case1", "case2", *VIEWER_MAPS}]
     assert exported
     for stem in exported:
         assert shipped(stem) == {"map": hard[stem]}

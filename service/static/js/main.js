@@ -78,9 +78,22 @@ function setMap(map) {
       map.obstacles.splice(i, 1);
       setMap(map);
     });
-    item.append(`(${o?.x}, ${o?.y}) r ${o?.r} `, button);
+    item.append(`${describe(o)} `, button);
     return item;
   }));
+  const grid = map.grid && typeof map.grid === "object" ? map.grid : null;
+  $("grid-info").hidden = !grid;
+  $("grid-info").textContent = grid ? `Occupancy grid ${grid.width} × ${grid.height} cells of `
+    + `${grid.resolution} m, origin (${grid.origin?.join(", ")})` : "";
+}
+
+function describe(o) {
+  if (o?.type === "polygon") {
+    const n = Array.isArray(o.points) ? o.points.length : 0;
+    const first = n ? o.points[0] : [];
+    return `polygon of ${n} vertices from (${first[0]}, ${first[1]})`;
+  }
+  return `(${o?.x}, ${o?.y}) r ${o?.r}`;
 }
 
 function readNumber(id) {
@@ -90,20 +103,28 @@ function readNumber(id) {
 
 function mapFromFields() {
   const map = state.map || blankMap();
-  map.bounds = { x_min: readNumber("x_min"), x_max: readNumber("x_max"),
+  const bounds = { x_min: readNumber("x_min"), x_max: readNumber("x_max"),
     y_min: readNumber("y_min"), y_max: readNumber("y_max") };
+  // A grid map may leave its bounds out (they are then the grid's extent): keep them out.
+  if (Object.values(bounds).every((v) => v === null) && map.grid) delete map.bounds;
+  else map.bounds = bounds;
   map.start = [readNumber("start_x"), readNumber("start_y")];
   map.goal = [readNumber("goal_x"), readNumber("goal_y")];
   map.robot_radius = readNumber("robot_radius") ?? 0;
   setMap(map);
 }
 
-const NEXT_TOOL = { start: "goal", goal: "obstacle", obstacle: "obstacle" };
+const NEXT_TOOL = { start: "goal", goal: "obstacle", obstacle: "obstacle", polygon: "polygon" };
 
+/** A click on the map: (kind, x, y) for start or goal, (kind, x, y, r) for a disc, or
+ * ("polygon", points) for a closed polygon. */
 function pick(kind, x, y, r) {
   const map = state.map || blankMap();
   const round = (v) => Math.round(v * 1000) / 1000;
-  if (kind === "obstacle") {
+  if (kind === "polygon") {
+    if (!Array.isArray(map.obstacles)) map.obstacles = [];
+    map.obstacles.push({ type: "polygon", points: x.map((p) => p.map(round)) });
+  } else if (kind === "obstacle") {
     if (!Array.isArray(map.obstacles)) map.obstacles = [];
     map.obstacles.push({ x: round(x), y: round(y), r: round(r) });
   } else {

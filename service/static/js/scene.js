@@ -1,6 +1,9 @@
 // The map drawn in SVG in world units (y up): bounds, obstacles and their inflation,
 // start and goal, the best path, the exact shortest route, and the drawing tools.
 
+import { gridExtent, gridImage, gridValues, occupiedPath } from "./grid.js";
+import { PolygonTool } from "./polytool.js";
+
 const NS = "http://www.w3.org/2000/svg";
 
 function el(name, attrs = {}) {
@@ -14,9 +17,29 @@ export function pointsAttr(points) {
 }
 
 const finite = (v) => typeof v === "number" && Number.isFinite(v);
+const isPoint = (p) => Array.isArray(p) && p.length === 2 && p.every(finite);
+
+function polygonOf(o) {
+  return o && o.type === "polygon" && Array.isArray(o.points) && o.points.length >= 3
+    && o.points.every(isPoint) ? o.points : null;
+}
+
+/** What a grid is drawn from, computed once per grid object: decoding a large one is slow. */
+const gridLayers = new WeakMap();
+
+function gridLayer(grid) {
+  if (!gridLayers.has(grid)) {
+    const values = gridValues(grid);
+    const extent = gridExtent(grid);
+    gridLayers.set(grid, values && extent
+      ? { extent, href: gridImage(grid, values), outline: occupiedPath(grid, values) } : null);
+  }
+  return gridLayers.get(grid);
+}
 
 export class Scene {
-  /** `onPick(kind, x, y, r)` is called for a click (start, goal) or a drawn disc. */
+  /** `onPick(kind, x, y, r)` is called for a click (start, goal) or a drawn disc, and
+   * `onPick("polygon", points)` for a closed polygon. */
   constructor(svg, onPick) {
     this.svg = svg;
     this.onPick = onPick;
@@ -24,14 +47,20 @@ export class Scene {
     this.tool = null;
     this.size = 1;
     this.draft = null;
-    for (const id of ["bounds", "inflations", "obstacles", "shortest-path", "best-path",
-      "waypoint-marks", "start-marker", "goal-marker", "draft-disc"]) {
+    for (const id of ["bounds", "inflations", "grid-layer", "obstacles", "shortest-path",
+      "best-path", "waypoint-marks", "start-marker", "goal-marker", "draft-disc",
+      "draft-polygon"]) {
       this[id.replace(/-(\w)/g, (_, c) => c.toUpperCase())] = svg.querySelector(`#${id}`);
     }
     svg.addEventListener("pointerdown", (e) => this.down(e));
     svg.addEventListener("pointermove", (e) => this.move(e));
     svg.addEventListener("pointerup", (e) => this.up(e));
     svg.addEventListener("pointercancel", () => this.clearDraft());
+    this.polygon = new PolygonTool(this.draftPolygon, (points) => this.onPick("polygon", points));
+    svg.addEventListener("dblclick", () => this.polygon.close());
+    document.addEventListener("keydown", (e) => {
+      if (e.key === "Escape") this.polygon.cancel();
+    });
   }
 
   /** Draw a map (null: no map known; the view then fits the path). */
@@ -39,26 +68,27 @@ export class Scene {
     this.map = map;
     this.inflations.replaceChildren();
     this.obstacles.replaceChildren();
-    const b = map && map.bounds;
-    const extent = [];
-    if (b && [b.x_min, b.x_max, b.y_min, b.y_max].every(finite)) {
-      this.bounds.setAttribute("x", Math.min(b.x_min, b.x_max));
-      this.bounds.setAttribute("y", Math.min(b.y_min, b.y_max));
-      this.bounds.setAttribute("width", Math.abs(b.x_max - b.x_min));
-      this.bounds.setAttribute("height", Math.abs(b.y_max - b.y_min));
-      extent.push([b.x_min, b.y_min], [b.x_max, b.y_max]);
-    } else {
-      this.bounds.setAttribute("width", 0);
-    }
     const robot = map && finite(map.robot_radius) ? Math.max(0, map.robot_radius) : 0;
+    const grid = map && map.grid && typeof map.grid === "object" ? gridLayer(map.grid) : null;
+    const extent = this.drawBounds(map && map.bounds, grid);
+    this.drawGrid(grid, robot);
     for (const o of (map && Array.isArray(map.obstacles) ? map.obstacles : [])) {
+      const points = polygonOf(o);
+      if (points) {
+        // A stroke of width 2r with round joins round the filled polygon is exactly the
+        // polygon grown by a disc of radius r: the planner's inflated region.
+        this.inflations.append(el("polygon",
+          { points: pointsAttr(points), "stroke-width": 2 * robot }));
+        this.obstacles.append(el("polygon", { points: pointsAttr(points) }));
+        continue;
+      }
       if (!o || ![o.x, o.y, o.r].every(finite) || o.r <= 0) continue;
       this.inflations.append(el("circle", { cx: o.x, cy: o.y, r: o.r + robot }));
       this.obstacles.append(el("circle", { cx: o.x, cy: o.y, r: o.r }));
     }
     for (const [marker, p] of [[this.startMarker, map && map.start],
       [this.goalMarker, map && map.goal]]) {
-      const ok = Array.isArray(p) && p.length === 2 && p.every(finite);
+      const ok = isPoint(p);
       marker.toggleAttribute("hidden", !ok);
       if (ok) {
         marker.setAttribute("cx", p[0]);
@@ -67,6 +97,43 @@ export class Scene {
       }
     }
     this.fit(extent);
+  }
+
+  /** The bounds rectangle, or the grid's extent when the map gives no bounds; its corners. */
+  drawBounds(b, grid) {
+    let box = null;
+    if (b && [b.x_min, b.x_max, b.y_min, b.y_max].every(finite)) {
+      box = [b.x_min, b.y_min, b.x_max, b.y_max];
+    } else if (!b && grid) {
+      box = grid.extent;
+    }
+    this.bounds.dataset.from = box ? (b ? "bounds" : "grid") : "";
+    if (!box) {
+      this.bounds.setAttribute("width", 0);
+      return [];
+    }
+    const [x0, y0, x1, y1] = box;
+    this.bounds.setAttribute("x", Math.min(x0, x1));
+    this.bounds.setAttribute("y", Math.min(y0, y1));
+    this.bounds.setAttribute("width", Math.abs(x1 - x0));
+    this.bounds.setAttribute("height", Math.abs(y1 - y0));
+    return [[x0, y0], [x1, y1]];
+  }
+
+  drawGrid(grid, robot) {
+    this.gridLayer.toggleAttribute("hidden", !grid);
+    if (!grid) {
+      this.gridLayer.removeAttribute("href");
+      return;
+    }
+    const [x0, y0, x1, y1] = grid.extent;
+    for (const [k, v] of Object.entries({ x: x0, y: y0, width: x1 - x0, height: y1 - y0,
+      href: grid.href })) this.gridLayer.setAttribute(k, v);
+    // A grid with too many separate runs to outline shows its cells without the inflation.
+    if (grid.outline && robot > 0) {
+      this.inflations.append(el("path",
+        { d: grid.outline, "stroke-width": 2 * robot, class: "grid-inflation" }));
+    }
   }
 
   fit(extent) {
@@ -110,9 +177,10 @@ export class Scene {
     this.setWaypoints([]);
   }
 
-  /** Drawing: "start", "goal", "obstacle", or null (looking only). */
+  /** Drawing: "start", "goal", "obstacle", "polygon", or null (looking only). */
   setTool(tool) {
     this.tool = tool;
+    this.polygon.cancel();
     this.svg.classList.toggle("drawing", Boolean(tool));
   }
 
@@ -125,6 +193,10 @@ export class Scene {
   down(event) {
     if (!this.tool || event.button !== 0) return;
     const [x, y] = this.toWorld(event);
+    if (this.tool === "polygon") {
+      this.polygon.add([x, y], Math.abs(this.world.getScreenCTM().a));
+      return;
+    }
     if (this.tool !== "obstacle") {
       this.onPick(this.tool, x, y);
       return;
@@ -135,6 +207,7 @@ export class Scene {
   }
 
   move(event) {
+    if (this.tool === "polygon") this.polygon.hover(this.toWorld(event));
     if (!this.draft) return;
     const [x, y] = this.toWorld(event);
     this.draft.r = Math.hypot(x - this.draft.x, y - this.draft.y);
