@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import io
 import json
 from pathlib import Path
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from tests.browser.viewer_page import job, parse_points
+from tests.browser.viewer_page import RUN_TIMEOUT_MS, job, parse_points
 from tests.viewer_maps import polygon_warehouse
 
 
@@ -136,6 +137,14 @@ def test_an_uploaded_grid_request_is_drawn_row_zero_at_the_bottom(browser_page, 
     outline = page.page.get_attribute("#inflations path.grid-inflation", "d")
     assert outline == "M10 20h1v1h-1z"
     assert page.page.text_content("#grid-info").startswith("Occupancy grid 4 × 3")
+    # A map alone, pasted, with its data as base64 signed bytes (0xff is -1, unknown).
+    pasted = request["map"] | {"grid": request["map"]["grid"] | {
+        "width": 2, "height": 1, "data": base64.b64encode(bytes([100, 0xFF])).decode()}}
+    page.page.fill("#json", json.dumps(pasted))
+    page.page.click("#load-json")
+    assert layer.get_attribute("width") == "2" and layer.get_attribute("height") == "1"
+    assert pixel(page, 11.5, 20.5) != pixel(page, 10.5, 20.5) == occupied
+    assert page.page.input_value("#setting-seed") == "5"  # a map alone keeps the settings
     assert page.errors == []
 
 
@@ -143,6 +152,11 @@ def test_an_uploaded_grid_request_is_drawn_row_zero_at_the_bottom(browser_page, 
 def test_a_plan_of_a_polygon_or_grid_example_is_drawn(browser_page, server, example):
     page = browser_page
     page.open(f"?example={example}&run=1")
+    # A refusal by the service shows at once in #error: fail on it, not on the run's timeout.
+    page.page.wait_for_function(
+        "document.getElementById('status').textContent === 'succeeded'"
+        " || !document.getElementById('error').hidden", timeout=RUN_TIMEOUT_MS)
+    assert page.page.locator("#error").is_hidden(), page.page.text_content("#error")
     page.status("succeeded")
     result = job(server, page.job_id())["result"]
     assert result["feasible"]
