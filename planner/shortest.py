@@ -58,6 +58,8 @@ def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
     Of two arcs between the same pair (a circle with two points), the shorter is kept, the
     first found on a tie."""
     on = np.flatnonzero(point_circle >= 0)
+    if not len(on):
+        return np.zeros(0, int), np.zeros(0, int), np.zeros(0)
     rel = points[on] - circles[point_circle[on], :2]
     angles = np.mod(np.arctan2(rel[:, 1], rel[:, 0]), TWO_PI)
     order = np.lexsort((angles, point_circle[on]))

@@ -101,3 +101,11 @@ def test_lazy_route_equals_the_full_one_among_fewer_discs():
     few = lazy_shortest_route(local.start, local.goal, discs, local.bounds,
                               blocking(local.start, local.goal, discs), 2)
     assert not few.complete and few.route is None
+
+
+def test_circles_no_tangent_reaches_give_no_arcs_and_no_crash():
+    # Every tangent point of the one circle lies inside the wall beside it: no arc at all.
+    capsules = np.array([[40.0, 0.0, 40.0, 100.0, 5.0], [50.0, 50.0, 50.0, 50.0, 1.0]])
+    r = shortest_route(np.array([10.0, 50.0]), np.array([90.0, 50.0]),
+                       np.array([[50.0, 50.0, 1.0]]), FIELD, capsules=capsules)
+    assert r is None
