@@ -74,7 +74,8 @@ NOTES = {
 
 GROUPS = [
     ("Process", ["host", "port", "workers", "log_level", "log_format", "shutdown_grace_s"]),
-    ("Limits of a request", ["max_obstacles", "max_polygon_vertices", "max_grid_cells", "max_population", "max_iterations", "max_nodes",
+    ("Limits of a request", ["max_obstacles", "max_polygon_vertices", "max_grid_cells",
+                             "max_population", "max_iterations", "max_nodes",
                              "max_samples_per_segment", "max_path_samples", "max_body_bytes",
                              "sync_budget", "sync_time_limit_s", "max_job_time_s",
                              "kill_grace_s", "worker_memory_mb"]),
