@@ -71,8 +71,12 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app = FastAPI(
         title="GWO-WOA path planner",
         version="0.1.0",
-        summary="Smooth collision-free paths for mobile robots among circular obstacles",
+        summary="Smooth collision-free paths for mobile robots among discs, polygons and "
+                "occupancy grids",
         lifespan=lifespan,
+        # One schema per model: the grid's data is validated from a wider input type, which
+        # would otherwise name every model holding a map twice (-Input, -Output).
+        separate_input_output_schemas=False,
         docs_url=None,
         redoc_url=None,
     )

@@ -56,7 +56,8 @@ def _limit(schema: dict, maximum: float) -> None:
 def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict:
     """The generated schema with this service's own limits, problem bodies and key."""
     spec = get_openapi(title=app.title, version=app.version, summary=app.summary,
-                       routes=app.routes)
+                       routes=app.routes,
+                       separate_input_output_schemas=app.separate_input_output_schemas)
     schemas = spec["components"]["schemas"]
     algo = schemas["AlgorithmSettings"]["properties"]
     for name, limit in (("population", settings.max_population),

@@ -80,12 +80,15 @@ def boundary_cells(area: MapModel) -> int:
 
 def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
     s, area = request.settings, request.map
-    parts = len(area.discs) + polygon_vertices(area) + boundary_cells(area)
+    # A segment's fitness meets only the traced edges near it, and one edge merges a run of
+    # boundary cells: a grid weighs a sixteenth of its boundary.
+    parts = len(area.discs) + polygon_vertices(area) + -(-boundary_cells(area) // 16)
     cost = s.population * s.iterations * max(1, parts)
     if cost > settings.sync_budget:
         raise ServiceError(
             422, "SYNC_BUDGET_EXCEEDED",
-            f"population x iterations x (discs + polygon vertices + grid boundary cells) = "
+            f"population x iterations x (discs + polygon vertices + grid boundary cells / 16) "
+            f"= "
             f"{cost:,} exceeds the synchronous budget of {settings.sync_budget:,}; submit it "
             "as a job with POST /v1/jobs",
         )

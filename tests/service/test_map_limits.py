@@ -125,13 +125,14 @@ def test_boundary_cells_are_occupied_cells_with_a_free_side(unknown):
 
 
 async def test_the_sync_budget_counts_the_grids_boundary(client):
-    # A 10 x 10 block: 36 boundary cells; 1000 x 60 x 36 is over the tests' 2,000,000.
-    cells = np.zeros((20, 20))
-    cells[5:15, 5:15] = 100
-    request = {"map": grid_map(cells), "settings": {"population": 1000, "iterations": 60}}
+    # A 40 x 40 block: 156 boundary cells weigh 10; 1000 x 250 x 10 is over the tests'
+    # 2,000,000.
+    cells = np.zeros((60, 60))
+    cells[10:50, 10:50] = 100
+    request = {"map": grid_map(cells), "settings": {"population": 1000, "iterations": 250}}
     r = await client.post("/v1/plan", json=request)
     assert r.status_code == 422 and r.json()["code"] == "SYNC_BUDGET_EXCEEDED", r.text
-    assert "grid boundary cells" in r.json()["detail"] and "2,160,000" in r.json()["detail"]
+    assert "grid boundary cells" in r.json()["detail"] and "2,500,000" in r.json()["detail"]
 
 
 async def test_the_sync_budget_counts_polygon_vertices(client):
