@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from tests.generated_shapes import SHAPES
 from tests.maps import field_map
 
 MAPS_PER_CLASS = 20
@@ -415,7 +416,12 @@ CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {
     "warehouse": warehouse, "doors": doors, "dead-end": dead_end, "far-copy": far_copy}
 
 
+# The disc classes and tests/generated_shapes.py's polygon and grid classes (issue 20), kept
+# apart so that the disc classes' tests and benchmarks stay as they were.
+ALL_CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {**CLASSES, **SHAPES}
+
+
 def generate(name: str, index: int) -> dict:
     """Map ``index`` of class ``name``, from a seed fixed by both."""
     seed = zlib.crc32(f"{name}/{index}".encode())
-    return CLASSES[name](np.random.default_rng(seed))
+    return ALL_CLASSES[name](np.random.default_rng(seed))
