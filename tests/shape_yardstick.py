@@ -34,7 +34,7 @@ from shapely.geometry import LineString, Point, Polygon
 TOL = 1e-9  # the checker's tolerance, relative to the map's size
 QUAD_SEGS = 64
 # Past this many graph nodes the quadratic tangent search would take more than seconds.
-MAX_NODES = 30_000
+MAX_NODES = 12_000
 MIN_QUAD_SEGS = 8
 
 
@@ -202,7 +202,8 @@ def _corners(region: shapely.Geometry) -> tuple[np.ndarray, np.ndarray, np.ndarr
         for ring in (poly.exterior, *poly.interiors):
             p = np.asarray(ring.coords)[:-1]
             prev, nxt = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
-            turn = np.cross(p - prev, nxt - p)
+            a, b = p - prev, nxt - p
+            turn = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
             keep = turn > 0
             points.append(p[keep])
             before.append(prev[keep])
