@@ -6,10 +6,13 @@ plan. Then time per plan on a 1 km site whose route crosses 10 obstacles while t
 (up to 10,000) lie elsewhere, and on uniform clutter of growing density.
 
 With --generated: the same figures per class of tests/generated_maps.py (maps nobody tuned
-the planner on), GWO-WOA at defaults, and the maps with no path counted apart.
+the planner on), GWO-WOA at defaults, and the maps with no path counted apart. With
+--shapes as well: the polygon and grid classes of tests/generated_shapes.py, then a second
+table of the same runs against tests/shape_yardstick.py (independent of the planner).
 
 Run: python -m tests.bench.bench_quality [--seeds N] [--algorithms a,b]
      python -m tests.bench.bench_quality --generated [--maps N] [--seeds N] [--classes a,b]
+     python -m tests.bench.bench_quality --generated --shapes [--maps N] [--seeds N]
 """
 
 from __future__ import annotations
@@ -23,8 +26,10 @@ import numpy as np
 from planner import MapError, plan
 from planner.runtime import tune_allocator
 from tests.generated_maps import CLASSES, MAPS_PER_CLASS, generate
+from tests.generated_shapes import SHAPES
 from tests.hard_maps import SUITE
 from tests.maps import field_map
+from tests.shape_yardstick import TOL, collides, estimate, scene
 
 
 def quality(algorithms: list[str], seeds: int) -> None:
@@ -83,6 +88,44 @@ def generated(classes: list[str], maps: int, seeds: int, algorithm: str) -> None
               f"{max(every):.4f} over {len(every)} feasible runs")
 
 
+def against_yardstick(classes: list[str], maps: int, seeds: int, algorithm: str) -> None:
+    """Per class: what the shapely yardstick found (maps with a route, no route, a route
+    only in the lower region, skipped), its median seconds, the runs its checker finds
+    clear among the planner's feasible ones, the planner's exact shortest inside the
+    yardstick's bracket, and the worst plan length over the bracket's lower end."""
+    print("\n| class | yardstick path / none / uncertain / skipped | yardstick median s "
+          "| feasible runs clear | shortest in bracket | worst length / lower | no path agreed |")
+    print("|---|---|---|---|---|---|---|")
+    for name in classes:
+        counts = dict.fromkeys(("path", "no_path", "uncertain", "skipped"), 0)
+        seconds, clear, feasible, inside, compared, worst, agreed, sealed = [], 0, 0, 0, 0, 0.0, \
+            0, 0
+        for index in range(maps):
+            m = generate(name, index)
+            e = estimate(m)
+            counts[e.status] += 1
+            seconds.append(e.seconds)
+            slack = TOL * scene(m).scale
+            for seed in range(seeds):
+                r = plan(m, {"seed": seed, "algorithm": algorithm})
+                if e.status == "no_path":
+                    sealed += 1
+                    agreed += r["optimality"]["status"] == "no_path" and not r["feasible"]
+                    continue
+                if r["feasible"]:
+                    feasible += 1
+                    clear += not collides(m, r["path"])
+                if e.status == "path" and r["optimality"]["status"] == "exact":
+                    compared += 1
+                    inside += (e.lower - slack <= r["optimality"]["shortest_length"]
+                               <= e.upper + slack)
+                    if r["feasible"]:
+                        worst = max(worst, r["length"] / e.lower)
+        found = "/".join(str(counts[k]) for k in ("path", "no_path", "uncertain", "skipped"))
+        print(f"| {name} | {found} | {statistics.median(seconds):.2f} | {clear}/{feasible} | "
+              f"{inside}/{compared} | {worst:.4f} | {agreed}/{sealed} |", flush=True)
+
+
 def site(total: int, seed: int = 0) -> dict:
     """A 1 km site: 10 discs around a 100 m route near one corner, the rest elsewhere."""
     rng = np.random.default_rng(seed)
@@ -130,12 +173,19 @@ def main() -> None:
     parser.add_argument("--generated", action="store_true",
                         help="the generated map classes instead of the hard-map suite")
     parser.add_argument("--maps", type=int, default=MAPS_PER_CLASS)
-    parser.add_argument("--classes", default=",".join(CLASSES))
+    parser.add_argument("--classes", default=None,
+                        help="default: every disc class, or with --shapes every shape class")
+    parser.add_argument("--shapes", action="store_true",
+                        help="with --generated: the polygon and grid classes, and the yardstick")
     args = parser.parse_args()
     tune_allocator()
     if args.generated:
-        generated(args.classes.split(","), args.maps, args.seeds,
-                  args.algorithms.split(",")[0])
+        classes = (args.classes.split(",") if args.classes
+                   else list(SHAPES if args.shapes else CLASSES))
+        algorithm = args.algorithms.split(",")[0]
+        generated(classes, args.maps, args.seeds, algorithm)
+        if args.shapes:
+            against_yardstick(classes, args.maps, args.seeds, algorithm)
         return
     quality(args.algorithms.split(","), args.seeds)
     scaling([int(c) for c in args.counts.split(",")], max(1, min(args.seeds, 3)))
