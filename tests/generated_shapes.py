@@ -261,8 +261,9 @@ def _rooms(rng: np.random.Generator, cells: np.ndarray, x0: int, x1: int, y0: in
         _rooms(rng, cells, x0, x1, y + wall, y1, wall, door, depth - 1)
 
 
-def floor_plan(rng: np.random.Generator, width: int, height: int, res: float,
-               wall: int, door: int, depth: int) -> np.ndarray:
+def floor_plan(rng: np.random.Generator, width: int, height: int, wall: int, door: int,
+               depth: int) -> np.ndarray:
+    """Outer walls, then rooms split recursively ``depth`` deep."""
     cells = np.zeros((height, width), np.int8)
     cells[:wall], cells[-wall:], cells[:, :wall], cells[:, -wall:] = 100, 100, 100, 100
     _rooms(rng, cells, wall, width - wall, wall, height - wall, wall, door, depth)
@@ -276,7 +277,7 @@ def office(rng: np.random.Generator) -> dict:
     width, height = int(rng.integers(120, 260)), int(rng.integers(100, 200))
     robot = res * rng.uniform(1.5, 4)
     door = int(np.ceil(2 * robot / res * (1 + rng.uniform(0.05, 0.5)))) + 1
-    cells = floor_plan(rng, width, height, res, int(rng.integers(1, 4)), door,
+    cells = floor_plan(rng, width, height, int(rng.integers(1, 4)), door,
                        int(rng.integers(3, 6)))
     free = cells == 0
     cells[free] = rng.integers(0, 50, int(free.sum()))
@@ -385,14 +386,14 @@ def unknown(rng: np.random.Generator) -> dict:
 
 
 def large_grid(rng: np.random.Generator) -> dict:
-    """A 600-1000 cell square floor plan at 5 cm: a 3 x 3 to 5 x 5 block of rooms with walls
-    4-10 cells thick and doors, in base64."""
-    size = int(rng.integers(600, 1001))
+    """A 1000 x 1000 cell floor plan at 5 cm (now and then 600-999 cells square): rooms split
+    3-4 deep by walls 4-10 cells thick with doors, and furniture; in base64."""
+    size = 1000 if rng.random() < 0.6 else int(rng.integers(600, 1000))
     res = 0.05
     wall = int(rng.integers(4, 11))
     robot = rng.uniform(0.15, 0.4)
     door = int(np.ceil(2 * robot / res * (1 + rng.uniform(0.1, 0.5)))) + 1
-    cells = floor_plan(rng, size, size, res, wall, door, int(rng.integers(3, 5)))
+    cells = floor_plan(rng, size, size, wall, door, int(rng.integers(3, 5)))
     for _ in range(int(rng.integers(5, 20))):  # furniture
         r0, c0 = rng.integers(wall, size - 60, 2)
         h, w = rng.integers(10, 50, 2)
@@ -437,7 +438,7 @@ def mixed(rng: np.random.Generator) -> dict:
     res = rng.uniform(0.2, 0.5)
     door = int(np.ceil(2 * robot / res * (1 + rng.uniform(0.1, 0.5)))) + 1
     width, height = int(rng.integers(80, 160)), int(rng.integers(60, 140))
-    cells = floor_plan(rng, width, height, res, 2, door, 3)
+    cells = floor_plan(rng, width, height, 2, door, 3)
     # Doors in the outer wall, so the rooms reach the rest of the field.
     for side in range(2):
         d = int(rng.integers(2, height - door - 2))

@@ -227,3 +227,34 @@ def test_the_planner_agrees_with_the_yardstick(name, index):
     shortest = r["optimality"]["shortest_length"]
     assert e.lower - slack <= shortest <= e.upper + slack, (name, index, shortest, e)
     assert r["length"] <= 1.05 * e.lower, (name, index, r["length"] / e.lower)
+
+
+# Found by the yardstick among maps 0-19 (tests/bench/bench_quality.py --shapes): a door a
+# little too narrow, an unknown gap taken as occupied with no door round it, a room whose
+# door a later wall blocks.
+SEALED = [("door-walls", 4), ("unknown", 16), ("office", 4)]
+
+
+@pytest.mark.parametrize("name, index", SEALED)
+def test_sealed_maps_are_recognised_by_both(name, index):
+    m = generate(name, index)
+    assert estimate(m).status == "no_path"
+    r = plan(m, {"seed": 0})
+    assert r["optimality"]["status"] == "no_path" and not r["feasible"]
+
+
+def test_unknown_cells_close_or_open_the_short_way():
+    """Unknown-class maps taken with "unknown" occupied, then free: the short way through
+    the unknown gap opens, so the free one's shortest is shorter (or the only route)."""
+    shorter = 0
+    for index in range(6):
+        m = generate("unknown", index)
+        closed = estimate({**m, "grid": {**m["grid"], "unknown": "occupied"}})
+        opened = estimate({**m, "grid": {**m["grid"], "unknown": "free"}})
+        assert opened.status == "path"
+        if closed.status == "path":
+            assert opened.lower <= closed.upper
+            shorter += opened.upper < closed.lower
+        else:
+            shorter += 1
+    assert shorter == 6
