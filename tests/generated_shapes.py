@@ -241,24 +241,27 @@ def yard(rng: np.random.Generator) -> dict:
 
 def _rooms(rng: np.random.Generator, cells: np.ndarray, x0: int, x1: int, y0: int, y1: int,
            wall: int, door: int, depth: int) -> None:
-    """Split the free rectangle [x0, x1) x [y0, y1) of ``cells`` by walls with one door each."""
+    """Split the free rectangle [x0, x1) x [y0, y1) of ``cells`` by walls with one door each;
+    a new wall never ends in a door of the walls round it (that would narrow or shut it)."""
     w, h = x1 - x0, y1 - y0
     if depth == 0 or max(w, h) < 4 * door:
         return
-    if w >= h:
-        x = int(rng.integers(x0 + door, x1 - door - wall))
-        cells[y0:y1, x:x + wall] = 100
-        d = int(rng.integers(y0, y1 - door + 1))
-        cells[d:d + door, x:x + wall] = 0
-        _rooms(rng, cells, x0, x, y0, y1, wall, door, depth - 1)
-        _rooms(rng, cells, x + wall, x1, y0, y1, wall, door, depth - 1)
+    across = w >= h
+    grid_ = cells if across else cells.T  # split along x; the transpose splits along y
+    a0, a1, b0, b1 = (x0, x1, y0, y1) if across else (y0, y1, x0, x1)
+    for _ in range(20):
+        x = int(rng.integers(a0 + door, a1 - door - wall))
+        if grid_[b0 - 1, x:x + wall].all() and grid_[b1, x:x + wall].all():
+            break
     else:
-        y = int(rng.integers(y0 + door, y1 - door - wall))
-        cells[y:y + wall, x0:x1] = 100
-        d = int(rng.integers(x0, x1 - door + 1))
-        cells[y:y + wall, d:d + door] = 0
-        _rooms(rng, cells, x0, x1, y0, y, wall, door, depth - 1)
-        _rooms(rng, cells, x0, x1, y + wall, y1, wall, door, depth - 1)
+        return
+    grid_[b0:b1, x:x + wall] = 100
+    d = int(rng.integers(b0, b1 - door + 1))
+    grid_[d:d + door, x:x + wall] = 0
+    first, second = ((x0, x, y0, y1), (x + wall, x1, y0, y1)) if across else \
+        ((x0, x1, y0, x), (x0, x1, x + wall, y1))
+    _rooms(rng, cells, *first, wall, door, depth - 1)
+    _rooms(rng, cells, *second, wall, door, depth - 1)
 
 
 def floor_plan(rng: np.random.Generator, width: int, height: int, wall: int, door: int,
@@ -394,10 +397,11 @@ def large_grid(rng: np.random.Generator) -> dict:
     robot = rng.uniform(0.15, 0.4)
     door = int(np.ceil(2 * robot / res * (1 + rng.uniform(0.1, 0.5)))) + 1
     cells = floor_plan(rng, size, size, wall, door, int(rng.integers(3, 5)))
-    for _ in range(int(rng.integers(5, 20))):  # furniture
-        r0, c0 = rng.integers(wall, size - 60, 2)
+    for _ in range(int(rng.integers(5, 20))):  # furniture, a door's width clear all round
+        r0, c0 = rng.integers(wall + door, size - 60, 2)
         h, w = rng.integers(10, 50, 2)
-        cells[r0:r0 + h, c0:c0 + w] = 100
+        if not cells[r0 - door:r0 + h + door, c0 - door:c0 + w + door].any():
+            cells[r0:r0 + h, c0:c0 + w] = 100
     m = {"start": [0.0, 0.0], "goal": [0.0, 0.0], "robot_radius": float(robot),
          "obstacles": [], "grid": grid(cells, res, (0.0, 0.0))}
     extent = size * res

@@ -211,9 +211,12 @@ def test_the_regions_lie_inside_and_outside_the_true_inflation(name):
 
 
 FIRST_MAPS = [(name, index) for name in SHAPES for index in range(3)]
+# Maps past the first three that failed: grid-maze 6 raised IndexError in the route
+# search's arc building (planner/shortest.py _arcs, at main 0b082bf).
+ONCE_FAILED = [("grid-maze", 6)]
 
 
-@pytest.mark.parametrize("name, index", FIRST_MAPS)
+@pytest.mark.parametrize("name, index", FIRST_MAPS + ONCE_FAILED)
 def test_the_planner_agrees_with_the_yardstick(name, index):
     m = generate(name, index)
     e = estimate(m)
@@ -229,10 +232,10 @@ def test_the_planner_agrees_with_the_yardstick(name, index):
     assert r["length"] <= 1.05 * e.lower, (name, index, r["length"] / e.lower)
 
 
-# Found by the yardstick among maps 0-19 (tests/bench/bench_quality.py --shapes): a door a
-# little too narrow, an unknown gap taken as occupied with no door round it, a room whose
-# door a later wall blocks.
-SEALED = [("door-walls", 4), ("unknown", 16), ("office", 4)]
+# Found by the yardstick among maps 0-19 (tests/bench/bench_quality.py --shapes): the last
+# wall's only door a little too narrow (by 1e-3 to 0.1 of the robot's diameter), an unknown
+# gap taken as occupied with no door round it.
+SEALED = [("door-walls", 4), ("door-walls", 5), ("unknown", 16)]
 
 
 @pytest.mark.parametrize("name, index", SEALED)
