@@ -32,6 +32,9 @@ from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import LineString, Point, Polygon
 
 TOL = 1e-9  # the checker's tolerance, relative to the map's size
+# A point robot keeps this much of the map's size from polygons and cells (docs/maps.md),
+# so that two cells touching at a corner do not let a path through.
+POINT_ROBOT = 1e-7
 QUAD_SEGS = 64
 # Past this many graph nodes the quadratic tangent search would take more than seconds.
 MAX_NODES = 12_000
@@ -47,6 +50,7 @@ class Scene:
     box: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max, moved
     robot: float
     scale: float
+    keep: float  # what the robot keeps from polygons and cells: its radius, or POINT_ROBOT
     start: np.ndarray
     goal: np.ndarray
     discs: np.ndarray  # (n, 3): x, y, r, moved
@@ -106,6 +110,7 @@ def scene(m: dict) -> Scene:
     return Scene(offset=offset, box=(x0 - offset[0], x1 - offset[0], y0 - offset[1],
                                      y1 - offset[1]),
                  robot=float(m["robot_radius"]), scale=max(x1 - x0, y1 - y0),
+                 keep=max(float(m["robot_radius"]), POINT_ROBOT * max(x1 - x0, y1 - y0)),
                  start=np.asarray(m["start"], float) - offset,
                  goal=np.asarray(m["goal"], float) - offset,
                  discs=np.asarray(discs, float).reshape(-1, 3), pieces=pieces,
@@ -126,16 +131,17 @@ def clearance(s: Scene, point) -> float:
     p = np.asarray(point, float)
     best = np.inf
     if len(s.discs):
-        best = float((np.hypot(*(s.discs[:, :2] - p).T) - s.discs[:, 2]).min())
+        best = float((np.hypot(*(s.discs[:, :2] - p).T) - s.discs[:, 2]).min()) - s.robot
     if len(s.pieces):
         q = Point(p)
-        best = min(best, float(q.distance(s.pieces[s.tree.nearest(q)])))
-    return best - s.robot
+        best = min(best, float(q.distance(s.pieces[s.tree.nearest(q)])) - s.keep)
+    return best
 
 
 def collides(m: dict, path) -> bool:
     """Whether the polyline ``path`` comes closer than robot_radius - TOL * size to an
-    obstacle, or leaves the bounds by more than TOL * size."""
+    obstacle (a point robot: POINT_ROBOT * size to a polygon or cell, TOL * size less), or
+    leaves the bounds by more than TOL * size."""
     s = scene(m)
     pts = np.asarray(path, float).reshape(-1, 2) - s.offset
     tol = TOL * s.scale
@@ -150,11 +156,7 @@ def collides(m: dict, path) -> bool:
     if not len(s.pieces):
         return False
     line = LineString(pts) if len(pts) > 1 else Point(pts[0])
-    if s.robot - tol > 0:
-        return len(s.tree.query(line, predicate="dwithin", distance=s.robot - tol)) > 0
-    # No robot to speak of: only a path through an obstacle's interior collides.
-    near = s.pieces[s.tree.query(line, predicate="intersects")]
-    return bool(np.any(shapely.relate_pattern(near, line, "T********")))
+    return len(s.tree.query(line, predicate="dwithin", distance=s.keep - tol)) > 0
 
 
 @dataclass(frozen=True)
@@ -176,16 +178,15 @@ class Estimate:
     seconds: float = 0.0
 
 
-def _region(s: Scene, inflate: float, disc_factor: float, quad_segs: int) -> shapely.Geometry:
-    """The obstacles buffered by ``inflate`` (discs by their radius plus the robot's, times
-    ``disc_factor``), clipped a little outside the bounds."""
+def region(s: Scene, widen: float, quad_segs: int) -> shapely.Geometry:
+    """The inflated obstacles as polygons, their radii (the robot's, or the discs' plus the
+    robot's) times ``widen``, clipped a little outside the bounds."""
     parts = []
     if len(s.pieces):
-        parts.append(shapely.unary_union(s.pieces).buffer(inflate, quad_segs=quad_segs))
+        parts.append(shapely.unary_union(s.pieces).buffer(s.keep * widen, quad_segs=quad_segs))
     if len(s.discs):
         parts += list(shapely.buffer(shapely.points(s.discs[:, :2]),
-                                     (s.discs[:, 2] + s.robot) * disc_factor,
-                                     quad_segs=quad_segs))
+                                     (s.discs[:, 2] + s.robot) * widen, quad_segs=quad_segs))
     x0, x1, y0, y1 = s.box
     margin = 0.01 * s.scale
     clip = shapely.box(x0 - margin, y0 - margin, x1 + margin, y1 + margin)
@@ -248,14 +249,14 @@ def _tangent_pairs(nodes: np.ndarray, before: np.ndarray, after: np.ndarray) -> 
     return out[:count]
 
 
-def _route(s: Scene, region: shapely.Geometry) -> tuple[str, float | None, np.ndarray | None,
+def _route(s: Scene, area: shapely.Geometry) -> tuple[str, float | None, np.ndarray | None,
                                                          int]:
     """The shortest polyline from start to goal outside ``region``'s interior, in the box."""
-    shapely.prepare(region)
+    shapely.prepare(area)
     for p in (s.start, s.goal):
-        if region.contains_properly(Point(p)):
+        if area.contains_properly(Point(p)):
             return "end inside", None, None, 0
-    corner, before, after = _corners(region)
+    corner, before, after = _corners(area)
     x0, x1, y0, y1 = s.box
     inside = ((corner[:, 0] >= x0) & (corner[:, 0] <= x1) & (corner[:, 1] >= y0)
               & (corner[:, 1] <= y1))
@@ -269,7 +270,7 @@ def _route(s: Scene, region: shapely.Geometry) -> tuple[str, float | None, np.nd
         return f"{n} graph nodes (over {MAX_NODES})", None, None, n
     pairs = _tangent_pairs(nodes, _unit(before - nodes), _unit(after - nodes))
     lines = shapely.linestrings(np.stack([nodes[pairs[:, 0]], nodes[pairs[:, 1]]], axis=1))
-    visible = ~shapely.relate_pattern(region, lines, "T********")
+    visible = ~shapely.relate_pattern(area, lines, "T********")
     pairs = pairs[visible]
     lengths = np.linalg.norm(nodes[pairs[:, 0]] - nodes[pairs[:, 1]], axis=1)
     graph = coo_matrix((lengths, (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
@@ -292,19 +293,18 @@ def estimate(m: dict) -> Estimate:
     docstring); the lower bound's route is returned as ``path``."""
     t0 = time.perf_counter()
     s = scene(m)
-    r, q = s.robot, QUAD_SEGS
-    region = _region(s, r, 1.0, q)
-    corners = len(_corners(region)[0])
+    q = QUAD_SEGS
+    lower = region(s, 1.0, q)
+    corners = len(_corners(lower)[0])
     if corners > MAX_NODES:  # fewer chords: a wider bracket, seconds instead of minutes
         q = max(MIN_QUAD_SEGS, int(0.9 * q * MAX_NODES / corners))
-        region = _region(s, r, 1.0, q)
-    inner = _route(s, region)
+        lower = region(s, 1.0, q)
+    inner = _route(s, lower)
     if inner[1] is None:
         status = "skipped" if "nodes" in inner[0] or "inside" in inner[0] else "no_path"
         return Estimate(status, reason=inner[0], nodes=inner[3], quad_segs=q,
                         seconds=time.perf_counter() - t0)
-    widen = widening(q)
-    outer = _route(s, _region(s, r * widen, widen, q))
+    outer = _route(s, region(s, widening(q), q))
     status = "path" if outer[1] is not None else "uncertain"
     return Estimate(status, lower=inner[1], upper=outer[1], path=inner[2],
                     reason=None if outer[1] is not None else f"upper route: {outer[0]}",

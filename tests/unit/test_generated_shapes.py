@@ -16,10 +16,10 @@ from tests.generated_shapes import SHAPES, grid, moved, rect
 from tests.shape_yardstick import (
     QUAD_SEGS,
     TOL,
-    _region,
     collides,
     estimate,
     grid_cells,
+    region,
     scene,
     widening,
 )
@@ -124,6 +124,21 @@ def test_discs_and_cells_are_checked_exactly_too():
     assert not collides(gridded, [corner + [-3, 3], corner + [3, -3]])
 
 
+def test_a_point_robot_keeps_a_sliver_from_cells_but_none_from_discs():
+    """docs/maps.md: at robot_radius 0 a path keeps 1e-7 of the map's size from polygons and
+    cells, so two cells touching at a corner shut the way between them."""
+    cells = np.zeros((10, 10), np.int8)
+    cells[4, 4] = cells[5, 5] = 100  # touching at (5, 5)
+    m = {"start": [1.0, 9.0], "goal": [9.0, 1.0], "robot_radius": 0.0, "obstacles": [],
+         "grid": grid(cells, 1.0, (0.0, 0.0))}
+    assert collides(m, [[1, 9], [9, 1]])  # through the shared corner
+    assert not collides(m, [[0.5, 6 + 1e-5], [9.5, 6 + 1e-5]])  # over the top, 10 x 1e-7 off
+    assert collides(m, [[0.5, 6 + 5e-7], [9.5, 6 + 5e-7]])
+    assert estimate(m).lower > np.hypot(8, 8) + 0.05  # round the pair, not between
+    disc = {**square_map(0.0), "obstacles": [{"x": 0.0, "y": 0.0, "r": 5.0}]}
+    assert not collides(disc, [[-20, 5.0], [20, 5.0]])
+
+
 def around_the_square(robot: float, half: float = 5.0, start=(-20.0, 0.0)) -> float:
     """By hand: start -> tangent to the corner arc (-half, half) -> the arc -> along the
     top edge -> the mirrored arc and tangent -> goal at (20, 0)."""
@@ -176,12 +191,12 @@ def test_the_estimate_sees_no_path_through_a_sealed_wall():
         assert estimate(door).status == status
 
 
-def _outline_distances(m: dict, inflate: float, factor: float) -> tuple[float, float]:
+def _outline_distances(m: dict, widen: float) -> tuple[float, float]:
     """A disc-free map's lower or upper region outline against the exact obstacles: the
     largest vertex distance and the smallest edge distance, minus R."""
     s = scene(m)
-    region = _region(s, inflate, factor, QUAD_SEGS)
-    rings = [r for p in getattr(region, "geoms", [region])
+    area = region(s, widen, QUAD_SEGS)
+    rings = [r for p in getattr(area, "geoms", [area])
              for r in (p.exterior, *p.interiors)]
     pts = np.concatenate([np.asarray(r.coords) for r in rings])
     ends = np.concatenate([np.stack([np.asarray(r.coords)[:-1], np.asarray(r.coords)[1:]],
@@ -204,9 +219,9 @@ def test_the_regions_lie_inside_and_outside_the_true_inflation(name):
     1.2e-4 R), every edge of the upper region keeps R from the obstacles."""
     m = generate(name, 0)
     r = m["robot_radius"]
-    lo, _ = _outline_distances(m, r, 1.0)
+    lo, _ = _outline_distances(m, 1.0)
     assert -DEPTH * r <= lo <= 1e-9 * r
-    _, hi = _outline_distances(m, r * widening(QUAD_SEGS), widening(QUAD_SEGS))
+    _, hi = _outline_distances(m, widening(QUAD_SEGS))
     assert hi >= -1e-9 * r
 
 
