@@ -6,15 +6,17 @@ tolerance of ``TOL`` times the map's size.
 
 ``estimate(map)`` brackets the shortest collision-free length between two visibility-graph
 routes. The lower one goes round the obstacles buffered by R with ``QUAD_SEGS`` chords per
-quarter circle: GEOS puts the chords' ends on (or up to 7.6e-5 R inside) the true rounded
-corners, so the region lies inside the true inflated one and its route is no longer than
-the true shortest. The upper one goes round the obstacles buffered by ``R / cos(0.75 theta)``
-(theta the quarter circle over QUAD_SEGS; GEOS rounds a corner's chord count to the nearest
-whole number, so a chord spans up to 1.5 theta): every chord keeps R from the obstacles, the
-region holds the true one, and its route is no shorter than the true shortest. Both regions'
-outlines lie within R (1 - cos(0.75 theta)), 1.7e-4 R at 64 chords, of the true one
-(tests/unit/test_generated_shapes.py measures this); the bracket's width on a map is what
-that costs its route. Maps with many corners get fewer chords (``Estimate.quad_segs``).
+quarter circle (GEOS): the straight parts are exact, the chords' ends lie on (or, measured,
+up to 7.6e-5 R inside) the rounded corners, and as GEOS rounds a corner's chord count to a
+whole number a chord may span 1.5 theta (theta the quarter circle over QUAD_SEGS), cutting
+up to R (1 - cos(0.75 theta)), 1.7e-4 R at 64 chords, into the corner. So the region lies
+inside the true inflated one and its route is no longer than the true shortest. The upper
+one adds round every polygon and cell corner, and makes every disc, a regular polygon whose
+edges touch the true circle from outside: the region holds the true one, and its route is
+no shorter than the true shortest. tests/unit/test_generated_shapes.py measures both
+regions' outlines against the exact obstacles; the bracket's width on a map is what the
+chords cost its route, at most about twice their depth per radian the route turns. Maps with
+many corners get fewer chords (``Estimate.quad_segs``), a wider bracket.
 """
 
 from __future__ import annotations
@@ -178,12 +180,19 @@ class Estimate:
     seconds: float = 0.0
 
 
-def region(s: Scene, widen: float, quad_segs: int) -> shapely.Geometry:
-    """The inflated obstacles as polygons, their radii (the robot's, or the discs' plus the
-    robot's) times ``widen``, clipped a little outside the bounds."""
+def region(s: Scene, quad_segs: int, upper: bool = False) -> shapely.Geometry:
+    """The inflated obstacles as polygons, clipped a little outside the bounds: the lower
+    region (GEOS's buffer: straight parts exact, chords inside the rounded corners) or the
+    upper one (that, plus round every corner and as every disc a 4 quad_segs-gon whose
+    edges touch the true circle from outside)."""
+    widen = widening(quad_segs) if upper else 1.0
     parts = []
     if len(s.pieces):
-        parts.append(shapely.unary_union(s.pieces).buffer(s.keep * widen, quad_segs=quad_segs))
+        union = shapely.unary_union(s.pieces)
+        parts.append(union.buffer(s.keep, quad_segs=quad_segs))
+        if upper:
+            corners = shapely.points(np.unique(shapely.get_coordinates(union), axis=0))
+            parts += list(shapely.buffer(corners, s.keep * widen, quad_segs=quad_segs))
     if len(s.discs):
         parts += list(shapely.buffer(shapely.points(s.discs[:, :2]),
                                      (s.discs[:, 2] + s.robot) * widen, quad_segs=quad_segs))
@@ -284,8 +293,8 @@ def _route(s: Scene, area: shapely.Geometry) -> tuple[str, float | None, np.ndar
 
 
 def widening(quad_segs: int) -> float:
-    """The upper region's buffer over R: its chords then keep R from the obstacles."""
-    return 1 / np.cos(0.75 * np.pi / 2 / quad_segs)
+    """A 4 quad_segs-gon of this radius over R has its edges' midpoints at R."""
+    return 1 / np.cos(np.pi / 4 / quad_segs)
 
 
 def estimate(m: dict) -> Estimate:
@@ -294,17 +303,17 @@ def estimate(m: dict) -> Estimate:
     t0 = time.perf_counter()
     s = scene(m)
     q = QUAD_SEGS
-    lower = region(s, 1.0, q)
+    lower = region(s, q)
     corners = len(_corners(lower)[0])
     if corners > MAX_NODES:  # fewer chords: a wider bracket, seconds instead of minutes
         q = max(MIN_QUAD_SEGS, int(0.9 * q * MAX_NODES / corners))
-        lower = region(s, 1.0, q)
+        lower = region(s, q)
     inner = _route(s, lower)
     if inner[1] is None:
         status = "skipped" if "nodes" in inner[0] or "inside" in inner[0] else "no_path"
         return Estimate(status, reason=inner[0], nodes=inner[3], quad_segs=q,
                         seconds=time.perf_counter() - t0)
-    outer = _route(s, region(s, widening(q), q))
+    outer = _route(s, region(s, q, upper=True))
     status = "path" if outer[1] is not None else "uncertain"
     return Estimate(status, lower=inner[1], upper=outer[1], path=inner[2],
                     reason=None if outer[1] is not None else f"upper route: {outer[0]}",

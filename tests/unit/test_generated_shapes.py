@@ -21,7 +21,6 @@ from tests.shape_yardstick import (
     grid_cells,
     region,
     scene,
-    widening,
 )
 
 SQUARE = rect(-5, -5, 5, 5)
@@ -191,11 +190,11 @@ def test_the_estimate_sees_no_path_through_a_sealed_wall():
         assert estimate(door).status == status
 
 
-def _outline_distances(m: dict, widen: float) -> tuple[float, float]:
+def _outline_distances(m: dict, upper: bool) -> tuple[float, float]:
     """A disc-free map's lower or upper region outline against the exact obstacles: the
     largest vertex distance and the smallest edge distance, minus R."""
     s = scene(m)
-    area = region(s, widen, QUAD_SEGS)
+    area = region(s, QUAD_SEGS, upper)
     rings = [r for p in getattr(area, "geoms", [area])
              for r in (p.exterior, *p.interiors)]
     pts = np.concatenate([np.asarray(r.coords) for r in rings])
@@ -207,9 +206,9 @@ def _outline_distances(m: dict, widen: float) -> tuple[float, float]:
         return (p[:, 0] > x0) & (p[:, 0] < x1) & (p[:, 1] > y0) & (p[:, 1] < y1)
 
     union = shapely.unary_union(s.pieces)
-    lo = shapely.distance(shapely.points(pts[inside(pts)]), union).max() - s.robot
+    lo = shapely.distance(shapely.points(pts[inside(pts)]), union).max() - s.keep
     edges = shapely.linestrings(ends[inside(ends.mean(axis=1))])
-    hi = shapely.distance(edges, union).min() - s.robot
+    hi = shapely.distance(edges, union).min() - s.keep
     return lo, hi
 
 
@@ -219,9 +218,9 @@ def test_the_regions_lie_inside_and_outside_the_true_inflation(name):
     1.2e-4 R), every edge of the upper region keeps R from the obstacles."""
     m = generate(name, 0)
     r = m["robot_radius"]
-    lo, _ = _outline_distances(m, 1.0)
+    lo, _ = _outline_distances(m, False)
     assert -DEPTH * r <= lo <= 1e-9 * r
-    _, hi = _outline_distances(m, widening(QUAD_SEGS))
+    _, hi = _outline_distances(m, True)
     assert hi >= -1e-9 * r
 
 
