@@ -560,6 +560,61 @@ def _points_clear_of(points, owners, obstacles, tol, out):
         out[k] = clear
 
 
+@inlined
+def _clear_of_owners(px, py, owners, i, obstacles, tol):
+    """Whether (px, py) keeps to ``tol`` clear of the obstacle rows owners[i, :]."""
+    for m in range(owners.shape[1]):
+        j = owners[i, m]
+        if j < 0:
+            continue
+        d2 = _point_segment2(px, py, obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
+                             obstacles[j, EY], obstacles[j, EINV])
+        if not math.sqrt(d2) - obstacles[j, RADIUS] >= -tol:
+            return False
+    return True
+
+
+@compiled
+def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, fill,
+                   out_a, out_b, out_i, out_j):
+    """The outer, then inner, tangent segments of every pair i < j of circles whose ends
+    lie inside the bounds and clear of each end circle's own obstacles; counted, and
+    written out if ``fill``. The order is numpy's: by kind, side, then pair."""
+    m = circles.shape[0]
+    count = 0
+    for inner in range(2):
+        for side in (1.0, -1.0):
+            for i in range(m):
+                cx, cy, ri = circles[i, 0], circles[i, 1], circles[i, 2]
+                for j in range(i + 1, m):
+                    dx, dy = circles[j, 0] - cx, circles[j, 1] - cy
+                    rj = circles[j, 2]
+                    dist = math.sqrt(dx * dx + dy * dy)
+                    rsum = ri + rj if inner == 1 else ri - rj
+                    if not dist > abs(rsum) + tol:
+                        continue
+                    ux, uy = dx / dist, dy / dist
+                    c = rsum / dist
+                    s = math.sqrt(max(1.0 - c * c, 0.0))
+                    nx, ny = c * ux + side * (s * -uy), c * uy + side * (s * ux)
+                    ax, ay = cx + ri * nx, cy + ri * ny
+                    sign = -1.0 if inner == 1 else 1.0
+                    bx, by = circles[j, 0] + sign * rj * nx, circles[j, 1] + sign * rj * ny
+                    if not (x_min - tol <= ax <= x_max + tol and y_min - tol <= ay <= y_max + tol
+                            and x_min - tol <= bx <= x_max + tol
+                            and y_min - tol <= by <= y_max + tol):
+                        continue
+                    if not (_clear_of_owners(ax, ay, owners, i, obstacles, tol)
+                            and _clear_of_owners(bx, by, owners, j, obstacles, tol)):
+                        continue
+                    if fill:
+                        out_a[count, 0], out_a[count, 1] = ax, ay
+                        out_b[count, 0], out_b[count, 1] = bx, by
+                        out_i[count], out_j[count] = i, j
+                    count += 1
+    return count
+
+
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -696,6 +751,25 @@ def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarra
     return out
 
 
+def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
+                  bounds: tuple[float, float, float, float],
+                  tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The tangent segments between every two circles (x, y, r) that leave both clear of
+    their own obstacles (``owners`` (circles, k) rows of ``obstacles``, -1: none) and stay
+    in the bounds: (a, b, circle of a, circle of b), outer tangents first."""
+    circles = _points(circles).reshape(-1, 3)
+    owners = np.ascontiguousarray(owners, dtype=np.int64).reshape(len(circles), -1)
+    rows = kernel_rows(obstacles)
+    box = tuple(float(v) for v in bounds)
+    a, b = np.empty((0, 2)), np.empty((0, 2))
+    i, j = np.empty(0, np.int64), np.empty(0, np.int64)
+    count = _pair_tangents(circles, owners, rows, *box, float(tol), False, a, b, i, j)
+    a, b = np.empty((count, 2)), np.empty((count, 2))
+    i, j = np.empty(count, np.int64), np.empty(count, np.int64)
+    _pair_tangents(circles, owners, rows, *box, float(tol), True, a, b, i, j)
+    return a, b, i, j
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
     pass, so that no request pays for compilation."""
@@ -715,3 +789,5 @@ def warm_up() -> None:
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)
+    pair_tangents(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1]]), np.full((2, 1), -1),
+                  grid.obstacles, (0.0, 1.0, 0.0, 1.0), 1e-9)

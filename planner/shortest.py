@@ -19,6 +19,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from planner.kernels import (
     arcs_clear,
+    pair_tangents,
     points_clear_of,
     segment_capsule_distance,
     segments_clear,
@@ -159,18 +160,12 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             seg_b.append(centres + radii[:, None] * n)
             disc_a.append(np.full(m, -1))
             disc_b.append(np.arange(m))
-    i, j = np.triu_indices(m, 1)
-    d = centres[j] - centres[i]
-    dist = np.linalg.norm(d, axis=1)
-    for inner in (False, True):
-        rsum = radii[i] + radii[j] if inner else radii[i] - radii[j]
-        ok = dist > np.abs(rsum) + tol
-        for n in _tangent_dirs(d[ok], rsum[ok] / dist[ok]):
-            seg_a.append(centres[i[ok]] + radii[i[ok], None] * n)
-            sign = -1.0 if inner else 1.0
-            seg_b.append(centres[j[ok]] + sign * radii[j[ok], None] * n)
-            disc_a.append(i[ok])
-            disc_b.append(j[ok])
+    owners = adjacent if adjacent is not None else np.full((m, 1), -1)
+    pa, pb, pi, pj = pair_tangents(discs, owners, capsules, bounds, tol)
+    seg_a.append(pa)
+    seg_b.append(pb)
+    disc_a.append(pi)
+    disc_b.append(pj)
     a, b = np.concatenate(seg_a), np.concatenate(seg_b)
     da, db = np.concatenate(disc_a), np.concatenate(disc_b)
 

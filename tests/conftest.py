@@ -6,11 +6,16 @@ from collections.abc import Iterator
 
 import pytest
 
-from planner.runtime import tune_allocator
+from planner.runtime import prepare_process
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.servers import LiveServer, start_server, stop_server
 
-tune_allocator()
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the kernels once, here, before any test starts a server: its worker processes
+    then load them from numba's on-disk cache instead of compiling them side by side
+    (tens of seconds on a fresh machine, past a live server's readiness wait)."""
+    prepare_process()
 
 # CI sets this so that a test skipped for a missing part (Redis, chromium, docker) fails.
 REQUIRE_ALL = "PLANNER_REQUIRE_ALL"
