@@ -50,7 +50,7 @@ class ServiceSettings(BaseSettings):
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
     shutdown_grace_s: float = Field(10.0, ge=0)
 
-    # --- HTTP edge and access (issue 13, branch i13) ---
+    # --- HTTP edge and access ---
     api_keys: str = Field(
         "", repr=False, description="comma-separated client-name:key pairs; empty: no keys")
     api_keys_file: str | None = Field(None, description="file of 'client-name key' lines")
@@ -81,7 +81,7 @@ class ServiceSettings(BaseSettings):
         "head still arriving, then 400)")
     max_validation_errors: int = Field(20, ge=1, description="field errors listed in a 422")
 
-    # -- jobs, queue and shared mode (issue 11) --
+    # --- jobs, queue and shared mode ---
     redis_url: str | None = Field(
         None, repr=False,
         description="redis://host:port/db: shared mode (job store and queue in Redis)")

@@ -18,7 +18,8 @@ MEMBERS = ("whole", "coordinate")
 
 @dataclass(frozen=True)
 class GWOWOA:
-    """Section 3 with readings R2-R5 (README, "Reading the paper"); every other reading is a field.
+    """Section 3 with readings R2-R5 (docs/design.md, "Reading the paper"); every other reading
+    is a field.
 
     Per wolf, with probability 1/2 it encircles (Eqs. 4-5 towards alpha when |A| < 1,
     Eqs. 12-13 towards a random member when |A| >= 1, as Section 3.4 says); otherwise it

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 REDIS = ("127.0.0.1", 6379)
 # Building the image takes minutes on a fresh machine (vfs storage copies every layer).
 pytestmark = pytest.mark.timeout(1500)
-# The image listens on 0.0.0.0, where the service serves only with API keys (issue 13).
+# The image listens on 0.0.0.0, where the service serves only with API keys.
 KEY = uuid.uuid4().hex
 AUTH = {"Authorization": f"Bearer {KEY}"}
 KEYS = ["-e", f"PLANNER_API_KEYS=ci:{KEY}"]

@@ -9,7 +9,7 @@ from tests.hard_maps import SUITE
 from tests.unit.test_properties import dense_clearance, rounding
 
 SEEDS = (0, 1)
-# Median over maps and seeds of length / exact shortest (measured: ~1.002; README table).
+# Median over maps and seeds of length / exact shortest (docs/benchmarks.md has the table).
 MEDIAN_RATIO_BOUND = 1.02
 
 
