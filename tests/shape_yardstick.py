@@ -188,10 +188,11 @@ def region(s: Scene, quad_segs: int, upper: bool = False) -> shapely.Geometry:
     widen = widening(quad_segs) if upper else 1.0
     parts = []
     if len(s.pieces):
-        union = shapely.unary_union(s.pieces)
+        # Tolerance 0 drops only the collinear vertices where cell runs meet along a wall.
+        union = shapely.simplify(shapely.unary_union(s.pieces), 0.0)
         parts.append(union.buffer(s.keep, quad_segs=quad_segs))
-        if upper:
-            corners = shapely.points(np.unique(shapely.get_coordinates(union), axis=0))
+        if upper:  # a reflex corner's circle lies within its two edges' strips
+            corners = shapely.points(_corners(union)[0])
             parts += list(shapely.buffer(corners, s.keep * widen, quad_segs=quad_segs))
     if len(s.discs):
         parts += list(shapely.buffer(shapely.points(s.discs[:, :2]),
