@@ -71,8 +71,12 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app = FastAPI(
         title="GWO-WOA path planner",
         version="0.1.0",
-        summary="Smooth collision-free paths for mobile robots among circular obstacles",
+        summary="Smooth collision-free paths for mobile robots among discs, polygons and "
+                "occupancy grids",
         lifespan=lifespan,
+        # One schema per model: the grid's data is validated from a wider input type, which
+        # would otherwise name every model holding a map twice (-Input, -Output).
+        separate_input_output_schemas=False,
         docs_url=None,
         redoc_url=None,
     )
@@ -94,7 +98,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     # keys, rate, body, routes. The header check is inside metrics, so its 431s are counted
     # and logged like every other answer.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
-                       shape=BodyShape(settings.max_obstacles))
+                       shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices))
     if settings.rate_limit_per_s > 0:
         app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
                            burst=settings.rate_limit_burst,

@@ -56,7 +56,8 @@ def _limit(schema: dict, maximum: float) -> None:
 def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict:
     """The generated schema with this service's own limits, problem bodies and key."""
     spec = get_openapi(title=app.title, version=app.version, summary=app.summary,
-                       routes=app.routes)
+                       routes=app.routes,
+                       separate_input_output_schemas=app.separate_input_output_schemas)
     schemas = spec["components"]["schemas"]
     algo = schemas["AlgorithmSettings"]["properties"]
     for name, limit in (("population", settings.max_population),
@@ -64,6 +65,7 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
                         ("samples_per_segment", settings.max_samples_per_segment)):
         _limit(algo[name], limit)
     schemas["MapModel"]["properties"]["obstacles"]["maxItems"] = settings.max_obstacles
+    schemas["PolygonObstacle"]["properties"]["points"]["maxItems"] = settings.max_polygon_vertices
     if keyed:
         spec["components"]["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
     for path, operations in spec["paths"].items():
