@@ -226,8 +226,10 @@ def test_the_regions_lie_inside_and_outside_the_true_inflation(name):
 
 FIRST_MAPS = [(name, index) for name in SHAPES for index in range(3)]
 # Maps past the first three that failed: grid-maze 6 raised IndexError in the route
-# search's arc building (planner/shortest.py _arcs, at main 0b082bf).
-ONCE_FAILED = [("grid-maze", 6)]
+# search's arc building (planner/shortest.py _arcs, at main 0b082bf); at main 0abefef it and
+# grid-maze 9, 11 and 15 plan infeasible ("search": "2d", about half the shortest length)
+# though the exact route exists.
+ONCE_FAILED = [("grid-maze", 6), ("grid-maze", 9), ("grid-maze", 11), ("grid-maze", 15)]
 
 
 @pytest.mark.parametrize("name, index", FIRST_MAPS + ONCE_FAILED)
