@@ -25,8 +25,12 @@ from planner.spatial import build_index
 # Margins (fractions of the map's longer side) tried for the seeding route, widest first.
 SEED_MARGINS = (5e-3, 1e-3, 0.0)
 # Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
-# tests/hard_maps.py); the route search takes as many as its route needs, up to 96.
-MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 96
+# tests/hard_maps.py); the route search takes as many as its route needs, up to 256 (a
+# grid maze's route of 86 turns needed 215).
+MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 256
+# While a route frame is refined its dense samples may grow to this many times a route
+# encoding's usual most (the maze above needed 1,900 of them).
+ROUTE_SAMPLE_GROWTH = 4
 GRID_ROUTE_CELLS = 512
 MAX_ROUTE_CELLS = 2048
 # Most discs the exact search may need where no grid route focuses it (routes needing
@@ -236,9 +240,16 @@ def _pair_distance(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
 
 
 def auto_path_samples(samples_per_segment: int) -> int:
-    """Most dense samples per path that ``nodes: "auto"`` can lead to, for memory limits."""
-    return max(path_samples(MAX_PAPER_AUTO_NODES, samples_per_segment),
-               route_path_samples(MAX_AUTO_NODES, samples_per_segment))
+    """Most dense samples per path of the 1-D and 2-D searches with ``nodes: "auto"``, for
+    the service's limit per agent. The route search's are bounded per path instead
+    (``route_sample_budget``): its fitness walks one path at a time, so they cost memory
+    once, not once per agent."""
+    return path_samples(MAX_PAPER_AUTO_NODES, samples_per_segment)
+
+
+def route_sample_budget(samples_per_segment: int) -> int:
+    """Most dense samples a route frame with ``nodes: "auto"`` may grow to."""
+    return ROUTE_SAMPLE_GROWTH * route_path_samples(MAX_AUTO_NODES, samples_per_segment)
 
 
 def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:

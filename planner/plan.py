@@ -20,10 +20,10 @@ from planner.guidance import (
     MAX_AUTO_NODES,
     Guidance,
     auto_nodes,
-    auto_path_samples,
     guide,
     route_cells,
     route_position,
+    route_sample_budget,
     runs_forward,
     seed_rows,
     with_seed_route,
@@ -185,7 +185,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings, deadline: float | None =
                      seeded=not wants_route and (settings.seeding == "route" or auto_count),
                      deadline=deadline)
     sps = settings.samples_per_segment
-    max_samples = (auto_path_samples(sps) if auto_count
+    max_samples = (route_sample_budget(sps) if auto_count
                    else path_samples(int(settings.nodes), sps))
     clear = clear_segments(m, world, scene)
     if wants_route and guidance.route is not None:
