@@ -4,9 +4,9 @@ default and its description.
     python docs/gen_config.py           # rewrite docs/configuration.md
     python docs/gen_config.py --check   # exit 1 if the page is out of date
 
-A field's description comes from its ``Field(description=...)``; the few fields that have
-none take theirs from DESCRIPTIONS below, and NOTES adds what a one-line description
-cannot say. tests/test_docs.py checks that the page matches this output.
+A field's description comes from its ``Field(description=...)``, and NOTES adds what a
+one-line description cannot say. tests/test_docs.py checks that the page matches this
+output.
 """
 
 from __future__ import annotations
@@ -23,23 +23,6 @@ from service.settings import ServiceSettings  # noqa: E402
 
 PAGE = ROOT / "docs" / "configuration.md"
 
-# For the fields whose Field() carries no description.
-DESCRIPTIONS = {
-    "host": "address to listen on; any other than a loopback address needs API keys "
-            "(or ALLOW_ANONYMOUS)",
-    "port": "port to listen on",
-    "log_level": "log level of the service's loggers",
-    "max_obstacles": "obstacles in one map, then 422 LIMIT_EXCEEDED",
-    "max_population": "search agents of one plan",
-    "max_iterations": "iterations of one plan",
-    "max_nodes": "free spline nodes a request may ask for",
-    "max_samples_per_segment": "spline samples between two nodes a request may ask for",
-    "max_body_bytes": "request body size, then 413 PAYLOAD_TOO_LARGE",
-    "sync_time_limit_s": "time limit of a /v1/plan, counted from arrival, queue included; "
-                         "then 504 TIMEOUT",
-    "max_jobs_kept": "finished listed jobs kept (the unlisted jobs of /v1/plan do not count)",
-    "shutdown_grace_s": "on SIGTERM, how long running jobs may take to stop",
-}
 
 # What a one-line description cannot say.
 NOTES = {
@@ -127,7 +110,7 @@ def default(name: str) -> str:
 
 def describe(name: str) -> str:
     field = ServiceSettings.model_fields[name]
-    text = field.description or DESCRIPTIONS[name]
+    text = field.description
     if not text.endswith("."):
         text += "."
     if name in NOTES:

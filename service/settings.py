@@ -20,35 +20,45 @@ def usable_cpus() -> int:
 class ServiceSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="PLANNER_", extra="ignore")
 
-    host: str = "127.0.0.1"
-    port: int = Field(8000, ge=0, le=65535)
+    host: str = Field(
+        "127.0.0.1", description="address to listen on; any other than a loopback address "
+        "needs API keys (or ALLOW_ANONYMOUS)")
+    port: int = Field(8000, ge=0, le=65535, description="port to listen on")
     workers: int = Field(default_factory=usable_cpus, ge=0, le=256,
                          description="worker processes here; 0: a pure API replica (shared mode)")
-    log_level: str = "info"
+    log_level: str = Field("info", description="log level of the service's loggers")
 
     max_queue: int = Field(64, ge=0, description="queued jobs before 429")
-    max_obstacles: int = Field(10_000, ge=0)
-    max_population: int = Field(2_000, ge=2)
-    max_iterations: int = Field(10_000, ge=1)
-    max_nodes: int = Field(50, ge=1)
-    max_samples_per_segment: int = Field(200, ge=2)
+    max_obstacles: int = Field(
+        10_000, ge=0, description="obstacles in one map, then 422 LIMIT_EXCEEDED")
+    max_population: int = Field(2_000, ge=2, description="search agents of one plan")
+    max_iterations: int = Field(10_000, ge=1, description="iterations of one plan")
+    max_nodes: int = Field(50, ge=1, description="free spline nodes a request may ask for")
+    max_samples_per_segment: int = Field(
+        200, ge=2, description="spline samples between two nodes a request may ask for")
     max_path_samples: int = Field(
         500_000, ge=1000, description="agents x spline samples per path: bounds worker memory")
     max_polygon_vertices: int = Field(100_000, ge=0, description="all polygons' vertices")
     max_grid_cells: int = Field(4_000_000, ge=0, description="width x height of the grid")
     # A 1000 x 1000 grid is 1.3 MB as base64 and, as a list of ints, 4.0 MB compact and
     # 5.0 MB as json.dumps writes it ("100, " a cell at worst).
-    max_body_bytes: int = Field(6_000_000, ge=1024)
+    max_body_bytes: int = Field(
+        6_000_000, ge=1024, description="request body size, then 413 PAYLOAD_TOO_LARGE")
     sync_budget: int = Field(
         3_000_000, ge=1, description="agents x iterations x max(1, discs + polygon vertices + "
-        "grid boundary cells) for /v1/plan")
-    sync_time_limit_s: float = Field(30.0, gt=0)
+        "grid boundary cells / 16) for /v1/plan")
+    sync_time_limit_s: float = Field(
+        30.0, gt=0, description="time limit of a /v1/plan, counted from arrival, queue "
+        "included; then 504 TIMEOUT")
     max_job_time_s: float = Field(600.0, gt=0, description="per-job time limit")
     kill_grace_s: float = Field(5.0, gt=0, description="past a limit or cancel, then kill")
     job_ttl_s: float = Field(3600.0, gt=0, description="how long finished jobs are kept")
-    max_jobs_kept: int = Field(1_000, ge=1)
+    max_jobs_kept: int = Field(
+        1_000, ge=1,
+        description="finished listed jobs kept (the unlisted jobs of /v1/plan do not count)")
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
-    shutdown_grace_s: float = Field(10.0, ge=0)
+    shutdown_grace_s: float = Field(
+        10.0, ge=0, description="on SIGTERM, how long running jobs may take to stop")
 
     # --- HTTP edge and access ---
     api_keys: str = Field(
