@@ -76,7 +76,7 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
         near = _within_reach(local, scene, grid)
         if near is not None:
             reach = near
-            first = reach & near_line(grid.polyline, capsules, 2.0 / GRID_ROUTE_CELLS)
+            first = reach & near_line(grid.polyline, capsules, 2.0 / GRID_ROUTE_CELLS, stride=1)
         else:
             # No clear grid route (aisles narrower than a cell, say): the search runs
             # among all the obstacles, from those across the straight line. Unfocused,
