@@ -183,12 +183,19 @@ def test_no_compilation_after_prepare_process(case1_map):
     # The kernels the wrappers call; the helpers they call are compiled into them.
     dispatchers = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
                    kernels._path_metrics, kernels._segment_point_distance,
-                   kernels._segments_clear, gwo_woa._move, init._tent]
+                   kernels._segment_capsule_distance, kernels._segments_clear,
+                   kernels._arcs_clear, kernels._ray_entries, kernels._points_clear_of,
+                   kernels._pair_tangents, gwo_woa._move, init._tent]
     before = {d: list(d.signatures) for d in dispatchers}
     assert all(before.values())
     crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
                                           "r": 0.2} for k in range(60)])
+    shapes = dict(case1_map, obstacles=[{"type": "polygon", "points": [[40, 40], [60, 40],
+                                                                       [60, 60], [40, 60]]}],
+                  grid={"resolution": 1.0, "origin": [0, 0], "width": 4, "height": 4,
+                        "data": [0] * 5 + [100] + [0] * 10})
     for m, s in ((case1_map, {"penalty": "flat", "search": "2d"}),
+                 (shapes, {}), (shapes, {"search": "1d"}),
                  (case1_map, {"smoothness_weight": 1.0, "safety_weight": 1.0,
                               "safety_margin": 2.0}),
                  (crowded, {"safety_weight": 0.5, "safety_margin": 1})):
