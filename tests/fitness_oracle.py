@@ -29,6 +29,49 @@ def segment_point_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
     return np.sqrt(wx * wx + wy * wy)
 
 
+def segment_capsule_distance(a: np.ndarray, b: np.ndarray, capsules: np.ndarray) -> np.ndarray:
+    """Distance from each capsule's segment (m, 5: ax, ay, bx, by, r) to each segment a->b
+    (..., 2), shape (m, ...)."""
+    shape = (len(capsules),) + (1,) * (a.ndim - 1)
+    return _capsule_gap(a, b, *(capsules[:, k].reshape(shape) for k in range(4)))
+
+
+def _capsule_gap(a, b, px, py, qx, qy) -> np.ndarray:
+    """Elementwise (broadcast) distance between segments a->b and p->q: zero where they
+    cross, else the least of the four end-point-to-segment distances."""
+    ax, ay = a[..., 0], a[..., 1]
+    dx, dy = b[..., 0] - ax, b[..., 1] - ay
+    ex, ey = qx - px, qy - py
+
+    def cross(ux, uy, vx, vy):
+        return ux * vy - uy * vx
+
+    def point_segment(x, y, sx, sy, tx, ty):
+        len2 = tx * tx + ty * ty
+        inv = np.divide(1.0, len2, out=np.zeros(np.broadcast(len2, x).shape),
+                        where=np.broadcast_to(len2 > 0.0, np.broadcast(len2, x).shape))
+        wx, wy = x - sx, y - sy
+        t = np.clip((wx * tx + wy * ty) * inv, 0.0, 1.0)
+        wx, wy = wx - t * tx, wy - t * ty
+        return wx * wx + wy * wy
+
+    c1, c2 = cross(dx, dy, px - ax, py - ay), cross(dx, dy, px + ex - ax, py + ey - ay)
+    c3, c4 = cross(ex, ey, ax - px, ay - py), cross(ex, ey, ax + dx - px, ay + dy - py)
+    crossing = (c1 * c2 < 0) & (c3 * c4 < 0)
+    d2 = np.minimum(np.minimum(point_segment(px, py, ax, ay, dx, dy),
+                               point_segment(px + ex, py + ey, ax, ay, dx, dy)),
+                    np.minimum(point_segment(ax, ay, px, py, ex, ey),
+                               point_segment(ax + dx, ay + dy, px, py, ex, ey)))
+    return np.where(crossing, 0.0, np.sqrt(d2))
+
+
+def distance_to(obstacles: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Each obstacle's (discs (m, 3) or capsules (m, 5)) segment distance to a->b."""
+    if obstacles.shape[1] == 3:
+        return segment_point_distance(a, b, obstacles[:, :2])
+    return segment_capsule_distance(a, b, obstacles)
+
+
 def bounds_violation(paths: np.ndarray, bounds: tuple[float, float, float, float]) -> np.ndarray:
     """Mean distance by which each path's vertices leave the rectangle, (n,)."""
     x_min, x_max, y_min, y_max = bounds
@@ -42,8 +85,8 @@ def all_stats(obstacles: np.ndarray, reach: float, a: np.ndarray, b: np.ndarray)
     if not len(obstacles):
         shape = a.shape[:-1]
         return SegmentStats(np.zeros(shape), np.full(shape, reach))
-    radii = obstacles[:, 2].reshape((-1,) + (1,) * (a.ndim - 1))
-    rim = segment_point_distance(a, b, obstacles[:, :2]) - radii
+    radii = obstacles[:, -1].reshape((-1,) + (1,) * (a.ndim - 1))
+    rim = distance_to(obstacles, a, b) - radii
     nearest = np.minimum(rim.min(axis=0), reach) if reach > 0 else np.zeros(rim.shape[1:])
     return SegmentStats((np.maximum(-rim, 0.0) / radii).sum(axis=0), nearest)
 
@@ -64,15 +107,19 @@ def grid_stats(index: GridIndex, a: np.ndarray, b: np.ndarray) -> SegmentStats:
     seg = np.repeat(np.arange(len(a2)), counts)
     offsets = np.cumsum(counts) - counts
     disc = index.obstacles[index.members[first[seg] + np.arange(len(seg)) - offsets[seg]]]
-    ax, ay, dx, dy = a2[seg, 0], a2[seg, 1], d[seg, 0], d[seg, 1]
-    len2 = dx * dx + dy * dy
-    inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0.0)
-    wx, wy = disc[:, 0] - ax, disc[:, 1] - ay
-    t = np.clip((wx * dx + wy * dy) * inv, 0.0, 1.0)
-    wx -= t * dx
-    wy -= t * dy
-    rim = np.sqrt(wx * wx + wy * wy) - disc[:, 2]
-    depth = np.bincount(seg, weights=np.maximum(0.0, -rim) / disc[:, 2], minlength=len(a2))
+    if disc.shape[1] == 3:
+        ax, ay, dx, dy = a2[seg, 0], a2[seg, 1], d[seg, 0], d[seg, 1]
+        len2 = dx * dx + dy * dy
+        inv = np.divide(1.0, len2, out=np.zeros_like(len2), where=len2 > 0.0)
+        wx, wy = disc[:, 0] - ax, disc[:, 1] - ay
+        t = np.clip((wx * dx + wy * dy) * inv, 0.0, 1.0)
+        wx -= t * dx
+        wy -= t * dy
+        gap = np.sqrt(wx * wx + wy * wy)
+    else:  # one (segment, capsule) pair per row
+        gap = _capsule_gap(a2[seg], b2[seg], disc[:, 0], disc[:, 1], disc[:, 2], disc[:, 3])
+    rim = gap - disc[:, -1]
+    depth = np.bincount(seg, weights=np.maximum(0.0, -rim) / disc[:, -1], minlength=len(a2))
     nearest = np.full(len(a2), index.reach)
     if index.reach > 0 and len(seg):
         busy = counts > 0
@@ -97,7 +144,8 @@ def path_cost(cost, paths: np.ndarray) -> np.ndarray:
     """The cost (a PathCost) of the paths (n, S, 2), as the numpy code computed it."""
     length = polyline_lengths(paths)  # Eq. (18)
     near = stats(cost.index, paths[..., :-1, :], paths[..., 1:, :])
-    cells = max(1, cost.index.count) * near.depth.shape[-1]
+    units = cost.index.grid.units
+    cells = max(1, units) * near.depth.shape[-1]
     violation = near.depth.sum(axis=-1) / cells + bounds_violation(paths, cost.bounds)
     infeasible = violation > 0.0
     if cost.penalty == "flat":

@@ -256,3 +256,36 @@ def test_touching_a_rim_is_clear_and_entering_it_is_not():
     assert not path_metrics(towards, disc, bounds)["feasible"]
     grazing = np.array([[30.0, 40.0], [70.0, 40.0]])  # tangent: the rim, exactly
     assert path_metrics(grazing, disc, bounds)["feasible"]
+
+
+def random_capsules(rng: np.random.Generator, count: int) -> np.ndarray:
+    """Edges of random length and direction (a third of them discs), radii as the discs'."""
+    a = rng.uniform(-0.05, 1.05, (count, 2))
+    length = rng.uniform(0.0, 0.2, count) * (rng.random(count) > 1 / 3)
+    angle = rng.uniform(0, 2 * np.pi, count)
+    b = a + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    return np.column_stack([a, b, rng.uniform(0.002, 0.04, count)])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), count=st.sampled_from([1, 7, 47, 48, 300]),
+       grid=st.booleans(), units=st.sampled_from([None, 1, 5]),
+       safety_margin=st.sampled_from([0.0, 0.03]))
+def test_fitness_matches_oracle_on_capsules(seed, count, grid, units, safety_margin):
+    rng = np.random.default_rng(seed)
+    obstacles = random_capsules(rng, count)
+    index = (build_index(obstacles, BOUNDS, 0.005, safety_margin, units) if grid
+             else AllObstacles(obstacles, safety_margin, units))
+    m = Map.from_dict({"bounds": dict(zip(("x_min", "x_max", "y_min", "y_max"), BOUNDS,
+                                          strict=True)),
+                       "start": [0.0, 0.35], "goal": [1.0, 0.35], "obstacles": []})
+    encoding = build_problem(m, PlanSettings(search="1d", nodes=3), "1d", 3).encoding
+    cost = PathCost(encoding, index, BOUNDS, "graded", 100.0, 0.01, 0.5, safety_margin)
+    paths = random_paths(rng, 40, int(rng.integers(3, 90)))
+    got, want = of_paths(cost, paths), oracle.path_cost(cost, paths)
+    assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+    assert ((got >= INFEASIBLE_OFFSET) == (want >= INFEASIBLE_OFFSET)).all()
+    metrics = path_metrics(paths[0], obstacles, BOUNDS)
+    expected = oracle.path_metrics(paths[0], obstacles, BOUNDS)
+    assert metrics["feasible"] == expected["feasible"]
+    assert metrics["min_clearance"] == pytest.approx(expected["min_clearance"], abs=1e-12)
