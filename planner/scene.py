@@ -22,6 +22,7 @@ from planner.kernels import segment_capsule_distance
 from planner.maps import POINT_ROBOT, Map
 
 AX, AY, BX, BY, R = range(5)
+DISC, POLYGON, GRID = range(3)
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,7 @@ class Scene:
     circles: np.ndarray  # (c, 3): x, y, r
     reflex: np.ndarray  # (c,) bool
     group: np.ndarray  # (n,) int
+    kind: np.ndarray  # (n,) int: DISC, POLYGON or GRID
     bounds: tuple[float, float, float, float]
     discs: int
     polygons: int
@@ -66,8 +68,8 @@ class Scene:
         circles[:, 2] = 0.0
         for side in (0, 1):
             np.maximum.at(circles[:, 2], self.ends[:, side], capsules[:, R])
-        return Scene(capsules, self.ends, circles, self.reflex, self.group, self.bounds,
-                     self.discs, self.polygons, self.grid_cells)
+        return Scene(capsules, self.ends, circles, self.reflex, self.group, self.kind,
+                     self.bounds, self.discs, self.polygons, self.grid_cells)
 
 
     def subset(self, mask: np.ndarray) -> Scene:
@@ -76,7 +78,7 @@ class Scene:
         remap = np.full(len(self.circles), -1)
         remap[used] = np.arange(len(used))
         return Scene(self.capsules[mask], remap[self.ends[mask]], self.circles[used],
-                     self.reflex[used], self.group[mask], self.bounds,
+                     self.reflex[used], self.group[mask], self.kind[mask], self.bounds,
                      int(np.count_nonzero(mask[:self.discs])), self.polygons, self.grid_cells)
 
     def grown(self, margin: float | np.ndarray) -> Scene:
@@ -109,6 +111,7 @@ def build_scene(m: Map) -> Scene:
     capsules = [np.column_stack([discs[:, :2], discs[:, :2], discs[:, 2]])]
     ends = [np.repeat(np.arange(n)[:, None], 2, axis=1)]
     centres, reflex, groups = [discs[:, :2]], [np.zeros(n, bool)], [np.arange(n)]
+    kinds = [np.full(n, DISC)]
     circles = n
     group = n
     radius = edge_radius(m)
@@ -120,6 +123,7 @@ def build_scene(m: Map) -> Scene:
         centres.append(vertices)
         reflex.append(~_convex_corners(vertices))
         groups.append(np.full(k, group))
+        kinds.append(np.full(k, POLYGON))
         circles += k
         group += 1
     cells = 0
@@ -134,12 +138,14 @@ def build_scene(m: Map) -> Scene:
         centres.append(corners)
         reflex.append(~tracing.convex)
         groups.append(group + tracing.component)
+        kinds.append(np.full(len(edges), GRID))
         cells = int(m.grid.occupied.sum())
     centre = np.concatenate(centres)
     radii = np.concatenate([discs[:, 2], np.full(len(centre) - n, radius)])
     return Scene(np.concatenate(capsules), np.concatenate(ends).astype(np.int64),
                  np.column_stack([centre, radii]), np.concatenate(reflex),
-                 np.concatenate(groups).astype(np.int64), m.bounds, n, len(m.polygons), cells)
+                 np.concatenate(groups).astype(np.int64), np.concatenate(kinds), m.bounds, n,
+                 len(m.polygons), cells)
 
 
 def _convex_corners(vertices: np.ndarray) -> np.ndarray:
@@ -158,7 +164,7 @@ def disc_scene(discs: np.ndarray, bounds: tuple[float, float, float, float]) -> 
     n = len(discs)
     return Scene(np.column_stack([discs[:, :2], discs[:, :2], discs[:, 2]]),
                  np.repeat(np.arange(n)[:, None], 2, axis=1), discs.copy(), np.zeros(n, bool),
-                 np.arange(n), bounds, n, 0, 0)
+                 np.arange(n), np.full(n, DISC), bounds, n, 0, 0)
 
 
 def as_scene(obstacles: Scene | np.ndarray, bounds: tuple[float, float, float, float]) -> Scene:

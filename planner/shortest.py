@@ -24,7 +24,7 @@ from planner.kernels import (
     segment_capsule_distance,
     segments_clear,
 )
-from planner.scene import SMALL_GROUP, Scene, as_scene
+from planner.scene import GRID, SMALL_GROUP, Scene, as_scene
 
 TWO_PI = 2.0 * np.pi
 # Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
@@ -280,9 +280,9 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     outside cannot touch, need no circle; a larger one joins edge by edge with every corner.
     Arcs are drawn as chords, which lie inside the true arc by at most the sagitta, so a
     capsule is in reach when it comes within that much more than its radius. With one that
-    gets in the way, every disc within ``band`` of the route joins too (fewer rounds on
-    maps of walls of discs; more obstacles never change the answer; a band of edges would
-    bring in every stray cell of a grid). ``max_sagitta`` is one bound or one per capsule;
+    gets in the way, every disc and polygon within ``band`` of the route joins too (fewer
+    rounds on maps of walls and racks; more obstacles never change the answer; a band of
+    grid edges would bring in every stray cell). ``max_sagitta`` is one bound or one per capsule;
     ``max_circles`` caps the circles the graph may hold. Past ``deadline``
     (time.perf_counter) no new round starts, and the search is incomplete.
     """
@@ -319,7 +319,7 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         near = gap < capsules[others, 4] + sagitta + 1e-9
         if not near.any():
             return LazyRoute(route, considered, True)
-        banded = (gap < capsules[others, 4] + band) & (others < scene.discs)
+        banded = (gap < capsules[others, 4] + band) & (scene.kind[others] != GRID)
         considered[others[near | banded]] = True
         considered = _with_groups(scene, considered, whole)
 
