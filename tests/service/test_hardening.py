@@ -81,13 +81,15 @@ def problem_of(r: httpx.Response, status: int, code: str) -> dict:
 
 
 async def test_a_chunked_body_over_the_limit_is_413(edge):
+    over = ServiceSettings().max_body_bytes + 100_000
+
     async def chunks():
-        for _ in range(50):
-            yield b" " * 100_000  # 5 MB in all, no Content-Length
+        for _ in range(over // 100_000):
+            yield b" " * 100_000  # past the default limit in all, no Content-Length
 
     problem_of(await edge.post("/v1/plan", content=chunks(), headers=JSON), 413,
                "PAYLOAD_TOO_LARGE")
-    declared = {**JSON, "content-length": "5000000"}
+    declared = {**JSON, "content-length": str(over)}
     problem_of(await edge.post("/v1/plan", content=b"{}", headers=declared), 413,
                "PAYLOAD_TOO_LARGE")
 
