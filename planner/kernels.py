@@ -53,8 +53,26 @@ _BLOCK = 128
 
 
 # Obstacle rows as the kernels read them: a capsule (the segment a -> a + e, radius r) with
-# 1 / |e|^2 precomputed; a disc is a capsule with e = 0 (and inv 0).
+# 1 / |e|^2 precomputed; a disc is a capsule with e = 0 (and inv 0). A scene of discs alone
+# keeps the disc rows (x, y, r): half the memory to walk, and disc maps score as fast as
+# before capsules came.
 AX, AY, EX, EY, EINV, RADIUS = range(6)
+
+
+@inlined
+def _radius(obstacles, j):
+    if obstacles.shape[1] == 3:
+        return obstacles[j, 2]
+    return obstacles[j, 5]
+
+
+@inlined
+def _row(obstacles, j):
+    """(ax, ay, ex, ey, 1 / |e|^2, r) of obstacle row j, a disc row or a capsule row."""
+    if obstacles.shape[1] == 3:
+        return obstacles[j, 0], obstacles[j, 1], 0.0, 0.0, 0.0, obstacles[j, 2]
+    return (obstacles[j, 0], obstacles[j, 1], obstacles[j, 2], obstacles[j, 3],
+            obstacles[j, 4], obstacles[j, 5])
 
 
 @inlined
@@ -71,6 +89,8 @@ def _point_segment2(px, py, ax, ay, dx, dy, inv):
 def _capsule2(ax, ay, dx, dy, inv, obstacles, j):
     """Squared distance from the segment a -> a + d to obstacle row j's segment; for a disc
     the arithmetic is the point test's, so disc maps score exactly as they always did."""
+    if obstacles.shape[1] == 3:
+        return _point_segment2(obstacles[j, 0], obstacles[j, 1], ax, ay, dx, dy, inv)
     qx, qy, ex, ey = obstacles[j, AX], obstacles[j, AY], obstacles[j, EX], obstacles[j, EY]
     if ex == 0.0 and ey == 0.0:
         return _point_segment2(qx, qy, ax, ay, dx, dy, inv)
@@ -90,6 +110,11 @@ def _capsule2(ax, ay, dx, dy, inv, obstacles, j):
 @inlined
 def _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j):
     """Squared distance from the box to obstacle row j's segment's bounding box."""
+    if obstacles.shape[1] == 3:
+        cx, cy = obstacles[j, 0], obstacles[j, 1]
+        gx = max(lo_x - cx, 0.0, cx - hi_x)
+        gy = max(lo_y - cy, 0.0, cy - hi_y)
+        return gx * gx + gy * gy
     ax, ex = obstacles[j, AX], obstacles[j, EX]
     ay, ey = obstacles[j, AY], obstacles[j, EY]
     gx = max(lo_x - max(ax, ax + ex), 0.0, min(ax, ax + ex) - hi_x)
@@ -119,6 +144,21 @@ def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
 
 
 @inlined
+def _scored(dist2, r, total, nearest, reach):
+    """``total`` depth and ``nearest`` rim (within ``reach``) with one more obstacle at
+    squared distance ``dist2`` of radius ``r``."""
+    lim = r + nearest if nearest > 0.0 else r
+    if dist2 > lim * lim * _SKIP_SLACK:
+        return total, nearest
+    gap = math.sqrt(dist2) - r
+    if gap < 0.0:
+        total += -gap / r
+    if gap < nearest and reach > 0.0:
+        nearest = gap
+    return total, nearest
+
+
+@inlined
 def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
           x_min, x_max, y_min, y_max, bending, near, terms):
     """One pass over the polyline ``path`` (S vertices) that fills ``terms`` (5, S): per
@@ -137,6 +177,9 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
     single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     # Chosen once: assigning an array inside the loop would cost a reference count each time.
     ids = near if single else members
+    # Tested once here, not per obstacle: disc rows take the point test's arithmetic, as
+    # fast as before capsules came.
+    discs = obstacles.shape[1] == 3
     ax, ay = path[0, 0], path[0, 1]
     terms[4, 0] = (max(0.0, x_min - ax) + max(0.0, ax - x_max)
                    + max(0.0, y_min - ay) + max(0.0, ay - y_max))
@@ -152,8 +195,16 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
                 lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
             kept = 0
             for j in range(obstacles.shape[0]):
-                lim = obstacles[j, RADIUS] + reach
-                if not _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
+                if discs:
+                    cx, cy = obstacles[j, 0], obstacles[j, 1]
+                    gx = max(lo_x - cx, 0.0, cx - hi_x)
+                    gy = max(lo_y - cy, 0.0, cy - hi_y)
+                    lim = obstacles[j, 2] + reach
+                    box2 = gx * gx + gy * gy
+                else:
+                    lim = obstacles[j, RADIUS] + reach
+                    box2 = _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j)
+                if not box2 > lim * lim * _SKIP_SLACK:
                     near[kept] = j
                     kept += 1
         for k in range(c0, c1):
@@ -174,18 +225,19 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
                 first, last = starts[cell], starts[cell + 1]
             inv = 1.0 / len2 if len2 > 0.0 else 0.0
             total, nearest = 0.0, reach
-            for m in range(first, last):
-                j = ids[m]
-                r = obstacles[j, RADIUS]
-                dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
-                lim = r + nearest if nearest > 0.0 else r
-                if dist2 > lim * lim * _SKIP_SLACK:
-                    continue
-                gap = math.sqrt(dist2) - r
-                if gap < 0.0:
-                    total += -gap / r
-                if gap < nearest and reach > 0.0:
-                    nearest = gap
+            if discs:  # two loops, so that the disc loop carries no test of the row's kind
+                for m in range(first, last):
+                    j = ids[m]
+                    r = obstacles[j, 2]
+                    dist2 = _point_segment2(obstacles[j, 0], obstacles[j, 1], ax, ay, dx, dy,
+                                            inv)
+                    total, nearest = _scored(dist2, r, total, nearest, reach)
+            else:
+                for m in range(first, last):
+                    j = ids[m]
+                    r = obstacles[j, RADIUS]
+                    dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
+                    total, nearest = _scored(dist2, r, total, nearest, reach)
             terms[1, k], terms[2, k] = total, nearest
             qx, qy, ax, ay = ax, ay, bx, by
 
@@ -384,7 +436,7 @@ def _nearest_rim(path, c0, c1, obstacles, nearest):
         lo_x, hi_x = min(lo_x, path[k, 0]), max(hi_x, path[k, 0])
         lo_y, hi_y = min(lo_y, path[k, 1]), max(hi_y, path[k, 1])
     for j in range(obstacles.shape[0]):
-        r = obstacles[j, RADIUS]
+        r = _radius(obstacles, j)
         lim = r + nearest
         if lim < 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
             continue
@@ -436,11 +488,11 @@ def _segments_clear(a, b, obstacles, tol, out):
         lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
         clear = True
         for j in range(obstacles.shape[0]):
-            lim = obstacles[j, RADIUS] - tol
+            lim = _radius(obstacles, j) - tol
             if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
                 continue
             if not math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) \
-                    - obstacles[j, RADIUS] >= -tol:
+                    - _radius(obstacles, j) >= -tol:
                 clear = False
                 break
         out[k] = clear
@@ -458,8 +510,7 @@ def _arc_capsule2(cx, cy, R, t0, sweep, obstacles, j):
     ``sweep`` to obstacle row j's segment: the least of the candidates where the distance
     between a circular arc and a segment can be smallest (arc ends to the segment, segment
     ends to the arc, a crossing, the circle's point nearest the segment's line)."""
-    qx, qy, ex, ey, einv = (obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
-                            obstacles[j, EY], obstacles[j, EINV])
+    qx, qy, ex, ey, einv, _ = _row(obstacles, j)
     best = math.inf
     for angle in (t0, t0 + sweep):
         px, py = cx + R * math.cos(angle), cy + R * math.sin(angle)
@@ -492,11 +543,11 @@ def _arcs_clear(arcs, obstacles, tol, out):
         lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
         clear = True
         for j in range(obstacles.shape[0]):
-            lim = obstacles[j, RADIUS] - tol
+            lim = _radius(obstacles, j) - tol
             if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
                 continue
             if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
-                    - obstacles[j, RADIUS] >= -tol:
+                    - _radius(obstacles, j) >= -tol:
                 clear = False
                 break
         out[k] = clear
@@ -512,11 +563,11 @@ def _ray_entries(points, dirs, obstacles, cap, out):
         lo_x, hi_x = min(px, px + cap * dx), max(px, px + cap * dx)
         lo_y, hi_y = min(py, py + cap * dy), max(py, py + cap * dy)
         for j in range(obstacles.shape[0]):
-            r = obstacles[j, RADIUS]
+            r = _radius(obstacles, j)
             if _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > r * r:
                 continue
-            ax, ay, ex, ey = obstacles[j, AX], obstacles[j, AY], obstacles[j, EX], obstacles[j, EY]
-            if _point_segment2(px, py, ax, ay, ex, ey, obstacles[j, EINV]) <= r * r:
+            ax, ay, ex, ey, einv, _ = _row(obstacles, j)
+            if _point_segment2(px, py, ax, ay, ex, ey, einv) <= r * r:
                 best = 0.0
                 break
             for cx, cy in ((ax, ay), (ax + ex, ay + ey)):
@@ -552,9 +603,9 @@ def _points_clear_of(points, owners, obstacles, tol, out):
             j = owners[k, m]
             if j < 0:
                 continue
-            d2 = _point_segment2(px, py, obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
-                                 obstacles[j, EY], obstacles[j, EINV])
-            if not math.sqrt(d2) - obstacles[j, RADIUS] >= -tol:
+            qx, qy, ex, ey, einv, _ = _row(obstacles, j)
+            d2 = _point_segment2(px, py, qx, qy, ex, ey, einv)
+            if not math.sqrt(d2) - _radius(obstacles, j) >= -tol:
                 clear = False
                 break
         out[k] = clear
@@ -567,9 +618,9 @@ def _clear_of_owners(px, py, owners, i, obstacles, tol):
         j = owners[i, m]
         if j < 0:
             continue
-        d2 = _point_segment2(px, py, obstacles[j, AX], obstacles[j, AY], obstacles[j, EX],
-                             obstacles[j, EY], obstacles[j, EINV])
-        if not math.sqrt(d2) - obstacles[j, RADIUS] >= -tol:
+        qx, qy, ex, ey, einv, _ = _row(obstacles, j)
+        d2 = _point_segment2(px, py, qx, qy, ex, ey, einv)
+        if not math.sqrt(d2) - _radius(obstacles, j) >= -tol:
             return False
     return True
 
@@ -620,14 +671,16 @@ def _points(a: np.ndarray) -> np.ndarray:
 
 
 def kernel_rows(obstacles: np.ndarray) -> np.ndarray:
-    """Obstacles as the kernels read them, (m, 6): ax, ay, ex, ey, 1 / |e|^2 (0 for a disc),
-    r; from discs (m, 3: x, y, r) or capsules (m, 5: ax, ay, bx, by, r)."""
+    """Obstacles as the kernels read them, from discs (m, 3: x, y, r) or capsules (m, 5:
+    ax, ay, bx, by, r): disc rows (m, 3) if every one is a disc, else (m, 6) rows ax, ay,
+    ex, ey, 1 / |e|^2 (0 for a disc), r."""
     o = _points(obstacles)
     o = o.reshape(-1, o.shape[-1] if o.size else 3)
-    rows = np.zeros((len(o), 6))
     if o.shape[1] == 3:
-        rows[:, AX], rows[:, AY], rows[:, RADIUS] = o[:, 0], o[:, 1], o[:, 2]
-        return rows
+        return o
+    if np.array_equal(o[:, :2], o[:, 2:4]):
+        return np.ascontiguousarray(o[:, [0, 1, 4]])
+    rows = np.zeros((len(o), 6))
     rows[:, AX], rows[:, AY], rows[:, RADIUS] = o[:, 0], o[:, 1], o[:, 4]
     rows[:, EX], rows[:, EY] = o[:, 2] - o[:, 0], o[:, 3] - o[:, 1]
     len2 = rows[:, EX] ** 2 + rows[:, EY] ** 2

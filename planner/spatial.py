@@ -101,8 +101,12 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
     extent = max(x_max - x_min, y_max - y_min)
     cell0 = max(typical_half, extent / MAX_LEVEL0_CELLS_PER_SIDE)
     rows_ = kernel_rows(obstacles)
-    ax, ay, r = rows_[:, AX], rows_[:, AY], rows_[:, RADIUS]
-    bx, by = ax + rows_[:, EX], ay + rows_[:, EY]
+    if rows_.shape[1] == 3:  # discs
+        ax, ay, r = rows_[:, 0], rows_[:, 1], rows_[:, 2]
+        bx, by = ax, ay
+    else:
+        ax, ay, r = rows_[:, AX], rows_[:, AY], rows_[:, RADIUS]
+        bx, by = ax + rows_[:, EX], ay + rows_[:, EY]
     x0, x1 = np.minimum(ax, bx), np.maximum(ax, bx)
     y0, y1 = np.minimum(ay, by), np.maximum(ay, by)
     shapes, cells, owners, base = [], [], [], 0
