@@ -160,23 +160,18 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             seg_b.append(centres + radii[:, None] * n)
             disc_a.append(np.full(m, -1))
             disc_b.append(np.arange(m))
-    owners = adjacent if adjacent is not None else np.full((m, 1), -1)
-    pa, pb, pi, pj = pair_tangents(discs, owners, capsules, bounds, tol)
-    seg_a.append(pa)
-    seg_b.append(pb)
-    disc_a.append(pi)
-    disc_b.append(pj)
     a, b = np.concatenate(seg_a), np.concatenate(seg_b)
     da, db = np.concatenate(disc_a), np.concatenate(disc_b)
-
     x_min, x_max, y_min, y_max = bounds
     inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
-    free = inside(a) & inside(b)
-    if adjacent is not None:
-        free &= _outside_own(a, da, capsules, adjacent, tol)
-        free &= _outside_own(b, db, capsules, adjacent, tol)
-    free[free] = segments_clear(a[free], b[free], capsules, tol)
+    owners = adjacent if adjacent is not None else np.full((m, 1), -1)
+    ends_free = inside(a) & inside(b) & _outside_own(b, db, capsules, owners, tol)
+    # The tangents between circles come pre-checked the same way.
+    pa, pb, pi, pj = pair_tangents(discs, owners, capsules, bounds, tol)
+    a, b = np.concatenate([a[ends_free], pa]), np.concatenate([b[ends_free], pb])
+    da, db = np.concatenate([da[ends_free], pi]), np.concatenate([db[ends_free], pj])
+    free = segments_clear(a, b, capsules, tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
