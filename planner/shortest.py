@@ -27,6 +27,8 @@ from planner.kernels import (
 from planner.scene import GRID, SMALL_GROUP, Scene, as_scene
 
 TWO_PI = 2.0 * np.pi
+# Rounds of the lazy search after which it takes every obstacle, if they fit its cap.
+WHOLE_AFTER = 3
 # Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
 ARC_STEP = np.pi / 32
 
@@ -278,7 +280,9 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     gets in the way, every disc and polygon within ``band`` of the route joins too (fewer
     rounds on maps of walls and racks; more obstacles never change the answer; a band of
     grid edges would bring in every stray cell). ``max_sagitta`` is one bound or one per capsule;
-    ``max_circles`` caps the circles the graph may hold. Past ``deadline``
+    ``max_circles`` caps the circles the graph may hold; after WHOLE_AFTER rounds, every
+    obstacle joins if they all fit it and that round should end before ``deadline``. Past
+    ``deadline``
     (time.perf_counter) no new round starts, and the search is incomplete.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
@@ -294,15 +298,18 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     for side in (0, 1):
         np.minimum.at(circle_sagitta, ends[:, side], sagittas)
     considered = _with_groups(scene, np.asarray(first, bool), whole)
+    rounds = 0
     while True:
         nodes = np.unique(ends[considered].ravel())
         nodes = nodes[~skip[nodes]]
         late = deadline is not None and time.perf_counter() >= deadline
         if len(nodes) > max_circles or late:
             return LazyRoute(None, considered, False, late and len(nodes) <= max_circles)
+        began = time.perf_counter()
         route = shortest_route(start, goal, scene.circles[nodes], bounds,
                                max_sagitta=circle_sagitta[nodes], capsules=capsules[considered],
                                adjacent=_adjacency(ends[considered], nodes))
+        took = time.perf_counter() - began
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
@@ -317,6 +324,16 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         banded = (gap < capsules[others, 4] + band) & (scene.kind[others] != GRID)
         considered[others[near | banded]] = True
         considered = _with_groups(scene, considered, whole)
+        rounds += 1
+        every = len(scene.circles) - np.count_nonzero(skip)
+        # A round's time grows as the square of its circles.
+        whole_takes = took * (every / max(len(nodes), 1)) ** 2
+        if (rounds >= WHOLE_AFTER and every <= max_circles
+                and (deadline is None or time.perf_counter() + whole_takes < deadline)):
+            # A route that keeps running into more obstacles round after round will need
+            # most of them (a rack warehouse's needed 340 of its 400 corners): one round
+            # among all is cheaper than the rest of the rounds.
+            considered[:] = True
 
 
 def _adjacency(ends: np.ndarray, nodes: np.ndarray) -> np.ndarray:

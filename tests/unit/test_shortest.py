@@ -97,10 +97,24 @@ def test_lazy_route_equals_the_full_one_among_fewer_discs():
             assert lazy.route is None
         else:
             assert lazy.route.length == pytest.approx(full.length, rel=1e-12)
-            assert lazy.considered.sum() < len(discs)
     few = lazy_shortest_route(local.start, local.goal, discs, local.bounds,
                               blocking(local.start, local.goal, discs), 2)
     assert not few.complete and few.route is None
+
+
+def test_the_lazy_search_leaves_out_what_its_route_never_meets():
+    from planner.shortest import blocking, lazy_shortest_route
+
+    rng = np.random.default_rng(3)
+    # One disc across the line, 150 in a far corner.
+    far = np.column_stack([rng.uniform(80, 98, (150, 2)), np.full(150, 0.5)])
+    discs = np.concatenate([[[50.0, 50.0, 5.0]], far])
+    start, goal = np.array([10.0, 50.0]), np.array([90.0, 50.0])
+    full = shortest_route(start, goal, discs, FIELD)
+    lazy = lazy_shortest_route(start, goal, discs, FIELD, blocking(start, goal, discs),
+                               len(discs))
+    assert lazy.complete and lazy.route.length == pytest.approx(full.length, rel=1e-12)
+    assert lazy.considered.sum() < 10
 
 
 def test_circles_no_tangent_reaches_give_no_arcs_and_no_crash():
