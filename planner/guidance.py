@@ -72,11 +72,12 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     first = blocking(local.start, local.goal, capsules)
     grid, cap = None, max_obstacles
     if len(scene.circles) > max_obstacles:
-        grid = grid_route(local, capsules, route_cells(local))
+        cells = route_cells(local)
+        grid = grid_route(local, capsules, cells)
         near = _within_reach(local, scene, grid)
         if near is not None:
             reach = near
-            first = reach & near_line(grid.polyline, capsules, 2.0 / GRID_ROUTE_CELLS, stride=1)
+            first = reach & near_line(grid.polyline, capsules, 2.0 / cells, stride=1)
         else:
             # No clear grid route (aisles narrower than a cell, say): the search runs
             # among all the obstacles, from those across the straight line. Unfocused,
