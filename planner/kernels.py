@@ -804,6 +804,10 @@ def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarra
     return out
 
 
+# Tangent rows pair_tangents fills in one pass (48 MB); past them it counts first.
+MAX_TANGENT_ROWS = 1_000_000
+
+
 def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
                   bounds: tuple[float, float, float, float],
                   tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -814,13 +818,16 @@ def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray
     owners = np.ascontiguousarray(owners, dtype=np.int64).reshape(len(circles), -1)
     rows = kernel_rows(obstacles)
     box = tuple(float(v) for v in bounds)
-    a, b = np.empty((0, 2)), np.empty((0, 2))
-    i, j = np.empty(0, np.int64), np.empty(0, np.int64)
-    count = _pair_tangents(circles, owners, rows, *box, float(tol), False, a, b, i, j)
-    a, b = np.empty((count, 2)), np.empty((count, 2))
-    i, j = np.empty(count, np.int64), np.empty(count, np.int64)
-    _pair_tangents(circles, owners, rows, *box, float(tol), True, a, b, i, j)
-    return a, b, i, j
+    m = len(circles)
+    most = 2 * m * (m - 1)  # four tangents per pair
+    if most > MAX_TANGENT_ROWS:  # count first, then fill: memory for what is kept only
+        a, b = np.empty((0, 2)), np.empty((0, 2))
+        i, j = np.empty(0, np.int64), np.empty(0, np.int64)
+        most = _pair_tangents(circles, owners, rows, *box, float(tol), False, a, b, i, j)
+    a, b = np.empty((most, 2)), np.empty((most, 2))
+    i, j = np.empty(most, np.int64), np.empty(most, np.int64)
+    count = _pair_tangents(circles, owners, rows, *box, float(tol), True, a, b, i, j)
+    return a[:count], b[:count], i[:count], j[:count]
 
 
 def warm_up() -> None:

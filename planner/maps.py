@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import shapely
@@ -127,7 +128,7 @@ class Map:
             i = self.request_index("disc", k)
             raise MapError("INVALID_MAP", f"obstacle {i} has a radius <= 0", ("obstacles", i, "r"))
         for k, points in enumerate(self.polygons):
-            _check_polygon(points, self.request_index("polygon", k))
+            _check_polygon(points, self.shapes[k], self.request_index("polygon", k))
         if self.grid is not None and np.any(np.abs(np.asarray(self.grid.extent))
                                             > MAX_COORDINATE):
             raise MapError("INVALID_GRID", "the grid reaches beyond +-"
@@ -151,15 +152,22 @@ class Map:
         if inside.size:
             return f"obstacle {self.request_index('disc', int(inside[0]))}"
         reach = max(self.robot_radius, POINT_ROBOT * self.scale)
-        p = shapely.Point(point)
-        for k, vertices in enumerate(self.polygons):
-            if shapely.Polygon(vertices).distance(p) < reach:
-                return f"obstacle {self.request_index('polygon', k)} (a polygon)"
+        if self.polygons:
+            near = np.flatnonzero(shapely.distance(self.shapes, shapely.Point(point)) < reach)
+            if near.size:
+                return f"obstacle {self.request_index('polygon', int(near[0]))} (a polygon)"
         if self.grid is not None:
             cell = _occupied_cell_near(self.grid, np.asarray(point, float), reach)
             if cell is not None:
                 return f"the grid's occupied cell at row {cell[0]}, column {cell[1]}"
         return None
+
+    @cached_property
+    def shapes(self) -> np.ndarray:
+        """The polygons as shapely geometries, for validity and distances."""
+        return np.array([shapely.Polygon(v) if len(v) >= 3 and np.isfinite(v).all()
+                         else shapely.Polygon()
+                         for v in self.polygons], dtype=object)
 
     def normalized(self) -> Map:
         """The same map scaled so that the bounds' longer side is 1 and x_min, y_min is 0.
@@ -199,7 +207,7 @@ def _vertices(points: object, i: int) -> np.ndarray:
     return vertices[keep]
 
 
-def _check_polygon(vertices: np.ndarray, i: int) -> None:
+def _check_polygon(vertices: np.ndarray, polygon: shapely.Polygon, i: int) -> None:
     where = ("obstacles", i, "points")
     if not np.all(np.isfinite(vertices)) or np.any(np.abs(vertices) > MAX_COORDINATE):
         raise MapError("INVALID_OBSTACLE", f"obstacle {i}: a vertex is not a finite number "
@@ -207,7 +215,6 @@ def _check_polygon(vertices: np.ndarray, i: int) -> None:
     if len(vertices) < 3:
         raise MapError("INVALID_OBSTACLE", f"obstacle {i}: a polygon needs at least 3 distinct "
                        f"vertices, not {len(vertices)}", where)
-    polygon = shapely.Polygon(vertices)
     if not polygon.is_valid:
         reason = shapely.is_valid_reason(polygon)
         raise MapError("INVALID_OBSTACLE", f"obstacle {i}: not a simple polygon ({reason})", where)

@@ -115,17 +115,20 @@ def build_scene(m: Map) -> Scene:
     circles = n
     group = n
     radius = edge_radius(m)
-    for vertices in m.polygons:
-        k = len(vertices)
-        nxt = np.roll(vertices, -1, axis=0)
-        capsules.append(np.column_stack([vertices, nxt, np.full(k, radius)]))
-        ends.append(circles + np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1))
+    if m.polygons:
+        vertices = np.concatenate(m.polygons)
+        sizes = np.array([len(p) for p in m.polygons])
+        first = np.repeat(np.cumsum(sizes) - sizes, sizes)
+        local = np.arange(len(vertices)) - first
+        nxt = first + (local + 1) % np.repeat(sizes, sizes)
+        capsules.append(np.column_stack([vertices, vertices[nxt], np.full(len(vertices), radius)]))
+        ends.append(circles + np.stack([np.arange(len(vertices)), nxt], axis=1))
         centres.append(vertices)
-        reflex.append(~_convex_corners(vertices))
-        groups.append(np.full(k, group))
-        kinds.append(np.full(k, POLYGON))
-        circles += k
-        group += 1
+        reflex.append(~_convex_corners(vertices, sizes, nxt))
+        groups.append(group + np.repeat(np.arange(len(sizes)), sizes))
+        kinds.append(np.full(len(vertices), POLYGON))
+        circles += len(vertices)
+        group += len(sizes)
     cells = 0
     if m.grid is not None:
         tracing = m.grid.tracing
@@ -148,14 +151,18 @@ def build_scene(m: Map) -> Scene:
                  len(m.polygons), cells)
 
 
-def _convex_corners(vertices: np.ndarray) -> np.ndarray:
-    """Per vertex of a simple polygon: whether its interior angle is under 180 degrees."""
-    prev = vertices - np.roll(vertices, 1, axis=0)
-    nxt = np.roll(vertices, -1, axis=0) - vertices
-    cross = prev[:, 0] * nxt[:, 1] - prev[:, 1] * nxt[:, 0]
+def _convex_corners(vertices: np.ndarray, sizes: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+    """Per vertex of the simple polygons laid end to end in ``vertices`` (``sizes`` each,
+    ``nxt`` each vertex's successor round its polygon): whether its interior angle is under
+    180 degrees."""
+    prev = np.empty(len(vertices), int)
+    prev[nxt] = np.arange(len(vertices))
+    before, after = vertices - vertices[prev], vertices[nxt] - vertices
+    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
     x, y = vertices[:, 0], vertices[:, 1]
-    area = np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
-    return cross * np.sign(area) > 0.0
+    shoelace = x * y[nxt] - x[nxt] * y
+    area = np.add.reduceat(shoelace, np.cumsum(sizes) - sizes)
+    return cross * np.repeat(np.sign(area), sizes) > 0.0
 
 
 def disc_scene(discs: np.ndarray, bounds: tuple[float, float, float, float]) -> Scene:

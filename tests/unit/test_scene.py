@@ -114,3 +114,16 @@ def test_a_scene_holds_every_kind_once():
     # Every capsule end is a circle of the capsule's radius at that point.
     for side, cols in ((0, [0, 1]), (1, [2, 3])):
         assert np.allclose(scene.circles[scene.ends[:, side], :2], scene.capsules[:, cols])
+
+
+def test_inner_corners_of_concave_polygons_are_reflex_in_either_orientation():
+    u_shape = [[0, 0], [3, 0], [3, 3], [2, 3], [2, 1], [1, 1], [1, 3], [0, 3]]
+    for points in (u_shape, u_shape[::-1]):
+        m = Map.from_dict({"bounds": {"x_min": -5, "x_max": 8, "y_min": -5, "y_max": 8},
+                           "start": [-4, -4], "goal": [7, 7], "robot_radius": 0.1,
+                           "obstacles": [{"type": "polygon", "points": points},
+                                         {"type": "polygon",
+                                          "points": [[5, 5], [6, 5], [6, 6]]}]})
+        scene = build_scene(m)
+        reflex = {tuple(c[:2]) for c, r in zip(scene.circles, scene.reflex, strict=True) if r}
+        assert reflex == {(2.0, 1.0), (1.0, 1.0)}
