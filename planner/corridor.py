@@ -22,7 +22,7 @@ from planner.guidance import near_line
 from planner.kernels import ray_entries, segment_capsule_distance, segments_clear
 from planner.maps import Map
 from planner.objectives import TOUCH
-from planner.scene import Scene, point_gaps
+from planner.scene import Scene, nearest_points, point_gaps
 from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
@@ -236,7 +236,7 @@ def lifted(local: Map, p: np.ndarray, capsules: np.ndarray, margin: float) -> np
 
     if fits(p):
         return p
-    nearest = _nearest_points(p, capsules)
+    nearest = nearest_points(p, capsules)
     away = p - nearest
     dist = np.linalg.norm(away, axis=1)
     near = dist - capsules[:, 4] < 2.0 * margin
@@ -255,14 +255,6 @@ def lifted(local: Map, p: np.ndarray, capsules: np.ndarray, margin: float) -> np
         if fits(q) and segments_clear(p[None], q[None], capsules, TOUCH)[0]:  # p may touch a rim
             return q
     return None
-
-
-def _nearest_points(p: np.ndarray, capsules: np.ndarray) -> np.ndarray:
-    """The point of each capsule's segment nearest ``p``."""
-    a, d = capsules[:, :2], capsules[:, 2:4] - capsules[:, :2]
-    len2 = np.einsum("ij,ij->i", d, d)
-    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
-    return a + t[:, None] * d
 
 
 def margin_route(local: Map, scene: Scene, first: np.ndarray, margin: float,

@@ -18,7 +18,7 @@ from scipy.sparse.csgraph import dijkstra
 from planner.encoding import Encoding, path_samples, route_path_samples
 from planner.geometry import to_frame
 from planner.maps import Map
-from planner.scene import Scene, point_gaps
+from planner.scene import Scene, nearest_points, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps
 from planner.spatial import build_index
 
@@ -177,7 +177,8 @@ def grid_route(local: Map, capsules: np.ndarray,
         ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)
         iy = lo[owner, 1] + k // np.maximum(span[owner, 0], 1)
         centre = np.stack([x_min + (ix + 0.5) * size, y_min + (iy + 0.5) * size], axis=1)
-        near = _pair_distance(centre, capsules[owner]) < grow[owner]
+        near = (np.linalg.norm(centre - nearest_points(centre, capsules[owner]), axis=1)
+                < grow[owner])
         blocked[iy[near] * cols + ix[near]] = True
 
     def cell_of(p: np.ndarray) -> int:
@@ -229,15 +230,6 @@ def _blocks(per: np.ndarray, budget: int) -> list[np.ndarray]:
     cuts = np.searchsorted(np.cumsum(per), np.arange(budget, int(per.sum()) + budget, budget))
     edges = np.unique(np.concatenate([[0], np.minimum(cuts + 1, len(per)), [len(per)]]))
     return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
-
-
-def _pair_distance(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
-    """Distance from point k to capsule k's segment, elementwise."""
-    a, b = capsules[:, :2], capsules[:, 2:4]
-    d = b - a
-    len2 = np.einsum("ij,ij->i", d, d)
-    t = np.clip(np.einsum("ij,ij->i", points - a, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
-    return np.linalg.norm(points - a - t[:, None] * d, axis=1)
 
 
 def auto_path_samples(samples_per_segment: int) -> int:

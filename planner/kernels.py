@@ -592,25 +592,6 @@ def _ray_entries(points, dirs, obstacles, cap, out):
         out[k] = best
 
 
-@compiled
-def _points_clear_of(points, owners, obstacles, tol, out):
-    """Per point k: whether it keeps to ``tol`` clear of the obstacle rows owners[k, :]
-    (-1: none)."""
-    for k in range(points.shape[0]):
-        px, py = points[k, 0], points[k, 1]
-        clear = True
-        for m in range(owners.shape[1]):
-            j = owners[k, m]
-            if j < 0:
-                continue
-            qx, qy, ex, ey, einv, _ = _row(obstacles, j)
-            d2 = _point_segment2(px, py, qx, qy, ex, ey, einv)
-            if not math.sqrt(d2) - _radius(obstacles, j) >= -tol:
-                clear = False
-                break
-        out[k] = clear
-
-
 @inlined
 def _clear_of_owners(px, py, owners, i, obstacles, tol):
     """Whether (px, py) keeps to ``tol`` clear of the obstacle rows owners[i, :]."""
@@ -623,6 +604,14 @@ def _clear_of_owners(px, py, owners, i, obstacles, tol):
         if not math.sqrt(d2) - _radius(obstacles, j) >= -tol:
             return False
     return True
+
+
+@compiled
+def _points_clear_of(points, owners, obstacles, tol, out):
+    """Per point k: whether it keeps to ``tol`` clear of the obstacle rows owners[k, :]
+    (-1: none)."""
+    for k in range(points.shape[0]):
+        out[k] = _clear_of_owners(points[k, 0], points[k, 1], owners, k, obstacles, tol)
 
 
 @compiled

@@ -88,6 +88,16 @@ class Scene:
         return self.with_capsules(capsules)
 
 
+def nearest_points(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
+    """The point of each capsule's segment nearest the point beside it (or the one point),
+    elementwise: points (n, 2) or (2,), capsules (n, 5) -> (n, 2)."""
+    a, d = capsules[:, :2], capsules[:, 2:4] - capsules[:, :2]
+    len2 = np.einsum("ij,ij->i", d, d)
+    w = np.broadcast_to(points, a.shape) - a
+    t = np.clip(np.einsum("ij,ij->i", w, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+    return a + t[:, None] * d
+
+
 def point_gaps(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
     """Distance from each point (p, 2) to each capsule's rim, (p, n): negative inside."""
     points = np.asarray(points, float).reshape(-1, 2)

@@ -363,9 +363,9 @@ def _with_groups(scene: Scene, mask: np.ndarray, whole: np.ndarray) -> np.ndarra
 
 
 def route_gaps(line: np.ndarray, capsules: np.ndarray, reach: float) -> np.ndarray:
-    """Distance from the polyline ``line`` to each capsule's segment (radius not
-    subtracted), exact where it is below the capsule's radius + ``reach``, and at least
-    that (perhaps inf) elsewhere. Memory bounded: capsules far from the line's bounding
+    """Distance from the polyline ``line`` (two vertices or more) to each capsule's segment
+    (radius not subtracted), exact where it is below the capsule's radius + ``reach``, and
+    at least that (perhaps inf) elsewhere. Memory bounded: capsules far from the line's bounding
     box are not measured."""
     gap = np.full(len(capsules), np.inf)
     if not len(capsules):
@@ -378,8 +378,7 @@ def route_gaps(line: np.ndarray, capsules: np.ndarray, reach: float) -> np.ndarr
     chunk = max(1, 2_000_000 // len(line))
     for k in range(0, len(near), chunk):
         part = near[k:k + chunk]
-        gap[part] = segment_capsule_distance(line[:-1], line[1:], capsules[part]).min(axis=1) \
-            if len(line) > 1 else np.hypot(*(capsules[part, :2] - line[0]).T)
+        gap[part] = segment_capsule_distance(line[:-1], line[1:], capsules[part]).min(axis=1)
     return gap
 
 
