@@ -1,4 +1,4 @@
-"""The map model: bounds, discs, polygons, an occupancy grid, start, goal, robot radius; checks."""
+"""The map model: bounds, discs, polygons, an occupancy grid, start and goal poses, the robot; checks."""
 
 from __future__ import annotations
 
@@ -31,7 +31,9 @@ class Map:
 
     ``bounds`` is (x_min, x_max, y_min, y_max); ``obstacles`` has one row (x, y, r) per disc;
     ``polygons`` one (k, 2) array of vertices each. ``disc_index`` and ``polygon_index`` give
-    each disc's and polygon's place in the request's obstacle list.
+    each disc's and polygon's place in the request's obstacle list. ``start_heading`` and
+    ``goal_heading`` (radians, counter-clockwise from +x) fix the directions the path leaves
+    and arrives in; ``min_turning_radius`` (0: turns on the spot) bounds its curvature.
     """
 
     bounds: tuple[float, float, float, float]
@@ -43,6 +45,9 @@ class Map:
     grid: OccupancyGrid | None = None
     disc_index: np.ndarray | None = None
     polygon_index: np.ndarray | None = None
+    start_heading: float | None = None
+    goal_heading: float | None = None
+    min_turning_radius: float = 0.0
 
     @classmethod
     def from_dict(cls, data: dict) -> Map:
@@ -78,7 +83,16 @@ class Map:
             grid=grid,
             disc_index=np.array(disc_index, int),
             polygon_index=np.array(polygon_index, int),
+            start_heading=_optional_float(data.get("start_heading")),
+            goal_heading=_optional_float(data.get("goal_heading")),
+            min_turning_radius=float(data.get("min_turning_radius") or 0.0),
         )
+
+    @property
+    def posed(self) -> bool:
+        """Whether a heading or a turning radius constrains the path's shape."""
+        return (self.start_heading is not None or self.goal_heading is not None
+                or self.min_turning_radius > 0.0)
 
     @property
     def inflated(self) -> np.ndarray:
@@ -123,6 +137,14 @@ class Map:
                                ("bounds", f"{axis}_max"))
         if self.robot_radius < 0:
             raise MapError("INVALID_MAP", "robot_radius is negative", ("robot_radius",))
+        for name in ("start_heading", "goal_heading", "min_turning_radius"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and abs(value) <= MAX_COORDINATE):
+                raise MapError("INVALID_MAP", f"{name} is not a finite number within "
+                               f"+-{MAX_COORDINATE:g}", (name,))
+        if self.min_turning_radius < 0:
+            raise MapError("INVALID_MAP", "min_turning_radius is negative",
+                           ("min_turning_radius",))
         if np.any(self.obstacles[:, 2] <= 0):
             k = int(np.argmax(self.obstacles[:, 2] <= 0))
             i = self.request_index("disc", k)
@@ -190,7 +212,14 @@ class Map:
             grid=None if self.grid is None else self.grid.scaled(o, s),
             disc_index=self.disc_index,
             polygon_index=self.polygon_index,
+            start_heading=self.start_heading,
+            goal_heading=self.goal_heading,
+            min_turning_radius=self.min_turning_radius / s,
         )
+
+
+def _optional_float(value: object) -> float | None:
+    return None if value is None else float(value)
 
 
 def _vertices(points: object, i: int) -> np.ndarray:
