@@ -1,0 +1,199 @@
+"""Exact Dubins curves: shortest forward paths of bounded curvature between poses."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+Pose = tuple[float, float, float]  # x, y, heading (rad, counter-clockwise from +x)
+
+TAU = 2.0 * math.pi
+WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
+# Angles within this of 0 or 2*pi (radius units) are rounding, not a full loop: snapping
+# them keeps q0 == q1 at length 0 and tangent cases from turning a whole extra circle.
+_SNAP = 1e-12
+_SIDE = {"L": 1.0, "R": -1.0, "S": 0.0}
+
+
+def _mod2pi(angle: float) -> float:
+    a = angle % TAU
+    return 0.0 if a < _SNAP or a > TAU - _SNAP else a
+
+
+def _pose(q) -> Pose:
+    # Any finite heading is accepted; reducing it first keeps end headings precise.
+    return float(q[0]), float(q[1]), math.remainder(float(q[2]), TAU)
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One arc or straight of a Dubins path."""
+
+    kind: str  # "L" (counter-clockwise arc), "R" (clockwise arc), "S" (straight)
+    start: Pose
+    length: float
+    radius: float
+
+    @property
+    def centre(self) -> np.ndarray | None:
+        side = _SIDE[self.kind]
+        if not side:
+            return None
+        x, y, h = self.start
+        return np.array([x - side * self.radius * math.sin(h), y + side * self.radius * math.cos(h)])
+
+    @property
+    def sweep(self) -> float:
+        return _SIDE[self.kind] * self.length / self.radius
+
+    def _points(self, fractions: np.ndarray) -> np.ndarray:
+        x, y, h = self.start
+        if self.kind == "S":
+            s = self.length * fractions
+            return np.column_stack([x + s * math.cos(h), y + s * math.sin(h)])
+        side, (cx, cy) = _SIDE[self.kind], self.centre
+        ang = h + self.sweep * fractions
+        # On the circle by construction, so every triple has Menger curvature 1/radius.
+        return np.column_stack([cx + side * self.radius * np.sin(ang),
+                                cy - side * self.radius * np.cos(ang)])
+
+    def end(self) -> Pose:
+        (px, py), = self._points(np.array([1.0]))
+        return float(px), float(py), math.remainder(self.start[2] + self.sweep, TAU)
+
+
+@dataclass(frozen=True)
+class DubinsPath:
+    """A word of three pieces (each of length >= 0) from ``start`` at turning ``radius``."""
+
+    start: Pose
+    radius: float
+    word: str
+    lengths: tuple[float, float, float]
+
+    @property
+    def length(self) -> float:
+        return float(sum(self.lengths))
+
+    @property
+    def pieces(self) -> tuple[Piece, ...]:
+        out, pose = [], self.start
+        for kind, length in zip(self.word, self.lengths, strict=True):
+            if length > 0.0:
+                out.append(Piece(kind, pose, length, self.radius))
+                pose = out[-1].end()
+        return tuple(out)
+
+    def end(self) -> Pose:
+        pieces = self.pieces
+        return pieces[-1].end() if pieces else self.start
+
+    def sample(self, max_step: float) -> np.ndarray:
+        """Points from start to end inclusive, no farther apart (along the path) than
+        ``max_step`` nor an arc step above a quarter turn; every junction is a sample."""
+        pieces = self.pieces
+        ends = [self.start[:2]] + [p.end()[:2] for p in pieces]
+        tol = 1e-12 * max(1.0, float(np.max(np.abs(ends))))
+        chunks = [np.array([self.start[:2]])]
+        for piece in pieces:
+            if piece.length <= 4.0 * tol:  # degenerate: its samples would coincide
+                continue
+            n = math.ceil(piece.length / max_step)
+            if piece.kind != "S":
+                n = max(n, math.ceil(abs(piece.sweep) / (math.pi / 2)))
+            n = max(1, min(n, int(piece.length / (4.0 * tol))))
+            inner = piece._points(np.arange(1, n) / n)
+            chunks += [inner, np.array([piece.end()[:2]])]
+        return np.concatenate(chunks)
+
+
+def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float] | None:
+    """(t, p, q) in radius units for one word, alpha/beta/d as in LaValle 15.3.1 and Shkel
+    & Lumelsky 2001 (frame: start at the origin, goal on +x at distance d), or None."""
+    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
+    # Vector between the two circles' centres, computed directly: 2 + d^2 - 2cos(a-b)...
+    # loses all digits of a short straight to cancellation.
+    vx, vy = {"LSL": (d + sa - sb, cb - ca), "RSR": (d - sa + sb, ca - cb),
+              "LSR": (d + sa + sb, -ca - cb), "RSL": (d - sa - sb, ca + cb),
+              "LRL": (d + sa - sb, cb - ca), "RLR": (d - sa + sb, ca - cb)}[word]
+    dc, th = math.hypot(vx, vy), math.atan2(vy, vx)
+    if word in ("LSL", "RSR"):
+        if dc == 0.0:  # concentric circles: one arc, no straight direction
+            th = a if word == "LSL" else b
+        sign = 1.0 if word == "LSL" else -1.0
+        return _mod2pi(sign * (th - a)), dc, _mod2pi(sign * (b - th))
+    if word in ("LSR", "RSL"):
+        p_sq = (dc - 2.0) * (dc + 2.0)
+        if p_sq < -1e-10:
+            return None
+        p = math.sqrt(max(p_sq, 0.0))
+        if word == "LSR":
+            th += math.atan2(2.0, p)
+            return _mod2pi(th - a), p, _mod2pi(th - b)
+        th -= math.atan2(2.0, p)
+        return _mod2pi(a - th), p, _mod2pi(b - th)
+    cos_p = 1.0 - dc * dc / 8.0  # the middle circle touches both: triangle of sides 2, 2, dc
+    if cos_p < -1.0 - 1e-10:
+        return None
+    p = _mod2pi(TAU - math.acos(max(-1.0, min(1.0, cos_p))))
+    if word == "RLR":
+        t = _mod2pi(a - th + p / 2.0)
+        return t, p, _mod2pi(a - b - t + p)
+    t = _mod2pi(th - a + p / 2.0)
+    return t, p, _mod2pi(b - a - t + p)
+
+
+def dubins_paths(q0: Pose, q1: Pose, radius: float) -> list[DubinsPath]:
+    """Every feasible word's path from q0 to q1, shortest first."""
+    (x0, y0, h0), (x1, y1, h1) = _pose(q0), _pose(q1)
+    dx, dy = (x1 - x0) / radius, (y1 - y0) / radius
+    d = math.hypot(dx, dy)
+    th = math.atan2(dy, dx) if d > 0.0 else h0
+    a, b = _mod2pi(h0 - th), _mod2pi(h1 - th)
+    paths = []
+    for word in WORDS:
+        tpq = _word(word, a, b, d)
+        if tpq is not None:
+            lengths = tuple(radius * v for v in tpq)
+            paths.append(DubinsPath((x0, y0, h0), radius, word, lengths))
+    return sorted(paths, key=lambda p: p.length)
+
+
+def dubins_shortest(q0: Pose, q1: Pose, radius: float) -> DubinsPath:
+    """The shortest forward path of curvature at most 1/radius from q0 to q1."""
+    return dubins_paths(q0, q1, radius)[0]
+
+
+def dubins_to_point(q0: Pose, point, radius: float) -> float:
+    """Exact shortest length from pose q0 to a point, final heading free (the relaxed
+    Dubins problem: the optimum is CS or CC; Bui, Souères, Boissonnat, Laumond 1994)."""
+    x0, y0, h0 = _pose(q0)
+    gx, gy = (float(point[0]) - x0) / radius, (float(point[1]) - y0) / radius
+    x = math.cos(h0) * gx + math.sin(h0) * gy  # the point in q0's frame, radius units
+    y = -math.sin(h0) * gx + math.cos(h0) * gy
+    best = math.inf
+    for side in (1.0, -1.0):
+        # Mirror the right turn onto the left: the first circle is centred at (0, 1).
+        vx, vy = x, side * y - 1.0
+        dc, psi = math.hypot(vx, vy), math.atan2(vy, vx)
+        if dc >= 1.0 - 1e-12:  # CS: arc to the tangent through the point, then straight
+            tangent = math.acos(min(1.0, 1.0 / dc))
+            straight = math.sqrt(max(0.0, (dc - 1.0) * (dc + 1.0)))
+            best = min(best, _mod2pi(psi - tangent + math.pi / 2.0) + straight)
+        k = (dc * dc + 3.0) / (4.0 * dc) if dc > 0.0 else math.inf
+        if k <= 1.0 + 1e-12:  # CC: a second, opposite circle of the same radius, tangent
+            for sign in (1.0, -1.0):
+                t = _mod2pi(psi + math.pi / 2.0 + sign * math.acos(min(1.0, k)))
+                ex, ey = math.sin(t), -math.cos(t)  # first centre -> junction
+                u = math.atan2(-ey, -ex) - math.atan2(vy - 2.0 * ey, vx - 2.0 * ex)
+                best = min(best, t + _mod2pi(u))
+    return radius * best
+
+
+def dubins_from_point(point, q1: Pose, radius: float) -> float:
+    """The same, arriving at pose q1 from a point with free initial heading (reverse)."""
+    x1, y1, h1 = _pose(q1)
+    # Driven backwards, a forward path of bounded curvature is one from q1 turned about.
+    return dubins_to_point((x1, y1, h1 + math.pi), point, radius)
