@@ -41,8 +41,8 @@ class Piece:
         side = _SIDE[self.kind]
         if not side:
             return None
-        x, y, h = self.start
-        return np.array([x - side * self.radius * math.sin(h), y + side * self.radius * math.cos(h)])
+        (x, y, h), r = self.start, side * self.radius
+        return np.array([x - r * math.sin(h), y + r * math.cos(h)])
 
     @property
     def sweep(self) -> float:
@@ -91,22 +91,30 @@ class DubinsPath:
         return pieces[-1].end() if pieces else self.start
 
     def sample(self, max_step: float) -> np.ndarray:
-        """Points from start to end inclusive, no farther apart (along the path) than
-        ``max_step`` nor an arc step above a quarter turn; every junction is a sample."""
+        """Points from start to end inclusive, at most ``max_step`` apart along the path and
+        a quarter turn apart on arcs; every junction is a sample, but a piece too short to
+        sample (see below) adds no samples, and the end is always the last."""
         pieces = self.pieces
-        ends = [self.start[:2]] + [p.end()[:2] for p in pieces]
-        tol = 1e-12 * max(1.0, float(np.max(np.abs(ends))))
-        chunks = [np.array([self.start[:2]])]
+        ends = np.array([self.start[:2]] + [p.end()[:2] for p in pieces])
+        size = max(1.0, float(np.abs(ends).max()))
+        arc_step = min(max_step, self.radius * math.pi / 2.0)
+        # Sampling a piece of length e between samples s apart bends the polyline by about
+        # rounding/e there, skipping it by e/s: below sqrt(rounding * s), skipping errs less.
+        short = max(4e-12 * size, math.sqrt(2e-15 * max(size, self.radius) * arc_step))
+        chunks = [ends[:1]]
         for piece in pieces:
-            if piece.length <= 4.0 * tol:  # degenerate: its samples would coincide
+            if piece.length < short:
                 continue
-            n = math.ceil(piece.length / max_step)
-            if piece.kind != "S":
-                n = max(n, math.ceil(abs(piece.sweep) / (math.pi / 2)))
-            n = max(1, min(n, int(piece.length / (4.0 * tol))))
-            inner = piece._points(np.arange(1, n) / n)
-            chunks += [inner, np.array([piece.end()[:2]])]
-        return np.concatenate(chunks)
+            n = math.ceil(piece.length / (max_step if piece.kind == "S" else arc_step))
+            n = max(1, min(n, int(piece.length / (4e-12 * size))))
+            chunks.append(piece._points(np.arange(1, n + 1) / n))
+        out = np.concatenate(chunks)
+        if pieces and pieces[-1].length < short:
+            if len(out) > 1:
+                out[-1] = ends[-1]
+            elif np.abs(ends[-1] - out[0]).max() >= 1e-12 * size:
+                out = ends[[0, -1]]
+        return out
 
 
 def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float] | None:
@@ -120,8 +128,8 @@ def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float]
               "LRL": (d + sa - sb, cb - ca), "RLR": (d - sa + sb, ca - cb)}[word]
     dc, th = math.hypot(vx, vy), math.atan2(vy, vx)
     if word in ("LSL", "RSR"):
-        if dc == 0.0:  # concentric circles: one arc, no straight direction
-            th = a if word == "LSL" else b
+        if dc < _SNAP:  # concentric circles: one arc, and a straight of no direction
+            dc, th = 0.0, (a if word == "LSL" else b)
         sign = 1.0 if word == "LSL" else -1.0
         return _mod2pi(sign * (th - a)), dc, _mod2pi(sign * (b - th))
     if word in ("LSR", "RSL"):
@@ -134,10 +142,11 @@ def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float]
             return _mod2pi(th - a), p, _mod2pi(th - b)
         th -= math.atan2(2.0, p)
         return _mod2pi(a - th), p, _mod2pi(b - th)
-    cos_p = 1.0 - dc * dc / 8.0  # the middle circle touches both: triangle of sides 2, 2, dc
-    if cos_p < -1.0 - 1e-10:
+    # The middle circle touches both: a triangle of sides 2, 2, dc, whose apex angle
+    # 2 asin(dc/4) keeps its digits when the circles nearly coincide (acos(1 - dc^2/8) not).
+    if dc > 4.0 + 1e-10:
         return None
-    p = _mod2pi(TAU - math.acos(max(-1.0, min(1.0, cos_p))))
+    p = _mod2pi(TAU - 2.0 * math.asin(min(1.0, dc / 4.0)))
     if word == "RLR":
         t = _mod2pi(a - th + p / 2.0)
         return t, p, _mod2pi(a - b - t + p)
@@ -178,14 +187,18 @@ def dubins_to_point(q0: Pose, point, radius: float) -> float:
         # Mirror the right turn onto the left: the first circle is centred at (0, 1).
         vx, vy = x, side * y - 1.0
         dc, psi = math.hypot(vx, vy), math.atan2(vy, vx)
+        # atan2 forms of acos(1/dc) and acos(k) below keep their digits near the circles.
         if dc >= 1.0 - 1e-12:  # CS: arc to the tangent through the point, then straight
-            tangent = math.acos(min(1.0, 1.0 / dc))
             straight = math.sqrt(max(0.0, (dc - 1.0) * (dc + 1.0)))
-            best = min(best, _mod2pi(psi - tangent + math.pi / 2.0) + straight)
-        k = (dc * dc + 3.0) / (4.0 * dc) if dc > 0.0 else math.inf
-        if k <= 1.0 + 1e-12:  # CC: a second, opposite circle of the same radius, tangent
+            best = min(best, _mod2pi(psi - math.atan(straight) + math.pi / 2.0) + straight)
+        # CC: then a second, opposite circle through the point, touching the first, whose
+        # centre is 2 from the first's and 1 from the point: cos(angle) = k at the first's.
+        one_minus_k = (dc - 1.0) * (3.0 - dc) / (4.0 * dc) if dc > 0.0 else -math.inf
+        if one_minus_k >= -1e-12:
+            k = 1.0 - max(one_minus_k, 0.0)
+            turn = math.atan2(math.sqrt(max(one_minus_k, 0.0) * (1.0 + k)), k)
             for sign in (1.0, -1.0):
-                t = _mod2pi(psi + math.pi / 2.0 + sign * math.acos(min(1.0, k)))
+                t = _mod2pi(psi + math.pi / 2.0 + sign * turn)
                 ex, ey = math.sin(t), -math.cos(t)  # first centre -> junction
                 u = math.atan2(-ey, -ex) - math.atan2(vy - 2.0 * ey, vx - 2.0 * ex)
                 best = min(best, t + _mod2pi(u))
