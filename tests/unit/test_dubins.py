@@ -39,7 +39,8 @@ def pose_error(a, b) -> float:
 
 
 def test_lengths_match_ompl_on_random_pose_pairs():
-    ob = pytest.importorskip("ompl.base", reason="OMPL (pip install ompl) is the oracle")
+    ob = pytest.importorskip("ompl.base",
+                             reason="OMPL, the independent Dubins oracle: pip install ompl")
     rng = np.random.default_rng(21)
     for _ in range(400):
         q0, q1, radius = random_pair(rng)
