@@ -146,6 +146,9 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.nd
     Every interior knot moves along the route's normal; the knots at the stations in
     ``two_way`` also along the route itself. Knots are splined over arc length.
     """
+    # A repeated vertex (two tangent points that coincide) has no direction to lend.
+    repeated = np.concatenate([[False], np.all(line[1:] == line[:-1], axis=1)])
+    line = line[~repeated]
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     total = s[-1]
@@ -159,7 +162,10 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.nd
     before = np.clip(np.searchsorted(s, inner, side="left") - 1, 0, len(seg) - 1)
     unit = np.diff(line, axis=0) / np.where(seg > 0, seg, 1.0)[:, None]
     tangent = unit[after] + unit[before]
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    size = np.linalg.norm(tangent, axis=1, keepdims=True)
+    # Segments that double back at a vertex (a route touching a rim and turning back
+    # along it) cancel: the segment after the station lends its direction alone.
+    tangent = np.where(size > 1e-12, tangent / np.where(size > 1e-12, size, 1.0), unit[after])
     normals = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
     var_knot = np.arange(1, len(stations) - 1)
     directions = normals

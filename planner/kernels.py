@@ -308,6 +308,78 @@ def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, base
                             smoothness_weight, safety_weight, safety_margin, near, terms)
 
 
+@compiled
+def _fitness_of_paths(paths, obstacles, cell0, origin, columns, rows, bases, starts, members,
+                      reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                      smoothness_weight, safety_weight, safety_margin, out):
+    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    terms = np.zeros((5, paths.shape[1]))
+    for i in range(paths.shape[0]):
+        out[i] = _path_cost(paths[i], obstacles, cell0, origin, columns, rows, bases, starts,
+                            members, reach, units, x_min, x_max, y_min, y_max, flat,
+                            penalty_weight, smoothness_weight, safety_weight, safety_margin,
+                            near, terms)
+
+
+@compiled
+def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, excess, radius,
+             turn):
+    """planner.fillets.FilletEncoding.corners for each row of P (n, k + 2, 2): legs,
+    turns, arcs fitted to their legs, their samples, and the radius shortfall."""
+    n, kk = P.shape[0], P.shape[1]
+    k, m = kk - 2, tau.shape[0]
+    ux, uy, length = np.empty(kk - 1), np.empty(kk - 1), np.empty(kk - 1)
+    tangent, scale = np.empty(k), np.empty(k)
+    for i in range(n):
+        for j in range(kk - 1):
+            dx, dy = P[i, j + 1, 0] - P[i, j, 0], P[i, j + 1, 1] - P[i, j, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            length[j] = d
+            ux[j], uy[j] = (dx / d, dy / d) if d > 0.0 else (0.0, 0.0)
+        for c in range(k):
+            t = math.atan2(ux[c] * uy[c + 1] - uy[c] * ux[c + 1],
+                           ux[c] * ux[c + 1] + uy[c] * uy[c + 1])
+            turn[i, c] = t
+            tangent[c] = radii[c] * math.tan(0.5 * min(abs(t), max_turn))
+            scale[c] = 1.0
+        # Each leg holds the tangent lengths of the arcs at both its ends.
+        for j in range(kk - 1):
+            need = (tangent[j - 1] if j >= 1 else 0.0) + (tangent[j] if j < k else 0.0)
+            room = length[j] - (reserve0 if j == 0 else 0.0) - (reserve1 if j == kk - 2 else 0.0)
+            room = max(room, 0.0)
+            if need > room:
+                fit = room / need
+                if j >= 1:
+                    scale[j - 1] = min(scale[j - 1], fit)
+                if j < k:
+                    scale[j] = min(scale[j], fit)
+        total = 0.0
+        paths[i, 0, 0], paths[i, 0, 1] = P[i, 0, 0], P[i, 0, 1]
+        for c in range(k):
+            t = turn[i, c]
+            r = radii[c] * scale[c]
+            radius[i, c] = r
+            vx, vy = P[i, c + 1, 0], P[i, c + 1, 1]
+            base = 1 + c * m
+            if t == 0.0:
+                for q in range(m):
+                    paths[i, base + q, 0], paths[i, base + q, 1] = vx, vy
+                continue
+            if r < min_radius:
+                total += min(min_radius / r - 1.0, 1e6) if r > 0.0 else 1e6
+            tl = tangent[c] * scale[c]
+            ax, ay = vx - tl * ux[c], vy - tl * uy[c]
+            side = 1.0 if t > 0.0 else -1.0
+            cx, cy = ax - side * r * uy[c], ay + side * r * ux[c]
+            t0 = math.atan2(ay - cy, ax - cx)
+            for q in range(m):
+                a = t0 + t * tau[q]
+                paths[i, base + q, 0] = cx + r * math.cos(a)
+                paths[i, base + q, 1] = cy + r * math.sin(a)
+        paths[i, 1 + k * m, 0], paths[i, 1 + k * m, 1] = P[i, kk - 1, 0], P[i, kk - 1, 1]
+        excess[i] = total
+
+
 @inlined
 def _block(a, lo, n):
     """a[lo:lo + n].sum() for n <= 128 as numpy adds it: eight lanes, then the rest."""
@@ -703,6 +775,37 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     return cost
 
 
+def paths_fitness(grid, bounds: tuple[float, float, float, float], flat: bool,
+                  penalty_weight: float, smoothness_weight: float, safety_weight: float,
+                  safety_margin: float) -> Callable[[np.ndarray], np.ndarray]:
+    """fitness_function's cost of paths already decoded, (n, S, 2) -> (n,), for the
+    encodings whose decode is not affine."""
+    fixed = (*_grid_args(grid), int(grid.units), *(float(v) for v in bounds), bool(flat),
+             float(penalty_weight), float(smoothness_weight), float(safety_weight),
+             float(safety_margin))
+
+    def cost(paths: np.ndarray) -> np.ndarray:
+        paths = _points(paths)
+        out = np.empty(paths.shape[0])
+        _fitness_of_paths(paths, *fixed, out)
+        return out
+
+    return cost
+
+
+def fillets(P: np.ndarray, radii: np.ndarray, min_radius: float, reserve: tuple[float, float],
+            tau: np.ndarray, max_turn: float) -> tuple[np.ndarray, ...]:
+    """(paths (n, 2 + k m, 2), excess (n,), radius (n, k), turn (n, k)) of the fillet
+    corners P (n, k + 2, 2): see planner.fillets."""
+    P = _points(P)
+    n, k, m = P.shape[0], P.shape[1] - 2, len(tau)
+    paths, excess = np.empty((n, 2 + k * m, 2)), np.empty(n)
+    radius, turn = np.empty((n, k)), np.empty((n, k))
+    _fillets(P, _points(radii), float(min_radius), float(reserve[0]), float(reserve[1]),
+             _points(tau), float(max_turn), paths, excess, radius, turn)
+    return paths, excess, radius, turn
+
+
 def decode(X: np.ndarray, W: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Paths X @ W + b as (n, S, 2), added up in the order fitness_function scores them."""
     X = _points(np.atleast_2d(X))
@@ -830,6 +933,9 @@ def warm_up() -> None:
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
         np.zeros((2, 1)))
     decode(np.zeros((2, 1)), W, b)
+    paths_fitness(grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(paths)
+    fillets(np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]), np.ones(1), 1.0, (0.0, 0.0),
+            np.linspace(0.0, 1.0, 3), 3.0)
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])

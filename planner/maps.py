@@ -1,4 +1,4 @@
-"""The map model: bounds, discs, polygons, an occupancy grid, start and goal poses, the robot; checks."""
+"""The map model: bounds, discs, polygons, a grid, start and goal poses, the robot; checks."""
 
 from __future__ import annotations
 

@@ -10,6 +10,8 @@ import numpy as np
 
 from planner import kernels
 from planner.encoding import Encoding
+from planner.fillets import FilletEncoding
+from planner.geometry import menger_curvature, polyline_lengths
 from planner.kernels import INFEASIBLE_OFFSET
 from planner.spatial import AllObstacles, GridIndex
 
@@ -51,6 +53,82 @@ class PathCost:
         return kernels.fitness_function(
             *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
             self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
+
+
+# A corner's arc may fall short of the turning radius by this share (rounding) unpenalised.
+RADIUS_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class DrivableCost:
+    """PathCost's fitness of a fillet encoding's paths, plus the curvature bound: a path
+    whose arcs fall short of the turning radius (``excess`` > RADIUS_SLACK) carries
+    INFEASIBLE_OFFSET and length * penalty_weight * excess / corners, so that drivable
+    paths rank first and the shortfall is graded."""
+
+    encoding: FilletEncoding
+    index: AllObstacles | GridIndex
+    bounds: tuple[float, float, float, float]
+    penalty: str = "graded"
+    penalty_weight: float = 100.0
+    smoothness_weight: float = 0.0
+    safety_weight: float = 0.0
+    safety_margin: float = 0.0
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        corners = self.encoding.corners(X)
+        cost = self._paths_cost(corners.paths)
+        short = corners.excess > RADIUS_SLACK * self.encoding.nodes
+        graded = polyline_lengths(corners.paths) * self.penalty_weight * corners.excess
+        extra = np.where(cost < INFEASIBLE_OFFSET, INFEASIBLE_OFFSET, 0.0)
+        if self.penalty != "flat":
+            extra = extra + graded / self.encoding.nodes
+        return np.where(short, cost + extra, cost)
+
+    @cached_property
+    def _paths_cost(self) -> Callable[[np.ndarray], np.ndarray]:
+        return kernels.paths_fitness(
+            self.index.grid, self.bounds, self.penalty == "flat", self.penalty_weight,
+            self.smoothness_weight, self.safety_weight, self.safety_margin)
+
+
+@dataclass(frozen=True)
+class PosePenalty:
+    """The 1-D and 2-D searches' fitness with a pose's constraints as penalty terms: a
+    path turning tighter than ``radius`` somewhere, or leaving or arriving off the
+    headings, carries INFEASIBLE_OFFSET and length * penalty_weight * (mean curvature
+    excess over 1 / radius, relative, plus each heading's error in radians); a path is
+    judged by its worst vertex, as the verdict judges it, and graded by the mean."""
+
+    cost: PathCost
+    radius: float
+    start_heading: float | None
+    goal_heading: float | None
+    tolerance: float
+
+    @property
+    def encoding(self) -> Encoding:
+        return self.cost.encoding
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        cost = self.cost(X)
+        paths = self.cost.encoding.decode(X)
+        violation, worst = np.zeros(len(cost)), np.zeros(len(cost))
+        if self.radius > 0.0:
+            over = np.maximum(menger_curvature(paths) * self.radius - 1.0, 0.0)
+            violation += over.mean(axis=1)
+            worst = over.max(axis=1)
+        for heading, d in ((self.start_heading, paths[:, 1] - paths[:, 0]),
+                           (self.goal_heading, paths[:, -1] - paths[:, -2])):
+            if heading is not None:
+                off = np.arctan2(d[:, 1], d[:, 0]) - heading
+                error = np.abs((off + np.pi) % (2.0 * np.pi) - np.pi)
+                violation += error
+                worst = np.maximum(worst, error)
+        bad = worst > self.tolerance
+        extra = np.where(cost < INFEASIBLE_OFFSET, INFEASIBLE_OFFSET, 0.0)
+        extra = extra + polyline_lengths(paths) * self.cost.penalty_weight * violation
+        return np.where(bad, cost + extra, cost)
 
 
 def touching(bounds: tuple[float, float, float, float]) -> float:

@@ -12,7 +12,9 @@ from functools import cached_property
 import numpy as np
 
 from planner.corridor import grid_frame, route_frame
+from planner.dubins import dubins_from_point, dubins_paths, dubins_to_point
 from planner.encoding import Encoding, make_encoding, path_samples
+from planner.fillets import FilletEncoding
 from planner.geometry import frame_angle, headings, polyline_lengths
 from planner.guidance import (
     GRID_CLEARANCE,
@@ -28,12 +30,22 @@ from planner.guidance import (
     seed_rows,
     with_seed_route,
 )
+from planner.kernels import segments_clear
 from planner.maps import Map
-from planner.objectives import INFEASIBLE_OFFSET, TOUCH, PathCost, path_metrics, touching
+from planner.objectives import (
+    INFEASIBLE_OFFSET,
+    TOUCH,
+    DrivableCost,
+    PathCost,
+    PosePenalty,
+    touching,
+)
 from planner.optimizers import Progress, make_algorithm, minimize
 from planner.optimizers.init import initial_population
 from planner.scene import Scene, build_scene, point_gaps
 from planner.spatial import build_index
+from planner.turning import drivable_seed, heading_stubs
+from planner.verdict import CURVATURE_TOLERANCE, judge
 
 # Obstacles grow by this fraction of the map's size inside the optimiser, so that a path it
 # scores as clear is still clear after the round trip to world units.
@@ -95,38 +107,45 @@ class Problem:
 
     world: Map
     local: Map
-    encoding: Encoding
-    cost: PathCost
+    encoding: Encoding | FilletEncoding
+    cost: PathCost | DrivableCost | PosePenalty
 
     def to_world(self, points: np.ndarray) -> np.ndarray:
         return points * self.world.scale + self.world.origin
 
 
 def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
-                  nodes: int | None = None, encoding: Encoding | None = None,
+                  nodes: int | None = None, encoding: Encoding | FilletEncoding | None = None,
                   scene: Scene | None = None) -> Problem:
     """The optimisation problem of the valid map ``m`` (``scene``: its normalised scene, if
     built already); ``search`` and ``nodes`` override the settings', ``encoding`` (a route
-    frame) both."""
+    frame or a drivable seed's) both. With a turning radius, a spline encoding's fitness
+    carries the curvature bound and the headings as penalty terms."""
     local = m.normalized()
     scene = scene or build_scene(local)
     obstacles = guarded(local, scene)
     encoding = encoding or make_encoding(local, search or settings.search,
                                          nodes or settings.nodes, settings.samples_per_segment)
-    segments = encoding.basis.shape[0] - 1
+    segments = encoding.decode(np.zeros((1, len(encoding.lower)))).shape[1] - 1
     straight = float(np.hypot(*(local.goal - local.start)))
     margin = settings.safety_margin / m.scale
-    cost = PathCost(
-        encoding=encoding,
-        index=build_index(obstacles, local.bounds, 0.5 * straight / segments, margin,
-                          scene.units),
-        bounds=local.bounds,
-        penalty=settings.penalty,
-        penalty_weight=settings.penalty_weight,
-        smoothness_weight=settings.smoothness_weight,
-        safety_weight=settings.safety_weight,
-        safety_margin=margin,
-    )
+    terms = {
+        "encoding": encoding,
+        "index": build_index(obstacles, local.bounds, 0.5 * straight / segments, margin,
+                             scene.units),
+        "bounds": local.bounds,
+        "penalty": settings.penalty,
+        "penalty_weight": settings.penalty_weight,
+        "smoothness_weight": settings.smoothness_weight,
+        "safety_weight": settings.safety_weight,
+        "safety_margin": margin,
+    }
+    if isinstance(encoding, FilletEncoding):
+        return Problem(m, local, encoding, DrivableCost(**terms))
+    cost = PathCost(**terms)
+    if local.min_turning_radius > 0.0:
+        cost = PosePenalty(cost, local.min_turning_radius, local.start_heading,
+                           local.goal_heading, CURVATURE_TOLERANCE)
     return Problem(m, local, encoding, cost)
 
 
@@ -264,7 +283,24 @@ def plan(
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
     local = m.normalized()
     world, scene = build_scene(m), build_scene(local)
-    search, nodes, guidance, frame = resolve(m, local, settings, deadline, world, scene)
+    if local.min_turning_radius > 0.0 and settings.search in ("auto", "route"):
+        guidance = guide(local, scene, settings.reference_max_obstacles, seeded=False,
+                         deadline=deadline)
+        drivable = drivable_seed(local, scene, guarded(local, scene),
+                                 drivable_test(m, world, scene),
+                                 settings.reference_max_obstacles, deadline)
+    else:
+        drivable = None
+    note = None
+    if drivable is not None:
+        frame = drivable.encoding
+        search, nodes = "route", frame.nodes
+        note = drivable.detail
+    else:
+        search, nodes, guidance, frame = resolve(m, local, settings, deadline, world, scene)
+        if local.min_turning_radius > 0.0 and settings.search in ("auto", "route"):
+            note = ("no route keeps min_turning_radius from the obstacles' corners: the "
+                    "search ran on the shortest route with the curvature as a penalty")
     problem = build_problem(m, settings, search, nodes, frame, scene)
     rng = np.random.default_rng(seed)
     enc = problem.encoding
@@ -272,7 +308,8 @@ def plan(
                                  enc.lower, enc.upper, rng, settings.tent_q)
     if search == "route":
         # The verified clear route (zero offsets) always starts in the swarm, so elitism
-        # alone guarantees a feasible answer no longer than it.
+        # alone guarantees a feasible answer no longer than it (and a drivable one, from a
+        # drivable seed).
         count = max(1, round(settings.seed_fraction * settings.population))
         spread = ROUTE_SEED_SPREAD * (enc.upper - enc.lower)
         initial[-count:] = seed_rows(np.zeros(len(enc.lower)), count, 1.0, rng) * spread
@@ -300,22 +337,37 @@ def plan(
                    settings.iterations, rng, initial=initial, on_progress=report)
     t2 = time.perf_counter()
 
-    path = problem.to_world(problem.encoding.decode(opt.x[None])[0])
-    path[0], path[-1] = m.start, m.goal
-    waypoints = problem.to_world(problem.encoding.knots(opt.x[None])[0])
-    metrics = path_metrics(path, world.capsules, m.bounds)
+    path = result_path(m, enc, opt.x)
+    metrics, violations = judge(path, m, world.capsules)
+    x = opt.x
+    if violations and drivable is not None and drivable.verified:
+        # Rounding between the fitness and the verdict must not cost a drivable answer:
+        # the verified seed is one.
+        x = np.zeros_like(opt.x)
+        path = result_path(m, enc, x)
+        metrics, violations = judge(path, m, world.capsules)
+    if local.min_turning_radius == 0.0 and (m.start_heading is not None
+                                            or m.goal_heading is not None):
+        # A robot that turns on the spot: the path of the point-to-point search, with
+        # a stub along each heading.
+        path = heading_stubs(path, m, lambda p: not judge(p, m, world.capsules)[1])
+        metrics, violations = judge(path, m, world.capsules)
+    waypoints = problem.to_world(problem.encoding.knots(x[None])[0])
     scale = m.scale
     return {
         "feasible": metrics["feasible"],
+        "violations": violations,
         "path": path.tolist(),
         "headings": headings(path).tolist(),
         "waypoints": waypoints.tolist(),
         "length": metrics["length"],
         "fitness": opt.fun * scale,
-        "metrics": {k: metrics[k] for k in ("min_clearance", "max_curvature", "bending_energy")},
+        "metrics": {k: metrics[k] for k in ("min_clearance", "max_curvature", "bending_energy",
+                                            "curvature_bound")},
         "convergence": [f * scale for f in opt.convergence],
         "timing": {"total_s": time.perf_counter() - t0, "optimize_s": t2 - t1, "queued_s": 0.0},
-        "optimality": optimality(guidance, metrics["length"], m),
+        "optimality": optimality(guidance, metrics["length"], m, world,
+                                 note if violations else None),
         "algorithm": settings.algorithm,
         "search": search,
         "seed": seed,
@@ -327,14 +379,79 @@ def plan(
     }
 
 
-def optimality(guidance: Guidance, length: float, m: Map) -> dict:
-    """How far the path is from the exact shortest one, and that route (world units)."""
+def result_path(m: Map, encoding: Encoding | FilletEncoding, x: np.ndarray) -> np.ndarray:
+    """The path of position ``x`` as the result gives it, in world units."""
+    if isinstance(encoding, FilletEncoding):
+        local = encoding.path(x, float(np.max(np.abs(m.bounds))) / m.scale)
+    else:
+        local = encoding.decode(x[None])[0]
+    path = local * m.scale + m.origin
+    path[0], path[-1] = m.start, m.goal
+    return path
+
+
+def drivable_test(m: Map, world: Scene, scene: Scene) -> Callable[[FilletEncoding], bool]:
+    """Whether an encoding's zero position passes the verdict with the curvature to spare
+    (1e-4 of the bound, a tenth of the contract's 1e-3) and the optimiser's guarded test."""
+    clear = clear_segments(m, world, scene)
+
+    def accept(encoding: FilletEncoding) -> bool:
+        path = result_path(m, encoding, np.zeros(len(encoding.lower)))
+        local = (path - m.origin) / m.scale
+        return bool(clear(local).all()) and not judge(path, m, world.capsules, 1e-4)[1]
+
+    return accept
+
+
+def optimality(guidance: Guidance, length: float, m: Map, world: Scene,
+               detail: str | None = None) -> dict:
+    """How far the path is from the best known lower bound on the shortest one: the exact
+    shortest route among the obstacles (exact without a turning radius) and, with one,
+    the obstacle-free Dubins length between the poses (exact when that Dubins path is
+    clear); and that route (world units)."""
     route = guidance.route
     shortest = route.length * m.scale if route is not None else None
     line = None
     if route is not None:
         line = route.polyline * m.scale + m.origin
         line[0], line[-1] = m.start, m.goal
-    return {"status": guidance.status, "detail": guidance.detail, "shortest_length": shortest,
-            "length_ratio": length / shortest if shortest else None,
+    status, note = guidance.status, guidance.detail
+    dubins, dubins_clear = dubins_bound(m, world)
+    lower = max((v for v in (shortest, dubins) if v is not None), default=None)
+    if m.min_turning_radius > 0.0 and status == "exact":
+        straight = route.arcs == 0 and m.start_heading is None and m.goal_heading is None
+        if dubins_clear or straight:
+            lower = dubins if dubins_clear else shortest
+        else:
+            status = "lower_bound"
+            note = ("with a turning radius the exact shortest path and the Dubins length "
+                    "are lower bounds")
+    if detail is not None:
+        note = f"{note}; {detail}" if note else detail
+    return {"status": status, "detail": note, "shortest_length": shortest,
+            "dubins_length": dubins, "lower_bound": lower,
+            "length_ratio": length / lower if lower else None,
             "path": line.tolist() if line is not None else None}
+
+
+def dubins_bound(m: Map, world: Scene) -> tuple[float | None, bool]:
+    """The obstacle-free Dubins length between the poses (pose to point with one heading;
+    None without a radius or a heading), and whether the shortest such curve between two
+    poses keeps clear of ``world``'s obstacles and inside the bounds."""
+    radius = m.min_turning_radius
+    hs, hg = m.start_heading, m.goal_heading
+    if radius <= 0.0 or (hs is None and hg is None):
+        return None, False
+    if hg is None:
+        return dubins_to_point((*m.start, hs), m.goal, radius), False
+    if hs is None:
+        return dubins_from_point(m.start, (*m.goal, hg), radius), False
+    best = dubins_paths((*m.start, hs), (*m.goal, hg), radius)[0]
+    points = best.sample(radius * np.pi / 64)
+    x_min, x_max, y_min, y_max = m.bounds
+    inside = bool(np.all((points[:, 0] >= x_min) & (points[:, 0] <= x_max)
+                         & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)))
+    capsules = world.capsules.copy()
+    capsules[:, 4] -= touching(m.bounds)
+    clear = inside and bool(segments_clear(points[:-1], points[1:], capsules, 0.0).all())
+    return best.length, clear

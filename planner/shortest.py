@@ -11,7 +11,7 @@ the graph then gives the length.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -35,12 +35,18 @@ ARC_STEP = np.pi / 32
 
 @dataclass(frozen=True)
 class Route:
-    """A shortest route: its length, and a dense polyline of it (arcs sampled)."""
+    """A shortest route: its length, and a dense polyline of it (arcs sampled).
+
+    ``bends`` holds its arcs in order, one row (cx, cy, r, t0, sweep) each: the circle,
+    the angle of the arc's first point seen from the centre, and the signed sweep
+    (counter-clockwise positive); straight segments join start, bends and goal.
+    """
 
     length: float
     polyline: np.ndarray
     arcs: int
     turning: float
+    bends: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
 
 
 def _tangent_dirs(d: np.ndarray, cos_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -208,7 +214,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
         chain.append(int(pred[chain[-1]]))
     chain.reverse()
     arc_key = arc_u * n_nodes + arc_v  # sorted: _arcs returns the arcs in this order
-    polyline, arcs, turning = [points[0]], 0, 0.0
+    polyline, arcs, turning, bends = [points[0]], 0, 0.0, []
     for u, v in zip(chain[:-1], chain[1:], strict=True):
         # Two points of one disc are joined only by an arc (segments join different discs);
         # two tangent points that coincide, by an arc of no sweep, which is no turn.
@@ -226,9 +232,11 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             polyline.extend(c + r * np.stack([np.cos(t), np.sin(t)], axis=1))
             arcs += 1
             turning += abs(sweep)
+            bends.append((c[0], c[1], r, t0, sweep))
         else:
             polyline.append(points[v])
-    return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning)
+    return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning,
+                 np.array(bends, float).reshape(-1, 5))
 
 
 def arc_step(radius: float | np.ndarray,

@@ -1,0 +1,370 @@
+"""The drivable seed: a clear path of bounded curvature from pose to pose, as fillet corners.
+
+The exact shortest route bends on the obstacles' round corners at the robot's radius, far
+tighter than a vehicle with a turning radius R can drive. Grown to at least R (by a few per
+cent more), every circle the route may bend on is one the vehicle can follow, and a shortest
+route among grown obstacles consists of tangent segments and arcs of radius >= R: drivable,
+bar its two ends. A start heading is then met by a Dubins curve from the start pose to a
+pose on that route (the route's point and direction), the shortest of those that keeps
+clear, and the goal heading the same way. The result, cut into corners of at most
+MAX_CORNER, is a fillet encoding whose zero position is exactly that path; it is checked
+with the result's own tests before the swarm starts from it, so elitism keeps every answer
+drivable. The optimiser then pulls it tighter.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.dubins import DubinsPath, dubins_paths
+from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
+from planner.kernels import segments_clear
+from planner.maps import Map
+from planner.scene import Scene, point_gaps
+from planner.shortest import Route, blocking, lazy_shortest_route
+
+# Circles grow to this many times R, so that arcs drawn as chords still bend at <= 1 / R.
+GROWTH = 1.03
+# ... and every obstacle by at least this (normalised units), like the route margins.
+MARGIN = 1e-4
+# Straight stub before the first arc and after the last, as a share of R: the first and
+# last segments then run exactly along the headings.
+STUB = 1e-3
+# Stub lengths (fractions of the map) tried for a robot that turns on the spot.
+STUB_LENGTHS = (1e-4, 1e-6, 1e-8)
+# Connection poses along the route: at most this many, this many R apart.
+STATIONS, STATION_STEP = 48, 0.5
+# Joins drawn and tested at a time, and the clear ones kept per end.
+JOIN_BATCH, OPTIONS = 12, 4
+# Free headings tried at an end without one, when the route turns too tightly there.
+FREE_HEADINGS = 16
+# How far (times R) a corner may move in each of its directions.
+CORNER_RANGE = 0.75
+# Samples per arc tried in turn, when chords of the coarser one cut an obstacle.
+FINER = (ARC_SAMPLES, 17, 33)
+
+
+@dataclass(frozen=True)
+class DrivableSeed:
+    """A fillet encoding whose zero position is a path from pose to pose (``verified``:
+    clear and within the curvature bound by the result's own tests, else ``detail`` says
+    what failed)."""
+
+    encoding: FilletEncoding
+    verified: bool
+    detail: str | None
+
+
+def grown_scene(local: Map, scene: Scene, radius: float) -> Scene:
+    """``scene`` with every capsule at least GROWTH * ``radius`` (and MARGIN more than its
+    own), but never over the start or goal: a capsule grows by at most half its gap."""
+    capsules = scene.capsules.copy()
+    gap = point_gaps(np.stack([local.start, local.goal]), capsules).min(axis=0)
+    wanted = np.maximum(capsules[:, 4] + MARGIN, GROWTH * radius)
+    capsules[:, 4] = np.minimum(wanted, capsules[:, 4] + np.maximum(0.5 * gap, 0.0))
+    return scene.with_capsules(capsules)
+
+
+@dataclass(frozen=True)
+class _Curve:
+    """A path from start to goal as arcs (cx, cy, r, t0, sweep) joined by segments."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    arcs: np.ndarray
+
+    @property
+    def length(self) -> float:
+        ends = _arc_ends(self.arcs)
+        points = np.concatenate([[self.start], ends.reshape(-1, 2), [self.goal]])
+        straight = np.linalg.norm(points[1::2] - points[0::2], axis=1).sum()
+        return float(straight + np.sum(self.arcs[:, 2] * np.abs(self.arcs[:, 4])))
+
+
+def _arc_ends(arcs: np.ndarray) -> np.ndarray:
+    """(a, 2, 2): each arc's first and last point."""
+    t = np.stack([arcs[:, 3], arcs[:, 3] + arcs[:, 4]], axis=1)
+    return arcs[:, None, :2] + arcs[:, 2, None, None] * np.stack([np.cos(t), np.sin(t)], -1)
+
+
+def _dubins_arcs(path: DubinsPath) -> list[tuple[float, ...]]:
+    out = []
+    for piece in path.pieces:
+        if piece.kind == "S":
+            continue
+        c = piece.centre
+        x, y, _ = piece.start
+        out.append((c[0], c[1], piece.radius, float(np.arctan2(y - c[1], x - c[0])),
+                    piece.sweep))
+    return out
+
+
+def _pieces(route: Route) -> tuple[np.ndarray, np.ndarray]:
+    """The route's straight segments' ends (a + 1, 2, 2) and the arc length at which each
+    piece begins, segments and bends alternating (2 a + 2 values, the last the length)."""
+    ends = _arc_ends(route.bends)
+    line = np.concatenate([[route.polyline[0]], ends.reshape(-1, 2), [route.polyline[-1]]])
+    segments = line.reshape(-1, 2, 2)
+    pieces = np.empty(2 * len(route.bends) + 1)
+    pieces[0::2] = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+    pieces[1::2] = route.bends[:, 2] * np.abs(route.bends[:, 4])
+    return segments, np.concatenate([[0.0], np.cumsum(pieces)])
+
+
+def _stations(route: Route, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Poses exactly on ``route``: points (p, 2), headings (p,), arc lengths (p,), at most
+    STATIONS of them, every bend's ends among them."""
+    segments, at = _pieces(route)
+    length = at[-1]
+    step = max(STATION_STEP * radius, length / STATIONS)
+    s = np.unique(np.concatenate([np.arange(0.0, length, step), at[1:-1], [length]]))
+    piece = np.clip(np.searchsorted(at, s, side="right") - 1, 0, len(at) - 2)
+    points, headings = np.empty((len(s), 2)), np.empty(len(s))
+    straight = piece % 2 == 0
+    seg = segments[piece[straight] // 2]
+    d = seg[:, 1] - seg[:, 0]
+    size = np.linalg.norm(d, axis=1)
+    share = np.where(size > 0, (s[straight] - at[piece[straight]]) / np.where(size > 0, size, 1),
+                     0.0)
+    points[straight] = seg[:, 0] + share[:, None] * d
+    # A segment of no length takes the direction of the bend it touches.
+    headings[straight] = np.arctan2(d[:, 1], d[:, 0])
+    bend = route.bends[piece[~straight] // 2]
+    sign = np.sign(bend[:, 4])
+    angle = bend[:, 3] + sign * (s[~straight] - at[piece[~straight]]) / bend[:, 2]
+    points[~straight] = bend[:, :2] + bend[:, 2:3] * np.stack([np.cos(angle), np.sin(angle)], 1)
+    headings[~straight] = angle + sign * 0.5 * np.pi
+    flat = straight.copy()
+    flat[straight] = size == 0
+    keep = ~flat
+    return points[keep], headings[keep], s[keep]
+
+
+def _clip_route(route: Route, s0: float, s1: float) -> np.ndarray:
+    """The bends of ``route`` between arc lengths s0 and s1, cut at both."""
+    arcs = route.bends
+    if not len(arcs):
+        return arcs
+    at = _pieces(route)[1]
+    a0, a1 = at[1:-1:2], at[2::2]
+    lo, hi = np.maximum(a0, s0), np.minimum(a1, s1)
+    keep = hi > lo
+    out = arcs[keep].copy()
+    sign = np.sign(out[:, 4])
+    out[:, 3] += sign * (lo[keep] - a0[keep]) / out[:, 2]
+    out[:, 4] = sign * (hi[keep] - lo[keep]) / out[:, 2]
+    return out
+
+
+def _connections(pose: tuple[float, float, float], points: np.ndarray, headings: np.ndarray,
+                 radius: float, towards: bool) -> list[tuple[int, DubinsPath]]:
+    """Dubins paths from ``pose`` to each station pose (``towards``) or from each station
+    to ``pose``: every word, as (station, path)."""
+    out = []
+    for i, (p, h) in enumerate(zip(points, headings, strict=True)):
+        station = (float(p[0]), float(p[1]), float(h))
+        for path in (dubins_paths(pose, station, radius) if towards
+                     else dubins_paths(station, pose, radius)):
+            out.append((i, path))
+    return out
+
+
+def _clear(paths: list[DubinsPath], obstacles: np.ndarray, bounds: tuple[float, ...],
+           step: float) -> np.ndarray:
+    """Which Dubins paths keep clear of ``obstacles`` and inside ``bounds``, drawn with
+    chords of at most ``step`` (one compiled test for all their segments)."""
+    if not paths:
+        return np.zeros(0, bool)
+    drawn = [p.sample(step) for p in paths]
+    owner = np.concatenate([np.full(len(d) - 1, i) for i, d in enumerate(drawn)])
+    a = np.concatenate([d[:-1] for d in drawn])
+    b = np.concatenate([d[1:] for d in drawn])
+    x_min, x_max, y_min, y_max = bounds
+    inside = ((b[:, 0] >= x_min) & (b[:, 0] <= x_max) & (b[:, 1] >= y_min) & (b[:, 1] <= y_max))
+    ok = segments_clear(a, b, obstacles, 0.0) & inside
+    return np.bincount(owner, weights=~ok, minlength=len(paths)) == 0
+
+
+def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
+                  accept: Callable[[FilletEncoding], bool], max_circles: int,
+                  deadline: float | None = None) -> DrivableSeed | None:
+    """The drivable seed on the normalised map ``local`` (its scene ``scene``, the
+    optimiser's guarded capsules ``obstacles``); ``accept`` is the result's own test of an
+    encoding's zero position. None when no route exists even among the grown obstacles' gaps."""
+    radius = local.min_turning_radius
+    grown = grown_scene(local, scene, radius)
+    lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
+                               blocking(local.start, local.goal, grown.capsules), max_circles,
+                               deadline=deadline)
+    route = lazy.route
+    if route is None:
+        return None
+    stub = STUB * radius
+    start, goal = local.start.copy(), local.goal.copy()
+    hs, hg = local.start_heading, local.goal_heading
+    if hs is not None:
+        start = start + stub * np.array([np.cos(hs), np.sin(hs)])
+    if hg is not None:
+        goal = goal - stub * np.array([np.cos(hg), np.sin(hg)])
+    points, headings, at = _stations(route, radius)
+    tight = route.bends[:, 2] < radius * (1.0 - 1e-9)
+    bend_at = _bend_positions(route)
+    step = radius * MAX_CORNER / (FINER[-1] - 1)
+    length = at[-1]
+    # Each end: (station, Dubins path or None for a straight start from the point itself).
+    first_ok = at >= (bend_at[tight & (bend_at < 0.5 * length)].max(initial=0.0))
+    last_ok = at <= (bend_at[tight & (bend_at >= 0.5 * length)].min(initial=length))
+    for limit in (OPTIONS, None):
+        starts = _end_options(start, hs, points, headings, at, radius, obstacles, local.bounds,
+                              step, first_ok, True, limit)
+        goals = _end_options(goal, hg, points, headings, at, radius, obstacles, local.bounds,
+                             step, last_ok, False, limit)
+        # A join at station i and one at j >= i: the route runs between them.
+        pairs = [(ci + (at[j] - at[i]) + cj, i, j) for i, ci, _ in starts
+                 for j, cj, _ in goals if at[j] >= at[i]]
+        if pairs or (len(starts) < OPTIONS and len(goals) < OPTIONS):
+            break
+    candidates: list[tuple[float, np.ndarray]] = []
+    if pairs:
+        total, i, j = min(pairs)
+        arcs_i = next(a for k, _, a in starts if k == i)
+        arcs_j = next(a for k, _, a in goals if k == j)
+        middle = _clip_route(route, at[i], at[j])
+        candidates.append((total, np.concatenate([arcs_i, middle, arcs_j]).reshape(-1, 5)))
+    if hs is not None and hg is not None:
+        direct = dubins_paths((*start, hs), (*goal, hg), radius)
+        clear = _clear(direct, obstacles, local.bounds, step)
+        for k in np.flatnonzero(clear):
+            candidates.append((direct[k].length, np.array(_dubins_arcs(direct[k])).reshape(-1, 5)))
+    if not candidates:
+        arcs = _clip_route(route, 0.0, length)
+        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False,
+                            "no Dubins curve from a heading to the route keeps clear")
+    candidates.sort(key=lambda c: c[0])
+    best = candidates[0][1]
+    for samples in FINER:
+        encoding = _encoding(local, start, goal, best, samples)
+        if accept(encoding):
+            return DrivableSeed(encoding, True, None)
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+    return DrivableSeed(encoding, False,
+                        "the drivable seed's chords cut an obstacle at every sampling tried")
+
+
+def _bend_positions(route: Route) -> np.ndarray:
+    """Arc length along ``route`` of each bend's middle."""
+    at = _pieces(route)[1]
+    return 0.5 * (at[1:-1:2] + at[2::2])
+
+
+def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
+                 headings: np.ndarray, at: np.ndarray, radius: float, obstacles: np.ndarray,
+                 bounds: tuple[float, ...], step: float, allowed: np.ndarray,
+                 is_start: bool, limit: int | None) -> list[tuple[int, float, np.ndarray]]:
+    """Ways to join one end to the route, (station, length of the join, its arcs): the
+    ``limit`` shortest clear ones (None: all) counting the route beyond the join. Without
+    a heading, the route's own end, if allowed."""
+    end = 0 if is_start else len(at) - 1
+    if heading is None and allowed[end]:
+        return [(end, 0.0, np.zeros((0, 5)))]
+    tries = [heading] if heading is not None else list(
+        np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False))
+    idx = np.flatnonzero(allowed)
+    idx = idx[np.argsort(np.abs(at[idx] - at[end]))][:STATIONS]
+    joins = []
+    for h in tries:
+        pose = (float(point[0]), float(point[1]), float(h))
+        joins.extend((int(idx[k]), path) for k, path in
+                     _connections(pose, points[idx], headings[idx], radius, is_start))
+    rest = (at[-1] - at) if is_start else at
+    joins.sort(key=lambda j: j[1].length + rest[j[0]])
+    found: list[tuple[int, float, np.ndarray]] = []
+    # Shortest first, a batch at a time: most ends need one batch, not every join drawn.
+    for b in range(0, len(joins), JOIN_BATCH):
+        batch = joins[b:b + JOIN_BATCH]
+        clear = _clear([p for _, p in batch], obstacles, bounds, step)
+        for (i, path), ok in zip(batch, clear, strict=True):
+            if ok and all(i != f[0] for f in found):
+                found.append((i, path.length, np.array(_dubins_arcs(path)).reshape(-1, 5)))
+        if limit is not None and len(found) >= limit:
+            break
+    return found[:limit]
+
+
+def _encoding(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
+              samples: int) -> FilletEncoding:
+    """The fillet encoding whose zero position is the curve start -> ``arcs`` -> goal
+    (straight stubs from the true start and to the true goal when headings were given)."""
+    radius = local.min_turning_radius
+    corners, radii, outward = [], [], []
+    for cx, cy, r, t0, sweep in arcs:
+        parts = max(1, int(np.ceil(abs(sweep) / MAX_CORNER - 1e-9)))
+        phi = sweep / parts
+        for j in range(parts):
+            mid = t0 + (j + 0.5) * phi
+            direction = np.array([np.cos(mid), np.sin(mid)])
+            corners.append(np.array([cx, cy]) + r / np.cos(0.5 * phi) * direction)
+            radii.append(r)
+            outward.append(direction)
+    if not corners:
+        # A straight path: one corner without a turn, halfway, to move.
+        corners, radii = [0.5 * (local.start + local.goal)], [radius]
+        d = local.goal - local.start
+        outward = [np.array([-d[1], d[0]]) / np.linalg.norm(d)]
+    base = np.array(corners)
+    k = len(base)
+    rows, lower, upper = [], [], []
+    reach = CORNER_RANGE * radius
+    for i in range(k):
+        ray = None
+        if i == 0 and local.start_heading is not None:
+            ray = np.array([np.cos(local.start_heading), np.sin(local.start_heading)])
+            along = float(np.dot(base[i] - local.start, ray))
+        elif i == k - 1 and local.goal_heading is not None:
+            ray = -np.array([np.cos(local.goal_heading), np.sin(local.goal_heading)])
+            along = float(np.dot(base[i] - local.goal, ray))
+        directions = [ray] if ray is not None else [outward[i],
+                                                     np.array([-outward[i][1], outward[i][0]])]
+        for direction in directions:
+            row = np.zeros((k, 2))
+            row[i] = direction
+            rows.append(row.reshape(-1))
+            if ray is not None:
+                lower.append(-(along - 2.0 * STUB * radius))
+            else:
+                lower.append(-reach)
+            upper.append(reach)
+    half = 0.5 * STUB * radius
+    reserve = (half if local.start_heading is not None else 0.0,
+               half if local.goal_heading is not None else 0.0)
+    return FilletEncoding(np.array(lower), np.array(upper), base, np.array(rows),
+                          np.array(radii, float), local.start.copy(), local.goal.copy(),
+                          radius, reserve, samples)
+
+
+def heading_stubs(path: np.ndarray, m: Map, accept: Callable[[np.ndarray], bool]) -> np.ndarray:
+    """``path`` (world units) leaving and arriving along the map's headings for a robot
+    that turns on the spot: a short straight stub along each heading (the shortest of
+    STUB_LENGTHS of the map, under a quarter of the end segment, that ``accept`` passes),
+    where it turns. The path itself if no stub passes."""
+    for share in STUB_LENGTHS:
+        out = [path[0]]
+        if m.start_heading is not None:
+            step = min(share * m.scale, 0.25 * float(np.linalg.norm(path[1] - path[0])))
+            out.append(path[0] + step * np.array([np.cos(m.start_heading),
+                                                  np.sin(m.start_heading)]))
+        out.extend(path[1:-1])
+        if m.goal_heading is not None:
+            step = min(share * m.scale, 0.25 * float(np.linalg.norm(path[-1] - path[-2])))
+            out.append(path[-1] - step * np.array([np.cos(m.goal_heading),
+                                                   np.sin(m.goal_heading)]))
+        out.append(path[-1])
+        candidate = np.array(out)
+        if accept(candidate):
+            return candidate
+    return path

@@ -1,0 +1,116 @@
+"""Poses and a turning radius: drivable paths from pose to pose, honest verdicts where none is."""
+
+import numpy as np
+import pytest
+
+from planner.geometry import menger_curvature
+from planner.plan import plan
+
+CLUTTER = {"bounds": {"x_min": 0, "x_max": 20, "y_min": 0, "y_max": 20},
+           "start": [2, 2], "goal": [18, 18], "robot_radius": 0.3,
+           "obstacles": [{"x": 10, "y": 10, "r": 2}, {"x": 6, "y": 13, "r": 1.5},
+                         {"x": 14, "y": 6, "r": 1.5}]}
+
+
+def heading_error(d: np.ndarray, heading: float) -> float:
+    a = np.arctan2(d[1], d[0]) - heading
+    return abs((a + np.pi) % (2 * np.pi) - np.pi)
+
+
+def assert_drivable(result: dict, m: dict) -> None:
+    path = np.array(result["path"])
+    assert result["feasible"], result["violations"]
+    assert result["violations"] == []
+    radius = m.get("min_turning_radius") or 0.0
+    if radius:
+        assert result["metrics"]["curvature_bound"] == pytest.approx(1 / radius)
+        assert menger_curvature(path).max() <= (1 + 1e-3) / radius
+        assert result["metrics"]["max_curvature"] <= (1 + 1e-3) / radius
+    if m.get("start_heading") is not None:
+        assert heading_error(path[1] - path[0], m["start_heading"]) <= 1e-3
+    if m.get("goal_heading") is not None:
+        assert heading_error(path[-1] - path[-2], m["goal_heading"]) <= 1e-3
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("poses", [(0.0, 1.57), (np.pi / 2, 0.3), (None, 0.5), (2.0, None),
+                                   (None, None)])
+def test_clutter_is_planned_drivable_and_near_the_lower_bound(seed, poses):
+    m = {**CLUTTER, "start_heading": poses[0], "goal_heading": poses[1],
+         "min_turning_radius": 2.0}
+    result = plan(m, {"seed": seed})
+    assert_drivable(result, m)
+    opt = result["optimality"]
+    assert opt["lower_bound"] >= opt["shortest_length"] - 1e-9
+    if poses[0] is not None or poses[1] is not None:
+        assert opt["dubins_length"] is not None
+    assert opt["length_ratio"] <= 1.05
+
+
+def test_an_open_field_gets_the_exact_dubins_optimum():
+    m = {"bounds": {"x_min": 0, "x_max": 50, "y_min": 0, "y_max": 50}, "start": [10, 10],
+         "goal": [30, 12], "start_heading": np.pi / 2, "goal_heading": -np.pi / 2,
+         "min_turning_radius": 4.0}
+    result = plan(m, {"seed": 0})
+    assert_drivable(result, m)
+    assert result["optimality"]["status"] == "exact"
+    assert result["optimality"]["lower_bound"] == result["optimality"]["dubins_length"]
+    assert result["optimality"]["length_ratio"] <= 1.001
+
+
+def test_same_request_same_seed_same_path():
+    m = {**CLUTTER, "start_heading": 0.3, "goal_heading": 1.2, "min_turning_radius": 1.5}
+    assert plan(m, {"seed": 7})["path"] == plan(m, {"seed": 7})["path"]
+
+
+def test_headings_without_a_radius_leave_and_arrive_along_them():
+    m = {**CLUTTER, "start_heading": -2.5, "goal_heading": 2.0}
+    result = plan(m, {"seed": 1})
+    assert_drivable(result, m)
+    assert result["optimality"]["status"] == "exact"
+    assert result["optimality"]["length_ratio"] <= 1.01
+
+
+def corridor(width: float) -> dict:
+    """A dead-end corridor along x, walls above and below, closed by the bounds."""
+    return {"bounds": {"x_min": 0, "x_max": 30, "y_min": 0, "y_max": 10}, "robot_radius": 0.2,
+            "obstacles": [
+                {"type": "polygon", "points": [[0, 0], [30, 0], [30, 5 - width / 2],
+                                               [0, 5 - width / 2]]},
+                {"type": "polygon", "points": [[0, 5 + width / 2], [30, 5 + width / 2],
+                                               [30, 10], [0, 10]]}]}
+
+
+def test_a_u_turn_in_a_corridor_narrower_than_two_radii_is_infeasible():
+    m = {**corridor(2.0), "start": [15, 5], "goal": [8, 5], "start_heading": 0.0,
+         "goal_heading": np.pi, "min_turning_radius": 1.5}
+    result = plan(m, {"seed": 0})
+    assert not result["feasible"]
+    assert result["violations"]
+    assert result["optimality"]["detail"]
+
+
+def test_the_same_corridor_driven_straight_is_feasible():
+    m = {**corridor(2.0), "start": [2, 5], "goal": [28, 5], "start_heading": 0.0,
+         "goal_heading": 0.0, "min_turning_radius": 1.5}
+    result = plan(m, {"seed": 0})
+    assert_drivable(result, m)
+
+
+def test_a_heading_into_a_wall_closer_than_the_radius_is_infeasible():
+    m = {"bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 40}, "start": [2, 20],
+         "goal": [30, 20], "start_heading": np.pi, "goal_heading": 0.0,
+         "min_turning_radius": 3.0}
+    result = plan(m, {"seed": 0})
+    assert not result["feasible"]
+    assert {v["constraint"] for v in result["violations"]} & {
+        "bounds", "collision", "curvature", "start_heading"}
+
+
+@pytest.mark.parametrize("search", ["1d", "2d"])
+def test_the_papers_searches_carry_the_constraints_as_penalties(search):
+    m = {**CLUTTER, "start_heading": 0.8, "goal_heading": 0.8, "min_turning_radius": 1.0}
+    result = plan(m, {"seed": 0, "search": search, "population": 20, "iterations": 30})
+    assert result["search"] == search
+    # Whatever it finds, the verdict is the result's own, with its reasons.
+    assert result["feasible"] == (result["violations"] == [])
