@@ -40,10 +40,15 @@ STUB_LENGTHS = (1e-4, 1e-6, 1e-8)
 STATIONS, STATION_STEP = 48, 0.5
 # Joins drawn and tested at a time, and the clear ones kept per end.
 JOIN_BATCH, OPTIONS = 12, 4
+# A join turning more than this has looped: short manoeuvres are tried first, chains of
+# up to MANOEUVRE_DEPTH primitives, each a turn of MANOEUVRE_TURN or a straight of R,
+# joined to the nearest MANOEUVRE_STATIONS stations.
+LOOP = 1.25 * np.pi
+MANOEUVRE_DEPTH, MANOEUVRE_TURN, MANOEUVRE_STATIONS = 3, np.pi / 3, 16
 # Free headings tried at an end without one, when the route turns too tightly there.
 FREE_HEADINGS = 16
 # How far (times R) a corner may move in each of its directions.
-CORNER_RANGE = 0.75
+CORNER_RANGE = 3.0
 # Samples per arc tried in turn, when chords of the coarser one cut an obstacle.
 FINER = (ARC_SAMPLES, 17, 33)
 
@@ -91,7 +96,8 @@ def _arc_ends(arcs: np.ndarray) -> np.ndarray:
     return arcs[:, None, :2] + arcs[:, 2, None, None] * np.stack([np.cos(t), np.sin(t)], -1)
 
 
-def _dubins_arcs(path: DubinsPath) -> list[tuple[float, ...]]:
+def _arcs_of(path: DubinsPath) -> np.ndarray:
+    """A Dubins path's arcs as rows (cx, cy, r, t0, sweep)."""
     out = []
     for piece in path.pieces:
         if piece.kind == "S":
@@ -100,7 +106,7 @@ def _dubins_arcs(path: DubinsPath) -> list[tuple[float, ...]]:
         x, y, _ = piece.start
         out.append((c[0], c[1], piece.radius, float(np.arctan2(y - c[1], x - c[0])),
                     piece.sweep))
-    return out
+    return np.array(out, float).reshape(-1, 5)
 
 
 def _pieces(route: Route) -> tuple[np.ndarray, np.ndarray]:
@@ -239,7 +245,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         direct = dubins_paths((*start, hs), (*goal, hg), radius)
         clear = _clear(direct, obstacles, local.bounds, step)
         for k in np.flatnonzero(clear):
-            candidates.append((direct[k].length, np.array(_dubins_arcs(direct[k])).reshape(-1, 5)))
+            candidates.append((direct[k].length, _arcs_of(direct[k])))
     if not candidates:
         arcs = _clip_route(route, 0.0, length)
         return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False,
@@ -262,13 +268,17 @@ def _bend_positions(route: Route) -> np.ndarray:
     return 0.5 * (at[1:-1:2] + at[2::2])
 
 
+Join = tuple[int, float, np.ndarray]  # station, length from the end to it, its arcs
+
+
 def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
                  headings: np.ndarray, at: np.ndarray, radius: float, obstacles: np.ndarray,
                  bounds: tuple[float, ...], step: float, allowed: np.ndarray,
-                 is_start: bool, limit: int | None) -> list[tuple[int, float, np.ndarray]]:
-    """Ways to join one end to the route, (station, length of the join, its arcs): the
-    ``limit`` shortest clear ones (None: all) counting the route beyond the join. Without
-    a heading, the route's own end, if allowed."""
+                 is_start: bool, limit: int | None) -> list[Join]:
+    """Ways to join one end to the route: the ``limit`` shortest clear ones (None: all)
+    counting the route beyond the join. Without a heading, the route's own end, if
+    allowed. A join that loops, or none at all, sends short manoeuvres out first (a swing
+    to one side before a U-turn in an aisle), and joins from where they end."""
     end = 0 if is_start else len(at) - 1
     if heading is None and allowed[end]:
         return [(end, 0.0, np.zeros((0, 5)))]
@@ -276,24 +286,79 @@ def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
         np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False))
     idx = np.flatnonzero(allowed)
     idx = idx[np.argsort(np.abs(at[idx] - at[end]))][:STATIONS]
-    joins = []
-    for h in tries:
-        pose = (float(point[0]), float(point[1]), float(h))
-        joins.extend((int(idx[k]), path) for k, path in
-                     _connections(pose, points[idx], headings[idx], radius, is_start))
     rest = (at[-1] - at) if is_start else at
-    joins.sort(key=lambda j: j[1].length + rest[j[0]])
-    found: list[tuple[int, float, np.ndarray]] = []
+    roots = [((float(point[0]), float(point[1]), float(h)), np.zeros((0, 5)), 0.0)
+             for h in tries]
+    found = _joins(roots, points, headings, rest, idx, radius, obstacles, bounds, step,
+                   is_start, limit)
+    if heading is not None and (not found or np.abs(found[0][2][:, 4]).sum() > LOOP):
+        back = heading if is_start else heading + np.pi
+        tree = _manoeuvres((float(point[0]), float(point[1]), float(back)), radius,
+                           obstacles, bounds, step)
+        if not is_start:
+            # Grown backwards from the goal: joined forwards, driven the other way.
+            tree = [((x, y, h + np.pi), _reversed(arcs), length)
+                    for (x, y, h), arcs, length in tree]
+        found += _joins(tree, points, headings, rest, idx[:MANOEUVRE_STATIONS], radius,
+                        obstacles, bounds, step, is_start, limit)
+    best: dict[int, Join] = {}
+    for join in found:
+        if join[0] not in best or join[1] < best[join[0]][1]:
+            best[join[0]] = join
+    return sorted(best.values(), key=lambda j: j[1] + rest[j[0]])[:limit]
+
+
+def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
+           points: np.ndarray, headings: np.ndarray, rest: np.ndarray, idx: np.ndarray,
+           radius: float, obstacles: np.ndarray, bounds: tuple[float, ...], step: float,
+           is_start: bool, limit: int | None) -> list[Join]:
+    """Dubins joins from each root (a pose, the arcs driven to reach it, their length) to
+    the stations ``idx``, shortest first a batch at a time, the first ``limit`` clear."""
+    joins = []
+    for pose, arcs, length in roots:
+        for k, path in _connections(pose, points[idx], headings[idx], radius, is_start):
+            joins.append((int(idx[k]), path, arcs, length))
+    joins.sort(key=lambda j: j[1].length + j[3] + rest[j[0]])
+    found: list[Join] = []
     # Shortest first, a batch at a time: most ends need one batch, not every join drawn.
     for b in range(0, len(joins), JOIN_BATCH):
         batch = joins[b:b + JOIN_BATCH]
-        clear = _clear([p for _, p in batch], obstacles, bounds, step)
-        for (i, path), ok in zip(batch, clear, strict=True):
+        clear = _clear([j[1] for j in batch], obstacles, bounds, step)
+        for (i, path, arcs, length), ok in zip(batch, clear, strict=True):
             if ok and all(i != f[0] for f in found):
-                found.append((i, path.length, np.array(_dubins_arcs(path)).reshape(-1, 5)))
+                own = _arcs_of(path)
+                chain = np.concatenate([arcs, own] if is_start else [own, arcs])
+                found.append((i, length + path.length, chain))
         if limit is not None and len(found) >= limit:
             break
-    return found[:limit]
+    return found
+
+
+def _manoeuvres(pose: tuple[float, float, float], radius: float, obstacles: np.ndarray,
+                bounds: tuple[float, ...],
+                step: float) -> list[tuple[tuple[float, float, float], np.ndarray, float]]:
+    """Every clear chain of up to MANOEUVRE_DEPTH primitives from ``pose`` (an arc of
+    MANOEUVRE_TURN either way, or a straight of R): (end pose, arcs, length)."""
+    arc = MANOEUVRE_TURN * radius
+    primitives = (("LSL", (arc, 0.0, 0.0)), ("RSR", (arc, 0.0, 0.0)), ("LSL", (0.0, radius, 0.0)))
+    frontier = [(pose, np.zeros((0, 5)), 0.0)]
+    out = []
+    for _ in range(MANOEUVRE_DEPTH):
+        children = [(DubinsPath(p, radius, word, lengths), arcs, length)
+                    for p, arcs, length in frontier for word, lengths in primitives]
+        clear = _clear([c[0] for c in children], obstacles, bounds, step)
+        frontier = [(path.end(), np.concatenate([arcs, _arcs_of(path)]), length + path.length)
+                    for (path, arcs, length), ok in zip(children, clear, strict=True) if ok]
+        out += frontier
+    return out
+
+
+def _reversed(arcs: np.ndarray) -> np.ndarray:
+    """The same arcs driven the other way, in the other order."""
+    out = arcs[::-1].copy()
+    out[:, 3] += out[:, 4]
+    out[:, 4] = -out[:, 4]
+    return out
 
 
 def _encoding(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
