@@ -1,13 +1,15 @@
-"""The viewer's polygon and grid example maps, built in code.
+"""The viewer's polygon, grid and pose example maps, built in code.
 
 `python -m tests.viewer_maps` writes them to service/static/examples (polygon-warehouse.json,
-grid-office.json); tests/browser/test_static.py checks the shipped files are what this builds.
+grid-office.json, pose-warehouse.json); tests/browser/test_static.py checks the shipped files
+are what this builds.
 """
 
 from __future__ import annotations
 
 import base64
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +102,36 @@ def grid_office() -> dict:
     }
 
 
-VIEWER_MAPS = {"polygon-warehouse": polygon_warehouse, "grid-office": grid_office}
+# The pose warehouse's aisles: racks 1.5 m deep with 3 m between them, and cross aisles of
+# 6 m at both ends. The turning radius is a third of an aisle's width (issue 21).
+POSE_AISLE = 3.0
+POSE_TURNING_RADIUS = POSE_AISLE / 3
+
+
+def pose_warehouse() -> dict:
+    """A 30 x 20 m hall with four rack rows: a tugger that cannot turn tighter than 1 m
+    leaves an aisle heading east and must arrive two aisles up heading west, so it drives
+    out, round the end of the racks through the cross aisle and back in."""
+    depth = 1.5
+    rows = [3.0 + k * (depth + POSE_AISLE) for k in range(4)]  # racks' lower edges
+    racks = [rect(6, y0, 24, y0 + depth) for y0 in rows]
+    # Pallets parked along the far wall of the cross aisles, clear of the turns.
+    pallets = [rect(0.3, 9.6, 1.5, 10.6), rect(28.5, 1.0, 29.7, 2.0)]
+    aisle = [rows[k] + depth + POSE_AISLE / 2 for k in range(3)]  # aisles' centre lines
+    return {
+        "map": {
+            "bounds": {"x_min": 0, "x_max": 30, "y_min": 0, "y_max": 20},
+            "start": [10.0, aisle[0]], "goal": [18.0, aisle[2]], "robot_radius": 0.3,
+            "start_heading": 0.0, "goal_heading": math.pi,
+            "min_turning_radius": POSE_TURNING_RADIUS,
+            "obstacles": racks + pallets,
+        },
+        "settings": {"seed": 7, "iterations": 150},
+    }
+
+
+VIEWER_MAPS = {"polygon-warehouse": polygon_warehouse, "grid-office": grid_office,
+               "pose-warehouse": pose_warehouse}
 
 
 def main() -> None:
