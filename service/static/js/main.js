@@ -62,7 +62,8 @@ function setMap(map) {
   const values = {
     x_min: b.x_min, x_max: b.x_max, y_min: b.y_min, y_max: b.y_max,
     start_x: map.start?.[0], start_y: map.start?.[1], goal_x: map.goal?.[0], goal_y: map.goal?.[1],
-    robot_radius: map.robot_radius,
+    robot_radius: map.robot_radius, min_turning_radius: map.min_turning_radius,
+    start_heading: toDegrees(map.start_heading), goal_heading: toDegrees(map.goal_heading),
   };
   for (const [id, v] of Object.entries(values)) $(id).value = v ?? "";
   const list = $("obstacle-list");
@@ -96,6 +97,26 @@ function describe(o) {
   return `(${o?.x}, ${o?.y}) r ${o?.r}`;
 }
 
+// The request's headings are radians; people read and type degrees.
+function toDegrees(radians) {
+  return typeof radians === "number" && Number.isFinite(radians)
+    ? Number((radians * 180 / Math.PI).toFixed(4)) : null;
+}
+
+const POSE_FIELDS = ["start_heading", "goal_heading", "min_turning_radius"];
+
+/** One pose field typed into: only its own key of the map changes, so that a loaded
+ * request's other values (a heading of 1.5707963, say) go back out exactly as they came.
+ * An empty field leaves the key out: a free heading, no turning radius. */
+function poseFromField(id) {
+  const map = state.map || blankMap();
+  const value = readNumber(id);
+  if (value === null || Number.isNaN(value)) delete map[id];
+  else map[id] = id === "min_turning_radius" ? value : value * Math.PI / 180;
+  state.map = map;
+  scene.setMap(map);
+}
+
 function readNumber(id) {
   const raw = $(id).value.trim();
   return raw === "" ? null : Number(raw);
@@ -114,14 +135,18 @@ function mapFromFields() {
   setMap(map);
 }
 
-const NEXT_TOOL = { start: "goal", goal: "obstacle", obstacle: "obstacle", polygon: "polygon" };
+const NEXT_TOOL = { start: "goal", goal: "obstacle", obstacle: "obstacle", polygon: "polygon",
+  start_heading: "goal_heading", goal_heading: "" };
 
-/** A click on the map: (kind, x, y) for start or goal, (kind, x, y, r) for a disc, or
- * ("polygon", points) for a closed polygon. */
+/** A click on the map: (kind, x, y) for start or goal, (kind, x, y, r) for a disc,
+ * ("polygon", points) for a closed polygon, or ("start_heading" or "goal_heading",
+ * radians) for a heading aimed by a drag. */
 function pick(kind, x, y, r) {
   const map = state.map || blankMap();
   const round = (v) => Math.round(v * 1000) / 1000;
-  if (kind === "polygon") {
+  if (kind.endsWith("_heading")) {
+    map[kind] = x;
+  } else if (kind === "polygon") {
     if (!Array.isArray(map.obstacles)) map.obstacles = [];
     map.obstacles.push({ type: "polygon", points: x.map((p) => p.map(round)) });
   } else if (kind === "obstacle") {
@@ -182,16 +207,61 @@ function exportJson() {
 const fmt = (v, digits = 4) => (v === null || v === undefined ? "–"
   : typeof v === "number" ? String(Number(v.toFixed(digits))) : String(v));
 
+/** "exact", or "lower_bound" with the bounds known: what the length is measured against. */
+function optimalityLine(o) {
+  const parts = [o.status ?? "–"];
+  if (o.lower_bound !== null && o.lower_bound !== undefined) parts.push(`lower bound ${fmt(o.lower_bound)}`);
+  if (o.dubins_length !== null && o.dubins_length !== undefined) parts.push(`Dubins ${fmt(o.dubins_length)}`);
+  return parts.join(", ");
+}
+
+/** The curvature bound's verdict; the service's violations have the last word, and a
+ * result without them (an older service) is judged here with the contract's tolerance. */
+function curvatureVerdict(m, violations) {
+  const bound = m.curvature_bound;
+  if (bound === null || bound === undefined) return { verdict: "none", text: "none (turns on the spot)" };
+  const over = violations.find((v) => v.constraint === "curvature");
+  const exceeded = over ? true : m.max_curvature > bound * (1 + 1e-3);
+  const radius = bound > 0 ? ` (turning radius ${fmt(1 / bound)})` : "";
+  return exceeded
+    ? { verdict: "exceeded", text: `${fmt(bound)}${radius}: exceeded by ${fmt(over ? over.amount : m.max_curvature - bound)}` }
+    : { verdict: "within", text: `${fmt(bound)}${radius}: within` };
+}
+
+const UNITS = { collision: "", bounds: "", curvature: " per unit", start_heading: " rad",
+  goal_heading: " rad" };
+
+function violationItem(v) {
+  const item = document.createElement("li");
+  item.dataset.constraint = v.constraint;
+  const name = document.createElement("strong");
+  name.textContent = v.constraint;
+  const degrees = v.constraint?.endsWith("_heading") ? ` (${fmt(toDegrees(v.amount), 2)}°)` : "";
+  item.append(name, ` by ${fmt(v.amount)}${UNITS[v.constraint] ?? ""}${degrees}`,
+    v.detail ? `: ${v.detail}` : "");
+  return item;
+}
+
 function showResult(result) {
   const r = result || {};
   const o = r.optimality || {};
   const m = r.metrics || {};
+  const violations = Array.isArray(r.violations) ? r.violations : [];
   $("length").textContent = result ? fmt(r.length) : "";
   $("shortest").textContent = result ? fmt(o.shortest_length) : "";
+  $("optimality").textContent = result ? optimalityLine(o) : "";
+  $("optimality").title = result && o.detail ? o.detail : "";
   $("ratio").textContent = result ? fmt(o.length_ratio) : "";
   $("feasible").textContent = result ? (r.feasible ? "yes" : "no") : "";
+  const listed = Boolean(result) && !r.feasible && violations.length > 0;
+  $("violations-label").hidden = !listed;
+  $("violations-cell").hidden = !listed;
+  $("violations").replaceChildren(...(listed ? violations.map(violationItem) : []));
   $("clearance").textContent = result ? fmt(m.min_clearance) : "";
   $("curvature").textContent = result ? fmt(m.max_curvature) : "";
+  const verdict = result ? curvatureVerdict(m, violations) : { verdict: "", text: "" };
+  $("curvature-bound").textContent = verdict.text;
+  $("curvature-bound").dataset.verdict = verdict.verdict;
   $("time").textContent = result
     ? `${fmt(r.timing?.total_s, 3)} s (optimiser ${fmt(r.timing?.optimize_s, 3)} s)` : "";
   $("seed").textContent = result ? fmt(r.seed) : "";
@@ -343,6 +413,11 @@ function wire() {
   for (const id of ["x_min", "x_max", "y_min", "y_max", "start_x", "start_y", "goal_x",
     "goal_y", "robot_radius"]) {
     $(id).addEventListener("change", mapFromFields);
+  }
+  for (const id of POSE_FIELDS) {
+    // While typing only the drawing follows; on change the fields show the map again.
+    $(id).addEventListener("input", () => poseFromField(id));
+    $(id).addEventListener("change", () => setMap(state.map));
   }
   for (const radio of document.querySelectorAll("input[name=tool]")) {
     radio.addEventListener("change", () => chooseTool(radio.value));

@@ -1,5 +1,6 @@
 // The map drawn in SVG in world units (y up): bounds, obstacles and their inflation,
-// start and goal, the best path, the exact shortest route, and the drawing tools.
+// start and goal with their headings, the best path, the exact shortest route, and the
+// drawing tools.
 
 import { gridExtent, gridImage, gridValues, occupiedPath } from "./grid.js";
 import { PolygonTool } from "./polytool.js";
@@ -18,6 +19,12 @@ export function pointsAttr(points) {
 
 const finite = (v) => typeof v === "number" && Number.isFinite(v);
 const isPoint = (p) => Array.isArray(p) && p.length === 2 && p.every(finite);
+
+/** A heading as the map gives it (radians), or null when it is free or not a number. */
+export function headingOf(map, kind) {
+  const v = map && map[`${kind}_heading`];
+  return finite(v) ? v : null;
+}
 
 function polygonOf(o) {
   return o && o.type === "polygon" && Array.isArray(o.points) && o.points.length >= 3
@@ -47,15 +54,20 @@ export class Scene {
     this.tool = null;
     this.size = 1;
     this.draft = null;
+    this.aim = null;
     for (const id of ["bounds", "inflations", "grid-layer", "obstacles", "shortest-path",
-      "best-path", "waypoint-marks", "start-marker", "goal-marker", "draft-disc",
-      "draft-polygon"]) {
+      "best-path", "waypoint-marks", "turn-circles", "start-marker", "goal-marker",
+      "start-heading-arrow", "goal-heading-arrow", "draft-disc", "draft-polygon"]) {
       this[id.replace(/-(\w)/g, (_, c) => c.toUpperCase())] = svg.querySelector(`#${id}`);
     }
     svg.addEventListener("pointerdown", (e) => this.down(e));
     svg.addEventListener("pointermove", (e) => this.move(e));
     svg.addEventListener("pointerup", (e) => this.up(e));
-    svg.addEventListener("pointercancel", () => this.clearDraft());
+    svg.addEventListener("pointercancel", () => {
+      this.clearDraft();
+      this.aim = null;
+      this.drawPoses();
+    });
     this.polygon = new PolygonTool(this.draftPolygon, (points) => this.onPick("polygon", points));
     svg.addEventListener("dblclick", () => this.polygon.close());
     document.addEventListener("keydown", (e) => {
@@ -97,6 +109,49 @@ export class Scene {
       }
     }
     this.fit(extent);
+    this.drawPoses();
+  }
+
+  /** The start and goal headings as arrows, and with a turning radius the two circles of
+   * the tightest turn either way at each posed end. */
+  drawPoses() {
+    const map = this.map;
+    const radius = map && finite(map.min_turning_radius) ? map.min_turning_radius : 0;
+    this.turnCircles.replaceChildren();
+    for (const kind of ["start", "goal"]) {
+      const p = map && map[kind];
+      const heading = headingOf(map, kind);
+      this.drawArrow(kind, isPoint(p) ? heading : null);
+      if (!isPoint(p) || heading === null || radius <= 0) continue;
+      // The centres lie a radius to the left and to the right of the heading.
+      const [nx, ny] = [-Math.sin(heading) * radius, Math.cos(heading) * radius];
+      for (const side of [1, -1]) {
+        this.turnCircles.append(el("circle", {
+          cx: p[0] + side * nx, cy: p[1] + side * ny, r: radius, "data-end": kind }));
+      }
+    }
+  }
+
+  /** One end's arrow from its marker along `heading` (radians; null hides it). Its length
+   * is a fixed share of the map, so that it reads the same on any map. */
+  drawArrow(kind, heading) {
+    const arrow = kind === "start" ? this.startHeadingArrow : this.goalHeadingArrow;
+    const p = this.map && this.map[kind];
+    const show = heading !== null && isPoint(p);
+    arrow.toggleAttribute("hidden", !show);
+    if (!show) {
+      arrow.removeAttribute("data-heading");
+      return;
+    }
+    const [ux, uy] = [Math.cos(heading), Math.sin(heading)];
+    const [length, head, half] = [0.07 * this.size, 0.025 * this.size, 0.012 * this.size];
+    const at = (along, across) => [p[0] + along * ux - across * uy, p[1] + along * uy + across * ux];
+    const [x2, y2] = at(length - head, 0);
+    const line = arrow.querySelector("line");
+    for (const [k, v] of Object.entries({ x1: p[0], y1: p[1], x2, y2 })) line.setAttribute(k, v);
+    arrow.querySelector("polygon").setAttribute("points",
+      pointsAttr([at(length, 0), at(length - head, half), at(length - head, -half)]));
+    arrow.dataset.heading = heading;
   }
 
   /** The bounds rectangle, or the grid's extent when the map gives no bounds; its corners. */
@@ -193,6 +248,14 @@ export class Scene {
   down(event) {
     if (!this.tool || event.button !== 0) return;
     const [x, y] = this.toWorld(event);
+    if (this.tool === "start_heading" || this.tool === "goal_heading") {
+      const kind = this.tool.replace("_heading", "");
+      if (!isPoint(this.map && this.map[kind])) return;  // nothing to aim from
+      this.svg.setPointerCapture(event.pointerId);
+      this.aim = { kind, heading: null };
+      this.aimAt(x, y);
+      return;
+    }
     if (this.tool === "polygon") {
       this.polygon.add([x, y], Math.abs(this.world.getScreenCTM().a));
       return;
@@ -208,6 +271,7 @@ export class Scene {
 
   move(event) {
     if (this.tool === "polygon") this.polygon.hover(this.toWorld(event));
+    if (this.aim) this.aimAt(...this.toWorld(event));
     if (!this.draft) return;
     const [x, y] = this.toWorld(event);
     this.draft.r = Math.hypot(x - this.draft.x, y - this.draft.y);
@@ -215,6 +279,14 @@ export class Scene {
   }
 
   up(event) {
+    if (this.aim) {
+      this.aimAt(...this.toWorld(event));
+      const { kind, heading } = this.aim;
+      this.aim = null;
+      if (heading === null) this.drawPoses();
+      else this.onPick(`${kind}_heading`, heading);
+      return;
+    }
     if (!this.draft) return;
     this.move(event);
     const { x, y } = this.draft;
@@ -222,6 +294,17 @@ export class Scene {
     const r = this.draft.r > 0.005 * this.size ? this.draft.r : 0.04 * this.size;
     this.clearDraft();
     this.onPick("obstacle", x, y, r);
+  }
+
+  /** Aim the heading being dragged at world point (x, y), in whole degrees: a drag is for a
+   * quick direction, the field for an exact one. */
+  aimAt(x, y) {
+    const [px, py] = this.map[this.aim.kind];
+    // On the marker itself there is no direction yet.
+    if (Math.hypot(x - px, y - py) < 0.005 * this.size) return;
+    const degrees = Math.round(Math.atan2(y - py, x - px) * 180 / Math.PI);
+    this.aim.heading = degrees * Math.PI / 180;
+    this.drawArrow(this.aim.kind, this.aim.heading);
   }
 
   showDraft() {
