@@ -36,7 +36,8 @@ def anyio_backend() -> str:
 async def test_the_page_and_its_modules_are_served(client):
     page = await client.get("/")
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
-    for hook in ('id="best-path"', 'id="status"', 'id="length"', 'id="shortest-path"'):
+    for hook in ('id="best-path"', 'id="status"', 'id="length"', 'id="shortest-path"',
+                 'id="start_heading"', 'id="start-heading-arrow"', 'id="curvature-bound"'):
         assert hook in page.text
     for name in ("main", "api", "sse", "scene", "chart", "form", "grid", "polytool"):
         module = await client.get(f"/static/js/{name}.js")

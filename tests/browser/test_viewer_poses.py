@@ -8,6 +8,7 @@ import math
 import httpx
 import pytest
 
+from planner.plan import plan
 from tests.browser.viewer_page import RUN_TIMEOUT_MS, job
 from tests.viewer_maps import POSE_TURNING_RADIUS, pose_warehouse
 
@@ -134,16 +135,6 @@ def test_a_drag_from_the_start_aims_its_heading(browser_page):
     assert page.errors == []
 
 
-def missing_pose_contract(server) -> list[str]:
-    """What the running service's schema lacks of issue 21's request and result fields."""
-    schemas = httpx.get(f"{server.url}/openapi.json", timeout=10).json()["components"]["schemas"]
-    wanted = {"MapModel": ["start_heading", "goal_heading", "min_turning_radius"],
-              "Metrics": ["curvature_bound"], "PlanResult": ["violations"],
-              "Optimality": ["lower_bound", "dubins_length"]}
-    return [f"{model}.{name}" for model, names in wanted.items() for name in names
-            if name not in schemas.get(model, {}).get("properties", {})]
-
-
 def run_to_the_end(page) -> None:
     # A refusal by the service shows at once in #error: fail on it, not on the run's timeout.
     page.page.wait_for_function(
@@ -151,6 +142,41 @@ def run_to_the_end(page) -> None:
         " || !document.getElementById('error').hidden", timeout=RUN_TIMEOUT_MS)
     assert page.page.locator("#error").is_hidden(), page.page.text_content("#error")
     page.status("succeeded")
+
+
+def test_a_plan_without_poses_has_no_curvature_bound_and_names_its_status(browser_page,
+                                                                          server):
+    page = browser_page
+    page.open("?example=case1&run=1")
+    run_to_the_end(page)
+    result = job(server, page.job_id())["result"]
+    assert result["feasible"]
+    verdict = page.page.locator("#curvature-bound")
+    assert verdict.get_attribute("data-verdict") == "none"
+    assert verdict.text_content().startswith("none")
+    assert page.page.locator("#violations-cell").is_hidden()
+    assert page.page.text_content("#optimality").startswith(result["optimality"]["status"])
+    assert page.page.text_content("#curvature") == str(round(result["metrics"]["max_curvature"], 4))
+    assert page.errors == []
+
+
+def missing_pose_contract(server) -> list[str]:
+    """What the running service's schema, and the planner core it runs, lack of issue 21's
+    request and result fields."""
+    schemas = httpx.get(f"{server.url}/openapi.json", timeout=10).json()["components"]["schemas"]
+    wanted = {"MapModel": ["start_heading", "goal_heading", "min_turning_radius"],
+              "Metrics": ["curvature_bound"], "PlanResult": ["violations"],
+              "Optimality": ["lower_bound", "dubins_length"]}
+    missing = [f"{model}.{name}" for model, names in wanted.items() for name in names
+               if name not in schemas.get(model, {}).get("properties", {})]
+    # The service's workers run this checkout's planner: ask it directly, on a small map.
+    result = plan({"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10},
+                   "start": [1, 1], "goal": [9, 9], "obstacles": [], "start_heading": 0.0,
+                   "min_turning_radius": 1.0}, {"seed": 1, "iterations": 2, "population": 4})
+    core = {"violations": result, "curvature_bound": result.get("metrics", {}),
+            "lower_bound": result.get("optimality", {}),
+            "dubins_length": result.get("optimality", {})}
+    return missing + [f"planner.plan's {k}" for k, part in core.items() if k not in part]
 
 
 def test_the_pose_example_plans_a_drivable_path_and_says_so(browser_page, server):

@@ -207,12 +207,13 @@ function exportJson() {
 const fmt = (v, digits = 4) => (v === null || v === undefined ? "–"
   : typeof v === "number" ? String(Number(v.toFixed(digits))) : String(v));
 
-/** "exact", or "lower_bound" with the bounds known: what the length is measured against. */
+/** The status ("exact", "lower_bound", ...) and the bounds the length is measured against. */
 function optimalityLine(o) {
-  const parts = [o.status ?? "–"];
-  if (o.lower_bound !== null && o.lower_bound !== undefined) parts.push(`lower bound ${fmt(o.lower_bound)}`);
-  if (o.dubins_length !== null && o.dubins_length !== undefined) parts.push(`Dubins ${fmt(o.dubins_length)}`);
-  return parts.join(", ");
+  const known = (v) => v !== null && v !== undefined;
+  const bounds = [];
+  if (known(o.lower_bound)) bounds.push(`lower bound ${fmt(o.lower_bound)}`);
+  if (known(o.dubins_length)) bounds.push(`Dubins ${fmt(o.dubins_length)}`);
+  return `${o.status ?? "–"}${bounds.length ? ` (${bounds.join(", ")})` : ""}`;
 }
 
 /** The curvature bound's verdict; the service's violations have the last word, and a
