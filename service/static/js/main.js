@@ -220,13 +220,15 @@ function optimalityLine(o) {
  * result without them (an older service) is judged here with the contract's tolerance. */
 function curvatureVerdict(m, violations) {
   const bound = m.curvature_bound;
-  if (bound === null || bound === undefined) return { verdict: "none", text: "none (turns on the spot)" };
+  if (bound === null || bound === undefined) {
+    return { verdict: "none", text: "none (turns on the spot)" };
+  }
   const over = violations.find((v) => v.constraint === "curvature");
-  const exceeded = over ? true : m.max_curvature > bound * (1 + 1e-3);
-  const radius = bound > 0 ? ` (turning radius ${fmt(1 / bound)})` : "";
-  return exceeded
-    ? { verdict: "exceeded", text: `${fmt(bound)}${radius}: exceeded by ${fmt(over ? over.amount : m.max_curvature - bound)}` }
-    : { verdict: "within", text: `${fmt(bound)}${radius}: within` };
+  const exceeded = Boolean(over) || m.max_curvature > bound * (1 + 1e-3);
+  const head = `${fmt(bound)}${bound > 0 ? ` (turning radius ${fmt(1 / bound)})` : ""}`;
+  if (!exceeded) return { verdict: "within", text: `${head}: within` };
+  const by = over ? over.amount : m.max_curvature - bound;
+  return { verdict: "exceeded", text: `${head}: exceeded by ${fmt(by)}` };
 }
 
 const UNITS = { collision: "", bounds: "", curvature: " per unit", start_heading: " rad",

@@ -21,7 +21,7 @@ const finite = (v) => typeof v === "number" && Number.isFinite(v);
 const isPoint = (p) => Array.isArray(p) && p.length === 2 && p.every(finite);
 
 /** A heading as the map gives it (radians), or null when it is free or not a number. */
-export function headingOf(map, kind) {
+function headingOf(map, kind) {
   const v = map && map[`${kind}_heading`];
   return finite(v) ? v : null;
 }
