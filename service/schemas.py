@@ -149,6 +149,15 @@ class MapModel(Strict):
     obstacles: list[AnyObstacle] = []
     robot_radius: MapNumber = Field(0.0, ge=0)
     grid: Grid | None = None
+    start_heading: MapNumber | None = Field(
+        None, description="radians, counter-clockwise from +x (read modulo 2 pi): the path "
+        "leaves the start along it; absent or null: free")
+    goal_heading: MapNumber | None = Field(
+        None, description="radians, counter-clockwise from +x (read modulo 2 pi): the path "
+        "arrives at the goal along it; absent or null: free")
+    min_turning_radius: MapNumber = Field(
+        0.0, ge=0, description="map units; the path's curvature stays within 1 / this "
+        "(forward driving); 0: the robot turns on the spot")
 
     @model_validator(mode="before")
     @classmethod
@@ -211,15 +220,44 @@ class PlanRequest(Strict):
 
 class Metrics(BaseModel):
     min_clearance: float | None = Field(description="to the nearest inflated obstacle rim")
-    max_curvature: float
+    max_curvature: float = Field(description="largest Menger curvature of the returned "
+                                 "polyline (1/map units)")
     bending_energy: float = Field(description="integral of squared curvature")
+    curvature_bound: float | None = Field(
+        description="1 / min_turning_radius, which max_curvature must not exceed (relative "
+        "tolerance 1e-3); null without a turning radius")
+
+
+Constraint = Literal["collision", "bounds", "curvature", "start_heading", "goal_heading"]
+
+
+class Violation(BaseModel):
+    """A constraint the returned path breaks, and by how much."""
+
+    constraint: Constraint
+    amount: float = Field(
+        description="collision: deepest entry into an inflated obstacle, bounds: farthest "
+        "outside the bounds (map units); curvature: max_curvature - curvature_bound "
+        "(1/map units); start_heading, goal_heading: angle between the first or last "
+        "segment and the heading (radians)")
+    detail: str = Field(description="the violation in words")
 
 
 class Optimality(BaseModel):
-    status: Literal["exact", "skipped", "no_path"]
+    status: Literal["exact", "lower_bound", "skipped", "no_path"] = Field(
+        description="exact: the optimum is known (the shortest route, or a collision-free "
+        "Dubins path); lower_bound: only a lower bound is; skipped: not computed; no_path: "
+        "no collision-free path exists")
     detail: str | None
-    shortest_length: float | None = Field(description="exact shortest collision-free length")
-    length_ratio: float | None = Field(description="length / shortest_length")
+    shortest_length: float | None = Field(
+        description="exact shortest collision-free length, headings and turning radius "
+        "ignored")
+    dubins_length: float | None = Field(
+        description="obstacle-free Dubins length between the poses with min_turning_radius "
+        "(pose to point when one heading is given); null without a radius or a heading")
+    lower_bound: float | None = Field(
+        description="the larger of shortest_length and dubins_length; null if neither")
+    length_ratio: float | None = Field(description="length / lower_bound")
     path: list[tuple[float, float]] | None = Field(
         None, description="the exact shortest route's polyline; null when none is known")
 
@@ -243,7 +281,10 @@ class Timing(BaseModel):
 
 
 class PlanResult(BaseModel):
-    feasible: bool
+    feasible: bool = Field(description="collision-free, inside the bounds, within the "
+                           "curvature bound and along the headings")
+    violations: list[Violation] = Field(
+        description="what makes the path infeasible; empty when feasible is true")
     path: list[tuple[float, float]]
     headings: list[float]
     waypoints: list[tuple[float, float]]
