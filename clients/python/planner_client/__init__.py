@@ -4,6 +4,7 @@ from planner_client.client import AsyncPlannerClient, PlannerClient
 from planner_client.errors import PlannerError, StreamError
 from planner_client.models import (
     Job,
+    Map,
     Metrics,
     Optimality,
     PlanResult,
@@ -11,9 +12,10 @@ from planner_client.models import (
     Scene,
     StreamEvent,
     Timing,
+    Violation,
 )
 from planner_client.rosmap import RosMapError, load_ros_map
 
-__all__ = ["AsyncPlannerClient", "Job", "Metrics", "Optimality", "PlanResult", "PlannerClient",
-           "PlannerError", "Progress", "RosMapError", "Scene", "StreamError", "StreamEvent",
-           "Timing", "load_ros_map"]
+__all__ = ["AsyncPlannerClient", "Job", "Map", "Metrics", "Optimality", "PlanResult",
+           "PlannerClient", "PlannerError", "Progress", "RosMapError", "Scene", "StreamError",
+           "StreamEvent", "Timing", "Violation", "load_ros_map"]

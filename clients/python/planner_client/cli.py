@@ -2,6 +2,7 @@
 
     planner-client plan MAP.json [--url URL] [--job] [--out RESULT.json] [--svg PATH.svg]
     planner-client plan --ros-map office.yaml --start X,Y --goal X,Y [--robot-radius R] ...
+    planner-client plan MAP.json --start-heading 0 --goal-heading -1.5708 --turning-radius 2.5
     planner-client svg MAP.json RESULT.json --svg PATH.svg
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -40,15 +42,27 @@ def parse_point(text: str) -> list[float]:
     return [x, y]
 
 
+def parse_finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def read_map(args: argparse.Namespace) -> dict:
     """The map (or whole request) of a JSON file, or one built from a ROS map_server map;
-    --start, --goal and --robot-radius override either's."""
+    --start, --goal, --robot-radius and the pose options override either's."""
     if args.ros_map is not None:
         request: dict = {"map": {"grid": load_ros_map(args.ros_map)}}
     else:
         request = json.loads(Path(args.map).read_text())
         request = dict(request) if "map" in request else {"map": request}
-    overrides = {"start": args.start, "goal": args.goal, "robot_radius": args.robot_radius}
+    overrides = {"start": args.start, "goal": args.goal, "robot_radius": args.robot_radius,
+                 "start_heading": args.start_heading, "goal_heading": args.goal_heading,
+                 "min_turning_radius": args.turning_radius}
     request["map"] = {**request["map"], **{k: v for k, v in overrides.items() if v is not None}}
     return request
 
@@ -88,6 +102,9 @@ def run_plan(args: argparse.Namespace) -> int:
     summary = (f"feasible={result['feasible']} length={result['length']:.4f} "
                f"time={result['timing']['total_s']:.3f}s seed={result['seed']}")
     print(summary, file=sys.stderr)
+    for v in result.get("violations") or []:
+        print(f"  violates {v['constraint']} by {v['amount']:.4g}: {v['detail']}",
+              file=sys.stderr)
     text = json.dumps(result, indent=2)
     if args.out:
         Path(args.out).write_text(text + "\n")
@@ -117,7 +134,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--start", type=parse_point, metavar="X,Y",
                    help="overrides the map's; --start=-1,2 when X is negative")
     p.add_argument("--goal", type=parse_point, metavar="X,Y", help="overrides the map's")
-    p.add_argument("--robot-radius", type=float, metavar="R", help="overrides the map's")
+    p.add_argument("--robot-radius", type=parse_finite, metavar="R", help="overrides the map's")
+    p.add_argument("--start-heading", type=parse_finite, metavar="RAD",
+                   help="the direction the robot faces at the start: radians, "
+                   "counter-clockwise from +x (overrides the map's)")
+    p.add_argument("--goal-heading", type=parse_finite, metavar="RAD",
+                   help="the direction it must face at the goal (overrides the map's)")
+    p.add_argument("--turning-radius", type=parse_finite, metavar="R",
+                   help="the robot's minimum turning radius in map units, forward driving "
+                   "(the map's min_turning_radius; 0: turns on the spot)")
     p.add_argument("--url", default=DEFAULT_URL)
     p.add_argument("--api-key", help=f"the service's API key (default: ${API_KEY_ENV})")
     p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])

@@ -13,7 +13,7 @@ import httpx
 from httpx_sse import aconnect_sse, connect_sse
 
 from planner_client.errors import PlannerError, StreamError
-from planner_client.models import Job, PlanResult, StreamEvent
+from planner_client.models import Job, Map, PlanResult, StreamEvent
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 RETRY_STATUSES = (429, 503)
@@ -34,9 +34,12 @@ def remaining(deadline: float) -> float:
     return deadline - time.monotonic()
 
 
-def request_body(map: dict, algorithm: str | None = None, search: str | None = None,
+def request_body(map: dict | Map, algorithm: str | None = None, search: str | None = None,
                  settings: dict | None = None, progress_path: bool = False) -> dict:
-    """The service's PlanRequest; ``map`` may also be a whole request (it has a "map" key)."""
+    """The service's PlanRequest; ``map`` may be a ``Map``, a map's JSON, or a whole request
+    (it has a "map" key)."""
+    if isinstance(map, Map):
+        map = map.to_dict()
     body = dict(map) if "map" in map else {"map": map}
     for key, value in (("algorithm", algorithm), ("search", search)):
         if value is not None:
@@ -104,12 +107,12 @@ class PlannerClient:
         raise_for_problem(response)
         return response
 
-    def plan(self, map: dict, **options: Any) -> PlanResult:
+    def plan(self, map: dict | Map, **options: Any) -> PlanResult:
         """Plan synchronously (``POST /v1/plan``); options: algorithm, search, settings."""
         return PlanResult.from_dict(self._call("POST", "/v1/plan",
                                                json=request_body(map, **options)).json())
 
-    def submit(self, map: dict, **options: Any) -> Job:
+    def submit(self, map: dict | Map, **options: Any) -> Job:
         """Queue a job (``POST /v1/jobs``); options as for ``plan`` plus progress_path."""
         return Job.from_dict(self._call("POST", "/v1/jobs",
                                         json=request_body(map, **options)).json())
@@ -213,11 +216,11 @@ class AsyncPlannerClient:
         raise_for_problem(response)
         return response
 
-    async def plan(self, map: dict, **options: Any) -> PlanResult:
+    async def plan(self, map: dict | Map, **options: Any) -> PlanResult:
         response = await self._call("POST", "/v1/plan", json=request_body(map, **options))
         return PlanResult.from_dict(response.json())
 
-    async def submit(self, map: dict, **options: Any) -> Job:
+    async def submit(self, map: dict | Map, **options: Any) -> Job:
         response = await self._call("POST", "/v1/jobs", json=request_body(map, **options))
         return Job.from_dict(response.json())
 

@@ -12,10 +12,49 @@ def _pick(cls, data: dict) -> dict:
 
 
 @dataclass(frozen=True)
+class Map:
+    """A map as the service reads it (``MapModel``); obstacles, bounds and the grid stay
+    plain dicts in the contract's JSON shape."""
+
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    bounds: dict | None = None
+    obstacles: list[dict] = field(default_factory=list)
+    robot_radius: float = 0.0
+    grid: dict | None = None
+    start_heading: float | None = None  # radians, counter-clockwise from +x; None: free
+    goal_heading: float | None = None
+    min_turning_radius: float = 0.0  # map units; 0: turns on the spot
+
+    def to_dict(self) -> dict:
+        """The map's JSON, leaving out what is absent (a missing grid, a free heading)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        data["start"], data["goal"] = list(self.start), list(self.goal)
+        return {k: v for k, v in data.items() if v is not None}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Map:
+        values = _pick(cls, data)
+        values["start"], values["goal"] = tuple(data["start"]), tuple(data["goal"])
+        return cls(**values)
+
+
+@dataclass(frozen=True)
 class Metrics:
     min_clearance: float | None
     max_curvature: float
     bending_energy: float
+    curvature_bound: float | None = None  # 1 / min_turning_radius; None without a radius
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A constraint the path breaks (collision, bounds, curvature, start_heading,
+    goal_heading) and by how much."""
+
+    constraint: str
+    amount: float
+    detail: str
 
 
 @dataclass(frozen=True)
@@ -30,8 +69,10 @@ class Optimality:
     status: str
     detail: str | None
     shortest_length: float | None
-    length_ratio: float | None
+    length_ratio: float | None  # length / lower_bound
     path: list[tuple[float, float]] | None = None
+    dubins_length: float | None = None
+    lower_bound: float | None = None  # the larger of shortest_length and dubins_length
 
 
 @dataclass(frozen=True)
@@ -67,6 +108,7 @@ class PlanResult:
     evaluations: int
     cut_short: str | None = None
     scene: Scene | None = None  # None from a server older than polygon and grid maps
+    violations: list[Violation] = field(default_factory=list)  # empty when feasible
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
@@ -82,6 +124,8 @@ class PlanResult:
         values["optimality"] = Optimality(**optimality)
         if data.get("scene") is not None:
             values["scene"] = Scene(**_pick(Scene, data["scene"]))
+        values["violations"] = [Violation(**_pick(Violation, v))
+                                for v in data.get("violations") or []]
         return cls(**values, raw=data)
 
 
@@ -114,6 +158,7 @@ class Job:
     progress: Progress | None = None
     result: PlanResult | None = None
     error: dict | None = None
+    request: dict | None = None  # what the job was asked to plan, as sent
 
     @property
     def finished(self) -> bool:

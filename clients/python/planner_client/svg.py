@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import math
 import re
 from collections.abc import Callable
 from xml.sax.saxutils import quoteattr
@@ -44,7 +45,40 @@ def _grid_parts(grid: dict, flip: Callable[[float, float], str]) -> list[str]:
             '<g class="unknown" fill="#bbb">', *runs[b"u"], "</g>"]
 
 
+def _arrow(name: str, at: list[float], heading: float, length: float, stroke: float,
+           colour: str, flip: Callable[[float, float], str]) -> str:
+    """An arrow of ``length`` from ``at`` along ``heading`` (radians from +x), its head a
+    filled triangle so that it reads at any zoom."""
+    x, y = at
+    tip = (x + length * math.cos(heading), y + length * math.sin(heading))
+    barb = 5 * stroke
+    head = [tip, *((tip[0] - barb * math.cos(heading + a), tip[1] - barb * math.sin(heading + a))
+                   for a in (0.45, -0.45))]
+    (x1, y1), (x2, y2) = flip(x, y).split(","), flip(*tip).split(",")
+    points = " ".join(flip(*p) for p in head)
+    return (f'<g class={quoteattr(f"{name}-heading")} data-heading="{heading:.6g}" '
+            f'stroke="{colour}" fill="{colour}"><title>{name} heading {heading:.4g} rad</title>'
+            f'<line x1="{x1}" y1="{y1}" x2="{x2}" y2="{y2}" stroke-width="{1.5 * stroke:.3g}"/>'
+            f'<polygon points="{points}" stroke="none"/></g>')
+
+
+def _verdict(result: dict) -> str:
+    """The curvature bound's verdict and the violations, for the path's tooltip."""
+    metrics = result.get("metrics") or {}
+    bound = metrics.get("curvature_bound")
+    parts = []
+    if bound is not None and "max_curvature" in metrics:
+        within = metrics["max_curvature"] <= bound * (1 + 1e-3)
+        parts.append(f"max curvature {metrics['max_curvature']:.4g} "
+                     f"{'within' if within else 'over'} the bound {bound:.4g}")
+    parts += [f"{v.get('constraint')} violated by {v.get('amount', 0):.4g}"
+              for v in result.get("violations") or []]
+    return "".join(f"; {p}" for p in parts)
+
+
 def render_svg(map: dict, result: dict | None = None, width_px: int = 800) -> str:
+    """The map, its obstacles (and their inflation), the path and its waypoints, and the
+    start and goal with their headings when the map gives them."""
     grid = map.get("grid")
     b = map.get("bounds") or grid_extent(grid)
     w, h = b["x_max"] - b["x_min"], b["y_max"] - b["y_min"]
@@ -86,7 +120,8 @@ def render_svg(map: dict, result: dict | None = None, width_px: int = 800) -> st
         points = " ".join(flip(x, y) for x, y in result["path"])
         colour = "#1f77b4" if result.get("feasible") else "#ff7f0e"
         title = (f"{result.get('algorithm')} {result.get('search')}: length "
-                 f"{result.get('length', 0):.4g}, feasible {result.get('feasible')}")
+                 f"{result.get('length', 0):.4g}, feasible {result.get('feasible')}"
+                 f"{_verdict(result)}")
         parts.append(f'<polyline class="path" points="{points}" fill="none" stroke="{colour}" '
                      f'stroke-width="{2 * stroke:.3g}"><title>{title}</title></polyline>')
         for x, y in result.get("waypoints", [])[1:-1]:
@@ -97,5 +132,8 @@ def render_svg(map: dict, result: dict | None = None, width_px: int = 800) -> st
         cx, cy = flip(*map[name]).split(",")
         parts.append(f'<circle class={quoteattr(name)} cx="{cx}" cy="{cy}" r="{4 * stroke:.3g}" '
                      f'fill="{colour}"/>')
+        heading = map.get(f"{name}_heading")
+        if heading is not None:
+            parts.append(_arrow(name, map[name], heading, 20 * stroke, stroke, colour, flip))
     parts.append("</svg>")
     return "\n".join(parts) + "\n"
