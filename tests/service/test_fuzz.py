@@ -33,14 +33,16 @@ def paths(value, prefix=()):
             yield from paths(v, (*prefix, i))
 
 
-ALL_PATHS = [p for p in paths(VALID) if p]
+# The same with issue 21's pose, so that its fields are mutated too.
+POSED = {**VALID, "map": {**VALID["map"], "start_heading": 0.5, "goal_heading": -1.0,
+                          "min_turning_radius": 3.0}}
 
 
 @st.composite
-def mutated(draw):
-    body = copy.deepcopy(VALID)
+def mutated(draw, base: dict = VALID):
+    body = copy.deepcopy(base)
     for _ in range(draw(st.integers(1, 3))):
-        path = draw(st.sampled_from(ALL_PATHS))
+        path = draw(st.sampled_from([p for p in paths(base) if p]))
         node = body
         try:
             for key in path[:-1]:
@@ -73,6 +75,12 @@ async def never_a_5xx(client, body: dict) -> None:
 @FUZZ
 @given(body=mutated())
 async def test_mutated_requests_never_get_a_5xx(client, body):
+    await never_a_5xx(client, body)
+
+
+@FUZZ
+@given(body=mutated(POSED))
+async def test_mutated_posed_requests_never_get_a_5xx(client, body):
     await never_a_5xx(client, body)
 
 
