@@ -93,6 +93,29 @@ def menger_curvatures(path: list[list[float]]) -> list[float]:
     return out
 
 
+def turn_angles(path: list[list[float]]) -> list[float]:
+    """The angle each vertex turns by, 0 straight on to pi for a reversal (zero-length
+    segments left out)."""
+    steps = [(bx - ax, by - ay) for (ax, ay), (bx, by) in zip(path, path[1:], strict=False)
+             if math.hypot(bx - ax, by - ay) > 1e-12]
+    return [math.atan2(abs(ux * vy - uy * vx), ux * vx + uy * vy)
+            for (ux, uy), (vx, vy) in zip(steps, steps[1:], strict=False)]
+
+
+def drivable_faults(path: list[list[float]], radius: float) -> list[str]:
+    """Why a forward vehicle of that turning radius could not follow the polyline. Menger
+    curvature alone misses a cusp: three collinear points that double back have none."""
+    faults = []
+    bound = 1 / radius
+    worst = max(menger_curvatures(path), default=0.0)
+    if worst > bound * (1 + CURVATURE_RTOL):
+        faults.append(f"Menger curvature {worst:.6g} over the bound {bound:.6g}")
+    sharpest = max(turn_angles(path), default=0.0)
+    if sharpest > math.pi / 2:
+        faults.append(f"a vertex turns by {sharpest:.4f} rad: the path doubles back")
+    return faults
+
+
 def check_result(result: dict) -> PlanResult:
     """The result fits the response model, carries issue 21's keys, and its verdict and
     violations agree."""
@@ -194,7 +217,7 @@ async def test_a_feasible_posed_path_leaves_and_arrives_along_its_headings_and_t
     if radius > 0:
         bound = 1 / radius
         assert result["metrics"]["curvature_bound"] == pytest.approx(bound)
-        assert max(menger_curvatures(path)) <= bound * (1 + CURVATURE_RTOL)
+        assert drivable_faults(path, radius) == []
         assert result["metrics"]["max_curvature"] <= bound * (1 + CURVATURE_RTOL)
         assert o["status"] in ("exact", "lower_bound")
         if start_heading is not None or goal_heading is not None:
@@ -230,7 +253,8 @@ async def test_unreachable_poses_answer_infeasible_with_the_reason(
     r = await client.post("/v1/plan", json=request)
     assert r.status_code == 200, r.text
     result = r.json()
+    assert result["feasible"] is False, (
+        f"a false feasible: true; the path itself: {drivable_faults(result['path'], radius)}")
     check_result(result)
-    assert result["feasible"] is False
     assert result["violations"], "an infeasible result names what it breaks"
     assert result["optimality"]["status"] != "exact"
