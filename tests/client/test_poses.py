@@ -96,6 +96,14 @@ def test_the_parity_check_sees_a_field_missing_on_either_side(schemas):
         "Metrics.curvature_bound: not in the server's Metrics"]
 
 
+def test_the_cli_offers_every_search_and_algorithm_the_server_accepts(schemas):
+    from planner_client import cli
+
+    request = schemas["PlanRequest"]["properties"]
+    assert request["search"]["enum"] == cli.SEARCHES
+    assert request["algorithm"]["enum"] == cli.ALGORITHMS
+
+
 # --- models ---
 
 RESULT = {"feasible": False, "path": [[0, 0], [1, 1]], "headings": [0.7], "waypoints": [],

@@ -21,6 +21,8 @@ from planner_client.errors import PlannerError, StreamError
 from planner_client.rosmap import RosMapError, load_ros_map
 from planner_client.svg import render_svg
 
+# As the server spells them (a test compares them with its OpenAPI schema).
+ALGORITHMS = ["gwo-woa", "gwo", "woa", "pso"]
 SEARCHES = ["auto", "1d", "2d", "route"]
 
 
@@ -145,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
                    "(the map's min_turning_radius; 0: turns on the spot)")
     p.add_argument("--url", default=DEFAULT_URL)
     p.add_argument("--api-key", help=f"the service's API key (default: ${API_KEY_ENV})")
-    p.add_argument("--algorithm", choices=["gwo-woa", "gwo", "woa", "pso"])
+    p.add_argument("--algorithm", choices=ALGORITHMS)
     p.add_argument("--search", choices=SEARCHES)
     p.add_argument("--seed", type=int)
     p.add_argument("--set", type=parse_setting, action="append", metavar="KEY=VALUE",
