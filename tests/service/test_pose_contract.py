@@ -8,6 +8,7 @@ import math
 import anyio
 import pytest
 
+from planner.dubins import dubins_from_point, dubins_shortest, dubins_to_point
 from service.schemas import Job, PlanResult
 from tests.maps import CASE1_OBSTACLES, field_map
 
@@ -221,11 +222,24 @@ async def test_a_feasible_posed_path_leaves_and_arrives_along_its_headings_and_t
         assert result["metrics"]["max_curvature"] <= bound * (1 + CURVATURE_RTOL)
         assert o["status"] in ("exact", "lower_bound")
         if start_heading is not None or goal_heading is not None:
+            assert o["dubins_length"] == pytest.approx(
+                dubins_length((20, 80), start_heading, (80, 20), goal_heading, radius),
+                rel=1e-9)
             assert o["dubins_length"] >= math.dist((20, 80), (80, 20))
         else:
             assert o["dubins_length"] is None
     else:
         assert result["metrics"]["curvature_bound"] is None and o["dubins_length"] is None
+
+
+def dubins_length(start, start_heading, goal, goal_heading, radius: float) -> float:
+    """The planner's own exact Dubins length (checked against OMPL in tests/unit) for the
+    poses given: the result must report that very number."""
+    if start_heading is not None and goal_heading is not None:
+        return dubins_shortest((*start, start_heading), (*goal, goal_heading), radius).length
+    if start_heading is not None:
+        return dubins_to_point((*start, start_heading), goal, radius)
+    return dubins_from_point(start, (*goal, goal_heading), radius)
 
 
 def walled(start: tuple[float, float], goal: tuple[float, float]) -> dict:
