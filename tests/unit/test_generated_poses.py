@@ -1,0 +1,139 @@
+"""The pose maps keep their promises: room to turn, the radius rule, headings, reasons."""
+
+import numpy as np
+import pytest
+
+from planner.maps import Map
+from tests.generated_poses import (
+    BASES,
+    HEADING_MODES,
+    POSE_CLASSES,
+    RIM_EPS,
+    UNREACHABLE_KINDS,
+    as_json,
+    generate_pose,
+    headings_only,
+    without_pose,
+)
+from tests.shape_yardstick import clearance, scene
+
+CASES = 6  # per class; each takes well under a second to draw
+UNREACHABLE_CASES = 3 * len(UNREACHABLE_KINDS)
+
+
+def free(s, point) -> float:
+    """The robot centre's distance to the inflated obstacles and to the bounds (shapely and
+    closed forms: tests/shape_yardstick.py, not the planner's kernels)."""
+    p = np.asarray(point, float) - s.offset
+    x0, x1, y0, y1 = s.box
+    return min(clearance(s, p), p[0] - x0, x1 - p[0], p[1] - y0, y1 - p[1])
+
+
+def ray(s, point, direction, eps: float) -> float:
+    """How far ``point`` moves along ``direction`` before it reaches an inflated rim (or the
+    bounds) shrunk by ``eps``, as the generator measures, so that from a point on a rim the
+    chord beside it counts: sphere tracing on ``free``, each step within the free disc."""
+    p, d = np.asarray(point, float), np.asarray(direction, float)
+    t = 0.0
+    for _ in range(10_000):
+        step = free(s, p + t * d) + eps
+        if step < 1e-3 * eps:
+            return t
+        t += step
+    raise AssertionError("sphere tracing did not converge")
+
+
+def angle_between(a: float, b: float) -> float:
+    return abs(float(np.angle(np.exp(1j * (a - b)))))
+
+
+def test_classes():
+    assert {"clutter", "aisles", "office", "grid-maze", "open", "big-discs"} <= set(BASES)
+    assert POSE_CLASSES[-1] == "unreachable"
+
+
+@pytest.mark.parametrize("name", POSE_CLASSES)
+def test_cases_are_seeded(name):
+    assert as_json(generate_pose(name, 0)) == as_json(generate_pose(name, 0))
+    assert as_json(generate_pose(name, 0)) != as_json(generate_pose(name, 1))
+
+
+@pytest.mark.parametrize("name", list(BASES))
+def test_reachable_cases_keep_the_promises(name):
+    modes = set()
+    for index in range(CASES):
+        case = generate_pose(name, index)
+        m = case.map
+        Map.from_dict(m).validate()
+        radius = m["min_turning_radius"]
+        assert case.reachable and radius == case.radius > 0
+        s = scene(m)
+        tol = 1e-9 * s.scale
+        # Room to turn: a free disc of radius 2R round each end.
+        for end in ("start", "goal"):
+            assert free(s, m[end]) >= 2 * radius - tol, (name, index, end)
+        # The radius rule, and the narrowest chord measured again, independently, where the
+        # generator found it.
+        assert radius <= case.narrowest / 3 * (1 + 1e-12), (name, index)
+        point, direction = (np.asarray(v) for v in case.pinch)
+        eps = RIM_EPS * s.scale
+        chord = ray(s, point, direction, eps) + ray(s, point, -direction, eps)
+        assert chord == pytest.approx(case.narrowest, rel=1e-4, abs=1e-6 * s.scale), \
+            (name, index)
+        # Headings as the mode says: aligned ones along the route's first and last legs.
+        assert case.headings in HEADING_MODES
+        modes.add(case.headings)
+        legs = np.diff(case.route, axis=0)
+        legs = legs[np.hypot(*legs.T) > 0]
+        first, last = (float(np.arctan2(v[1], v[0])) for v in (legs[0], legs[-1]))
+        given = [m["start_heading"], m["goal_heading"]]
+        assert (given[0] is None) == (case.headings == "goal-only")
+        assert (given[1] is None) == (case.headings == "start-only")
+        if case.headings == "aligned":
+            assert angle_between(given[0], first) < 1e-12
+            assert angle_between(given[1], last) < 1e-12
+        if case.headings == "mixed":
+            assert angle_between(given[0], first) < 1e-12 or angle_between(given[1],
+                                                                            last) < 1e-12
+        for h in given:
+            assert h is None or np.isfinite(h)
+        # The variants for the timing comparison.
+        assert "start_heading" not in without_pose(m)
+        assert "min_turning_radius" not in without_pose(m)
+        assert headings_only(m)["min_turning_radius"] == 0.0
+        assert headings_only(m)["start_heading"] == m["start_heading"]
+    assert len(modes) >= 2, name
+
+
+def test_unreachable_cases_hold_their_reason():
+    kinds = set()
+    for index in range(UNREACHABLE_CASES):
+        case = generate_pose("unreachable", index)
+        m = case.map
+        Map.from_dict(m).validate()
+        radius = m["min_turning_radius"]
+        assert not case.reachable and case.headings in UNREACHABLE_KINDS
+        assert case.reason.startswith(case.headings)
+        kinds.add(case.headings)
+        s = scene(m)
+        eps = RIM_EPS * s.scale
+        if case.headings == "u-turn":
+            h = m["start_heading"]
+            ahead = np.array([np.cos(h), np.sin(h)])
+            across = np.array([-ahead[1], ahead[0]])
+            # Closer than R to the corridor's sides either way: no half turn fits.
+            for side in (across, -across):
+                assert ray(s, m["start"], side, eps) < radius, index
+            assert ray(s, m["start"], ahead, eps) < s.scale, index  # a closed end ahead
+        else:
+            at_goal = case.headings == "wall-behind-goal"
+            end = np.asarray(m["goal" if at_goal else "start"], float)
+            h = m["goal_heading"] + np.pi if at_goal else m["start_heading"]
+            ahead = np.array([np.cos(h), np.sin(h)])
+            across = np.array([-ahead[1], ahead[0]])
+            # The wall is nearer than R ahead, and it runs on past any turn of radius R.
+            for shift in np.linspace(-2 * radius, 2 * radius, 9):
+                p = end + shift * across
+                if free(s, p) > 0:
+                    assert ray(s, p, ahead, eps) < radius, (index, shift)
+    assert kinds == set(UNREACHABLE_KINDS)
