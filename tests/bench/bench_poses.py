@@ -5,8 +5,9 @@ settings on every seed, with the share the planner calls feasible and the share 
 script's own judge finds drivable (no collision by tests/shape_yardstick.py's shapely
 check, Menger curvature within (1/R)(1 + 1e-3), first and last segments within 1e-3 rad of
 the headings), and the median and worst ``length / optimality.lower_bound``. For the
-unreachable class, per reason: answers ``feasible: true`` (must be 0) and answers that name
-a violated constraint. Then the timing comparison on the same maps: median plan time with
+unreachable class, per reason: answers ``feasible: true`` (must be 0), answers that name
+a violated constraint, and drivable plans of the same poses with radius 0 (the radius is
+what rules them out). Then the timing comparison on the same maps: median plan time with
 no pose, with headings only (radius 0) and with headings and radius, and their ratios
 (issue 21: headings add at most 20 %, a radius at most 2x).
 
@@ -174,9 +175,9 @@ def quality(classes: list[str], maps: int, seeds: int) -> dict[str, list[tuple]]
 
 def unreachable(maps: int, seeds: int) -> None:
     print("\n| unreachable: reason | runs | feasible: true (must be 0) | judged drivable "
-          "| a violation named | median s |")
-    print("|---|---|---|---|---|---|")
-    per = {k: [0, 0, 0, 0, []] for k in UNREACHABLE_KINDS}
+          "| a violation named | median s | radius 0: drivable |")
+    print("|---|---|---|---|---|---|---|")
+    per = {k: [0, 0, 0, 0, [], 0] for k in UNREACHABLE_KINDS}
     for index in range(maps):
         case = generate_pose("unreachable", index)
         row = per[case.headings]
@@ -189,9 +190,12 @@ def unreachable(maps: int, seeds: int) -> None:
             row[3] += bool(named & {"curvature", "start_heading", "goal_heading", "collision",
                                     "bounds"})
             row[4].append(t)
-    for kind, (n, false_ok, driven, named, times) in per.items():
+            # The same poses turning on the spot: a path, so the radius is the reason.
+            spot = headings_only(case.map)
+            row[5] += judge(spot, plan(spot, {"seed": seed})["path"]).drivable
+    for kind, (n, false_ok, driven, named, times, spot) in per.items():
         print(f"| {kind} | {n} | {false_ok} | {driven} | {named}/{n} | "
-              f"{fmt(times, digits=2)} |")
+              f"{fmt(times, digits=2)} | {spot}/{n} |")
 
 
 def timing(runs: dict[str, list[tuple]]) -> None:
