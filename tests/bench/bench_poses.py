@@ -68,13 +68,10 @@ def _angle(a: float, b: float) -> float:
 
 
 def _end_direction(path: np.ndarray, end: int) -> float | None:
-    """Direction of the path's first (end 0) or last (end -1) segment of non-zero length."""
-    legs = np.diff(path, axis=0)
-    legs = legs[np.hypot(legs[:, 0], legs[:, 1]) > 0]
-    if not len(legs):
-        return None
-    v = legs[0] if end == 0 else legs[-1]
-    return float(np.arctan2(v[1], v[0]))
+    """Direction of the path's first (end 0) or last (end -1) segment; None if it has no
+    length (no direction to check)."""
+    v = path[1] - path[0] if end == 0 else path[-1] - path[-2]
+    return float(np.arctan2(v[1], v[0])) if np.any(v != 0) else None
 
 
 def judge(m: dict, path) -> Verdict:
@@ -84,7 +81,10 @@ def judge(m: dict, path) -> Verdict:
     ends_ok = (len(p) >= 2 and np.allclose(p[0], m["start"], rtol=0, atol=1e-9)
                and np.allclose(p[-1], m["goal"], rtol=0, atol=1e-9))
     clear = bool(ends_ok and np.isfinite(p).all() and not collides(m, p))
-    kappa = float(menger_curvature(p).max()) if len(p) >= 3 else 0.0
+    # From the map's corner, so that a map far off the origin keeps the digits of closely
+    # spaced samples.
+    corner = np.min(p, axis=0) if len(p) else 0.0
+    kappa = float(menger_curvature(p - corner).max()) if len(p) >= 3 else 0.0
     radius = float(m.get("min_turning_radius") or 0.0)
     ok = radius == 0.0 or kappa <= (1.0 / radius) * (1.0 + CURVATURE_TOL)
     errors = []
