@@ -137,3 +137,46 @@ def test_unreachable_cases_hold_their_reason():
                 if free(s, p) > 0:
                     assert ray(s, p, ahead, eps) < radius, (index, shift)
     assert kinds == set(UNREACHABLE_KINDS)
+
+
+def test_the_benchmarks_judge_curvature_and_headings():
+    """tests/bench/bench_poses.py's judge: a quarter circle of radius R sampled densely is
+    drivable with R and its end tangents; a tighter bound or a turned heading is not."""
+    from tests.bench.bench_poses import judge
+
+    R = 5.0
+    a = np.linspace(0, np.pi / 2, 400)
+    path = np.column_stack([50 + R * np.sin(a), 40 + R * (1 - np.cos(a))])
+    m = {"bounds": {"x_min": 0, "x_max": 100, "y_min": 0, "y_max": 100}, "obstacles": [],
+         "robot_radius": 0.5, "start": path[0].tolist(), "goal": path[-1].tolist(),
+         "start_heading": 0.0, "goal_heading": np.pi / 2, "min_turning_radius": R}
+    # The chords' directions lag the tangents by half a step (2e-3 rad): headings in the
+    # middle of the first and last chords.
+    half = a[1] / 2
+    m_chords = {**m, "start_heading": half, "goal_heading": np.pi / 2 - half}
+    assert judge(m_chords, path).drivable
+    assert not judge(m, path).headings_ok
+    assert not judge({**m_chords, "min_turning_radius": R * 1.01}, path).curvature_ok
+    assert not judge({**m_chords, "obstacles": [{"x": 52.0, "y": 41.0, "r": 0.5}]},
+                     path).clear
+
+
+def test_the_ompl_checker_is_exact():
+    """tests/bench/bench_peer_ompl.py's validity checker agrees with the exact distance at
+    random points, raster cells or not."""
+    from planner.scene import build_scene
+    from tests.bench.bench_peer_ompl import Checker
+    from tests.generated_poses import room
+
+    rng = np.random.default_rng(0)
+    for name in ("aisles", "office", "big-discs"):
+        world = Map.from_dict(generate_pose(name, 0).map)
+        capsules = build_scene(world).capsules
+        check = Checker(capsules, world.bounds, 1e-3)
+        x0, x1, y0, y1 = world.bounds
+        points = np.column_stack([rng.uniform(x0 - 1, x1 + 1, 5000),
+                                  rng.uniform(y0 - 1, y1 + 1, 5000)])
+        grown = capsules.copy()
+        grown[:, 4] += 1e-3
+        exact = room(grown, world.bounds, points) >= 0
+        assert [check(x, y) for x, y in points] == exact.tolist(), name
