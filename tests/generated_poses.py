@@ -102,10 +102,6 @@ def headings_only(m: dict) -> dict:
     return {**m, "min_turning_radius": 0.0}
 
 
-def _bounds(m: dict) -> tuple[float, float, float, float]:
-    return Map.from_dict(m).bounds
-
-
 def _bound_gap(points: np.ndarray, bounds) -> np.ndarray:
     x0, x1, y0, y1 = bounds
     return np.minimum.reduce([points[:, 0] - x0, x1 - points[:, 0], points[:, 1] - y0,

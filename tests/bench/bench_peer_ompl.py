@@ -31,10 +31,11 @@ import math
 import os
 import statistics
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from planner.kernels import segment_capsule_distance
 from planner.maps import Map
 from planner.runtime import prepare_process
 from planner.scene import build_scene
@@ -74,8 +75,6 @@ class Checker:
             self.state[gap < -half] = 0
             edge = np.flatnonzero(np.abs(gap) <= half)
             self.state[edge] = 2
-            from planner.kernels import segment_capsule_distance
-
             for k in range(0, len(edge), 2048):
                 part = edge[k:k + 2048]
                 p = centres[part]
@@ -109,11 +108,8 @@ class Tally:
     runs: int = 0
     found: int = 0  # OMPL's exact solutions (ours: results called feasible)
     drivable: int = 0
-    ratios: list[float] = None
-    seconds: list[float] = None
-
-    def __post_init__(self) -> None:
-        self.ratios, self.seconds = [], []
+    ratios: list[float] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)
 
     def cell(self) -> str:
         med = f"{statistics.median(self.ratios):.4f}" if self.ratios else "-"
@@ -175,8 +171,6 @@ def polyline_length(p: np.ndarray) -> float:
 
 
 def compare(classes: list[str], maps: int, seeds: int) -> None:
-    from ompl import util as ou
-
     budgets = ("ours", "1 s")
     tallies = {(c, who, b): Tally() for c in classes for who in PLANNERS for b in budgets}
     ours = {c: Tally() for c in classes}
@@ -236,7 +230,6 @@ def compare(classes: list[str], maps: int, seeds: int) -> None:
             print(f"| {name} | {maps - skipped[name]} | {o.cell()} | {med_s} | {cells} |")
     if any(skipped.values()):
         print(f"\n(left out, one heading only: {sum(skipped.values())} cases)")
-    del ou
 
 
 def main() -> None:
