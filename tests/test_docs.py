@@ -1,5 +1,6 @@
-"""The README and docs/: the generated configuration page is current, and every relative
-link (and anchor) in README.md and docs/*.md points at something that exists."""
+"""The README, docs/ and tests/bench/README.md: the generated configuration page is current,
+every relative link (and anchor) points at something that exists, and the benchmarks'
+README names every benchmark."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+BENCH = ROOT / "tests" / "bench"
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), BENCH / "README.md"]
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 
@@ -69,3 +71,14 @@ def test_every_docs_page_is_linked_from_the_readme():
     readme = (ROOT / "README.md").read_text()
     for page in (ROOT / "docs").glob("*.md"):
         assert f"(docs/{page.name})" in readme, page.name
+
+
+def test_the_benchmarks_readme_names_every_benchmark_and_the_entry_point_lists_them():
+    from tests.bench.__main__ import benchmarks
+
+    table = (BENCH / "README.md").read_text()
+    listed = benchmarks()
+    assert set(listed) == {p.stem.removeprefix("bench_") for p in BENCH.glob("bench_*.py")}
+    for name, summary in listed.items():
+        assert f"| `{name}` |" in table, name
+        assert summary, f"bench_{name}.py has no docstring"
