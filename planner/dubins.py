@@ -133,7 +133,10 @@ def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float]
         sign = 1.0 if word == "LSL" else -1.0
         return _mod2pi(sign * (th - a)), dc, _mod2pi(sign * (b - th))
     if word in ("LSR", "RSL"):
-        p_sq = (dc - 2.0) * (dc + 2.0)
+        # dc^2 - 4, with vy^2 - 4 = (cos a + cos b - 2)(cos a + cos b + 2) written through
+        # half-angle sines: (dc - 2)(dc + 2) loses the digits of a short straight between
+        # circles that nearly touch, enough to rank LSR below the exact LSL.
+        p_sq = vx * vx - 2.0 * (math.sin(0.5 * a) ** 2 + math.sin(0.5 * b) ** 2) * (ca + cb + 2.0)
         if p_sq < -1e-10:
             return None
         p = math.sqrt(max(p_sq, 0.0))

@@ -228,7 +228,9 @@ def test_shortest_reaches_the_goal_and_bounds_hold(q0, q1, r):
     path = dubins_shortest(q0, q1, r)
     assert pose_error(path.end(), q1) < 1e-9
     gap = math.hypot(q1[0] - q0[0], q1[1] - q0[1])
-    assert path.length >= gap * (1 - 1e-12) - 1e-12 * r  # angles snap within 1e-12 of 0
+    # Angles snap within 1e-12 of 0, and circles that overlap by up to 2.5e-11 R count as
+    # touching (LSR/RSL's straight within 1e-10 R^2 of zero squared).
+    assert path.length >= gap * (1 - 1e-12) - 3e-11 * r
     # Never worse than any other word; the relaxed problems are lower bounds.
     assert all(path.length <= p.length for p in dubins_paths(q0, q1, r))
     slack = 1e-9 * max(r, path.length)
@@ -252,3 +254,11 @@ def test_lengths_scale_and_move_with_the_plane(q0, q1, r, k, turn, tx, ty):
     moved = dubins_shortest(move(q0), move(q1), r).length
     size = max(r, *map(abs, (*q0[:2], *q1[:2], tx, ty)))
     assert moved == pytest.approx(base, rel=1e-9, abs=1e-9 * size)
+
+
+def test_a_short_straight_ahead_is_the_straight_not_a_near_tangent_lsr():
+    """Between poses a few thousandths of R apart on one line, the near-touching circles of
+    LSR and RSL must not round to a shorter length than the straight (LSL's exact d)."""
+    path = dubins_shortest((0.0, 0.0, 0.0), (0.0078125, 0.0, 0.0), 50.0)
+    assert path.length == 0.0078125
+    assert path.word in ("LSL", "RSR")
