@@ -60,8 +60,15 @@ class Piece:
                                 cy - side * self.radius * np.cos(ang)])
 
     def end(self) -> Pose:
-        (px, py), = self._points(np.array([1.0]))
-        return float(px), float(py), math.remainder(self.start[2] + self.sweep, TAU)
+        x, y, h = self.start
+        if self.kind == "S":
+            px, py = x + self.length * math.cos(h), y + self.length * math.sin(h)
+        else:
+            r = _SIDE[self.kind] * self.radius
+            ang = h + self.sweep
+            px = (x - r * math.sin(h)) + r * math.sin(ang)
+            py = (y + r * math.cos(h)) - r * math.cos(ang)
+        return px, py, math.remainder(h + self.sweep, TAU)
 
 
 @dataclass(frozen=True)
@@ -115,6 +122,64 @@ class DubinsPath:
             elif np.abs(ends[-1] - out[0]).max() >= 1e-12 * size:
                 out = ends[[0, -1]]
         return out
+
+
+@dataclass(frozen=True)
+class PieceTable:
+    """The pieces of many Dubins paths as arrays, one row per piece of positive length:
+    the path it belongs to, its side (1 left, -1 right, 0 straight), start pose, length
+    and radius."""
+
+    owner: np.ndarray
+    side: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    length: np.ndarray
+    radius: np.ndarray
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The straights: their ends a, b (m, 2) and owners."""
+        s = self.side == 0.0
+        x, y, h, d = self.x[s], self.y[s], self.heading[s], self.length[s]
+        return (np.column_stack([x, y]),
+                np.column_stack([x + d * np.cos(h), y + d * np.sin(h)]), self.owner[s])
+
+    def arcs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The arcs as rows (cx, cy, r, start angle, counter-clockwise sweep >= 0), as
+        planner.kernels.arcs_clear reads them, and their owners."""
+        a = self.side != 0.0
+        s, r, h = self.side[a], self.radius[a], self.heading[a]
+        cx, cy = self.x[a] - s * r * np.sin(h), self.y[a] + s * r * np.cos(h)
+        t0 = np.arctan2(self.y[a] - cy, self.x[a] - cx)
+        sweep = s * self.length[a] / r
+        # A right turn is the same arc swept counter-clockwise from its other end.
+        t0 = np.where(sweep < 0.0, t0 + sweep, t0)
+        return np.column_stack([cx, cy, r, t0, np.abs(sweep)]), self.owner[a]
+
+
+def piece_table(paths: list[DubinsPath]) -> PieceTable:
+    """Every piece of ``paths`` at once (the start poses follow from the lengths)."""
+    n = len(paths)
+    radius = np.array([p.radius for p in paths], float).reshape(n)
+    side = np.array([[_SIDE[k] for k in p.word] for p in paths], float).reshape(n, 3)
+    length = np.array([p.lengths for p in paths], float).reshape(n, 3)
+    start = np.array([p.start for p in paths], float).reshape(n, 3)
+    x, y, h = start.T
+    poses = []
+    for j in range(3):  # each piece starts where the one before it ends
+        poses.append((x, y, h))
+        s, d = side[:, j], length[:, j]
+        h1 = h + s * d / radius
+        arc = s != 0.0
+        x = np.where(arc, x + s * radius * (np.sin(h1) - np.sin(h)), x + d * np.cos(h))
+        y = np.where(arc, y - s * radius * (np.cos(h1) - np.cos(h)), y + d * np.sin(h))
+        h = h1
+    px, py, ph = (np.stack(v, axis=1).ravel() for v in zip(*poses, strict=True))
+    keep = length.ravel() > 0.0
+    owner = np.repeat(np.arange(n), 3)
+    return PieceTable(owner[keep], side.ravel()[keep], px[keep], py[keep], ph[keep],
+                      length.ravel()[keep], np.repeat(radius, 3)[keep])
 
 
 def _word(word: str, a: float, b: float, d: float) -> tuple[float, float, float] | None:

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.dubins import DubinsPath, dubins_paths
+from planner.dubins import DubinsPath, dubins_paths, piece_table
 from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
-from planner.kernels import segments_clear
+from planner.kernels import arcs_clear, segments_clear
 from planner.maps import Map
 from planner.scene import Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
@@ -39,7 +39,7 @@ STUB_LENGTHS = (1e-4, 1e-6, 1e-8)
 # Connection poses along the route: at most this many, this many R apart.
 STATIONS, STATION_STEP = 48, 0.5
 # Joins drawn and tested at a time, and the clear ones kept per end.
-JOIN_BATCH, OPTIONS = 12, 4
+JOIN_BATCH, OPTIONS = 48, 4
 # A join turning more than this has looped: short manoeuvres are tried first, chains of
 # up to MANOEUVRE_DEPTH primitives, each a turn of MANOEUVRE_TURN or a straight of R,
 # joined to the nearest MANOEUVRE_STATIONS stations.
@@ -179,20 +179,45 @@ def _connections(pose: tuple[float, float, float], points: np.ndarray, headings:
     return out
 
 
-def _clear(paths: list[DubinsPath], obstacles: np.ndarray, bounds: tuple[float, ...],
-           step: float) -> np.ndarray:
-    """Which Dubins paths keep clear of ``obstacles`` and inside ``bounds``, drawn with
-    chords of at most ``step`` (one compiled test for all their segments)."""
+def _inside(points: np.ndarray, bounds: tuple[float, ...]) -> np.ndarray:
+    x_min, x_max, y_min, y_max = bounds
+    return ((points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min)
+            & (points[:, 1] <= y_max))
+
+
+def _arc_box(arcs: np.ndarray) -> np.ndarray:
+    """Each arc's bounding box (x_min, x_max, y_min, y_max): its ends, and each of its
+    circle's extreme points that it passes."""
+    cx, cy, r, t0, sweep = arcs.T
+    t1 = t0 + sweep
+
+    def passes(angle: float) -> np.ndarray:
+        return (angle - t0) % (2.0 * np.pi) <= sweep
+
+    cos, sin = np.stack([np.cos(t0), np.cos(t1)]), np.stack([np.sin(t0), np.sin(t1)])
+    return np.column_stack([cx + r * np.where(passes(np.pi), -1.0, cos.min(0)),
+                            cx + r * np.where(passes(0.0), 1.0, cos.max(0)),
+                            cy + r * np.where(passes(1.5 * np.pi), -1.0, sin.min(0)),
+                            cy + r * np.where(passes(0.5 * np.pi), 1.0, sin.max(0))])
+
+
+def _clear(paths: list[DubinsPath], obstacles: np.ndarray,
+           bounds: tuple[float, ...]) -> np.ndarray:
+    """Which Dubins paths keep clear of ``obstacles`` and inside ``bounds``: each straight
+    and each arc tested exactly, all paths' pieces in two compiled passes."""
     if not paths:
         return np.zeros(0, bool)
-    drawn = [p.sample(step) for p in paths]
-    owner = np.concatenate([np.full(len(d) - 1, i) for i, d in enumerate(drawn)])
-    a = np.concatenate([d[:-1] for d in drawn])
-    b = np.concatenate([d[1:] for d in drawn])
+    table = piece_table(paths)
+    a, b, on_line = table.segments()
+    arcs, on_arc = table.arcs()
+    ok_line = segments_clear(a, b, obstacles, 0.0) & _inside(a, bounds) & _inside(b, bounds)
     x_min, x_max, y_min, y_max = bounds
-    inside = ((b[:, 0] >= x_min) & (b[:, 0] <= x_max) & (b[:, 1] >= y_min) & (b[:, 1] <= y_max))
-    ok = segments_clear(a, b, obstacles, 0.0) & inside
-    return np.bincount(owner, weights=~ok, minlength=len(paths)) == 0
+    box = _arc_box(arcs)
+    ok_arc = (arcs_clear(arcs, obstacles, 0.0) & (box[:, 0] >= x_min) & (box[:, 1] <= x_max)
+              & (box[:, 2] >= y_min) & (box[:, 3] <= y_max))
+    bad = (np.bincount(on_line, weights=~ok_line, minlength=len(paths))
+           + np.bincount(on_arc, weights=~ok_arc, minlength=len(paths)))
+    return bad == 0
 
 
 def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
@@ -219,16 +244,15 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     points, headings, at = _stations(route, radius)
     tight = route.bends[:, 2] < radius * (1.0 - 1e-9)
     bend_at = _bend_positions(route)
-    step = radius * MAX_CORNER / (FINER[-1] - 1)
     length = at[-1]
     # Each end: (station, Dubins path or None for a straight start from the point itself).
     first_ok = at >= (bend_at[tight & (bend_at < 0.5 * length)].max(initial=0.0))
     last_ok = at <= (bend_at[tight & (bend_at >= 0.5 * length)].min(initial=length))
     for limit in (OPTIONS, None):
         starts = _end_options(start, hs, points, headings, at, radius, obstacles, local.bounds,
-                              step, first_ok, True, limit)
+                              first_ok, True, limit)
         goals = _end_options(goal, hg, points, headings, at, radius, obstacles, local.bounds,
-                             step, last_ok, False, limit)
+                             last_ok, False, limit)
         # A join at station i and one at j >= i: the route runs between them.
         pairs = [(ci + (at[j] - at[i]) + cj, i, j) for i, ci, _ in starts
                  for j, cj, _ in goals if at[j] >= at[i]]
@@ -243,7 +267,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         candidates.append((total, np.concatenate([arcs_i, middle, arcs_j]).reshape(-1, 5)))
     if hs is not None and hg is not None:
         direct = dubins_paths((*start, hs), (*goal, hg), radius)
-        clear = _clear(direct, obstacles, local.bounds, step)
+        clear = _clear(direct, obstacles, local.bounds)
         for k in np.flatnonzero(clear):
             candidates.append((direct[k].length, _arcs_of(direct[k])))
     if not candidates:
@@ -273,7 +297,7 @@ Join = tuple[int, float, np.ndarray]  # station, length from the end to it, its 
 
 def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
                  headings: np.ndarray, at: np.ndarray, radius: float, obstacles: np.ndarray,
-                 bounds: tuple[float, ...], step: float, allowed: np.ndarray,
+                 bounds: tuple[float, ...], allowed: np.ndarray,
                  is_start: bool, limit: int | None) -> list[Join]:
     """Ways to join one end to the route: the ``limit`` shortest clear ones (None: all)
     counting the route beyond the join. Without a heading, the route's own end, if
@@ -289,18 +313,18 @@ def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
     rest = (at[-1] - at) if is_start else at
     roots = [((float(point[0]), float(point[1]), float(h)), np.zeros((0, 5)), 0.0)
              for h in tries]
-    found = _joins(roots, points, headings, rest, idx, radius, obstacles, bounds, step,
+    found = _joins(roots, points, headings, rest, idx, radius, obstacles, bounds,
                    is_start, limit)
     if heading is not None and (not found or np.abs(found[0][2][:, 4]).sum() > LOOP):
         back = heading if is_start else heading + np.pi
         tree = _manoeuvres((float(point[0]), float(point[1]), float(back)), radius,
-                           obstacles, bounds, step)
+                           obstacles, bounds)
         if not is_start:
             # Grown backwards from the goal: joined forwards, driven the other way.
             tree = [((x, y, h + np.pi), _reversed(arcs), length)
                     for (x, y, h), arcs, length in tree]
         found += _joins(tree, points, headings, rest, idx[:MANOEUVRE_STATIONS], radius,
-                        obstacles, bounds, step, is_start, limit)
+                        obstacles, bounds, is_start, limit)
     best: dict[int, Join] = {}
     for join in found:
         if join[0] not in best or join[1] < best[join[0]][1]:
@@ -310,7 +334,7 @@ def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
 
 def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
            points: np.ndarray, headings: np.ndarray, rest: np.ndarray, idx: np.ndarray,
-           radius: float, obstacles: np.ndarray, bounds: tuple[float, ...], step: float,
+           radius: float, obstacles: np.ndarray, bounds: tuple[float, ...],
            is_start: bool, limit: int | None) -> list[Join]:
     """Dubins joins from each root (a pose, the arcs driven to reach it, their length) to
     the stations ``idx``, shortest first a batch at a time, the first ``limit`` clear."""
@@ -323,7 +347,7 @@ def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
     # Shortest first, a batch at a time: most ends need one batch, not every join drawn.
     for b in range(0, len(joins), JOIN_BATCH):
         batch = joins[b:b + JOIN_BATCH]
-        clear = _clear([j[1] for j in batch], obstacles, bounds, step)
+        clear = _clear([j[1] for j in batch], obstacles, bounds)
         for (i, path, arcs, length), ok in zip(batch, clear, strict=True):
             if ok and all(i != f[0] for f in found):
                 own = _arcs_of(path)
@@ -335,8 +359,8 @@ def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
 
 
 def _manoeuvres(pose: tuple[float, float, float], radius: float, obstacles: np.ndarray,
-                bounds: tuple[float, ...],
-                step: float) -> list[tuple[tuple[float, float, float], np.ndarray, float]]:
+                bounds: tuple[float, ...]) -> list[tuple[tuple[float, float, float],
+                                                         np.ndarray, float]]:
     """Every clear chain of up to MANOEUVRE_DEPTH primitives from ``pose`` (an arc of
     MANOEUVRE_TURN either way, or a straight of R): (end pose, arcs, length)."""
     arc = MANOEUVRE_TURN * radius
@@ -346,7 +370,7 @@ def _manoeuvres(pose: tuple[float, float, float], radius: float, obstacles: np.n
     for _ in range(MANOEUVRE_DEPTH):
         children = [(DubinsPath(p, radius, word, lengths), arcs, length)
                     for p, arcs, length in frontier for word, lengths in primitives]
-        clear = _clear([c[0] for c in children], obstacles, bounds, step)
+        clear = _clear([c[0] for c in children], obstacles, bounds)
         frontier = [(path.end(), np.concatenate([arcs, _arcs_of(path)]), length + path.length)
                     for (path, arcs, length), ok in zip(children, clear, strict=True) if ok]
         out += frontier

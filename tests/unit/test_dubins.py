@@ -15,6 +15,7 @@ from planner.dubins import (
     dubins_paths,
     dubins_shortest,
     dubins_to_point,
+    piece_table,
 )
 from planner.geometry import menger_curvature, polyline_lengths
 
@@ -262,3 +263,33 @@ def test_a_short_straight_ahead_is_the_straight_not_a_near_tangent_lsr():
     path = dubins_shortest((0.0, 0.0, 0.0), (0.0078125, 0.0, 0.0), 50.0)
     assert path.length == 0.0078125
     assert path.word in ("LSL", "RSR")
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_piece_table_is_the_paths_straights_and_arcs(seed):
+    """Every densely sampled point of every path lies on one of its own table rows, and
+    every row's ends lie on its path: the table is the paths, piece for piece."""
+    rng = np.random.default_rng(seed)
+    paths = [p for _ in range(40) for p in dubins_paths(*random_pair(rng))]
+    table = piece_table(paths)
+    a, b, on_line = table.segments()
+    arcs, on_arc = table.arcs()
+    for i, path in enumerate(paths):
+        scale = max(1.0, path.radius, *map(abs, path.start[:2]), path.length)
+        dense = path.sample(path.radius * 0.01)
+        gaps = [np.full(len(dense), np.inf)]
+        for pa, pb in zip(a[on_line == i], b[on_line == i], strict=True):
+            t = np.clip((dense - pa) @ (pb - pa) / max((pb - pa) @ (pb - pa), 1e-300), 0, 1)
+            gaps.append(np.linalg.norm(dense - (pa + t[:, None] * (pb - pa)), axis=1))
+        for cx, cy, r, t0, sweep in arcs[on_arc == i]:
+            angle = np.arctan2(dense[:, 1] - cy, dense[:, 0] - cx)
+            on = (angle - t0 + 1e-9) % TAU <= sweep + 2e-9
+            gaps.append(np.where(on, np.abs(np.hypot(dense[:, 0] - cx, dense[:, 1] - cy) - r),
+                                 np.inf))
+        assert np.min(gaps, axis=0).max() <= 1e-9 * scale
+        ends = [path.start[:2], path.end()[:2]]
+        for cx, cy, r, t0, sweep in arcs[on_arc == i]:
+            ends += [(cx + r * math.cos(t), cy + r * math.sin(t)) for t in (t0, t0 + sweep)]
+        ends += [*a[on_line == i], *b[on_line == i]]
+        assert max(np.min(np.linalg.norm(dense - np.asarray(e), axis=1)) for e in ends) \
+            <= 1e-9 * scale + path.radius * 0.01

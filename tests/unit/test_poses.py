@@ -114,3 +114,37 @@ def test_the_papers_searches_carry_the_constraints_as_penalties(search):
     assert result["search"] == search
     # Whatever it finds, the verdict is the result's own, with its reasons.
     assert result["feasible"] == (result["violations"] == [])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_seeds_clearance_test_is_exact_on_straights_and_arcs(seed):
+    """turning's test of Dubins joins against discs and the bounds agrees with a dense
+    sampling of each path: clear where every sample keeps out, blocked where one enters
+    by more than the sampling's own error."""
+    from planner.dubins import dubins_paths
+    from planner.turning import _clear
+
+    rng = np.random.default_rng(seed)
+    bounds = (0.0, 20.0, 0.0, 10.0)
+    discs = np.column_stack([rng.uniform(0, 20, 12), rng.uniform(0, 10, 12),
+                             rng.uniform(0.2, 1.0, 12)])
+    paths = []
+    for _ in range(60):
+        q0 = (*rng.uniform((1, 1), (19, 9)), rng.uniform(-np.pi, np.pi))
+        q1 = (*rng.uniform((1, 1), (19, 9)), rng.uniform(-np.pi, np.pi))
+        paths += dubins_paths(q0, q1, rng.uniform(0.5, 2.0))
+    exact = _clear(paths, discs, bounds)
+    step = 1e-3
+    sagitta = step * step / (8 * 0.5)
+    for path, ok in zip(paths, exact, strict=True):
+        p = path.sample(step)
+        depth = (discs[:, 2] - np.hypot(p[:, None, 0] - discs[:, 0],
+                                        p[:, None, 1] - discs[:, 1])).max()
+        out = max(bounds[0] - p[:, 0].min(), p[:, 0].max() - bounds[1],
+                  bounds[2] - p[:, 1].min(), p[:, 1].max() - bounds[3])
+        worst = max(depth, out)
+        if ok:
+            assert worst <= 1e-9
+        else:
+            assert worst >= -(step + sagitta)
+    assert 0 < exact.sum() < len(exact)
