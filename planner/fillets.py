@@ -21,6 +21,7 @@ from functools import cached_property
 import numpy as np
 
 from planner import kernels
+from planner.geometry import polyline_lengths
 
 # Samples on each corner's arc, both tangent points included (chords of at most 1/8 of
 # the arc: within 0.5 % of its radius inside it for a quarter turn).
@@ -45,6 +46,7 @@ class Corners:
     excess: np.ndarray
     radius: np.ndarray  # (n, k) each corner's arc radius after fitting
     turn: np.ndarray  # (n, k) each corner's signed turn
+    length: np.ndarray  # (n,) each path's polyline length
 
 
 @dataclass(frozen=True)
@@ -78,15 +80,15 @@ class FilletEncoding:
         """Start, corners and goal of each wolf: shape (n, k + 2, 2)."""
         X = np.atleast_2d(X)
         n = X.shape[0]
-        corners = self.base[None] + (X @ self.moves).reshape(n, -1, 2)
-        ends = np.broadcast_to(self.start, (n, 1, 2)), np.broadcast_to(self.goal, (n, 1, 2))
-        return np.concatenate([ends[0], corners, ends[1]], axis=1)
+        P = np.empty((n, self.nodes + 2, 2))
+        P[:, 0], P[:, -1] = self.start, self.goal
+        np.add(self.base, (X @ self.moves).reshape(n, -1, 2), out=P[:, 1:-1])
+        return P
 
     def corners(self, X: np.ndarray) -> Corners:
         """Every wolf's path at once (one compiled pass): legs, turns, fitted arcs."""
-        paths, excess, radius, turn = kernels.fillets(
-            self.knots(X), self.radii, self.min_radius, self.reserve, self._tau, MAX_TURN)
-        return Corners(paths, excess, radius, turn)
+        return Corners(*kernels.fillets(self.knots(X), self.radii, self.min_radius,
+                                        self.reserve, self._tau, MAX_TURN))
 
     def corners_reference(self, X: np.ndarray) -> Corners:
         """``corners`` in numpy, whole population at once: the compiled pass's oracle."""
@@ -128,7 +130,7 @@ class FilletEncoding:
         # A corner without a turn is its own point (its arc has no radius to speak of).
         arc = np.where(bent[..., None, None], arc, corner[:, :, None, :])
         paths = np.concatenate([P[:, :1], arc.reshape(n, -1, 2), P[:, -1:]], axis=1)
-        return Corners(paths, excess, radius, turn)
+        return Corners(paths, excess, radius, turn, polyline_lengths(paths))
 
     def decode(self, X: np.ndarray) -> np.ndarray:
         """Dense drivable paths, shape (n, S, 2), start first and goal last."""

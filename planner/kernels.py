@@ -323,9 +323,10 @@ def _fitness_of_paths(paths, obstacles, cell0, origin, columns, rows, bases, sta
 
 @compiled
 def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, excess, radius,
-             turn):
+             turn, lengths):
     """planner.fillets.FilletEncoding.corners for each row of P (n, k + 2, 2): legs,
-    turns, arcs fitted to their legs, their samples, and the radius shortfall."""
+    turns, arcs fitted to their legs, their samples, the radius shortfall and the
+    samples' polyline length."""
     n, kk = P.shape[0], P.shape[1]
     k, m = kk - 2, tau.shape[0]
     ux, uy, length = np.empty(kk - 1), np.empty(kk - 1), np.empty(kk - 1)
@@ -378,6 +379,11 @@ def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, exc
                 paths[i, base + q, 1] = cy + r * math.sin(a)
         paths[i, 1 + k * m, 0], paths[i, 1 + k * m, 1] = P[i, kk - 1, 0], P[i, kk - 1, 1]
         excess[i] = total
+        run = 0.0
+        for q in range(1 + k * m):
+            dx, dy = paths[i, q + 1, 0] - paths[i, q, 0], paths[i, q + 1, 1] - paths[i, q, 1]
+            run += math.sqrt(dx * dx + dy * dy)
+        lengths[i] = run
 
 
 @inlined
@@ -795,15 +801,15 @@ def paths_fitness(grid, bounds: tuple[float, float, float, float], flat: bool,
 
 def fillets(P: np.ndarray, radii: np.ndarray, min_radius: float, reserve: tuple[float, float],
             tau: np.ndarray, max_turn: float) -> tuple[np.ndarray, ...]:
-    """(paths (n, 2 + k m, 2), excess (n,), radius (n, k), turn (n, k)) of the fillet
-    corners P (n, k + 2, 2): see planner.fillets."""
+    """(paths (n, 2 + k m, 2), excess (n,), radius (n, k), turn (n, k), length (n,)) of
+    the fillet corners P (n, k + 2, 2): see planner.fillets."""
     P = _points(P)
     n, k, m = P.shape[0], P.shape[1] - 2, len(tau)
-    paths, excess = np.empty((n, 2 + k * m, 2)), np.empty(n)
+    paths, excess, lengths = np.empty((n, 2 + k * m, 2)), np.empty(n), np.empty(n)
     radius, turn = np.empty((n, k)), np.empty((n, k))
     _fillets(P, _points(radii), float(min_radius), float(reserve[0]), float(reserve[1]),
-             _points(tau), float(max_turn), paths, excess, radius, turn)
-    return paths, excess, radius, turn
+             _points(tau), float(max_turn), paths, excess, radius, turn, lengths)
+    return paths, excess, radius, turn, lengths
 
 
 def decode(X: np.ndarray, W: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -79,9 +79,9 @@ class DrivableCost:
         corners = self.encoding.corners(X)
         cost = self._paths_cost(corners.paths)
         short = corners.excess > RADIUS_SLACK * self.encoding.nodes
-        graded = polyline_lengths(corners.paths) * self.penalty_weight * corners.excess
         extra = np.where(cost < INFEASIBLE_OFFSET, INFEASIBLE_OFFSET, 0.0)
         if self.penalty != "flat":
+            graded = corners.length * self.penalty_weight * corners.excess
             extra = extra + graded / self.encoding.nodes
         return np.where(short, cost + extra, cost)
 

@@ -23,6 +23,7 @@ def test_compiled_corners_match_numpy(seed):
     np.testing.assert_allclose(fast.paths, slow.paths, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast.excess, slow.excess, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fast.radius, slow.radius, rtol=1e-12)
+    np.testing.assert_allclose(fast.length, slow.length, rtol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))
