@@ -199,20 +199,22 @@ def unreachable(maps: int, seeds: int) -> None:
 
 
 def timing(runs: dict[str, list[tuple]]) -> None:
-    """The same maps and seeds with no pose and with headings only, beside the posed runs."""
+    """The same maps and seeds with no pose, with headings only and posed, timed in turn."""
     print("\n| class | runs | no pose s | headings only s | headings + radius s "
           "| headings / none | radius / none | headings-only drivable |")
     print("|---|---|---|---|---|---|---|---|")
     every = {"none": [], "headings": [], "radius": []}
     for name, rows in runs.items():
         none, heads, posed, driven = [], [], [], 0
-        for case, seed, t in rows:
+        # The three variants of a run in turn, so that a change in the machine's load
+        # falls on all three alike.
+        for case, seed, _ in rows:
             none.append(timed_plan(without_pose(case.map), seed)[1])
             m = headings_only(case.map)
             r, t_heads = timed_plan(m, seed)
             heads.append(t_heads)
             driven += judge(m, r["path"]).drivable
-            posed.append(t)
+            posed.append(timed_plan(case.map, seed)[1])
         for key, values in (("none", none), ("headings", heads), ("radius", posed)):
             every[key] += values
         base = statistics.median(none)
