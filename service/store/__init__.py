@@ -34,7 +34,6 @@ class JobState:
     error: dict | None = None
     attempts: int = 0
     cancel_requested: bool = False
-    kill_reason: str | None = None
     closed: bool = field(default=False)  # its event log has its final event
 
     def fields(self) -> dict[str, Any]:
