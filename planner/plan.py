@@ -288,7 +288,8 @@ def plan(
                          deadline=deadline)
         drivable = drivable_seed(local, scene, guarded(local, scene),
                                  drivable_test(m, world, scene),
-                                 settings.reference_max_obstacles, deadline)
+                                 settings.reference_max_obstacles,
+                                 guidance.route.length if guidance.route else None, deadline)
     else:
         drivable = None
     note = None

@@ -45,6 +45,9 @@ JOIN_BATCH, OPTIONS = 48, 4
 # joined to the nearest MANOEUVRE_STATIONS stations.
 LOOP = 1.25 * np.pi
 MANOEUVRE_DEPTH, MANOEUVRE_TURN, MANOEUVRE_STATIONS = 3, np.pi / 3, 16
+# Slack (a share of the exact shortest length) before the route among grown obstacles
+# counts as a detour, and Dubins curves along the exact route are tried beside it.
+DETOUR = 0.01
 # Free headings tried at an end without one, when the route turns too tightly there.
 FREE_HEADINGS = 16
 # How far (times R) a corner may move in each of its directions.
@@ -222,18 +225,13 @@ def _clear(paths: list[DubinsPath], obstacles: np.ndarray,
 
 def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                   accept: Callable[[FilletEncoding], bool], max_circles: int,
+                  shortest: float | None = None,
                   deadline: float | None = None) -> DrivableSeed | None:
     """The drivable seed on the normalised map ``local`` (its scene ``scene``, the
     optimiser's guarded capsules ``obstacles``); ``accept`` is the result's own test of an
-    encoding's zero position. None when no route exists even among the grown obstacles' gaps."""
+    encoding's zero position, ``shortest`` the exact shortest length if known. None when no
+    route exists at all."""
     radius = local.min_turning_radius
-    grown = grown_scene(local, scene, radius)
-    lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
-                               blocking(local.start, local.goal, grown.capsules), max_circles,
-                               deadline=deadline)
-    route = lazy.route
-    if route is None:
-        return None
     stub = STUB * radius
     start, goal = local.start.copy(), local.goal.copy()
     hs, hg = local.start_heading, local.goal_heading
@@ -241,17 +239,54 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         start = start + stub * np.array([np.cos(hs), np.sin(hs)])
     if hg is not None:
         goal = goal - stub * np.array([np.cos(hg), np.sin(hg)])
+    grown = grown_scene(local, scene, radius)
+    route = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
+                                blocking(local.start, local.goal, grown.capsules), max_circles,
+                                deadline=deadline).route
+    candidates = [] if route is None else _grown_candidates(
+        route, radius, start, goal, hs, hg, obstacles, local.bounds)
+    fallback = None
+    # Obstacles grown by g lengthen a route that keeps its way round them by about g per
+    # radian it turns: a route among the grown ones longer than that has gone another way.
+    detour = shortest is not None and route is not None and (
+        route.length > shortest * (1.0 + DETOUR) + GROWTH * radius * route.turning)
+    if route is None or not candidates or detour:
+        # A passage narrower than about 2R closes when the obstacles grow by R, yet a
+        # vehicle may drive straight through it: Dubins curves along the exact route.
+        exact = lazy_shortest_route(local.start, local.goal, grown_scene(local, scene, 0.0),
+                                    local.bounds, blocking(local.start, local.goal,
+                                                           scene.capsules),
+                                    max_circles, deadline=deadline).route
+        if exact is None and route is None:
+            return None
+        along = None if exact is None else _along_route(exact, radius, (*start, hs),
+                                                        (*goal, hg), obstacles, local.bounds)
+        if along is not None:
+            candidates.append(along)
+        fallback = exact
+    if not candidates:
+        arcs = _clip_route(route or fallback, 0.0, (route or fallback).length)
+        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False,
+                            "no Dubins curve from a heading to the route keeps clear")
+    candidates.sort(key=lambda c: c[0])
+    return _verified(local, start, goal, candidates[0][1], accept, deadline)
+
+
+def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.ndarray,
+                      hs: float | None, hg: float | None, obstacles: np.ndarray,
+                      bounds: tuple[float, ...]) -> list[tuple[float, np.ndarray]]:
+    """Drivable paths from the route among the grown obstacles, joined to the headings,
+    and the direct Dubins curves that keep clear: (length, arcs) each, shortest first."""
     points, headings, at = _stations(route, radius)
     tight = route.bends[:, 2] < radius * (1.0 - 1e-9)
     bend_at = _bend_positions(route)
     length = at[-1]
-    # Each end: (station, Dubins path or None for a straight start from the point itself).
     first_ok = at >= (bend_at[tight & (bend_at < 0.5 * length)].max(initial=0.0))
     last_ok = at <= (bend_at[tight & (bend_at >= 0.5 * length)].min(initial=length))
     for limit in (OPTIONS, None):
-        starts = _end_options(start, hs, points, headings, at, radius, obstacles, local.bounds,
+        starts = _end_options(start, hs, points, headings, at, radius, obstacles, bounds,
                               first_ok, True, limit)
-        goals = _end_options(goal, hg, points, headings, at, radius, obstacles, local.bounds,
+        goals = _end_options(goal, hg, points, headings, at, radius, obstacles, bounds,
                              last_ok, False, limit)
         # A join at station i and one at j >= i: the route runs between them.
         pairs = [(ci + (at[j] - at[i]) + cj, i, j) for i, ci, _ in starts
@@ -267,23 +302,68 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         candidates.append((total, np.concatenate([arcs_i, middle, arcs_j]).reshape(-1, 5)))
     if hs is not None and hg is not None:
         direct = dubins_paths((*start, hs), (*goal, hg), radius)
-        clear = _clear(direct, obstacles, local.bounds)
+        clear = _clear(direct, obstacles, bounds)
         for k in np.flatnonzero(clear):
             candidates.append((direct[k].length, _arcs_of(direct[k])))
-    if not candidates:
-        arcs = _clip_route(route, 0.0, length)
-        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False,
-                            "no Dubins curve from a heading to the route keeps clear")
-    candidates.sort(key=lambda c: c[0])
-    best = candidates[0][1]
+    return sorted(candidates, key=lambda c: c[0])
+
+
+def _verified(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
+              accept: Callable[[FilletEncoding], bool], deadline: float | None) -> DrivableSeed:
+    """The encoding of start -> ``arcs`` -> goal at the first of FINER's samplings that
+    ``accept`` passes."""
     for samples in FINER:
-        encoding = _encoding(local, start, goal, best, samples)
+        encoding = _encoding(local, start, goal, arcs, samples)
         if accept(encoding):
             return DrivableSeed(encoding, True, None)
         if deadline is not None and time.perf_counter() >= deadline:
             break
     return DrivableSeed(encoding, False,
                         "the drivable seed's chords cut an obstacle at every sampling tried")
+
+
+def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
+                 obstacles: np.ndarray, bounds: tuple[float, ...]
+                 ) -> tuple[float, np.ndarray] | None:
+    """The length and arcs of the shortest chain of clear Dubins curves from the ``start`` pose
+    through poses on ``route`` (its stations, in order) to the ``goal`` pose (a heading of
+    None: the route's own direction there), or None if no chain keeps clear. Every pair of
+    stations is a candidate link, so a link can cut a bend wide where the route turns
+    tighter than R; a shortest chain over the stations' order is then a shortest path in
+    a graph without cycles."""
+    points, headings, _ = _stations(route, radius)
+    heads = headings.copy()
+    if start[2] is not None:
+        heads[0] = start[2]
+    if goal[2] is not None:
+        heads[-1] = goal[2]
+    points = points.copy()
+    points[0], points[-1] = start[:2], goal[:2]
+    n = len(points)
+    poses = [(float(x), float(y), float(h)) for (x, y), h in zip(points, heads, strict=True)]
+    links = [(i, j, path) for i in range(n) for j in range(i + 1, n)
+             for path in dubins_paths(poses[i], poses[j], radius)]
+    clear = _clear([path for _, _, path in links], obstacles, bounds)
+    cost = np.full((n, n), np.inf)
+    best_path: dict[tuple[int, int], DubinsPath] = {}
+    for (i, j, path), ok in zip(links, clear, strict=True):
+        if ok and path.length < cost[i, j]:
+            cost[i, j] = path.length
+            best_path[(i, j)] = path
+    total = np.full(n, np.inf)
+    total[0] = 0.0
+    previous = np.zeros(n, dtype=np.int64)
+    for j in range(1, n):
+        via = total[:j] + cost[:j, j]
+        previous[j] = int(np.argmin(via))
+        total[j] = via[previous[j]]
+    if not np.isfinite(total[-1]):
+        return None
+    chain, j = [], n - 1
+    while j > 0:
+        chain.append(_arcs_of(best_path[(int(previous[j]), j)]))
+        j = int(previous[j])
+    return float(total[-1]), np.concatenate(chain[::-1]).reshape(-1, 5)
 
 
 def _bend_positions(route: Route) -> np.ndarray:

@@ -148,3 +148,59 @@ def test_the_seeds_clearance_test_is_exact_on_straights_and_arcs(seed):
         else:
             assert worst >= -(step + sagitta)
     assert 0 < exact.sum() < len(exact)
+
+
+def slot_wall(width: float, thickness: float, at: float = 10.0) -> dict:
+    """A wall across a 20 x 20 map with one slot through it, ``width`` wide between the
+    polygons (a robot of radius 0.3 keeps width - 0.6 of it), ``thickness`` deep."""
+    x0, x1 = 10.0 - 0.5 * thickness, 10.0 + 0.5 * thickness
+    lo, hi = at - 0.5 * width, at + 0.5 * width
+    return {"bounds": {"x_min": 0, "x_max": 20, "y_min": 0, "y_max": 20}, "robot_radius": 0.3,
+            "obstacles": [{"type": "polygon", "points": [[x0, 0], [x1, 0], [x1, lo], [x0, lo]]},
+                          {"type": "polygon", "points": [[x0, hi], [x1, hi], [x1, 20], [x0, 20]]}]}
+
+
+@pytest.mark.parametrize(("start", "goal", "headings", "radius"), [
+    ([2, 13], [18, 7], (0.0, 0.0), 1.0),
+    ([2, 13], [18, 7], (None, None), 1.0),
+    ([2, 16], [17, 4], (-0.5, 0.3), 1.5),
+    ([3, 4], [18, 15], (0.8, None), 1.2),
+])
+def test_a_slot_narrower_than_two_radii_is_driven_straight_through(start, goal, headings,
+                                                                   radius):
+    """Obstacles grown by R close the slot (0.4 of free width against R >= 1), yet a
+    vehicle lines up, drives straight through and turns on the far side: planned drivable,
+    clear by shapely, and near the lower bound."""
+    from tests.shape_yardstick import collides
+
+    m = {**slot_wall(1.0, 4.0), "start": start, "goal": goal, "start_heading": headings[0],
+         "goal_heading": headings[1], "min_turning_radius": radius}
+    result = plan(m, {"seed": 0})
+    assert_drivable(result, m)
+    assert not collides(m, np.array(result["path"]))
+    assert result["length"] <= 1.05 * result["optimality"]["lower_bound"]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_slots_of_drawn_widths_depths_and_poses_are_driven_through(seed):
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(0.6, 2.0)
+    width = 0.6 + rng.uniform(0.1, 1.0) * radius  # free width 0.1 R to R: closed when grown
+    m = {**slot_wall(width, rng.uniform(0.5, 6.0), rng.uniform(8, 12)),
+         "start": [rng.uniform(1, 3), rng.uniform(4, 16)],
+         "goal": [rng.uniform(17, 19), rng.uniform(4, 16)],
+         "start_heading": rng.uniform(-0.5, 0.5), "goal_heading": rng.uniform(-0.5, 0.5),
+         "min_turning_radius": radius}
+    result = plan(m, {"seed": int(seed)})
+    assert_drivable(result, m)
+
+
+def test_a_slot_beside_a_wide_opening_is_not_passed_by_for_the_detour():
+    """The grown obstacles close the slot but not the wide opening at the wall's end: the
+    route among them goes round (1.33 of the lower bound), the plan goes through."""
+    m = {**slot_wall(1.0, 4.0), "start": [2, 12], "goal": [18, 8], "start_heading": 0.0,
+         "goal_heading": 0.0, "min_turning_radius": 1.0}
+    m["obstacles"][1]["points"] = [[8, 10.5], [12, 10.5], [12, 16], [8, 16]]
+    result = plan(m, {"seed": 0})
+    assert_drivable(result, m)
+    assert result["length"] <= 1.01 * result["optimality"]["lower_bound"]
