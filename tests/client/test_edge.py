@@ -64,6 +64,22 @@ def test_async_wait_raises_near_its_timeout(busy):
     assert asyncio.run(scenario()) < 2.0
 
 
+def test_async_stream_takes_a_timeout_as_the_sync_one_does(busy):
+    url, (running, _, queued) = busy
+
+    async def scenario(job_id: str) -> tuple[float, int]:
+        async with AsyncPlannerClient(url) as client:
+            started, seen = time.monotonic(), 0
+            with pytest.raises(TimeoutError):
+                async for _ in client.stream(job_id, timeout=1.5):
+                    seen += 1
+            return time.monotonic() - started, seen
+
+    for job_id in (queued, running):
+        took, _ = asyncio.run(scenario(job_id))
+        assert 1.4 < took < 2.5
+
+
 class Always429(http.server.BaseHTTPRequestHandler):
     def do_POST(self) -> None:  # noqa: N802 (http.server's naming)
         body = json.dumps({"type": "about:blank", "title": "Queue full", "status": 429,

@@ -234,15 +234,17 @@ class AsyncPlannerClient:
         return (await self._call("GET", "/v1/algorithms")).json()
 
     async def wait(self, job_id: str, timeout: float | None = None) -> Job:
-        async def drain() -> None:
-            async for _ in self.stream(job_id):
-                pass
-
-        await asyncio.wait_for(drain(), timeout)
+        """As PlannerClient.wait."""
+        async for _ in self.stream(job_id, timeout=timeout):
+            pass
         return await self.get(job_id)
 
     async def stream(self, job_id: str, last_event_id: int | None = None,
-                     reconnects: int = 5) -> AsyncIterator[StreamEvent]:
+                     reconnects: int = 5, *,
+                     timeout: float | None = None) -> AsyncIterator[StreamEvent]:
+        """As PlannerClient.stream: past ``timeout`` seconds, raise TimeoutError, whether or
+        not events are coming."""
+        deadline = None if timeout is None else time.monotonic() + timeout
         last, failures = last_event_id, 0
         while True:
             headers = {} if last is None else {"Last-Event-ID": str(last)}
@@ -253,7 +255,19 @@ class AsyncPlannerClient:
                     if s.response.status_code >= 400:
                         await s.response.aread()
                         raise_for_problem(s.response)
-                    async for sse in s.aiter_sse():
+                    events = s.aiter_sse()
+                    while True:
+                        # The wait for the next event ends at the deadline (in this task,
+                        # so the stream closes with its context).
+                        left = None if deadline is None else max(remaining(deadline), 0.0)
+                        try:
+                            async with asyncio.timeout(left):
+                                sse = await anext(events)
+                        except StopAsyncIteration:
+                            break
+                        except TimeoutError:
+                            raise TimeoutError(
+                                f"job {job_id} did not finish within {timeout} s") from None
                         event = _event(sse)
                         last, failures = event.id, 0
                         yield event
