@@ -48,6 +48,8 @@ MANOEUVRE_DEPTH, MANOEUVRE_TURN, MANOEUVRE_STATIONS = 3, np.pi / 3, 16
 # Slack (a share of the exact shortest length) before the route among grown obstacles
 # counts as a detour, and Dubins curves along the exact route are tried beside it.
 DETOUR = 0.01
+# Links of a Dubins chain along the exact route join each station to the next this many.
+LINK_SPAN = 24
 # Free headings tried at an end without one, when the route turns too tightly there.
 FREE_HEADINGS = 16
 # How far (times R) a corner may move in each of its directions.
@@ -327,10 +329,10 @@ def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
                  ) -> tuple[float, np.ndarray] | None:
     """The length and arcs of the shortest chain of clear Dubins curves from the ``start`` pose
     through poses on ``route`` (its stations, in order) to the ``goal`` pose (a heading of
-    None: the route's own direction there), or None if no chain keeps clear. Every pair of
-    stations is a candidate link, so a link can cut a bend wide where the route turns
-    tighter than R; a shortest chain over the stations' order is then a shortest path in
-    a graph without cycles."""
+    None: the route's own direction there), or None if no chain keeps clear. Each station is
+    linked to the next LINK_SPAN (a bound on the work along a long route), so a link can
+    cut a bend wide where the route turns tighter than R; a shortest chain over the
+    stations' order is then a shortest path in a graph without cycles."""
     points, headings, _ = _stations(route, radius)
     heads = headings.copy()
     if start[2] is not None:
@@ -341,7 +343,7 @@ def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
     points[0], points[-1] = start[:2], goal[:2]
     n = len(points)
     poses = [(float(x), float(y), float(h)) for (x, y), h in zip(points, heads, strict=True)]
-    links = [(i, j, path) for i in range(n) for j in range(i + 1, n)
+    links = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
              for path in dubins_paths(poses[i], poses[j], radius)]
     clear = _clear([path for _, _, path in links], obstacles, bounds)
     cost = np.full((n, n), np.inf)
