@@ -268,10 +268,12 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         fallback = exact
     if not candidates:
         arcs = _clip_route(route or fallback, 0.0, (route or fallback).length)
-        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False,
-                            "no Dubins curve from a heading to the route keeps clear")
+        detail = ("no Dubins curve from a heading to the route keeps clear" if route else
+                  "the obstacles grown by the turning radius close every way, and no chain "
+                  "of Dubins curves along the exact route keeps clear")
+        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False, detail)
     candidates.sort(key=lambda c: c[0])
-    return _verified(local, start, goal, candidates[0][1], accept, deadline)
+    return _verified(local, start, goal, [arcs for _, arcs in candidates], accept, deadline)
 
 
 def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.ndarray,
@@ -310,17 +312,22 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
     return sorted(candidates, key=lambda c: c[0])
 
 
-def _verified(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
+def _verified(local: Map, start: np.ndarray, goal: np.ndarray, candidates: list[np.ndarray],
               accept: Callable[[FilletEncoding], bool], deadline: float | None) -> DrivableSeed:
-    """The encoding of start -> ``arcs`` -> goal at the first of FINER's samplings that
-    ``accept`` passes."""
-    for samples in FINER:
-        encoding = _encoding(local, start, goal, arcs, samples)
-        if accept(encoding):
-            return DrivableSeed(encoding, True, None)
-        if deadline is not None and time.perf_counter() >= deadline:
-            break
-    return DrivableSeed(encoding, False,
+    """The encoding of start -> arcs -> goal for the first of ``candidates`` (arcs each,
+    shortest first) that ``accept`` passes at one of FINER's samplings; else the first's."""
+    first = None
+    for arcs in candidates:
+        for samples in FINER:
+            encoding = _encoding(local, start, goal, arcs, samples)
+            if first is None:
+                first = encoding
+            if accept(encoding):
+                return DrivableSeed(encoding, True, None)
+            if deadline is not None and time.perf_counter() >= deadline:
+                return DrivableSeed(first, False, "the time limit ran out before a drivable "
+                                    "seed passed the verdict")
+    return DrivableSeed(first, False,
                         "the drivable seed's chords cut an obstacle at every sampling tried")
 
 
@@ -333,14 +340,13 @@ def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
     linked to the next LINK_SPAN (a bound on the work along a long route), so a link can
     cut a bend wide where the route turns tighter than R; a shortest chain over the
     stations' order is then a shortest path in a graph without cycles."""
-    points, headings, _ = _stations(route, radius)
-    heads = headings.copy()
-    if start[2] is not None:
-        heads[0] = start[2]
-    if goal[2] is not None:
-        heads[-1] = goal[2]
-    points = points.copy()
-    points[0], points[-1] = start[:2], goal[:2]
+    points, headings, at = _stations(route, radius)
+    # The route's own ends give way to the poses (the start moved by its stub, say).
+    inner = (at > 0.0) & (at < _pieces(route)[1][-1])
+    first = headings[0] if start[2] is None else start[2]
+    last = headings[-1] if goal[2] is None else goal[2]
+    points = np.vstack([start[:2], points[inner], goal[:2]])
+    heads = np.concatenate([[first], headings[inner], [last]])
     n = len(points)
     poses = [(float(x), float(y), float(h)) for (x, y), h in zip(points, heads, strict=True)]
     links = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
