@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -116,15 +117,29 @@ class Map:
         index = self.disc_index if kind == "disc" else self.polygon_index
         return int(index[k]) if index is not None and len(index) > k else k
 
+    def _first_holding(self, bad: Callable[[np.ndarray], np.ndarray]
+                       ) -> tuple[str | int, ...] | None:
+        """The location of the first number ``bad`` flags among the bounds, the ends, the
+        robot's radius and the discs."""
+        for name, value in (("bounds", self.bounds), ("start", self.start),
+                            ("goal", self.goal), ("robot_radius", self.robot_radius)):
+            if np.any(bad(np.asarray(value, float))):
+                return (name,)
+        rows = np.any(bad(self.obstacles), axis=1)
+        if rows.any():
+            return ("obstacles", self.request_index("disc", int(np.argmax(rows))))
+        return None
+
     def validate(self) -> None:
         """Raise MapError for a map on which no path can exist."""
-        values = np.concatenate([self.bounds, self.start, self.goal, self.obstacles.ravel(),
-                                 [self.robot_radius]])
-        if not np.all(np.isfinite(values)):
-            raise MapError("INVALID_MAP", "map holds a NaN or infinite number")
-        if np.any(np.abs(values) > MAX_COORDINATE):
-            raise MapError("INVALID_MAP", f"map holds a number beyond +-{MAX_COORDINATE:g}; "
-                           "choose a unit closer to the map's size")
+        for bad, what in ((lambda v: ~np.isfinite(v), "a NaN or infinite number"),
+                          (lambda v: np.abs(v) > MAX_COORDINATE,
+                           f"a number beyond +-{MAX_COORDINATE:g}; choose a unit closer to "
+                           "the map's size")):
+            where = self._first_holding(bad)
+            if where is not None:
+                name = where[0] if len(where) == 1 else f"obstacle {where[1]}"
+                raise MapError("INVALID_MAP", f"{name} holds {what}", where)
         x_min, x_max, y_min, y_max = self.bounds
         if not (x_max > x_min and y_max > y_min):
             raise MapError("INVALID_MAP", "bounds are empty or inverted", ("bounds",))

@@ -27,6 +27,7 @@ from service.middleware import (
     ClientGone,
     HeaderLimit,
     JsonBody,
+    Methods,
     RateLimit,
     RequestMetrics,
     TrustedHosts,
@@ -95,10 +96,11 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 
     app.openapi = openapi
     # Added innermost first: a request meets client-gone, metrics, header size, hosts, CORS,
-    # keys, rate, body, routes. The header check is inside metrics, so its 431s are counted
+    # keys, rate, methods, body, routes. The header check is inside metrics, so its 431s are counted
     # and logged like every other answer.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
                        shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices))
+    app.add_middleware(Methods, router=app.router)
     if settings.rate_limit_per_s > 0:
         app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
                            burst=settings.rate_limit_burst,

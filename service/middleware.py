@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import anyio
 import anyio.to_thread
+from starlette.routing import Match, Router
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.auth import ANONYMOUS
@@ -24,6 +25,8 @@ from service.schemas import FieldError, Problem
 
 log = logging.getLogger("service.http")
 BODY_METHODS = (b"POST", b"PUT", b"PATCH")
+# The methods a route of this service may take, as ``Allow`` lists them.
+ROUTE_METHODS = ("GET", "POST", "PUT", "PATCH", "DELETE")
 KNOWN_METHODS = frozenset({"GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"})
 # Bodies up to this size are parsed on the event loop (about a millisecond at worst, for
 # 16 kB of empty objects; a map of a hundred discs is under 5 kB); larger ones in a thread,
@@ -122,6 +125,60 @@ class BodyShape:
                           ["body"])
 
 
+class Methods:
+    """405 METHOD_NOT_ALLOWED, with the path's methods in ``Allow``, for a method the path
+    does not take, and 404 for a path no route has: before the body checks, which would
+    otherwise answer a PUT or PATCH with 415. HEAD is answered as GET without the body (a
+    stream ends after its headers)."""
+
+    def __init__(self, app: ASGIApp, router: Router) -> None:
+        self.app, self.router = app, router
+
+    def _takes(self, scope: Scope, method: str) -> bool:
+        probe = {**scope, "method": method}
+        return any(route.matches(probe)[0] is Match.FULL for route in self.router.routes)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or self._takes(scope, scope["method"]):
+            await self.app(scope, receive, send)
+            return
+        if scope["method"] == "HEAD" and self._takes(scope, "GET"):
+            await self._head(scope, receive, send)
+            return
+        allowed = [m for m in ROUTE_METHODS if self._takes(scope, m)]
+        if not allowed:
+            # No such path, whatever the method (a PUT's body is never read for it).
+            response = problem_response(problem(404, "NOT_FOUND", "Not Found"),
+                                        headers={"Connection": "close"})
+        else:
+            if "GET" in allowed:
+                allowed.append("HEAD")
+            response = problem_response(
+                problem(405, "METHOD_NOT_ALLOWED",
+                        f"{scope['method'][:20]} is not a method of {scope['path'][:200]}; it "
+                        f"takes {', '.join(allowed)}"),
+                # An unread body must not be taken as the next request.
+                headers={"Allow": ", ".join(allowed), "Connection": "close"})
+        await response(scope, receive, send)
+
+    async def _head(self, scope: Scope, receive: Receive, send: Send) -> None:
+        started = False
+
+        async def head_receive() -> Message:
+            # Once the headers are out the client has what it asked for: a stream's
+            # generator sees it leave and stops.
+            return {"type": "http.disconnect"} if started else await receive()
+
+        async def head_send(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                await send(message)
+                await send({"type": "http.response.body", "body": b"", "more_body": False})
+
+        await self.app({**scope, "method": "GET"}, head_receive, head_send)
+
+
 class JsonBody:
     """Bodies of POST, PUT and PATCH: application/json, at most ``limit`` bytes, sent within
     ``timeout_s``, strict JSON (large ones checked off the event loop); then replayed to
@@ -159,6 +216,11 @@ class JsonBody:
         if not is_json(header(scope, b"content-type")):
             raise BadBody(415, "UNSUPPORTED_MEDIA_TYPE",
                           "send the body as Content-Type: application/json")
+        coding = (header(scope, b"content-encoding") or b"identity").strip().lower()
+        if coding != b"identity":
+            raise BadBody(415, "UNSUPPORTED_MEDIA_TYPE",
+                          f"Content-Encoding {coding.decode('latin-1')[:40]} is not accepted: "
+                          "send the body uncompressed")
         chunks, size = [], 0
         try:
             async with asyncio.timeout(self.timeout_s):

@@ -111,10 +111,12 @@ async def test_an_integer_too_long_to_read_is_400_invalid_json_on_any_route(edge
     """Past Python's int-string limit json.loads raises a plain ValueError: it was a 500
     with two tracebacks in the log, on every route a body reaches."""
     huge = b'{"map": ' + b"1" * 4_301 + b"}"
-    for path in ("/v1/jobs", "/v1/plan", "/no/such/route"):
+    for path in ("/v1/jobs", "/v1/plan"):
         problem = problem_of(await edge.post(path, content=huge, headers=JSON), 400,
                              "INVALID_JSON")
         assert "more than 4,300 digits" in problem["detail"]
+    # A path no route has is 404 before its body is read.
+    problem_of(await edge.post("/no/such/route", content=huge, headers=JSON), 404, "NOT_FOUND")
     assert not [r for r in caplog.records if r.levelno >= logging.ERROR]
 
 
