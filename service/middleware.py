@@ -256,12 +256,16 @@ class HeaderLimit:
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] == "http":
-            # Each as sent: name, ": ", value, CRLF.
-            size = sum(len(name) + len(value) + 4 for name, value in scope["headers"])
+            # The request line (method, target, version) and each header as sent: name,
+            # ": ", value, CRLF; a long query string counts like a long header.
+            target = (scope.get("raw_path") or scope["path"].encode()) + (
+                b"?" + scope["query_string"] if scope.get("query_string") else b"")
+            size = len(scope["method"]) + len(target) + len(" HTTP/1.1\r\n") + 1 + sum(
+                len(name) + len(value) + 4 for name, value in scope["headers"])
             if size > self.limit:
                 response = problem_response(
                     problem(431, "HEADERS_TOO_LARGE",
-                            f"request headers exceed {self.limit:,} bytes"),
+                            f"request line and headers exceed {self.limit:,} bytes"),
                     # An unread body must not be taken as the next request.
                     headers={"Connection": "close"})
                 await response(scope, receive, send)

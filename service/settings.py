@@ -87,8 +87,8 @@ class ServiceSettings(BaseSettings):
     header_timeout_s: float = Field(10.0, gt=0, description="time to send the request headers")
     body_timeout_s: float = Field(30.0, gt=0, description="time to send the request body")
     max_header_bytes: int = Field(
-        16_384, ge=1024, description="request headers' size, then 431 (h11's cap on a request "
-        "head still arriving, then 400)")
+        16_384, ge=1024, description="request line and headers' size, then 431 (h11's cap on "
+        "a request head still arriving, then 400)")
     max_validation_errors: int = Field(20, ge=1, description="field errors listed in a 422")
 
     # --- jobs, queue and shared mode ---

@@ -179,6 +179,16 @@ async def test_request_headers_over_the_limit_are_431_in_any_shape(edge):
     assert (await edge.get("/healthz", headers={"x-big": "a" * 15_000})).status_code == 200
 
 
+async def test_the_header_limit_counts_the_request_line(edge):
+    """A 20,000-byte query string is as much of the request head as a 20,000-byte header."""
+    r = await edge.get("/v1/jobs", params={"q": "a" * 20_000})
+    problem = problem_of(r, 431, "HEADERS_TOO_LARGE")
+    assert "request line and headers" in problem["detail"]
+    r = await edge.get("/healthz/" + "a" * 20_000)
+    problem_of(r, 431, "HEADERS_TOO_LARGE")
+    assert (await edge.get("/v1/jobs", params={"q": "a" * 10_000})).status_code == 200
+
+
 async def test_internal_errors_do_not_show_their_text(edge):
     for path in ("/leak", "/crash"):
         r = await edge.get(path)
