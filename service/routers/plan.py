@@ -13,6 +13,7 @@ from service.jobs import SHUTDOWN_RETRY_AFTER, JobManager
 from service.limits import check_request, check_sync_budget
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
+from service.store import JobState
 
 router = APIRouter(tags=["plan"])
 
@@ -40,9 +41,21 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
             await jobs.store.remove(job.id)
 
 
+async def _settled(job_id: str, jobs: JobManager, client: str) -> JobState | None:
+    """The plan once it ends. A plan still queued at the time limit is past it (TimeoutError
+    then); one running gets the kill grace more to hand in its best path."""
+    s = jobs.settings
+    try:
+        return await jobs.wait(job_id, s.sync_time_limit_s)
+    except TimeoutError:
+        if (await jobs.get(job_id, client)).status == "queued":
+            raise
+    return await jobs.wait(job_id, s.kill_grace_s)
+
+
 async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) -> dict:
     s = jobs.settings
-    waiting = asyncio.ensure_future(jobs.wait(job_id, s.sync_time_limit_s + s.kill_grace_s))
+    waiting = asyncio.ensure_future(_settled(job_id, jobs, client))
     gone = asyncio.ensure_future(_disconnected(request))
     try:
         await asyncio.wait([waiting, gone], return_when=asyncio.FIRST_COMPLETED)

@@ -76,6 +76,20 @@ async def test_a_sync_plan_s_deadline_counts_its_time_in_the_queue(anyio_backend
         await c.delete(f"/v1/jobs/{blocker['id']}")
 
 
+async def test_a_sync_plan_still_queued_at_its_limit_answers_504_then_not_a_grace_later(
+        anyio_backend):
+    """The kill grace is for a running plan to hand in its best path; a queued one has none
+    (it was answered at limit + grace, 6 s here)."""
+    async with app_client(workers=1, sync_time_limit_s=1.0, kill_grace_s=5.0) as c:
+        blocker = (await c.post("/v1/jobs", json=body(**LONG))).json()
+        t0 = time.monotonic()
+        r = await c.post("/v1/plan", json=body(seed=3))
+        took = time.monotonic() - t0
+        assert r.status_code == 504 and r.json()["code"] == "TIMEOUT"
+        assert 0.9 < took < 2.5
+        await c.delete(f"/v1/jobs/{blocker['id']}")
+
+
 def test_a_sync_plan_is_cancelled_when_its_client_goes_away(lone_server):
     url = lone_server.url
     slow = body(population=100, iterations=10_000, seed=4)
