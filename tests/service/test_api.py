@@ -120,8 +120,9 @@ async def test_unknown_job_and_route(client):
 
 
 async def test_an_unknown_job_s_id_is_echoed_cut_to_200_characters(client):
-    """The 404 echoed the whole id: 60 kB of answer for 60 kB of path."""
-    long_id = "a" * 60_000
+    """The 404 echoed the whole id: 60 kB of answer for 60 kB of path. (A path that long is
+    now 431 with the headers; 10 kB is within that limit.)"""
+    long_id = "a" * 10_000
     for method, path in (("GET", f"/v1/jobs/{long_id}"), ("DELETE", f"/v1/jobs/{long_id}"),
                          ("GET", f"/v1/jobs/{long_id}/events")):
         r = await client.request(method, path)
