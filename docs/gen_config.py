@@ -63,7 +63,7 @@ GROUPS = [
                              "sync_budget", "sync_time_limit_s", "max_job_time_s",
                              "kill_grace_s", "worker_memory_mb"]),
     ("Jobs, queue and retention", ["max_queue", "queue_share", "max_attempts", "job_ttl_s",
-                                   "max_jobs_kept", "max_kept_jobs_bytes",
+                                   "max_jobs_kept", "max_kept_jobs_bytes", "job_json_cache_bytes",
                                    "progress_interval_s", "max_progress_points",
                                    "max_event_log_bytes", "max_event_logs_bytes",
                                    "max_subscribers_per_job"]),

@@ -9,8 +9,11 @@ import logging
 import math
 import time
 import uuid
-from collections import Counter
+from collections import Counter, OrderedDict
 from collections.abc import Iterator
+
+import anyio
+import anyio.to_thread
 
 from service.dispatch import Dispatcher
 from service.endings import finish
@@ -42,6 +45,9 @@ class JobManager:
         self._subscribers: Counter[str] = Counter()
         # When each client (and, under "", the whole queue) was last told a slot frees.
         self._promised: dict[str, float] = {}
+        # Finished jobs' JSON by (id, finish time), least recently read first.
+        self._encoded: OrderedDict[tuple[str, float], bytes] = OrderedDict()
+        self._encoded_bytes = 0
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
@@ -157,6 +163,23 @@ class JobManager:
             raise ServiceError(404, "JOB_NOT_FOUND", f"no job with id {job_id[:MAX_MSG]!r} "
                                "(unknown, or finished longer ago than the retention time)")
         return job
+
+    async def job_json(self, job: JobState) -> bytes:
+        """``job`` as the API's JSON, encoded off the event loop (a 10,000-disc request is
+        most of a megabyte); a finished job's is encoded once and kept while it fits in
+        ``job_json_cache_bytes``, least recently read out first."""
+        key = (job.id, job.finished) if job.status in FINISHED and job.finished else None
+        if key is not None and (body := self._encoded.get(key)) is not None:
+            self._encoded.move_to_end(key)
+            return body
+        body = await anyio.to_thread.run_sync(lambda: job.view().model_dump_json().encode())
+        cap = self.settings.job_json_cache_bytes
+        if key is not None and len(body) <= cap and key not in self._encoded:
+            self._encoded[key] = body
+            self._encoded_bytes += len(body)
+            while self._encoded_bytes > cap:
+                self._encoded_bytes -= len(self._encoded.popitem(last=False)[1])
+        return body
 
     async def cancel(self, job_id: str, client: str) -> JobState:
         job = await self.get(job_id, client)

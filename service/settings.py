@@ -29,6 +29,9 @@ class ServiceSettings(BaseSettings):
     log_level: str = Field("info", description="log level of the service's loggers")
 
     max_queue: int = Field(64, ge=0, description="queued jobs before 429")
+    job_json_cache_bytes: int = Field(
+        64 * 2**20, ge=0, description="finished jobs' JSON kept encoded for repeated reads "
+        "(bytes, per replica)")
     max_obstacles: int = Field(
         10_000, ge=0, description="obstacles in one map, then 422 LIMIT_EXCEEDED")
     max_population: int = Field(2_000, ge=2, description="search agents of one plan")

@@ -66,8 +66,8 @@ async def list_jobs(jobs: Manager, client: ClientId,
 
 
 @router.get("/v1/jobs/{job_id}", response_model=Job, responses=ERRORS)
-async def get_job(job: OwnedJob) -> Job:
-    return job.view()
+async def get_job(job: OwnedJob, jobs: Manager) -> Response:
+    return Response(await jobs.job_json(job), media_type="application/json")
 
 
 @router.delete("/v1/jobs/{job_id}", response_model=Job, responses=ERRORS)
