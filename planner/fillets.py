@@ -73,7 +73,8 @@ class FilletEncoding:
         return len(self.base)
 
     @cached_property
-    def _tau(self) -> np.ndarray:
+    def tau(self) -> np.ndarray:
+        """Where each arc is sampled, as shares of its sweep."""
         return np.linspace(0.0, 1.0, self.samples)
 
     def knots(self, X: np.ndarray) -> np.ndarray:
@@ -88,7 +89,7 @@ class FilletEncoding:
     def corners(self, X: np.ndarray) -> Corners:
         """Every wolf's path at once (one compiled pass): legs, turns, fitted arcs."""
         return Corners(*kernels.fillets(self.knots(X), self.radii, self.min_radius,
-                                        self.reserve, self._tau, MAX_TURN))
+                                        self.reserve, self.tau, MAX_TURN))
 
     def corners_reference(self, X: np.ndarray) -> Corners:
         """``corners`` in numpy, whole population at once: the compiled pass's oracle."""
@@ -124,7 +125,7 @@ class FilletEncoding:
         normal = np.stack([-u_in[..., 1], u_in[..., 0]], axis=-1)
         centre = a + side * radius[..., None] * normal
         t0 = np.arctan2(a[..., 1] - centre[..., 1], a[..., 0] - centre[..., 0])
-        angle = t0[..., None] + turn[..., None] * self._tau  # (n, k, m)
+        angle = t0[..., None] + turn[..., None] * self.tau  # (n, k, m)
         arc = centre[:, :, None, :] + radius[..., None, None] * np.stack(
             [np.cos(angle), np.sin(angle)], axis=-1)
         # A corner without a turn is its own point (its arc has no radius to speak of).

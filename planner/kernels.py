@@ -309,19 +309,6 @@ def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, base
 
 
 @compiled
-def _fitness_of_paths(paths, obstacles, cell0, origin, columns, rows, bases, starts, members,
-                      reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
-                      smoothness_weight, safety_weight, safety_margin, out):
-    near = np.empty(obstacles.shape[0], dtype=np.int64)
-    terms = np.zeros((5, paths.shape[1]))
-    for i in range(paths.shape[0]):
-        out[i] = _path_cost(paths[i], obstacles, cell0, origin, columns, rows, bases, starts,
-                            members, reach, units, x_min, x_max, y_min, y_max, flat,
-                            penalty_weight, smoothness_weight, safety_weight, safety_margin,
-                            near, terms)
-
-
-@compiled
 def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, excess, radius,
              turn, lengths):
     """planner.fillets.FilletEncoding.corners for each row of P (n, k + 2, 2): legs,
@@ -384,6 +371,37 @@ def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, exc
             dx, dy = paths[i, q + 1, 0] - paths[i, q, 0], paths[i, q + 1, 1] - paths[i, q, 1]
             run += math.sqrt(dx * dx + dy * dy)
         lengths[i] = run
+
+
+@compiled
+def _fillet_costs(X, moves, base, start, goal, radii, min_radius, reserve0, reserve1, tau,
+                  max_turn, obstacles, cell0, origin, columns, rows, bases, starts, members,
+                  reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
+                  smoothness_weight, safety_weight, safety_margin, out, excess, lengths):
+    """planner.kernels.fillet_fitness: each wolf's corners, _fillets, then _path_cost."""
+    k, m = base.shape[0], tau.shape[0]
+    P = np.empty((1, k + 2, 2))
+    path = np.empty((1, 2 + k * m, 2))
+    radius, turn = np.empty((1, k)), np.empty((1, k))
+    one_excess, one_length = np.empty(1), np.empty(1)
+    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    terms = np.zeros((5, path.shape[1]))
+    P[0, 0, 0], P[0, 0, 1] = start[0], start[1]
+    P[0, k + 1, 0], P[0, k + 1, 1] = goal[0], goal[1]
+    for i in range(X.shape[0]):
+        for c in range(k):
+            px, py = base[c, 0], base[c, 1]
+            for j in range(X.shape[1]):
+                px += X[i, j] * moves[j, 2 * c]
+                py += X[i, j] * moves[j, 2 * c + 1]
+            P[0, c + 1, 0], P[0, c + 1, 1] = px, py
+        _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, path, one_excess,
+                 radius, turn, one_length)
+        excess[i], lengths[i] = one_excess[0], one_length[0]
+        out[i] = _path_cost(path[0], obstacles, cell0, origin, columns, rows, bases, starts,
+                            members, reach, units, x_min, x_max, y_min, y_max, flat,
+                            penalty_weight, smoothness_weight, safety_weight, safety_margin,
+                            near, terms)
 
 
 @inlined
@@ -781,20 +799,26 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     return cost
 
 
-def paths_fitness(grid, bounds: tuple[float, float, float, float], flat: bool,
-                  penalty_weight: float, smoothness_weight: float, safety_weight: float,
-                  safety_margin: float) -> Callable[[np.ndarray], np.ndarray]:
-    """fitness_function's cost of paths already decoded, (n, S, 2) -> (n,), for the
-    encodings whose decode is not affine."""
-    fixed = (*_grid_args(grid), int(grid.units), *(float(v) for v in bounds), bool(flat),
-             float(penalty_weight), float(smoothness_weight), float(safety_weight),
+def fillet_fitness(base: np.ndarray, moves: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                   radii: np.ndarray, min_radius: float, reserve: tuple[float, float],
+                   tau: np.ndarray, max_turn: float, grid,
+                   bounds: tuple[float, float, float, float], flat: bool, penalty_weight: float,
+                   smoothness_weight: float, safety_weight: float, safety_margin: float
+                   ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """A fillet encoding's corners (``base`` moved by X @ ``moves`` between ``start`` and
+    ``goal``), their arcs and fitness_function's cost, in one compiled pass per population:
+    X (n, d) -> (cost, radius shortfall, polyline length), each (n,)."""
+    fixed = (_points(moves), _points(base), _points(start), _points(goal), _points(radii),
+             float(min_radius), float(reserve[0]), float(reserve[1]), _points(tau),
+             float(max_turn), *_grid_args(grid), int(grid.units), *(float(v) for v in bounds),
+             bool(flat), float(penalty_weight), float(smoothness_weight), float(safety_weight),
              float(safety_margin))
 
-    def cost(paths: np.ndarray) -> np.ndarray:
-        paths = _points(paths)
-        out = np.empty(paths.shape[0])
-        _fitness_of_paths(paths, *fixed, out)
-        return out
+    def cost(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        X = _points(np.atleast_2d(X))
+        out, excess, lengths = np.empty(X.shape[0]), np.empty(X.shape[0]), np.empty(X.shape[0])
+        _fillet_costs(X, *fixed, out, excess, lengths)
+        return out, excess, lengths
 
     return cost
 
@@ -939,9 +963,11 @@ def warm_up() -> None:
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
         np.zeros((2, 1)))
     decode(np.zeros((2, 1)), W, b)
-    paths_fitness(grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(paths)
     fillets(np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]), np.ones(1), 1.0, (0.0, 0.0),
             np.linspace(0.0, 1.0, 3), 3.0)
+    fillet_fitness(np.array([[1.0, 0.0]]), np.eye(2), np.zeros(2), np.ones(2), np.ones(1), 1.0,
+                   (0.0, 0.0), np.linspace(0.0, 1.0, 3), 3.0, grid, (0.0, 1.0, 0.0, 1.0), False,
+                   1.0, 1.0, 1.0, 0.01)(np.zeros((2, 2)))
     segment_stats(paths[0, :-1], paths[0, 1:], grid)
     path_metrics(paths[0], grid.obstacles, (0.0, 1.0, 0.0, 1.0))
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])

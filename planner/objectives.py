@@ -10,7 +10,7 @@ import numpy as np
 
 from planner import kernels
 from planner.encoding import Encoding
-from planner.fillets import FilletEncoding
+from planner.fillets import MAX_TURN, FilletEncoding
 from planner.geometry import menger_curvature, polyline_lengths
 from planner.kernels import INFEASIBLE_OFFSET
 from planner.spatial import AllObstacles, GridIndex
@@ -76,20 +76,21 @@ class DrivableCost:
     safety_margin: float = 0.0
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        corners = self.encoding.corners(X)
-        cost = self._paths_cost(corners.paths)
-        short = corners.excess > RADIUS_SLACK * self.encoding.nodes
+        cost, excess, length = self._fillet_cost(X)
+        short = excess > RADIUS_SLACK * self.encoding.nodes
         extra = np.where(cost < INFEASIBLE_OFFSET, INFEASIBLE_OFFSET, 0.0)
         if self.penalty != "flat":
-            graded = corners.length * self.penalty_weight * corners.excess
-            extra = extra + graded / self.encoding.nodes
+            extra = extra + length * self.penalty_weight * excess / self.encoding.nodes
         return np.where(short, cost + extra, cost)
 
     @cached_property
-    def _paths_cost(self) -> Callable[[np.ndarray], np.ndarray]:
-        return kernels.paths_fitness(
-            self.index.grid, self.bounds, self.penalty == "flat", self.penalty_weight,
-            self.smoothness_weight, self.safety_weight, self.safety_margin)
+    def _fillet_cost(self) -> Callable[[np.ndarray], tuple[np.ndarray, ...]]:
+        e = self.encoding
+        return kernels.fillet_fitness(
+            e.base, e.moves, e.start, e.goal, e.radii, e.min_radius, e.reserve, e.tau,
+            MAX_TURN, self.index.grid, self.bounds, self.penalty == "flat",
+            self.penalty_weight, self.smoothness_weight, self.safety_weight,
+            self.safety_margin)
 
 
 @dataclass(frozen=True)
