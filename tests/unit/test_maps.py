@@ -45,8 +45,8 @@ def test_normalized_keeps_shape():
 @pytest.mark.parametrize(
     ("bounds", "loc"),
     [
-        ((-1e308, 1e308, -1e308, 1e308), ()),  # the span overflows to inf
-        ((0.0, 1e308, 0.0, 1e308), ()),
+        ((-1e308, 1e308, -1e308, 1e308), ("bounds",)),  # the span overflows to inf
+        ((0.0, 1e308, 0.0, 1e308), ("bounds",)),
         ((0.0, 5e-324, 0.0, 1.0), ("bounds", "x_max")),
         ((0.0, 1.0, 0.0, 1e-120), ("bounds", "y_max")),
         ((1e6, 1e6 + 1e-5, 0.0, 1.0), ("bounds", "x_max")),  # below the coordinates' resolution
