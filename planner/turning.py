@@ -216,10 +216,9 @@ def _clear(paths: list[DubinsPath], obstacles: np.ndarray,
     a, b, on_line = table.segments()
     arcs, on_arc = table.arcs()
     ok_line = segments_clear(a, b, obstacles, 0.0) & _inside(a, bounds) & _inside(b, bounds)
-    x_min, x_max, y_min, y_max = bounds
     box = _arc_box(arcs)
-    ok_arc = (arcs_clear(arcs, obstacles, 0.0) & (box[:, 0] >= x_min) & (box[:, 1] <= x_max)
-              & (box[:, 2] >= y_min) & (box[:, 3] <= y_max))
+    ok_arc = (arcs_clear(arcs, obstacles, 0.0) & _inside(box[:, [0, 2]], bounds)
+              & _inside(box[:, [1, 3]], bounds))
     bad = (np.bincount(on_line, weights=~ok_line, minlength=len(paths))
            + np.bincount(on_arc, weights=~ok_arc, minlength=len(paths)))
     return bad == 0
@@ -280,7 +279,7 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
                       hs: float | None, hg: float | None, obstacles: np.ndarray,
                       bounds: tuple[float, ...]) -> list[tuple[float, np.ndarray]]:
     """Drivable paths from the route among the grown obstacles, joined to the headings,
-    and the direct Dubins curves that keep clear: (length, arcs) each, shortest first."""
+    and the direct Dubins curves that keep clear: (length, arcs) each."""
     points, headings, at = _stations(route, radius)
     tight = route.bends[:, 2] < radius * (1.0 - 1e-9)
     bend_at = _bend_positions(route)
@@ -309,7 +308,7 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
         clear = _clear(direct, obstacles, bounds)
         for k in np.flatnonzero(clear):
             candidates.append((direct[k].length, _arcs_of(direct[k])))
-    return sorted(candidates, key=lambda c: c[0])
+    return candidates
 
 
 def _verified(local: Map, start: np.ndarray, goal: np.ndarray, candidates: list[np.ndarray],

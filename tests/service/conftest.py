@@ -99,3 +99,12 @@ async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0) -> None:
             return
         await anyio.sleep(0.05)
     raise TimeoutError("service never became ready")
+
+
+def problem_of(r: httpx.Response, status: int, code: str) -> dict:
+    """The problem+json body of ``r``, checked to be ``status`` with ``code``."""
+    assert r.status_code == status, r.text[:500]
+    assert r.headers["content-type"] == "application/problem+json"
+    body = r.json()
+    assert body["code"] == code, body
+    return body

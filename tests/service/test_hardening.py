@@ -25,7 +25,7 @@ from service.logs import EveryFewSeconds, JsonFormatter
 from service.settings import ServiceSettings
 from tests.maps import field_map
 from tests.servers import free_port, wait_until_ready
-from tests.service.conftest import wait_ready
+from tests.service.conftest import problem_of, wait_ready
 
 JSON = {"content-type": "application/json"}
 
@@ -70,14 +70,6 @@ async def edge(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
 
 
 pytestmark = pytest.mark.anyio
-
-
-def problem_of(r: httpx.Response, status: int, code: str) -> dict:
-    assert r.status_code == status, r.text[:500]
-    assert r.headers["content-type"] == "application/problem+json"
-    body = r.json()
-    assert body["code"] == code, body
-    return body
 
 
 async def test_a_chunked_body_over_the_limit_is_413(edge):

@@ -15,7 +15,7 @@ import pytest
 from service.app import create_app
 from service.settings import ServiceSettings
 from tests.maps import field_map
-from tests.service.conftest import wait_ready
+from tests.service.conftest import problem_of, wait_ready
 
 pytestmark = pytest.mark.anyio
 JSON = {"content-type": "application/json"}
@@ -34,14 +34,6 @@ async def client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
             await wait_ready(c)
             yield c
-
-
-def problem_of(r: httpx.Response, status: int, code: str) -> dict:
-    assert r.status_code == status, r.text[:500]
-    assert r.headers["content-type"] == "application/problem+json"
-    body = r.json()
-    assert body["code"] == code, body
-    return body
 
 
 @pytest.mark.parametrize(("method", "path", "allow"), [
