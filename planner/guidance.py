@@ -171,7 +171,7 @@ def grid_route(local: Map, capsules: np.ndarray,
     lo, hi = np.maximum(lo, 0), np.minimum(hi, [cols - 1, rows - 1])
     span = np.maximum(hi - lo + 1, 0)
     per = span[:, 0] * span[:, 1]
-    for block in _blocks(per, 4_000_000):
+    for block in _blocks(per, 1_000_000):
         owner = np.repeat(block, per[block])
         k = np.arange(len(owner)) - np.repeat(np.cumsum(per[block]) - per[block], per[block])
         ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)

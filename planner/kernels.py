@@ -751,6 +751,107 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
     return count
 
 
+# Arcs of a rim narrower than this (radians) are not counted as covering it: near a tangency
+# acos loses the digits that would say whether two arcs overlap.
+_MIN_ARC = 1e-6
+_ARC_SLACK = 1e-9
+# A rim that this many other discs cross without covering it is kept: the test's time is
+# then at most this many arcs per disc, however many discs overlap.
+_MAX_ARCS = 1024
+
+
+@inlined
+def _add_arc(starts, ends, count, centre, half):
+    """Append the open arc (centre - half, centre + half), narrowed by _ARC_SLACK, as its
+    start in [0, 2 pi) and its end; returns the new count."""
+    half -= _ARC_SLACK
+    if half < _MIN_ARC:
+        return count
+    s = (centre - half) % (2.0 * math.pi)
+    starts[count], ends[count] = s, s + 2.0 * half
+    return count + 1
+
+
+@inlined
+def _arcs_cover(starts, ends, count):
+    """Whether the open arcs (starts[k], ends[k]) cover the whole circle."""
+    if count == 0:
+        return False
+    full = 2.0 * math.pi
+    reach = -1.0  # how far past 0 the arcs that wrap round cover
+    for k in range(count):
+        if ends[k] >= starts[k] + full:
+            return True
+        if ends[k] > full:
+            reach = max(reach, ends[k] - full)
+    if reach <= 0.0:
+        return False
+    order = np.argsort(starts[:count])
+    for k in order:
+        if starts[k] >= reach:
+            return False
+        reach = max(reach, ends[k])
+    return reach > full
+
+
+@compiled
+def _covered_discs(discs, reach, x_min, x_max, y_min, y_max, slack, out):
+    """Per disc i of ``discs`` (sorted by left end x - r): whether the other discs hold it,
+    or their insides (shrunk by ``slack``) and the outside of the bounds hold its whole rim.
+    No disc reaches more than ``reach`` (its diameter) right of its left end."""
+    n = discs.shape[0]
+    lefts = discs[:, 0] - discs[:, 2]
+    starts, ends = np.empty(n + 4), np.empty(n + 4)
+    for i in range(n):
+        x, y, r = discs[i, 0], discs[i, 1], discs[i, 2]
+        count = 0
+        # The rim beyond each side of the bounds (by more than slack): an arc round the
+        # side's outward normal, of half-width pi - acos(how far the centre lies beyond the
+        # side, in radii).
+        for centre, limit in ((math.pi, (x_min - slack - x) / r), (0.0, (x - x_max - slack) / r),
+                              (1.5 * math.pi, (y_min - slack - y) / r),
+                              (0.5 * math.pi, (y - y_max - slack) / r)):
+            if limit >= 1.0:
+                out[i] = True
+                break
+            if limit > -1.0:
+                count = _add_arc(starts, ends, count, centre, math.pi - math.acos(limit))
+        if out[i]:
+            continue
+        test_at = 8
+        first = np.searchsorted(lefts, x - r - reach)
+        last = np.searchsorted(lefts, x + r, side="right")
+        # Nearest in the order first: a disc's cover is most often its neighbours.
+        for step in range(1, 2 * max(i - first, last - 1 - i) + 1):
+            j = i + (step + 1) // 2 if step % 2 else i - step // 2
+            if j < first or j >= last:
+                continue
+            xj, yj, rj = discs[j, 0], discs[j, 1], discs[j, 2]
+            dx, dy = xj - x, yj - y
+            if abs(dy) >= r + rj or abs(dx) >= r + rj:
+                continue
+            d = math.sqrt(dx * dx + dy * dy)
+            # Inside j; of two equal discs the later one goes.
+            if d + r <= rj and (r < rj or j < i):
+                out[i] = True
+                break
+            rj -= slack
+            if rj <= 0.0 or d >= r + rj or d + rj <= r:
+                continue
+            cos_half = (r * r + d * d - rj * rj) / (2.0 * r * d)
+            count = _add_arc(starts, ends, count, math.atan2(dy, dx),
+                             math.acos(min(1.0, max(-1.0, cos_half))))
+            if count >= test_at:
+                if _arcs_cover(starts, ends, count):
+                    out[i] = True
+                    break
+                if count >= _MAX_ARCS:  # bounded work: such a disc stays
+                    break
+                test_at *= 2
+        if not out[i]:
+            out[i] = _arcs_cover(starts, ends, count)
+
+
 def _points(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -952,6 +1053,24 @@ def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray
     return a[:count], b[:count], i[:count], j[:count]
 
 
+def covered_discs(discs: np.ndarray, bounds: tuple[float, float, float, float],
+                  slack: float) -> np.ndarray:
+    """Which discs (x, y, r) no path inside ``bounds`` from a point outside every disc can
+    meet: each lies inside another disc (of two equal ones, the later), or its whole rim
+    lies outside the bounds or more than ``slack`` inside other discs. Dropping them all
+    leaves the free space round that point as it was (docs/maps.md says why)."""
+    discs = _points(discs).reshape(-1, 3)
+    if len(discs) == 0:
+        return np.zeros(0, bool)
+    order = np.argsort(discs[:, 0] - discs[:, 2], kind="stable")
+    covered = np.zeros(len(discs), np.bool_)
+    _covered_discs(np.ascontiguousarray(discs[order]), 2.0 * float(discs[:, 2].max()),
+                   *(float(v) for v in bounds), float(slack), covered)
+    out = np.empty_like(covered)
+    out[order] = covered
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
     pass, so that no request pays for compilation."""
@@ -978,3 +1097,4 @@ def warm_up() -> None:
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)
     pair_tangents(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1]]), np.full((2, 1), -1),
                   grid.obstacles, (0.0, 1.0, 0.0, 1.0), 1e-9)
+    covered_discs(np.array([[0.5, 0.5, 0.2], [0.5, 0.5, 0.1]]), (0.0, 1.0, 0.0, 1.0), 1e-9)

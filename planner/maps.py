@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -11,6 +11,7 @@ import shapely
 
 from planner.errors import MapError
 from planner.grids import OccupancyGrid
+from planner.kernels import covered_discs
 
 __all__ = ["Map", "MapError", "OccupancyGrid"]
 
@@ -23,6 +24,10 @@ RESOLUTION = 1e-9
 # hundred times the exact search's tolerance, so that the edges count there), so
 # that crossing an edge is never a touch: see planner.scene.edge_radius.
 POINT_ROBOT = 1e-7
+# A disc is left out only when the others hold its rim this deep (of the map's longer
+# side): far past rounding and past the verdict's touching tolerance, so a path the verdict
+# passes among the rest passes among all.
+COVER_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,7 @@ class Map:
     start_heading: float | None = None
     goal_heading: float | None = None
     min_turning_radius: float = 0.0
+    covered_discs: int = 0
 
     @classmethod
     def from_dict(cls, data: dict) -> Map:
@@ -206,6 +212,20 @@ class Map:
                          else shapely.Polygon()
                          for v in self.polygons], dtype=object)
 
+    def without_covered_discs(self) -> Map:
+        """The valid map without the discs that no path from its start can meet: inside
+        another disc, or with the whole rim inflated by the robot's radius inside others or
+        beyond the bounds. The free space a path can reach stays as it was, but every
+        obstacle test gets cheaper: 10,000 discs piled in one block keep a hundred or so."""
+        covered = covered_discs(self.inflated, self.bounds, COVER_SLACK * self.scale)
+        if not covered.any():
+            return self
+        keep = ~covered
+        index = self.disc_index if self.disc_index is not None and len(self.disc_index) else None
+        return replace(self, obstacles=self.obstacles[keep],
+                       disc_index=None if index is None else index[keep],
+                       covered_discs=self.covered_discs + int(covered.sum()))
+
     def normalized(self) -> Map:
         """The same map scaled so that the bounds' longer side is 1 and x_min, y_min is 0.
 
@@ -230,6 +250,7 @@ class Map:
             start_heading=self.start_heading,
             goal_heading=self.goal_heading,
             min_turning_radius=self.min_turning_radius / s,
+            covered_discs=self.covered_discs,
         )
 
 

@@ -279,6 +279,7 @@ def plan(
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
     m.validate()
+    m = m.without_covered_discs()
     # The route searches before the optimiser count against a time limit too.
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
     local = m.normalized()

@@ -14,7 +14,7 @@ Those are the tangent graph's ``circles``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,6 +46,7 @@ class Scene:
     discs: int
     polygons: int
     grid_cells: int
+    covered_discs: int = 0  # the map's discs left out (Map.without_covered_discs)
 
     @property
     def units(self) -> int:
@@ -57,8 +58,8 @@ class Scene:
         """What the obstacles became, for the result's ``scene`` block."""
         return {"discs": self.discs, "polygons": self.polygons, "grid_cells": self.grid_cells,
                 "edges": len(self.capsules) - self.discs,
-                "vertices": len(self.circles) - self.discs, "simplified": False,
-                "detail": None}
+                "vertices": len(self.circles) - self.discs,
+                "covered_discs": self.covered_discs, "simplified": False, "detail": None}
 
     def with_capsules(self, capsules: np.ndarray) -> Scene:
         """The same scene with the capsules grown, and discs (never edges) moved; a corner
@@ -68,8 +69,7 @@ class Scene:
         circles[:, 2] = 0.0
         for side in (0, 1):
             np.maximum.at(circles[:, 2], self.ends[:, side], capsules[:, R])
-        return Scene(capsules, self.ends, circles, self.reflex, self.group, self.kind,
-                     self.bounds, self.discs, self.polygons, self.grid_cells)
+        return replace(self, capsules=capsules, circles=circles)
 
 
     def subset(self, mask: np.ndarray) -> Scene:
@@ -77,9 +77,10 @@ class Scene:
         used = np.unique(self.ends[mask].ravel())
         remap = np.full(len(self.circles), -1)
         remap[used] = np.arange(len(used))
-        return Scene(self.capsules[mask], remap[self.ends[mask]], self.circles[used],
-                     self.reflex[used], self.group[mask], self.kind[mask], self.bounds,
-                     int(np.count_nonzero(mask[:self.discs])), self.polygons, self.grid_cells)
+        return replace(self, capsules=self.capsules[mask], ends=remap[self.ends[mask]],
+                       circles=self.circles[used], reflex=self.reflex[used],
+                       group=self.group[mask], kind=self.kind[mask],
+                       discs=int(np.count_nonzero(mask[:self.discs])))
 
     def grown(self, margin: float | np.ndarray) -> Scene:
         """Every capsule grown by ``margin`` (one, or one per capsule)."""
@@ -158,7 +159,7 @@ def build_scene(m: Map) -> Scene:
     return Scene(np.concatenate(capsules), np.concatenate(ends).astype(np.int64),
                  np.column_stack([centre, radii]), np.concatenate(reflex),
                  np.concatenate(groups).astype(np.int64), np.concatenate(kinds), m.bounds, n,
-                 len(m.polygons), cells)
+                 len(m.polygons), cells, m.covered_discs)
 
 
 def _convex_corners(vertices: np.ndarray, sizes: np.ndarray, nxt: np.ndarray) -> np.ndarray:

@@ -19,6 +19,8 @@ from planner.kernels import AX, AY, EX, EY, RADIUS, kernel_rows, segment_stats
 # Below this many obstacles, checking all of them is faster than any index.
 GRID_THRESHOLD = 48
 MAX_LEVEL0_CELLS_PER_SIDE = 256
+# (cell, obstacle) pairs of the finest level at most (or 64 per obstacle): 16 bytes each.
+MAX_REGISTRATIONS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -109,9 +111,9 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
         bx, by = ax + rows_[:, EX], ay + rows_[:, EY]
     x0, x1 = np.minimum(ax, bx), np.maximum(ax, bx)
     y0, y1 = np.minimum(ay, by), np.maximum(ay, by)
-    shapes, cells, owners, base = [], [], [], 0
-    size = cell0
-    while True:
+
+    def spans(size: float) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The level of cell ``size``: columns, rows, and each obstacle's cell rectangle."""
         cols = max(1, int(np.ceil((x_max - x_min) / size)))
         rows = max(1, int(np.ceil((y_max - y_min) / size)))
         grow = r + size + reach
@@ -119,6 +121,20 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
         hi_x = np.clip(((x1 + grow - x_min) // size).astype(int), 0, cols - 1)
         lo_y = np.clip(((y0 - grow - y_min) // size).astype(int), 0, rows - 1)
         hi_y = np.clip(((y1 + grow - y_min) // size).astype(int), 0, rows - 1)
+        return cols, rows, lo_x, hi_x, lo_y, hi_y
+
+    # Obstacles far larger than a cell would fill every cell of the finer levels: coarser
+    # cells then, so that memory follows the obstacles' count, not their size.
+    while True:
+        _, _, lo_x, hi_x, lo_y, hi_y = spans(cell0)
+        if (((hi_x - lo_x + 1) * (hi_y - lo_y + 1)).sum() <= max(MAX_REGISTRATIONS, 64 * len(r))
+                or cell0 >= extent):
+            break
+        cell0 *= 2.0
+    shapes, cells, owners, base = [], [], [], 0
+    size = cell0
+    while True:
+        cols, rows, lo_x, hi_x, lo_y, hi_y = spans(size)
         cell, owner = _registrations(lo_x, hi_x, lo_y, hi_y, cols)
         shapes.append((cols, rows))
         cells.append(cell + base)

@@ -270,6 +270,9 @@ class Scene(BaseModel):
     grid_cells: int = Field(description="occupied cells")
     edges: int = Field(description="after tracing the grid and merging collinear cell edges")
     vertices: int
+    covered_discs: int = Field(
+        0, description="discs left out because no path can meet them: each lies inside "
+        "another disc, or its whole rim (inflated) inside other discs or beyond the bounds")
     simplified: bool = Field(description="a conservative simplification beyond that was applied")
     detail: str | None = Field(description="what the simplification did")
 

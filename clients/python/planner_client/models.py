@@ -85,6 +85,7 @@ class Scene:
     edges: int
     vertices: int
     simplified: bool
+    covered_discs: int = 0
     detail: str | None = None
 
 
