@@ -109,7 +109,9 @@ class ServiceSettings(BaseSettings):
         4096, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
         "a job that needs more fails alone with OUT_OF_MEMORY")
     queue_share: float = Field(
-        0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take")
+        0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take "
+        "while other clients' jobs wait (alone, a client may fill the queue); as many slots "
+        "again past MAX_QUEUE are kept for clients below their share")
     max_event_log_bytes: int = Field(
         2_000_000, ge=10_000, description="a job's event log; later progress is not logged")
     max_event_logs_bytes: int = Field(

@@ -10,6 +10,22 @@ from typing import Literal, Protocol
 Admission = Literal["queued", "full", "client_full"]
 
 
+def admission(waiting: int, own: int, limit: int, share: int) -> Admission:
+    """Whether a client with ``own`` of the ``waiting`` jobs may queue one more. Fairness
+    that leaves no slot idle: a client alone may fill the queue up to ``limit``; past
+    ``share`` of its own it waits only while other clients have jobs waiting, and a client
+    below its share still gets in when the queue is full, into a reserve of ``share``
+    slots beyond ``limit``, so that one busy client never locks out another."""
+    if waiting >= limit + share:
+        return "full"
+    if own >= share:
+        if waiting > own:
+            return "client_full"
+        if waiting >= limit:
+            return "full"
+    return "queued"
+
+
 @dataclass(frozen=True)
 class Claim:
     """A job a worker node has taken; ``token`` is the queue's handle on it."""
@@ -33,8 +49,7 @@ class JobQueue(Protocol):
     """Every call may raise ServiceError 503 if the queue's backing store is down."""
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
-        """Queue the job unless ``limit`` jobs already wait, or ``client_limit`` of the
-        client's own (one client cannot fill the queue for everyone)."""
+        """Queue the job as ``admission`` says, in one step with the counts it reads."""
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         """Take a waiting job out of the queue (a cancel); False if a worker has it."""

@@ -9,7 +9,7 @@ import itertools
 from collections import Counter, deque
 from collections.abc import AsyncIterator
 
-from service.queue import Admission, Claim, NodeBeat
+from service.queue import Admission, Claim, NodeBeat, admission
 
 
 class MemoryQueue:
@@ -28,11 +28,11 @@ class MemoryQueue:
         self._beats: dict[str, NodeBeat] = {}
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
-        if self._waiting >= limit:
-            return "full"
+        own = len(self._lines.get(client, ()))
+        verdict = admission(self._waiting, own, limit, client_limit)
+        if verdict != "queued":
+            return verdict
         line = self._lines.setdefault(client, deque())
-        if len(line) >= client_limit:
-            return "client_full"
         line.append((next(self._arrivals), job_id))
         self._waiting += 1
         self._changed.set()

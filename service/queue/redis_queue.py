@@ -74,9 +74,15 @@ end
 """
 # ARGV: line prefix, limit, client limit, job, client, wall time.
 PUT = LINES + """
-if redis.call('ZCARD', waiting) >= tonumber(ARGV[2]) then return 'full' end
+-- service.queue.admission, in the script so that counts and queueing are one step.
+local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
+if total >= limit + share then return 'full' end
 local client = ARGV[5]
-if redis.call('ZCARD', line_of(client)) >= tonumber(ARGV[3]) then return 'client_full' end
+local own = redis.call('ZCARD', line_of(client))
+if own >= share then
+  if total > own then return 'client_full' end
+  if total >= limit then return 'full' end
+end
 local place = redis.call('INCR', seq)
 redis.call('ZADD', waiting, ARGV[6], ARGV[4])
 redis.call('ZADD', line_of(client), place, ARGV[4])

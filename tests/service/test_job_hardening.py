@@ -196,23 +196,26 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
         assert after.status_code == 200  # the same worker plans on
 
 
-async def test_one_client_cannot_fill_the_queue_for_everyone(anyio_backend):
+async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_backend):
     app = create_app(ServiceSettings(workers=1, max_queue=4, queue_share=0.5, api_keys=API_KEYS))
     async with app.router.lifespan_context(app):
         alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await wait_ready(alice)
         ids = []
-        for _ in range(4):
+        for _ in range(6):
             r = await alice.post("/v1/jobs", json=body(**LONG))
             if r.status_code != 202:
                 break
             ids.append((alice, r.json()["id"]))
             await anyio.sleep(0.2)  # the first one reaches the worker
-        assert r.status_code == 429 and r.json()["code"] == "CLIENT_QUEUE_FULL"
-        assert len(ids) == 1 + 2 and int(r.headers["retry-after"]) >= 1
+        # Alone, she has the worker and the whole queue: no slot stays idle for a share.
+        assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+        assert len(ids) == 1 + 4 and int(r.headers["retry-after"]) >= 1
         r = await bob.post("/v1/jobs", json=body(**LONG))
-        assert r.status_code == 202, r.text
+        assert r.status_code == 202, r.text  # below his share: into the reserve
         ids.append((bob, r.json()["id"]))
+        r = await alice.post("/v1/jobs", json=body(**LONG))
+        assert r.status_code == 429 and r.json()["code"] == "CLIENT_QUEUE_FULL"  # Bob waits
         for who, job_id in ids:
             await who.delete(f"/v1/jobs/{job_id}")
         await alice.aclose()

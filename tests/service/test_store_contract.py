@@ -160,16 +160,26 @@ async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(part
     assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
 
 
-async def test_one_client_cannot_fill_the_queue(parts):
+async def test_a_lone_client_fills_the_queue_and_shares_apply_when_others_wait(parts):
     queue = parts[0].queue
-    assert [await queue.put(f"a{i}", "alice", 4, 2) for i in range(3)] == [
-        "queued", "queued", "client_full"]
+    # Alone, Alice may fill the queue (limit 4, share 2)...
+    assert [await queue.put(f"a{i}", "alice", 4, 2) for i in range(5)] == [
+        "queued"] * 4 + ["full"]
+    # ...and Bob, below his share, still gets in: into the reserve of one share.
     assert await queue.put("b0", "bob", 4, 2) == "queued"
-    taken = await queue.take("node-a", timeout=1)
-    assert taken.job_id == "a0"
-    assert await queue.put("a2", "alice", 4, 2) == "queued"  # a slot of hers freed
-    assert await queue.withdraw("a1", "alice")
-    assert await queue.put("a3", "alice", 4, 2) == "queued"
+    assert await queue.put("a4", "alice", 4, 2) == "client_full"  # Bob waits now
+    assert await queue.put("b1", "bob", 4, 2) == "queued"
+    assert await queue.put("c0", "carol", 4, 2) == "full"  # limit + share reached
+    assert await queue.depth() == 6
+    assert (await queue.take("node-a", timeout=1)).job_id == "a0"
+    assert (await queue.take("node-a", timeout=1)).job_id == "b0"  # fair dispatch
+    assert await queue.put("c0", "carol", 4, 2) == "queued"
+    assert await queue.withdraw("b1", "bob")
+    # Bob has none waiting, Carol one: Alice is past her share while Carol waits.
+    assert await queue.put("a4", "alice", 4, 2) == "client_full"
+    assert await queue.withdraw("c0", "carol")
+    assert await queue.put("a4", "alice", 4, 2) == "queued"  # alone again, below the limit
+    assert await queue.put("a5", "alice", 4, 2) == "full"
 
 
 async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
