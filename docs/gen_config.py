@@ -28,14 +28,16 @@ PAGE = ROOT / "docs" / "configuration.md"
 NOTES = {
     "workers": "Default: the CPUs this process may run on (its affinity mask, so a "
                "container's cpuset).",
-    "max_queue": "Jobs queued in the whole deployment; a client's share is QUEUE_SHARE.",
+    "max_queue": "Jobs queued in the whole deployment; a client alone may fill it, and its "
+                 "share is QUEUE_SHARE while others wait.",
     "max_path_samples": "A request past it is 422 LIMIT_EXCEEDED.",
     "kill_grace_s": "The killed worker is replaced.",
     "api_keys": "Keys of 16 characters or more. With keys (here or in API_KEYS_FILE) "
                 "every request but the open paths needs `Authorization: Bearer <key>`.",
     "api_keys_file": "`#` starts a comment.",
     "rate_limit_per_s": "A token bucket per client (per address for `anonymous`); past it, "
-                        "429 RATE_LIMITED with Retry-After.",
+                        "429 RATE_LIMITED with Retry-After. Answers carry the IETF draft's "
+                        "RateLimit-Policy and RateLimit headers.",
     "auth_failure_budget": "Counted per source address (IPv6 by /64); see "
                            "[security](security.md).",
     "trusted_hosts": "Other Host headers get 400 INVALID_HOST.",
@@ -71,7 +73,8 @@ GROUPS = [
                              "claim_idle_s"]),
     ("Keys and access", ["api_keys", "api_keys_file", "allow_anonymous", "open_docs",
                          "open_metrics", "auth_failure_budget", "auth_failure_window_s",
-                         "max_auth_sources", "rate_limit_per_s", "rate_limit_burst"]),
+                         "max_auth_sources", "rate_limit_per_s", "rate_limit_burst",
+                         "read_rate_limit_per_s", "read_rate_limit_burst"]),
     ("HTTP edge", ["cors_origins", "trusted_hosts", "limit_concurrency", "keep_alive_s",
                    "header_timeout_s", "body_timeout_s", "max_header_bytes",
                    "max_validation_errors"]),

@@ -28,6 +28,7 @@ from service.middleware import (
     HeaderLimit,
     JsonBody,
     Methods,
+    Policy,
     RateLimit,
     RequestMetrics,
     TrustedHosts,
@@ -102,8 +103,12 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
                        shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices))
     app.add_middleware(Methods, router=app.router)
     if settings.rate_limit_per_s > 0:
-        app.add_middleware(RateLimit, rate=settings.rate_limit_per_s,
-                           burst=settings.rate_limit_burst,
+        reads = settings.read_rate_limit_per_s
+        app.add_middleware(RateLimit,
+                           submit=Policy("submit", settings.rate_limit_per_s,
+                                         settings.rate_limit_burst),
+                           read=Policy("read", reads, settings.read_rate_limit_burst)
+                           if reads > 0 else None,
                            exempt=UNLIMITED)
     app.add_middleware(Authenticate, keys=keys, settings=settings)
     if origins := _items(settings.cors_origins):

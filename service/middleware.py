@@ -304,15 +304,34 @@ class Bucket:
     stamp: float
 
 
-class RateLimit:
-    """A token bucket per client (``rate`` a second, ``burst`` at once) for the API paths;
-    past it, 429 RATE_LIMITED with the seconds until the next token in Retry-After."""
+@dataclass(frozen=True)
+class Policy:
+    """A token bucket's shape: ``rate`` requests a second sustained, ``burst`` at once.
+    Announced as the IETF draft's RateLimit-Policy: quota ``burst`` per window
+    ``burst / rate`` seconds (a token every ``window / quota`` seconds)."""
 
-    def __init__(self, app: ASGIApp, rate: float, burst: int, exempt: tuple[str, ...],
-                 max_clients: int = 10_000) -> None:
-        self.app, self.rate, self.burst, self.exempt = app, rate, burst, exempt
+    name: str
+    rate: float
+    burst: int
+
+    @property
+    def header(self) -> str:
+        return f'"{self.name}";q={self.burst};w={max(1, math.ceil(self.burst / self.rate))}'
+
+
+class RateLimit:
+    """A token bucket per client and policy for the API paths: reads (GET, HEAD) have their
+    own (or none), so that polling many jobs does not use up what submitting them needs.
+    Past it,
+    429 RATE_LIMITED with the seconds until the next token in Retry-After; every limited
+    answer carries RateLimit-Policy and RateLimit (the tokens left, and the seconds until
+    the bucket is full again)."""
+
+    def __init__(self, app: ASGIApp, submit: Policy, read: Policy | None,
+                 exempt: tuple[str, ...], max_clients: int = 10_000) -> None:
+        self.app, self.submit, self.read, self.exempt = app, submit, read, exempt
         self.max_clients = max_clients
-        self.buckets: OrderedDict[str, Bucket] = OrderedDict()
+        self.buckets: OrderedDict[tuple[str, str], Bucket] = OrderedDict()
 
     def _who(self, scope: Scope) -> str:
         client = scope.get("state", {}).get("client", ANONYMOUS)
@@ -321,30 +340,49 @@ class RateLimit:
         peer = scope.get("client")
         return f"{ANONYMOUS}@{peer[0] if peer else '-'}"
 
-    def take(self, who: str, now: float) -> float:
-        """Take a token; 0 if one was there, else the seconds until there is one."""
-        bucket = self.buckets.pop(who, None) or Bucket(float(self.burst), now)
-        bucket.tokens = min(self.burst, bucket.tokens + (now - bucket.stamp) * self.rate)
+    def take(self, who: str, policy: Policy, now: float) -> tuple[float, float]:
+        """Take a token: (0 if one was there, else the seconds until there is one; the
+        tokens left)."""
+        key = (policy.name, who)
+        bucket = self.buckets.pop(key, None) or Bucket(float(policy.burst), now)
+        bucket.tokens = min(policy.burst, bucket.tokens + (now - bucket.stamp) * policy.rate)
         bucket.stamp = now
-        self.buckets[who] = bucket  # most recent last; the longest idle are dropped first
+        self.buckets[key] = bucket  # most recent last; the longest idle are dropped first
         while len(self.buckets) > self.max_clients:
             self.buckets.popitem(last=False)
         if bucket.tokens >= 1.0:
             bucket.tokens -= 1.0
-            return 0.0
-        return (1.0 - bucket.tokens) / self.rate
+            return 0.0, bucket.tokens
+        return (1.0 - bucket.tokens) / policy.rate, bucket.tokens
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] == "http" and not scope["path"].startswith(self.exempt):
-            wait = self.take(self._who(scope), time.monotonic())
-            if wait > 0:
-                response = problem_response(
-                    problem(429, "RATE_LIMITED",
-                            f"more than {self.rate:g} requests a second; retry later"),
-                    headers={"Retry-After": str(max(1, math.ceil(wait)))})
-                await response(scope, receive, send)
-                return
-        await self.app(scope, receive, send)
+        if scope["type"] != "http" or scope["path"].startswith(self.exempt):
+            await self.app(scope, receive, send)
+            return
+        policy = self.read if scope["method"] in ("GET", "HEAD") else self.submit
+        if policy is None:
+            await self.app(scope, receive, send)
+            return
+        wait, left = self.take(self._who(scope), policy, time.monotonic())
+        full_in = max(0, math.ceil((policy.burst - left) / policy.rate))
+        announced = [(b"ratelimit-policy", policy.header.encode()),
+                     (b"ratelimit", f'"{policy.name}";r={math.floor(left)};t={full_in}'.encode())]
+        if wait > 0:
+            response = problem_response(
+                problem(429, "RATE_LIMITED",
+                        f"more than {policy.rate:g} {policy.name} requests a second; retry "
+                        "later"),
+                headers={"Retry-After": str(max(1, math.ceil(wait)))})
+            response.raw_headers.extend(announced)
+            await response(scope, receive, send)
+            return
+
+        async def with_headers(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message["headers"] = [*message.get("headers", ()), *announced]
+            await send(message)
+
+        await self.app(scope, receive, with_headers)
 
 
 GONE = (anyio.BrokenResourceError, anyio.ClosedResourceError)

@@ -72,8 +72,13 @@ class ServiceSettings(BaseSettings):
     open_docs: bool = Field(True, description="/docs and /openapi.json need no key")
     open_metrics: bool = Field(False, description="/metrics needs no key")
     rate_limit_per_s: float = Field(
-        50.0, ge=0, description="requests per second per client (sustained); 0: no limit")
+        50.0, ge=0, description="requests per second per client (sustained), reads apart; "
+        "0: no limit on any request")
     rate_limit_burst: int = Field(100, ge=1, description="requests a client may send at once")
+    read_rate_limit_per_s: float = Field(
+        500.0, ge=0, description="reads (GET, HEAD) per second per client, a bucket of their "
+        "own so that polling jobs does not slow submitting them; 0: reads are not limited")
+    read_rate_limit_burst: int = Field(1000, ge=1, description="reads a client may send at once")
     auth_failure_budget: int = Field(
         30, ge=1, description="failed key checks an address may make at once, then 429")
     auth_failure_window_s: float = Field(

@@ -220,14 +220,24 @@ async def test_cors_answers_the_allowed_origins_only(anyio_backend):
 
 
 async def test_rate_limit_answers_429_with_retry_after_per_client(anyio_backend):
-    settings = ServiceSettings(workers=1, rate_limit_per_s=0.5, rate_limit_burst=3)
+    settings = ServiceSettings(workers=1, rate_limit_per_s=0.5, rate_limit_burst=3,
+                               read_rate_limit_per_s=2, read_rate_limit_burst=2)
     async for c in _app_client(settings):
-        codes = [(await c.get("/v1/algorithms")).status_code for _ in range(3)]
-        assert codes == [200, 200, 200]
+        first = await c.get("/v1/algorithms")
+        assert first.headers["ratelimit-policy"] == '"read";q=2;w=1'
+        assert first.headers["ratelimit"] == '"read";r=1;t=1'
+        assert (await c.get("/v1/algorithms")).status_code == 200
         r = await c.get("/v1/algorithms")
         problem_of(r, 429, "RATE_LIMITED")
-        assert 1 <= int(r.headers["retry-after"]) <= 2
+        assert r.headers["retry-after"] == "1" and r.headers["ratelimit"].startswith('"read";r=0;')
         assert (await c.get("/healthz")).status_code == 200  # probes are never limited
+        # Submissions have a bucket of their own, untouched by the reads.
+        codes = [(await c.delete("/v1/jobs/" + "0" * 32)).status_code for _ in range(3)]
+        assert codes == [404, 404, 404]
+        r = await c.delete("/v1/jobs/" + "0" * 32)
+        problem_of(r, 429, "RATE_LIMITED")
+        assert 1 <= int(r.headers["retry-after"]) <= 2
+        assert r.headers["ratelimit-policy"] == '"submit";q=3;w=6'
 
 
 async def test_docs_work_offline(edge):
