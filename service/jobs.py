@@ -240,6 +240,12 @@ class JobManager:
             if closed:
                 return await self.store.get(job_id)
 
+    async def wait_for(self, job: JobState, client: str, timeout: float) -> JobState:
+        """The client's ``job`` once it has ended, or as it is after ``timeout`` seconds."""
+        with contextlib.suppress(TimeoutError):
+            await self.wait(job.id, timeout)
+        return await self.get(job.id, client)
+
     async def recent(self, client: str, limit: int, status: str | None,
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)

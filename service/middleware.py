@@ -106,23 +106,51 @@ class BodyShape:
             # (sys.set_int_max_str_digits), which would otherwise end as a 500.
             raise BadBody(400, "INVALID_JSON", "an integer in the body has more than "
                           f"{sys.get_int_max_str_digits():,} digits") from None
+        if isinstance(data, dict) and isinstance(data.get("jobs"), list) and "map" not in data:
+            # A batch: each plan is held to the bounds below on its own, as it is validated
+            # (routers.jobs.submit_batch), so that one plan's fault costs only that plan.
+            if keys > self.max_keys * max(1, len(data["jobs"])):
+                raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a "
+                              f"batch of {len(data['jobs'])} plans within this service's "
+                              f"limits has at most {self.max_keys} each", ["body"])
+            return
+        if (fault := self.fault(data, keys)) is not None:
+            raise fault
+
+    def fault(self, data: object, keys: int) -> BadBody | None:
+        """What is wrong with the parsed plan request ``data`` of ``keys`` object keys for
+        its size, if anything."""
         area = data.get("map") if isinstance(data, dict) else None
         obstacles = area.get("obstacles") if isinstance(area, dict) else None
         if isinstance(obstacles, list) and len(obstacles) > self.max_obstacles:
-            raise BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
-                          f"this service's limit of {self.max_obstacles}",
-                          ["body", "map", "obstacles"])
+            return BadBody(422, "LIMIT_EXCEEDED", f"obstacle count {len(obstacles)} exceeds "
+                           f"this service's limit of {self.max_obstacles}",
+                           ["body", "map", "obstacles"])
         if isinstance(obstacles, list):
             vertices = sum(len(o["points"]) for o in obstacles
                            if isinstance(o, dict) and isinstance(o.get("points"), list))
             if vertices > self.max_polygon_vertices:
-                raise BadBody(422, "LIMIT_EXCEEDED", f"polygon vertex count {vertices} "
-                              f"exceeds this service's limit of {self.max_polygon_vertices}",
-                              ["body", "map", "obstacles"])
+                return BadBody(422, "LIMIT_EXCEEDED", f"polygon vertex count {vertices} "
+                               f"exceeds this service's limit of {self.max_polygon_vertices}",
+                               ["body", "map", "obstacles"])
         if keys > self.max_keys:
-            raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a plan "
-                          f"request within this service's limits has at most {self.max_keys}",
-                          ["body"])
+            return BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a plan "
+                           f"request within this service's limits has at most {self.max_keys}",
+                           ["body"])
+        return None
+
+
+def object_keys(data: object) -> int:
+    """The keys of every JSON object in ``data``."""
+    count, stack = 0, [data]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict):
+            count += len(item)
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+    return count
 
 
 class Methods:

@@ -369,6 +369,27 @@ class JobList(BaseModel):
         None, description="pass as ?before= for the next page (older jobs); null at the end")
 
 
+class BatchRequest(BaseModel):
+    """Plans to queue in one request, each validated and queued on its own."""
+
+    jobs: list[dict[str, Any]] = Field(
+        min_length=1, description="each a POST /v1/jobs body (PlanRequest)",
+        json_schema_extra={"items": {"$ref": "#/components/schemas/PlanRequest"}})
+
+
+class BatchItem(BaseModel):
+    """One request of a batch: its queued job, or what POST /v1/jobs would have answered
+    instead (and, for a 429, the seconds its Retry-After would have said)."""
+
+    job: JobSummary | None = None
+    problem: Problem | None = None
+    retry_after: int | None = None
+
+
+class BatchAnswer(BaseModel):
+    jobs: list[BatchItem] = Field(description="one per request, in the request's order")
+
+
 class SettingInfo(BaseModel):
     name: str
     default: object

@@ -60,6 +60,9 @@ class ServiceSettings(BaseSettings):
         1_000, ge=1,
         description="finished listed jobs kept (the unlisted jobs of /v1/plan do not count)")
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
+    max_batch_jobs: int = Field(100, ge=1, description="plans in one POST /v1/jobs/batch")
+    max_wait_s: float = Field(
+        30.0, gt=0, description="longest long-poll of GET /v1/jobs/{id}?wait=SECONDS")
     shutdown_grace_s: float = Field(
         10.0, ge=0, description="on SIGTERM, how long running jobs may take to stop")
 

@@ -5,14 +5,28 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from typing import Annotated
 
+import anyio.to_thread
 from fastapi import APIRouter, Depends, Header, Query, Response
 from fastapi.sse import EventSourceResponse, ServerSentEvent
+from pydantic import ValidationError
 
 from service.auth import ClientId
+from service.errors import ServiceError, invalid_request
 from service.limits import check_request
+from service.middleware import BodyShape, object_keys
 from service.routers import ERRORS, Manager
-from service.schemas import Job, JobList, JobStatus, PlanRequest
-from service.store import JobState
+from service.schemas import (
+    BatchAnswer,
+    BatchItem,
+    BatchRequest,
+    FieldError,
+    Job,
+    JobList,
+    JobStatus,
+    PlanRequest,
+    Problem,
+)
+from service.store import FINISHED, JobState
 
 router = APIRouter(tags=["jobs"])
 
@@ -53,6 +67,52 @@ async def submit(body: PlanRequest, jobs: Manager, client: ClientId, response: R
     return job.view()
 
 
+@router.post("/v1/jobs/batch", status_code=202, response_model=BatchAnswer, responses=ERRORS)
+async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> BatchAnswer:
+    """Queue up to MAX_BATCH_JOBS plans at once. Each is validated and queued on its own,
+    in order: the answer holds, per request, its job or the problem ``POST /v1/jobs`` would
+    have answered (a 429's ``retry_after`` with it), so one bad or refused plan costs only
+    itself."""
+    limit = jobs.settings.max_batch_jobs
+    if len(body.jobs) > limit:
+        detail = f"a batch of {len(body.jobs)} jobs exceeds this service's limit of {limit}"
+        raise ServiceError(422, "LIMIT_EXCEEDED", detail, errors=[FieldError(
+            loc=["body", "jobs"], msg=detail, type="limit_exceeded")])
+    settings = jobs.settings
+    shape = BodyShape(settings.max_obstacles, settings.max_polygon_vertices)
+
+    def validated(raw: dict) -> PlanRequest | Problem:
+        """The plan ``raw`` as POST /v1/jobs would validate it, or its problem."""
+        if (fault := shape.fault(raw, object_keys(raw))) is not None:
+            return fault.problem()
+        try:
+            request = PlanRequest.model_validate(raw)
+            check_request(request, settings)
+        except ValidationError as exc:
+            errors = [{**e, "loc": ("body", *e["loc"])} for e in exc.errors()]
+            return invalid_request(errors, settings.max_validation_errors)
+        except ServiceError as exc:
+            return exc.problem
+        return request
+
+    # Validation and the maps' checks are CPU work: a thread's, not the event loop's.
+    checked = await anyio.to_thread.run_sync(lambda: [validated(raw) for raw in body.jobs])
+    items = []
+    for request in checked:
+        if isinstance(request, Problem):
+            items.append(BatchItem(problem=request))
+            continue
+        try:
+            items.append(BatchItem(job=(await jobs.submit(request, client)).summary()))
+        except ServiceError as exc:
+            if exc.problem.code == "SHUTTING_DOWN":
+                raise
+            retry = (exc.headers or {}).get("Retry-After")
+            items.append(BatchItem(problem=exc.problem,
+                                   retry_after=int(retry) if retry else None))
+    return BatchAnswer(jobs=items)
+
+
 @router.get("/v1/jobs", response_model=JobList)
 async def list_jobs(jobs: Manager, client: ClientId,
                     limit: Annotated[int, Query(ge=1, le=1000)] = 50,
@@ -66,7 +126,15 @@ async def list_jobs(jobs: Manager, client: ClientId,
 
 
 @router.get("/v1/jobs/{job_id}", response_model=Job, responses=ERRORS)
-async def get_job(job: OwnedJob, jobs: Manager) -> Response:
+async def get_job(
+    job: OwnedJob, jobs: Manager, client: ClientId,
+    wait: Annotated[float | None, Query(ge=0, allow_inf_nan=False, description=(
+        "long-poll: answer once the job has ended, or after this many seconds (at most "
+        "the service's MAX_WAIT_S), whichever comes first"))] = None,
+) -> Response:
+    """The job: status, progress, and ``result`` or ``error`` once it has ended."""
+    if wait and job.status not in FINISHED:
+        job = await jobs.wait_for(job, client, min(wait, jobs.settings.max_wait_s))
     return Response(await jobs.job_json(job), media_type="application/json")
 
 

@@ -1,0 +1,94 @@
+"""What a fleet manager with many jobs uses: a batch of plans in one request, and a
+long-poll that answers when a job ends."""
+
+from __future__ import annotations
+
+import anyio
+import pytest
+
+from service.app import create_app
+from service.settings import ServiceSettings
+from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
+from tests.service.conftest import API_KEYS, TEST_LIMITS, keyed_client, problem_of, wait_ready
+
+pytestmark = pytest.mark.anyio
+
+
+def plan(seed: int = 1, **settings) -> dict:
+    return {"map": field_map(CASE1_OBSTACLES),
+            "settings": {"population": 20, "iterations": 30, "seed": seed, **settings}}
+
+
+async def test_a_batch_answers_each_plan_on_its_own_in_order(client_as):
+    alice, bob = client_as("alice"), client_as("bob")
+    occupied = {"map": field_map(CASE1_OBSTACLES, start=(50, 50))}
+    crowded = {"map": field_map([(1, 1, 0.1)] * 501)}  # past this app's 500 obstacles
+    r = await alice.post("/v1/jobs/batch", json={"jobs": [
+        plan(1), {"map": {"start": [1, 1]}}, occupied, crowded, plan(2)]})
+    assert r.status_code == 202, r.text
+    items = r.json()["jobs"]
+    assert [bool(i["job"]) for i in items] == [True, False, False, False, True]
+    assert items[1]["problem"]["code"] == "INVALID_REQUEST"
+    assert ["body", "map", "goal"] in [e["loc"] for e in items[1]["problem"]["errors"]]
+    assert items[2]["problem"]["code"] == "START_OCCUPIED"
+    assert items[2]["problem"]["errors"][0]["loc"] == ["body", "map", "start"]
+    assert items[3]["problem"]["code"] == "LIMIT_EXCEEDED"
+    ids = [items[0]["job"]["id"], items[4]["job"]["id"]]
+    for job_id, seed in zip(ids, (1, 2), strict=True):
+        job = (await alice.get(f"/v1/jobs/{job_id}", params={"wait": 30})).json()
+        assert job["status"] == "succeeded" and job["result"]["feasible"]
+        assert job["request"]["settings"]["seed"] == seed
+        problem_of(await bob.get(f"/v1/jobs/{job_id}"), 404, "JOB_NOT_FOUND")
+        problem_of(await bob.get(f"/v1/jobs/{job_id}", params={"wait": 1}), 404,
+                   "JOB_NOT_FOUND")
+
+
+async def test_a_batch_past_its_limit_or_empty_is_refused_whole(anyio_backend):
+    app = create_app(ServiceSettings(**TEST_LIMITS, max_batch_jobs=3))
+    async with app.router.lifespan_context(app), keyed_client(app, None) as c:
+        body = problem_of(await c.post("/v1/jobs/batch", json={"jobs": [plan()] * 4}), 422,
+                          "LIMIT_EXCEEDED")
+        assert body["errors"][0]["loc"] == ["body", "jobs"]
+        problem_of(await c.post("/v1/jobs/batch", json={"jobs": []}), 422, "INVALID_REQUEST")
+        problem_of(await c.post("/v1/jobs/batch", json={"jobs": "x"}), 422, "INVALID_REQUEST")
+        assert (await c.get("/v1/jobs")).json()["jobs"] == []  # nothing was queued
+
+
+async def test_a_batch_past_the_queue_says_when_to_retry_each_refused_plan(anyio_backend):
+    app = create_app(ServiceSettings(workers=1, max_queue=2, api_keys=API_KEYS))
+    async with app.router.lifespan_context(app), keyed_client(app, "alice") as c:
+        await wait_ready(c)
+        long = plan(**LONG_JOB)
+        items = (await c.post("/v1/jobs/batch", json={"jobs": [long] * 5})).json()["jobs"]
+        queued = [i["job"]["id"] for i in items if i["job"]]
+        # The idle worker's one, then the queue's two; the rest each hear QUEUE_FULL.
+        assert len(queued) == 3
+        refused = [i for i in items if i["problem"]]
+        assert [i["problem"]["code"] for i in refused] == ["QUEUE_FULL"] * 2
+        assert all(i["retry_after"] >= 1 for i in refused)
+        for job_id in queued:
+            await c.delete(f"/v1/jobs/{job_id}")
+
+
+async def test_a_long_poll_answers_at_the_end_or_when_its_wait_runs_out(client_as):
+    alice = client_as("alice")
+    job = (await alice.post("/v1/jobs", json=plan(**LONG_JOB))).json()
+    with anyio.fail_after(20):
+        running = (await alice.get(f"/v1/jobs/{job['id']}", params={"wait": 0.5})).json()
+    assert running["status"] in ("queued", "running")
+    await alice.delete(f"/v1/jobs/{job['id']}")
+    ended = (await alice.get(f"/v1/jobs/{job['id']}", params={"wait": 30})).json()
+    assert ended["status"] == "cancelled"
+    for bad in ("-1", "nan", "soon"):
+        problem_of(await alice.get(f"/v1/jobs/{job['id']}", params={"wait": bad}), 422,
+                   "INVALID_REQUEST")
+
+
+async def test_a_batch_in_shared_mode(shared_client):
+    items = (await shared_client.post("/v1/jobs/batch",
+                                      json={"jobs": [plan(s) for s in range(4)]})).json()["jobs"]
+    assert all(i["job"] for i in items)
+    for item in items:
+        job = (await shared_client.get(f"/v1/jobs/{item['job']['id']}",
+                                       params={"wait": 30})).json()
+        assert job["status"] == "succeeded" and job["result"]["feasible"]
