@@ -69,6 +69,7 @@ GROUPS = [
                                    "max_jobs_kept", "max_kept_jobs_bytes", "job_json_cache_bytes",
                                    "progress_interval_s", "max_progress_points",
                                    "max_event_log_bytes", "max_event_logs_bytes",
+                                   "max_feed_events",
                                    "max_subscribers_per_job"]),
     ("Shared mode (Redis)", ["redis_url", "redis_prefix", "redis_timeout_s", "heartbeat_s",
                              "claim_idle_s"]),

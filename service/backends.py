@@ -22,7 +22,7 @@ def backends(settings: ServiceSettings) -> Backends:
     if settings.redis_url is None:
         store = MemoryJobStore(settings.job_ttl_s, settings.max_jobs_kept,
                                settings.max_event_log_bytes, settings.max_event_logs_bytes,
-                               settings.max_kept_jobs_bytes)
+                               settings.max_kept_jobs_bytes, settings.max_feed_events)
         return Backends(store, MemoryQueue(), shared=False)
     from service.shared import connect  # needs the redis extra
 

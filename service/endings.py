@@ -8,7 +8,7 @@ import time
 from service.errors import problem
 from service.metrics import Metrics
 from service.queue import JobQueue
-from service.schemas import Problem
+from service.schemas import JobEnded, Problem
 from service.store import JobState, JobStore
 
 log = logging.getLogger("service.jobs")
@@ -27,7 +27,8 @@ def ending(code: str, detail: str) -> tuple[str, Problem]:
 async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobState,
                  status: str, *, result: dict | None = None,
                  error: Problem | None = None) -> None:
-    """Close the job's log with its result or error, then let retention take it."""
+    """Close the job's log with its result or error, let retention take it, and tell the
+    client's feed."""
     now = time.time()
     error_doc = None if error is None else error.model_dump(exclude_none=True)
     event, data = ("error", error_doc) if error is not None else ("result", result)
@@ -35,6 +36,12 @@ async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobSta
                               result=result, error=error_doc):
         return  # another worker or replica ended it first
     await store.retire(job.id)
+    if job.listed:
+        ended = JobEnded(id=job.id, status=status,
+                         feasible=None if result is None else result["feasible"],
+                         length=None if result is None else result["length"],
+                         error_code=None if error is None else error.code)
+        await store.announce(job.client, "ended", ended.model_dump())
     metrics.jobs.labels(status).inc()
     if job.started is not None:
         metrics.job_duration.observe(now - job.started)

@@ -40,6 +40,7 @@ class JobManager:
         self.dispatcher = (Dispatcher(settings, store, queue, metrics)
                            if settings.workers > 0 else None)
         self.accepting = False
+        self.stopped = False  # every job here has ended or been handed back: feeds close
         self._ended = False
         self._janitor: asyncio.Task | None = None
         self._subscribers: Counter[str] = Counter()
@@ -85,6 +86,7 @@ class JobManager:
         if self.dispatcher is not None:
             await self.dispatcher.shutdown(self.settings.shutdown_grace_s,
                                            hand_back=self.shared)
+        self.stopped = True
 
     async def readiness(self) -> dict:
         """What /readyz reports; raises 503 when this replica cannot serve."""
@@ -197,6 +199,23 @@ class JobManager:
                            timeout: float = 15.0) -> tuple[list[LoggedEvent], bool]:
         return await self.store.events_after(job_id, last_id, timeout)
 
+    async def feed_after(self, client: str, last_id: int,
+                         timeout: float = 1.0) -> list[LoggedEvent]:
+        return await self.store.feed_after(client, last_id, timeout)
+
+    async def feed_start(self, client: str, last_id: int | None) -> int:
+        """Where a client's feed stream starts: after ``last_id``, or (None) after its
+        latest event, so that only jobs ending from now on come; 422 past the latest."""
+        newest = await self.store.feed_last_id(client)
+        if last_id is None:
+            return newest
+        if last_id > newest:
+            detail = (f"Last-Event-ID is past this client's last event, id {newest}; resume "
+                      f"with an id from 0 to {newest}")
+            raise ServiceError(422, "INVALID_REQUEST", detail, errors=[FieldError(
+                loc=["header", "Last-Event-ID"], msg=detail, type="invalid_request")])
+        return last_id
+
     async def check_resume(self, job_id: str, last_id: int) -> None:
         """422 if a stream's ``Last-Event-ID`` is past the job's last event: no such event
         was sent, and a stream after it would skip the events up to it, or (for an ended
@@ -208,12 +227,14 @@ class JobManager:
             raise ServiceError(422, "INVALID_REQUEST", detail, errors=[FieldError(
                 loc=["header", "Last-Event-ID"], msg=detail, type="invalid_request")])
 
-    def check_subscribers(self, job_id: str) -> None:
-        """429 if the job already has as many open streams here as a job may."""
+    def check_subscribers(self, job_id: str, what: str | None = None) -> None:
+        """429 if the job (or the stream ``what`` names) already has as many open streams
+        here as a job may."""
         if self._subscribers[job_id] >= self.settings.max_subscribers_per_job:
             raise ServiceError(429, "TOO_MANY_SUBSCRIBERS",
-                               f"job {job_id} already has {self._subscribers[job_id]} open "
-                               "event streams here; retry later", headers={"Retry-After": "5"})
+                               f"{what or 'job ' + job_id} already has "
+                               f"{self._subscribers[job_id]} open event streams here; retry "
+                               "later", headers={"Retry-After": "5"})
 
     @contextlib.contextmanager
     def subscribed(self, job_id: str) -> Iterator[None]:

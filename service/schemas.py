@@ -363,6 +363,16 @@ class JobSummary(BaseModel):
     error_code: str | None = None
 
 
+class JobEnded(BaseModel):
+    """A ``GET /v1/events`` event (``ended``): one of the caller's jobs has ended."""
+
+    id: str
+    status: JobStatus
+    feasible: bool | None = Field(None, description="the result's, if it has one")
+    length: float | None = None
+    error_code: str | None = None
+
+
 class JobList(BaseModel):
     jobs: list[JobSummary]
     next_before: float | None = Field(

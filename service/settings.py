@@ -120,6 +120,8 @@ class ServiceSettings(BaseSettings):
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take "
         "while other clients' jobs wait (alone, a client may fill the queue); as many slots "
         "again past MAX_QUEUE are kept for clients below their share")
+    max_feed_events: int = Field(
+        10_000, ge=10, description="ended jobs a client's GET /v1/events keeps for resuming")
     max_event_log_bytes: int = Field(
         2_000_000, ge=10_000, description="a job's event log; later progress is not logged")
     max_event_logs_bytes: int = Field(

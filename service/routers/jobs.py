@@ -164,3 +164,34 @@ async def job_events(
             last = event.id
         if closed:
             return
+
+
+async def feed_start(
+    jobs: Manager, client: ClientId,
+    last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0)] = None,
+) -> AsyncIterator[int]:
+    """Where the caller's feed stream starts, fixed before the answer's headers go out (a
+    client that has them misses nothing that ends later), and a stream slot: at most
+    MAX_SUBSCRIBERS_PER_JOB feed streams per client here."""
+    start = await jobs.feed_start(client, last_event_id)
+    slot = f"feed:{client}"
+    jobs.check_subscribers(slot, "this client's feed")
+    with jobs.subscribed(slot):
+        yield start
+
+
+@router.get("/v1/events", response_class=EventSourceResponse, responses=ERRORS)
+async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager,
+                        client: ClientId) -> AsyncIterator[ServerSentEvent]:
+    """One stream for all the caller's jobs: an ``ended`` event (a JobEnded: id, status,
+    feasible, length, error_code) as each one ends, from the moment the stream starts.
+    Ids increase from 1 per client: reconnect with ``Last-Event-ID`` to get what was
+    missed (the latest MAX_FEED_EVENTS are kept). The stream stays open until the
+    client leaves or the service stops (after the ends of the jobs it stops)."""
+    while True:
+        stopped = jobs.stopped  # read first: then the events read next hold every last one
+        for event in await jobs.feed_after(client, last, timeout=0.0 if stopped else 1.0):
+            yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
+            last = event.id
+        if stopped:
+            return

@@ -97,6 +97,17 @@ class JobStore(Protocol):
     async def last_event_id(self, job_id: str) -> int:
         """The id of the job's latest logged event; 0 if it has none or is unknown."""
 
+    async def announce(self, client: str, event: str, data: dict) -> int:
+        """Add to the client's feed (its latest MAX_FEED_EVENTS kept); returns the id."""
+
+    async def feed_after(self, client: str, last_id: int,
+                         timeout: float) -> list[LoggedEvent]:
+        """The client's feed events with id > last_id, waiting up to ``timeout`` while
+        there are none."""
+
+    async def feed_last_id(self, client: str) -> int:
+        """The id of the client's latest feed event; 0 if none."""
+
     async def retire(self, job_id: str) -> None:
         """The job has finished: start its retention time, and keep at most MAX_JOBS_KEPT
         finished listed jobs (the oldest go first)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from collections import deque
 
 from service.store import LoggedEvent
 
@@ -41,3 +42,29 @@ class EventLog:
             closed = self.closed
         events = self._events[max(0, last_id):]
         return events, closed
+
+
+class Feed:
+    """A client's feed of events (GET /v1/events): ids 1, 2, 3, ... that go on past the
+    ``cap`` latest it keeps, so a resumption after a long gap gets what is left."""
+
+    def __init__(self, cap: int) -> None:
+        self._events: deque[LoggedEvent] = deque(maxlen=cap)
+        self._changed = asyncio.Event()
+        self.last_id = 0
+
+    def append(self, event: str, text: str) -> int:
+        self.last_id += 1
+        self._events.append(LoggedEvent(self.last_id, event, text))
+        self._changed.set()
+        self._changed = asyncio.Event()
+        return self.last_id
+
+    async def after(self, last_id: int, timeout: float) -> list[LoggedEvent]:
+        changed = self._changed
+        if last_id >= self.last_id:
+            try:
+                await asyncio.wait_for(changed.wait(), timeout)
+            except TimeoutError:
+                return []
+        return [e for e in self._events if e.id > last_id]

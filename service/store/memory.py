@@ -5,15 +5,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections import OrderedDict
 from typing import Any
 
 from service.store import FINISHED, JobState, LoggedEvent
-from service.store.events import EventLog
+from service.store.events import EventLog, Feed
+
+MAX_FEEDS = 10_000  # clients whose feeds are kept at once, the longest quiet dropped first
 
 
 class MemoryJobStore:
     def __init__(self, job_ttl_s: float, max_jobs_kept: int, log_bytes: int,
-                 all_logs_bytes: int, kept_bytes: int) -> None:
+                 all_logs_bytes: int, kept_bytes: int, feed_events: int) -> None:
         self._ttl = job_ttl_s
         self._cap = max_jobs_kept
         self._log_bytes = log_bytes
@@ -24,6 +27,8 @@ class MemoryJobStore:
         self._logs: dict[str, EventLog] = {}
         # Finished jobs' request and result as JSON, by size: what retention is bounded by.
         self._kept: dict[str, int] = {}
+        self._feed_events = feed_events
+        self._feeds: OrderedDict[str, Feed] = OrderedDict()
 
     async def add(self, job: JobState) -> None:
         self._jobs[job.id] = dataclasses.replace(job)
@@ -64,6 +69,24 @@ class MemoryJobStore:
     async def last_event_id(self, job_id: str) -> int:
         log = self._logs.get(job_id)
         return 0 if log is None else log.last_id
+
+    def _feed(self, client: str) -> Feed:
+        feed = self._feeds.pop(client, None) or Feed(self._feed_events)
+        self._feeds[client] = feed
+        while len(self._feeds) > MAX_FEEDS:
+            self._feeds.popitem(last=False)
+        return feed
+
+    async def announce(self, client: str, event: str, data: dict) -> int:
+        return self._feed(client).append(event, json.dumps(data))
+
+    async def feed_after(self, client: str, last_id: int,
+                         timeout: float) -> list[LoggedEvent]:
+        return await self._feed(client).after(last_id, timeout)
+
+    async def feed_last_id(self, client: str) -> int:
+        feed = self._feeds.get(client)
+        return 0 if feed is None else feed.last_id
 
     async def retire(self, job_id: str) -> None:
         job = self._jobs.get(job_id)

@@ -42,6 +42,14 @@ if ttl > 0 then redis.call('PEXPIRE', KEYS[2], ttl) end
 if ARGV[3] == '1' then redis.call('HSET', KEYS[1], 'closed', 'true') end
 return n
 """
+# KEYS: the feed's stream and its counter. ARGV: event, data, length kept, seconds kept.
+ANNOUNCE = """
+local n = redis.call('INCR', KEYS[2])
+redis.call('XADD', KEYS[1], 'MAXLEN', '~', ARGV[3], '0-' .. n, 'e', ARGV[1], 'd', ARGV[2])
+redis.call('EXPIRE', KEYS[1], ARGV[4])
+redis.call('EXPIRE', KEYS[2], ARGV[4])
+return n
+"""
 UPDATE = """
 if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
 redis.call('HSET', KEYS[1], unpack(ARGV))
@@ -94,6 +102,7 @@ class RedisJobStore:
         self._append = redis.register_script(APPEND)
         self._update = redis.register_script(UPDATE)
         self._retire = redis.register_script(RETIRE)
+        self._announce = redis.register_script(ANNOUNCE)
         # A job nobody finishes (every node gone for good) still goes away eventually.
         self._safety_ttl = int(settings.job_ttl_s + settings.max_job_time_s
                                * settings.max_attempts + 86_400)
@@ -167,6 +176,31 @@ class RedisJobStore:
                     tail = await self._redis.xrange(key, f"({entries[-1][0]}", "+")
                     every = [*entries, *tail]
                     return [_event(e) for e in every], closed == "true" and not tail
+
+    def _feed(self, client: str) -> str:
+        return f"{self._p}:feed:{client}"
+
+    async def announce(self, client: str, event: str, data: dict) -> int:
+        key = self._feed(client)
+        args = [event, json.dumps(data), self._settings.max_feed_events, self._safety_ttl]
+        with self._unavailable():
+            return int(await self._announce(keys=[key, f"{key}:count"], args=args))
+
+    async def feed_after(self, client: str, last_id: int,
+                         timeout: float) -> list[LoggedEvent]:
+        key = self._feed(client)
+        with self._unavailable():
+            entries = await self._redis.xrange(key, f"({_sid(last_id)}", "+")
+            if not entries and timeout > 0:
+                block = max(1, int(min(timeout, BLOCK_MS / 1000) * 1000))
+                found = await self._redis.xread({key: _sid(last_id)}, block=block)
+                entries = found[0][1] if found else []
+        return [_event(e) for e in entries]
+
+    async def feed_last_id(self, client: str) -> int:
+        with self._unavailable():
+            count = await self._redis.get(f"{self._feed(client)}:count")
+        return int(count or 0)
 
     async def last_event_id(self, job_id: str) -> int:
         with self._unavailable():

@@ -103,3 +103,54 @@ def test_async_client(live):
     result, events, finished, cancelled = asyncio.run(scenario())
     assert result.feasible and events[-1].event == "result"
     assert finished.status == "succeeded" and cancelled.status == "cancelled"
+
+
+@pytest.fixture(scope="module")
+def small_queue():
+    """A real service whose queue holds only four jobs: a fleet's batch must wait for room."""
+    server = start_server(PLANNER_WORKERS="2", PLANNER_MAX_QUEUE="4")
+    yield server
+    stop_server(server)
+
+
+def _fleet(count: int) -> list[dict]:
+    return [{"map": field_map(CASE1_OBSTACLES),
+             "settings": {"population": 20, "iterations": 30, "seed": seed}}
+            for seed in range(count)]
+
+
+def test_submit_many_resends_what_the_queue_refused_and_as_completed_follows_all(small_queue):
+    occupied = {"map": field_map(CASE1_OBSTACLES, start=(50, 50))}
+    requests = _fleet(12)
+    requests.insert(5, occupied)
+    with PlannerClient(small_queue.url) as client:
+        outcomes = client.submit_many(requests, batch_size=5, timeout=60)
+        assert isinstance(outcomes[5], PlannerError) and outcomes[5].code == "START_OCCUPIED"
+        jobs = [o for k, o in enumerate(outcomes) if k != 5]
+        assert all(j.status in ("queued", "running", "succeeded") for j in jobs)
+        ids = [j.id for j in jobs]
+        assert len(set(ids)) == 12  # each plan queued once, in the end
+        done = list(client.as_completed(ids, timeout=60))
+    assert sorted(j.id for j in done) == sorted(ids)
+    assert all(j.status == "succeeded" and j.result.feasible for j in done)
+    assert sorted(j.request["settings"]["seed"] for j in done) == list(range(12))
+
+
+def test_async_submit_many_and_as_completed(small_queue):
+    async def run() -> tuple[list, list[str]]:
+        async with AsyncPlannerClient(small_queue.url) as client:
+            outcomes = await client.submit_many(_fleet(9), batch_size=4, timeout=60)
+            ids = [o.id for o in outcomes]
+            return [job async for job in client.as_completed(ids, timeout=60)], ids
+
+    done, ids = asyncio.run(run())
+    assert sorted(j.id for j in done) == sorted(ids)
+    assert all(j.status == "succeeded" for j in done)
+
+
+def test_as_completed_gives_up_at_its_timeout(small_queue):
+    with PlannerClient(small_queue.url) as client:
+        job = client.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+        with pytest.raises(TimeoutError):
+            list(client.as_completed([job.id], timeout=1.0))
+        client.cancel(job.id)

@@ -1,15 +1,28 @@
-"""What a fleet manager with many jobs uses: a batch of plans in one request, and a
-long-poll that answers when a job ends."""
+"""What a fleet manager with many jobs uses: a batch of plans in one request, a long-poll
+that answers when a job ends, and one event stream for all its jobs."""
 
 from __future__ import annotations
 
+import json
+
 import anyio
+import httpx
 import pytest
+from httpx_sse import connect_sse
 
 from service.app import create_app
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
-from tests.service.conftest import API_KEYS, TEST_LIMITS, keyed_client, problem_of, wait_ready
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+from tests.servers import start_server, stop_server
+from tests.service.conftest import (
+    API_KEYS,
+    KEYS,
+    TEST_LIMITS,
+    keyed_client,
+    problem_of,
+    wait_ready,
+)
 
 pytestmark = pytest.mark.anyio
 
@@ -92,3 +105,55 @@ async def test_a_batch_in_shared_mode(shared_client):
         job = (await shared_client.get(f"/v1/jobs/{item['job']['id']}",
                                        params={"wait": 30})).json()
         assert job["status"] == "succeeded" and job["result"]["feasible"]
+
+
+@pytest.fixture(params=["embedded", "shared"])
+def live(request):
+    """A real service on loopback with alice's and bob's keys: embedded, or in shared mode
+    on the real Redis (a key prefix of its own)."""
+    env = {"PLANNER_WORKERS": "2", "PLANNER_API_KEYS": API_KEYS}
+    redis = None
+    if request.param == "shared":
+        redis, prefix = redis_or_skip(), fresh_prefix()
+        env.update(PLANNER_REDIS_URL=REDIS_URL, PLANNER_REDIS_PREFIX=prefix)
+    server = start_server(**env)
+    try:
+        yield server
+    finally:
+        stop_server(server)
+        if redis is not None:
+            delete_prefix(redis, prefix)
+            redis.close()
+
+
+def keyed(server, name: str) -> httpx.Client:
+    return httpx.Client(base_url=server.url, timeout=30,
+                        headers={"Authorization": f"Bearer {KEYS[name]}"})
+
+
+def test_one_event_stream_carries_every_job_of_its_client_and_resumes(live):
+    with keyed(live, "alice") as alice, keyed(live, "bob") as bob:
+        with connect_sse(alice, "GET", "/v1/events") as source:
+            # The stream starts when its headers arrive: every job ending later is in it.
+            items = alice.post("/v1/jobs/batch",
+                               json={"jobs": [plan(s) for s in range(3)]}).json()["jobs"]
+            mine = {i["job"]["id"] for i in items}
+            theirs = bob.post("/v1/jobs", json=plan(9)).json()["id"]
+            bob.get(f"/v1/jobs/{theirs}", params={"wait": 30})
+            events = []
+            for sse in source.iter_sse():
+                events.append(sse)
+                if len(events) == 3:
+                    break
+        assert [e.event for e in events] == ["ended"] * 3
+        assert [int(e.id) for e in events] == [1, 2, 3]
+        ended = [json.loads(e.data) for e in events]
+        assert {e["id"] for e in ended} == mine  # and never Bob's
+        assert all(e["status"] == "succeeded" and e["feasible"] for e in ended)
+        # Resumed after the first: the other two at once.
+        with connect_sse(alice, "GET", "/v1/events", headers={"Last-Event-ID": "1"}) as again:
+            replay = [sse for _, sse in zip(range(2), again.iter_sse(), strict=False)]
+        assert [json.loads(e.data)["id"] for e in replay] == [e["id"] for e in ended[1:]]
+        late = alice.get("/v1/events", headers={"Last-Event-ID": "4"})
+        assert late.status_code == 422 and late.json()["errors"][0]["loc"] == [
+            "header", "Last-Event-ID"]

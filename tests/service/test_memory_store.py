@@ -26,7 +26,7 @@ def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
     async def scenario() -> list[bool]:
         # The cap holds three of these jobs' JSON, the count ten.
         size = len(json.dumps(_job("x", 1000).request)) + len(json.dumps({"feasible": True}))
-        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size))
+        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size), 100)
         for k in range(6):
             await store.add(_job(f"j{k}", 1000))
             await _finish(store, f"j{k}")
@@ -40,7 +40,7 @@ def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
 
 def test_small_jobs_are_still_kept_up_to_the_count():
     async def scenario() -> list[bool]:
-        store = MemoryJobStore(3600.0, 3, 1_000_000, 10_000_000, 50_000_000)
+        store = MemoryJobStore(3600.0, 3, 1_000_000, 10_000_000, 50_000_000, 100)
         for k in range(5):
             await store.add(_job(f"j{k}", 3))
             await _finish(store, f"j{k}")

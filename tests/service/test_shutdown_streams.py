@@ -1,5 +1,6 @@
 """Shutdown with event streams open: SIGTERM ends the jobs first, so each stream gets its
-final ``error`` event (SHUTTING_DOWN) and the process exits within its grace, quietly."""
+final ``error`` event (SHUTTING_DOWN), the client's feed its ``ended`` events and its end,
+and the process exits within its grace, quietly."""
 
 from __future__ import annotations
 
@@ -46,6 +47,8 @@ def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path
     log_path = str(tmp_path / "service.log")
     process, url = start_logged_server(log_path)
     try:
+        feed = httpx.stream("GET", f"{url}/v1/events", timeout=30)  # the client's feed
+        feed_lines = feed.__enter__().iter_lines()
         jobs = [httpx.post(f"{url}/v1/jobs", json=LONG, timeout=10).json()["id"]
                 for _ in range(2)]  # one running, one queued
         streams = [httpx.stream("GET", f"{url}/v1/jobs/{j}/events", timeout=30) for j in jobs]
@@ -63,7 +66,12 @@ def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path
         for it, got in zip(lines, events, strict=True):
             while not got or got[-1][0] not in ("result", "error"):
                 read_event(it, got)
+        ended: list[tuple[str, dict]] = []
+        while len(ended) < 2:
+            read_event(feed_lines, ended)
+        assert list(feed_lines) == []  # and then the feed ends too
         streams_ended = time.monotonic() - signalled
+        feed.__exit__(None, None, None)
         process.wait(timeout=GRACE_S + 5)
         exited = time.monotonic() - signalled
         for stream in streams:
@@ -72,6 +80,8 @@ def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path
         if process.poll() is None:
             process.kill()
             process.wait()
+    assert sorted(data["id"] for _, data in ended) == sorted(jobs)
+    assert all(kind == "ended" and data["error_code"] == "SHUTTING_DOWN" for kind, data in ended)
     for got in events:
         kind, data = got[-1]
         assert kind == "error" and data["code"] == "SHUTTING_DOWN", got[-1]

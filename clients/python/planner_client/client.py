@@ -1,12 +1,14 @@
-"""Synchronous and asynchronous clients: plan, submit, get, cancel, wait and stream."""
+"""Synchronous and asynchronous clients: plan, submit (one or many), get, cancel, wait,
+stream a job's events, and follow many jobs to their ends."""
 
 from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import time
-from collections.abc import AsyncIterator, Iterator
+from collections.abc import AsyncIterator, Iterable, Iterator
 from typing import Any
 
 import httpx
@@ -76,6 +78,24 @@ def _event(sse: Any) -> StreamEvent:
     return StreamEvent(int(sse.id), sse.event, json.loads(sse.data))
 
 
+def _item(item: dict) -> Job | PlannerError:
+    """One answer of a batch: the queued job, or its problem as the error it would raise."""
+    if item.get("job"):
+        return Job.from_dict(item["job"])
+    problem = item["problem"]
+    return PlannerError(problem["status"], problem["code"], problem["detail"], problem)
+
+
+def _refused(outcome: Job | PlannerError) -> bool:
+    """Whether a batch refused the plan for now (queue or rate limit), so it may be resent."""
+    return isinstance(outcome, PlannerError) and outcome.status in RETRY_STATUSES
+
+
+def _ended(sse: Any) -> str | None:
+    """The job id of a ``GET /v1/events`` event, if it says a job has ended."""
+    return json.loads(sse.data)["id"] if sse.event == "ended" else None
+
+
 class PlannerClient:
     """Blocking client. Retries 429 and 503 answers (honouring Retry-After, at most
     ``max_retry_wait`` seconds a time) ``retries`` times. ``api_key`` defaults to
@@ -132,6 +152,80 @@ class PlannerClient:
         for _ in self.stream(job_id, timeout=timeout):
             pass
         return self.get(job_id)
+
+    def submit_many(self, requests: Iterable[dict | Map], *, batch_size: int = 100,
+                    timeout: float | None = None,
+                    **options: Any) -> list[Job | PlannerError]:
+        """Queue many plans (``POST /v1/jobs/batch``, ``batch_size`` a request): per request,
+        in order, its queued job (a summary: no request or result yet) or the PlannerError
+        it met. A plan the queue or the rate limit refused is sent again once its
+        ``retry_after`` has passed, until ``timeout`` seconds (None: no end)."""
+        bodies = [request_body(r, **options) for r in requests]
+        outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        pending = list(range(len(bodies)))
+        while pending:
+            wait = math.inf
+            for start in range(0, len(pending), batch_size):
+                part = pending[start:start + batch_size]
+                answer = self._call("POST", "/v1/jobs/batch",
+                                    json={"jobs": [bodies[k] for k in part]}).json()
+                for k, item in zip(part, answer["jobs"], strict=True):
+                    outcomes[k] = _item(item)
+                    if _refused(outcomes[k]):
+                        wait = min(wait, item.get("retry_after") or 1)
+            pending = [k for k in pending if _refused(outcomes[k])]
+            if pending and deadline is not None and remaining(deadline) < wait:
+                break
+            if pending:
+                time.sleep(min(wait, self.max_retry_wait))
+        return outcomes
+
+    def as_completed(self, job_ids: Iterable[str], *,
+                     timeout: float | None = None) -> Iterator[Job]:
+        """Yield each of the jobs, finished, as it ends (``GET /v1/events``: one stream for
+        them all, resumed after a dropped connection); raise TimeoutError past ``timeout``
+        seconds."""
+        left = set(job_ids)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        last, failures = None, 0
+        while left:
+            headers = {} if last is None else {"Last-Event-ID": str(last)}
+            read = None if deadline is None else max(0.01, min(DEADLINE_POLL_S,
+                                                               remaining(deadline)))
+            try:
+                with connect_sse(self._http, "GET", "/v1/events", headers=headers,
+                                 timeout=httpx.Timeout(None, connect=10, read=read)) as s:
+                    if s.response.status_code >= 400:
+                        s.response.read()
+                        raise_for_problem(s.response)
+                    if last is None:
+                        last = 0
+                        # The stream has started: a job that ends from now on is in it, one
+                        # that ended before is found by reading it once.
+                        for job_id in sorted(left):
+                            job = self.get(job_id)
+                            if job.finished:
+                                left.discard(job_id)
+                                yield job
+                        if not left:
+                            return
+                    for sse in s.iter_sse():
+                        last, failures = int(sse.id), 0
+                        if (job_id := _ended(sse)) in left:
+                            left.discard(job_id)
+                            yield self.get(job_id)
+                        if not left or (deadline is not None and remaining(deadline) <= 0):
+                            break
+            except httpx.ReadTimeout:
+                pass  # idle up to the read timeout: re-open, resuming after ``last``
+            except httpx.TransportError as exc:
+                failures += 1
+                if failures > 5:
+                    raise StreamError(f"the event feed dropped: {exc}") from exc
+                time.sleep(self.backoff * 2 ** (failures - 1))
+            if left and deadline is not None and remaining(deadline) <= 0:
+                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
 
     def stream(self, job_id: str, last_event_id: int | None = None,
                reconnects: int = 5, *, timeout: float | None = None) -> Iterator[StreamEvent]:
@@ -238,6 +332,73 @@ class AsyncPlannerClient:
         async for _ in self.stream(job_id, timeout=timeout):
             pass
         return await self.get(job_id)
+
+    async def submit_many(self, requests: Iterable[dict | Map], *, batch_size: int = 100,
+                          timeout: float | None = None,
+                          **options: Any) -> list[Job | PlannerError]:
+        """As PlannerClient.submit_many."""
+        bodies = [request_body(r, **options) for r in requests]
+        outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        pending = list(range(len(bodies)))
+        while pending:
+            wait = math.inf
+            for start in range(0, len(pending), batch_size):
+                part = pending[start:start + batch_size]
+                answer = (await self._call("POST", "/v1/jobs/batch",
+                                           json={"jobs": [bodies[k] for k in part]})).json()
+                for k, item in zip(part, answer["jobs"], strict=True):
+                    outcomes[k] = _item(item)
+                    if _refused(outcomes[k]):
+                        wait = min(wait, item.get("retry_after") or 1)
+            pending = [k for k in pending if _refused(outcomes[k])]
+            if pending and deadline is not None and remaining(deadline) < wait:
+                break
+            if pending:
+                await asyncio.sleep(min(wait, self.max_retry_wait))
+        return outcomes
+
+    async def as_completed(self, job_ids: Iterable[str], *,
+                           timeout: float | None = None) -> AsyncIterator[Job]:
+        """As PlannerClient.as_completed."""
+        left = set(job_ids)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        last, failures = None, 0
+        while left:
+            headers = {} if last is None else {"Last-Event-ID": str(last)}
+            try:
+                async with aconnect_sse(self._http, "GET", "/v1/events", headers=headers,
+                                        timeout=httpx.Timeout(None, connect=10)) as s:
+                    if s.response.status_code >= 400:
+                        await s.response.aread()
+                        raise_for_problem(s.response)
+                    if last is None:
+                        last = 0
+                        for job_id in sorted(left):
+                            job = await self.get(job_id)
+                            if job.finished:
+                                left.discard(job_id)
+                                yield job
+                    events = s.aiter_sse()
+                    while left:
+                        wait = None if deadline is None else max(remaining(deadline), 0.0)
+                        try:
+                            async with asyncio.timeout(wait):
+                                sse = await anext(events)
+                        except StopAsyncIteration:
+                            break
+                        except TimeoutError:
+                            raise TimeoutError(f"{len(left)} jobs did not finish within "
+                                               f"{timeout} s") from None
+                        last, failures = int(sse.id), 0
+                        if (job_id := _ended(sse)) in left:
+                            left.discard(job_id)
+                            yield await self.get(job_id)
+            except httpx.TransportError as exc:
+                failures += 1
+                if failures > 5:
+                    raise StreamError(f"the event feed dropped: {exc}") from exc
+                await asyncio.sleep(self.backoff * 2 ** (failures - 1))
 
     async def stream(self, job_id: str, last_event_id: int | None = None,
                      reconnects: int = 5, *,
