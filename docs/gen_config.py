@@ -64,7 +64,7 @@ GROUPS = [
                              "max_samples_per_segment", "max_path_samples", "max_body_bytes",
                              "sync_budget", "sync_time_limit_s", "max_job_time_s",
                              "max_batch_jobs", "max_wait_s", "kill_grace_s",
-                             "worker_memory_mb"]),
+                             "worker_memory_mb", "worker_nice"]),
     ("Jobs, queue and retention", ["max_queue", "queue_share", "max_attempts", "job_ttl_s",
                                    "max_jobs_kept", "max_kept_jobs_bytes", "job_json_cache_bytes",
                                    "progress_interval_s", "max_progress_points",

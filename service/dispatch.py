@@ -50,7 +50,7 @@ class Dispatcher:
         self.metrics = metrics
         self.node = f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
-                               settings.worker_memory_mb)
+                               settings.worker_memory_mb, settings.worker_nice)
         self.running: dict[str, Running] = {}
         self._retries: deque[Claim] = deque()
         self._inbox: asyncio.Queue[tuple[Worker, FromWorker] | Death] = asyncio.Queue()

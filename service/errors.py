@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 
 from fastapi import FastAPI, Request
@@ -33,9 +34,14 @@ class ServiceError(Exception):
 
     def __init__(self, status: int, code: str, detail: str, *, title: str | None = None,
                  errors: list[FieldError] | None = None,
-                 headers: dict[str, str] | None = None) -> None:
+                 headers: dict[str, str] | None = None,
+                 retry_after: float | None = None) -> None:
         super().__init__(detail)
         self.problem = problem(status, code, detail, title, errors)
+        # Seconds until a retry may succeed; HTTP's Retry-After counts whole ones.
+        self.retry_after = retry_after
+        if retry_after is not None:
+            headers = {**(headers or {}), "Retry-After": str(max(1, math.ceil(retry_after)))}
         self.headers = headers
 
 

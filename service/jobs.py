@@ -144,14 +144,14 @@ class JobManager:
             raise
         if admitted != "queued":
             await self.store.remove(job.id)
-            retry = {"Retry-After": str(await self._retry_after(
-                client if admitted == "client_full" else "", share))}
+            wait = await self._retry_after(client if admitted == "client_full" else "", share)
             if admitted == "client_full":
                 raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
-                                   "queued, its share of the queue; retry later", headers=retry)
+                                   "queued, its share of the queue; retry later",
+                                   retry_after=wait)
             depth = await self.queue.depth()
             raise ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
-                               headers=retry)
+                               retry_after=wait)
         s = request.settings
         log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
                  "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
@@ -271,7 +271,7 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _retry_after(self, line: str, share: int) -> int:
+    async def _retry_after(self, line: str, share: int) -> float:
         """Seconds until a slot frees for this request: a slot frees every mean run over the
         workers (for a client's own share, times the clients whose shares are full, as the
         dispatch is fair), and each earlier 429 on the same line was promised one of them, so
@@ -286,7 +286,7 @@ class JobManager:
         if len(self._promised) >= MAX_PROMISES:
             self._promised = {k: t for k, t in self._promised.items() if t > now}
         self._promised[line] = at
-        return max(1, math.ceil(at - now))  # HTTP counts whole seconds: never early
+        return at - now
 
     async def _sweep_forever(self) -> None:
         while True:

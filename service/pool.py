@@ -47,9 +47,10 @@ class WorkerPool:
     """Spawns ``size`` workers and replaces any that die; messages arrive via callbacks."""
 
     def __init__(self, size: int, on_message: OnMessage, on_death: OnDeath,
-                 memory_limit_mb: int | None = None) -> None:
+                 memory_limit_mb: int | None = None, nice: int = 0) -> None:
         self.size = size
         self._memory_limit_mb = memory_limit_mb
+        self._nice = nice
         self._ctx = mp.get_context("spawn")
         self._on_message = on_message
         self._on_death = on_death
@@ -69,7 +70,8 @@ class WorkerPool:
         try:
             cancel = self._ctx.Event()
             process = self._ctx.Process(
-                target=worker_main, args=(child, cancel, self._memory_limit_mb), daemon=True,
+                target=worker_main, args=(child, cancel, self._memory_limit_mb, self._nice),
+                daemon=True,
                 name="planner-worker")
             process.start()
         finally:

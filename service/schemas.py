@@ -389,11 +389,12 @@ class BatchRequest(BaseModel):
 
 class BatchItem(BaseModel):
     """One request of a batch: its queued job, or what POST /v1/jobs would have answered
-    instead (and, for a 429, the seconds its Retry-After would have said)."""
+    instead (and, for a queue's 429, the seconds until a slot is likely to free, to the
+    millisecond: a Retry-After header would round them up to whole seconds)."""
 
     job: JobSummary | None = None
     problem: Problem | None = None
-    retry_after: int | None = None
+    retry_after: float | None = None
 
 
 class BatchAnswer(BaseModel):

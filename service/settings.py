@@ -75,9 +75,9 @@ class ServiceSettings(BaseSettings):
     open_docs: bool = Field(True, description="/docs and /openapi.json need no key")
     open_metrics: bool = Field(False, description="/metrics needs no key")
     rate_limit_per_s: float = Field(
-        50.0, ge=0, description="requests per second per client (sustained), reads apart; "
+        150.0, ge=0, description="requests per second per client (sustained), reads apart; "
         "0: no limit on any request")
-    rate_limit_burst: int = Field(100, ge=1, description="requests a client may send at once")
+    rate_limit_burst: int = Field(300, ge=1, description="requests a client may send at once")
     read_rate_limit_per_s: float = Field(
         500.0, ge=0, description="reads (GET, HEAD) per second per client, a bucket of their "
         "own so that polling jobs does not slow submitting them; 0: reads are not limited")
@@ -116,6 +116,9 @@ class ServiceSettings(BaseSettings):
     worker_memory_mb: int | None = Field(
         4096, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
         "a job that needs more fails alone with OUT_OF_MEMORY")
+    worker_nice: int = Field(
+        5, ge=0, le=19, description="how much lower a worker process's CPU priority is than "
+        "the service's (nice): requests are answered promptly while the workers fill the cores")
     queue_share: float = Field(
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take "
         "while other clients' jobs wait (alone, a client may fill the queue); as many slots "

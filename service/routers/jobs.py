@@ -107,9 +107,8 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
         except ServiceError as exc:
             if exc.problem.code == "SHUTTING_DOWN":
                 raise
-            retry = (exc.headers or {}).get("Retry-After")
-            items.append(BatchItem(problem=exc.problem,
-                                   retry_after=int(retry) if retry else None))
+            items.append(BatchItem(problem=exc.problem, retry_after=None if exc.retry_after
+                                   is None else round(exc.retry_after, 3)))
     return BatchAnswer(jobs=items)
 
 

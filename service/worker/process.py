@@ -61,18 +61,23 @@ def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
         conn.send(Result(task.job_id, result))
 
 
-def worker_main(conn: Connection, cancel: Event, memory_limit_mb: int | None = None) -> None:
+def worker_main(conn: Connection, cancel: Event, memory_limit_mb: int | None = None,
+                nice: int = 0) -> None:
     """Serve tasks from ``conn`` until it sends Stop or closes.
 
     Signals meant for the service (Ctrl-C reaches the whole process group) are ignored:
     the parent decides when a worker stops, and a worker whose parent has gone stops at
     its next iteration or read. The parent clears ``cancel`` before it sends a task, so a
     cancel that arrives before the task is read still stops it. With ``memory_limit_mb``,
-    an allocation past the ceiling raises MemoryError in this worker only.
+    an allocation past the ceiling raises MemoryError in this worker only. ``nice`` lowers
+    the worker's CPU priority below its parent's: on a machine whose cores the workers
+    fill, the event loop that admits and answers requests still runs when it has work.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     prepare_process()
+    if nice:
+        os.nice(nice)
     if memory_limit_mb is not None:
         ceiling = memory_limit_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (ceiling, ceiling))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 import os
 import time
 from collections.abc import AsyncIterator, Iterable, Iterator
@@ -86,9 +85,16 @@ def _item(item: dict) -> Job | PlannerError:
     return PlannerError(problem["status"], problem["code"], problem["detail"], problem)
 
 
-def _refused(outcome: Job | PlannerError) -> bool:
-    """Whether a batch refused the plan for now (queue or rate limit), so it may be resent."""
-    return isinstance(outcome, PlannerError) and outcome.status in RETRY_STATUSES
+def _settle(part: list[int], answer: dict, outcomes: list, due: dict[int, float],
+            now: float) -> None:
+    """Record a batch's answer to the plans ``part``: each one's outcome, and for each the
+    queue refused for now, when it may go again (its own retry_after); the others are done."""
+    for k, item in zip(part, answer["jobs"], strict=True):
+        outcomes[k] = _item(item)
+        if isinstance(outcomes[k], PlannerError) and outcomes[k].status in RETRY_STATUSES:
+            due[k] = now + (item.get("retry_after") or 1.0)
+        else:
+            del due[k]
 
 
 def _ended(sse: Any) -> str | None:
@@ -158,27 +164,23 @@ class PlannerClient:
                     **options: Any) -> list[Job | PlannerError]:
         """Queue many plans (``POST /v1/jobs/batch``, ``batch_size`` a request): per request,
         in order, its queued job (a summary: no request or result yet) or the PlannerError
-        it met. A plan the queue or the rate limit refused is sent again once its
-        ``retry_after`` has passed, until ``timeout`` seconds (None: no end)."""
+        it met. A plan the queue refused is sent again once its own ``retry_after`` has
+        passed, until ``timeout`` seconds (None: no end)."""
         bodies = [request_body(r, **options) for r in requests]
         outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
         deadline = None if timeout is None else time.monotonic() + timeout
-        pending = list(range(len(bodies)))
-        while pending:
-            wait = math.inf
-            for start in range(0, len(pending), batch_size):
-                part = pending[start:start + batch_size]
+        due = dict.fromkeys(range(len(bodies)), 0.0)  # when each pending plan may go again
+        while due:
+            ready = sorted(k for k, at in due.items() if at <= time.monotonic())
+            for start in range(0, len(ready), batch_size):
+                part = ready[start:start + batch_size]
                 answer = self._call("POST", "/v1/jobs/batch",
                                     json={"jobs": [bodies[k] for k in part]}).json()
-                for k, item in zip(part, answer["jobs"], strict=True):
-                    outcomes[k] = _item(item)
-                    if _refused(outcomes[k]):
-                        wait = min(wait, item.get("retry_after") or 1)
-            pending = [k for k in pending if _refused(outcomes[k])]
-            if pending and deadline is not None and remaining(deadline) < wait:
+                _settle(part, answer, outcomes, due, time.monotonic())
+            if not due or (deadline is not None and min(due.values()) > deadline):
                 break
-            if pending:
-                time.sleep(min(wait, self.max_retry_wait))
+            time.sleep(min(max(0.0, min(due.values()) - time.monotonic()),
+                           self.max_retry_wait))
         return outcomes
 
     def as_completed(self, job_ids: Iterable[str], *,
@@ -340,22 +342,18 @@ class AsyncPlannerClient:
         bodies = [request_body(r, **options) for r in requests]
         outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
         deadline = None if timeout is None else time.monotonic() + timeout
-        pending = list(range(len(bodies)))
-        while pending:
-            wait = math.inf
-            for start in range(0, len(pending), batch_size):
-                part = pending[start:start + batch_size]
+        due = dict.fromkeys(range(len(bodies)), 0.0)
+        while due:
+            ready = sorted(k for k, at in due.items() if at <= time.monotonic())
+            for start in range(0, len(ready), batch_size):
+                part = ready[start:start + batch_size]
                 answer = (await self._call("POST", "/v1/jobs/batch",
                                            json={"jobs": [bodies[k] for k in part]})).json()
-                for k, item in zip(part, answer["jobs"], strict=True):
-                    outcomes[k] = _item(item)
-                    if _refused(outcomes[k]):
-                        wait = min(wait, item.get("retry_after") or 1)
-            pending = [k for k in pending if _refused(outcomes[k])]
-            if pending and deadline is not None and remaining(deadline) < wait:
+                _settle(part, answer, outcomes, due, time.monotonic())
+            if not due or (deadline is not None and min(due.values()) > deadline):
                 break
-            if pending:
-                await asyncio.sleep(min(wait, self.max_retry_wait))
+            await asyncio.sleep(min(max(0.0, min(due.values()) - time.monotonic()),
+                                    self.max_retry_wait))
         return outcomes
 
     async def as_completed(self, job_ids: Iterable[str], *,

@@ -1,0 +1,131 @@
+"""One fleet manager at full speed: 500 small jobs from one client, three ways.
+
+- ``queued``: the yardstick. A service with room for every job and no rate limit
+  (MAX_QUEUE=600, RATE_LIMIT_PER_S=0): all 500 queued at once (``submit_many``, five
+  batches), then followed to their ends (``as_completed``).
+- ``naive``: the default service and a client written without this project's client:
+  50 requests in flight, every 429 waited out as its Retry-After says, each pending job
+  polled about once a second (a 429 on a poll waited out too).
+- ``batch``: the default service and this project's client: ``submit_many`` (batches of
+  100, resending what the queue refused) and ``as_completed`` over ``GET /v1/events``.
+
+Each job is 30 agents x 50 iterations on the 7-disc map (under 50 ms of work). Prints, per
+way, the seconds until every job was accepted and until every job had ended, the jobs a
+second, the share of the yardstick, and any job that did not succeed.
+
+Run: python -m tests.bench.bench_fleet [--jobs N] [--rounds R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import httpx
+from planner_client import Job, PlannerClient
+
+from tests.maps import field_map
+from tests.servers import start_server, stop_server
+
+SEVEN_DISCS = [(50, 50, 10), (35, 60, 6), (65, 38, 7), (30, 30, 5), (70, 70, 6), (20, 55, 4),
+               (80, 45, 5)]
+FINISHED = ("succeeded", "failed", "cancelled")
+YARDSTICK = {"PLANNER_MAX_QUEUE": "600", "PLANNER_RATE_LIMIT_PER_S": "0"}
+
+
+def job_body(seed: int) -> dict:
+    return {"map": field_map(SEVEN_DISCS),
+            "settings": {"population": 30, "iterations": 50, "seed": seed}}
+
+
+@dataclass(frozen=True)
+class Run:
+    accepted_s: float
+    done_s: float
+    statuses: Counter
+
+    def jobs_per_s(self) -> float:
+        return sum(self.statuses.values()) / self.done_s
+
+
+async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
+    """The naive fleet manager: ``in_flight`` requests at most, Retry-After honoured."""
+    gate = asyncio.Semaphore(in_flight)
+    accepted: list[float] = []
+    limits = httpx.Limits(max_connections=in_flight, max_keepalive_connections=in_flight)
+    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
+
+        async def call(method: str, path: str, **kwargs) -> httpx.Response:
+            while True:
+                async with gate:
+                    response = await http.request(method, path, **kwargs)
+                if response.status_code != 429:
+                    response.raise_for_status()
+                    return response
+                await asyncio.sleep(float(response.headers.get("retry-after", "1")))
+
+        async def one(seed: int) -> str:
+            job_id = (await call("POST", "/v1/jobs", json=job_body(seed))).json()["id"]
+            accepted.append(time.perf_counter())
+            while True:
+                await asyncio.sleep(1.0)
+                job = (await call("GET", f"/v1/jobs/{job_id}")).json()
+                if job["status"] in FINISHED:
+                    return job["status"]
+
+        t0 = time.perf_counter()
+        statuses = Counter(await asyncio.gather(*(one(s) for s in range(jobs))))
+        return Run(max(accepted) - t0, time.perf_counter() - t0, statuses)
+
+
+def batch(url: str, jobs: int) -> Run:
+    """This project's client: submit_many, then as_completed."""
+    with PlannerClient(url, timeout=60) as client:
+        t0 = time.perf_counter()
+        outcomes = client.submit_many([job_body(s) for s in range(jobs)], timeout=120)
+        accepted = time.perf_counter() - t0
+        ids = [o.id for o in outcomes if isinstance(o, Job)]
+        statuses = Counter(j.status for j in client.as_completed(ids, timeout=120))
+        statuses["refused"] += len(outcomes) - len(ids)
+        return Run(accepted, time.perf_counter() - t0, statuses)
+
+
+def measure(kind: str, jobs: int, **env: str) -> Run:
+    """One run of ``kind`` on a fresh service (``env``: more of its settings)."""
+    server = start_server(PLANNER_WORKERS="2", **(YARDSTICK if kind == "queued" else {}),
+                          **env)
+    try:
+        warm = [job_body(s) for s in range(20)]
+        with PlannerClient(server.url) as client:
+            list(client.as_completed([j.id for j in client.submit_many(warm)]))
+        if kind == "naive":
+            return asyncio.run(naive(server.url, jobs))
+        return batch(server.url, jobs)
+    finally:
+        stop_server(server)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--jobs", type=int, default=500)
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args()
+    print(f"{args.jobs} jobs from one client, 2 workers; best of {args.rounds} rounds")
+    best: dict[str, Run] = {}
+    for _ in range(args.rounds):
+        for kind in ("queued", "naive", "batch"):
+            run = measure(kind, args.jobs)
+            if kind not in best or run.jobs_per_s() > best[kind].jobs_per_s():
+                best[kind] = run
+    yardstick = best["queued"].jobs_per_s()
+    print(f"{'way':<8} {'accepted s':>10} {'done s':>7} {'jobs/s':>7} {'of queued':>9}  ended")
+    for kind, run in best.items():
+        print(f"{kind:<8} {run.accepted_s:>10.1f} {run.done_s:>7.1f} {run.jobs_per_s():>7.1f} "
+              f"{run.jobs_per_s() / yardstick:>9.0%}  {dict(run.statuses)}")
+
+
+if __name__ == "__main__":
+    main()
