@@ -15,8 +15,9 @@ def admission(waiting: int, own: int, limit: int, share: int) -> Admission:
     that leaves no slot idle: a client alone may fill the queue up to ``limit``; past
     ``share`` of its own it waits only while other clients have jobs waiting, and a client
     below its share still gets in when the queue is full, into a reserve of ``share``
-    slots beyond ``limit``, so that one busy client never locks out another."""
-    if waiting >= limit + share:
+    slots (at most ``limit``) beyond ``limit``, so that one busy client never locks out
+    another."""
+    if waiting >= limit + min(share, limit):
         return "full"
     if own >= share:
         if waiting > own:

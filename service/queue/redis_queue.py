@@ -76,7 +76,7 @@ end
 PUT = LINES + """
 -- service.queue.admission, in the script so that counts and queueing are one step.
 local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
-if total >= limit + share then return 'full' end
+if total >= limit + math.min(share, limit) then return 'full' end
 local client = ARGV[5]
 local own = redis.call('ZCARD', line_of(client))
 if own >= share then

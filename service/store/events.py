@@ -53,6 +53,9 @@ class Feed:
         self._changed = asyncio.Event()
         self.last_id = 0
 
+    def __len__(self) -> int:
+        return len(self._events)
+
     def append(self, event: str, text: str) -> int:
         self.last_id += 1
         self._events.append(LoggedEvent(self.last_id, event, text))

@@ -12,6 +12,7 @@ from service.store import FINISHED, JobState, LoggedEvent
 from service.store.events import EventLog, Feed
 
 MAX_FEEDS = 10_000  # clients whose feeds are kept at once, the longest quiet dropped first
+FEEDS_SHARE = 10  # all feeds together keep at most this many times MAX_FEED_EVENTS
 
 
 class MemoryJobStore:
@@ -29,6 +30,7 @@ class MemoryJobStore:
         self._kept: dict[str, int] = {}
         self._feed_events = feed_events
         self._feeds: OrderedDict[str, Feed] = OrderedDict()
+        self._feed_total = 0  # events in all feeds
 
     async def add(self, job: JobState) -> None:
         self._jobs[job.id] = dataclasses.replace(job)
@@ -73,12 +75,19 @@ class MemoryJobStore:
     def _feed(self, client: str) -> Feed:
         feed = self._feeds.pop(client, None) or Feed(self._feed_events)
         self._feeds[client] = feed
-        while len(self._feeds) > MAX_FEEDS:
-            self._feeds.popitem(last=False)
         return feed
 
     async def announce(self, client: str, event: str, data: dict) -> int:
-        return self._feed(client).append(event, json.dumps(data))
+        feed = self._feed(client)
+        before = len(feed)
+        event_id = feed.append(event, json.dumps(data))
+        self._feed_total += len(feed) - before
+        # At most MAX_FEEDS feeds, and FEEDS_SHARE feeds' worth of events in all of them:
+        # the longest quiet go first.
+        while len(self._feeds) > 1 and (len(self._feeds) > MAX_FEEDS or self._feed_total
+                                        > FEEDS_SHARE * self._feed_events):
+            self._feed_total -= len(self._feeds.popitem(last=False)[1])
+        return event_id
 
     async def feed_after(self, client: str, last_id: int,
                          timeout: float) -> list[LoggedEvent]:
