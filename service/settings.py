@@ -121,8 +121,8 @@ class ServiceSettings(BaseSettings):
         "the service's (nice): requests are answered promptly while the workers fill the cores")
     queue_share: float = Field(
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take "
-        "while other clients' jobs wait (alone, a client may fill the queue); as many slots "
-        "again past MAX_QUEUE are kept for clients below their share")
+        "while other clients' jobs wait (alone, a client may fill the queue); one share of "
+        "slots past MAX_QUEUE (at most MAX_QUEUE) is kept for clients below their share")
     max_feed_events: int = Field(
         10_000, ge=10, description="ended jobs a client's GET /v1/events keeps for resuming")
     max_event_log_bytes: int = Field(

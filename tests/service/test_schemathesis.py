@@ -52,8 +52,11 @@ def exercise(op, http: httpx.Client, url: str, tally: Tally) -> None:
     @given(case=op.as_strategy())
     def check(case) -> None:
         kwargs = case.as_transport_kwargs(base_url=url)
-        r = http.request(kwargs["method"], kwargs["url"], headers=kwargs.get("headers"),
-                         params=kwargs.get("params"), content=body_of(kwargs))
+        with http.stream(kwargs["method"], kwargs["url"], headers=kwargs.get("headers"),
+                         params=kwargs.get("params"), content=body_of(kwargs)) as r:
+            # An event stream (GET /v1/events) stays open: its status is the answer.
+            if not r.headers.get("content-type", "").startswith("text/event-stream"):
+                r.read()
         tally.tried += 1
         tally.statuses[r.status_code] += 1
         if r.status_code >= 500:

@@ -85,8 +85,8 @@ class Scene:
     edges: int
     vertices: int
     simplified: bool
-    covered_discs: int = 0
     detail: str | None = None
+    covered_discs: int = 0  # discs no path can meet, left out
 
 
 @dataclass(frozen=True)
