@@ -279,6 +279,9 @@ def plan(
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
     m.validate()
+    # The verdict and the reported clearance see every disc of the request; the search
+    # sees the discs a path can meet.
+    every_capsule = build_scene(m).capsules
     m = m.without_covered_discs()
     # The route searches before the optimiser count against a time limit too.
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
@@ -340,20 +343,20 @@ def plan(
     t2 = time.perf_counter()
 
     path = result_path(m, enc, opt.x)
-    metrics, violations = judge(path, m, world.capsules)
+    metrics, violations = judge(path, m, every_capsule)
     x = opt.x
     if violations and drivable is not None and drivable.verified:
         # Rounding between the fitness and the verdict must not cost a drivable answer:
         # the verified seed is one.
         x = np.zeros_like(opt.x)
         path = result_path(m, enc, x)
-        metrics, violations = judge(path, m, world.capsules)
+        metrics, violations = judge(path, m, every_capsule)
     if local.min_turning_radius == 0.0 and (m.start_heading is not None
                                             or m.goal_heading is not None):
         # A robot that turns on the spot: the path of the point-to-point search, with
         # a stub along each heading.
-        path = heading_stubs(path, m, lambda p: not judge(p, m, world.capsules)[1])
-        metrics, violations = judge(path, m, world.capsules)
+        path = heading_stubs(path, m, lambda p: not judge(p, m, every_capsule)[1])
+        metrics, violations = judge(path, m, every_capsule)
     waypoints = problem.to_world(problem.encoding.knots(x[None])[0])
     scale = m.scale
     return {

@@ -100,7 +100,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     # keys, rate, methods, body, routes. The header check is inside metrics, so its 431s are counted
     # and logged like every other answer.
     app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
-                       shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices))
+                       shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices,
+                                       settings.max_batch_jobs))
     app.add_middleware(Methods, router=app.router)
     if settings.rate_limit_per_s > 0:
         reads = settings.read_rate_limit_per_s

@@ -136,7 +136,8 @@ class JobManager:
         share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
         try:
             admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
-                                            share + extra)
+                                            share + extra,
+                                            reserve=min(share, self.settings.max_queue))
         except ServiceError:
             # The queue is unreachable: the client hears 503, so the job must not stay
             # listed as queued where nothing will ever run it.

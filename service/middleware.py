@@ -70,6 +70,7 @@ class BodyShape:
 
     max_obstacles: int
     max_polygon_vertices: int
+    max_batch_jobs: int = 100
 
     @property
     def max_keys(self) -> int:
@@ -109,6 +110,10 @@ class BodyShape:
         if isinstance(data, dict) and isinstance(data.get("jobs"), list) and "map" not in data:
             # A batch: each plan is held to the bounds below on its own, as it is validated
             # (routers.jobs.submit_batch), so that one plan's fault costs only that plan.
+            jobs = data["jobs"]
+            if len(jobs) > self.max_batch_jobs:
+                raise BadBody(422, "LIMIT_EXCEEDED", f"a batch of {len(jobs)} jobs exceeds "
+                              f"this service's limit of {self.max_batch_jobs}", ["body", "jobs"])
             if keys > self.max_keys * max(1, len(data["jobs"])):
                 raise BadBody(422, "LIMIT_EXCEEDED", f"the body has {keys} object keys; a "
                               f"batch of {len(data['jobs'])} plans within this service's "

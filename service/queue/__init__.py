@@ -10,14 +10,17 @@ from typing import Literal, Protocol
 Admission = Literal["queued", "full", "client_full"]
 
 
-def admission(waiting: int, own: int, limit: int, share: int) -> Admission:
+def admission(waiting: int, own: int, limit: int, share: int,
+              reserve: int | None = None) -> Admission:
     """Whether a client with ``own`` of the ``waiting`` jobs may queue one more. Fairness
     that leaves no slot idle: a client alone may fill the queue up to ``limit``; past
     ``share`` of its own it waits only while other clients have jobs waiting, and a client
-    below its share still gets in when the queue is full, into a reserve of ``share``
-    slots (at most ``limit``) beyond ``limit``, so that one busy client never locks out
-    another."""
-    if waiting >= limit + min(share, limit):
+    below its share still gets in when the queue is full, into a ``reserve`` of slots
+    beyond ``limit`` (default: ``share``, at most ``limit``), so that one busy client never
+    locks out another."""
+    if reserve is None:
+        reserve = min(share, limit)
+    if waiting >= limit + reserve:
         return "full"
     if own >= share:
         if waiting > own:
@@ -49,7 +52,8 @@ class NodeBeat:
 class JobQueue(Protocol):
     """Every call may raise ServiceError 503 if the queue's backing store is down."""
 
-    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int,
+                  reserve: int | None = None) -> Admission:
         """Queue the job as ``admission`` says, in one step with the counts it reads."""
 
     async def withdraw(self, job_id: str, client: str) -> bool:

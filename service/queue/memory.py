@@ -27,9 +27,10 @@ class MemoryQueue:
         self._durations: deque[float] = deque(maxlen=50)
         self._beats: dict[str, NodeBeat] = {}
 
-    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int,
+                  reserve: int | None = None) -> Admission:
         own = len(self._lines.get(client, ()))
-        verdict = admission(self._waiting, own, limit, client_limit)
+        verdict = admission(self._waiting, own, limit, client_limit, reserve)
         if verdict != "queued":
             return verdict
         line = self._lines.setdefault(client, deque())

@@ -72,11 +72,12 @@ local function release(token, job)
   return true
 end
 """
-# ARGV: line prefix, limit, client limit, job, client, wall time.
+# ARGV: line prefix, limit, client limit, job, client, wall time[, reserve].
 PUT = LINES + """
 -- service.queue.admission, in the script so that counts and queueing are one step.
 local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
-if total >= limit + math.min(share, limit) then return 'full' end
+local reserve = tonumber(ARGV[7]) or math.min(share, limit)
+if total >= limit + reserve then return 'full' end
 local client = ARGV[5]
 local own = redis.call('ZCARD', line_of(client))
 if own >= share then
@@ -220,9 +221,12 @@ class RedisQueue:
     async def _run(self, script, *args: object):
         return await script(keys=self._keys, args=[self._line, *args])
 
-    async def put(self, job_id: str, client: str, limit: int, client_limit: int) -> Admission:
+    async def put(self, job_id: str, client: str, limit: int, client_limit: int,
+                  reserve: int | None = None) -> Admission:
+        extra = () if reserve is None else (reserve,)
         with self._unavailable():
-            return await self._run(self._put, limit, client_limit, job_id, client, time.time())
+            return await self._run(self._put, limit, client_limit, job_id, client, time.time(),
+                                   *extra)
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():

@@ -19,7 +19,6 @@ from service.schemas import (
     BatchAnswer,
     BatchItem,
     BatchRequest,
-    FieldError,
     Job,
     JobList,
     JobStatus,
@@ -73,11 +72,7 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
     in order: the answer holds, per request, its job or the problem ``POST /v1/jobs`` would
     have answered (a 429's ``retry_after`` with it), so one bad or refused plan costs only
     itself."""
-    limit = jobs.settings.max_batch_jobs
-    if len(body.jobs) > limit:
-        detail = f"a batch of {len(body.jobs)} jobs exceeds this service's limit of {limit}"
-        raise ServiceError(422, "LIMIT_EXCEEDED", detail, errors=[FieldError(
-            loc=["body", "jobs"], msg=detail, type="limit_exceeded")])
+    # A batch past MAX_BATCH_JOBS never gets here (middleware.BodyShape refuses it unread).
     settings = jobs.settings
     shape = BodyShape(settings.max_obstacles, settings.max_polygon_vertices)
 
@@ -105,8 +100,8 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
         try:
             items.append(BatchItem(job=(await jobs.submit(request, client)).summary()))
         except ServiceError as exc:
-            if exc.problem.code == "SHUTTING_DOWN":
-                raise
+            # Each refused plan has its own answer, a shutdown's too: the plans before it
+            # stay queued, and a resent batch would queue them twice.
             items.append(BatchItem(problem=exc.problem, retry_after=None if exc.retry_after
                                    is None else round(exc.retry_after, 3)))
     return BatchAnswer(jobs=items)

@@ -182,6 +182,14 @@ async def test_a_lone_client_fills_the_queue_and_shares_apply_when_others_wait(p
     assert await queue.put("a5", "alice", 4, 2) == "full"
 
 
+async def test_a_queue_without_a_reserve_stops_at_its_limit(parts):
+    queue = parts[0].queue
+    # Idle workers raise the limit to 2 and the share with it; a queue of 0 keeps no reserve.
+    assert [await queue.put(f"a{i}", "alice", 2, 3, reserve=0) for i in range(3)] == [
+        "queued", "queued", "full"]
+    assert await queue.put("b0", "bob", 2, 3, reserve=0) == "full"
+
+
 async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
     queue = parts[0].queue
     heard: list[str] = []
