@@ -117,8 +117,9 @@ class ServiceSettings(BaseSettings):
         4096, ge=256, description="address-space ceiling per worker process (RLIMIT_AS); "
         "a job that needs more fails alone with OUT_OF_MEMORY")
     worker_nice: int = Field(
-        5, ge=0, le=19, description="how much lower a worker process's CPU priority is than "
-        "the service's (nice): requests are answered promptly while the workers fill the cores")
+        0, ge=0, le=19, description="how much lower a worker process's CPU priority is than "
+        "the service's (nice): requests are answered promptly while the workers fill the cores "
+        "(helps one client's many small jobs; costs workers' time under floods of streams)")
     queue_share: float = Field(
         0.5, gt=0, le=1, description="share of MAX_QUEUE one client's queued jobs may take "
         "while other clients' jobs wait (alone, a client may fill the queue); one share of "

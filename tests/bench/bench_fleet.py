@@ -3,6 +3,9 @@
 - ``queued``: the yardstick. A service with room for every job and no rate limit
   (MAX_QUEUE=600, RATE_LIMIT_PER_S=0): all 500 queued at once (``submit_many``, five
   batches), then followed to their ends (``as_completed``).
+Every service runs its workers at nice 5 (PLANNER_WORKER_NICE), as the figures in
+docs/benchmarks.md were taken.
+
 - ``naive``: the default service and a client written without this project's client:
   50 requests in flight, every 429 waited out as its Retry-After says, each pending job
   polled about once a second (a 429 on a poll waited out too).
@@ -95,8 +98,8 @@ def batch(url: str, jobs: int) -> Run:
 
 def measure(kind: str, jobs: int, **env: str) -> Run:
     """One run of ``kind`` on a fresh service (``env``: more of its settings)."""
-    server = start_server(PLANNER_WORKERS="2", **(YARDSTICK if kind == "queued" else {}),
-                          **env)
+    server = start_server(PLANNER_WORKERS="2", PLANNER_WORKER_NICE="5",
+                          **(YARDSTICK if kind == "queued" else {}), **env)
     try:
         warm = [job_body(s) for s in range(20)]
         with PlannerClient(server.url) as client:
