@@ -263,8 +263,13 @@ class JobManager:
                 return await self.store.get(job_id)
 
     async def wait_for(self, job: JobState, client: str, timeout: float) -> JobState:
-        """The client's ``job`` once it has ended, or as it is after ``timeout`` seconds."""
-        with contextlib.suppress(TimeoutError):
+        """The client's ``job`` once it has ended, or as it is after ``timeout`` seconds; at
+        once if the client already holds MAX_WAITS_PER_CLIENT long-polls here (each holds
+        a connection and a task, so their number is bounded like event streams')."""
+        slot = f"wait:{client}"
+        if self._subscribers[slot] >= self.settings.max_waits_per_client:
+            return job
+        with self.subscribed(slot), contextlib.suppress(TimeoutError):
             await self.wait(job.id, timeout)
         return await self.get(job.id, client)
 

@@ -63,6 +63,9 @@ class ServiceSettings(BaseSettings):
     max_batch_jobs: int = Field(100, ge=1, description="plans in one POST /v1/jobs/batch")
     max_wait_s: float = Field(
         30.0, gt=0, description="longest long-poll of GET /v1/jobs/{id}?wait=SECONDS")
+    max_waits_per_client: int = Field(
+        256, ge=0, description="long-polls one client may hold open on one replica; past "
+        "them, a ?wait= answers at once, as without it")
     shutdown_grace_s: float = Field(
         10.0, ge=0, description="on SIGTERM, how long running jobs may take to stop")
 

@@ -179,9 +179,10 @@ async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager
                         client: ClientId) -> AsyncIterator[ServerSentEvent]:
     """One stream for all the caller's jobs: an ``ended`` event (a JobEnded: id, status,
     feasible, length, error_code) as each one ends, from the moment the stream starts.
-    Ids increase from 1 per client: reconnect with ``Last-Event-ID`` to get what was
-    missed (the latest MAX_FEED_EVENTS are kept). The stream stays open until the
-    client leaves or the service stops (after the ends of the jobs it stops)."""
+    Ids increase (from 1 per client in shared mode; drawn service-wide embedded):
+    reconnect with ``Last-Event-ID`` to get what was missed (the latest MAX_FEED_EVENTS
+    are kept). The stream stays open until the client leaves or the service stops (after
+    the ends of the jobs it stops)."""
     while True:
         stopped = jobs.stopped  # read first: then the events read next hold every last one
         for event in await jobs.feed_after(client, last, timeout=0.0 if stopped else 1.0):

@@ -98,7 +98,8 @@ class JobStore(Protocol):
         """The id of the job's latest logged event; 0 if it has none or is unknown."""
 
     async def announce(self, client: str, event: str, data: dict) -> int:
-        """Add to the client's feed (its latest MAX_FEED_EVENTS kept); returns the id."""
+        """Add to the client's feed (its latest MAX_FEED_EVENTS kept); returns the id,
+        above every id the client's feed has had."""
 
     async def feed_after(self, client: str, last_id: int,
                          timeout: float) -> list[LoggedEvent]:
@@ -106,7 +107,8 @@ class JobStore(Protocol):
         there are none."""
 
     async def feed_last_id(self, client: str) -> int:
-        """The id of the client's latest feed event; 0 if none."""
+        """The id of the client's latest feed event (where a new stream starts; a resumption
+        may give any id up to it)."""
 
     async def retire(self, job_id: str) -> None:
         """The job has finished: start its retention time, and keep at most MAX_JOBS_KEPT

@@ -45,20 +45,21 @@ class EventLog:
 
 
 class Feed:
-    """A client's feed of events (GET /v1/events): ids 1, 2, 3, ... that go on past the
-    ``cap`` latest it keeps, so a resumption after a long gap gets what is left."""
+    """A client's feed of events (GET /v1/events), keeping the ``cap`` latest; ids are
+    given by the store and increase, so a resumption after a long gap gets what is left,
+    and a feed begun again after ``start`` never repeats an id."""
 
-    def __init__(self, cap: int) -> None:
+    def __init__(self, cap: int, start: int = 0) -> None:
         self._events: deque[LoggedEvent] = deque(maxlen=cap)
         self._changed = asyncio.Event()
-        self.last_id = 0
+        self.last_id = start
 
     def __len__(self) -> int:
         return len(self._events)
 
-    def append(self, event: str, text: str) -> int:
-        self.last_id += 1
-        self._events.append(LoggedEvent(self.last_id, event, text))
+    def append(self, event_id: int, event: str, text: str) -> int:
+        self.last_id = event_id
+        self._events.append(LoggedEvent(event_id, event, text))
         self._changed.set()
         self._changed = asyncio.Event()
         return self.last_id

@@ -31,6 +31,10 @@ class MemoryJobStore:
         self._feed_events = feed_events
         self._feeds: OrderedDict[str, Feed] = OrderedDict()
         self._feed_total = 0  # events in all feeds
+        # Feed ids are drawn store-wide: a client's feed dropped to bound memory and begun
+        # again goes on above every id it had, so a stream resuming across it is not refused
+        # and never sees an id twice.
+        self._feed_id = 0
 
     async def add(self, job: JobState) -> None:
         self._jobs[job.id] = dataclasses.replace(job)
@@ -73,14 +77,15 @@ class MemoryJobStore:
         return 0 if log is None else log.last_id
 
     def _feed(self, client: str) -> Feed:
-        feed = self._feeds.pop(client, None) or Feed(self._feed_events)
+        feed = self._feeds.pop(client, None) or Feed(self._feed_events, self._feed_id)
         self._feeds[client] = feed
         return feed
 
     async def announce(self, client: str, event: str, data: dict) -> int:
         feed = self._feed(client)
         before = len(feed)
-        event_id = feed.append(event, json.dumps(data))
+        self._feed_id += 1
+        event_id = feed.append(self._feed_id, event, json.dumps(data))
         self._feed_total += len(feed) - before
         # At most MAX_FEEDS feeds, and FEEDS_SHARE feeds' worth of events in all of them:
         # the longest quiet go first.
@@ -95,7 +100,7 @@ class MemoryJobStore:
 
     async def feed_last_id(self, client: str) -> int:
         feed = self._feeds.get(client)
-        return 0 if feed is None else feed.last_id
+        return self._feed_id if feed is None else feed.last_id
 
     async def retire(self, job_id: str) -> None:
         job = self._jobs.get(job_id)

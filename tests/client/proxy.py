@@ -1,4 +1,5 @@
-"""A loopback TCP proxy that cuts event-stream connections short, to test resumption."""
+"""A loopback TCP proxy that cuts event-stream connections short, or stalls them, to test
+resumption."""
 
 from __future__ import annotations
 
@@ -9,10 +10,14 @@ import threading
 
 class DroppingProxy:
     """Forwards 127.0.0.1:port to ``upstream``; the first ``drops`` connections whose request
-    asks for an event stream are closed after ``after_bytes`` bytes of the response."""
+    asks for an event stream are closed after ``after_bytes`` bytes of the response. With
+    ``stall_after_events``, such a connection instead stops forwarding, and stays open,
+    once the response has carried that many events (their blank lines counted)."""
 
-    def __init__(self, upstream: tuple[str, int], drops: int, after_bytes: int) -> None:
+    def __init__(self, upstream: tuple[str, int], drops: int, after_bytes: int = 0,
+                 stall_after_events: int | None = None) -> None:
         self.upstream, self.drops, self.after_bytes = upstream, drops, after_bytes
+        self.stall_after_events = stall_after_events
         self.dropped = 0
         self._lock = threading.Lock()
         self._server = socket.create_server(("127.0.0.1", 0))
@@ -49,11 +54,18 @@ class DroppingProxy:
                 if not data:
                     break
                 budget = state["budget"]
-                if budget is not None:
+                if budget is not None and self.stall_after_events is not None:
+                    events = data.count(b"\n\n")
+                    if events >= budget:
+                        data = data[:_nth(data, b"\n\n", budget) + 2]
+                    state["budget"] = budget - events
+                elif budget is not None:
                     data = data[:budget]
                     state["budget"] = budget - len(data)
                 client.sendall(data)
-                if state["budget"] == 0:
+                if state["budget"] is not None and state["budget"] <= 0:
+                    if self.stall_after_events is not None:
+                        self._stop.wait()  # open, silent, until the proxy closes
                     break
         except OSError:
             pass
@@ -69,7 +81,8 @@ class DroppingProxy:
                     with self._lock:
                         if self.dropped < self.drops:
                             self.dropped += 1
-                            state["budget"] = self.after_bytes
+                            state["budget"] = (self.after_bytes if self.stall_after_events
+                                               is None else self.stall_after_events)
                 upstream.sendall(data)
         except OSError:
             pass
@@ -81,3 +94,11 @@ class DroppingProxy:
             with contextlib.suppress(OSError):
                 s.shutdown(socket.SHUT_RDWR)
             s.close()
+
+
+def _nth(data: bytes, sep: bytes, n: int) -> int:
+    """Where the ``n``-th ``sep`` in ``data`` starts."""
+    at = -1
+    for _ in range(n):
+        at = data.index(sep, at + 1)
+    return at

@@ -154,3 +154,64 @@ def test_as_completed_gives_up_at_its_timeout(small_queue):
         with pytest.raises(TimeoutError):
             list(client.as_completed([job.id], timeout=1.0))
         client.cancel(job.id)
+
+
+@pytest.fixture(scope="module")
+def short_feed():
+    """One worker, and feeds that keep only the latest ten ends."""
+    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_FEED_EVENTS="10")
+    yield server
+    stop_server(server)
+
+
+@pytest.mark.parametrize("kind", ["sync", "async"])
+def test_as_completed_finds_the_ends_whose_events_were_lost(short_feed, kind):
+    # The feed stalls after one event while 24 jobs end; it keeps ten of them, so resuming
+    # cannot give the rest: the client must find them by reading the jobs.
+    proxy = DroppingProxy(("127.0.0.1", urlparse(short_feed.url).port), drops=1,
+                          stall_after_events=1)
+    try:
+        with PlannerClient(short_feed.url) as direct:
+            blocker = direct.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+            ids = [j.id for j in direct.submit_many(_fleet(24), timeout=30)]
+
+            def release() -> None:
+                while not proxy.dropped:  # the feed is open: the blocker's end goes first
+                    time.sleep(0.05)
+                time.sleep(0.5)
+                direct.cancel(blocker.id)
+
+            threading.Thread(target=release, daemon=True).start()
+            if kind == "sync":
+                with PlannerClient(proxy.url) as client:
+                    done = list(client.as_completed(ids, timeout=40, recheck_s=2.0))
+            else:
+                async def follow() -> list:
+                    async with AsyncPlannerClient(proxy.url) as client:
+                        return [j async for j in client.as_completed(ids, timeout=40,
+                                                                     recheck_s=2.0)]
+                done = asyncio.run(follow())
+        assert sorted(j.id for j in done) == sorted(ids)
+        assert all(j.status == "succeeded" for j in done)
+    finally:
+        proxy.close()
+
+
+def test_submit_many_keeps_every_outcome_when_a_batch_is_refused_whole():
+    # The second batch is past the body limit (a 413 for the whole request): its plans get
+    # that error, and the first and third batches' jobs are still returned.
+    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_BODY_BYTES="20000")
+    try:
+        corner = [(2.0 + 0.02 * k, 2.0, 0.01) for k in range(300)]
+        heavy = {"map": field_map(corner), "settings": {"population": 10, "iterations": 5}}
+        requests = _fleet(3) + [heavy] * 3 + _fleet(2)
+        with PlannerClient(server.url) as client:
+            outcomes = client.submit_many(requests, batch_size=3, timeout=30)
+            assert [type(o).__name__ for o in outcomes] == ["Job"] * 3 + [
+                "PlannerError"] * 3 + ["Job"] * 2
+            assert {o.status for o in outcomes[3:6]} == {413}
+            done = list(client.as_completed([o.id for o in outcomes if o not in
+                                             outcomes[3:6]], timeout=30))
+        assert len(done) == 5 and all(j.status == "succeeded" for j in done)
+    finally:
+        stop_server(server)

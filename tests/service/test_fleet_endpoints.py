@@ -97,6 +97,30 @@ async def test_a_long_poll_answers_at_the_end_or_when_its_wait_runs_out(client_a
                    "INVALID_REQUEST")
 
 
+async def test_long_polls_past_the_clients_limit_answer_at_once(anyio_backend):
+    app = create_app(ServiceSettings(**TEST_LIMITS, api_keys=API_KEYS,
+                                     max_waits_per_client=2))
+    async with app.router.lifespan_context(app), keyed_client(app, "alice") as alice:
+        await wait_ready(alice)
+        job = (await alice.post("/v1/jobs", json=plan(**LONG_JOB))).json()
+        url = f"/v1/jobs/{job['id']}"
+        answered: list[tuple[str, float]] = []
+
+        async def poll(who: str, client: httpx.AsyncClient, wait: float) -> None:
+            started = anyio.current_time()
+            await client.get(url, params={"wait": wait})
+            answered.append((who, anyio.current_time() - started))
+
+        async with anyio.create_task_group() as polls:
+            polls.start_soon(poll, "first", alice, 3)
+            polls.start_soon(poll, "second", alice, 3)
+            await anyio.sleep(0.5)
+            polls.start_soon(poll, "third", alice, 3)
+        await alice.delete(url)
+    assert answered[0][0] == "third" and answered[0][1] < 1.0
+    assert sorted(who for who, took in answered if took >= 2.5) == ["first", "second"]
+
+
 async def test_a_batch_in_shared_mode(shared_client):
     items = (await shared_client.post("/v1/jobs/batch",
                                       json={"jobs": [plan(s) for s in range(4)]})).json()["jobs"]
@@ -146,14 +170,16 @@ def test_one_event_stream_carries_every_job_of_its_client_and_resumes(live):
                 if len(events) == 3:
                     break
         assert [e.event for e in events] == ["ended"] * 3
-        assert [int(e.id) for e in events] == [1, 2, 3]
+        ids = [int(e.id) for e in events]
+        assert ids == sorted(set(ids)) and ids[0] >= 1
         ended = [json.loads(e.data) for e in events]
         assert {e["id"] for e in ended} == mine  # and never Bob's
         assert all(e["status"] == "succeeded" and e["feasible"] for e in ended)
         # Resumed after the first: the other two at once.
-        with connect_sse(alice, "GET", "/v1/events", headers={"Last-Event-ID": "1"}) as again:
+        with connect_sse(alice, "GET", "/v1/events",
+                         headers={"Last-Event-ID": str(ids[0])}) as again:
             replay = [sse for _, sse in zip(range(2), again.iter_sse(), strict=False)]
         assert [json.loads(e.data)["id"] for e in replay] == [e["id"] for e in ended[1:]]
-        late = alice.get("/v1/events", headers={"Last-Event-ID": "4"})
+        late = alice.get("/v1/events", headers={"Last-Event-ID": str(ids[-1] + 1)})
         assert late.status_code == 422 and late.json()["errors"][0]["loc"] == [
             "header", "Last-Event-ID"]

@@ -1,11 +1,12 @@
-"""The embedded store's retention is bounded by bytes as well as by count."""
+"""The embedded store's retention is bounded by bytes as well as by count, and its feeds by
+events."""
 
 import asyncio
 import json
 import time
 
 from service.store import JobState
-from service.store.memory import MemoryJobStore
+from service.store.memory import FEEDS_SHARE, MemoryJobStore
 from tests.maps import field_map
 
 
@@ -47,3 +48,20 @@ def test_small_jobs_are_still_kept_up_to_the_count():
         return [await store.get(f"j{k}") is not None for k in range(5)]
 
     assert asyncio.run(scenario()) == [False, False, True, True, True]
+
+
+def test_a_feed_dropped_to_bound_memory_goes_on_above_its_ids():
+    async def scenario() -> tuple[list[int], int, list[int], list[int]]:
+        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, 10_000_000, 10)
+        mine = [await store.announce("alice", "ended", {"id": f"a{k}"}) for k in range(3)]
+        # Other clients' ends fill every feed's share: Alice's, the longest quiet, goes.
+        for k in range(FEEDS_SHARE * 10 + 1):
+            await store.announce(f"client{k % 20}", "ended", {"id": f"o{k}"})
+        resumable = await store.feed_last_id("alice")
+        later = [await store.announce("alice", "ended", {"id": f"b{k}"}) for k in range(2)]
+        seen = [e.id for e in await store.feed_after("alice", mine[-1], timeout=0.0)]
+        return mine, resumable, later, seen
+
+    mine, resumable, later, seen = asyncio.run(scenario())
+    assert resumable >= mine[-1]  # resuming after the last id she saw is not refused
+    assert min(later) > mine[-1] and seen == later  # nor does she get an id twice

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import time
 from collections.abc import AsyncIterator, Iterable, Iterator
@@ -29,6 +30,9 @@ def auth_headers(api_key: str | None) -> dict[str, str]:
 
 # Longest wait on a silent event stream when the caller has a deadline.
 DEADLINE_POLL_S = 2.0
+# A job feed silent this long is re-opened and the jobs still awaited are read once: an
+# end whose event was lost (trimmed while away, or an outage as it was announced) is found.
+RECHECK_S = 10.0
 
 
 def remaining(deadline: float) -> float:
@@ -102,6 +106,29 @@ def _ended(sse: Any) -> str | None:
     return json.loads(sse.data)["id"] if sse.event == "ended" else None
 
 
+def _unanswered(part: list[int], error: Exception, outcomes: list, due: dict) -> None:
+    """A batch that got no answer (its retries spent, or the connection lost): each of its
+    plans has the error as its outcome, and is not sent again (it may have been queued)."""
+    if not isinstance(error, PlannerError):
+        error = PlannerError(0, "NO_ANSWER", f"the batch got no answer ({error}); its plans "
+                             "may or may not have been queued")
+    for k in part:
+        outcomes[k] = error
+        del due[k]
+
+
+def _stale_resume(response: httpx.Response) -> bool:
+    """A feed resumption refused because the id is past the feed's end: the feed was
+    dropped and began again (a restarted store), so the stream starts afresh."""
+    return response.status_code == 422 and b"Last-Event-ID" in response.content
+
+
+def _gone(ids: list[str]) -> PlannerError:
+    return PlannerError(404, "JOB_NOT_FOUND", f"{len(ids)} of the jobs are no longer kept "
+                        f"(finished longer ago than the retention time, or unknown): "
+                        f"{', '.join(ids[:5])}{' ...' if len(ids) > 5 else ''}")
+
+
 class PlannerClient:
     """Blocking client. Retries 429 and 503 answers (honouring Retry-After, at most
     ``max_retry_wait`` seconds a time) ``retries`` times. ``api_key`` defaults to
@@ -165,7 +192,9 @@ class PlannerClient:
         """Queue many plans (``POST /v1/jobs/batch``, ``batch_size`` a request): per request,
         in order, its queued job (a summary: no request or result yet) or the PlannerError
         it met. A plan the queue refused is sent again once its own ``retry_after`` has
-        passed, until ``timeout`` seconds (None: no end)."""
+        passed, until ``timeout`` seconds (None: no end). A batch that got no answer gives
+        each of its plans that error (code NO_ANSWER if the connection failed: such a plan
+        may have been queued); the other batches' outcomes are kept."""
         bodies = [request_body(r, **options) for r in requests]
         outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -174,8 +203,12 @@ class PlannerClient:
             ready = sorted(k for k, at in due.items() if at <= time.monotonic())
             for start in range(0, len(ready), batch_size):
                 part = ready[start:start + batch_size]
-                answer = self._call("POST", "/v1/jobs/batch",
-                                    json={"jobs": [bodies[k] for k in part]}).json()
+                try:
+                    answer = self._call("POST", "/v1/jobs/batch",
+                                        json={"jobs": [bodies[k] for k in part]}).json()
+                except (PlannerError, httpx.TransportError) as exc:
+                    _unanswered(part, exc, outcomes, due)
+                    continue
                 _settle(part, answer, outcomes, due, time.monotonic())
             if not due or (deadline is not None and min(due.values()) > deadline):
                 break
@@ -183,41 +216,42 @@ class PlannerClient:
                            self.max_retry_wait))
         return outcomes
 
-    def as_completed(self, job_ids: Iterable[str], *,
-                     timeout: float | None = None) -> Iterator[Job]:
+    def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
+                     recheck_s: float = RECHECK_S) -> Iterator[Job]:
         """Yield each of the jobs, finished, as it ends (``GET /v1/events``: one stream for
-        them all, resumed after a dropped connection); raise TimeoutError past ``timeout``
-        seconds."""
-        left = set(job_ids)
+        them all, resumed after a dropped connection). When the stream starts, and every
+        ``recheck_s`` seconds in which none of the jobs ended, the jobs still awaited are
+        read once, so that an end whose event was lost is found too. Raise TimeoutError
+        past ``timeout`` seconds; once the others are yielded, PlannerError (404
+        JOB_NOT_FOUND) if some jobs are no longer kept."""
+        left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures = None, 0
+        last, failures, checked = None, 0, -math.inf
         while left:
             headers = {} if last is None else {"Last-Event-ID": str(last)}
-            read = None if deadline is None else max(0.01, min(DEADLINE_POLL_S,
-                                                               remaining(deadline)))
+            read = recheck_s if deadline is None else max(0.01, min(recheck_s,
+                                                                    remaining(deadline)))
             try:
                 with connect_sse(self._http, "GET", "/v1/events", headers=headers,
                                  timeout=httpx.Timeout(None, connect=10, read=read)) as s:
                     if s.response.status_code >= 400:
                         s.response.read()
+                        if last is not None and _stale_resume(s.response):
+                            last = None
+                            continue
                         raise_for_problem(s.response)
-                    if last is None:
-                        last = 0
-                        # The stream has started: a job that ends from now on is in it, one
-                        # that ended before is found by reading it once.
-                        for job_id in sorted(left):
-                            job = self.get(job_id)
-                            if job.finished:
-                                left.discard(job_id)
-                                yield job
-                        if not left:
-                            return
+                    # The stream is open: a job that ends from now on is in it; one that
+                    # ended before, or whose event was lost, is found by reading it.
+                    if last is None or time.monotonic() - checked >= recheck_s:
+                        yield from self._finished(sorted(left), left, gone)
+                        checked = time.monotonic()
                     for sse in s.iter_sse():
                         last, failures = int(sse.id), 0
                         if (job_id := _ended(sse)) in left:
-                            left.discard(job_id)
-                            yield self.get(job_id)
-                        if not left or (deadline is not None and remaining(deadline) <= 0):
+                            yield from self._finished([job_id], left, gone)
+                            checked = time.monotonic()
+                        if not left or time.monotonic() - checked >= recheck_s or (
+                                deadline is not None and remaining(deadline) <= 0):
                             break
             except httpx.ReadTimeout:
                 pass  # idle up to the read timeout: re-open, resuming after ``last``
@@ -228,6 +262,24 @@ class PlannerClient:
                 time.sleep(self.backoff * 2 ** (failures - 1))
             if left and deadline is not None and remaining(deadline) <= 0:
                 raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
+        if gone:
+            raise _gone(gone)
+
+    def _finished(self, job_ids: list[str], left: set[str], gone: list[str]) -> Iterator[Job]:
+        """Those of ``job_ids`` that have ended, read and taken out of ``left``; those no
+        longer kept go to ``gone``."""
+        for job_id in job_ids:
+            try:
+                job = self.get(job_id)
+            except PlannerError as exc:
+                if exc.status != 404:
+                    raise
+                left.discard(job_id)
+                gone.append(job_id)
+                continue
+            if job.finished:
+                left.discard(job_id)
+                yield job
 
     def stream(self, job_id: str, last_event_id: int | None = None,
                reconnects: int = 5, *, timeout: float | None = None) -> Iterator[StreamEvent]:
@@ -347,8 +399,12 @@ class AsyncPlannerClient:
             ready = sorted(k for k, at in due.items() if at <= time.monotonic())
             for start in range(0, len(ready), batch_size):
                 part = ready[start:start + batch_size]
-                answer = (await self._call("POST", "/v1/jobs/batch",
-                                           json={"jobs": [bodies[k] for k in part]})).json()
+                try:
+                    answer = (await self._call("POST", "/v1/jobs/batch",
+                                               json={"jobs": [bodies[k] for k in part]})).json()
+                except (PlannerError, httpx.TransportError) as exc:
+                    _unanswered(part, exc, outcomes, due)
+                    continue
                 _settle(part, answer, outcomes, due, time.monotonic())
             if not due or (deadline is not None and min(due.values()) > deadline):
                 break
@@ -356,12 +412,12 @@ class AsyncPlannerClient:
                                     self.max_retry_wait))
         return outcomes
 
-    async def as_completed(self, job_ids: Iterable[str], *,
-                           timeout: float | None = None) -> AsyncIterator[Job]:
+    async def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
+                           recheck_s: float = RECHECK_S) -> AsyncIterator[Job]:
         """As PlannerClient.as_completed."""
-        left = set(job_ids)
+        left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures = None, 0
+        last, failures, checked = None, 0, -math.inf
         while left:
             headers = {} if last is None else {"Last-Event-ID": str(last)}
             try:
@@ -369,34 +425,59 @@ class AsyncPlannerClient:
                                         timeout=httpx.Timeout(None, connect=10)) as s:
                     if s.response.status_code >= 400:
                         await s.response.aread()
+                        if last is not None and _stale_resume(s.response):
+                            last = None
+                            continue
                         raise_for_problem(s.response)
-                    if last is None:
-                        last = 0
-                        for job_id in sorted(left):
-                            job = await self.get(job_id)
-                            if job.finished:
-                                left.discard(job_id)
-                                yield job
+                    if last is None or time.monotonic() - checked >= recheck_s:
+                        async for job in self._finished(sorted(left), left, gone):
+                            yield job
+                        checked = time.monotonic()
                     events = s.aiter_sse()
                     while left:
-                        wait = None if deadline is None else max(remaining(deadline), 0.0)
+                        # The wait ends at the next recheck or the deadline (in this task,
+                        # so the stream closes with its context).
+                        wait = recheck_s - (time.monotonic() - checked)
+                        if deadline is not None:
+                            wait = min(wait, remaining(deadline))
                         try:
-                            async with asyncio.timeout(wait):
+                            async with asyncio.timeout(max(wait, 0.0)):
                                 sse = await anext(events)
                         except StopAsyncIteration:
                             break
                         except TimeoutError:
-                            raise TimeoutError(f"{len(left)} jobs did not finish within "
-                                               f"{timeout} s") from None
+                            if deadline is not None and remaining(deadline) <= 0:
+                                raise TimeoutError(f"{len(left)} jobs did not finish within "
+                                                   f"{timeout} s") from None
+                            break  # time to read the jobs again: re-open, then read
                         last, failures = int(sse.id), 0
                         if (job_id := _ended(sse)) in left:
-                            left.discard(job_id)
-                            yield await self.get(job_id)
+                            async for job in self._finished([job_id], left, gone):
+                                yield job
+                            checked = time.monotonic()
             except httpx.TransportError as exc:
                 failures += 1
                 if failures > 5:
                     raise StreamError(f"the event feed dropped: {exc}") from exc
                 await asyncio.sleep(self.backoff * 2 ** (failures - 1))
+        if gone:
+            raise _gone(gone)
+
+    async def _finished(self, job_ids: list[str], left: set[str],
+                        gone: list[str]) -> AsyncIterator[Job]:
+        """As PlannerClient._finished."""
+        for job_id in job_ids:
+            try:
+                job = await self.get(job_id)
+            except PlannerError as exc:
+                if exc.status != 404:
+                    raise
+                left.discard(job_id)
+                gone.append(job_id)
+                continue
+            if job.finished:
+                left.discard(job_id)
+                yield job
 
     async def stream(self, job_id: str, last_event_id: int | None = None,
                      reconnects: int = 5, *,
