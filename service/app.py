@@ -16,7 +16,8 @@ from service.auth import (
     exposure_error,
     load_keys,
 )
-from service.backends import backends
+from service.backends import backends, limits
+from service.buckets import Policy
 from service.docs import mount_docs, service_schema
 from service.errors import install_handlers
 from service.jobs import JobManager
@@ -28,7 +29,6 @@ from service.middleware import (
     HeaderLimit,
     JsonBody,
     Methods,
-    Policy,
     RateLimit,
     RequestMetrics,
     TrustedHosts,
@@ -58,6 +58,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     if reason := exposure_error(settings, keys):
         raise StartupRefused(reason)
     metrics = Metrics()
+    buckets = limits(settings)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -69,6 +70,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
             yield
         finally:
             await manager.shutdown()
+            await buckets.aclose()
 
     app = FastAPI(
         title="GWO-WOA path planner",
@@ -110,8 +112,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
                                          settings.rate_limit_burst),
                            read=Policy("read", reads, settings.read_rate_limit_burst)
                            if reads > 0 else None,
-                           exempt=UNLIMITED)
-    app.add_middleware(Authenticate, keys=keys, settings=settings)
+                           exempt=UNLIMITED, buckets=buckets.rate)
+    app.add_middleware(Authenticate, keys=keys, settings=settings, buckets=buckets.auth)
     if origins := _items(settings.cors_origins):
         app.add_middleware(CORSMiddleware, allow_origins=origins,
                            allow_methods=["GET", "POST", "DELETE"],

@@ -7,7 +7,6 @@ import hmac
 import ipaddress
 import logging
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
@@ -16,6 +15,7 @@ from fastapi import Depends, Request
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.auth_throttle import FailureThrottle, source_of
+from service.buckets import Buckets
 from service.errors import problem, problem_response
 from service.settings import ServiceSettings
 
@@ -150,11 +150,12 @@ class Authenticate:
     digest, not checked against the key ring), so a client behind the same NAT or proxy
     keeps working."""
 
-    def __init__(self, app: ASGIApp, keys: KeyRing | None, settings: ServiceSettings) -> None:
+    def __init__(self, app: ASGIApp, keys: KeyRing | None, settings: ServiceSettings,
+                 buckets: Buckets | None = None) -> None:
         self.app, self.keys, self.settings = app, keys, settings
         self.throttle = FailureThrottle(settings.auth_failure_budget,
                                         settings.auth_failure_window_s,
-                                        settings.max_auth_sources)
+                                        settings.max_auth_sources, buckets)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -165,17 +166,16 @@ class Authenticate:
             state["client"] = ANONYMOUS
             await self.app(scope, receive, send)
             return
-        now = time.monotonic()
         # The peer as uvicorn gives it: behind a proxy that is the proxy, unless uvicorn
         # takes the client from X-Forwarded-For (FORWARDED_ALLOW_IPS names the proxy).
         source = source_of(scope["client"][0] if scope.get("client") else None)
-        wait = self.throttle.wait(source, now)
+        wait = await self.throttle.wait(source)
         token = bearer(scope)
         # A throttled source gets no key checked, only keys seen to work from it before.
         name = None if token is None else (
             self.keys.client(token) if wait == 0 else self.throttle.known(source, token))
         if name:
-            self.throttle.succeeded(source, token, name, now)
+            self.throttle.succeeded(source, token, name)
             state["client"] = name
             await self.app(scope, receive, send)
             return
@@ -184,7 +184,7 @@ class Authenticate:
         # there (served as anonymous, or rate-limited apart from the key's client) would
         # tell right keys from wrong ones without spending the budget.
         if wait == 0 and (token is not None or not open_path_) \
-                and self.throttle.failed(source, now):
+                and await self.throttle.failed(source):
             log.warning("%s spent its budget of %d failed key checks; throttled",
                         source, self.settings.auth_failure_budget)
         if open_path_:

@@ -1,9 +1,12 @@
-"""Which job store and queue a process uses: in memory (embedded) or Redis (shared mode)."""
+"""Which job store, queue and token buckets a process uses: in memory (embedded) or Redis
+(shared mode)."""
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
+from service.buckets import Buckets, LocalBuckets
 from service.queue import JobQueue
 from service.queue.memory import MemoryQueue
 from service.settings import ServiceSettings
@@ -28,3 +31,35 @@ def backends(settings: ServiceSettings) -> Backends:
 
     store, queue = connect(settings)
     return Backends(store, queue, shared=True)
+
+
+# Clients (or addresses) whose rate-limit buckets a process keeps at once.
+MAX_LIMITED_CLIENTS = 10_000
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The buckets of the rate limits and of the failed-key throttle, and how to close
+    their connection."""
+
+    rate: Buckets
+    auth: Buckets
+    aclose: Callable[[], Awaitable[None]]
+
+
+def limits(settings: ServiceSettings) -> Limits:
+    """This process's buckets, or in shared mode Redis's (deployment-wide), with this
+    process's as the fallback while Redis is out."""
+    rate, auth = LocalBuckets(MAX_LIMITED_CLIENTS), LocalBuckets(settings.max_auth_sources)
+    if settings.redis_url is None:
+        async def nothing() -> None:
+            return None
+
+        return Limits(rate, auth, nothing)
+    from service.redis_buckets import RedisBuckets
+    from service.shared import redis_client
+
+    redis = redis_client(settings)
+    prefix = f"{settings.redis_prefix}:bucket"
+    return Limits(RedisBuckets(redis, prefix, rate), RedisBuckets(redis, prefix, auth),
+                  redis.aclose)

@@ -10,7 +10,6 @@ import logging
 import math
 import sys
 import time
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import anyio
@@ -19,6 +18,7 @@ from starlette.routing import Match, Router
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.auth import ANONYMOUS
+from service.buckets import Buckets, Policy
 from service.errors import problem, problem_response
 from service.metrics import Metrics
 from service.schemas import FieldError, Problem
@@ -331,40 +331,18 @@ class TrustedHosts:
         await self.app(scope, receive, send)
 
 
-@dataclass
-class Bucket:
-    tokens: float
-    stamp: float
-
-
-@dataclass(frozen=True)
-class Policy:
-    """A token bucket's shape: ``rate`` requests a second sustained, ``burst`` at once.
-    Announced as the IETF draft's RateLimit-Policy: quota ``burst`` per window
-    ``burst / rate`` seconds (a token every ``window / quota`` seconds)."""
-
-    name: str
-    rate: float
-    burst: int
-
-    @property
-    def header(self) -> str:
-        return f'"{self.name}";q={self.burst};w={max(1, math.ceil(self.burst / self.rate))}'
-
-
 class RateLimit:
     """A token bucket per client and policy for the API paths: reads (GET, HEAD) have their
     own (or none), so that polling many jobs does not use up what submitting them needs.
-    Past it,
+    The buckets are this process's, or in shared mode Redis's (deployment-wide). Past it,
     429 RATE_LIMITED with the seconds until the next token in Retry-After; every limited
     answer carries RateLimit-Policy and RateLimit (the tokens left, and the seconds until
     the bucket is full again)."""
 
     def __init__(self, app: ASGIApp, submit: Policy, read: Policy | None,
-                 exempt: tuple[str, ...], max_clients: int = 10_000) -> None:
+                 exempt: tuple[str, ...], buckets: Buckets) -> None:
         self.app, self.submit, self.read, self.exempt = app, submit, read, exempt
-        self.max_clients = max_clients
-        self.buckets: OrderedDict[tuple[str, str], Bucket] = OrderedDict()
+        self.buckets = buckets
 
     def _who(self, scope: Scope) -> str:
         client = scope.get("state", {}).get("client", ANONYMOUS)
@@ -372,21 +350,6 @@ class RateLimit:
             return client
         peer = scope.get("client")
         return f"{ANONYMOUS}@{peer[0] if peer else '-'}"
-
-    def take(self, who: str, policy: Policy, now: float) -> tuple[float, float]:
-        """Take a token: (0 if one was there, else the seconds until there is one; the
-        tokens left)."""
-        key = (policy.name, who)
-        bucket = self.buckets.pop(key, None) or Bucket(float(policy.burst), now)
-        bucket.tokens = min(policy.burst, bucket.tokens + (now - bucket.stamp) * policy.rate)
-        bucket.stamp = now
-        self.buckets[key] = bucket  # most recent last; the longest idle are dropped first
-        while len(self.buckets) > self.max_clients:
-            self.buckets.popitem(last=False)
-        if bucket.tokens >= 1.0:
-            bucket.tokens -= 1.0
-            return 0.0, bucket.tokens
-        return (1.0 - bucket.tokens) / policy.rate, bucket.tokens
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["path"].startswith(self.exempt):
@@ -396,7 +359,8 @@ class RateLimit:
         if policy is None:
             await self.app(scope, receive, send)
             return
-        wait, left = self.take(self._who(scope), policy, time.monotonic())
+        taken = await self.buckets.take(self._who(scope), policy)
+        wait, left = taken.wait, taken.left
         full_in = max(0, math.ceil((policy.burst - left) / policy.rate))
         announced = [(b"ratelimit-policy", policy.header.encode()),
                      (b"ratelimit", f'"{policy.name}";r={math.floor(left)};t={full_in}'.encode())]

@@ -1,4 +1,5 @@
-"""Shared mode: one Redis connection for the job store and the queue, and its outages as 503s."""
+"""Shared mode: the Redis connections of the job store, the queue and the buckets, and its
+outages as 503s."""
 
 from __future__ import annotations
 
@@ -27,10 +28,14 @@ def unavailable() -> Iterator[None]:
                            headers={"Retry-After": "2"}) from exc
 
 
-def connect(settings: ServiceSettings) -> tuple[RedisJobStore, RedisQueue]:
+def redis_client(settings: ServiceSettings) -> Redis:
     t = settings.redis_timeout_s
-    redis = Redis.from_url(settings.redis_url, decode_responses=True, socket_timeout=t,
-                           socket_connect_timeout=t, retry=Retry(ConstantBackoff(0.05), 1),
-                           health_check_interval=10)
+    return Redis.from_url(settings.redis_url, decode_responses=True, socket_timeout=t,
+                          socket_connect_timeout=t, retry=Retry(ConstantBackoff(0.05), 1),
+                          health_check_interval=10)
+
+
+def connect(settings: ServiceSettings) -> tuple[RedisJobStore, RedisQueue]:
+    redis = redis_client(settings)
     return (RedisJobStore(redis, settings, unavailable),
             RedisQueue(redis, settings, unavailable))

@@ -10,6 +10,7 @@ import pytest
 
 from service.app import create_app
 from service.auth_throttle import FailureThrottle, source_of
+from service.buckets import LocalBuckets
 from service.settings import ServiceSettings
 from tests.servers import start_server, stop_server
 from tests.service.conftest import API_KEYS, KEYS, wait_ready
@@ -99,32 +100,54 @@ async def test_addresses_of_one_ipv6_64_share_a_budget(peer):
     assert (await peer("2001:db8:1:3::1", WRONG).get("/v1/jobs")).status_code == 401
 
 
-def test_a_spent_budget_is_earned_back_over_the_window():
-    throttle = FailureThrottle(budget=2, window_s=10.0, max_sources=10)
-    assert [throttle.failed("a", 0.0) for _ in range(2)] == [False, True]
-    assert throttle.wait("a", 0.0) == pytest.approx(5.0)  # one check every 5 s
-    assert throttle.wait("a", 4.0) == pytest.approx(1.0)
-    assert throttle.wait("a", 5.0) == 0.0
+class Clock:
+    """A clock the test sets."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+async def test_a_spent_budget_is_earned_back_over_the_window(anyio_backend):
+    clock = Clock()
+    throttle = FailureThrottle(budget=2, window_s=10.0, max_sources=10,
+                               buckets=LocalBuckets(10, clock))
+    assert [await throttle.failed("a") for _ in range(2)] == [False, True]
+    assert await throttle.wait("a") == pytest.approx(5.0)  # one check every 5 s
+    clock.now = 4.0
+    assert await throttle.wait("a") == pytest.approx(1.0)
+    clock.now = 5.0
+    assert await throttle.wait("a") == 0.0
     # Throttled again before the budget was full: counted, but reported only once.
-    assert not throttle.failed("a", 5.0) and throttle.wait("a", 5.0) > 0
-    assert throttle.wait("a", 100.0) == 0.0 and not throttle.failed("a", 100.0)  # 2 again
-    assert throttle.failed("a", 100.0)  # a new throttling after a full budget is reported
+    assert not await throttle.failed("a") and await throttle.wait("a") > 0
+    clock.now = 100.0
+    assert await throttle.wait("a") == 0.0 and not await throttle.failed("a")  # 2 again
+    assert await throttle.failed("a")  # a new throttling after a full budget is reported
 
 
-def test_the_table_of_addresses_stays_bounded_and_keeps_the_recent_ones():
-    throttle = FailureThrottle(budget=1, window_s=60.0, max_sources=100)
-    throttle.succeeded("10.0.0.1", b"alice-key", "alice", 0.0)
+async def test_the_tables_of_addresses_stay_bounded_and_keep_the_recent_ones(anyio_backend):
+    clock = Clock()
+    throttle = FailureThrottle(budget=1, window_s=60.0, max_sources=100,
+                               buckets=LocalBuckets(100, clock))
+    throttle.succeeded("10.0.0.1", b"alice-key", "alice")
     for i in range(10_000):
-        throttle.failed(f"10.1.{i // 256}.{i % 256}", float(i) / 1000)
+        clock.now = i / 1000
+        await throttle.failed(f"10.1.{i // 256}.{i % 256}")
         if i % 50 == 0:  # alice keeps coming back
-            throttle.succeeded("10.0.0.1", b"alice-key", "alice", float(i) / 1000)
-        throttle.wait(f"10.2.{i // 256}.{i % 256}", float(i) / 1000)  # clean: not kept
-    assert len(throttle.sources) == 100
+            throttle.succeeded("10.0.0.1", b"alice-key", "alice")
+        await throttle.wait(f"10.2.{i // 256}.{i % 256}")  # clean: not kept
+    assert len(throttle.buckets) == 100 and len(throttle.known_keys) == 1
     assert throttle.known("10.0.0.1", b"alice-key") == "alice"
     assert throttle.known("10.0.0.1", b"alice-kez") is None  # only the exact key
-    assert throttle.wait("10.1.39.15", 10.0) > 0  # the last one is still throttled
+    clock.now = 10.0
+    assert await throttle.wait("10.1.39.15") > 0  # the last one is still throttled
     assert throttle.known("10.1.0.0", b"alice-key") is None
-    assert throttle.wait("10.1.0.0", 10.0) == 0.0
+    assert await throttle.wait("10.1.0.0") == 0.0
+    for i in range(200):
+        throttle.succeeded(f"10.3.0.{i}", b"bob-key", "bob")
+    assert len(throttle.known_keys) == 100 and throttle.known("10.0.0.1", b"alice-key") is None
 
 
 def test_sources_are_addresses_ipv6_by_64_and_mapped_ipv4_as_ipv4():

@@ -165,6 +165,31 @@ def test_the_queue_bound_and_429_hold_across_replicas(pair):
             httpx.delete(f"{b.url}/v1/jobs/{job_id}", timeout=10)
 
 
+@pytest.mark.deployment(nodes=1, PLANNER_API_KEYS=API_KEYS, PLANNER_AUTH_FAILURE_BUDGET="4",
+                        PLANNER_READ_RATE_LIMIT_BURST="6", PLANNER_READ_RATE_LIMIT_PER_S="0.01")
+def test_rate_limits_and_the_failed_key_throttle_hold_across_replicas(own):
+    a, b = own.apis
+    alice = {"Authorization": f"Bearer {KEYS['alice']}"}
+    # Six reads at once for the deployment, not six a replica.
+    codes = [httpx.get(f"{(a, b)[k % 2].url}/v1/algorithms", headers=alice).status_code
+             for k in range(7)]
+    assert codes == [200] * 6 + [429]
+    # Four failed key checks from this address, spread over both replicas, spend the one
+    # budget: the fifth gets no check on either.
+    wrong = {"Authorization": "Bearer not-a-key"}
+    codes = [httpx.get(f"{(a, b)[k % 2].url}/v1/jobs", headers=wrong).status_code
+             for k in range(5)]
+    assert codes == [401] * 4 + [429]
+    other = httpx.get(f"{a.url}/v1/jobs", headers=wrong)
+    assert other.status_code == 429 and other.json()["code"] == "AUTH_THROTTLED"
+    # Alice's key, seen to work from here on both replicas, still does: her reads are
+    # spent (her own limit), her submissions are not.
+    assert httpx.get(f"{b.url}/v1/jobs", headers=alice).json()["code"] == "RATE_LIMITED"
+    job = httpx.post(f"{a.url}/v1/jobs", headers=alice, json={"map": _map(), "settings": {
+        "population": 10, "iterations": 10}}, timeout=10)
+    assert job.status_code == 202
+
+
 def test_a_killed_api_replica_loses_no_job(redis_client):
     d = deploy(apis=2, nodes=1)
     try:

@@ -31,6 +31,17 @@ print(json.dumps({"file": kernels.__file__, "feasible": r["feasible"], "length":
                   "hits": sum(sum(k.stats.cache_hits.values()) for k in entry),
                   "misses": sum(sum(k.stats.cache_misses.values()) for k in entry)}))
 """
+# One small kernel: where numba writes a cache is decided per source file, the same for
+# every kernel of it, so compiling all of them again (minutes) would show nothing more.
+PROBE_ONE = """
+import json, sys
+import numpy as np
+from planner import kernels
+X, W, b = np.ones((2, 3)), np.ones((3, 4)), np.zeros(4)
+out = np.empty((2, 4))
+kernels._decode(X, W, b, out)
+print(json.dumps({"file": kernels.__file__, "decoded": out.tolist(), "feasible": True}))
+"""
 
 
 def read_only(root: Path) -> None:
@@ -39,13 +50,13 @@ def read_only(root: Path) -> None:
         path.chmod(mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
 
 
-def run(site: Path, cache: Path | None, home: Path, m: dict) -> dict:
+def run(site: Path, cache: Path | None, home: Path, m: dict, probe: str = PROBE) -> dict:
     env = {k: v for k, v in os.environ.items()
            if not k.startswith("NUMBA_") and k != "XDG_CACHE_HOME"}
     env.update(PYTHONPATH=str(site), HOME=str(home))
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
-    out = subprocess.run([sys.executable, "-c", PROBE, json.dumps(m)], env=env, cwd=home,
+    out = subprocess.run([sys.executable, "-c", probe, json.dumps(m)], env=env, cwd=home,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
@@ -81,11 +92,11 @@ def test_read_only_install_caches_in_numba_cache_dir(install, tmp_path, case1_ma
 
 def test_without_numba_cache_dir_the_users_cache_serves(install, tmp_path, case1_map):
     """No NUMBA_CACHE_DIR: a read-only tree falls back to the user's cache directory (a
-    root user writes next to the source instead); either way the plan runs."""
+    root user writes next to the source instead); either way the kernel runs."""
     home = tmp_path / "home"
     home.mkdir()
-    r = run(install, None, home, case1_map)
-    assert r["feasible"]
+    r = run(install, None, home, case1_map, PROBE_ONE)
+    assert r["decoded"] == [[3.0] * 4] * 2
     written = list(home.rglob("*.nbi")) + list(install.rglob("*.nbi"))
     assert written
 

@@ -1,0 +1,87 @@
+"""The token buckets' contract, in this process and in the real Redis alike, and the shared
+mode's: one bucket for every replica, this process's while Redis is out."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import AsyncIterator
+
+import pytest
+
+from service.backends import MAX_LIMITED_CLIENTS, limits
+from service.buckets import Buckets, LocalBuckets, Policy
+from service.settings import ServiceSettings
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
+
+pytestmark = pytest.mark.anyio
+# Three at once, then one every 100 s: no refill to speak of within a test.
+SLOW = Policy("submit", rate=0.01, burst=3)
+
+
+@contextlib.asynccontextmanager
+async def shared_buckets(count: int = 1,
+                         url: str = REDIS_URL) -> AsyncIterator[list[Buckets]]:
+    """``count`` replicas' rate buckets in Redis under one fresh prefix."""
+    sync = redis_or_skip()
+    settings = ServiceSettings(redis_url=url, redis_prefix=fresh_prefix(),
+                               redis_timeout_s=0.5)
+    made = [limits(settings) for _ in range(count)]
+    try:
+        yield [m.rate for m in made]
+    finally:
+        for m in made:
+            await m.aclose()
+        delete_prefix(sync, settings.redis_prefix)
+        sync.close()
+
+
+@pytest.fixture(params=["memory", "redis"])
+async def buckets(request, anyio_backend) -> AsyncIterator[Buckets]:
+    if request.param == "memory":
+        yield LocalBuckets(100)
+        return
+    async with shared_buckets() as (made,):
+        yield made
+
+
+async def test_a_bucket_lets_its_burst_through_then_says_when_the_next_token_comes(buckets):
+    taken = [await buckets.take("alice", SLOW) for _ in range(4)]
+    assert [t.wait for t in taken[:3]] == [0.0, 0.0, 0.0]
+    assert [t.left for t in taken[:3]] == pytest.approx([2, 1, 0], abs=1e-3)
+    assert taken[3].wait == pytest.approx(100.0, rel=1e-3)  # one token at 0.01 a second
+    # Emptied is said once: by the take that left it without a whole token.
+    assert [t.emptied for t in taken] == [False, False, True, False]
+    assert (await buckets.take("bob", SLOW)).wait == 0.0  # each key its own bucket
+
+
+async def test_a_look_takes_nothing_and_keeps_nothing_for_a_key_without_a_bucket(buckets):
+    for _ in range(5):
+        assert (await buckets.take("carol", SLOW, cost=0.0)).wait == 0.0
+    assert [(await buckets.take("carol", SLOW)).wait for _ in range(3)] == [0.0] * 3
+    assert (await buckets.take("carol", SLOW, cost=0.0)).wait > 0  # now it is empty
+    if isinstance(buckets, LocalBuckets):
+        assert len(buckets) == 1
+
+
+async def test_the_replicas_of_a_deployment_take_from_one_bucket(anyio_backend):
+    async with shared_buckets(2) as (a, b):
+        waits = [(await (a, b)[k % 2].take("alice", SLOW)).wait for k in range(4)]
+    assert waits[:3] == [0.0, 0.0, 0.0] and waits[3] > 0
+
+
+async def test_while_redis_is_out_each_replica_limits_on_its_own(anyio_backend, caplog):
+    # Nothing listens on port 1: every call to Redis fails at once.
+    with caplog.at_level(logging.WARNING, "service.buckets"):
+        async with shared_buckets(url="redis://127.0.0.1:1/0") as (made,):
+            waits = [(await made.take("alice", SLOW)).wait for _ in range(4)]
+    assert waits[:3] == [0.0, 0.0, 0.0] and waits[3] > 0
+    assert "unreachable" in caplog.text
+
+
+async def test_this_process_keeps_a_bounded_number_of_buckets(anyio_backend):
+    local = LocalBuckets(MAX_LIMITED_CLIENTS)
+    for k in range(MAX_LIMITED_CLIENTS + 500):
+        await local.take(f"client{k}", SLOW)
+    assert len(local) == MAX_LIMITED_CLIENTS
+    assert (await local.take("client10499", SLOW)).left == pytest.approx(1)  # recent: kept
