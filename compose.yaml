@@ -1,13 +1,16 @@
 # The shared mode: one Redis, two API replicas without local workers, two worker nodes.
 #   PLANNER_API_KEYS=fleet:$(openssl rand -hex 16) docker compose up --build
-# API replicas on 127.0.0.1:8001 and 127.0.0.1:8002; they listen on all interfaces of their
-# containers, where the service serves only with API keys.
-# Put a load balancer in front of the API replicas; any replica answers for any job.
-name: planner
+# API replicas on 127.0.0.1:8001 and 127.0.0.1:8002 (PLANNER_API_1_PORT, PLANNER_API_2_PORT);
+# they listen on all interfaces of their containers, where the service serves only with
+# API keys. Put a load balancer in front of the API replicas; any replica answers for any
+# job. PLANNER_IMAGE and PLANNER_REDIS_IMAGE name other images to run.
+# Format 2.4: read alike by Compose v2 (`docker compose`) and v1 (`docker-compose`, as
+# Debian packages it), which knows health-gated depends_on only in this format.
+version: "2.4"
 
 x-planner: &planner
   build: .
-  image: gwo-woa-planner
+  image: ${PLANNER_IMAGE:-gwo-woa-planner}
   restart: unless-stopped
   depends_on:
     redis:
@@ -19,7 +22,7 @@ x-shared: &shared
 
 services:
   redis:
-    image: redis:7
+    image: ${PLANNER_REDIS_IMAGE:-redis:7}
     command: ["redis-server", "--appendonly", "yes"]
     volumes: ["redis-data:/data"]
     healthcheck:
@@ -34,7 +37,7 @@ services:
       <<: *shared
       PLANNER_WORKERS: "0"
       PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
-    ports: ["127.0.0.1:8001:8000"]
+    ports: ["127.0.0.1:${PLANNER_API_1_PORT:-8001}:8000"]
 
   api-2:
     <<: *planner
@@ -42,7 +45,7 @@ services:
       <<: *shared
       PLANNER_WORKERS: "0"
       PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
-    ports: ["127.0.0.1:8002:8000"]
+    ports: ["127.0.0.1:${PLANNER_API_2_PORT:-8002}:8000"]
 
   worker-1:
     <<: *planner

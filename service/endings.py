@@ -45,7 +45,7 @@ async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobSta
     metrics.jobs.labels(status).inc()
     if job.started is not None:
         metrics.job_duration.observe(now - job.started)
-        await queue.record_duration(now - job.started)
+        await queue.record_duration(now - job.started, job.work)
     log.info("job %s client=%s %s%s%s", job.id, job.client, status,
              f" code={error.code}" if error else "",
              f" feasible={result['feasible']} length={result['length']:.6g} "

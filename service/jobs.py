@@ -18,6 +18,7 @@ import anyio.to_thread
 from service.dispatch import Dispatcher
 from service.endings import finish
 from service.errors import MAX_MSG, ServiceError, problem
+from service.limits import plan_work
 from service.metrics import Metrics
 from service.queue import JobQueue
 from service.schemas import FieldError, PlanRequest
@@ -128,7 +129,8 @@ class JobManager:
         # hands the map to the planner as the contract spells it.
         job = JobState(id=uuid.uuid4().hex, client=client,
                        request=request.model_dump(exclude_none=True),
-                       time_limit_s=limit, listed=listed, created=time.time())
+                       time_limit_s=limit, listed=listed, created=time.time(),
+                       work=plan_work(request))
         await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound
         # applies: a burst of submissions may arrive before the dispatcher has run.
@@ -137,7 +139,8 @@ class JobManager:
         try:
             admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
                                             share + extra,
-                                            reserve=min(share, self.settings.max_queue))
+                                            reserve=min(share, self.settings.max_queue),
+                                            work=job.work)
         except ServiceError:
             # The queue is unreachable: the client hears 503, so the job must not stay
             # listed as queued where nothing will ever run it.
@@ -145,7 +148,8 @@ class JobManager:
             raise
         if admitted != "queued":
             await self.store.remove(job.id)
-            wait = await self._retry_after(client if admitted == "client_full" else "", share)
+            wait = await self._retry_after(client if admitted == "client_full" else "", share,
+                                           job.work)
             if admitted == "client_full":
                 raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
                                    "queued, its share of the queue; retry later",
@@ -277,16 +281,22 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _retry_after(self, line: str, share: int) -> float:
-        """Seconds until a slot frees for this request: a slot frees every mean run over the
-        workers (for a client's own share, times the clients whose shares are full, as the
-        dispatch is fair), and each earlier 429 on the same line was promised one of them, so
-        a crowd of retries is spread over the slots instead of all coming back at once."""
-        mean = await self.queue.mean_duration() or 1.0
+    async def _retry_after(self, line: str, share: int, work: float) -> float:
+        """Seconds until a slot frees for this request. A slot frees each time a worker
+        ends a job, and the jobs the workers take next are those waiting: so every mean
+        waiting job's work (this one's if none wait) times the seconds a unit of work took
+        recently, over the workers (for a client's own share, times the clients whose
+        shares are full, as the dispatch is fair). Each earlier 429 on the same line was
+        promised one of those slots, so a crowd of retries is spread over them instead of
+        all coming back at once."""
+        depth = await self.queue.depth()
+        per_work = await self.queue.seconds_per_work()
+        mean_work = await self.queue.queued_work() / depth if depth else work
+        mean = 1.0 if per_work is None else per_work * mean_work
         workers, _ = await self.workers()
         interval = mean / max(1, workers)
         if line:
-            interval *= max(1.0, await self.queue.depth() / max(1, share))
+            interval *= max(1.0, depth / max(1, share))
         now = time.monotonic()
         at = max(now, self._promised.get(line, now)) + interval
         if len(self._promised) >= MAX_PROMISES:

@@ -78,12 +78,18 @@ def boundary_cells(area: MapModel) -> int:
     return int(np.count_nonzero(inner & ~enclosed))
 
 
-def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
+def plan_work(request: PlanRequest) -> int:
+    """A plan's size: population x iterations x (discs + polygon vertices + grid boundary
+    cells / 16), what its run time grows with."""
     s, area = request.settings, request.map
     # A segment's fitness meets only the traced edges near it, and one edge merges a run of
     # boundary cells: a grid weighs a sixteenth of its boundary.
     parts = len(area.discs) + polygon_vertices(area) + -(-boundary_cells(area) // 16)
-    cost = s.population * s.iterations * max(1, parts)
+    return s.population * s.iterations * max(1, parts)
+
+
+def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
+    cost = plan_work(request)
     if cost > settings.sync_budget:
         raise ServiceError(
             422, "SYNC_BUDGET_EXCEEDED",

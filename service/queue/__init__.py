@@ -53,8 +53,9 @@ class JobQueue(Protocol):
     """Every call may raise ServiceError 503 if the queue's backing store is down."""
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
-                  reserve: int | None = None) -> Admission:
-        """Queue the job as ``admission`` says, in one step with the counts it reads."""
+                  reserve: int | None = None, work: float = 1.0) -> Admission:
+        """Queue the job as ``admission`` says, in one step with the counts it reads;
+        ``work`` is its size (limits.plan_work), kept while it waits or runs."""
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         """Take a waiting job out of the queue (a cancel); False if a worker has it."""
@@ -83,11 +84,14 @@ class JobQueue(Protocol):
     def cancels(self) -> AsyncIterator[str]:
         """Ids of jobs someone asked to cancel, as they come."""
 
-    async def record_duration(self, seconds: float) -> None:
-        """A job's run time, for Retry-After estimates."""
+    async def queued_work(self) -> float:
+        """The work of every job waiting, across the deployment."""
 
-    async def mean_duration(self) -> float | None:
-        """Mean run time of recent jobs, if any ran."""
+    async def record_duration(self, seconds: float, work: float = 1.0) -> None:
+        """A job of this ``work`` ran this long: for Retry-After estimates."""
+
+    async def seconds_per_work(self) -> float | None:
+        """Seconds a unit of work took, over recent jobs, if any ran."""
 
     async def close(self) -> None:
         """Release connections."""

@@ -24,15 +24,17 @@ class MemoryQueue:
         self._turns = itertools.count()
         self._changed = asyncio.Event()
         self._subscribers: list[asyncio.Queue[str]] = []
-        self._durations: deque[float] = deque(maxlen=50)
+        self._durations: deque[float] = deque(maxlen=50)  # seconds per unit of work
+        self._work: dict[str, float] = {}  # of each job waiting or running
         self._beats: dict[str, NodeBeat] = {}
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
-                  reserve: int | None = None) -> Admission:
+                  reserve: int | None = None, work: float = 1.0) -> Admission:
         own = len(self._lines.get(client, ()))
         verdict = admission(self._waiting, own, limit, client_limit, reserve)
         if verdict != "queued":
             return verdict
+        self._work[job_id] = work
         line = self._lines.setdefault(client, deque())
         line.append((next(self._arrivals), job_id))
         self._waiting += 1
@@ -44,6 +46,7 @@ class MemoryQueue:
         for entry in line:
             if entry[1] == job_id:
                 line.remove(entry)
+                self._work.pop(job_id, None)
                 self._waiting -= 1
                 self._drop_if_empty(client)
                 return True
@@ -84,6 +87,7 @@ class MemoryQueue:
             self._served.pop(client, None)
 
     async def done(self, claim: Claim) -> None:
+        self._work.pop(claim.job_id, None)
         self._stopped(claim.client)
 
     async def hand_back(self, claim: Claim) -> None:
@@ -115,10 +119,14 @@ class MemoryQueue:
         finally:
             self._subscribers.remove(subscriber)
 
-    async def record_duration(self, seconds: float) -> None:
-        self._durations.append(seconds)
+    async def queued_work(self) -> float:
+        return sum(self._work.get(job_id, 1.0) for line in self._lines.values()
+                   for _, job_id in line)
 
-    async def mean_duration(self) -> float | None:
+    async def record_duration(self, seconds: float, work: float = 1.0) -> None:
+        self._durations.append(seconds / work)
+
+    async def seconds_per_work(self) -> float | None:
         return sum(self._durations) / len(self._durations) if self._durations else None
 
     async def close(self) -> None:

@@ -27,10 +27,11 @@ from service.settings import ServiceSettings
 log = logging.getLogger("service.queue")
 # Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
 # (by their first job's place), running jobs per client, each client's last turn, claims
-# (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell.
+# (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell, the
+# work of each job waiting or running.
 # ARGV[1]: the prefix of a client's line key.
 LINES = """
-local waiting, lines, running, served, claims, held, seq, doorbell = unpack(KEYS, 1, 8)
+local waiting, lines, running, served, claims, held, seq, doorbell, work = unpack(KEYS, 1, 9)
 local function line_of(client) return ARGV[1] .. client end
 local function now()
   local t = redis.call('TIME')
@@ -72,7 +73,8 @@ local function release(token, job)
   return true
 end
 """
-# ARGV: line prefix, limit, client limit, job, client, wall time[, reserve].
+# ARGV: line prefix, limit, client limit, job, client, wall time, reserve ('' for the
+# default), work.
 PUT = LINES + """
 -- service.queue.admission, in the script so that counts and queueing are one step.
 local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
@@ -87,6 +89,7 @@ end
 local place = redis.call('INCR', seq)
 redis.call('ZADD', waiting, ARGV[6], ARGV[4])
 redis.call('ZADD', line_of(client), place, ARGV[4])
+redis.call('HSET', work, ARGV[4], ARGV[8])
 if not redis.call('ZSCORE', lines, client) then redis.call('ZADD', lines, place, client) end
 ring(true)
 return 'queued'
@@ -139,14 +142,25 @@ return {job, best, token, 0}
 WITHDRAW = LINES + """
 if redis.call('ZREM', line_of(ARGV[3]), ARGV[2]) == 0 then return 0 end
 redis.call('ZREM', waiting, ARGV[2])
+redis.call('HDEL', work, ARGV[2])
 relist(ARGV[3])
 ring(false)
 return 1
 """
 # ARGV: line prefix, token, job.
 DONE = LINES + """
-release(ARGV[2], ARGV[3])
+if release(ARGV[2], ARGV[3]) then redis.call('HDEL', work, ARGV[3]) end
 return 1
+"""
+# ARGV: line prefix. The work of the jobs waiting (at most MAX_QUEUE and its reserve).
+QUEUED_WORK = LINES + """
+local jobs = redis.call('ZRANGE', waiting, 0, -1)
+if #jobs == 0 then return '0' end
+local total = 0
+for _, w in ipairs(redis.call('HMGET', work, unpack(jobs))) do
+  total = total + (tonumber(w) or 1)
+end
+return tostring(total)
 """
 # ARGV: line prefix, token (may be empty), job, client, wall time. Back to the front of
 # its client's line, as the embedded queue does; a job already waiting stays as it is.
@@ -206,12 +220,13 @@ class RedisQueue:
         self._p = p
         self._waiting, self._doorbell = f"{p}:waiting", f"{p}:doorbell"
         self._keys = [self._waiting, f"{p}:lines", f"{p}:running", f"{p}:served",
-                      f"{p}:claims", f"{p}:held", f"{p}:seq", self._doorbell]
+                      f"{p}:claims", f"{p}:held", f"{p}:seq", self._doorbell, f"{p}:work"]
         self._line = f"{p}:line:"
         self._channel, self._durations = f"{p}:cancel", f"{p}:durations"
         self._nodes = f"{p}:nodes"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
+        self._queued_work = redis.register_script(QUEUED_WORK)
         self._beat = redis.register_script(BEAT)
         self._live = redis.register_script(LIVE)
         # A BLPOP must end before the socket timeout; it also bounds how long a lapsed
@@ -222,11 +237,10 @@ class RedisQueue:
         return await script(keys=self._keys, args=[self._line, *args])
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
-                  reserve: int | None = None) -> Admission:
-        extra = () if reserve is None else (reserve,)
+                  reserve: int | None = None, work: float = 1.0) -> Admission:
         with self._unavailable():
             return await self._run(self._put, limit, client_limit, job_id, client, time.time(),
-                                   *extra)
+                                   "" if reserve is None else reserve, work)
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
@@ -298,14 +312,18 @@ class RedisQueue:
                 log.warning("cancel channel lost (%s); resubscribing", type(exc).__name__)
                 await asyncio.sleep(1.0)
 
-    async def record_duration(self, seconds: float) -> None:
+    async def queued_work(self) -> float:
+        with self._unavailable():
+            return float(await self._run(self._queued_work))
+
+    async def record_duration(self, seconds: float, work: float = 1.0) -> None:
         with self._unavailable():
             async with self._redis.pipeline(transaction=True) as pipe:
-                pipe.lpush(self._durations, seconds)
+                pipe.lpush(self._durations, seconds / work)
                 pipe.ltrim(self._durations, 0, 49)
                 await pipe.execute()
 
-    async def mean_duration(self) -> float | None:
+    async def seconds_per_work(self) -> float | None:
         with self._unavailable():
             values = [float(v) for v in await self._redis.lrange(self._durations, 0, -1)]
         return sum(values) / len(values) if values else None

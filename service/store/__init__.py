@@ -35,6 +35,7 @@ class JobState:
     attempts: int = 0
     cancel_requested: bool = False
     closed: bool = field(default=False)  # its event log has its final event
+    work: float = 1.0  # its size (limits.plan_work): Retry-After reckons with it
 
     def fields(self) -> dict[str, Any]:
         return asdict(self)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -172,3 +173,75 @@ def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_c
                "import redis, sys; r = redis.Redis.from_url('redis://127.0.0.1:6379/0'); "
                "keys = list(r.scan_iter(match=sys.argv[1] + '*')); keys and r.delete(*keys)",
                prefix, check=False)
+
+
+@pytest.fixture(scope="module")
+def redis_image(image) -> Iterator[str]:
+    """An image for compose.yaml's Redis: the official one where it is present, else a
+    stand-in built here from Debian's Redis (no registry is reachable on the build
+    machine)."""
+    if docker("image", "inspect", "redis:7", check=False).returncode == 0:
+        yield "redis:7"
+        return
+    tag = f"planner-test-redis:{uuid.uuid4().hex[:10]}"
+    here = ROOT / "tests" / "container"
+    build = docker("build", "--network", "host", "-t", tag, "-f",
+                   str(here / "redis.Dockerfile"), str(here), timeout=900, check=False)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    try:
+        yield tag
+    finally:
+        docker("rmi", "-f", tag, check=False)
+
+
+def compose_command() -> list[str] | None:
+    """Compose v2 (``docker compose``) or v1 (``docker-compose``), whichever is here."""
+    if docker("compose", "version", check=False).returncode == 0:
+        return ["docker", "compose"]
+    return ["docker-compose"] if shutil.which("docker-compose") else None
+
+
+def test_compose_yaml_brings_up_the_shared_mode_and_serves_a_fleet_s_batch(image, redis_image):
+    from planner_client import PlannerClient
+
+    command = compose_command()
+    if command is None:
+        pytest.skip("no docker compose: install Debian's docker-compose (as .ci/run does)")
+    ports = [free_port(), free_port()]
+    env = {**{k: v for k, v in os.environ.items() if not k.startswith("PLANNER_")},
+           "PLANNER_API_KEYS": f"ci:{KEY}", "PLANNER_IMAGE": image,
+           "PLANNER_REDIS_IMAGE": redis_image,
+           "PLANNER_API_1_PORT": str(ports[0]), "PLANNER_API_2_PORT": str(ports[1])}
+    project = ["-p", f"planner-test-{uuid.uuid4().hex[:10]}", "-f", str(ROOT / "compose.yaml")]
+
+    def compose(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+        return subprocess.run([*command, *project, *args], env=env, capture_output=True,
+                              text=True, timeout=timeout, check=False)
+
+    try:
+        up = compose("up", "-d", "--no-build")
+        assert up.returncode == 0, up.stdout[-3000:] + up.stderr[-3000:]
+        first, second = (f"http://127.0.0.1:{p}" for p in ports)
+
+        def ready() -> bool:
+            try:
+                r = httpx.get(f"{first}/readyz", timeout=2)
+            except httpx.TransportError:
+                return False
+            return r.status_code == 200 and r.json()["workers"] >= 4
+        wait_for("both worker nodes, through the first API replica", ready, 180)
+        wait_for("the second API replica", lambda: answers(f"{second}/readyz"), 60)
+        plans = [{**PLAN, "settings": {**PLAN["settings"], "seed": seed}} for seed in range(60)]
+        # One batch through one replica, followed to the ends over the other one's feed.
+        with PlannerClient(first, api_key=KEY) as api_1, \
+                PlannerClient(second, api_key=KEY) as api_2:
+            outcomes = api_1.submit_many(plans, timeout=120)
+            ids = [o.id for o in outcomes]
+            done = list(api_2.as_completed(ids, timeout=180))
+        assert sorted(j.id for j in done) == sorted(ids) and len(set(ids)) == 60
+        assert all(j.status == "succeeded" and j.result.feasible for j in done)
+        assert sorted(j.result.seed for j in done) == list(range(60))
+    finally:
+        logs = compose("logs", "--tail", "30")
+        print(logs.stdout[-6000:], logs.stderr[-2000:])
+        compose("down", "-v", "--timeout", "20")

@@ -12,8 +12,10 @@ import httpx
 import pytest
 
 from service.app import create_app
+from service.limits import plan_work
 from service.messages import Ready, Result, Task
 from service.pool import WorkerPool
+from service.schemas import PlanRequest
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
@@ -263,7 +265,8 @@ async def test_retry_after_is_when_a_slot_frees_not_when_the_queue_drains(anyio_
             if (await c.get("/readyz")).json().get("workers") == 2:
                 break
             await anyio.sleep(0.05)
-        await app.state.manager.queue.record_duration(10.0)  # jobs here take 10 s
+        work = plan_work(PlanRequest.model_validate(body(**LONG)))
+        await app.state.manager.queue.record_duration(10.0, work)  # jobs here take 10 s
         ids = []
         for _ in range(12):
             r = await c.post("/v1/jobs", json=body(**LONG))

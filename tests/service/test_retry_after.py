@@ -10,6 +10,8 @@ import httpx
 import pytest
 
 from service.app import create_app
+from service.limits import plan_work
+from service.schemas import PlanRequest
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.service.conftest import API_KEYS, keyed_client, wait_ready
@@ -17,6 +19,7 @@ from tests.service.conftest import API_KEYS, keyed_client, wait_ready
 pytestmark = pytest.mark.anyio
 LONG = {"map": field_map(CASE1_OBSTACLES),
         "settings": {**LONG_JOB, "seed": 1}}
+LONG_WORK = plan_work(PlanRequest.model_validate(LONG))
 
 
 async def both_workers_up(c: httpx.AsyncClient) -> None:
@@ -31,7 +34,7 @@ async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_back
     async with app.router.lifespan_context(app):
         alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await both_workers_up(alice)
-        await app.state.manager.queue.record_duration(10.0)  # jobs here take 10 s
+        await app.state.manager.queue.record_duration(10.0, LONG_WORK)  # they take 10 s
         ids = []
         for who in (alice, bob):
             r = await who.post("/v1/jobs", json=LONG)
@@ -56,6 +59,30 @@ async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_back
             await who.delete(f"/v1/jobs/{job_id}")
         await alice.aclose()
         await bob.aclose()
+
+
+async def test_retry_after_reckons_with_the_waiting_jobs_sizes_not_the_last_runs(
+        anyio_backend):
+    app = create_app(ServiceSettings(workers=2, max_queue=4, queue_share=1.0))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        await both_workers_up(c)
+        # Small jobs ran last: a thousandth of a LONG job's work took 0.01 s.
+        await app.state.manager.queue.record_duration(0.01, LONG_WORK / 1000)
+        ids = []
+        for _ in range(8):
+            r = await c.post("/v1/jobs", json=LONG)
+            if r.status_code == 429:
+                break
+            ids.append(r.json()["id"])
+            await anyio.sleep(0.05)
+        # What waits is LONG jobs, 10 s each at that pace: a slot frees every 5 s, where
+        # the last runs' mean (0.01 s) would have said 1.
+        assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+        assert r.headers["retry-after"] == "5"
+        for job_id in ids:
+            await c.delete(f"/v1/jobs/{job_id}")
+        await c.aclose()
 
 
 async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio_backend):

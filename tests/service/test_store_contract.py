@@ -211,8 +211,25 @@ async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
     await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
     assert await queue.live_workers() == (3, 1)
     await queue.record_duration(2.0)
-    await queue.record_duration(4.0)
-    assert await queue.mean_duration() == 3.0
+    await queue.record_duration(8.0, 2.0)
+    assert await queue.seconds_per_work() == 3.0
+
+
+async def test_the_queue_knows_the_work_waiting(parts):
+    queue = parts[0].queue
+    assert await queue.queued_work() == 0
+    for job_id, work in (("a", 5.0), ("b", 7.0), ("c", 11.0)):
+        assert await queue.put(job_id, "alice", 10, 10, work=work) == "queued"
+    assert await queue.queued_work() == 23.0
+    claim = await queue.take("node-a", timeout=1)
+    assert claim.job_id == "a" and await queue.queued_work() == 18.0
+    await queue.hand_back(claim)  # back in the queue, with its work
+    assert await queue.queued_work() == 23.0
+    assert await queue.withdraw("b", "alice")
+    assert await queue.queued_work() == 16.0
+    claim = await queue.take("node-a", timeout=1)
+    await queue.done(claim)
+    assert await queue.queued_work() == 11.0
 
 
 async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
