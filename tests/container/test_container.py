@@ -244,4 +244,4 @@ def test_compose_yaml_brings_up_the_shared_mode_and_serves_a_fleet_s_batch(image
     finally:
         logs = compose("logs", "--tail", "30")
         print(logs.stdout[-6000:], logs.stderr[-2000:])
-        compose("down", "-v", "--timeout", "20")
+        compose("down", "-v", "--timeout", "5")
