@@ -127,10 +127,13 @@ class JobManager:
                     request.settings.time_limit_s or math.inf)
         # Absent optional parts (a map's bounds or grid, a seed) stay absent: the worker
         # hands the map to the planner as the contract spells it.
+        # A grid's size counts its boundary cells: tens of milliseconds for the largest
+        # grids, a thread's work rather than the event loop's.
+        work = (await anyio.to_thread.run_sync(plan_work, request) if request.map.grid
+                else plan_work(request))
         job = JobState(id=uuid.uuid4().hex, client=client,
                        request=request.model_dump(exclude_none=True),
-                       time_limit_s=limit, listed=listed, created=time.time(),
-                       work=plan_work(request))
+                       time_limit_s=limit, listed=listed, created=time.time(), work=work)
         await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound
         # applies: a burst of submissions may arrive before the dispatcher has run.
