@@ -13,13 +13,13 @@ from collections import deque
 from dataclasses import dataclass
 
 from service.endings import ending, finish
-from service.errors import ServiceError, problem
+from service.errors import problem
 from service.messages import Failure, FromWorker, Progress, Ready, Result, Task
 from service.metrics import Metrics
 from service.pool import Worker, WorkerPool
 from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
-from service.store import FINISHED, JobState, JobStore
+from service.store import FINISHED, JobState, JobStore, StoreUnavailable
 
 log = logging.getLogger("service.dispatch")
 TASK_STOP_GRACE_S = 5.0
@@ -138,7 +138,7 @@ class Dispatcher:
     async def _take(self) -> Claim | None:
         try:
             return await self.queue.take(self.node, timeout=1.0)
-        except ServiceError:
+        except StoreUnavailable:
             await asyncio.sleep(1.0)  # the store is down: try again, without a busy loop
             return None
 
@@ -322,5 +322,5 @@ class Dispatcher:
         """Run a store step; a store outage is logged, and the loop carries on."""
         try:
             await step
-        except ServiceError as exc:
-            log.warning("dispatch step failed: %s", exc.problem.detail)
+        except StoreUnavailable as exc:
+            log.warning("dispatch step failed: %s", exc)

@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from service.schemas import OBSTACLE_TAGS, FieldError, Problem
+from service.store import StoreUnavailable
 
 PROBLEM_JSON = "application/problem+json"
 INTERNAL_DETAIL = "unexpected server error"
@@ -92,7 +93,21 @@ def _validation_code(raw: Sequence[dict], errors: list[FieldError]) -> tuple[int
     return 422, "INVALID_REQUEST"
 
 
+# Seconds a client is told to wait after the shared store did not answer.
+STORE_RETRY_AFTER_S = 2.0
+
+
+def store_unavailable(exc: StoreUnavailable) -> ServiceError:
+    """The answer to a request the shared store could not serve."""
+    return ServiceError(503, "STORE_UNAVAILABLE", str(exc), retry_after=STORE_RETRY_AFTER_S)
+
+
 def install_handlers(app: FastAPI) -> None:
+    @app.exception_handler(StoreUnavailable)
+    async def _store(_: Request, exc: StoreUnavailable) -> JSONResponse:
+        error = store_unavailable(exc)
+        return problem_response(error.problem, error.headers)
+
     @app.exception_handler(ServiceError)
     async def _service(_: Request, exc: ServiceError) -> JSONResponse:
         if exc.problem.code == "INTERNAL":

@@ -23,7 +23,7 @@ from service.metrics import Metrics
 from service.queue import JobQueue
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
-from service.store import FINISHED, JobState, JobStore, LoggedEvent
+from service.store import FINISHED, JobState, JobStore, LoggedEvent, StoreUnavailable
 
 log = logging.getLogger("service.jobs")
 MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
@@ -144,7 +144,7 @@ class JobManager:
                                             share + extra,
                                             reserve=min(share, self.settings.max_queue),
                                             work=job.work)
-        except ServiceError:
+        except StoreUnavailable:
             # The queue is unreachable: the client hears 503, so the job must not stay
             # listed as queued where nothing will ever run it.
             await self.store.remove(job.id)
@@ -310,5 +310,5 @@ class JobManager:
     async def _sweep_forever(self) -> None:
         while True:
             await asyncio.sleep(min(30.0, self.settings.job_ttl_s / 2))
-            with contextlib.suppress(ServiceError):
+            with contextlib.suppress(StoreUnavailable):
                 await self.store.sweep()

@@ -11,21 +11,21 @@ from redis.asyncio.retry import Retry
 from redis.backoff import ConstantBackoff
 from redis.exceptions import RedisError
 
-from service.errors import ServiceError
 from service.queue.redis_queue import RedisQueue
 from service.settings import ServiceSettings
+from service.store import StoreUnavailable
 from service.store.redis_store import RedisJobStore
 
 
 @contextlib.contextmanager
 def unavailable() -> Iterator[None]:
-    """A Redis failure becomes a 503 the client may retry, never a 500 or a hang."""
+    """A Redis failure becomes StoreUnavailable (a 503 the client may retry), never a 500
+    or a hang."""
     try:
         yield
     except RedisError as exc:
-        raise ServiceError(503, "STORE_UNAVAILABLE",
-                           f"the job store is unreachable ({type(exc).__name__}); retry later",
-                           headers={"Retry-After": "2"}) from exc
+        raise StoreUnavailable(f"the job store is unreachable ({type(exc).__name__}); "
+                               "retry later") from exc
 
 
 def redis_client(settings: ServiceSettings) -> Redis:

@@ -50,7 +50,7 @@ class NodeBeat:
 
 
 class JobQueue(Protocol):
-    """Every call may raise ServiceError 503 if the queue's backing store is down."""
+    """Every call may raise StoreUnavailable if the queue's backing store is down."""
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
                   reserve: int | None = None, work: float = 1.0) -> Admission:

@@ -11,7 +11,7 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
 from service.auth import ClientId
-from service.errors import ServiceError, invalid_request
+from service.errors import ServiceError, invalid_request, store_unavailable
 from service.limits import check_request
 from service.middleware import BodyShape, object_keys
 from service.routers import ERRORS, Manager
@@ -25,7 +25,7 @@ from service.schemas import (
     PlanRequest,
     Problem,
 )
-from service.store import FINISHED, JobState
+from service.store import FINISHED, JobState, StoreUnavailable
 
 router = APIRouter(tags=["jobs"])
 
@@ -98,7 +98,10 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
             items.append(BatchItem(problem=request))
             continue
         try:
-            items.append(BatchItem(job=(await jobs.submit(request, client)).summary()))
+            try:
+                items.append(BatchItem(job=(await jobs.submit(request, client)).summary()))
+            except StoreUnavailable as exc:
+                raise store_unavailable(exc) from exc
         except ServiceError as exc:
             # Each refused plan has its own answer, a shutdown's too: the plans before it
             # stay queued, and a resent batch would queue them twice.

@@ -13,7 +13,7 @@ from service.jobs import SHUTDOWN_RETRY_AFTER, JobManager
 from service.limits import check_request, check_sync_budget
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
-from service.store import JobState
+from service.store import JobState, StoreUnavailable
 
 router = APIRouter(tags=["plan"])
 
@@ -37,7 +37,7 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
         return await _answer(job.id, jobs, client, request)
     finally:
         # Nobody can read a sync plan once it is answered: keep neither it nor its log.
-        with contextlib.suppress(ServiceError):
+        with contextlib.suppress(StoreUnavailable):
             await jobs.store.remove(job.id)
 
 
@@ -74,7 +74,7 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
                            f"time limit of {s.sync_time_limit_s:g} s") from None
     if done is None:
         # Its record left the store (expired or evicted) while it waited: stop its worker.
-        with contextlib.suppress(ServiceError):
+        with contextlib.suppress(StoreUnavailable):
             await jobs.queue.cancel(job_id)
         raise ServiceError(503, "STORE_UNAVAILABLE", "the plan's record left the job store "
                            "before it finished; retry", headers={"Retry-After": "2"})

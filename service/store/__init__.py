@@ -12,6 +12,11 @@ from service.schemas import Job, JobSummary
 FINISHED = ("succeeded", "failed", "cancelled")
 
 
+class StoreUnavailable(Exception):
+    """The shared store (Redis) of the jobs and the queue did not answer; the HTTP layer
+    answers it as a 503 a client may retry."""
+
+
 def _stamp(t: float | None) -> datetime | None:
     return None if t is None else datetime.fromtimestamp(t, UTC)
 
@@ -72,7 +77,7 @@ class LoggedEvent:
 
 
 class JobStore(Protocol):
-    """Job state and event logs. Every call may raise ServiceError 503 if the store is down."""
+    """Job state and event logs. Every call may raise StoreUnavailable if the store is down."""
 
     async def add(self, job: JobState) -> None:
         """Keep a new job (its id is fresh)."""
@@ -126,7 +131,7 @@ class JobStore(Protocol):
         """Forget finished jobs past their retention time (a no-op where keys expire)."""
 
     async def ping(self) -> None:
-        """Raise ServiceError 503 unless the store answers."""
+        """Raise StoreUnavailable unless the store answers."""
 
     async def close(self) -> None:
         """Release connections."""
