@@ -1,4 +1,5 @@
-"""Job-side findings of issue 13, each a test that failed on the code before the fix."""
+"""Jobs at their edges: cancels racing the worker, sync deadlines, listing, progress
+thinning, shutdown, out-of-memory, queue fairness, event-log caps, Retry-After, respawns."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Findings of the service code review, each a test that failed on the code before the fix."""
+"""The store and the worker nodes at their edges: secrets out of the settings, JSON logs,
+dead workers, sync plans' records, stream caps, and Redis reads that stay bounded."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""The HTTP edge under hostile input: each finding of issue 13 that belongs to the edge,
-bounded in time and memory. In-process over ASGI where the app decides, a real uvicorn
+"""The HTTP edge under hostile input, each answer bounded in time and memory. In-process over ASGI where the app decides, a real uvicorn
 where the server does (timeouts, connection caps, logs, the event loop's latency)."""
 
 from __future__ import annotations
