@@ -1,5 +1,6 @@
-"""The HTTP edge under hostile input, each answer bounded in time and memory. In-process over ASGI where the app decides, a real uvicorn
-where the server does (timeouts, connection caps, logs, the event loop's latency)."""
+"""The HTTP edge under hostile input, each answer bounded in time and memory: in-process
+over ASGI where the app decides, a real uvicorn where the server does (timeouts,
+connection caps, logs, the event loop's latency)."""
 
 from __future__ import annotations
 
