@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import sys
 from collections.abc import AsyncIterator
@@ -69,8 +70,11 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
         try:
             yield
         finally:
-            await manager.shutdown()
-            await buckets.aclose()
+            try:
+                await manager.shutdown()
+            finally:
+                with contextlib.suppress(TimeoutError, OSError):
+                    await asyncio.wait_for(buckets.aclose(), settings.redis_timeout_s)
 
     app = FastAPI(
         title="GWO-WOA path planner",

@@ -169,34 +169,34 @@ class Authenticate:
         # The peer as uvicorn gives it: behind a proxy that is the proxy, unless uvicorn
         # takes the client from X-Forwarded-For (FORWARDED_ALLOW_IPS names the proxy).
         source = source_of(scope["client"][0] if scope.get("client") else None)
-        wait = await self.throttle.wait(source)
         token = bearer(scope)
-        # A throttled source gets no key checked, only keys seen to work from it before.
-        name = None if token is None else (
-            self.keys.client(token) if wait == 0 else self.throttle.known(source, token))
+        open_path_ = open_path(scope["path"], self.settings)
+        # A key that authenticated from this address before passes on its digest alone,
+        # throttled or not, and spends nothing.
+        name = None if token is None else self.throttle.known(source, token)
+        if name is None and (token is not None or not open_path_):
+            # A key check, or a missing key on a protected path, spends a check of the
+            # address's budget first; a right key gets it back. A wrong key counts wherever
+            # it is sent, open paths too, or their answers (served as anonymous, or
+            # rate-limited apart from the key's client) would tell right keys from wrong.
+            spent = await self.throttle.spend(source)
+            if spent.wait > 0:
+                if not open_path_:
+                    response = problem_response(
+                        problem(429, "AUTH_THROTTLED", "too many failed authentications "
+                                "from this address; retry later"),
+                        headers={"Retry-After": str(max(1, math.ceil(spent.wait)))})
+                    await response(scope, receive, send)
+                    return
+            elif token is not None and (name := self.keys.client(token)):
+                await self.throttle.refund(source)
+            elif spent.emptied:
+                log.warning("%s spent its budget of %d failed key checks; throttled",
+                            source, self.settings.auth_failure_budget)
         if name:
             self.throttle.succeeded(source, token, name)
             state["client"] = name
-            await self.app(scope, receive, send)
-            return
-        open_path_ = open_path(scope["path"], self.settings)
-        # A wrong key counts wherever it is sent: on an open path too, or the answers
-        # there (served as anonymous, or rate-limited apart from the key's client) would
-        # tell right keys from wrong ones without spending the budget.
-        if wait == 0 and (token is not None or not open_path_) \
-                and await self.throttle.failed(source):
-            log.warning("%s spent its budget of %d failed key checks; throttled",
-                        source, self.settings.auth_failure_budget)
-        if open_path_:
-            state["client"] = ANONYMOUS
-        elif wait > 0:
-            response = problem_response(
-                problem(429, "AUTH_THROTTLED", "too many failed authentications from this "
-                        "address; retry later"),
-                headers={"Retry-After": str(max(1, math.ceil(wait)))})
-            await response(scope, receive, send)
-            return
-        else:
+        elif not open_path_:
             detail = ("a valid API key is required: send Authorization: Bearer <key>"
                       if token is None else "the API key is not valid")
             response = problem_response(
@@ -204,4 +204,6 @@ class Authenticate:
                 headers={"WWW-Authenticate": 'Bearer realm="planner"'})
             await response(scope, receive, send)
             return
+        else:
+            state["client"] = ANONYMOUS
         await self.app(scope, receive, send)

@@ -7,7 +7,7 @@ import hmac
 import ipaddress
 from collections import OrderedDict
 
-from service.buckets import Buckets, LocalBuckets, Policy
+from service.buckets import Buckets, LocalBuckets, Policy, Taken
 
 # Keys a throttled source may still authenticate with: the last few that did so from it.
 KNOWN_PER_SOURCE = 8
@@ -48,9 +48,15 @@ class FailureThrottle:
         # SHA-256 of the keys that authenticated from a source, and their clients.
         self.known_keys: OrderedDict[str, tuple[tuple[bytes, str], ...]] = OrderedDict()
 
-    async def wait(self, source: str) -> float:
-        """0 if the source may have any key checked, else the seconds until it may."""
-        return (await self.buckets.take(source, self.policy, cost=0.0)).wait
+    async def spend(self, source: str) -> Taken:
+        """Spend one check of the source's budget before a key is checked: taken at once,
+        so that concurrent guesses cannot all pass a look at the budget (in shared mode
+        each look is a round trip); ``wait`` > 0 if none was left."""
+        return await self.buckets.take(source, self.policy)
+
+    async def refund(self, source: str) -> None:
+        """Give back the check a right key spent."""
+        await self.buckets.take(source, self.policy, cost=-1.0)
 
     def known(self, source: str, token: bytes) -> str | None:
         """The client whose key ``token`` is, if that key authenticated from ``source``
@@ -60,11 +66,6 @@ class FailureThrottle:
             if hmac.compare_digest(seen, digest(token)):
                 found = client
         return found
-
-    async def failed(self, source: str) -> bool:
-        """Count a failed check; True the first time the source is throttled since its
-        budget was last full (the moment to log it)."""
-        return (await self.buckets.take(source, self.policy)).emptied
 
     def succeeded(self, source: str, token: bytes, client: str) -> None:
         known = self.known_keys.pop(source, ())

@@ -50,16 +50,18 @@ class Limits:
 def limits(settings: ServiceSettings) -> Limits:
     """This process's buckets, or in shared mode Redis's (deployment-wide), with this
     process's as the fallback while Redis is out."""
-    rate, auth = LocalBuckets(MAX_LIMITED_CLIENTS), LocalBuckets(settings.max_auth_sources)
     if settings.redis_url is None:
         async def nothing() -> None:
             return None
 
-        return Limits(rate, auth, nothing)
+        return Limits(LocalBuckets(MAX_LIMITED_CLIENTS),
+                      LocalBuckets(settings.max_auth_sources), nothing)
     from service.redis_buckets import RedisBuckets
     from service.shared import redis_client
 
+    # One client of Redis for both, so that an outage is found out once; its fallback
+    # holds both kinds (their keys are apart by policy name).
     redis = redis_client(settings)
-    prefix = f"{settings.redis_prefix}:bucket"
-    return Limits(RedisBuckets(redis, prefix, rate), RedisBuckets(redis, prefix, auth),
-                  redis.aclose)
+    shared = RedisBuckets(redis, f"{settings.redis_prefix}:bucket",
+                          LocalBuckets(MAX_LIMITED_CLIENTS + settings.max_auth_sources))
+    return Limits(shared, shared, redis.aclose)

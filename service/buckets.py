@@ -40,7 +40,7 @@ class Taken:
 class Buckets(Protocol):
     async def take(self, key: str, policy: Policy, cost: float = 1.0) -> Taken:
         """Take ``cost`` tokens from ``key``'s bucket if it holds one (0: only look, and a
-        key without a bucket gets none)."""
+        key without a bucket gets none; below 0: give that many back, up to the burst)."""
 
 
 @dataclass
@@ -63,8 +63,8 @@ class LocalBuckets:
 
     async def take(self, key: str, policy: Policy, cost: float = 1.0) -> Taken:
         key = f"{policy.name}:{key}"  # one bucket per policy and key, as in Redis
-        if cost == 0 and key not in self.buckets:
-            return Taken(0.0, float(policy.burst))  # full: a look keeps nothing
+        if cost <= 0 and key not in self.buckets:
+            return Taken(0.0, float(policy.burst))  # full: a look or refund keeps nothing
         bucket = self.buckets.pop(key, None) or _Bucket(float(policy.burst), self.clock())
         self.buckets[key] = bucket  # most recent last
         while len(self.buckets) > self.max_keys:
@@ -77,6 +77,9 @@ class LocalBuckets:
         bucket.stamp = now
         if bucket.tokens >= policy.burst:
             bucket.emptied = False
+        if cost < 0:
+            bucket.tokens = min(policy.burst, bucket.tokens - cost)
+            return Taken(0.0, bucket.tokens)
         if bucket.tokens < 1.0:
             return Taken((1.0 - bucket.tokens) / policy.rate, bucket.tokens)
         bucket.tokens -= cost

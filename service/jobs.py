@@ -301,11 +301,13 @@ class JobManager:
         if line:
             interval *= max(1.0, depth / max(1, share))
         now = time.monotonic()
+        # A slot frees within the longest a job may run, whatever the estimate says.
+        interval = min(interval, self.settings.max_job_time_s)
         at = max(now, self._promised.get(line, now)) + interval
         if len(self._promised) >= MAX_PROMISES:
             self._promised = {k: t for k, t in self._promised.items() if t > now}
         self._promised[line] = at
-        return at - now
+        return min(at - now, self.settings.max_job_time_s)
 
     async def _sweep_forever(self) -> None:
         while True:

@@ -91,7 +91,8 @@ class JobQueue(Protocol):
         """A job of this ``work`` ran this long: for Retry-After estimates."""
 
     async def seconds_per_work(self) -> float | None:
-        """Seconds a unit of work took, over recent jobs, if any ran."""
+        """Seconds a unit of work took over the last 50 jobs (their seconds over their
+        work), if any ran."""
 
     async def close(self) -> None:
         """Release connections."""

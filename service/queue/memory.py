@@ -24,7 +24,7 @@ class MemoryQueue:
         self._turns = itertools.count()
         self._changed = asyncio.Event()
         self._subscribers: list[asyncio.Queue[str]] = []
-        self._durations: deque[float] = deque(maxlen=50)  # seconds per unit of work
+        self._runs: deque[tuple[float, float]] = deque(maxlen=50)  # (seconds, work)
         self._work: dict[str, float] = {}  # of each job waiting or running
         self._beats: dict[str, NodeBeat] = {}
 
@@ -124,10 +124,11 @@ class MemoryQueue:
                    for _, job_id in line)
 
     async def record_duration(self, seconds: float, work: float = 1.0) -> None:
-        self._durations.append(seconds / work)
+        self._runs.append((seconds, work))
 
     async def seconds_per_work(self) -> float | None:
-        return sum(self._durations) / len(self._durations) if self._durations else None
+        return (sum(s for s, _ in self._runs) / sum(w for _, w in self._runs)
+                if self._runs else None)
 
     async def close(self) -> None:
         return None

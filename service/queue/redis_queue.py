@@ -152,13 +152,16 @@ DONE = LINES + """
 if release(ARGV[2], ARGV[3]) then redis.call('HDEL', work, ARGV[3]) end
 return 1
 """
-# ARGV: line prefix. The work of the jobs waiting (at most MAX_QUEUE and its reserve).
+# ARGV: line prefix. The work of the jobs waiting (at most MAX_QUEUE and its reserve),
+# read a thousand at a time (unpack has a limit of a few thousand).
 QUEUED_WORK = LINES + """
 local jobs = redis.call('ZRANGE', waiting, 0, -1)
-if #jobs == 0 then return '0' end
 local total = 0
-for _, w in ipairs(redis.call('HMGET', work, unpack(jobs))) do
-  total = total + (tonumber(w) or 1)
+for first = 1, #jobs, 1000 do
+  local last = math.min(first + 999, #jobs)
+  for _, w in ipairs(redis.call('HMGET', work, unpack(jobs, first, last))) do
+    total = total + (tonumber(w) or 1)
+  end
 end
 return tostring(total)
 """
@@ -222,7 +225,7 @@ class RedisQueue:
         self._keys = [self._waiting, f"{p}:lines", f"{p}:running", f"{p}:served",
                       f"{p}:claims", f"{p}:held", f"{p}:seq", self._doorbell, f"{p}:work"]
         self._line = f"{p}:line:"
-        self._channel, self._durations = f"{p}:cancel", f"{p}:durations"
+        self._channel, self._runs = f"{p}:cancel", f"{p}:runs"  # "seconds work" of the last 50
         self._nodes = f"{p}:nodes"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
@@ -319,14 +322,15 @@ class RedisQueue:
     async def record_duration(self, seconds: float, work: float = 1.0) -> None:
         with self._unavailable():
             async with self._redis.pipeline(transaction=True) as pipe:
-                pipe.lpush(self._durations, seconds / work)
-                pipe.ltrim(self._durations, 0, 49)
+                pipe.lpush(self._runs, f"{seconds} {work}")
+                pipe.ltrim(self._runs, 0, 49)
                 await pipe.execute()
 
     async def seconds_per_work(self) -> float | None:
         with self._unavailable():
-            values = [float(v) for v in await self._redis.lrange(self._durations, 0, -1)]
-        return sum(values) / len(values) if values else None
+            runs = [v.split() for v in await self._redis.lrange(self._runs, 0, -1)]
+        work = sum(float(w) for _, w in runs)
+        return sum(float(s) for s, _ in runs) / work if runs and work > 0 else None
 
     async def close(self) -> None:
         return None  # the store closes the shared connection

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import AsyncIterator
 from typing import Annotated
 
@@ -28,6 +29,7 @@ from service.schemas import (
 from service.store import FINISHED, JobState, StoreUnavailable
 
 router = APIRouter(tags=["jobs"])
+log = logging.getLogger("service.jobs")
 
 
 async def owned_job(job_id: str, jobs: Manager, client: ClientId) -> JobState:
@@ -155,7 +157,11 @@ async def job_events(
     An id past the job's last event is a 422.
     """
     while True:
-        events, closed = await jobs.events_after(job.id, last)
+        try:
+            events, closed = await jobs.events_after(job.id, last)
+        except StoreUnavailable as exc:
+            log.warning("event stream of job %s ended: %s", job.id, exc)
+            return  # the answer has begun: the client resumes with Last-Event-ID
         for event in events:
             yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
             last = event.id
@@ -188,7 +194,12 @@ async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager
     the ends of the jobs it stops)."""
     while True:
         stopped = jobs.stopped  # read first: then the events read next hold every last one
-        for event in await jobs.feed_after(client, last, timeout=0.0 if stopped else 1.0):
+        try:
+            events = await jobs.feed_after(client, last, timeout=0.0 if stopped else 1.0)
+        except StoreUnavailable as exc:
+            log.warning("event feed of client %s ended: %s", client, exc)
+            return  # the answer has begun: the client resumes with Last-Event-ID
+        for event in events:
             yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
             last = event.id
         if stopped:

@@ -63,7 +63,7 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
         gone.cancel()
     if not waiting.done():
         waiting.cancel()
-        with contextlib.suppress(asyncio.CancelledError, ServiceError):
+        with contextlib.suppress(asyncio.CancelledError, ServiceError, StoreUnavailable):
             await jobs.cancel(job_id, client)
         raise ServiceError(499, "CLIENT_CLOSED", "the client went away; the plan was cancelled")
     try:

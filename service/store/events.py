@@ -66,7 +66,9 @@ class Feed:
 
     async def after(self, last_id: int, timeout: float) -> list[LoggedEvent]:
         changed = self._changed
-        if last_id >= self.last_id:
+        # Nothing newer than ``last_id`` kept: wait, also when ``last_id`` lies below where
+        # a feed begun again starts (returning at once would spin its stream's loop).
+        if not self._events or self._events[-1].id <= last_id:
             try:
                 await asyncio.wait_for(changed.wait(), timeout)
             except TimeoutError:

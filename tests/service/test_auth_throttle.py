@@ -3,6 +3,7 @@ at that address still served, other addresses untouched, a bounded table of addr
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import AsyncIterator, Callable
 
 import httpx
@@ -12,6 +13,7 @@ from service.app import create_app
 from service.auth_throttle import FailureThrottle, source_of
 from service.buckets import LocalBuckets
 from service.settings import ServiceSettings
+from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 from tests.servers import start_server, stop_server
 from tests.service.conftest import API_KEYS, KEYS, wait_ready
 
@@ -114,17 +116,29 @@ async def test_a_spent_budget_is_earned_back_over_the_window(anyio_backend):
     clock = Clock()
     throttle = FailureThrottle(budget=2, window_s=10.0, max_sources=10,
                                buckets=LocalBuckets(10, clock))
-    assert [await throttle.failed("a") for _ in range(2)] == [False, True]
-    assert await throttle.wait("a") == pytest.approx(5.0)  # one check every 5 s
+    spent = [await throttle.spend("a") for _ in range(3)]
+    assert [s.wait for s in spent[:2]] == [0.0, 0.0]
+    assert [s.emptied for s in spent[:2]] == [False, True]  # the second one is reported
+    assert spent[2].wait == pytest.approx(5.0)  # one check every 5 s
     clock.now = 4.0
-    assert await throttle.wait("a") == pytest.approx(1.0)
+    assert (await throttle.spend("a")).wait == pytest.approx(1.0)
     clock.now = 5.0
-    assert await throttle.wait("a") == 0.0
     # Throttled again before the budget was full: counted, but reported only once.
-    assert not await throttle.failed("a") and await throttle.wait("a") > 0
+    again = await throttle.spend("a")
+    assert again.wait == 0.0 and not again.emptied
+    assert (await throttle.spend("a")).wait > 0
     clock.now = 100.0
-    assert await throttle.wait("a") == 0.0 and not await throttle.failed("a")  # 2 again
-    assert await throttle.failed("a")  # a new throttling after a full budget is reported
+    assert [(await throttle.spend("a")).emptied for _ in range(2)] == [False, True]
+
+
+async def test_a_right_key_gets_its_check_back(anyio_backend):
+    clock = Clock()
+    throttle = FailureThrottle(budget=2, window_s=600.0, max_sources=10,
+                               buckets=LocalBuckets(10, clock))
+    for _ in range(10):  # a right key each time: never throttled
+        assert (await throttle.spend("a")).wait == 0.0
+        await throttle.refund("a")
+    assert [(await throttle.spend("a")).wait for _ in range(3)][2] > 0
 
 
 async def test_the_tables_of_addresses_stay_bounded_and_keep_the_recent_ones(anyio_backend):
@@ -134,17 +148,16 @@ async def test_the_tables_of_addresses_stay_bounded_and_keep_the_recent_ones(any
     throttle.succeeded("10.0.0.1", b"alice-key", "alice")
     for i in range(10_000):
         clock.now = i / 1000
-        await throttle.failed(f"10.1.{i // 256}.{i % 256}")
+        await throttle.spend(f"10.1.{i // 256}.{i % 256}")
         if i % 50 == 0:  # alice keeps coming back
             throttle.succeeded("10.0.0.1", b"alice-key", "alice")
-        await throttle.wait(f"10.2.{i // 256}.{i % 256}")  # clean: not kept
     assert len(throttle.buckets) == 100 and len(throttle.known_keys) == 1
     assert throttle.known("10.0.0.1", b"alice-key") == "alice"
     assert throttle.known("10.0.0.1", b"alice-kez") is None  # only the exact key
     clock.now = 10.0
-    assert await throttle.wait("10.1.39.15") > 0  # the last one is still throttled
+    assert (await throttle.spend("10.1.39.15")).wait > 0  # the last one is still throttled
     assert throttle.known("10.1.0.0", b"alice-key") is None
-    assert await throttle.wait("10.1.0.0") == 0.0
+    assert (await throttle.spend("10.1.0.0")).wait == 0.0  # forgotten: a full budget
     for i in range(200):
         throttle.succeeded(f"10.3.0.{i}", b"bob-key", "bob")
     assert len(throttle.known_keys) == 100 and throttle.known("10.0.0.1", b"alice-key") is None
@@ -172,3 +185,24 @@ def test_a_real_server_throttles_a_flood_of_wrong_keys_and_keeps_serving_alice()
             assert c.get("/v1/jobs", headers=alice).status_code == 200
     finally:
         stop_server(server)
+
+
+async def test_concurrent_wrong_keys_get_no_more_checks_than_the_budget(anyio_backend):
+    # In shared mode each spend is a round trip to Redis: fifty guesses sent at once must
+    # still get only BUDGET key checks (a look, then a take, let most of them through).
+    sync = redis_or_skip()
+    prefix = fresh_prefix()
+    app = create_app(ServiceSettings(workers=1, api_keys=API_KEYS, redis_url=REDIS_URL,
+                                     redis_prefix=prefix, auth_failure_budget=BUDGET,
+                                     auth_failure_window_s=600))
+    try:
+        async with app.router.lifespan_context(app), httpx.AsyncClient(
+                transport=httpx.ASGITransport(app=app, client=("198.51.100.77", 40000)),
+                base_url="http://planner",
+                headers={"Authorization": f"Bearer {WRONG}"}) as guesser:
+            answers = await asyncio.gather(*(guesser.get("/v1/jobs") for _ in range(50)))
+        codes = [r.status_code for r in answers]
+        assert codes.count(401) == BUDGET and codes.count(429) == 50 - BUDGET
+    finally:
+        delete_prefix(sync, prefix)
+        sync.close()

@@ -65,3 +65,19 @@ def test_a_feed_dropped_to_bound_memory_goes_on_above_its_ids():
     mine, resumable, later, seen = asyncio.run(scenario())
     assert resumable >= mine[-1]  # resuming after the last id she saw is not refused
     assert min(later) > mine[-1] and seen == later  # nor does she get an id twice
+
+
+def test_a_stream_resuming_below_where_its_feed_begins_waits_for_news():
+    # Alice's feed begins above the ids Bob's ends took: a stream of hers resuming from 0
+    # has nothing to read, and must wait for it, not return at once (its loop would spin
+    # and hold the event loop).
+    async def scenario() -> tuple[list, float]:
+        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, 10_000_000, 10)
+        for k in range(5):
+            await store.announce("bob", "ended", {"id": f"b{k}"})
+        t = time.perf_counter()
+        found = await store.feed_after("alice", 0, timeout=0.3)
+        return found, time.perf_counter() - t
+
+    found, waited = asyncio.run(scenario())
+    assert found == [] and waited >= 0.25

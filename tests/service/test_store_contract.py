@@ -211,8 +211,8 @@ async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
     await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
     assert await queue.live_workers() == (3, 1)
     await queue.record_duration(2.0)
-    await queue.record_duration(8.0, 2.0)
-    assert await queue.seconds_per_work() == 3.0
+    await queue.record_duration(10.0, 3.0)
+    assert await queue.seconds_per_work() == 3.0  # their seconds over their work
 
 
 async def test_the_queue_knows_the_work_waiting(parts):

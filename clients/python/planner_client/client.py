@@ -33,6 +33,9 @@ DEADLINE_POLL_S = 2.0
 # A job feed silent this long is re-opened and the jobs still awaited are read once: an
 # end whose event was lost (trimmed while away, or an outage as it was announced) is found.
 RECHECK_S = 10.0
+# Longest wait for a byte of a feed: under the server's 15 s keep-alive pings, so that a
+# silent feed's read times out and the clock is looked at.
+MAX_SILENCE_S = 10.0
 
 
 def remaining(deadline: float) -> float:
@@ -224,13 +227,18 @@ class PlannerClient:
         read once, so that an end whose event was lost is found too. Raise TimeoutError
         past ``timeout`` seconds; once the others are yielded, PlannerError (404
         JOB_NOT_FOUND) if some jobs are no longer kept."""
+        if recheck_s <= 0:
+            raise ValueError("recheck_s must be positive")
         left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
         last, failures, checked = None, 0, -math.inf
         while left:
+            if deadline is not None and remaining(deadline) <= 0:
+                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
             headers = {} if last is None else {"Last-Event-ID": str(last)}
-            read = recheck_s if deadline is None else max(0.01, min(recheck_s,
-                                                                    remaining(deadline)))
+            read = min(recheck_s, MAX_SILENCE_S)
+            if deadline is not None:
+                read = max(0.01, min(read, remaining(deadline)))
             try:
                 with connect_sse(self._http, "GET", "/v1/events", headers=headers,
                                  timeout=httpx.Timeout(None, connect=10, read=read)) as s:
@@ -238,6 +246,11 @@ class PlannerClient:
                         s.response.read()
                         if last is not None and _stale_resume(s.response):
                             last = None
+                            continue
+                        if s.response.status_code in RETRY_STATUSES:
+                            failures += 1
+                            time.sleep(retry_delay(s.response, failures, self.backoff,
+                                                   self.max_retry_wait))
                             continue
                         raise_for_problem(s.response)
                     # The stream is open: a job that ends from now on is in it; one that
@@ -260,18 +273,19 @@ class PlannerClient:
                 if failures > 5:
                     raise StreamError(f"the event feed dropped: {exc}") from exc
                 time.sleep(self.backoff * 2 ** (failures - 1))
-            if left and deadline is not None and remaining(deadline) <= 0:
-                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
         if gone:
             raise _gone(gone)
 
     def _finished(self, job_ids: list[str], left: set[str], gone: list[str]) -> Iterator[Job]:
         """Those of ``job_ids`` that have ended, read and taken out of ``left``; those no
-        longer kept go to ``gone``."""
+        longer kept go to ``gone``. A read the service refuses for now (429, 503, after the
+        retries) ends the reading: the jobs not read yet are read next time."""
         for job_id in job_ids:
             try:
                 job = self.get(job_id)
             except PlannerError as exc:
+                if exc.status in RETRY_STATUSES:
+                    return  # busy: the rest wait for the next reading
                 if exc.status != 404:
                     raise
                 left.discard(job_id)
@@ -415,10 +429,14 @@ class AsyncPlannerClient:
     async def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
                            recheck_s: float = RECHECK_S) -> AsyncIterator[Job]:
         """As PlannerClient.as_completed."""
+        if recheck_s <= 0:
+            raise ValueError("recheck_s must be positive")
         left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
         last, failures, checked = None, 0, -math.inf
         while left:
+            if deadline is not None and remaining(deadline) <= 0:
+                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
             headers = {} if last is None else {"Last-Event-ID": str(last)}
             try:
                 async with aconnect_sse(self._http, "GET", "/v1/events", headers=headers,
@@ -427,6 +445,11 @@ class AsyncPlannerClient:
                         await s.response.aread()
                         if last is not None and _stale_resume(s.response):
                             last = None
+                            continue
+                        if s.response.status_code in RETRY_STATUSES:
+                            failures += 1
+                            await asyncio.sleep(retry_delay(s.response, failures, self.backoff,
+                                                            self.max_retry_wait))
                             continue
                         raise_for_problem(s.response)
                     if last is None or time.monotonic() - checked >= recheck_s:
@@ -470,6 +493,8 @@ class AsyncPlannerClient:
             try:
                 job = await self.get(job_id)
             except PlannerError as exc:
+                if exc.status in RETRY_STATUSES:
+                    return
                 if exc.status != 404:
                     raise
                 left.discard(job_id)
