@@ -33,6 +33,8 @@ DEADLINE_POLL_S = 2.0
 # A job feed silent this long is re-opened and the jobs still awaited are read once: an
 # end whose event was lost (trimmed while away, or an outage as it was announced) is found.
 RECHECK_S = 10.0
+# submit_many's batches gather the plans that come due within this many seconds.
+GATHER_S = 0.1
 # Longest wait for a byte of a feed: under the server's 15 s keep-alive pings, so that a
 # silent feed's read times out and the clock is looked at.
 MAX_SILENCE_S = 10.0
@@ -102,6 +104,14 @@ def _settle(part: list[int], answer: dict, outcomes: list, due: dict[int, float]
             due[k] = now + (item.get("retry_after") or 1.0)
         else:
             del due[k]
+
+
+def _until_next(due: dict[int, float], most: float) -> float:
+    """How long submit_many sleeps: until the next plan may go again, and GATHER_S more, so
+    that the plans coming due meanwhile go in the same batch (each refused plan is due at
+    its own slot, a few milliseconds apart: one request each would cost more than the
+    queue's room, seconds of work, loses by waiting)."""
+    return min(max(0.0, min(due.values()) - time.monotonic()) + GATHER_S, most)
 
 
 def _ended(sse: Any) -> str | None:
@@ -215,8 +225,7 @@ class PlannerClient:
                 _settle(part, answer, outcomes, due, time.monotonic())
             if not due or (deadline is not None and min(due.values()) > deadline):
                 break
-            time.sleep(min(max(0.0, min(due.values()) - time.monotonic()),
-                           self.max_retry_wait))
+            time.sleep(_until_next(due, self.max_retry_wait))
         return outcomes
 
     def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
@@ -422,8 +431,7 @@ class AsyncPlannerClient:
                 _settle(part, answer, outcomes, due, time.monotonic())
             if not due or (deadline is not None and min(due.values()) > deadline):
                 break
-            await asyncio.sleep(min(max(0.0, min(due.values()) - time.monotonic()),
-                                    self.max_retry_wait))
+            await asyncio.sleep(_until_next(due, self.max_retry_wait))
         return outcomes
 
     async def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
