@@ -34,11 +34,12 @@ def digest(token: bytes) -> bytes:
 
 
 class FailureThrottle:
-    """A token bucket of failed key checks per source: ``budget`` at once, earned back over
-    ``window_s``, in ``buckets`` (this process's, or in shared mode Redis's, so that a
-    flood spread over the replicas spends one budget). The keys that authenticated from a
-    source are this process's to remember: the last few per source, at most
-    ``max_sources`` sources, the longest idle forgotten first."""
+    """A token bucket of key checks per source, a right key's given back (so it counts the
+    failed ones): ``budget`` at once, earned back over ``window_s``, in ``buckets`` (this
+    process's, or in shared mode Redis's, so that a flood spread over the replicas spends
+    one budget). The keys that authenticated from a source are this process's to
+    remember: the last few per source, at most ``max_sources`` sources, the longest idle
+    forgotten first."""
 
     def __init__(self, budget: int, window_s: float, max_sources: int,
                  buckets: Buckets | None = None) -> None:

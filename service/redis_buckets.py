@@ -11,8 +11,8 @@ from redis.exceptions import RedisError
 from service.buckets import LocalBuckets, Policy, Taken
 
 log = logging.getLogger("service.buckets")
-# After a Redis failure, this process's own buckets serve for this long before Redis is
-# asked again: an outage costs no request the Redis timeout.
+# After a Redis failure, this process's own buckets serve for this long before one
+# request asks Redis again: an outage holds up one request in this many seconds.
 OUTAGE_PAUSE_S = 1.0
 
 # KEYS[1]: the bucket (tokens, stamp, emptied). ARGV: rate, burst, cost. On Redis's clock,
