@@ -401,14 +401,21 @@ def test_a_request_head_over_the_limit_in_one_write_is_431(served):
 
 
 def test_connections_past_the_cap_get_503(served):
-    socks = [socket.create_connection(("127.0.0.1", served.port)) for _ in range(30)]
-    try:
-        time.sleep(0.3)
-        r = httpx.get(f"{served.url}/healthz", timeout=5)
-        assert r.status_code == 503
-    finally:
-        for s in socks:
-            s.close()
+    # The idle connections that fill the cap are closed by the 1 s head timeout: a stall of
+    # the machine between opening them and asking can empty the cap, so a round is tried
+    # afresh, up to three times; a cap that is not enforced answers 200 in every one.
+    codes = []
+    for _ in range(3):
+        socks = [socket.create_connection(("127.0.0.1", served.port)) for _ in range(30)]
+        try:
+            time.sleep(0.2)
+            codes.append(httpx.get(f"{served.url}/healthz", timeout=5).status_code)
+        finally:
+            for s in socks:
+                s.close()
+        if codes[-1] == 503:
+            break
+    assert codes[-1] == 503, codes
     time.sleep(0.3)
     assert httpx.get(f"{served.url}/healthz", timeout=5).status_code == 200
 
