@@ -119,18 +119,21 @@ class JobManager:
 
     # -- requests ----------------------------------------------------------------------
     async def submit(self, request: PlanRequest, client: str, *, listed: bool = True,
-                     time_limit_s: float | None = None) -> JobState:
+                     time_limit_s: float | None = None,
+                     work: float | None = None) -> JobState:
+        """Queue the plan; ``work`` is its size if the caller has it (limits.plan_work)."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
                                headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
         limit = min(time_limit_s or self.settings.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
+        if work is None:
+            # A grid's size counts its boundary cells: tens of milliseconds for the largest
+            # grids, a thread's work rather than the event loop's.
+            work = (await anyio.to_thread.run_sync(plan_work, request) if request.map.grid
+                    else plan_work(request))
         # Absent optional parts (a map's bounds or grid, a seed) stay absent: the worker
         # hands the map to the planner as the contract spells it.
-        # A grid's size counts its boundary cells: tens of milliseconds for the largest
-        # grids, a thread's work rather than the event loop's.
-        work = (await anyio.to_thread.run_sync(plan_work, request) if request.map.grid
-                else plan_work(request))
         job = JobState(id=uuid.uuid4().hex, client=client,
                        request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time(), work=work)

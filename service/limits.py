@@ -88,7 +88,8 @@ def plan_work(request: PlanRequest) -> int:
     return s.population * s.iterations * max(1, parts)
 
 
-def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
+def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> int:
+    """The plan's work (plan_work), or a 422 if it is past the synchronous budget."""
     cost = plan_work(request)
     if cost > settings.sync_budget:
         raise ServiceError(
@@ -98,3 +99,4 @@ def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> None:
             f"{cost:,} exceeds the synchronous budget of {settings.sync_budget:,}; submit it "
             "as a job with POST /v1/jobs",
         )
+    return cost

@@ -31,8 +31,9 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
     cancels its plan."""
     s = jobs.settings
     check_request(body, s)
-    check_sync_budget(body, s)
-    job = await jobs.submit(body, client, listed=False, time_limit_s=s.sync_time_limit_s)
+    work = check_sync_budget(body, s)
+    job = await jobs.submit(body, client, listed=False, time_limit_s=s.sync_time_limit_s,
+                            work=work)
     try:
         return await _answer(job.id, jobs, client, request)
     finally:
