@@ -1,4 +1,4 @@
-"""The route search: a curvilinear frame along the shortest route, with a verified clear seed.
+"""The route search: a corridor along the shortest route, with a verified clear start.
 
 The paper's 1-D search fixes stations along the start-goal line and searches each node's
 offset along its normal. Here the line becomes the shortest route itself (computed with a
@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.encoding import Encoding, route_counts, route_encoding
+from planner.encoding import RouteEncoding, route_counts, route_encoding
 from planner.guidance import near_line
 from planner.kernels import ray_entries, segment_capsule_distance, segments_clear
 from planner.maps import Map
 from planner.objectives import TOUCH
-from planner.scene import Scene, nearest_points, point_gaps
+from planner.scene import Scene, nearest_points, point_gaps, radii_clear_of
 from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
@@ -39,14 +39,14 @@ DETOUR_SLACK = 4.0
 # An end point that nearly touches something steps this many margins away from it.
 LIFT_STEPS = (2.0, 4.0, 8.0, 16.0)
 # A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
-# never below MIN_MARGIN, four times the optimiser's clearance guard (planner.plan).
+# never below MIN_MARGIN, four times the optimiser's clearance guard (planner.problem).
 SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
 # Near a gap narrower than the margin allows, a disc (or wall) keeps at most this share of
 # the gap instead, so that the margin route still passes where the exact one does; a gap
 # that would leave it less than MIN_MARGIN stays closed.
 GAP_SHARE = 0.4
 # A margin route's arcs are drawn with chords inside the grown rim by at most this share of
-# the margin, so the polyline (and the frame's knots on it) keeps most of the margin.
+# the margin, so the polyline (and the encoding's knots on it) keeps most of the margin.
 ARC_SAG = 0.25
 # String pulling looks this many grid-route vertices ahead (bounds its cost).
 PULL_WINDOW = 256
@@ -61,10 +61,10 @@ PROBE = 8
 
 
 @dataclass(frozen=True)
-class Frame:
-    """A verified route frame: its encoding and the clearance margin of its route."""
+class Corridor:
+    """A verified route corridor: the route encoding and the clearance margin of its route."""
 
-    encoding: Encoding
+    encoding: RouteEncoding
     margin: float
 
 
@@ -161,9 +161,7 @@ def grown_capsules(local: Map, scene: Scene, margin: float | np.ndarray) -> Scen
     goal: a capsule that nearly touches an end point grows by at most half its clearance
     from it."""
     grown = scene.capsules.copy()
-    grown[:, 4] += margin
-    clear = np.maximum(point_gaps(np.stack([local.start, local.goal]), scene.capsules), 0.0)
-    grown[:, 4] = np.minimum(grown[:, 4], scene.capsules[:, 4] + 0.5 * clear.min(axis=0))
+    grown[:, 4] = radii_clear_of(scene.capsules, np.stack([local.start, local.goal]), margin)
     return scene.with_capsules(grown)
 
 
@@ -294,9 +292,10 @@ def margin_route(local: Map, scene: Scene, first: np.ndarray, margin: float,
     return line, np.array(lifts)
 
 
-def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
-                samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
-                nodes: int | None, max_nodes: int, max_samples: int) -> Encoding | None:
+def verified_encoding(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
+                      samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+                      nodes: int | None, max_nodes: int,
+                      max_samples: int) -> RouteEncoding | None:
     """The route encoding whose zero offsets ``clear`` accepts, refining it where it does
     not; None if it cannot within ``max_nodes`` free nodes and ``max_samples`` samples.
 
@@ -321,7 +320,7 @@ def build_frame(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.n
 def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndarray,
              samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
              nodes: int | None, max_nodes: int, max_samples: int,
-             probe: bool) -> Encoding | None:
+             probe: bool) -> RouteEncoding | None:
     # Lifted end points bring a station each; a count given includes them.
     count = None if nodes is None else nodes - len(lifts)
     if count is not None and count < 0:
@@ -334,7 +333,7 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
         counts = route_counts(stations, samples_per_segment) * boost
         if counts.sum() + 1 > max_samples:
             return None
-        encoding = _frame(local, line, stations, counts, lifts, obstacles)
+        encoding = _ranged_encoding(local, line, stations, counts, lifts, obstacles)
         ok = clear(encoding.decode(np.zeros((1, len(encoding.lower))))[0])
         if ok.all():
             return encoding
@@ -345,7 +344,7 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
         if probe:  # at most PROBE times max_samples, for one path
             denser = counts.copy()
             denser[bad] *= PROBE
-            fine = _frame(local, line, stations, denser, lifts, obstacles)
+            fine = _ranged_encoding(local, line, stations, denser, lifts, obstacles)
             strays = _intervals(fine, ~clear(fine.decode(np.zeros((1, len(fine.lower))))[0]))
             splittable = np.intersect1d(splittable, strays)
         split = splittable[:room]
@@ -355,15 +354,15 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
     return None
 
 
-def _frame(local: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
-           lifts: np.ndarray, obstacles: np.ndarray) -> Encoding:
+def _ranged_encoding(local: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
+                     lifts: np.ndarray, obstacles: np.ndarray) -> RouteEncoding:
     encoding = route_encoding(local, line, stations, counts, lifts)
     lower, upper = free_offsets(encoding.points[encoding.var_knot], encoding.directions,
                                 obstacles, local.bounds, CORRIDOR)
     return encoding.with_ranges(lower, upper)
 
 
-def _intervals(encoding: Encoding, segments: np.ndarray) -> np.ndarray:
+def _intervals(encoding: RouteEncoding, segments: np.ndarray) -> np.ndarray:
     """The intervals between stations that hold the dense segments in the mask."""
     return np.unique(np.searchsorted(encoding.knot_index, np.flatnonzero(segments),
                                      side="right") - 1)
@@ -378,12 +377,12 @@ def route_margins(local: Map) -> list[float]:
     return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
 
 
-def route_frame(local: Map, scene: Scene, first: np.ndarray, obstacles: np.ndarray,
-                samples_per_segment: int,
-                clear: Callable[[np.ndarray], np.ndarray], nodes: int | None, max_nodes: int,
-                max_discs: int, shortest: float, max_samples: int,
-                deadline: float | None = None) -> Frame | None:
-    """The route frame on ``local`` that verifies, from the first margin whose route runs
+def route_corridor(local: Map, scene: Scene, *, first: np.ndarray, obstacles: np.ndarray,
+                   samples_per_segment: int,
+                   clear: Callable[[np.ndarray], np.ndarray], nodes: int | None,
+                   max_nodes: int, max_discs: int, shortest: float, max_samples: int,
+                   deadline: float | None = None) -> Corridor | None:
+    """The route corridor on ``local`` that verifies, from the first margin whose route runs
     the way of the exact one (of length ``shortest``), else the shortest that verifies;
     None if none does.
 
@@ -392,7 +391,7 @@ def route_frame(local: Map, scene: Scene, first: np.ndarray, obstacles: np.ndarr
     capsules (for the node ranges). Past
     ``deadline`` (time.perf_counter) no further margin is tried.
     """
-    detour: tuple[float, Frame] | None = None
+    detour: tuple[float, Corridor] | None = None
     for margin in route_margins(local):
         if deadline is not None and time.perf_counter() >= deadline:
             break
@@ -403,14 +402,14 @@ def route_frame(local: Map, scene: Scene, first: np.ndarray, obstacles: np.ndarr
         length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
         if detour is not None and length >= detour[0]:
             continue
-        encoding = build_frame(local, line, lifts, obstacles, samples_per_segment, clear,
-                               nodes, max_nodes, max_samples)
+        encoding = verified_encoding(local, line, lifts, obstacles, samples_per_segment,
+                                     clear, nodes, max_nodes, max_samples)
         if encoding is None:
             continue
         same_way = margin * (turns(line).sum() + DETOUR_SLACK + 2 * LIFT_STEPS[-1] * len(lifts))
         if length <= shortest + same_way:
-            return Frame(encoding, margin)
-        detour = (length, Frame(encoding, margin))
+            return Corridor(encoding, margin)
+        detour = (length, Corridor(encoding, margin))
     return None if detour is None else detour[1]
 
 
@@ -436,18 +435,18 @@ def pulled(line: np.ndarray, capsules: np.ndarray, margin: float) -> np.ndarray:
     return np.array(out)
 
 
-def grid_frame(local: Map, scene: Scene, grid: np.ndarray, obstacles: np.ndarray,
-               samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
-               max_nodes: int, clearance: float, max_samples: int) -> Frame | None:
-    """A route frame along the grid route ``grid`` (a polyline), string-pulled with each
+def grid_corridor(local: Map, scene: Scene, *, grid: np.ndarray, obstacles: np.ndarray,
+                  samples_per_segment: int, clear: Callable[[np.ndarray], np.ndarray],
+                  max_nodes: int, clearance: float, max_samples: int) -> Corridor | None:
+    """A route corridor along the grid route ``grid`` (a polyline), string-pulled with each
     margin below the grid's own ``clearance`` in turn, or None if none verifies. Only the
     obstacles near the grid route count for the pulling; the check is against all."""
     capsules = scene.capsules
     near = near_line(grid, capsules, 4.0 * max(ROUTE_MARGINS))
     for margin in (m for m in ROUTE_MARGINS if m < clearance):
         line = pulled(grid, capsules[near], margin)
-        encoding = build_frame(local, line, np.zeros(0), obstacles, samples_per_segment, clear,
-                               None, max_nodes, max_samples)
+        encoding = verified_encoding(local, line, np.zeros(0), obstacles, samples_per_segment,
+                                     clear, None, max_nodes, max_samples)
         if encoding is not None:
-            return Frame(encoding, margin)
+            return Corridor(encoding, margin)
     return None

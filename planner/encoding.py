@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -28,55 +29,27 @@ def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Encoding:
-    """How a wolf's position vector maps to a path; bounds are per dimension."""
+class Encoding(ABC):
+    """How a wolf's position vector maps to a path: knots affine in the position, and a
+    spline through them at fixed parameters (``stations``); bounds are per dimension."""
 
-    search: str
     lower: np.ndarray
     upper: np.ndarray
     basis: np.ndarray
     start: np.ndarray
     goal: np.ndarray
-    theta: float
     stations: np.ndarray
-    # Route search only: base knots (start, nodes, goal); each variable's knot and unit
-    # direction of movement; the index of each knot among the dense samples.
-    points: np.ndarray | None = None
-    var_knot: np.ndarray | None = None
-    directions: np.ndarray | None = None
-    knot_index: np.ndarray | None = None
 
     @property
     def nodes(self) -> int:
         return self.basis.shape[1] - 2
 
-    @cached_property
-    def moves(self) -> np.ndarray:
-        """Route search: matrix (variables, knots * 2) from offsets to knot displacements."""
-        out = np.zeros((len(self.var_knot), len(self.points), 2))
-        out[np.arange(len(self.var_knot)), self.var_knot] = self.directions
-        return out.reshape(len(self.var_knot), -1)
-
     def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Encoding:
         return dataclasses.replace(self, lower=lower, upper=upper)
 
+    @abstractmethod
     def knots(self, X: np.ndarray) -> np.ndarray:
-        """Start, free nodes and goal of each wolf in world units: shape (n, nodes + 2, 2)."""
-        X = np.atleast_2d(X)
-        n = X.shape[0]
-        if self.search == "route":
-            # Each variable moves its knot along a fixed direction: still linear in X.
-            return self.points[None] + (X @ self.moves).reshape(n, -1, 2)
-        if self.search == "1d":
-            # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
-            local = np.zeros((n, self.nodes + 2, 2))
-            local[:, :, 0] = self.stations
-            local[:, 1:-1, 1] = X
-            return from_frame(local, self.start, self.theta)
-        # Eq. (14): each wolf holds (x, y) of every free node.
-        mid = X.reshape(n, self.nodes, 2)
-        ends = np.broadcast_to(self.start, (n, 1, 2)), np.broadcast_to(self.goal, (n, 1, 2))
-        return np.concatenate([ends[0], mid, ends[1]], axis=1)
+        """Start, free nodes and goal of each wolf: shape (n, nodes + 2, 2)."""
 
     @cached_property
     def affine(self) -> tuple[np.ndarray, np.ndarray]:
@@ -100,6 +73,59 @@ class Encoding:
         return kernels.decode(X, *self.affine)
 
 
+@dataclass(frozen=True)
+class FrameEncoding(Encoding):
+    """The 1-D search (Section 4.2): nodes at fixed X' stations of the frame rotated onto
+    the start-goal line (angle ``theta``), each free only in its Y' offset."""
+
+    theta: float
+
+    def knots(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(X)
+        # Eq. (19): only the Y' offsets are free; the X' stations are fixed.
+        local = np.zeros((X.shape[0], self.nodes + 2, 2))
+        local[:, :, 0] = self.stations
+        local[:, 1:-1, 1] = X
+        return from_frame(local, self.start, self.theta)
+
+
+@dataclass(frozen=True)
+class PlaneEncoding(Encoding):
+    """The 2-D search (Section 4.1): each wolf holds (x, y) of every free node."""
+
+    def knots(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(X)
+        n = X.shape[0]
+        # Eq. (14).
+        mid = X.reshape(n, self.nodes, 2)
+        ends = np.broadcast_to(self.start, (n, 1, 2)), np.broadcast_to(self.goal, (n, 1, 2))
+        return np.concatenate([ends[0], mid, ends[1]], axis=1)
+
+
+@dataclass(frozen=True)
+class RouteEncoding(Encoding):
+    """The route search: base knots ``points`` on the route (start, nodes, goal); each
+    variable moves its knot ``var_knot`` along its unit direction; ``knot_index`` is each
+    knot's index among the dense samples."""
+
+    points: np.ndarray
+    var_knot: np.ndarray
+    directions: np.ndarray
+    knot_index: np.ndarray
+
+    @cached_property
+    def moves(self) -> np.ndarray:
+        """Matrix (variables, knots * 2) from offsets to knot displacements."""
+        out = np.zeros((len(self.var_knot), len(self.points), 2))
+        out[np.arange(len(self.var_knot)), self.var_knot] = self.directions
+        return out.reshape(len(self.var_knot), -1)
+
+    def knots(self, X: np.ndarray) -> np.ndarray:
+        X = np.atleast_2d(X)
+        # Each variable moves its knot along a fixed direction: still linear in X.
+        return self.points[None] + (X @ self.moves).reshape(X.shape[0], -1, 2)
+
+
 def path_samples(nodes: int, samples_per_segment: int) -> int:
     """Dense samples of a path with ``nodes`` free nodes in the 1-D and 2-D encodings, and
     the most a route encoding of as many nodes may grow to."""
@@ -111,20 +137,20 @@ def make_encoding(m: Map, search: str, nodes: int, samples_per_segment: int) -> 
     k = nodes + 2
     dense = np.linspace(0.0, 1.0, path_samples(nodes, samples_per_segment))
     x_min, x_max, y_min, y_max = m.bounds
-    theta = frame_angle(m.start, m.goal)
     if search == "1d":
+        theta = frame_angle(m.start, m.goal)
         span = float(np.hypot(*(m.goal - m.start)))
         stations = np.linspace(0.0, span, k)
         lower, upper = _station_ranges(m, theta, stations[1:-1])
-        basis = spline_basis(stations / span, dense)
-    elif search == "2d":
+        return FrameEncoding(lower, upper, spline_basis(stations / span, dense), m.start,
+                             m.goal, stations, theta)
+    if search == "2d":
         stations = np.linspace(0.0, 1.0, k)
         lower = np.tile([x_min, y_min], nodes).astype(float)
         upper = np.tile([x_max, y_max], nodes).astype(float)
-        basis = spline_basis(stations, dense)
-    else:
-        raise ValueError(f"unknown search {search!r}")
-    return Encoding(search, lower, upper, basis, m.start, m.goal, theta, stations)
+        return PlaneEncoding(lower, upper, spline_basis(stations, dense), m.start, m.goal,
+                             stations)
+    raise ValueError(f"unknown search {search!r}")
 
 
 def route_counts(stations: np.ndarray, samples_per_segment: int) -> np.ndarray:
@@ -138,7 +164,7 @@ def route_counts(stations: np.ndarray, samples_per_segment: int) -> np.ndarray:
 
 
 def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
-                   two_way: np.ndarray | None = None) -> Encoding:
+                   two_way: np.ndarray | None = None) -> RouteEncoding:
     """The route search's frame along the polyline ``line`` at arc-length ``stations``
     (first 0, last the route's length), ``counts`` dense samples per interval between
     them; node ranges are left open for the caller.
@@ -179,8 +205,8 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.nd
     knot_index = np.concatenate([[0], np.cumsum(counts)])
     basis = spline_basis(t, dense)
     open_range = np.zeros(len(var_knot))
-    return Encoding("route", open_range, open_range, basis, m.start, m.goal, 0.0, stations,
-                    points, var_knot, directions, knot_index)
+    return RouteEncoding(open_range, open_range, basis, m.start, m.goal, stations, points,
+                         var_knot, directions, knot_index)
 
 
 def route_path_samples(nodes: int, samples_per_segment: int) -> int:

@@ -2,7 +2,7 @@
 
 When the route search (planner.corridor) cannot be used, the route decides the 1-D or 2-D
 search (1-D only when the route never runs backwards along the start-goal axis) and their
-``auto`` node count (more nodes for more wraps around discs), and seeds part of the
+``auto`` node count (more nodes for more wraps around discs), and warm-starts part of the
 population with spline nodes laid along a route that keeps a small margin, so that the
 swarm starts in the right corridor of a cluttered map.
 """
@@ -15,20 +15,20 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from planner.encoding import Encoding, path_samples, route_path_samples
+from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
 from planner.maps import Map
 from planner.scene import Scene, nearest_points, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps
 from planner.spatial import build_index
 
-# Margins (fractions of the map's longer side) tried for the seeding route, widest first.
-SEED_MARGINS = (5e-3, 1e-3, 0.0)
+# Margins (fractions of the map's longer side) tried for the warm start's route, widest first.
+WARM_MARGINS = (5e-3, 1e-3, 0.0)
 # Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 256 (a
 # grid maze's route of 86 turns needed 215).
 MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 256
-# While a route frame is refined its dense samples may grow to this many times a route
+# While a route corridor is refined its dense samples may grow to this many times a route
 # encoding's usual most (the maze above needed 1,900 of them).
 ROUTE_SAMPLE_GROWTH = 4
 GRID_ROUTE_CELLS = 512
@@ -46,13 +46,13 @@ class Guidance:
     status: str  # "exact", "skipped" or "no_path"
     detail: str | None
     route: Route | None
-    seed_route: Route | None
+    warm_route: Route | None
     considered: np.ndarray | None = None  # mask of the capsules the exact route was found among
     reach: np.ndarray | None = None  # mask of the capsules a path no longer than known can meet
 
 
 def guide(local: Map, scene: Scene, max_obstacles: int,
-          seeded: bool = True, deadline: float | None = None) -> Guidance:
+          warm: bool = True, deadline: float | None = None) -> Guidance:
     """Shortest routes on the normalised map ``local`` among the inflated obstacles of
     ``scene`` (in the same units).
 
@@ -64,7 +64,7 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     all of them, when the grid finds no clear route). If the exact route needs more than
     ``max_obstacles`` circles (discs and corners; GRIDLESS_MAX_DISCS without a grid
     route), the exact yardstick is skipped and the grid route, if any, guides.
-    ``seeded`` adds the seed route (``with_seed_route``) to an exact answer. A search
+    ``warm`` adds the warm start's route (``with_warm_route``) to an exact answer. A search
     still running at ``deadline`` (time.perf_counter) is skipped too.
     """
     capsules = scene.capsules
@@ -100,23 +100,23 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
                         "among the inflated obstacles within the bounds", None, None,
                         considered)
     exact = Guidance("exact", None, route, route, considered, reach)
-    return with_seed_route(local, scene, exact) if seeded else exact
+    return with_warm_route(local, scene, exact) if warm else exact
 
 
-def with_seed_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
-    """``guidance`` (an exact one) with its seed route: the shortest route that keeps the
-    widest margin of SEED_MARGINS that still lets one through, else the exact route."""
+def with_warm_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
+    """``guidance`` (an exact one) with its warm start's route: the shortest route that keeps the
+    widest margin of WARM_MARGINS that still lets one through, else the exact route."""
     near = scene.subset(guidance.reach)
     first = guidance.considered[guidance.reach]
     ends = np.stack([local.start, local.goal])
-    for margin in SEED_MARGINS:
+    for margin in WARM_MARGINS:
         grown = near.grown(margin)
         if np.any(point_gaps(ends, grown.capsules) < 0.0):
             continue
         lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds, first,
                                    len(grown.circles))
         if lazy.route is not None:
-            return replace(guidance, seed_route=lazy.route)
+            return replace(guidance, warm_route=lazy.route)
     return guidance
 
 
@@ -241,7 +241,7 @@ def auto_path_samples(samples_per_segment: int) -> int:
 
 
 def route_sample_budget(samples_per_segment: int) -> int:
-    """Most dense samples a route frame with ``nodes: "auto"`` may grow to."""
+    """Most dense samples a route corridor with ``nodes: "auto"`` may grow to."""
     return ROUTE_SAMPLE_GROWTH * route_path_samples(MAX_AUTO_NODES, samples_per_segment)
 
 
@@ -254,7 +254,7 @@ def runs_forward(route: Route, start: np.ndarray, theta: float) -> bool:
 def auto_nodes(guidance: Guidance, obstacle_count: int) -> int:
     """Free spline nodes for the route: three, two more per disc it wraps, one per quarter
     turn; measured on tests/hard_maps.py, where more nodes only slowed the search."""
-    route = guidance.seed_route
+    route = guidance.warm_route
     if route is None or guidance.route is None:  # a grid route knows no arcs
         return MIN_NODES if obstacle_count < 10 else 2 * MIN_NODES
     wanted = 3 + 2 * route.arcs + int(route.turning / (np.pi / 2))
@@ -264,7 +264,7 @@ def auto_nodes(guidance: Guidance, obstacle_count: int) -> int:
 def route_position(route: Route, encoding: Encoding) -> np.ndarray | None:
     """The wolf position whose spline nodes lie on ``route``, or None if it cannot."""
     line = route.polyline
-    if encoding.search == "1d":
+    if isinstance(encoding, FrameEncoding):
         if not runs_forward(route, encoding.start, encoding.theta):
             return None
         local = to_frame(line, encoding.start, encoding.theta)
@@ -278,8 +278,8 @@ def route_position(route: Route, encoding: Encoding) -> np.ndarray | None:
     return nodes.ravel()
 
 
-def seed_rows(position: np.ndarray, count: int, spread: float,
-              rng: np.random.Generator) -> np.ndarray:
+def jittered_rows(position: np.ndarray, count: int, spread: float,
+                  rng: np.random.Generator) -> np.ndarray:
     """``count`` wolves around ``position``: the first on it, the rest jittered."""
     rows = np.repeat(position[None], count, axis=0)
     rows[1:] += rng.normal(0.0, spread, size=rows[1:].shape)

@@ -26,6 +26,21 @@ DISC, POLYGON, GRID = range(3)
 
 
 @dataclass(frozen=True)
+class SceneSummary:
+    """What a map's obstacles became, counted, for the result."""
+
+    discs: int
+    polygons: int
+    grid_cells: int
+    edges: int
+    vertices: int
+    covered_discs: int
+    # No simplification beyond the exact one is applied yet; the contract has room for one.
+    simplified: bool = False
+    detail: str | None = None
+
+
+@dataclass(frozen=True)
 class Scene:
     """A map's obstacles, inflated, as capsules (ax, ay, bx, by, r) and corner circles.
 
@@ -54,12 +69,12 @@ class Scene:
         return int(len(np.unique(self.group))) if len(self.group) else 0
 
     @property
-    def summary(self) -> dict:
+    def summary(self) -> SceneSummary:
         """What the obstacles became, for the result's ``scene`` block."""
-        return {"discs": self.discs, "polygons": self.polygons, "grid_cells": self.grid_cells,
-                "edges": len(self.capsules) - self.discs,
-                "vertices": len(self.circles) - self.discs,
-                "covered_discs": self.covered_discs, "simplified": False, "detail": None}
+        return SceneSummary(self.discs, self.polygons, self.grid_cells,
+                            edges=len(self.capsules) - self.discs,
+                            vertices=len(self.circles) - self.discs,
+                            covered_discs=self.covered_discs)
 
     def with_capsules(self, capsules: np.ndarray) -> Scene:
         """The same scene with the capsules grown, and discs (never edges) moved; a corner
@@ -103,6 +118,15 @@ def point_gaps(points: np.ndarray, capsules: np.ndarray) -> np.ndarray:
     """Distance from each point (p, 2) to each capsule's rim, (p, n): negative inside."""
     points = np.asarray(points, float).reshape(-1, 2)
     return segment_capsule_distance(points, points, capsules).T - capsules[:, R]
+
+
+def radii_clear_of(capsules: np.ndarray, points: np.ndarray,
+                   margin: float | np.ndarray) -> np.ndarray:
+    """Each capsule's radius grown by ``margin`` (one, or one per capsule), but by at most
+    half its gap to the nearest of ``points`` (start and goal): a grown obstacle never
+    covers an end point, and one already touching it does not grow."""
+    gap = np.maximum(point_gaps(points, capsules).min(axis=0), 0.0)
+    return capsules[:, R] + np.minimum(margin, 0.5 * gap)
 
 
 # Polygons and grid components of at most this many edges join the exact search whole.

@@ -193,7 +193,7 @@ def exact_route(m: dict) -> np.ndarray | None:
     search finds none or skips it."""
     world = Map.from_dict(m)
     local = world.normalized()
-    g = guide(local, build_scene(local), 400, seeded=False)
+    g = guide(local, build_scene(local), 400, warm=False)
     if g.status != "exact" or g.route is None:
         return None
     line = g.route.polyline * world.scale + world.origin

@@ -15,8 +15,9 @@ from planner.functions import BENCHMARKS, Benchmark, sphere
 from planner.maps import Map
 from planner.objectives import path_metrics
 from planner.optimizers import GWOWOA, minimize
-from planner.plan import PlanSettings, build_problem
+from planner.problem import build_problem
 from planner.scene import build_scene
+from planner.settings import PlanSettings
 
 DEFAULT = GWOWOA()
 DEFAULT_Q = PlanSettings().tent_q

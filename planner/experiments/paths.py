@@ -62,13 +62,13 @@ def report(results: dict) -> str:
     for case in CASES:
         for algorithm, search in RUNS:
             rs = results[(case, algorithm, search)]
-            ok = [r["length"] for r in rs if r["feasible"]]
+            ok = [r.length for r in rs if r.feasible]
             paper = PAPER[case].get((algorithm, search), ("-",) * 4)
             rows.append([case, f"{algorithm.upper()}-{search[0]}", f"{len(ok)}/{len(rs)}",
                          min(ok) if ok else "-", max(ok) if ok else "-",
                          float(np.mean(ok)) if ok else "-",
-                         float(np.mean([r["timing"]["total_s"] for r in rs])),
-                         rs[0]["optimality"]["shortest_length"], *paper])
+                         float(np.mean([r.timing.total_s for r in rs])),
+                         rs[0].optimality.shortest_length, *paper])
     return markdown(header, rows)
 
 
@@ -83,9 +83,9 @@ def plot(results: dict, out: Path) -> list[Path]:
         for algorithm, search in RUNS:
             rs = results[(case, algorithm, search)]
             label = f"{algorithm.upper()}-{search[0]}"
-            pick = min(rs, key=lambda r: (not r["feasible"], r["length"]))
-            best[label] = np.array(pick["path"])
-            curves[label] = np.mean([r["convergence"] for r in rs], axis=0)
+            pick = min(rs, key=lambda r: (not r.feasible, r.length))
+            best[label] = pick.path
+            curves[label] = np.mean([r.convergence for r in rs], axis=0)
         fig_paths = out / f"fig{9 + 2 * k}_{case}_paths.png"
         paths_figure(load_map(case), best, fig_paths, f"{case}: best path of each algorithm")
         fig_conv = out / f"fig{10 + 2 * k}_{case}_convergence.png"

@@ -3,7 +3,7 @@
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from planner.optimizers.base import Algorithm, OptimizeResult, Progress, minimize
+from planner.optimizers.base import Algorithm, Iteration, OptimizeResult, minimize
 from planner.optimizers.gwo import GWO
 from planner.optimizers.gwo_woa import GWOWOA
 from planner.optimizers.pso import PSO
@@ -21,5 +21,5 @@ def make_algorithm(name: str) -> Algorithm:
         raise ValueError(f"unknown algorithm {name!r}; one of {sorted(ALGORITHMS)}") from None
 
 
-__all__ = ["ALGORITHMS", "GWO", "GWOWOA", "PSO", "WOA", "Algorithm", "OptimizeResult",
-           "Progress", "make_algorithm", "minimize"]
+__all__ = ["ALGORITHMS", "GWO", "GWOWOA", "PSO", "WOA", "Algorithm", "Iteration", "OptimizeResult",
+           "make_algorithm", "minimize"]

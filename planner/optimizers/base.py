@@ -59,7 +59,7 @@ class Algorithm(Protocol):
 
 
 @dataclass(frozen=True)
-class Progress:
+class Iteration:
     """What the loop reports after each iteration."""
 
     iteration: int
@@ -90,7 +90,7 @@ def minimize(
     initial: np.ndarray | None = None,
     init: str | None = None,
     tent_q: float = 0.7,
-    on_progress: Callable[[Progress], bool | None] | None = None,
+    on_progress: Callable[[Iteration], bool | None] | None = None,
 ) -> OptimizeResult:
     """Minimise a vectorised ``objective(X) -> (n,)`` over the box [lower, upper].
 
@@ -122,7 +122,7 @@ def minimize(
         best = int(swarm.best_f.argmin())
         convergence.append(float(swarm.best_f[best]))
         if on_progress is not None and on_progress(
-            Progress(t + 1, iterations, convergence[-1], swarm.best_X[best], evaluations)
+            Iteration(t + 1, iterations, convergence[-1], swarm.best_X[best], evaluations)
         ):
             stopped = True
             break

@@ -58,7 +58,7 @@ def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
     except Exception as exc:  # a planner bug must fail its job, not the worker
         conn.send(Failure(task.job_id, "INTERNAL", f"planner failed: {type(exc).__name__}"))
     else:
-        conn.send(Result(task.job_id, result))
+        conn.send(Result(task.job_id, result.to_dict()))
 
 
 def worker_main(conn: Connection, cancel: Event, memory_limit_mb: int | None = None,

@@ -39,6 +39,8 @@ for line in sys.stdin:
     task = json.loads(line)
     wall, cpu = time.perf_counter(), time.process_time()
     r = plan(task["map"], task["settings"])
+    # Commits before the typed result returned its plain data.
+    r = r.to_dict() if hasattr(r, "to_dict") else r
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     print(json.dumps({"wall": wall, "cpu": cpu, "length": r["length"],
                       "feasible": r["feasible"], "path": r["path"]}), flush=True)

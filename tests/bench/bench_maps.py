@@ -120,9 +120,9 @@ def main() -> None:
                 t0 = time.perf_counter()
                 results.append(plan(m, {"seed": seed}))
                 times.append(time.perf_counter() - t0)
-        feasible = sum(r["feasible"] for r in results)
-        exact = [r for r in results if r["optimality"]["status"] == "exact"]
-        ratios = [r["optimality"]["length_ratio"] for r in exact if r["feasible"]]
+        feasible = sum(r.feasible for r in results)
+        exact = [r for r in results if r.optimality.status == "exact"]
+        ratios = [r.optimality.length_ratio for r in exact if r.feasible]
         median = f"{statistics.median(ratios):.4f}" if ratios else "-"
         worst = f"{max(ratios):.4f}" if ratios else "-"
         print(f"| {name} | {feasible}/{len(results)} | {len(exact)}/{len(results)} | {median} "

@@ -30,9 +30,10 @@ from planner.experiments.paths import load_map
 from planner.maps import Map
 from planner.objectives import path_metrics
 from planner.optimizers import make_algorithm, minimize
-from planner.plan import PlanSettings, build_problem
+from planner.problem import build_problem
 from planner.runtime import prepare_process
 from planner.scene import build_scene
+from planner.settings import PlanSettings
 from tests import fitness_oracle
 from tests.servers import start_server, stop_server
 

@@ -193,16 +193,16 @@ def compare(classes: list[str], maps: int, seeds: int) -> None:
             bound, times = None, []
             for seed in range(seeds):
                 r, t = timed_plan(m, seed)
-                v = judge(m, r["path"])
+                v = judge(m, r.path)
                 bound = bound or lower_bound(m, r)[0]
                 tally = ours[name]
                 tally.runs += 1
-                tally.found += r["feasible"]
+                tally.found += r.feasible
                 tally.drivable += v.drivable
                 tally.seconds.append(t)
                 times.append(t)
                 if v.drivable and bound:
-                    tally.ratios.append(r["length"] / bound)
+                    tally.ratios.append(r.length / bound)
             median = statistics.median(times)
             for who in PLANNERS:
                 for label, budget in zip(budgets, (median, 1.0), strict=True):

@@ -24,8 +24,10 @@ from planner import plan
 from planner.experiments.paths import load_map
 from planner.maps import Map
 from planner.optimizers import make_algorithm, minimize
-from planner.plan import PlanSettings, build_problem, resolve
+from planner.problem import build_problem
 from planner.runtime import prepare_process
+from planner.search import resolve
+from planner.settings import PlanSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 
 # The paper's method: no route seeding, three nodes, the search named.
@@ -57,8 +59,8 @@ def split(m: dict, settings: dict) -> Split:
     """CPU seconds of one optimisation by part (seed 0)."""
     settings = PlanSettings.from_dict({**settings, "seed": 0})
     world = Map.from_dict(m)
-    search, nodes, _, frame = resolve(world, world.normalized(), settings)
-    problem = build_problem(world, settings, search, nodes, frame)
+    choice = resolve(world, world.normalized(), settings)
+    problem = build_problem(world, settings, choice.search, choice.nodes, choice.encoding)
     algorithm = make_algorithm(settings.algorithm)
     out = Split()
 
@@ -92,7 +94,7 @@ def measure(m: dict, settings: dict, repeats: int) -> dict:
         r = plan(m, {**settings, "seed": seed})
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
-        evals, lengths = r["evaluations"], lengths + [r["length"]]
+        evals, lengths = r.evaluations, lengths + [r.length]
     tracemalloc.start()
     plan(m, {**settings, "seed": 0})
     _, peak = tracemalloc.get_traced_memory()

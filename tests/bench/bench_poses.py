@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner import PlanResult, plan
 from planner.geometry import menger_curvature
-from planner.plan import plan
 from planner.runtime import prepare_process
 from tests.generated_poses import (
     BASES,
@@ -115,16 +115,16 @@ def ompl_dubins(m: dict) -> float | None:
     return float(space.distance(a, b))
 
 
-def lower_bound(m: dict, r: dict) -> tuple[float | None, bool]:
+def lower_bound(m: dict, r: PlanResult) -> tuple[float | None, bool]:
     """The result's lower bound, or (marked by True) the fallback the docstring names."""
-    opt = r["optimality"]
-    if opt.get("lower_bound") is not None or "lower_bound" in opt:
-        return opt.get("lower_bound"), False
-    candidates = [v for v in (opt.get("shortest_length"), ompl_dubins(m)) if v is not None]
+    opt = r.optimality
+    if opt.lower_bound is not None:
+        return opt.lower_bound, False
+    candidates = [v for v in (opt.shortest_length, ompl_dubins(m)) if v is not None]
     return (max(candidates) if candidates else None), True
 
 
-def timed_plan(m: dict, seed: int) -> tuple[dict, float]:
+def timed_plan(m: dict, seed: int) -> tuple[PlanResult, float]:
     t0 = time.perf_counter()
     r = plan(m, {"seed": seed})
     return r, time.perf_counter() - t0
@@ -149,20 +149,20 @@ def quality(classes: list[str], maps: int, seeds: int) -> dict[str, list[tuple]]
             ours = ompl_dubins(case.map)
             for seed in range(seeds):
                 r, t = timed_plan(case.map, seed)
-                v = judge(case.map, r["path"])
-                feasible += r["feasible"]
+                v = judge(case.map, r.path)
+                feasible += r.feasible
                 drivable += v.drivable
-                false_ok += r["feasible"] and not v.drivable
+                false_ok += r.feasible and not v.drivable
                 times.append(t)
                 rows.append((case, seed, t))
-                reported = r["optimality"].get("dubins_length")
+                reported = r.optimality.dubins_length
                 if ours is not None and reported is not None and \
                         abs(reported - ours) > 1e-6 * max(1.0, ours):
                     dubins_off += 1
                 bound, marked = lower_bound(case.map, r)
                 fallback |= marked
-                if r["feasible"] and bound:
-                    ratios.append(r["length"] / bound)
+                if r.feasible and bound:
+                    ratios.append(r.length / bound)
         runs[name] = rows
         n = maps * seeds
         print(f"| {name} | {n} | {feasible}/{n} | {drivable}/{n} | {false_ok} | {fmt(ratios)} "
@@ -184,15 +184,15 @@ def unreachable(maps: int, seeds: int) -> None:
         for seed in range(seeds):
             r, t = timed_plan(case.map, seed)
             row[0] += 1
-            row[1] += r["feasible"]
-            row[2] += judge(case.map, r["path"]).drivable
+            row[1] += r.feasible
+            row[2] += judge(case.map, r.path).drivable
             named = {v.get("constraint") for v in r.get("violations") or []}
             row[3] += bool(named & {"curvature", "start_heading", "goal_heading", "collision",
                                     "bounds"})
             row[4].append(t)
             # The same poses turning on the spot: a path, so the radius is the reason.
             spot = headings_only(case.map)
-            row[5] += judge(spot, plan(spot, {"seed": seed})["path"]).drivable
+            row[5] += judge(spot, plan(spot, {"seed": seed}).path).drivable
     for kind, (n, false_ok, driven, named, times, spot) in per.items():
         print(f"| {kind} | {n} | {false_ok} | {driven} | {named}/{n} | "
               f"{fmt(times, digits=2)} | {spot}/{n} |")
@@ -213,7 +213,7 @@ def timing(runs: dict[str, list[tuple]]) -> None:
             m = headings_only(case.map)
             r, t_heads = timed_plan(m, seed)
             heads.append(t_heads)
-            driven += judge(m, r["path"]).drivable
+            driven += judge(m, r.path).drivable
             posed.append(timed_plan(case.map, seed)[1])
         for key, values in (("none", none), ("headings", heads), ("radius", posed)):
             every[key] += values

@@ -27,6 +27,7 @@ from unittest import mock
 
 import httpx
 
+import planner
 from planner import objectives
 from planner.experiments.paths import load_map
 from planner.maps import Map
@@ -51,9 +52,9 @@ CASES = {  # map, the request's settings, the request's other fields
 # calls another of them, so nothing is counted twice; the cases have no turning radius).
 PHASES = {
     "map checks and scene": ["build_scene"],
-    "route and corridor": ["resolve"],
+    "route and corridor": ["choose_search"],
     "problem": ["build_problem"],
-    "initial swarm": ["initial_population", "seed_rows", "route_position"],
+    "initial swarm": ["initial_swarm"],
     "optimiser (all)": ["minimize"],
     "verdict and metrics": ["judge", "optimality"],
 }
@@ -111,11 +112,12 @@ def step_time(m: dict, settings: dict, spent: dict[str, float]) -> None:
         plan_module.plan(m, settings)
 
 
-def in_process(m: dict, settings: dict, repeats: int) -> tuple[dict[str, float], float, dict]:
+def in_process(m: dict, settings: dict,
+               repeats: int) -> tuple[dict[str, float], float, planner.PlanResult]:
     """Median seconds per phase (and "all", the timed plan), the median plain plan, and
     one result; the timed and plain runs take turns, so that both meet the same machine."""
     samples: dict[str, list[float]] = defaultdict(list)
-    plain, result = [], {}
+    plain, result = [], None
     for _ in range(repeats):
         t = time.perf_counter()
         result = plan_module.plan(m, settings)
@@ -131,7 +133,7 @@ def in_process(m: dict, settings: dict, repeats: int) -> tuple[dict[str, float],
             result)
 
 
-def service_side(body: dict, result: dict, repeats: int) -> tuple[float, float]:
+def service_side(body: dict, result: planner.PlanResult, repeats: int) -> tuple[float, float]:
     """Median seconds of the service's own parsing and checks, and of encoding the answer."""
     settings = ServiceSettings()
     text = json.dumps(body).encode()
@@ -143,7 +145,7 @@ def service_side(body: dict, result: dict, repeats: int) -> tuple[float, float]:
         check_sync_budget(request, settings)
         parse.append(time.perf_counter() - t)
         t = time.perf_counter()
-        PlanResult.model_validate(result).model_dump_json()
+        PlanResult.model_validate(result.to_dict()).model_dump_json()
         encode.append(time.perf_counter() - t)
     return statistics.median(parse), statistics.median(encode)
 
@@ -187,7 +189,7 @@ def main() -> None:
                     ("encode the result", encode),
                     ("HTTP and worker hand-off", max(0.0, http - total - parse - encode))]
             whole = sum(seconds for _, seconds in rows)
-            print(f"\n{name}: {result['evaluations']:,} evaluations; in-process "
+            print(f"\n{name}: {result.evaluations:,} evaluations; in-process "
                   f"{total * 1e3:.1f} ms (timed by phase {timed_total * 1e3:.1f} ms), sync "
                   f"POST /v1/plan {http * 1e3:.1f} ms: {whole / fitness:.1f}x the fitness "
                   "alone, its floor")

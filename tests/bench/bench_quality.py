@@ -38,11 +38,11 @@ def quality(algorithms: list[str], seeds: int) -> None:
     for name, m, solvable in SUITE:
         for algorithm in algorithms:
             runs = [plan(m, {"algorithm": algorithm, "seed": s}) for s in range(seeds)]
-            feasible = sum(r["feasible"] for r in runs)
-            ratios = [r["optimality"]["length_ratio"] for r in runs if r["feasible"]]
+            feasible = sum(r.feasible for r in runs)
+            ratios = [r.optimality.length_ratio for r in runs if r.feasible]
             med = f"{statistics.median(ratios):.4f}" if ratios else "-"
             worst = f"{max(ratios):.4f}" if ratios else "-"
-            t = statistics.median(r["timing"]["total_s"] for r in runs)
+            t = statistics.median(r.timing.total_s for r in runs)
             label = name if solvable else f"{name} (no path exists)"
             print(f"| {label} | {algorithm} | {feasible}/{seeds} | {med} | {worst} | {t:.2f} |")
 
@@ -64,19 +64,19 @@ def generated(classes: list[str], maps: int, seeds: int, algorithm: str) -> None
                 except MapError:
                     rejected += 1
                     break
-                times.append(r["timing"]["total_s"])
-                status = r["optimality"]["status"]
+                times.append(r.timing.total_s)
+                status = r.optimality.status
                 if status == "no_path":
                     no_path += 1
-                    assert not r["feasible"]
+                    assert not r.feasible
                 elif status != "exact":
                     skipped += 1
-                    skipped_feasible += r["feasible"]
+                    skipped_feasible += r.feasible
                 else:
                     runs += 1
-                    feasible += r["feasible"]
-                    if r["feasible"]:
-                        ratios.append(r["optimality"]["length_ratio"])
+                    feasible += r.feasible
+                    if r.feasible:
+                        ratios.append(r.optimality.length_ratio)
         every += ratios
         med = f"{statistics.median(ratios):.4f}" if ratios else "-"
         worst = f"{max(ratios):.4f}" if ratios else "-"
@@ -110,17 +110,17 @@ def against_yardstick(classes: list[str], maps: int, seeds: int, algorithm: str)
                 r = plan(m, {"seed": seed, "algorithm": algorithm})
                 if e.status == "no_path":
                     sealed += 1
-                    agreed += r["optimality"]["status"] == "no_path" and not r["feasible"]
+                    agreed += r.optimality.status == "no_path" and not r.feasible
                     continue
-                if r["feasible"]:
+                if r.feasible:
                     feasible += 1
-                    clear += not collides(m, r["path"])
-                if e.status == "path" and r["optimality"]["status"] == "exact":
+                    clear += not collides(m, r.path)
+                if e.status == "path" and r.optimality.status == "exact":
                     compared += 1
-                    inside += (e.lower - slack <= r["optimality"]["shortest_length"]
+                    inside += (e.lower - slack <= r.optimality.shortest_length
                                <= e.upper + slack)
-                    if r["feasible"]:
-                        worst = max(worst, r["length"] / e.lower)
+                    if r.feasible:
+                        worst = max(worst, r.length / e.lower)
         found = "/".join(str(counts[k]) for k in ("path", "no_path", "uncertain", "skipped"))
         print(f"| {name} | {found} | {statistics.median(seconds):.2f} | {clear}/{feasible} | "
               f"{inside}/{compared} | {worst:.4f} | {agreed}/{sealed} |", flush=True)
@@ -159,7 +159,7 @@ def scaling(counts: list[int], seeds: int) -> None:
                 runs.append((time.perf_counter() - t0, r))
             t = statistics.median(x for x, _ in runs)
             base = base or t
-            feasible = sum(r["feasible"] for _, r in runs)
+            feasible = sum(r.feasible for _, r in runs)
             print(f"| {count:,} | {label} | {t:.3f} | {t / base:.2f} | {feasible}/{seeds} | "
                   f"{runs[0][1]['optimality']['status']} |")
 

@@ -172,7 +172,8 @@ def missing_pose_contract(server) -> list[str]:
     # The service's workers run this checkout's planner: ask it directly, on a small map.
     result = plan({"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10},
                    "start": [1, 1], "goal": [9, 9], "obstacles": [], "start_heading": 0.0,
-                   "min_turning_radius": 1.0}, {"seed": 1, "iterations": 2, "population": 4})
+                   "min_turning_radius": 1.0}, {"seed": 1, "iterations": 2, "population": 4}
+                  ).to_dict()
     core = {"violations": result, "curvature_bound": result.get("metrics", {}),
             "lower_bound": result.get("optimality", {}),
             "dubins_length": result.get("optimality", {})}

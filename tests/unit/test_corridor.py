@@ -108,7 +108,7 @@ def test_an_end_point_on_a_rim_is_lifted_clear_of_the_margin_and_a_clear_one_sta
 def test_the_margin_route_keeps_its_margin_and_the_exact_route_s_way(seed):
     rng = np.random.default_rng(seed)
     local, scene = scene_of(discs_map(rng))
-    guidance = guide(local, scene, 400, seeded=False)
+    guidance = guide(local, scene, 400, warm=False)
     assert guidance.route is not None
     margin = 4e-4
     line, lifts = margin_route(local, scene, guidance.considered, margin, 400)
@@ -129,7 +129,7 @@ def test_the_margin_route_keeps_its_margin_and_the_exact_route_s_way(seed):
 @pytest.mark.parametrize("index", range(3))
 def test_string_pulling_keeps_the_margin_ends_and_never_lengthens(index):
     local, scene = scene_of(generate("clutter", index))
-    guidance = guide(local, scene, 400, seeded=False)
+    guidance = guide(local, scene, 400, warm=False)
     line, _ = margin_route(local, scene, guidance.considered, 4e-4, 400)
     # The route cut into many short steps along its own legs: what a grid route looks like
     # to the pulling, clear by construction.

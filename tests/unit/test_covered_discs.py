@@ -98,7 +98,7 @@ def test_scene_and_request_indexes_follow_the_kept_discs():
     assert kept.obstacles.tolist() == [[50, 50, 10], [30, 30, 2], [70, 70, 3]]
     assert kept.disc_index.tolist() == [0, 1, 3]
     assert kept.normalized().covered_discs == 1
-    assert build_scene(kept).summary["covered_discs"] == 1
+    assert build_scene(kept).summary.covered_discs == 1
 
 
 @pytest.mark.parametrize("name", sorted(PILES))
@@ -106,8 +106,8 @@ def test_a_pile_of_ten_thousand_plans_clear_of_every_disc(name):
     """Planned on the kept discs, judged against all 10,000."""
     body = pile(name, 10_000)
     result = plan(body, {"population": 20, "iterations": 60, "seed": 3})
-    assert result["feasible"], result["violations"]
-    assert result["scene"]["covered_discs"] > 0
+    assert result.feasible, result.violations
+    assert result.scene.covered_discs > 0
     m = Map.from_dict(body)
-    metrics = path_metrics(np.array(result["path"]), build_scene(m).capsules, m.bounds)
+    metrics = path_metrics(np.array(result.path), build_scene(m).capsules, m.bounds)
     assert metrics["min_clearance"] >= -touching(m.bounds)

@@ -29,7 +29,7 @@ def maps():
 def test_the_maps_passed_over_are_sealed(name, first):
     for index in range(first):
         r = plan(generate(name, index), {"seed": 0, "iterations": 1})
-        assert r["optimality"]["status"] == "no_path" and not r["feasible"], (name, index)
+        assert r.optimality.status == "no_path" and not r.feasible, (name, index)
 
 
 @pytest.fixture(scope="module")
@@ -44,21 +44,21 @@ def test_each_class_is_solved_on_every_seed(maps, results, name):
     world = Map.from_dict(m)
     for seed in SEEDS:
         r = results[(name, seed)]
-        assert r["optimality"]["status"] == "exact", (name, seed)
-        assert r["feasible"], (name, seed)
-        assert r["search"] == "route"
-        ratio = r["optimality"]["length_ratio"]
+        assert r.optimality.status == "exact", (name, seed)
+        assert r.feasible, (name, seed)
+        assert r.search == "route"
+        ratio = r.optimality.length_ratio
         assert 1 - 1e-9 <= ratio <= WORST_RATIO_BOUND, (name, seed, ratio)
-        assert r["convergence"][-1] <= r["convergence"][0]
-        path = np.array(r["path"])
+        assert r.convergence[-1] <= r.convergence[0]
+        path = np.array(r.path)
         assert dense_clearance(path, world.inflated) >= -rounding(path, world.scale)
         assert path[0].tolist() == m["start"] and path[-1].tolist() == m["goal"]
-        route = np.array(r["optimality"]["path"])
+        route = np.array(r.optimality.path)
         assert route[0].tolist() == m["start"] and route[-1].tolist() == m["goal"]
 
 
 def test_median_ratio(results):
-    ratios = [r["optimality"]["length_ratio"] for r in results.values() if r["feasible"]]
+    ratios = [r.optimality.length_ratio for r in results.values() if r.feasible]
     assert np.median(ratios) <= MEDIAN_RATIO_BOUND
 
 
@@ -78,7 +78,7 @@ def test_median_ratio(results):
 def test_maps_that_once_failed(name, index, settings):
     for seed in SEEDS:
         r = plan(generate(name, index), {"seed": seed, **settings})
-        assert r["feasible"] and r["search"] == "route", (name, index, seed)
-        assert r["optimality"]["length_ratio"] <= 1.01, (name, index, seed)
+        assert r.feasible and r.search == "route", (name, index, seed)
+        assert r.optimality.length_ratio <= 1.01, (name, index, seed)
         if "nodes" in settings:
-            assert r["nodes"] == settings["nodes"]
+            assert r.nodes == settings["nodes"]

@@ -239,13 +239,13 @@ def test_the_planner_agrees_with_the_yardstick(name, index):
     r = plan(m, {"seed": 0})
     slack = TOL * scene(m).scale
     if e.status == "no_path":
-        assert r["optimality"]["status"] == "no_path" and not r["feasible"], (name, index)
+        assert r.optimality.status == "no_path" and not r.feasible, (name, index)
         return
     assert e.status == "path", (name, index, e.reason)
-    assert r["feasible"] and not collides(m, r["path"]), (name, index)
-    shortest = r["optimality"]["shortest_length"]
+    assert r.feasible and not collides(m, r.path), (name, index)
+    shortest = r.optimality.shortest_length
     assert e.lower - slack <= shortest <= e.upper + slack, (name, index, shortest, e)
-    assert r["length"] <= 1.05 * e.lower, (name, index, r["length"] / e.lower)
+    assert r.length <= 1.05 * e.lower, (name, index, r.length / e.lower)
 
 
 # Found by the yardstick among maps 0-19 (tests/bench/bench_quality.py --shapes): the last
@@ -259,7 +259,7 @@ def test_sealed_maps_are_recognised_by_both(name, index):
     m = generate(name, index)
     assert estimate(m).status == "no_path"
     r = plan(m, {"seed": 0})
-    assert r["optimality"]["status"] == "no_path" and not r["feasible"]
+    assert r.optimality.status == "no_path" and not r.feasible
 
 
 def test_unknown_cells_close_or_open_the_short_way():

@@ -24,16 +24,16 @@ def test_each_map(results, name, m, solvable):
     for seed in SEEDS:
         r = results[(name, seed)]
         if solvable:
-            assert r["feasible"], (name, seed)
-            assert r["optimality"]["status"] == "exact"
-            assert r["optimality"]["length_ratio"] >= 1 - 1e-9  # never beats the optimum
-            path = np.array(r["path"])
+            assert r.feasible, (name, seed)
+            assert r.optimality.status == "exact"
+            assert r.optimality.length_ratio >= 1 - 1e-9  # never beats the optimum
+            path = r.path
             assert dense_clearance(path, inflated) >= -rounding(path, Map.from_dict(m).scale)
         else:
-            assert not r["feasible"] and r["optimality"]["status"] == "no_path"
-            assert r["path"][0] == m["start"] and r["path"][-1] == m["goal"]
+            assert not r.feasible and r.optimality.status == "no_path"
+            assert r.path[0].tolist() == m["start"] and r.path[-1].tolist() == m["goal"]
 
 
 def test_median_length_ratio(results):
-    ratios = [r["optimality"]["length_ratio"] for r in results.values() if r["feasible"]]
+    ratios = [r.optimality.length_ratio for r in results.values() if r.feasible]
     assert np.median(ratios) <= MEDIAN_RATIO_BOUND

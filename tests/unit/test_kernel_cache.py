@@ -27,7 +27,7 @@ prepare_process()
 entry = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
          kernels._path_metrics, kernels._segment_point_distance, gwo_woa._move, init._tent]
 r = plan(json.loads(sys.argv[1]), {"population": 10, "iterations": 5, "seed": 3})
-print(json.dumps({"file": kernels.__file__, "feasible": r["feasible"], "length": r["length"],
+print(json.dumps({"file": kernels.__file__, "feasible": r.feasible, "length": r.length,
                   "hits": sum(sum(k.stats.cache_hits.values()) for k in entry),
                   "misses": sum(sum(k.stats.cache_misses.values()) for k in entry)}))
 """

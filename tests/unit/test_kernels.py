@@ -16,8 +16,9 @@ from planner import kernels, plan
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import gwo_woa, init
-from planner.plan import PlanSettings, build_problem
+from planner.problem import build_problem
 from planner.runtime import prepare_process
+from planner.settings import PlanSettings
 from planner.spatial import AllObstacles, GridIndex, build_index
 from tests import fitness_oracle as oracle
 

@@ -72,5 +72,5 @@ def test_the_extreme_spans_allowed_are_planned_like_a_unit_map(span):
     Map.from_dict(scaled(span)).validate()
     settings = {"population": 20, "iterations": 30, "seed": 1}
     unit, far = plan(scaled(1.0), settings), plan(scaled(span), settings)
-    assert far["feasible"] and far["optimality"]["status"] == "exact"
-    assert far["length"] / span == pytest.approx(unit["length"], rel=1e-9)
+    assert far.feasible and far.optimality.status == "exact"
+    assert far.length / span == pytest.approx(unit.length, rel=1e-9)

@@ -13,10 +13,10 @@ FAST = {"population": 40, "iterations": 80, "seed": 3}
 @pytest.mark.parametrize("search", ["1d", "2d"])
 def test_no_obstacles_gives_the_straight_segment(search):
     r = plan(field_map(), {**FAST, "search": search, "iterations": 150})
-    assert r["feasible"]
-    assert r["length"] == pytest.approx(np.hypot(60, 60), rel=2e-3)
-    assert r["path"][0] == [20, 80] and r["path"][-1] == [80, 20]
-    assert r["metrics"]["min_clearance"] is None
+    assert r.feasible
+    assert r.length == pytest.approx(np.hypot(60, 60), rel=2e-3)
+    assert r.path[0].tolist() == [20, 80] and r.path[-1].tolist() == [80, 20]
+    assert r.metrics.min_clearance is None
 
 
 @pytest.mark.parametrize("algorithm", ["gwo-woa", "gwo", "woa", "pso"])
@@ -26,9 +26,9 @@ def test_one_disc_straddling_the_line_is_passed_closely(algorithm):
                                          "iterations": 150, "seed": 1})
     R, d = 10.5, np.hypot(30, 30)
     shortest = 2 * np.sqrt(d**2 - R**2) + R * (np.pi - 2 * np.arccos(R / d))  # tangents + arc
-    assert r["feasible"]
-    assert r["metrics"]["min_clearance"] >= 0
-    assert shortest <= r["length"] < shortest * 1.02
+    assert r.feasible
+    assert r.metrics.min_clearance >= 0
+    assert shortest <= r.length < shortest * 1.02
 
 
 def test_result_has_the_contract_fields(case1_map):
@@ -36,19 +36,19 @@ def test_result_has_the_contract_fields(case1_map):
     for key in ("feasible", "path", "headings", "waypoints", "length", "fitness", "metrics",
                 "convergence", "timing", "algorithm", "search", "seed", "evaluations",
                 "optimality"):
-        assert key in r
-    assert len(r["convergence"]) == FAST["iterations"]
-    assert r["evaluations"] == FAST["population"] * (FAST["iterations"] + 1)
-    assert len(r["waypoints"]) == 5 and len(r["headings"]) == len(r["path"])
-    assert r["fitness"] == pytest.approx(r["convergence"][-1])
+        assert key in r.to_dict()
+    assert len(r.convergence) == FAST["iterations"]
+    assert r.evaluations == FAST["population"] * (FAST["iterations"] + 1)
+    assert len(r.waypoints) == 5 and len(r.headings) == len(r.path)
+    assert r.fitness == pytest.approx(r.convergence[-1])
 
 
 def test_same_seed_same_path_and_unseeded_reports_its_seed(case1_map):
     a, b = plan(case1_map, FAST), plan(case1_map, FAST)
-    assert a["path"] == b["path"] and a["convergence"] == b["convergence"]
+    assert np.array_equal(a.path, b.path) and np.array_equal(a.convergence, b.convergence)
     c = plan(case1_map, {**FAST, "seed": None})
-    assert isinstance(c["seed"], int)
-    assert plan(case1_map, {**FAST, "seed": c["seed"]})["path"] == c["path"]
+    assert isinstance(c.seed, int)
+    assert np.array_equal(plan(case1_map, {**FAST, "seed": c.seed}).path, c.path)
 
 
 def test_scale_and_offset_do_not_change_the_plan():
@@ -59,9 +59,9 @@ def test_scale_and_offset_do_not_change_the_plan():
                     robot_radius=0.5 * k,
                     bounds=(off[0], 100 * k + off[0], off[1], 100 * k + off[1]))
     scaled = plan(big, FAST)
-    assert scaled["feasible"] == base["feasible"]
-    assert scaled["length"] == pytest.approx(base["length"] * k, rel=1e-6)
-    assert np.array(scaled["path"]) == pytest.approx(np.array(base["path"]) * k + off, rel=1e-6)
+    assert scaled.feasible == base.feasible
+    assert scaled.length == pytest.approx(base.length * k, rel=1e-6)
+    assert np.array(scaled.path) == pytest.approx(np.array(base.path) * k + off, rel=1e-6)
 
 
 def test_map_errors_name_the_problem():
@@ -83,26 +83,26 @@ def test_a_time_limit_also_bounds_the_route_search():
     from tests.generated_maps import generate
 
     r = plan(generate("dead-end", 2), {"seed": 0, "time_limit_s": 0.05})
-    assert r["optimality"]["status"] == "skipped"
-    assert "time limit" in r["optimality"]["detail"]
-    assert r["cut_short"] == "time_limit" and r["iterations"] == 1
+    assert r.optimality.status == "skipped"
+    assert "time limit" in r.optimality.detail
+    assert r.cut_short == "time_limit" and r.iterations == 1
 
 
 def test_callback_stops_and_time_limit_cuts_short(case1_map):
     seen = []
     r = plan(case1_map, {**FAST, "iterations": 500},
              on_progress=lambda p: seen.append((p.iteration, p.best_length)) or p.iteration == 5)
-    assert r["cut_short"] == "stopped" and r["iterations"] == 5
+    assert r.cut_short == "stopped" and r.iterations == 5
     assert [i for i, _ in seen] == [1, 2, 3, 4, 5]
     assert all(length > 84 for _, length in seen)
     r = plan(case1_map, {**FAST, "iterations": 100000, "time_limit_s": 0.3})
-    assert r["cut_short"] == "time_limit" and r["iterations"] < 100000
-    assert r["timing"]["total_s"] < 5
+    assert r.cut_short == "time_limit" and r.iterations < 100000
+    assert r.timing.total_s < 5
 
 
 def test_flat_penalty_still_finds_a_path(case1_map):
     r = plan(case1_map, {**FAST, "penalty": "flat", "population": 80, "iterations": 150})
-    assert r["feasible"]
+    assert r.feasible
 
 
 def test_safety_and_smoothness_weights_trade_length_for_what_they_ask():
@@ -111,22 +111,24 @@ def test_safety_and_smoothness_weights_trade_length_for_what_they_ask():
     plain = plan(m, base)
     safe = plan(m, {**base, "safety_weight": 1.0, "safety_margin": 4.0})
     smooth = plan(m, {**base, "smoothness_weight": 50.0})
-    assert plain["feasible"] and safe["feasible"] and smooth["feasible"]
-    assert safe["metrics"]["min_clearance"] > plain["metrics"]["min_clearance"] + 1.0
-    assert smooth["metrics"]["bending_energy"] < plain["metrics"]["bending_energy"]
+    assert plain.feasible and safe.feasible and smooth.feasible
+    assert safe.metrics.min_clearance > plain.metrics.min_clearance + 1.0
+    assert smooth.metrics.bending_energy < plain.metrics.bending_energy
     for r in (plain, safe, smooth):  # every result carries all three objectives' metrics
-        assert {"min_clearance", "max_curvature", "bending_energy"} <= set(r["metrics"])
-        assert r["length"] >= r["optimality"]["shortest_length"]
+        assert {"min_clearance", "max_curvature", "bending_energy"} <= set(r.to_dict()["metrics"])
+        assert r.length >= r.optimality.shortest_length
 
 
 def route_problem(m_dict, settings=None):
     from planner.maps import Map
-    from planner.plan import PlanSettings, build_problem, resolve
+    from planner.problem import build_problem
+    from planner.search import resolve
+    from planner.settings import PlanSettings
 
     m = Map.from_dict(m_dict)
     s = PlanSettings(**(settings or {}))
-    search, nodes, guidance, frame = resolve(m, m.normalized(), s)
-    return m, search, build_problem(m, s, search, nodes, frame)
+    choice = resolve(m, m.normalized(), s)
+    return m, choice.search, build_problem(m, s, choice.search, choice.nodes, choice.encoding)
 
 
 def test_route_search_seed_is_clear_and_the_answer_never_longer():
@@ -145,33 +147,33 @@ def test_route_search_seed_is_clear_and_the_answer_never_longer():
         assert np.all(enc.lower <= 0) and np.all(enc.upper >= 0)
         for s in (0, 1):
             r = plan(m_dict, {**FAST, "seed": s})
-            assert r["feasible"] and r["search"] == "route"
-            assert r["length"] <= verdict["length"] * (1 + 1e-9)
+            assert r.feasible and r.search == "route"
+            assert r.length <= verdict["length"] * (1 + 1e-9)
 
 
 def test_optimality_path_is_the_exact_route(case1_map):
     r = plan(case1_map, FAST)
-    route = np.array(r["optimality"]["path"])
+    route = np.array(r.optimality.path)
     assert route[0].tolist() == case1_map["start"] and route[-1].tolist() == case1_map["goal"]
     chords = np.linalg.norm(np.diff(route, axis=0), axis=1).sum()
-    assert chords == pytest.approx(r["optimality"]["shortest_length"], rel=2e-3)
-    assert chords <= r["optimality"]["shortest_length"] + 1e-9
+    assert chords == pytest.approx(r.optimality.shortest_length, rel=2e-3)
+    assert chords <= r.optimality.shortest_length + 1e-9
 
 
 def test_route_search_without_a_route_falls_back_honestly():
     from tests.hard_maps import sealed
 
     r = plan(sealed(), {**FAST, "search": "route"})
-    assert r["search"] in ("1d", "2d") and not r["feasible"]
-    assert r["optimality"]["status"] == "no_path" and r["optimality"]["path"] is None
+    assert r.search in ("1d", "2d") and not r.feasible
+    assert r.optimality.status == "no_path" and r.optimality.path is None
 
 
 def test_paper_searches_and_unseeded_auto_keep_the_paper_method(case1_map):
     for paper in ({"search": "1d"}, {"search": "2d"}, {"seeding": "none"}):
         r = plan(case1_map, {**FAST, **paper})
-        assert r["search"] in ("1d", "2d")
+        assert r.search in ("1d", "2d")
     r = plan(case1_map, {**FAST, "search": "route", "nodes": 6})
-    assert r["search"] == "route" and r["nodes"] == 6 and r["feasible"]
+    assert r.search == "route" and r.nodes == 6 and r.feasible
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -184,18 +186,18 @@ def test_default_plan_is_feasible_whenever_the_exact_route_exists(m, seed):
     s = {"population": 20, "iterations": 25, "seed": seed}
     r = plan(m, s)
     world = Map.from_dict(m)
-    if r["optimality"]["status"] == "no_path":
-        assert not r["feasible"]
+    if r.optimality.status == "no_path":
+        assert not r.feasible
         return
     # At most 12 discs: the yardstick is never skipped on these maps.
-    assert r["optimality"]["status"] == "exact"
+    assert r.optimality.status == "exact"
     # The route search's verified seed makes this hold for every map and seed, not by luck.
-    assert r["feasible"] and r["search"] == "route"
-    path = np.array(r["path"])
+    assert r.feasible and r.search == "route"
+    path = np.array(r.path)
     if len(world.obstacles):
         assert dense_clearance(path, world.inflated) >= -rounding(path, world.scale)
-    assert r["length"] >= r["optimality"]["shortest_length"] * (1 - 1e-9)
-    assert plan(m, s)["path"] == r["path"]
+    assert r.length >= r.optimality.shortest_length * (1 - 1e-9)
+    assert np.array_equal(plan(m, s).path, r.path)
 
 
 @pytest.mark.parametrize("offset", [0.0, 1e-12, 1e-9, 1e-7, 1e-5])
@@ -210,8 +212,8 @@ def test_a_start_on_or_a_hair_off_a_rim_still_plans_clear(offset):
          "robot_radius": 0.5}
     for seed in (0, 1):
         r = plan(m, {"seed": seed})
-        assert r["feasible"] and r["optimality"]["status"] == "exact"
-        assert r["optimality"]["length_ratio"] < 1.01
+        assert r.feasible and r.optimality.status == "exact"
+        assert r.optimality.length_ratio < 1.01
 
 
 @pytest.mark.parametrize("gap", [1.0, 0.01, 0.001])
@@ -222,5 +224,5 @@ def test_start_and_goal_close_together_get_a_short_path(gap):
          "start": [50 - gap / 2, 50.0], "goal": [50 + gap / 2, 50.0],
          "obstacles": [{"x": 50.0, "y": 50.0, "r": 0.3 * gap}], "robot_radius": 0.0}
     r = plan(m, {"seed": 0})
-    assert r["feasible"] and r["optimality"]["status"] == "exact"
-    assert r["optimality"]["length_ratio"] < 1.02
+    assert r.feasible and r.optimality.status == "exact"
+    assert r.optimality.length_ratio < 1.02

@@ -18,14 +18,14 @@ def heading_error(d: np.ndarray, heading: float) -> float:
 
 
 def assert_drivable(result: dict, m: dict) -> None:
-    path = np.array(result["path"])
-    assert result["feasible"], result["violations"]
-    assert result["violations"] == []
+    path = np.array(result.path)
+    assert result.feasible, result.violations
+    assert result.violations == ()
     radius = m.get("min_turning_radius") or 0.0
     if radius:
-        assert result["metrics"]["curvature_bound"] == pytest.approx(1 / radius)
+        assert result.metrics.curvature_bound == pytest.approx(1 / radius)
         assert menger_curvature(path).max() <= (1 + 1e-3) / radius
-        assert result["metrics"]["max_curvature"] <= (1 + 1e-3) / radius
+        assert result.metrics.max_curvature <= (1 + 1e-3) / radius
     if m.get("start_heading") is not None:
         assert heading_error(path[1] - path[0], m["start_heading"]) <= 1e-3
     if m.get("goal_heading") is not None:
@@ -40,11 +40,11 @@ def test_clutter_is_planned_drivable_and_near_the_lower_bound(seed, poses):
          "min_turning_radius": 2.0}
     result = plan(m, {"seed": seed})
     assert_drivable(result, m)
-    opt = result["optimality"]
-    assert opt["lower_bound"] >= opt["shortest_length"] - 1e-9
+    opt = result.optimality
+    assert opt.lower_bound >= opt.shortest_length - 1e-9
     if poses[0] is not None or poses[1] is not None:
-        assert opt["dubins_length"] is not None
-    assert opt["length_ratio"] <= 1.05
+        assert opt.dubins_length is not None
+    assert opt.length_ratio <= 1.05
 
 
 def test_an_open_field_gets_the_exact_dubins_optimum():
@@ -53,22 +53,22 @@ def test_an_open_field_gets_the_exact_dubins_optimum():
          "min_turning_radius": 4.0}
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
-    assert result["optimality"]["status"] == "exact"
-    assert result["optimality"]["lower_bound"] == result["optimality"]["dubins_length"]
-    assert result["optimality"]["length_ratio"] <= 1.001
+    assert result.optimality.status == "exact"
+    assert result.optimality.lower_bound == result.optimality.dubins_length
+    assert result.optimality.length_ratio <= 1.001
 
 
 def test_same_request_same_seed_same_path():
     m = {**CLUTTER, "start_heading": 0.3, "goal_heading": 1.2, "min_turning_radius": 1.5}
-    assert plan(m, {"seed": 7})["path"] == plan(m, {"seed": 7})["path"]
+    assert np.array_equal(plan(m, {"seed": 7}).path, plan(m, {"seed": 7}).path)
 
 
 def test_headings_without_a_radius_leave_and_arrive_along_them():
     m = {**CLUTTER, "start_heading": -2.5, "goal_heading": 2.0}
     result = plan(m, {"seed": 1})
     assert_drivable(result, m)
-    assert result["optimality"]["status"] == "exact"
-    assert result["optimality"]["length_ratio"] <= 1.01
+    assert result.optimality.status == "exact"
+    assert result.optimality.length_ratio <= 1.01
 
 
 def corridor(width: float) -> dict:
@@ -85,9 +85,9 @@ def test_a_u_turn_in_a_corridor_narrower_than_two_radii_is_infeasible():
     m = {**corridor(2.0), "start": [15, 5], "goal": [8, 5], "start_heading": 0.0,
          "goal_heading": np.pi, "min_turning_radius": 1.5}
     result = plan(m, {"seed": 0})
-    assert not result["feasible"]
-    assert result["violations"]
-    assert result["optimality"]["detail"]
+    assert not result.feasible
+    assert result.violations
+    assert result.optimality.detail
 
 
 def test_the_same_corridor_driven_straight_is_feasible():
@@ -102,8 +102,8 @@ def test_a_heading_into_a_wall_closer_than_the_radius_is_infeasible():
          "goal": [30, 20], "start_heading": np.pi, "goal_heading": 0.0,
          "min_turning_radius": 3.0}
     result = plan(m, {"seed": 0})
-    assert not result["feasible"]
-    assert {v["constraint"] for v in result["violations"]} & {
+    assert not result.feasible
+    assert {v.constraint for v in result.violations} & {
         "bounds", "collision", "curvature", "start_heading"}
 
 
@@ -111,9 +111,9 @@ def test_a_heading_into_a_wall_closer_than_the_radius_is_infeasible():
 def test_the_papers_searches_carry_the_constraints_as_penalties(search):
     m = {**CLUTTER, "start_heading": 0.8, "goal_heading": 0.8, "min_turning_radius": 1.0}
     result = plan(m, {"seed": 0, "search": search, "population": 20, "iterations": 30})
-    assert result["search"] == search
+    assert result.search == search
     # Whatever it finds, the verdict is the result's own, with its reasons.
-    assert result["feasible"] == (result["violations"] == [])
+    assert result.feasible == (result.violations == ())
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -177,8 +177,8 @@ def test_a_slot_narrower_than_two_radii_is_driven_straight_through(start, goal, 
          "goal_heading": headings[1], "min_turning_radius": radius}
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
-    assert not collides(m, np.array(result["path"]))
-    assert result["length"] <= 1.05 * result["optimality"]["lower_bound"]
+    assert not collides(m, np.array(result.path))
+    assert result.length <= 1.05 * result.optimality.lower_bound
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -203,4 +203,4 @@ def test_a_slot_beside_a_wide_opening_is_not_passed_by_for_the_detour():
     m["obstacles"][1]["points"] = [[8, 10.5], [12, 10.5], [12, 16], [8, 16]]
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
-    assert result["length"] <= 1.01 * result["optimality"]["lower_bound"]
+    assert result.length <= 1.01 * result.optimality.lower_bound

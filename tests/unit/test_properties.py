@@ -46,18 +46,18 @@ def test_feasible_verdict_survives_an_independent_dense_check_and_repeats(m, sea
         assume(False)
     s = {"search": search, "population": 20, "iterations": 25, "seed": seed}
     r = plan(m, s)
-    path = np.array(r["path"])
+    path = np.array(r.path)
     b = m["bounds"]
     inflated = Map.from_dict(m).inflated
     scale = Map.from_dict(m).scale
     inside = (np.all(path[:, 0] >= b["x_min"]) and np.all(path[:, 0] <= b["x_max"])
               and np.all(path[:, 1] >= b["y_min"]) and np.all(path[:, 1] <= b["y_max"]))
     clear = not len(inflated) or dense_clearance(path, inflated) >= -rounding(path, scale)
-    if r["feasible"]:
+    if r.feasible:
         assert inside and clear
-        if r["optimality"]["status"] == "exact":  # no clear path beats the exact shortest
-            assert r["length"] >= r["optimality"]["shortest_length"] * (1 - 1e-9)
+        if r.optimality.status == "exact":  # no clear path beats the exact shortest
+            assert r.length >= r.optimality.shortest_length * (1 - 1e-9)
     else:
         # Dense points may miss a shallow cut that the exact check saw, never the reverse.
-        assert not inside or r["metrics"]["min_clearance"] < 0
-    assert plan(m, s)["path"] == r["path"]
+        assert not inside or r.metrics.min_clearance < 0
+    assert np.array_equal(plan(m, s).path, r.path)

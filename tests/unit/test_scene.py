@@ -5,7 +5,7 @@ import pytest
 
 from planner import kernels
 from planner.maps import Map
-from planner.scene import build_scene, edge_radius
+from planner.scene import SceneSummary, build_scene, edge_radius
 
 
 def oracle_segment_distance(a, b, p, q, samples=2001):
@@ -106,9 +106,8 @@ def test_a_scene_holds_every_kind_once():
     m.validate()
     scene = build_scene(m)
     assert m.bounds == (0.0, 5.0, 0.0, 4.0)  # the grid's extent
-    assert scene.summary == {"discs": 1, "polygons": 1, "grid_cells": 4, "edges": 7,
-                             "vertices": 7, "covered_discs": 0, "simplified": False,
-                             "detail": None}
+    assert scene.summary == SceneSummary(discs=1, polygons=1, grid_cells=4, edges=7,
+                                         vertices=7, covered_discs=0)
     assert scene.capsules[0].tolist() == [4, 1, 4, 1, 0.4]
     assert np.all(scene.capsules[1:, 4] == edge_radius(m))
     assert scene.units == 3  # a disc, a polygon, one set of grid edges

@@ -37,9 +37,9 @@ def test_the_yardstick_round_a_square_is_the_hand_computed_length(r0):
                    "obstacles": [SQUARE]}, {"seed": 1})
     # A point robot keeps 1e-7 of the map (1e-5 here) from polygons.
     want = square_detour(max(r0, 1e-5))
-    assert result["optimality"]["status"] == "exact"
-    assert result["optimality"]["shortest_length"] == pytest.approx(want, rel=1e-12)
-    assert result["feasible"] and result["length"] <= want * 1.01
+    assert result.optimality.status == "exact"
+    assert result.optimality.shortest_length == pytest.approx(want, rel=1e-12)
+    assert result.feasible and result.length <= want * 1.01
 
 
 def test_a_grid_square_and_a_polygon_square_are_the_same_obstacle():
@@ -47,22 +47,22 @@ def test_a_grid_square_and_a_polygon_square_are_the_same_obstacle():
     occupied[40:60, 40:60] = True
     result = plan({"start": [20, 50], "goal": [80, 50], "robot_radius": 1.0,
                    "grid": grid_map(occupied)}, {"seed": 1})
-    assert result["optimality"]["shortest_length"] == pytest.approx(square_detour(1.0),
+    assert result.optimality.shortest_length == pytest.approx(square_detour(1.0),
                                                                     rel=1e-12)
-    assert result["scene"]["grid_cells"] == 400 and result["scene"]["edges"] == 4
-    assert result["feasible"]
+    assert result.scene.grid_cells == 400 and result.scene.edges == 4
+    assert result.feasible
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("name", ["u-trap", "office", "mixed", "far"])
 def test_polygon_and_grid_maps_are_planned_feasible_and_near_the_shortest(name, seed):
     result = plan(SHAPE_MAPS[name], {"seed": seed})
-    assert result["feasible"]
-    assert result["optimality"]["status"] == "exact"
-    assert result["optimality"]["length_ratio"] <= 1.02
+    assert result.feasible
+    assert result.optimality.status == "exact"
+    assert result.optimality.length_ratio <= 1.02
     # The verdict, again, from the map's own obstacles: no path reported clear collides.
     m = Map.from_dict(SHAPE_MAPS[name])
-    assert path_metrics(np.array(result["path"]), build_scene(m).capsules, m.bounds)[
+    assert path_metrics(np.array(result.path), build_scene(m).capsules, m.bounds)[
         "feasible"]
 
 
@@ -70,8 +70,8 @@ def test_polygon_and_grid_maps_are_planned_feasible_and_near_the_shortest(name, 
 def test_the_paper_searches_run_on_polygons(search):
     result = plan({"bounds": FIELD, "start": [20, 50], "goal": [80, 50], "robot_radius": 1.0,
                    "obstacles": [SQUARE]}, {"seed": 3, "search": search})
-    assert result["search"] == search
-    assert result["feasible"] and result["optimality"]["length_ratio"] < 1.05
+    assert result.search == search
+    assert result.feasible and result.optimality.length_ratio < 1.05
 
 
 def test_a_path_through_a_polygon_is_infeasible_and_one_grazing_its_rounded_corner_is_not():
@@ -93,8 +93,8 @@ def test_a_sealed_goal_is_no_path():
              [[30, 30], [32, 30], [32, 70], [30, 70]], [[68, 30], [70, 30], [70, 70], [68, 70]]]
     result = plan({"bounds": FIELD, "start": [50, 50], "goal": [90, 50], "robot_radius": 1.0,
                    "obstacles": [{"type": "polygon", "points": w} for w in walls]}, {"seed": 1})
-    assert result["optimality"]["status"] == "no_path"
-    assert not result["feasible"]
+    assert result.optimality.status == "no_path"
+    assert not result.feasible
 
 
 @pytest.mark.parametrize("obstacle, code, loc", [

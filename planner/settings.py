@@ -1,0 +1,58 @@
+"""The algorithm settings of one plan, each with its default (the contract's AlgorithmSettings)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Algorithm settings; every field has a default (the contract's AlgorithmSettings)."""
+
+    algorithm: str = "gwo-woa"
+    search: str = "auto"
+    population: int = 50
+    iterations: int = 200
+    nodes: int | str = "auto"
+    seed: int | None = None
+    seeding: str = "route"
+    seed_fraction: float = 0.2
+    reference_max_obstacles: int = 400
+    samples_per_segment: int = 20
+    init: str | None = None
+    tent_q: float = 0.7
+    penalty: str = "graded"
+    penalty_weight: float = 100.0
+    smoothness_weight: float = 0.0
+    safety_weight: float = 0.0
+    safety_margin: float = 0.0
+    time_limit_s: float | None = None
+
+    def __post_init__(self) -> None:
+        choices = {"search": ("auto", "1d", "2d", "route"), "penalty": ("graded", "flat"),
+                   "seeding": ("route", "none"), "init": (None, "uniform", "tent")}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, not {getattr(self, name)!r}")
+        if self.nodes != "auto" and not (isinstance(self.nodes, int) and self.nodes >= 1):
+            raise ValueError(f"nodes must be 'auto' or a positive integer, not {self.nodes!r}")
+        if self.population < 2 or self.iterations < 1 or self.samples_per_segment < 2:
+            raise ValueError("population >= 2, iterations >= 1, samples_per_segment >= 2")
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlanSettings:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown settings {sorted(unknown)}")
+        return cls(**data)
+
+    @property
+    def auto_nodes(self) -> bool:
+        return self.nodes == "auto"
+
+    @property
+    def warm_count(self) -> int:
+        """The wolves that start at (or around) the route."""
+        return max(1, round(self.seed_fraction * self.population))
