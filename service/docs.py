@@ -14,7 +14,7 @@ from service.auth import open_path
 from service.settings import ServiceSettings
 
 ASSETS = "/docs/assets"
-PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
+PROBLEM_REF = {"$ref": "#/components/schemas/ProblemDetails"}
 # Answers of the HTTP edge, before a route runs, by what the operation takes.
 EDGE_ANSWERS = {"401": "no valid API key",
                 "429": "rate limit, queue share or failed-key budget exceeded"}

@@ -8,7 +8,7 @@ import time
 from service.errors import problem
 from service.metrics import Metrics
 from service.queue import JobQueue
-from service.schemas import JobEnded, Problem
+from service.schemas import JobEnded, ProblemDetails
 from service.store import JobState, JobStore
 
 log = logging.getLogger("service.jobs")
@@ -19,14 +19,14 @@ ENDINGS = {"WORKER_DIED": ("failed", 500), "TIMEOUT": ("failed", 504),
            "OUT_OF_MEMORY": ("failed", 422)}
 
 
-def ending(code: str, detail: str) -> tuple[str, Problem]:
+def ending(code: str, detail: str) -> tuple[str, ProblemDetails]:
     status, http = ENDINGS[code]
     return status, problem(http, code, detail)
 
 
 async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobState,
                  status: str, *, result: dict | None = None,
-                 error: Problem | None = None) -> None:
+                 error: ProblemDetails | None = None) -> None:
     """Close the job's log with its result or error, let retention take it, and tell the
     client's feed."""
     now = time.time()

@@ -11,7 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from service.schemas import OBSTACLE_TAGS, FieldError, Problem
+from service.schemas import OBSTACLE_TAGS, FieldError, ProblemDetails
 from service.store import StoreUnavailable
 
 PROBLEM_JSON = "application/problem+json"
@@ -24,10 +24,10 @@ log = logging.getLogger("service")
 
 
 def problem(status: int, code: str, detail: str, title: str | None = None,
-            errors: list[FieldError] | None = None) -> Problem:
+            errors: list[FieldError] | None = None) -> ProblemDetails:
     """A problem document whose title, unless given, is spelled from its code."""
-    return Problem(title=title or code.replace("_", " ").capitalize(), status=status,
-                   detail=detail, code=code, errors=errors)
+    return ProblemDetails(title=title or code.replace("_", " ").capitalize(), status=status,
+                          detail=detail, code=code, errors=errors)
 
 
 class ServiceError(Exception):
@@ -46,7 +46,8 @@ class ServiceError(Exception):
         self.headers = headers
 
 
-def problem_response(problem: Problem, headers: dict[str, str] | None = None) -> JSONResponse:
+def problem_response(problem: ProblemDetails,
+                     headers: dict[str, str] | None = None) -> JSONResponse:
     return JSONResponse(problem.model_dump(exclude_none=True), status_code=problem.status,
                         media_type=PROBLEM_JSON, headers=headers)
 
@@ -67,7 +68,7 @@ def _field_error(e: dict) -> FieldError:
     return FieldError(loc=loc, msg=str(e["msg"])[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
 
 
-def invalid_request(raw: Sequence[dict], cap: int) -> Problem:
+def invalid_request(raw: Sequence[dict], cap: int) -> ProblemDetails:
     """A 400/422 listing the first ``cap`` field errors: a body of a million bad fields
     gets an answer of bounded size."""
     errors = [_field_error(e) for e in raw[:cap]]
@@ -75,8 +76,8 @@ def invalid_request(raw: Sequence[dict], cap: int) -> Problem:
     where = "; ".join(f"{'.'.join(map(str, e.loc))}: {e.msg}" for e in errors[:5])
     if len(raw) > cap:
         where += f" (and {len(raw) - cap:,} more errors; the first {cap} are listed)"
-    return Problem(title="Invalid request", status=status, detail=where, code=code,
-                   errors=errors)
+    return ProblemDetails(title="Invalid request", status=status, detail=where, code=code,
+                          errors=errors)
 
 
 def _validation_code(raw: Sequence[dict], errors: list[FieldError]) -> tuple[int, str]:
@@ -130,5 +131,5 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(Exception)
     async def _unexpected(_: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error")
-        return problem_response(Problem(title="Internal error", status=500,
-                                        detail=INTERNAL_DETAIL, code="INTERNAL"))
+        return problem_response(ProblemDetails(title="Internal error", status=500,
+                                               detail=INTERNAL_DETAIL, code="INTERNAL"))

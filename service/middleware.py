@@ -21,7 +21,7 @@ from service.auth import ANONYMOUS
 from service.buckets import Buckets, Policy
 from service.errors import problem, problem_response
 from service.metrics import Metrics
-from service.schemas import FieldError, Problem
+from service.schemas import FieldError, ProblemDetails
 
 log = logging.getLogger("service.http")
 BODY_METHODS = (b"POST", b"PUT", b"PATCH")
@@ -42,7 +42,7 @@ class BadBody(Exception):
         super().__init__(status, code, detail)
         self.status, self.code, self.detail, self.loc = status, code, detail, loc
 
-    def problem(self) -> Problem:
+    def problem(self) -> ProblemDetails:
         errors = None if self.loc is None else [
             FieldError(loc=self.loc, msg=self.detail, type=self.code.lower())]
         return problem(self.status, self.code, self.detail, errors=errors)

@@ -322,7 +322,7 @@ class FieldError(BaseModel):
     type: str
 
 
-class Problem(BaseModel):
+class ProblemDetails(BaseModel):
     """RFC 9457 problem details with a stable ``code`` to branch on."""
 
     type: str = "about:blank"
@@ -344,7 +344,7 @@ class Job(BaseModel):
     finished_at: datetime | None = None
     progress: Progress | None = None
     result: PlanResult | None = None
-    error: Problem | None = None
+    error: ProblemDetails | None = None
 
 
 class JobSummary(BaseModel):
@@ -393,7 +393,7 @@ class BatchItem(BaseModel):
     millisecond: a Retry-After header would round them up to whole seconds)."""
 
     job: JobSummary | None = None
-    problem: Problem | None = None
+    problem: ProblemDetails | None = None
     retry_after: float | None = None
 
 

@@ -7,9 +7,9 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from service.jobs import JobManager
-from service.schemas import Problem
+from service.schemas import ProblemDetails
 
-ERRORS = {status: {"model": Problem, "content": {"application/problem+json": {}}}
+ERRORS = {status: {"model": ProblemDetails, "content": {"application/problem+json": {}}}
           for status in (400, 404, 413, 422, 429, 503)}
 
 

@@ -24,7 +24,7 @@ from service.schemas import (
     JobList,
     JobStatus,
     PlanRequest,
-    Problem,
+    ProblemDetails,
 )
 from service.store import FINISHED, JobState, StoreUnavailable
 
@@ -78,7 +78,7 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
     settings = jobs.settings
     shape = BodyShape(settings.max_obstacles, settings.max_polygon_vertices)
 
-    def validated(raw: dict) -> PlanRequest | Problem:
+    def validated(raw: dict) -> PlanRequest | ProblemDetails:
         """The plan ``raw`` as POST /v1/jobs would validate it, or its problem."""
         if (fault := shape.fault(raw, object_keys(raw))) is not None:
             return fault.problem()
@@ -96,7 +96,7 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
     checked = await anyio.to_thread.run_sync(lambda: [validated(raw) for raw in body.jobs])
     items = []
     for request in checked:
-        if isinstance(request, Problem):
+        if isinstance(request, ProblemDetails):
             items.append(BatchItem(problem=request))
             continue
         try:

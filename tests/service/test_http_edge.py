@@ -260,7 +260,7 @@ async def test_openapi_has_problem_schemas_and_the_service_limits(anyio_backend)
                 if status[0] in "45":
                     content = response["content"]["application/problem+json"]
                     assert content["schema"], (path, name, status)
-    assert spec["components"]["schemas"]["Problem"]["properties"]["code"]
+    assert spec["components"]["schemas"]["ProblemDetails"]["properties"]["code"]
     props = spec["components"]["schemas"]["AlgorithmSettings"]["properties"]
     assert props["population"]["maximum"] == 300 and props["iterations"]["maximum"] == 700
     assert props["nodes"]["anyOf"][0]["maximum"] == 9
