@@ -23,7 +23,7 @@ from service.docs import mount_docs, service_schema
 from service.errors import install_handlers
 from service.jobs import JobManager
 from service.logs import configure_logging
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.middleware import (
     BodyShape,
     ClientGone,
@@ -58,7 +58,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
         raise StartupRefused(str(exc)) from None
     if reason := exposure_error(settings, keys):
         raise StartupRefused(reason)
-    metrics = Metrics()
+    metrics = ServiceMetrics()
     buckets = limits(settings)
 
     @asynccontextmanager

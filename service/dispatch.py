@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from service.endings import ending, finish
 from service.errors import problem
 from service.messages import Failure, FromWorker, Progress, Ready, Result, Task
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.pool import Worker, WorkerPool
 from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
@@ -43,7 +43,7 @@ class Dispatcher:
     """Runs jobs from ``queue`` on a pool of ``settings.workers`` processes."""
 
     def __init__(self, settings: ServiceSettings, store: JobStore, queue: JobQueue,
-                 metrics: Metrics) -> None:
+                 metrics: ServiceMetrics) -> None:
         self.settings = settings
         self.store = store
         self.queue = queue

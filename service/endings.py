@@ -6,7 +6,7 @@ import logging
 import time
 
 from service.errors import problem
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.queue import JobQueue
 from service.schemas import JobEnded, ProblemDetails
 from service.store import JobState, JobStore
@@ -24,7 +24,7 @@ def ending(code: str, detail: str) -> tuple[str, ProblemDetails]:
     return status, problem(http, code, detail)
 
 
-async def finish(store: JobStore, queue: JobQueue, metrics: Metrics, job: JobState,
+async def finish(store: JobStore, queue: JobQueue, metrics: ServiceMetrics, job: JobState,
                  status: str, *, result: dict | None = None,
                  error: ProblemDetails | None = None) -> None:
     """Close the job's log with its result or error, let retention take it, and tell the

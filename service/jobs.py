@@ -19,7 +19,7 @@ from service.dispatch import Dispatcher
 from service.endings import finish
 from service.errors import MAX_MSG, ServiceError, problem
 from service.limits import plan_work
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.queue import JobQueue
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
@@ -31,7 +31,7 @@ SHUTDOWN_RETRY_AFTER = "5"  # seconds, in every SHUTTING_DOWN answer
 
 
 class JobManager:
-    def __init__(self, settings: ServiceSettings, metrics: Metrics, store: JobStore,
+    def __init__(self, settings: ServiceSettings, metrics: ServiceMetrics, store: JobStore,
                  queue: JobQueue, *, shared: bool) -> None:
         self.settings = settings
         self.metrics = metrics

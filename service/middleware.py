@@ -20,7 +20,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from service.auth import ANONYMOUS
 from service.buckets import Buckets, Policy
 from service.errors import problem, problem_response
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.schemas import FieldError, ProblemDetails
 
 log = logging.getLogger("service.http")
@@ -414,7 +414,7 @@ class ClientGone:
 class RequestMetrics:
     """Count requests by method, route template and status, and log one line for each."""
 
-    def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
+    def __init__(self, app: ASGIApp, metrics: ServiceMetrics) -> None:
         self.app, self.metrics = app, metrics
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:

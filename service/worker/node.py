@@ -8,7 +8,7 @@ import signal
 
 from service.dispatch import Dispatcher
 from service.logs import configure_logging
-from service.metrics import Metrics
+from service.metrics import ServiceMetrics
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.worker")
@@ -19,7 +19,7 @@ async def run_node(settings: ServiceSettings) -> None:
     from service.shared import connect  # needs the redis extra
 
     store, queue = connect(settings)
-    dispatcher = Dispatcher(settings, store, queue, Metrics())
+    dispatcher = Dispatcher(settings, store, queue, ServiceMetrics())
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
