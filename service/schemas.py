@@ -218,7 +218,7 @@ class PlanRequest(Strict):
     progress_path: bool = Field(False, description="include the best path in progress events")
 
 
-class Metrics(BaseModel):
+class PathMetrics(BaseModel):
     min_clearance: float | None = Field(description="to the nearest inflated obstacle rim")
     max_curvature: float = Field(description="largest Menger curvature of the returned "
                                  "polyline (1/map units)")
@@ -293,7 +293,7 @@ class PlanResult(BaseModel):
     waypoints: list[tuple[float, float]]
     length: float
     fitness: float
-    metrics: Metrics
+    metrics: PathMetrics
     convergence: list[float]
     timing: Timing
     optimality: Optimality

@@ -165,7 +165,7 @@ def missing_pose_contract(server) -> list[str]:
     request and result fields."""
     schemas = httpx.get(f"{server.url}/openapi.json", timeout=10).json()["components"]["schemas"]
     wanted = {"MapModel": ["start_heading", "goal_heading", "min_turning_radius"],
-              "Metrics": ["curvature_bound"], "PlanResult": ["violations"],
+              "PathMetrics": ["curvature_bound"], "PlanResult": ["violations"],
               "Optimality": ["lower_bound", "dubins_length"]}
     missing = [f"{model}.{name}" for model, names in wanted.items() for name in names
                if name not in schemas.get(model, {}).get("properties", {})]

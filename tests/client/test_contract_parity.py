@@ -14,7 +14,7 @@ from service.app import create_app
 # Client model -> the server's schema of the same JSON object.
 COUNTERPARTS = {
     models.Map: "MapModel",
-    models.Metrics: "Metrics",
+    models.PathMetrics: "PathMetrics",
     models.Violation: "Violation",
     models.Timing: "Timing",
     models.Optimality: "Optimality",

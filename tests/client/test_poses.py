@@ -90,10 +90,10 @@ def test_the_parity_check_sees_a_field_missing_on_either_side(schemas):
         **schemas["Violation"]["properties"], "margin": {"type": "number"}}}}
     assert mismatches("PlanResult", models.PlanResult, lacking, set()) == [
         "Violation.margin: not in the client's Violation"]
-    fewer = {**schemas, "Metrics": {"properties": {
-        k: v for k, v in schemas["Metrics"]["properties"].items() if k != "curvature_bound"}}}
+    fewer = {**schemas, "PathMetrics": {"properties": {
+        k: v for k, v in schemas["PathMetrics"]["properties"].items() if k != "curvature_bound"}}}
     assert mismatches("PlanResult", models.PlanResult, fewer, set()) == [
-        "Metrics.curvature_bound: not in the server's Metrics"]
+        "PathMetrics.curvature_bound: not in the server's PathMetrics"]
 
 
 def test_the_cli_offers_every_search_and_algorithm_the_server_accepts(schemas):

@@ -5,8 +5,8 @@ from planner_client.errors import PlannerError, StreamError
 from planner_client.models import (
     Job,
     Map,
-    Metrics,
     Optimality,
+    PathMetrics,
     PlanResult,
     Progress,
     Scene,
@@ -16,6 +16,6 @@ from planner_client.models import (
 )
 from planner_client.rosmap import RosMapError, load_ros_map
 
-__all__ = ["AsyncPlannerClient", "Job", "Map", "Metrics", "Optimality", "PlanResult",
+__all__ = ["AsyncPlannerClient", "Job", "Map", "Optimality", "PathMetrics", "PlanResult",
            "PlannerClient", "PlannerError", "Progress", "RosMapError", "Scene", "StreamError",
            "StreamEvent", "Timing", "Violation", "load_ros_map"]

@@ -40,7 +40,7 @@ class Map:
 
 
 @dataclass(frozen=True)
-class Metrics:
+class PathMetrics:
     min_clearance: float | None
     max_curvature: float
     bending_energy: float
@@ -97,7 +97,7 @@ class PlanResult:
     waypoints: list[tuple[float, float]]
     length: float
     fitness: float
-    metrics: Metrics
+    metrics: PathMetrics
     convergence: list[float]
     timing: Timing
     optimality: Optimality
@@ -117,7 +117,7 @@ class PlanResult:
         values = _pick(cls, data)
         values["path"] = [tuple(p) for p in data["path"]]
         values["waypoints"] = [tuple(p) for p in data["waypoints"]]
-        values["metrics"] = Metrics(**_pick(Metrics, data["metrics"]))
+        values["metrics"] = PathMetrics(**_pick(PathMetrics, data["metrics"]))
         values["timing"] = Timing(**_pick(Timing, data["timing"]))
         optimality = _pick(Optimality, data["optimality"])
         if optimality.get("path") is not None:
