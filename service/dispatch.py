@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from service.endings import ending, finish
 from service.errors import problem
-from service.messages import Failure, FromWorker, Progress, Ready, Result, Task
+from service.messages import Failure, FromWorker, ProgressMessage, Ready, Result, Task
 from service.metrics import ServiceMetrics
 from service.pool import Worker, WorkerPool
 from service.queue import Claim, JobQueue, NodeBeat
@@ -226,7 +226,7 @@ class Dispatcher:
             run = self.running.get(message.job_id)
             if run is None:
                 return
-            if isinstance(message, Progress):
+            if isinstance(message, ProgressMessage):
                 run.job.progress = message.payload
                 await self.store.append(run.job.id, "progress", message.payload,
                                         progress=message.payload)

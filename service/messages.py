@@ -28,7 +28,7 @@ class Ready:
 
 
 @dataclass(frozen=True)
-class Progress:
+class ProgressMessage:
     job_id: str
     payload: dict
 
@@ -49,4 +49,4 @@ class Failure:
 
 
 ToWorker = Task | Stop
-FromWorker = Ready | Progress | Result | Failure
+FromWorker = Ready | ProgressMessage | Result | Failure

@@ -13,7 +13,7 @@ import numpy as np
 
 from planner import MapError, PlanProgress, plan
 from planner.runtime import prepare_process
-from service.messages import Failure, Progress, Ready, Result, Stop, Task
+from service.messages import Failure, ProgressMessage, Ready, Result, Stop, Task
 
 
 def thinned(path: np.ndarray, points: int) -> list[list[float]]:
@@ -43,7 +43,7 @@ def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
         if stop or p.iteration in (1, p.iterations) or now - last_sent >= task.progress_interval_s:
             last_sent = now
             payload = progress_payload(p, task.progress_path, task.progress_points)
-            conn.send(Progress(task.job_id, payload))
+            conn.send(ProgressMessage(task.job_id, payload))
         return stop
 
     try:
