@@ -307,7 +307,7 @@ class PlanResult(BaseModel):
     cut_short: Literal["stopped", "time_limit"] | None
 
 
-class Progress(BaseModel):
+class ProgressEvent(BaseModel):
     iteration: int
     iterations: int
     best_fitness: float
@@ -342,7 +342,7 @@ class Job(BaseModel):
     created_at: datetime
     started_at: datetime | None = None
     finished_at: datetime | None = None
-    progress: Progress | None = None
+    progress: ProgressEvent | None = None
     result: PlanResult | None = None
     error: ProblemDetails | None = None
 

@@ -20,7 +20,7 @@ COUNTERPARTS = {
     models.Optimality: "Optimality",
     models.Scene: "Scene",
     models.PlanResult: "PlanResult",
-    models.Progress: "Progress",
+    models.ProgressEvent: "ProgressEvent",
     models.Job: "Job",
 }
 CLIENT_ONLY = {"raw"}  # the answer's JSON as it came, kept beside the typed view

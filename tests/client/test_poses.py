@@ -80,7 +80,7 @@ def schemas() -> dict:
 
 @pytest.mark.parametrize(("component", "cls"), [
     ("PlanResult", models.PlanResult), ("MapModel", models.Map), ("Job", models.Job),
-    ("Progress", models.Progress)])
+    ("ProgressEvent", models.ProgressEvent)])
 def test_the_clients_models_carry_every_field_of_the_servers_schema(schemas, component, cls):
     assert mismatches(component, cls, schemas, set()) == []
 

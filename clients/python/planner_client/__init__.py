@@ -8,7 +8,7 @@ from planner_client.models import (
     Optimality,
     PathMetrics,
     PlanResult,
-    Progress,
+    ProgressEvent,
     Scene,
     StreamEvent,
     Timing,
@@ -17,5 +17,5 @@ from planner_client.models import (
 from planner_client.rosmap import RosMapError, load_ros_map
 
 __all__ = ["AsyncPlannerClient", "Job", "Map", "Optimality", "PathMetrics", "PlanResult",
-           "PlannerClient", "PlannerError", "Progress", "RosMapError", "Scene", "StreamError",
+           "PlannerClient", "PlannerError", "ProgressEvent", "RosMapError", "Scene", "StreamError",
            "StreamEvent", "Timing", "Violation", "load_ros_map"]

@@ -131,7 +131,7 @@ class PlanResult:
 
 
 @dataclass(frozen=True)
-class Progress:
+class ProgressEvent:
     iteration: int
     iterations: int
     best_fitness: float
@@ -140,7 +140,7 @@ class Progress:
     path: list[tuple[float, float]] | None = None
 
     @classmethod
-    def from_dict(cls, data: dict) -> Progress:
+    def from_dict(cls, data: dict) -> ProgressEvent:
         values = _pick(cls, data)
         if data.get("path") is not None:
             values["path"] = [tuple(p) for p in data["path"]]
@@ -156,7 +156,7 @@ class Job:
     created_at: str
     started_at: str | None = None
     finished_at: str | None = None
-    progress: Progress | None = None
+    progress: ProgressEvent | None = None
     result: PlanResult | None = None
     error: dict | None = None
     request: dict | None = None  # what the job was asked to plan, as sent
@@ -169,7 +169,7 @@ class Job:
     def from_dict(cls, data: dict) -> Job:
         values = _pick(cls, data)
         if data.get("progress"):
-            values["progress"] = Progress.from_dict(data["progress"])
+            values["progress"] = ProgressEvent.from_dict(data["progress"])
         if data.get("result"):
             values["result"] = PlanResult.from_dict(data["result"])
         return cls(**values)
@@ -188,8 +188,8 @@ class StreamEvent:
         return self.event in ("result", "error")
 
     @property
-    def progress(self) -> Progress | None:
-        return Progress.from_dict(self.data) if self.event == "progress" else None
+    def progress(self) -> ProgressEvent | None:
+        return ProgressEvent.from_dict(self.data) if self.event == "progress" else None
 
     @property
     def result(self) -> PlanResult | None:
