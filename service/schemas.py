@@ -218,7 +218,7 @@ class PlanRequest(Strict):
     progress_path: bool = Field(False, description="include the best path in progress events")
 
 
-class Metrics(BaseModel):
+class PathMetrics(BaseModel):
     min_clearance: float | None = Field(description="to the nearest inflated obstacle rim")
     max_curvature: float = Field(description="largest Menger curvature of the returned "
                                  "polyline (1/map units)")
@@ -293,7 +293,7 @@ class PlanResult(BaseModel):
     waypoints: list[tuple[float, float]]
     length: float
     fitness: float
-    metrics: Metrics
+    metrics: PathMetrics
     convergence: list[float]
     timing: Timing
     optimality: Optimality
@@ -307,7 +307,7 @@ class PlanResult(BaseModel):
     cut_short: Literal["stopped", "time_limit"] | None
 
 
-class Progress(BaseModel):
+class ProgressEvent(BaseModel):
     iteration: int
     iterations: int
     best_fitness: float
@@ -322,7 +322,7 @@ class FieldError(BaseModel):
     type: str
 
 
-class Problem(BaseModel):
+class ProblemDetails(BaseModel):
     """RFC 9457 problem details with a stable ``code`` to branch on."""
 
     type: str = "about:blank"
@@ -342,9 +342,9 @@ class Job(BaseModel):
     created_at: datetime
     started_at: datetime | None = None
     finished_at: datetime | None = None
-    progress: Progress | None = None
+    progress: ProgressEvent | None = None
     result: PlanResult | None = None
-    error: Problem | None = None
+    error: ProblemDetails | None = None
 
 
 class JobSummary(BaseModel):
@@ -393,7 +393,7 @@ class BatchItem(BaseModel):
     millisecond: a Retry-After header would round them up to whole seconds)."""
 
     job: JobSummary | None = None
-    problem: Problem | None = None
+    problem: ProblemDetails | None = None
     retry_after: float | None = None
 
 

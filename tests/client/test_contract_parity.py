@@ -14,13 +14,13 @@ from service.app import create_app
 # Client model -> the server's schema of the same JSON object.
 COUNTERPARTS = {
     models.Map: "MapModel",
-    models.Metrics: "Metrics",
+    models.PathMetrics: "PathMetrics",
     models.Violation: "Violation",
     models.Timing: "Timing",
     models.Optimality: "Optimality",
     models.Scene: "Scene",
     models.PlanResult: "PlanResult",
-    models.Progress: "Progress",
+    models.ProgressEvent: "ProgressEvent",
     models.Job: "Job",
 }
 CLIENT_ONLY = {"raw"}  # the answer's JSON as it came, kept beside the typed view
