@@ -45,6 +45,7 @@ class JobManager:
         self._ended = False
         self._janitor: asyncio.Task | None = None
         self._subscribers: Counter[str] = Counter()
+        self._held: Counter[str] = Counter()  # each client's submissions waiting for a slot
         # When each client (and, under "", the whole queue) was last told a slot frees.
         self._promised: dict[str, float] = {}
         # Finished jobs' JSON by (id, finish time), least recently read first.
@@ -119,9 +120,14 @@ class JobManager:
 
     # -- requests ----------------------------------------------------------------------
     async def submit(self, request: PlanRequest, client: str, *, listed: bool = True,
-                     time_limit_s: float | None = None,
-                     work: float | None = None) -> JobState:
-        """Queue the plan; ``work`` is its size if the caller has it (limits.plan_work)."""
+                     time_limit_s: float | None = None, work: float | None = None,
+                     hold: bool = False) -> JobState:
+        """Queue the plan; ``work`` is its size if the caller has it (limits.plan_work).
+
+        With ``hold``, a plan the full queue refuses waits here for the slot it is
+        promised when that is due within ``admission_wait_s``, and tries again: a client
+        that waits out each Retry-After (whole seconds) would leave the workers idle while
+        slots free every few milliseconds."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
                                headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
@@ -137,13 +143,35 @@ class JobManager:
         job = JobState(id=uuid.uuid4().hex, client=client,
                        request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time(), work=work)
+        held_until = time.monotonic() + (self.settings.admission_wait_s if hold else 0.0)
+        while (refusal := await self._admit(job)) is not None:
+            due = time.monotonic() + refusal.retry_after
+            if (not self.accepting or due > held_until
+                    or self._held[client] >= self.settings.max_queue):
+                raise refusal
+            self._held[client] += 1
+            try:
+                await asyncio.sleep(refusal.retry_after)
+            finally:
+                self._held[client] -= 1
+                if not self._held[client]:
+                    del self._held[client]
+        s = request.settings
+        log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
+                 "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
+                 s.population, s.iterations, s.nodes, len(request.map.obstacles))
+        return job
+
+    async def _admit(self, job: JobState) -> ServiceError | None:
+        """Queue ``job``, or leave no trace of it and say why not (a 429 whose
+        ``retry_after`` is when a slot is due for it)."""
         await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound
         # applies: a burst of submissions may arrive before the dispatcher has run.
         extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
         share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
         try:
-            admitted = await self.queue.put(job.id, client, self.settings.max_queue + extra,
+            admitted = await self.queue.put(job.id, job.client, self.settings.max_queue + extra,
                                             share + extra,
                                             reserve=min(share, self.settings.max_queue),
                                             work=job.work)
@@ -152,22 +180,17 @@ class JobManager:
             # listed as queued where nothing will ever run it.
             await self.store.remove(job.id)
             raise
-        if admitted != "queued":
-            await self.store.remove(job.id)
-            wait = await self._retry_after(client if admitted == "client_full" else "", share,
-                                           job.work)
-            if admitted == "client_full":
-                raise ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
-                                   "queued, its share of the queue; retry later",
-                                   retry_after=wait)
-            depth = await self.queue.depth()
-            raise ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
-                               retry_after=wait)
-        s = request.settings
-        log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
-                 "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
-                 s.population, s.iterations, s.nodes, len(request.map.obstacles))
-        return job
+        if admitted == "queued":
+            return None
+        await self.store.remove(job.id)
+        own = admitted == "client_full"
+        wait = await self._retry_after(job.client if own else "", share, job.work)
+        if own:
+            return ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
+                                "queued, its share of the queue; retry later", retry_after=wait)
+        depth = await self.queue.depth()
+        return ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
+                            retry_after=wait)
 
     async def get(self, job_id: str, client: str) -> JobState:
         """The client's job; another client's job is as unknown as a missing one."""

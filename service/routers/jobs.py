@@ -63,7 +63,7 @@ async def streamable_job(job: OwnedJob, jobs: Manager) -> AsyncIterator[JobState
 async def submit(body: PlanRequest, jobs: Manager, client: ClientId, response: Response) -> Job:
     """Queue a plan; follow it with ``GET /v1/jobs/{id}`` or its event stream."""
     check_request(body, jobs.settings)
-    job = await jobs.submit(body, client)
+    job = await jobs.submit(body, client, hold=True)
     response.headers["Location"] = f"/v1/jobs/{job.id}"
     return job.view()
 

@@ -101,3 +101,41 @@ async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio
         r = await plan
     assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
     assert r.headers["retry-after"] == "5"
+
+
+# About a third of a second on this machine's kind (30 agents x 600 iterations, 7 discs).
+BRIEF = {"map": field_map(CASE1_OBSTACLES),
+         "settings": {"population": 30, "iterations": 600, "seed": 1}}
+BRIEF_WORK = plan_work(PlanRequest.model_validate(BRIEF))
+
+
+@pytest.mark.parametrize("wait_s", [5.0, 0.0])
+async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_backend, wait_s):
+    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
+                                     admission_wait_s=wait_s))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        with anyio.fail_after(60):
+            while (await c.get("/readyz")).json().get("workers") != 1:
+                await anyio.sleep(0.05)
+        await app.state.manager.queue.record_duration(0.3, BRIEF_WORK)
+        running = (await c.post("/v1/jobs", json=BRIEF)).json()["id"]
+        with anyio.fail_after(30):
+            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
+                await anyio.sleep(0.01)
+        assert (await c.post("/v1/jobs", json=BRIEF)).status_code == 202  # the queue is full
+        t0 = asyncio.get_running_loop().time()
+        r = await c.post("/v1/jobs", json=BRIEF)
+        held = asyncio.get_running_loop().time() - t0
+        if wait_s:
+            # Its slot (about 0.3 s away) was due within the wait: queued once it freed.
+            assert r.status_code == 202, r.text
+            assert held >= 0.05
+            with anyio.fail_after(60):
+                while (await c.get(f"/v1/jobs/{r.json()['id']}")).json()["status"] not in (
+                        "succeeded",):
+                    await anyio.sleep(0.05)
+        else:
+            assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+            assert held < 0.25
+        await c.aclose()
