@@ -20,7 +20,7 @@ from service.endings import finish
 from service.errors import MAX_MSG, ServiceError, problem
 from service.limits import plan_work
 from service.metrics import ServiceMetrics
-from service.queue import JobQueue
+from service.queue import Admission, JobQueue
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent, StoreUnavailable
@@ -124,10 +124,10 @@ class JobManager:
                      hold: bool = False) -> JobState:
         """Queue the plan; ``work`` is its size if the caller has it (limits.plan_work).
 
-        With ``hold``, a plan the full queue refuses waits here for the slot it is
-        promised when that is due within ``admission_wait_s``, and tries again: a client
-        that waits out each Retry-After (whole seconds) would leave the workers idle while
-        slots free every few milliseconds."""
+        With ``hold``, a plan the full queue refuses waits here, when its slot is likely
+        to free within ``admission_wait_s``, and tries again each time a slot frees: a
+        client that waits out each Retry-After (whole seconds) would leave the workers
+        idle while slots of small jobs free every few milliseconds."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
                                headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
@@ -143,33 +143,38 @@ class JobManager:
         job = JobState(id=uuid.uuid4().hex, client=client,
                        request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time(), work=work)
-        held_until = time.monotonic() + (self.settings.admission_wait_s if hold else 0.0)
-        while (refusal := await self._admit(job)) is not None:
-            due = time.monotonic() + refusal.retry_after
-            if (not self.accepting or due > held_until
-                    or self._held[client] >= self.settings.max_queue):
-                raise refusal
+        admitted = await self._admit(job)
+        if admitted != "queued" and hold and await self._holdable(job, admitted):
+            held_until = time.monotonic() + self.settings.admission_wait_s
             self._held[client] += 1
             try:
-                await asyncio.sleep(refusal.retry_after)
+                while (admitted != "queued" and self.accepting
+                       and (left := held_until - time.monotonic()) > 0):
+                    await self.queue.room(left)
+                    admitted = await self._admit(job)
             finally:
                 self._held[client] -= 1
                 if not self._held[client]:
                     del self._held[client]
+        if admitted != "queued":
+            raise await self._refusal(job, admitted)
         s = request.settings
         log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
                  "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
                  s.population, s.iterations, s.nodes, len(request.map.obstacles))
         return job
 
-    async def _admit(self, job: JobState) -> ServiceError | None:
-        """Queue ``job``, or leave no trace of it and say why not (a 429 whose
-        ``retry_after`` is when a slot is due for it)."""
+    def _share(self) -> int:
+        """Queued jobs one client may hold while others wait."""
+        return max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
+
+    async def _admit(self, job: JobState) -> Admission:
+        """Queue ``job``, or leave no trace of it and say why not."""
         await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound
         # applies: a burst of submissions may arrive before the dispatcher has run.
         extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
-        share = max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
+        share = self._share()
         try:
             admitted = await self.queue.put(job.id, job.client, self.settings.max_queue + extra,
                                             share + extra,
@@ -180,11 +185,27 @@ class JobManager:
             # listed as queued where nothing will ever run it.
             await self.store.remove(job.id)
             raise
-        if admitted == "queued":
-            return None
-        await self.store.remove(job.id)
+        if admitted != "queued":
+            await self.store.remove(job.id)
+        return admitted
+
+    async def _holdable(self, job: JobState, admitted: Admission) -> bool:
+        """Whether a refused submission may wait here for a slot: the slots due before it
+        (one per submission already held on its line) come within ``admission_wait_s``,
+        and its client holds fewer than MAX_QUEUE."""
+        if self._held[job.client] >= self.settings.max_queue:
+            return False
+        ahead = (self._held[job.client] if admitted == "client_full"
+                 else sum(self._held.values()))
+        interval = await self._slot_interval(job.client if admitted == "client_full" else "",
+                                             job.work)
+        return (ahead + 1) * interval <= self.settings.admission_wait_s
+
+    async def _refusal(self, job: JobState, admitted: Admission) -> ServiceError:
+        """The 429 of a refused submission, with the Retry-After of its slot."""
+        share = self._share()
         own = admitted == "client_full"
-        wait = await self._retry_after(job.client if own else "", share, job.work)
+        wait = await self._retry_after(job.client if own else "", job.work)
         if own:
             return ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
                                 "queued, its share of the queue; retry later", retry_after=wait)
@@ -310,14 +331,13 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _retry_after(self, line: str, share: int, work: float) -> float:
-        """Seconds until a slot frees for this request. A slot frees each time a worker
-        ends a job, and the jobs the workers take next are those waiting: so every mean
-        waiting job's work (this one's if none wait) times the seconds a unit of work took
-        recently, over the workers (for a client's own share, times the clients whose
-        shares are full, as the dispatch is fair). Each earlier 429 on the same line was
-        promised one of those slots, so a crowd of retries is spread over them instead of
-        all coming back at once."""
+    async def _slot_interval(self, line: str, work: float) -> float:
+        """Seconds between two slots freeing for ``line`` (a client's own share, or "" for
+        the whole queue). A slot frees each time a worker ends a job, and the jobs the
+        workers take next are those waiting: so every mean waiting job's work (``work`` if
+        none wait) times the seconds a unit of work took recently, over the workers (for a
+        client's own share, times the clients whose shares are full, as the dispatch is
+        fair)."""
         depth = await self.queue.depth()
         per_work = await self.queue.seconds_per_work()
         mean_work = await self.queue.queued_work() / depth if depth else work
@@ -325,10 +345,16 @@ class JobManager:
         workers, _ = await self.workers()
         interval = mean / max(1, workers)
         if line:
-            interval *= max(1.0, depth / max(1, share))
-        now = time.monotonic()
+            interval *= max(1.0, depth / self._share())
         # A slot frees within the longest a job may run, whatever the estimate says.
-        interval = min(interval, self.settings.max_job_time_s)
+        return min(interval, self.settings.max_job_time_s)
+
+    async def _retry_after(self, line: str, work: float) -> float:
+        """Seconds until a slot frees for this request. Each earlier 429 on the same line
+        was promised one of the slots, so a crowd of retries is spread over them instead
+        of all coming back at once."""
+        interval = await self._slot_interval(line, work)
+        now = time.monotonic()
         at = max(now, self._promised.get(line, now)) + interval
         if len(self._promised) >= MAX_PROMISES:
             self._promised = {k: t for k, t in self._promised.items() if t > now}

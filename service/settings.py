@@ -62,8 +62,8 @@ class ServiceSettings(BaseSettings):
     progress_interval_s: float = Field(0.1, ge=0.0, description="progress throttle")
     admission_wait_s: float = Field(
         1.0, ge=0.0, le=10.0, description="a POST /v1/jobs that finds the queue full is "
-        "held this long at most for a slot due sooner, instead of a 429 at once (0: never "
-        "held)")
+        "held up to this long, queued as soon as a slot frees, when one is likely to free "
+        "for it in that time; else 429 at once (0: never held)")
     max_batch_jobs: int = Field(100, ge=1, description="plans in one POST /v1/jobs/batch")
     max_wait_s: float = Field(
         30.0, gt=0, description="longest long-poll of GET /v1/jobs/{id}?wait=SECONDS")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+from collections import deque
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Literal, Protocol
@@ -28,6 +30,32 @@ def admission(waiting: int, own: int, limit: int, share: int,
         if waiting >= limit:
             return "full"
     return "queued"
+
+
+class Wakeups:
+    """Waiters for a freed slot, oldest first: each ``wake_one`` wakes one of them."""
+
+    def __init__(self) -> None:
+        self._waiters: deque[asyncio.Future[None]] = deque()
+
+    async def wait(self, timeout: float) -> None:
+        waiter = asyncio.get_running_loop().create_future()
+        self._waiters.append(waiter)
+        try:
+            async with asyncio.timeout(timeout):
+                await waiter
+        except TimeoutError:
+            pass
+        finally:
+            if not waiter.done():
+                self._waiters.remove(waiter)
+
+    def wake_one(self) -> None:
+        while self._waiters:
+            waiter = self._waiters.popleft()
+            if not waiter.done():
+                waiter.set_result(None)
+                return
 
 
 @dataclass(frozen=True)
@@ -62,6 +90,10 @@ class JobQueue(Protocol):
 
     async def take(self, node: str, timeout: float) -> Claim | None:
         """The next job for ``node``, or one a dead node held; None after ``timeout``."""
+
+    async def room(self, timeout: float) -> None:
+        """Return once a slot may have freed (a job taken or withdrawn), or after
+        ``timeout``: a full queue's held submissions try again then."""
 
     async def done(self, claim: Claim) -> None:
         """The claimed job has ended; nobody need take it over."""

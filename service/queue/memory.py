@@ -9,7 +9,7 @@ import itertools
 from collections import Counter, deque
 from collections.abc import AsyncIterator
 
-from service.queue import Admission, Claim, NodeBeat, admission
+from service.queue import Admission, Claim, NodeBeat, Wakeups, admission
 
 
 class MemoryQueue:
@@ -27,6 +27,7 @@ class MemoryQueue:
         self._runs: deque[tuple[float, float]] = deque(maxlen=50)  # (seconds, work)
         self._work: dict[str, float] = {}  # of each job waiting or running
         self._beats: dict[str, NodeBeat] = {}
+        self._rooms = Wakeups()  # held submissions: each slot that frees wakes one
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
                   reserve: int | None = None, work: float = 1.0) -> Admission:
@@ -49,6 +50,7 @@ class MemoryQueue:
                 self._work.pop(job_id, None)
                 self._waiting -= 1
                 self._drop_if_empty(client)
+                self._rooms.wake_one()
                 return True
         return False
 
@@ -68,7 +70,11 @@ class MemoryQueue:
         self._drop_if_empty(client)
         self._running[client] += 1
         self._served[client] = next(self._turns)
+        self._rooms.wake_one()
         return Claim(job_id, client)
+
+    async def room(self, timeout: float) -> None:
+        await self._rooms.wait(timeout)
 
     def _drop_if_empty(self, client: str) -> None:
         if not self._lines[client]:

@@ -12,6 +12,7 @@ once per queued job, lets idle nodes block in BLPOP instead of polling.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 import time
@@ -21,10 +22,12 @@ from contextlib import AbstractContextManager
 from redis.asyncio import Redis
 from redis.exceptions import RedisError
 
-from service.queue import Admission, Claim, NodeBeat
+from service.queue import Admission, Claim, NodeBeat, Wakeups
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.queue")
+# A held submission looks again at least this often, should a freed slot's message be lost.
+ROOM_POLL_S = 0.25
 # Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
 # (by their first job's place), running jobs per client, each client's last turn, claims
 # (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell, the
@@ -226,6 +229,9 @@ class RedisQueue:
                       f"{p}:claims", f"{p}:held", f"{p}:seq", self._doorbell, f"{p}:work"]
         self._line = f"{p}:line:"
         self._channel, self._runs = f"{p}:cancel", f"{p}:runs"  # "seconds work" of the last 50
+        self._room_channel = f"{p}:room"  # a job left the queue: a held submission may enter
+        self._rooms = Wakeups()
+        self._room_listener: asyncio.Task | None = None
         self._nodes = f"{p}:nodes"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
@@ -247,7 +253,31 @@ class RedisQueue:
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
-            return bool(await self._run(self._withdraw, job_id, client))
+            withdrawn = bool(await self._run(self._withdraw, job_id, client))
+            if withdrawn:
+                await self._redis.publish(self._room_channel, job_id)
+            return withdrawn
+
+    async def room(self, timeout: float) -> None:
+        # Slots free on whichever node takes a job: it says so on the room channel, which
+        # one listener per process hears for all the submissions held here.
+        if self._room_listener is None or self._room_listener.done():
+            self._room_listener = asyncio.create_task(self._listen_rooms())
+        await self._rooms.wait(min(timeout, ROOM_POLL_S))
+
+    async def _listen_rooms(self) -> None:
+        while True:
+            try:
+                async with self._redis.pubsub() as pubsub:
+                    await pubsub.subscribe(self._room_channel)
+                    while True:
+                        message = await pubsub.get_message(ignore_subscribe_messages=True,
+                                                           timeout=1.0)
+                        if message is not None and message["type"] == "message":
+                            self._rooms.wake_one()
+            except (RedisError, OSError) as exc:
+                log.warning("room channel lost (%s); resubscribing", type(exc).__name__)
+                await asyncio.sleep(1.0)
 
     async def take(self, node: str, timeout: float) -> Claim | None:
         deadline = time.monotonic() + timeout
@@ -259,6 +289,7 @@ class RedisQueue:
                     if takeover:
                         log.warning("taking over job %s from a node that stopped answering",
                                     job_id)
+                    await self._redis.publish(self._room_channel, job_id)
                     return Claim(job_id, client, token, takeover=bool(takeover))
                 left = deadline - time.monotonic()
                 if left <= 0:
@@ -333,4 +364,8 @@ class RedisQueue:
         return sum(float(s) for s, _ in runs) / work if runs and work > 0 else None
 
     async def close(self) -> None:
-        return None  # the store closes the shared connection
+        # The store closes the shared connection.
+        if self._room_listener is not None:
+            self._room_listener.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._room_listener

@@ -55,33 +55,48 @@ class Run:
 
 
 async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
-    """The naive fleet manager: ``in_flight`` requests at most, Retry-After honoured."""
-    gate = asyncio.Semaphore(in_flight)
+    """The naive fleet manager: ``in_flight`` requests at most, Retry-After honoured.
+
+    Each request borrows one of ``in_flight`` one-connection clients: one pooled client
+    with 50 connections spends most of its CPU in httpcore's pool bookkeeping, which scans
+    every connection for each queued request (encode/httpcore#1035), and on a 2-core
+    machine that CPU is taken from the service being measured."""
     accepted: list[float] = []
-    limits = httpx.Limits(max_connections=in_flight, max_keepalive_connections=in_flight)
-    async with httpx.AsyncClient(base_url=url, timeout=60, limits=limits) as http:
+    idle: asyncio.Queue[httpx.AsyncClient] = asyncio.Queue()
+    limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
+    lanes = [httpx.AsyncClient(base_url=url, timeout=60, limits=limits)
+             for _ in range(in_flight)]
+    for lane in lanes:
+        idle.put_nowait(lane)
 
-        async def call(method: str, path: str, **kwargs) -> httpx.Response:
-            while True:
-                async with gate:
-                    response = await http.request(method, path, **kwargs)
-                if response.status_code != 429:
-                    response.raise_for_status()
-                    return response
-                await asyncio.sleep(float(response.headers.get("retry-after", "1")))
+    async def call(method: str, path: str, **kwargs) -> httpx.Response:
+        while True:
+            lane = await idle.get()
+            try:
+                response = await lane.request(method, path, **kwargs)
+            finally:
+                idle.put_nowait(lane)
+            if response.status_code != 429:
+                response.raise_for_status()
+                return response
+            await asyncio.sleep(float(response.headers.get("retry-after", "1")))
 
-        async def one(seed: int) -> str:
-            job_id = (await call("POST", "/v1/jobs", json=job_body(seed))).json()["id"]
-            accepted.append(time.perf_counter())
-            while True:
-                await asyncio.sleep(1.0)
-                job = (await call("GET", f"/v1/jobs/{job_id}")).json()
-                if job["status"] in FINISHED:
-                    return job["status"]
+    async def one(seed: int) -> str:
+        job_id = (await call("POST", "/v1/jobs", json=job_body(seed))).json()["id"]
+        accepted.append(time.perf_counter())
+        while True:
+            await asyncio.sleep(1.0)
+            job = (await call("GET", f"/v1/jobs/{job_id}")).json()
+            if job["status"] in FINISHED:
+                return job["status"]
 
+    try:
         t0 = time.perf_counter()
         statuses = Counter(await asyncio.gather(*(one(s) for s in range(jobs))))
         return Run(max(accepted) - t0, time.perf_counter() - t0, statuses)
+    finally:
+        for lane in lanes:
+            await lane.aclose()
 
 
 def batch(url: str, jobs: int) -> Run:

@@ -12,33 +12,35 @@ from tests.bench.bench_fleet import measure
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
 JOBS = 300  # bench_fleet runs the 500; 300 keep the suite's time down
-# Shares of the queued throughput each way must keep (docs/benchmarks.md has the figures).
-# The batch client costs the machine little and keeps 82-92 %. The naive client's own
-# httpx process burns a core on this 2-core machine (20 s of CPU in a 23 s run), so its
-# share says more about the client than the service: it is held only above the tenth
-# of the service a lone client got before the queue's fairness left no slot idle.
-LEAST_SHARE = {"queued": 1.0, "batch": 0.6, "naive": 0.3}
+# Shares of the queued throughput each way must keep (docs/benchmarks.md has the figures,
+# bench_fleet the 500 jobs). Embedded, the naive client keeps 77-87 % in runs on
+# this 2-core machine (55-76 % without the queue's admission wait) and the batch client
+# 82-97 %. In shared mode the API process's own CPU per request (its Redis round trips)
+# is the limit on two cores: the naive client keeps 38-50 % there.
+LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.6},
+               "shared": {"queued": 1.0, "batch": 0.5, "naive": 0.3}}
 
 
 @pytest.fixture(params=["embedded", "shared"])
 def mode(request):
     if request.param == "embedded":
-        yield {}
+        yield "embedded", {}
         return
     redis, prefix = redis_or_skip(), fresh_prefix()
     try:
-        yield {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix}
+        yield "shared", {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix}
     finally:
         delete_prefix(redis, prefix)
         redis.close()
 
 
 def test_one_client_gets_the_services_throughput(mode):
-    runs = {kind: measure(kind, JOBS, **mode) for kind in ("queued", "naive", "batch")}
+    name, env = mode
+    runs = {kind: measure(kind, JOBS, **env) for kind in ("queued", "naive", "batch")}
     for kind, run in runs.items():
         assert sum(run.statuses.values()) == JOBS, (kind, run.statuses)  # none lost
         assert run.statuses["succeeded"] == JOBS, (kind, run.statuses)
     yardstick = runs["queued"].jobs_per_s()
     shares = {kind: run.jobs_per_s() / yardstick for kind, run in runs.items()}
     print({kind: f"{run.jobs_per_s():.1f} jobs/s" for kind, run in runs.items()})
-    assert all(shares[kind] >= least for kind, least in LEAST_SHARE.items()), shares
+    assert all(shares[kind] >= least for kind, least in LEAST_SHARE[name].items()), shares

@@ -31,6 +31,7 @@ async def on_redis() -> AsyncIterator[tuple[Backends, ServiceSettings]]:
     try:
         yield chosen, settings
     finally:
+        await chosen.queue.close()
         await chosen.store.close()
         delete_prefix(sync, prefix)
         sync.close()
@@ -158,6 +159,30 @@ async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(part
     assert await queue.take("node-a", timeout=0.2) is None  # the withdrawn one is skipped
     await queue.hand_back(claim)
     assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
+
+
+async def test_a_held_submission_wakes_as_soon_as_a_job_leaves_the_queue(parts):
+    queue = parts[0].queue
+    await queue.room(0.05)  # a Redis queue starts hearing of freed slots here
+    await asyncio.sleep(0.2)
+    ids = [uuid.uuid4().hex for _ in range(2)]
+    for job_id in ids:
+        assert await queue.put(job_id, "alice", 2, 2) == "queued"
+    loop = asyncio.get_running_loop()
+
+    async def after(delay: float, leave) -> None:
+        await asyncio.sleep(delay)
+        await leave()
+
+    for leave in (lambda: queue.take("node-a", timeout=1),
+                  lambda: queue.withdraw(ids[1], "alice")):
+        t0 = loop.time()
+        leaving = asyncio.create_task(after(0.05, leave))
+        await queue.room(5.0)
+        woke = loop.time() - t0
+        await leaving
+        # Redis's held submissions look again after 0.25 s even unwoken; memory's never.
+        assert woke < 0.2, woke
 
 
 async def test_a_lone_client_fills_the_queue_and_shares_apply_when_others_wait(parts):
