@@ -71,6 +71,15 @@ class Dispatcher:
         return self.pool.ready
 
     @property
+    def busy(self) -> int:
+        return self.pool.busy
+
+    @property
+    def spawn_error(self) -> str | None:
+        """Why the last worker could not be started, while none is ready."""
+        return self.pool.spawn_error
+
+    @property
     def idle_workers(self) -> int:
         return 0 if self._stopping else self.pool.idle
 

@@ -98,7 +98,7 @@ class JobManager:
         await self.store.ping()
         local = self.dispatcher.ready if self.dispatcher else 0
         if self.dispatcher is not None and local == 0:
-            error = self.dispatcher.pool.spawn_error
+            error = self.dispatcher.spawn_error
             raise ServiceError(503, "NOT_READY", error or "no worker process is ready yet",
                                headers={"Retry-After": "1"})
         workers, busy = await self.workers()
@@ -109,8 +109,7 @@ class JobManager:
         """Worker processes and busy ones: the deployment's in shared mode, else this pool's."""
         if self.shared:
             return await self.queue.live_workers()
-        pool = self.dispatcher.pool
-        return pool.ready, pool.busy
+        return self.dispatcher.ready, self.dispatcher.busy
 
     async def refresh_metrics(self) -> None:
         workers, busy = await self.workers()
@@ -212,6 +211,16 @@ class JobManager:
         depth = await self.queue.depth()
         return ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
                             retry_after=wait)
+
+    async def forget(self, job_id: str) -> None:
+        """Drop a job and its log now, as a sync plan once answered: nobody can read it."""
+        with contextlib.suppress(StoreUnavailable):
+            await self.store.remove(job_id)
+
+    async def stop_orphan(self, job_id: str) -> None:
+        """Stop the worker of a job whose record left the store (expired or evicted)."""
+        with contextlib.suppress(StoreUnavailable):
+            await self.queue.cancel(job_id)
 
     async def get(self, job_id: str, client: str) -> JobState:
         """The client's job; another client's job is as unknown as a missing one."""

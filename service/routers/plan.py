@@ -37,9 +37,7 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
     try:
         return await _answer(job.id, jobs, client, request)
     finally:
-        # Nobody can read a sync plan once it is answered: keep neither it nor its log.
-        with contextlib.suppress(StoreUnavailable):
-            await jobs.store.remove(job.id)
+        await jobs.forget(job.id)
 
 
 async def _settled(job_id: str, jobs: JobManager, client: str) -> JobState | None:
@@ -74,9 +72,7 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
         raise ServiceError(504, "TIMEOUT", "the plan did not finish within the synchronous "
                            f"time limit of {s.sync_time_limit_s:g} s") from None
     if done is None:
-        # Its record left the store (expired or evicted) while it waited: stop its worker.
-        with contextlib.suppress(StoreUnavailable):
-            await jobs.queue.cancel(job_id)
+        await jobs.stop_orphan(job_id)
         raise ServiceError(503, "STORE_UNAVAILABLE", "the plan's record left the job store "
                            "before it finished; retry", headers={"Retry-After": "2"})
     if done.status == "succeeded":
