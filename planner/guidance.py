@@ -13,13 +13,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
 from planner.maps import Map
 from planner.scene import Scene, nearest_points, point_gaps
-from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps
+from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps, shortest_chain
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the warm start's route, widest first.
@@ -201,13 +200,10 @@ def grid_route(local: Map, capsules: np.ndarray,
         weights.append(np.full(keep.sum(), np.hypot(dx, dy) * size))
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows_), np.concatenate(cols_))),
                        shape=(cols * rows, cols * rows)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
-    if not np.isfinite(dist[target]):
+    found = shortest_chain(graph, source, target)
+    if found is None:
         return None
-    chain = [target]
-    while chain[-1] != source:
-        chain.append(int(pred[chain[-1]]))
-    chain = np.array(chain[::-1])
+    chain = np.array(found[1])
     inner = np.stack([x_min + (chain % cols + 0.5) * size,
                       y_min + (chain // cols + 0.5) * size], axis=1)[1:-1]
     line = np.concatenate([[local.start], inner, [local.goal]])

@@ -131,6 +131,18 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
             & (y_lo >= y_min - tol) & (y_hi <= y_max + tol))
 
 
+def shortest_chain(graph, source: int, target: int) -> tuple[float, list[int]] | None:
+    """The length and the nodes, source first, of a shortest path from ``source`` to
+    ``target`` in the undirected sparse ``graph``; None if none joins them."""
+    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    if not np.isfinite(dist[target]):
+        return None
+    chain = [target]
+    while chain[-1] != source:
+        chain.append(int(pred[chain[-1]]))
+    return float(dist[target]), chain[::-1]
+
+
 def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                    bounds: tuple[float, float, float, float], tol: float = 1e-9,
                    max_sagitta: float | np.ndarray = np.inf,
@@ -206,13 +218,10 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     first = np.ones(len(r_), bool)
     first[1:] = (r_[1:] != r_[:-1]) | (c_[1:] != c_[:-1])
     graph = coo_matrix((w_[first], (r_[first], c_[first])), shape=(n_nodes, n_nodes)).tocsr()
-    dist_from_start, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
-    if not np.isfinite(dist_from_start[1]):
+    found = shortest_chain(graph, 0, 1)
+    if found is None:
         return None
-    chain = [1]
-    while chain[-1] != 0:
-        chain.append(int(pred[chain[-1]]))
-    chain.reverse()
+    length, chain = found
     arc_key = arc_u * n_nodes + arc_v  # sorted: _arcs returns the arcs in this order
     polyline, arcs, turning, bends = [points[0]], 0, 0.0, []
     for u, v in zip(chain[:-1], chain[1:], strict=True):
@@ -235,7 +244,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             bends.append((c[0], c[1], r, t0, sweep))
         else:
             polyline.append(points[v])
-    return Route(float(dist_from_start[1]), np.array(polyline), arcs, turning,
+    return Route(length, np.array(polyline), arcs, turning,
                  np.array(bends, float).reshape(-1, 5))
 
 
