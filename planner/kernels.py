@@ -555,11 +555,7 @@ def _segment_point_distance(a, b, c, out):
         len2 = dx * dx + dy * dy
         inv = 1.0 / len2 if len2 > 0.0 else 0.0
         for j in range(c.shape[0]):
-            wx, wy = c[j, 0] - ax, c[j, 1] - ay
-            t = min(max((wx * dx + wy * dy) * inv, 0.0), 1.0)
-            wx -= t * dx
-            wy -= t * dy
-            out[j, k] = math.sqrt(wx * wx + wy * wy)
+            out[j, k] = math.sqrt(_point_segment2(c[j, 0], c[j, 1], ax, ay, dx, dy, inv))
 
 
 @compiled
