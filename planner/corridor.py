@@ -26,7 +26,7 @@ from planner.scene import Scene, nearest_points, point_gaps, radii_clear_of
 from planner.shortest import lazy_shortest_route
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
-# since the tighter the route, the closer its verified seed to the optimum; then wider ones
+# since the tighter the route, the closer its verified start to the optimum; then wider ones
 # for a spline that cannot follow so closely; then tighter ones for a route through a gap
 # narrower than twice the first (down to 1e-5 of the map to spare).
 ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5, 5e-6)

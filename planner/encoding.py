@@ -6,6 +6,7 @@ import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Self
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -44,7 +45,7 @@ class Encoding(ABC):
     def nodes(self) -> int:
         return self.basis.shape[1] - 2
 
-    def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Encoding:
+    def with_ranges(self, lower: np.ndarray, upper: np.ndarray) -> Self:
         return dataclasses.replace(self, lower=lower, upper=upper)
 
     @abstractmethod
@@ -165,7 +166,7 @@ def route_counts(stations: np.ndarray, samples_per_segment: int) -> np.ndarray:
 
 def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.ndarray,
                    two_way: np.ndarray | None = None) -> RouteEncoding:
-    """The route search's frame along the polyline ``line`` at arc-length ``stations``
+    """The route search's encoding along the polyline ``line`` at arc-length ``stations``
     (first 0, last the route's length), ``counts`` dense samples per interval between
     them; node ranges are left open for the caller.
 

@@ -66,7 +66,6 @@ class FilletEncoding:
     min_radius: float
     reserve: tuple[float, float] = (0.0, 0.0)
     samples: int = ARC_SAMPLES
-    search = "route"
 
     @property
     def nodes(self) -> int:

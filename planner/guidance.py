@@ -155,7 +155,7 @@ def grid_route(local: Map, capsules: np.ndarray,
 
     A cell is free when its centre is at least r + a quarter cell from each capsule's
     segment: moves between free neighbours may graze a rim by a fraction of a cell, which
-    the optimiser, seeded near the route, then clears.
+    the optimiser, warm-started near the route, then clears.
     """
     x_min, x_max, y_min, y_max = local.bounds
     size = max(x_max - x_min, y_max - y_min) / cells

@@ -86,7 +86,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings, *, world: Scene | None =
     was skipped), else the 1-D search if the route runs forward in the rotated frame and
     the 2-D one if not, with the warm start's route."""
     world, scene = world or build_scene(m), scene or build_scene(local)
-    auto_count = settings.auto_nodes
+    auto_count = settings.chooses_nodes
     wants_route = settings.search == "route" or (settings.search == "auto"
                                                  and settings.seeding == "route")
     guidance = guide(local, scene, settings.reference_max_obstacles,

@@ -49,7 +49,8 @@ class PlanSettings:
         return cls(**data)
 
     @property
-    def auto_nodes(self) -> bool:
+    def chooses_nodes(self) -> bool:
+        """Whether the planner picks the node count from the map (``nodes="auto"``)."""
         return self.nodes == "auto"
 
     @property

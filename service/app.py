@@ -78,7 +78,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 
     app = FastAPI(
         title="GWO-WOA path planner",
-        version="0.1.0",
+        version="0.2.0",
         summary="Smooth collision-free paths for mobile robots among discs, polygons and "
                 "occupancy grids",
         lifespan=lifespan,

@@ -143,13 +143,18 @@ class JobManager:
                        request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time(), work=work)
         admitted = await self._admit(job)
-        if admitted != "queued" and hold and await self._holdable(job, admitted):
+        if (admitted != "queued" and hold and self.settings.admission_wait_s > 0
+                and await self._holdable(job, admitted)):
             held_until = time.monotonic() + self.settings.admission_wait_s
             self._held[client] += 1
             try:
-                while (admitted != "queued" and self.accepting
-                       and (left := held_until - time.monotonic()) > 0):
+                while admitted != "queued" and (left := held_until - time.monotonic()) > 0:
                     await self.queue.room(left)
+                    if not self.accepting:
+                        # The drain that ended the queued jobs has run: a job queued now
+                        # would never be taken.
+                        raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting "
+                                           "down", headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
                     admitted = await self._admit(job)
             finally:
                 self._held[client] -= 1
@@ -190,8 +195,8 @@ class JobManager:
 
     async def _holdable(self, job: JobState, admitted: Admission) -> bool:
         """Whether a refused submission may wait here for a slot: the slots due before it
-        (one per submission already held on its line) come within ``admission_wait_s``,
-        and its client holds fewer than MAX_QUEUE."""
+        (one per submission already held on its line, on this replica) come within
+        ``admission_wait_s``, and its client holds fewer than MAX_QUEUE here."""
         if self._held[job.client] >= self.settings.max_queue:
             return False
         ahead = (self._held[job.client] if admitted == "client_full"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections import deque
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
@@ -32,6 +33,11 @@ def admission(waiting: int, own: int, limit: int, share: int,
     return "queued"
 
 
+# A held submission looks again at least this often: a wake can go to a waiter that cannot
+# use the slot (its client is at its share) or be lost with a pub/sub message.
+LOOK_AGAIN_S = 0.25
+
+
 class Wakeups:
     """Waiters for a freed slot, oldest first: each ``wake_one`` wakes one of them."""
 
@@ -39,16 +45,18 @@ class Wakeups:
         self._waiters: deque[asyncio.Future[None]] = deque()
 
     async def wait(self, timeout: float) -> None:
+        """Until woken, or ``timeout`` (at most LOOK_AGAIN_S) has passed."""
         waiter = asyncio.get_running_loop().create_future()
         self._waiters.append(waiter)
         try:
-            async with asyncio.timeout(timeout):
+            async with asyncio.timeout(min(timeout, LOOK_AGAIN_S)):
                 await waiter
         except TimeoutError:
             pass
         finally:
-            if not waiter.done():
-                self._waiters.remove(waiter)
+            if waiter.cancelled() or not waiter.done():
+                with contextlib.suppress(ValueError):  # a wake popped it first
+                    self._waiters.remove(waiter)
 
     def wake_one(self) -> None:
         while self._waiters:

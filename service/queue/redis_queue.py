@@ -26,8 +26,6 @@ from service.queue import Admission, Claim, NodeBeat, Wakeups
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.queue")
-# A held submission looks again at least this often, should a freed slot's message be lost.
-ROOM_POLL_S = 0.25
 # Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
 # (by their first job's place), running jobs per client, each client's last turn, claims
 # (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell, the
@@ -97,7 +95,9 @@ if not redis.call('ZSCORE', lines, client) then redis.call('ZADD', lines, place,
 ring(true)
 return 'queued'
 """
-# ARGV: line prefix, node, lease seconds. Returns job, client, token, 1 if a takeover.
+# ARGV: line prefix, node, lease seconds, the room channel (told of each job that leaves the
+# queue, for the submissions held on a full one). Returns job, client, token, 1 if a
+# takeover.
 TAKE = LINES + """
 local t = now()
 local node, lease = ARGV[2], t + tonumber(ARGV[3])
@@ -139,15 +139,17 @@ local token = tostring(redis.call('INCR', seq))
 redis.call('HSET', held, token, cjson.encode({job = job, client = best, node = node}))
 redis.call('ZADD', claims, lease, token)
 ring(false)
+redis.call('PUBLISH', ARGV[4], job)
 return {job, best, token, 0}
 """
-# ARGV: line prefix, job, client.
+# ARGV: line prefix, job, client, the room channel.
 WITHDRAW = LINES + """
 if redis.call('ZREM', line_of(ARGV[3]), ARGV[2]) == 0 then return 0 end
 redis.call('ZREM', waiting, ARGV[2])
 redis.call('HDEL', work, ARGV[2])
 relist(ARGV[3])
 ring(false)
+redis.call('PUBLISH', ARGV[4], ARGV[2])
 return 1
 """
 # ARGV: line prefix, token, job.
@@ -232,6 +234,7 @@ class RedisQueue:
         self._room_channel = f"{p}:room"  # a job left the queue: a held submission may enter
         self._rooms = Wakeups()
         self._room_listener: asyncio.Task | None = None
+        self._closed = False
         self._nodes = f"{p}:nodes"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
@@ -253,17 +256,16 @@ class RedisQueue:
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
-            withdrawn = bool(await self._run(self._withdraw, job_id, client))
-            if withdrawn:
-                await self._redis.publish(self._room_channel, job_id)
-            return withdrawn
+            return bool(await self._run(self._withdraw, job_id, client, self._room_channel))
 
     async def room(self, timeout: float) -> None:
-        # Slots free on whichever node takes a job: it says so on the room channel, which
-        # one listener per process hears for all the submissions held here.
-        if self._room_listener is None or self._room_listener.done():
+        # Slots free on whichever node takes a job: its script says so on the room channel,
+        # which one listener per process hears for all the submissions held here.
+        listener = self._room_listener
+        if not self._closed and (listener is None or listener.done()
+                                 or listener.get_loop() is not asyncio.get_running_loop()):
             self._room_listener = asyncio.create_task(self._listen_rooms())
-        await self._rooms.wait(min(timeout, ROOM_POLL_S))
+        await self._rooms.wait(timeout)
 
     async def _listen_rooms(self) -> None:
         while True:
@@ -275,7 +277,7 @@ class RedisQueue:
                                                            timeout=1.0)
                         if message is not None and message["type"] == "message":
                             self._rooms.wake_one()
-            except (RedisError, OSError) as exc:
+            except Exception as exc:  # held submissions still look again on their own
                 log.warning("room channel lost (%s); resubscribing", type(exc).__name__)
                 await asyncio.sleep(1.0)
 
@@ -283,13 +285,13 @@ class RedisQueue:
         deadline = time.monotonic() + timeout
         with self._unavailable():
             while True:
-                found = await self._run(self._take, node, self._settings.claim_idle_s)
+                found = await self._run(self._take, node, self._settings.claim_idle_s,
+                                        self._room_channel)
                 if found:
                     job_id, client, token, takeover = found
                     if takeover:
                         log.warning("taking over job %s from a node that stopped answering",
                                     job_id)
-                    await self._redis.publish(self._room_channel, job_id)
                     return Claim(job_id, client, token, takeover=bool(takeover))
                 left = deadline - time.monotonic()
                 if left <= 0:
@@ -365,7 +367,9 @@ class RedisQueue:
 
     async def close(self) -> None:
         # The store closes the shared connection.
-        if self._room_listener is not None:
-            self._room_listener.cancel()
+        self._closed = True
+        listener = self._room_listener
+        if listener is not None and listener.get_loop() is asyncio.get_running_loop():
+            listener.cancel()
             with contextlib.suppress(asyncio.CancelledError):
-                await self._room_listener
+                await listener
