@@ -139,3 +139,28 @@ async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_back
             assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
             assert held < 0.25
         await c.aclose()
+
+
+async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_queued(
+        anyio_backend):
+    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
+                                     admission_wait_s=5.0, shutdown_grace_s=1.0))
+    async with app.router.lifespan_context(app):
+        manager = app.state.manager
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        with anyio.fail_after(60):
+            while (await c.get("/readyz")).json().get("workers") != 1:
+                await anyio.sleep(0.05)
+        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]
+        with anyio.fail_after(30):
+            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
+                await anyio.sleep(0.01)
+        assert (await c.post("/v1/jobs", json=LONG)).status_code == 202  # the queue is full
+        held = asyncio.ensure_future(c.post("/v1/jobs", json=LONG))
+        await asyncio.sleep(0.3)
+        assert not held.done()  # waiting for a slot (no run time known: 1 s a slot)
+        await manager.end_jobs()  # the drain frees the slot and wakes it
+        r = await held
+        assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
+        assert await manager.queue.depth() == 0
+        await c.aclose()
