@@ -27,6 +27,10 @@ from service.store import FINISHED, JobState, JobStore, LoggedEvent, StoreUnavai
 
 log = logging.getLogger("service.jobs")
 MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at once
+# Seconds a unit of plan_work is taken to need before any job has run here: twice what a
+# small fleet job (30 x 50 on 7 discs, 26 ms) took on a 2-core machine. A guess of a whole
+# second a job told a crowd of refused small jobs to come back minutes later.
+PRIOR_SECONDS_PER_WORK = 5e-6
 SHUTDOWN_RETRY_AFTER = "5"  # seconds, in every SHUTTING_DOWN answer
 
 
@@ -353,9 +357,9 @@ class JobManager:
         client's own share, times the clients whose shares are full, as the dispatch is
         fair)."""
         depth = await self.queue.depth()
-        per_work = await self.queue.seconds_per_work()
+        per_work = await self.queue.seconds_per_work() or PRIOR_SECONDS_PER_WORK
         mean_work = await self.queue.queued_work() / depth if depth else work
-        mean = 1.0 if per_work is None else per_work * mean_work
+        mean = per_work * mean_work
         workers, _ = await self.workers()
         interval = mean / max(1, workers)
         if line:

@@ -156,11 +156,41 @@ async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_que
             while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
                 await anyio.sleep(0.01)
         assert (await c.post("/v1/jobs", json=LONG)).status_code == 202  # the queue is full
+        await manager.queue.record_duration(0.01, LONG_WORK)  # slots seem to free at once
         held = asyncio.ensure_future(c.post("/v1/jobs", json=LONG))
         await asyncio.sleep(0.3)
-        assert not held.done()  # waiting for a slot (no run time known: 1 s a slot)
+        assert not held.done()  # waiting for a slot
         await manager.end_jobs()  # the drain frees the slot and wakes it
         r = await held
         assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
         assert await manager.queue.depth() == 0
+        await c.aclose()
+
+
+async def test_before_any_job_ran_small_jobs_are_not_told_to_wait_a_second_each(
+        anyio_backend):
+    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
+                                     admission_wait_s=0.0))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        with anyio.fail_after(60):
+            while (await c.get("/readyz")).json().get("workers") != 1:
+                await anyio.sleep(0.05)
+        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]  # nothing ends
+        with anyio.fail_after(30):
+            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
+                await anyio.sleep(0.01)
+        small = {"map": field_map(CASE1_OBSTACLES),
+                 "settings": {"population": 30, "iterations": 50, "seed": 1}}
+        queued = (await c.post("/v1/jobs", json=small)).json()["id"]
+        waits = []
+        for _ in range(5):
+            r = await c.post("/v1/jobs", json=small)
+            assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+            waits.append(r.headers["retry-after"])
+        # Five slots of a 10,500-work job each at the prior pace: well under a second in
+        # all (a second a job would have said 1, 2, 3, 4, 5).
+        assert waits == ["1"] * 5
+        for job_id in (queued, running):
+            await c.delete(f"/v1/jobs/{job_id}")
         await c.aclose()
