@@ -198,16 +198,16 @@ class JobManager:
         return admitted
 
     async def _holdable(self, job: JobState, admitted: Admission) -> bool:
-        """Whether a refused submission may wait here for a slot: the slots due before it
-        (one per submission already held on its line, on this replica) come within
-        ``admission_wait_s``, and its client holds fewer than MAX_QUEUE here."""
-        if self._held[job.client] >= self.settings.max_queue:
+        """Whether a refused submission may wait here for a slot: the whole queue is full
+        (any job leaving makes room for it), the slots due before it (one per submission
+        held on this replica) come within ``admission_wait_s``, and its client holds fewer
+        than MAX_QUEUE here. A client at its share while others wait is not held: only its
+        own jobs leaving make room, and its held requests would look again in vain for
+        every other client's."""
+        if admitted != "full" or self._held[job.client] >= self.settings.max_queue:
             return False
-        ahead = (self._held[job.client] if admitted == "client_full"
-                 else sum(self._held.values()))
-        interval = await self._slot_interval(job.client if admitted == "client_full" else "",
-                                             job.work)
-        return (ahead + 1) * interval <= self.settings.admission_wait_s
+        interval = await self._slot_interval("", job.work)
+        return (sum(self._held.values()) + 1) * interval <= self.settings.admission_wait_s
 
     async def _refusal(self, job: JobState, admitted: Admission) -> ServiceError:
         """The 429 of a refused submission, with the Retry-After of its slot."""
