@@ -20,7 +20,6 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractContextManager
 
 from redis.asyncio import Redis
-from redis.exceptions import RedisError
 
 from service.queue import Admission, Claim, NodeBeat, Wakeups
 from service.settings import ServiceSettings
@@ -268,17 +267,23 @@ class RedisQueue:
         await self._rooms.wait(timeout)
 
     async def _listen_rooms(self) -> None:
+        async for _ in self._messages(self._room_channel, "room"):
+            self._rooms.wake_one()
+
+    async def _messages(self, channel: str, what: str) -> AsyncIterator[str]:
+        """Every message published on ``channel``, resubscribing when the connection drops
+        (the cancels in the meantime are lost; held submissions look again on their own)."""
         while True:
             try:
                 async with self._redis.pubsub() as pubsub:
-                    await pubsub.subscribe(self._room_channel)
+                    await pubsub.subscribe(channel)
                     while True:
                         message = await pubsub.get_message(ignore_subscribe_messages=True,
                                                            timeout=1.0)
                         if message is not None and message["type"] == "message":
-                            self._rooms.wake_one()
-            except Exception as exc:  # held submissions still look again on their own
-                log.warning("room channel lost (%s); resubscribing", type(exc).__name__)
+                            yield message["data"]
+            except Exception as exc:  # a listener that stopped would stop for good
+                log.warning("%s channel lost (%s); resubscribing", what, type(exc).__name__)
                 await asyncio.sleep(1.0)
 
     async def take(self, node: str, timeout: float) -> Claim | None:
@@ -334,19 +339,8 @@ class RedisQueue:
         with self._unavailable():
             await self._redis.publish(self._channel, job_id)
 
-    async def cancels(self) -> AsyncIterator[str]:
-        while True:
-            try:
-                async with self._redis.pubsub() as pubsub:
-                    await pubsub.subscribe(self._channel)
-                    while True:
-                        message = await pubsub.get_message(ignore_subscribe_messages=True,
-                                                           timeout=1.0)
-                        if message is not None and message["type"] == "message":
-                            yield message["data"]
-            except (RedisError, OSError) as exc:
-                log.warning("cancel channel lost (%s); resubscribing", type(exc).__name__)
-                await asyncio.sleep(1.0)
+    def cancels(self) -> AsyncIterator[str]:
+        return self._messages(self._channel, "cancel")
 
     async def queued_work(self) -> float:
         with self._unavailable():
