@@ -103,9 +103,9 @@ async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio
     assert r.headers["retry-after"] == "5"
 
 
-# About a third of a second on this machine's kind (30 agents x 600 iterations, 7 discs).
+# About a second on this machine's kind (30 agents x 2,000 iterations, 7 discs).
 BRIEF = {"map": field_map(CASE1_OBSTACLES),
-         "settings": {"population": 30, "iterations": 600, "seed": 1}}
+         "settings": {"population": 30, "iterations": 2000, "seed": 1}}
 BRIEF_WORK = plan_work(PlanRequest.model_validate(BRIEF))
 
 
@@ -118,26 +118,29 @@ async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_back
         with anyio.fail_after(60):
             while (await c.get("/readyz")).json().get("workers") != 1:
                 await anyio.sleep(0.05)
-        await app.state.manager.queue.record_duration(0.3, BRIEF_WORK)
+        await app.state.manager.queue.record_duration(1.0, BRIEF_WORK)
         running = (await c.post("/v1/jobs", json=BRIEF)).json()["id"]
         with anyio.fail_after(30):
             while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
                 await anyio.sleep(0.01)
         assert (await c.post("/v1/jobs", json=BRIEF)).status_code == 202  # the queue is full
-        t0 = asyncio.get_running_loop().time()
         r = await c.post("/v1/jobs", json=BRIEF)
-        held = asyncio.get_running_loop().time() - t0
+        first = (await c.get(f"/v1/jobs/{running}")).json()["status"]
         if wait_s:
-            # Its slot (about 0.3 s away) was due within the wait: queued once it freed.
+            # Its slot (about a second away) was due within the wait: it got in only once
+            # the running job had ended and the queued one had taken the worker.
             assert r.status_code == 202, r.text
-            assert held >= 0.05
+            assert first == "succeeded"
             with anyio.fail_after(60):
-                while (await c.get(f"/v1/jobs/{r.json()['id']}")).json()["status"] not in (
-                        "succeeded",):
+                while (await c.get(f"/v1/jobs/{r.json()['id']}")).json()["status"] != (
+                        "succeeded"):
                     await anyio.sleep(0.05)
         else:
+            # Refused at once: the first job was still running.
             assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
-            assert held < 0.25
+            assert first == "running"
+        for job in (await c.get("/v1/jobs")).json()["jobs"]:
+            await c.delete(f"/v1/jobs/{job['id']}")
         await c.aclose()
 
 
