@@ -9,7 +9,6 @@ from functools import cached_property
 from typing import Self
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from planner import kernels
 from planner.geometry import frame_angle, from_frame
@@ -24,9 +23,43 @@ def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
     """Matrix B (S, K) with spline(values)(dense) == B @ values for any knot values.
 
     A not-a-knot cubic spline is linear in its knot values, so splining the identity once
-    gives the whole population's dense paths as one matrix product per iteration.
+    gives the whole population's dense paths as one matrix product per iteration. The
+    spline is scipy's CubicSpline, written out: its end conditions (a line through two
+    knots, a parabola through three) and its piecewise-polynomial form, without the
+    general-purpose checks that made it a tenth of a small plan's time.
     """
-    return CubicSpline(knots, np.eye(len(knots)), axis=0)(dense)
+    x = np.asarray(knots, float)
+    k = len(x)
+    h = np.diff(x)
+    eye = np.eye(k)
+    slope = np.diff(eye, axis=0) / h[:, None]
+    if k == 2:
+        s = np.stack([slope[0], slope[0]])
+    else:
+        # The slopes s at the knots: M s = rhs, one column per knot value.
+        M, rhs = np.zeros((k, k)), np.empty((k, k))
+        if k == 3:
+            M[0, :2], M[1], M[2, 1:] = 1.0, (h[1], 2.0 * (h[0] + h[1]), h[0]), 1.0
+            rhs[0], rhs[1], rhs[2] = 2.0 * slope[0], 3.0 * (h[0] * slope[1] + h[1] * slope[0]), \
+                2.0 * slope[1]
+        else:
+            inner = np.arange(1, k - 1)
+            M[inner, inner - 1] = h[1:]
+            M[inner, inner] = 2.0 * (h[:-1] + h[1:])
+            M[inner, inner + 1] = h[:-1]
+            rhs[1:-1] = 3.0 * (h[1:, None] * slope[:-1] + h[:-1, None] * slope[1:])
+            d0, d1 = x[2] - x[0], x[-1] - x[-3]
+            M[0, :2] = h[1], d0
+            rhs[0] = ((h[0] + 2.0 * d0) * h[1] * slope[0] + h[0] ** 2 * slope[1]) / d0
+            M[-1, -2:] = d1, h[-2]
+            rhs[-1] = (h[-1] ** 2 * slope[-2] + (2.0 * d1 + h[-1]) * h[-2] * slope[-1]) / d1
+        s = np.linalg.solve(M, rhs)
+    # Each interval's cubic in powers of the distance from its left knot.
+    t = (s[:-1] + s[1:] - 2.0 * slope) / h[:, None]
+    c3, c2 = t / h[:, None], (slope - s[:-1]) / h[:, None] - t
+    i = np.clip(np.searchsorted(x, dense, side="right") - 1, 0, k - 2)
+    u = (np.asarray(dense, float) - x[i])[:, None]
+    return ((c3[i] * u + c2[i]) * u + s[:-1][i]) * u + eye[i]
 
 
 @dataclass(frozen=True)
@@ -201,8 +234,10 @@ def route_encoding(m: Map, line: np.ndarray, stations: np.ndarray, counts: np.nd
         var_knot = np.concatenate([var_knot, extra])
         directions = np.concatenate([normals, tangent[extra - 1]])
     t = stations / total
-    dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
-                            for i, c in enumerate(counts)] + [[1.0]])
+    # np.linspace(t[i], t[i + 1], counts[i], endpoint=False) for every interval at once.
+    interval = np.repeat(np.arange(len(counts)), counts)
+    step = np.arange(len(interval)) - np.repeat(np.cumsum(counts) - counts, counts)
+    dense = np.append(step * (np.diff(t) / counts)[interval] + t[interval], 1.0)
     knot_index = np.concatenate([[0], np.cumsum(counts)])
     basis = spline_basis(t, dense)
     open_range = np.zeros(len(var_knot))

@@ -1,18 +1,45 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from planner.encoding import make_encoding, spline_basis
+from planner.encoding import make_encoding, route_encoding, spline_basis
 from planner.maps import Map
 from tests.maps import field_map
 
 
-def test_spline_basis_reproduces_scipy_spline():
+@settings(max_examples=200, deadline=None)
+@given(st.integers(2, 40), st.integers(0, 2**32 - 1))
+def test_spline_basis_reproduces_scipy_spline(count, seed):
+    """scipy's CubicSpline is the oracle: every knot count (its special cases at two and
+    three knots), uneven spacing, and dense points on and between the knots."""
     from scipy.interpolate import CubicSpline
 
-    knots = np.linspace(0, 1, 6)
-    dense = np.linspace(0, 1, 41)
-    y = np.random.default_rng(1).normal(size=6)
-    assert spline_basis(knots, dense) @ y == pytest.approx(CubicSpline(knots, y)(dense))
+    rng = np.random.default_rng(seed)
+    knots = np.cumsum(rng.uniform(1e-3, 1.0, count))
+    dense = np.sort(np.concatenate([knots, rng.uniform(knots[0], knots[-1], 50)]))
+    values = rng.normal(size=(count, 2))
+    basis = spline_basis(knots, dense)
+    expected = CubicSpline(knots, values)(dense)
+    scale = np.abs(expected).max() + 1.0
+    assert np.abs(basis @ values - expected).max() <= 1e-9 * scale
+    # A knot's own value exactly (the last knot ends the last cubic, as in scipy).
+    on_knots = np.searchsorted(dense, knots[:-1])
+    assert np.array_equal(basis[on_knots], np.eye(count)[:-1])
+
+
+def test_route_samples_are_linspace_per_interval():
+    m = Map.from_dict(field_map())
+    line = np.array([m.start, [50.0, 80.0], m.goal])
+    total = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
+    stations = np.array([0.0, 0.2, 0.5, 0.9, 1.0]) * total
+    counts = np.array([3, 7, 5, 4])
+    encoding = route_encoding(m, line, stations, counts)
+    t = stations / total
+    dense = np.concatenate([np.linspace(t[i], t[i + 1], c, endpoint=False)
+                            for i, c in enumerate(counts)] + [[1.0]])
+    assert np.array_equal(encoding.basis, spline_basis(t, dense))
+    assert list(encoding.knot_index) == [0, 3, 10, 15, 19]
 
 
 @pytest.mark.parametrize("search", ["1d", "2d"])
