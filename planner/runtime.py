@@ -6,7 +6,7 @@ import ctypes
 import ctypes.util
 
 from planner import kernels
-from planner.optimizers import gwo_woa, init
+from planner.optimizers import base, gwo_woa, init
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -37,4 +37,5 @@ def prepare_process() -> None:
     tune_allocator()
     kernels.warm_up()
     gwo_woa.warm_up()
+    base.warm_up()
     init.warm_up()

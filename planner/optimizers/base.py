@@ -8,6 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
+from planner.kernels import compiled
 from planner.optimizers.init import initial_population
 
 Objective = Callable[[np.ndarray], np.ndarray]
@@ -110,16 +111,14 @@ def minimize(
     stopped = False
     for t in range(iterations):
         move = algorithm.step(swarm, StepContext(rng, t, iterations, lower, upper))
-        X = np.clip(move.X, lower, upper)
+        X = move.X if move.X.flags.c_contiguous else np.ascontiguousarray(move.X)
+        _clip(X, lower, upper)  # the step's own array, so clipped in place
         fitness = objective(X)
         evaluations += len(X)
-        better = fitness < swarm.best_f
-        np.copyto(swarm.best_X, X, where=better[:, None])
-        np.copyto(swarm.best_f, fitness, where=better)
+        best = _keep_best(X, fitness, swarm.best_X, swarm.best_f)
         swarm.X, swarm.fitness = X, fitness
         if move.velocity is not None:
             swarm.velocity = move.velocity
-        best = int(swarm.best_f.argmin())
         convergence.append(float(swarm.best_f[best]))
         if on_progress is not None and on_progress(
             Iteration(t + 1, iterations, convergence[-1], swarm.best_X[best], evaluations)
@@ -129,3 +128,35 @@ def minimize(
     best = int(np.argmin(swarm.best_f))
     return OptimizeResult(swarm.best_X[best].copy(), float(swarm.best_f[best]), convergence,
                           evaluations, len(convergence), stopped)
+
+
+@compiled
+def _clip(X, lower, upper):
+    """np.clip(X, lower, upper, out=X) without a ufunc call's overhead (NaN stays NaN)."""
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if X[i, j] < lower[j]:
+                X[i, j] = lower[j]
+            elif X[i, j] > upper[j]:
+                X[i, j] = upper[j]
+
+
+@compiled
+def _keep_best(X, fitness, best_X, best_f):
+    """Each agent's personal best updated where it strictly improved; the index of the best
+    of them (the first on a tie, as argmin)."""
+    best = 0
+    for i in range(X.shape[0]):
+        if fitness[i] < best_f[i]:
+            best_f[i] = fitness[i]
+            best_X[i] = X[i]
+        if best_f[i] < best_f[best]:
+            best = i
+    return best
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the loop's kernels for the types minimize passes."""
+    X = np.zeros((2, 1))
+    _clip(X, np.zeros(1), np.ones(1))
+    _keep_best(X, np.zeros(2), X.copy(), np.ones(2))

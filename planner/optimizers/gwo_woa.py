@@ -96,7 +96,15 @@ def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws,
     """One GWO-WOA step of every wolf into ``out`` (see GWOWOA for the readings)."""
     n, d = X.shape
     hunters = leaders.shape[0]  # three, or fewer in a swarm smaller than that
+    # The spiral's factors e^(b l) and cos(2 pi l) per leader, for the readings that draw
+    # l per agent: computed once per wolf instead of once per coordinate.
+    grow, turn = np.empty(hunters), np.empty(hunters)
     for i in range(n):
+        if draws != _DIMENSION:
+            for m in range(hunters):
+                slot = _HUNT if draws == _AGENT else _HUNT + 4 * m
+                l = l_min + (1.0 - l_min) * uniforms[slot + 2, i, 0]
+                grow[m], turn[m] = math.exp(b * l), math.cos(2.0 * math.pi * l)
         for j in range(d):
             # Per agent or per coordinate, as the reading draws them.
             e = j if draws == _DIMENSION else 0
@@ -124,13 +132,15 @@ def _move(X, leaders, a, uniforms, P, b, l_min, section, whole, in_place, draws,
                 else:
                     A = 2.0 * a * uniforms[slot, i, h] - a  # Eq. (6)
                     C = 2.0 * uniforms[slot + 1, i, h]  # Eq. (7)
-                l = l_min + (1.0 - l_min) * uniforms[slot + 2, i, q]
                 leader = leaders[m, j]
                 D = abs(C * leader - x)  # D_alpha, D_beta, D_delta
                 if uniforms[slot + 3, i, q] < P:
                     total += leader - A * D
-                else:
+                elif draws == _DIMENSION:
+                    l = l_min + (1.0 - l_min) * uniforms[slot + 2, i, q]
                     total += D * math.exp(b * l) * math.cos(2.0 * math.pi * l) + leader
+                else:
+                    total += D * grow[m] * turn[m] + leader
             out[i, j] = total / hunters  # Eq. (11)
 
 
