@@ -858,15 +858,31 @@ def kernel_rows(obstacles: np.ndarray) -> np.ndarray:
     ex, ey, 1 / |e|^2 (0 for a disc), r."""
     o = _points(obstacles)
     o = o.reshape(-1, o.shape[-1] if o.size else 3)
-    if o.shape[1] == 3:
-        return o
-    if np.array_equal(o[:, :2], o[:, 2:4]):
-        return np.ascontiguousarray(o[:, [0, 1, 4]])
-    rows = np.zeros((len(o), 6))
-    rows[:, AX], rows[:, AY], rows[:, RADIUS] = o[:, 0], o[:, 1], o[:, 4]
-    rows[:, EX], rows[:, EY] = o[:, 2] - o[:, 0], o[:, 3] - o[:, 1]
-    len2 = rows[:, EX] ** 2 + rows[:, EY] ** 2
-    rows[:, EINV] = np.divide(1.0, len2, out=np.zeros(len(o)), where=len2 > 0.0)
+    return o if o.shape[1] == 3 else _capsule_rows(o)
+
+
+@compiled
+def _capsule_rows(o):
+    """kernel_rows of capsules (m, 5), in one pass: the route searches convert a scene's
+    capsules some thirty times per plan."""
+    m = o.shape[0]
+    discs = True
+    for i in range(m):
+        if o[i, 0] != o[i, 2] or o[i, 1] != o[i, 3]:
+            discs = False
+            break
+    if discs:
+        rows = np.empty((m, 3))
+        for i in range(m):
+            rows[i, 0], rows[i, 1], rows[i, 2] = o[i, 0], o[i, 1], o[i, 4]
+        return rows
+    rows = np.zeros((m, 6))
+    for i in range(m):
+        ex, ey = o[i, 2] - o[i, 0], o[i, 3] - o[i, 1]
+        len2 = ex ** 2 + ey ** 2
+        rows[i, AX], rows[i, AY], rows[i, RADIUS] = o[i, 0], o[i, 1], o[i, 4]
+        rows[i, EX], rows[i, EY] = ex, ey
+        rows[i, EINV] = 1.0 / len2 if len2 > 0.0 else 0.0
     return rows
 
 
@@ -1088,6 +1104,7 @@ def warm_up() -> None:
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
     segment_capsule_distance(paths[0, :-1], paths[0, 1:], grid.obstacles)
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
+    kernel_rows(np.zeros((1, 5)))
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)

@@ -290,3 +290,21 @@ def test_fitness_matches_oracle_on_capsules(seed, count, grid, units, safety_mar
     expected = oracle.path_metrics(paths[0], obstacles, BOUNDS)
     assert metrics["feasible"] == expected["feasible"]
     assert metrics["min_clearance"] == pytest.approx(expected["min_clearance"], abs=1e-12)
+
+
+@pytest.mark.parametrize("discs_only", [True, False])
+def test_kernel_rows_of_capsules_are_the_numpy_formula(discs_only):
+    rng = np.random.default_rng(3)
+    capsules = rng.uniform(0, 1, (40, 5))
+    if discs_only:
+        capsules[:, 2:4] = capsules[:, :2]
+    else:
+        capsules[::3, 2:4] = capsules[::3, :2]  # a few discs among the segments
+    rows = kernels.kernel_rows(capsules)
+    if discs_only:
+        assert np.array_equal(rows, capsules[:, [0, 1, 4]])
+        return
+    e = capsules[:, 2:4] - capsules[:, :2]
+    len2 = e[:, 0] ** 2 + e[:, 1] ** 2
+    inverse = np.divide(1.0, len2, out=np.zeros(len(len2)), where=len2 > 0.0)
+    assert np.array_equal(rows, np.column_stack([capsules[:, :2], e, inverse, capsules[:, 4]]))
