@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.sparse import coo_matrix
 
 from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
@@ -198,9 +197,8 @@ def grid_route(local: Map, capsules: np.ndarray,
         rows_.append(u[keep])
         cols_.append(v[keep])
         weights.append(np.full(keep.sum(), np.hypot(dx, dy) * size))
-    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows_), np.concatenate(cols_))),
-                       shape=(cols * rows, cols * rows)).tocsr()
-    found = shortest_chain(graph, source, target)
+    found = shortest_chain(np.concatenate(rows_), np.concatenate(cols_), np.concatenate(weights),
+                           cols * rows, source, target)
     if found is None:
         return None
     chain = np.array(found[1])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 
-from planner import kernels
+from planner import kernels, shortest
 from planner.optimizers import base, gwo_woa, init
 
 _M_TRIM_THRESHOLD = -1
@@ -38,4 +38,5 @@ def prepare_process() -> None:
     kernels.warm_up()
     gwo_woa.warm_up()
     base.warm_up()
+    shortest.warm_up()
     init.warm_up()

@@ -14,11 +14,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from planner.kernels import (
     arcs_clear,
+    compiled,
     pair_tangents,
     points_clear_of,
     segment_capsule_distance,
@@ -131,16 +130,80 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
             & (y_lo >= y_min - tol) & (y_hi <= y_max + tol))
 
 
-def shortest_chain(graph, source: int, target: int) -> tuple[float, list[int]] | None:
+def shortest_chain(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, nodes: int,
+                   source: int, target: int) -> tuple[float, list[int]] | None:
     """The length and the nodes, source first, of a shortest path from ``source`` to
-    ``target`` in the undirected sparse ``graph``; None if none joins them."""
-    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
-    if not np.isfinite(dist[target]):
+    ``target`` in the undirected graph of ``nodes`` nodes whose edges join rows[k] and
+    cols[k] at weights[k] (of parallel edges the lightest counts); None if none joins them.
+
+    Dijkstra with a binary heap, compiled: scipy's csgraph needs a sparse matrix, whose
+    construction and checks cost more than the search on a route's graph of some thirty
+    nodes (0.2 of a small plan's 0.8 ms per exact route)."""
+    pred = np.empty(nodes, np.int64)
+    length = _dijkstra(np.asarray(rows, np.int64), np.asarray(cols, np.int64),
+                       np.asarray(weights, float), nodes, source, target, pred)
+    if not np.isfinite(length):
         return None
     chain = [target]
     while chain[-1] != source:
         chain.append(int(pred[chain[-1]]))
-    return float(dist[target]), chain[::-1]
+    return float(length), chain[::-1]
+
+
+@compiled
+def _dijkstra(rows, cols, weights, nodes, source, target, pred):
+    """The distance from ``source`` to ``target`` (inf if unreached), with ``pred`` filled
+    for every node settled on the way (see shortest_chain)."""
+    edges = rows.shape[0]
+    first = np.zeros(nodes + 1, np.int64)  # the adjacency lists, both ways, as CSR
+    for e in range(edges):
+        first[rows[e] + 1] += 1
+        first[cols[e] + 1] += 1
+    for u in range(nodes):
+        first[u + 1] += first[u]
+    fill = first[:-1].copy()
+    other, weight = np.empty(2 * edges, np.int64), np.empty(2 * edges)
+    for e in range(edges):
+        u, v = rows[e], cols[e]
+        other[fill[u]], weight[fill[u]] = v, weights[e]
+        fill[u] += 1
+        other[fill[v]], weight[fill[v]] = u, weights[e]
+        fill[v] += 1
+    dist = np.full(nodes, np.inf)
+    done = np.zeros(nodes, np.bool_)
+    pred[:] = -1
+    # A binary heap of (distance, node) with stale entries skipped when popped.
+    heap_d, heap_u = np.empty(2 * edges + 1), np.empty(2 * edges + 1, np.int64)
+    dist[source], heap_d[0], heap_u[0], size = 0.0, 0.0, source, 1
+    while size:
+        d, u = heap_d[0], heap_u[0]
+        size -= 1
+        last_d, last_u, i = heap_d[size], heap_u[size], 0
+        while 2 * i + 1 < size:  # sift the last entry down from the root
+            c = 2 * i + 1
+            if c + 1 < size and heap_d[c + 1] < heap_d[c]:
+                c += 1
+            if heap_d[c] >= last_d:
+                break
+            heap_d[i], heap_u[i] = heap_d[c], heap_u[c]
+            i = c
+        heap_d[i], heap_u[i] = last_d, last_u
+        if done[u]:
+            continue
+        done[u] = True
+        if u == target:
+            break
+        for k in range(first[u], first[u + 1]):
+            v, through = other[k], d + weight[k]
+            if through < dist[v]:
+                dist[v], pred[v] = through, u
+                i = size  # sift the new entry up
+                size += 1
+                while i > 0 and heap_d[(i - 1) // 2] > through:
+                    heap_d[i], heap_u[i] = heap_d[(i - 1) // 2], heap_u[(i - 1) // 2]
+                    i = (i - 1) // 2
+                heap_d[i], heap_u[i] = through, v
+    return dist[target]
 
 
 def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
@@ -217,8 +280,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     r_, c_, w_ = rows[order], cols[order], weights[order]
     first = np.ones(len(r_), bool)
     first[1:] = (r_[1:] != r_[:-1]) | (c_[1:] != c_[:-1])
-    graph = coo_matrix((w_[first], (r_[first], c_[first])), shape=(n_nodes, n_nodes)).tocsr()
-    found = shortest_chain(graph, 0, 1)
+    found = shortest_chain(r_[first], c_[first], w_[first], n_nodes, 0, 1)
     if found is None:
         return None
     length, chain = found
@@ -405,3 +467,8 @@ def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.n
     d = segment_capsule_distance(np.asarray(start, float)[None], np.asarray(goal, float)[None],
                                  obstacles)[:, 0]
     return d < np.asarray(obstacles)[:, -1]
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the search for the types shortest_chain passes."""
+    shortest_chain(np.zeros(1, np.int64), np.ones(1, np.int64), np.ones(1), 2, 0, 1)

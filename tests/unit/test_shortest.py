@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from planner.shortest import ARC_STEP, chord_depth, shortest_route
+from planner.shortest import ARC_STEP, chord_depth, shortest_chain, shortest_route
 from tests.unit.test_properties import dense_clearance
 
 FIELD = (0.0, 100.0, 0.0, 100.0)
@@ -123,3 +125,38 @@ def test_circles_no_tangent_reaches_give_no_arcs_and_no_crash():
     r = shortest_route(np.array([10.0, 50.0]), np.array([90.0, 50.0]),
                        np.array([[50.0, 50.0, 1.0]]), FIELD, capsules=capsules)
     assert r is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(2, 60), st.floats(0.0, 4.0), st.integers(0, 2**32 - 1))
+def test_shortest_chain_is_scipys_dijkstra(nodes, density, seed):
+    """scipy's csgraph is the oracle for the length; the chain must be a real path of that
+    length. Parallel edges, zero weights and unreachable parts included."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(seed)
+    edges = int(density * nodes)
+    rows, cols = rng.integers(nodes, size=edges), rng.integers(nodes, size=edges)
+    keep = rows != cols
+    rows, cols = rows[keep], cols[keep]
+    weights = np.where(rng.random(len(rows)) < 0.1, 0.0, rng.uniform(0.1, 5.0, len(rows)))
+    target = int(rng.integers(nodes))
+    found = shortest_chain(rows, cols, weights, nodes, 0, target)
+    lightest = {}
+    for u, v, w in zip(rows, cols, weights, strict=True):
+        key = (min(u, v), max(u, v))
+        lightest[key] = min(w, lightest.get(key, np.inf))
+    pairs = np.array(list(lightest), dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((list(lightest.values()), (pairs[:, 0], pairs[:, 1])),
+                       shape=(nodes, nodes)).tocsr()
+    expected = dijkstra(graph, directed=False, indices=0)[target]
+    if not np.isfinite(expected):
+        assert found is None
+        return
+    length, chain = found
+    assert length == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert chain[0] == 0 and chain[-1] == target
+    steps = zip(chain[:-1], chain[1:], strict=True)
+    walked = sum(lightest[(min(a, b), max(a, b))] for a, b in steps)
+    assert walked == pytest.approx(length, rel=1e-12, abs=1e-12)
