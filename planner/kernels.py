@@ -904,7 +904,8 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
              float(safety_margin))
 
     def cost(X: np.ndarray) -> np.ndarray:
-        X = _points(np.atleast_2d(X))
+        if not (X.ndim == 2 and X.dtype == np.float64 and X.flags.c_contiguous):
+            X = _points(np.atleast_2d(X))
         out = np.empty(X.shape[0])
         _fitness_of_positions(X, *fixed, out)
         return out

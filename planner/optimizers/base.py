@@ -26,8 +26,7 @@ class Swarm:
 
     def leaders(self, k: int) -> np.ndarray:
         """The k best positions found so far, best first (alpha, beta, delta for k = 3)."""
-        order = np.argsort(self.best_f, kind="stable")[:k]
-        return self.best_X[order]
+        return self.best_X[_first_k(self.best_f, k)]
 
 
 @dataclass(frozen=True)
@@ -155,8 +154,31 @@ def _keep_best(X, fitness, best_X, best_f):
     return best
 
 
+@compiled
+def _first_k(values, k):
+    """np.argsort(values, kind="stable")[:k] (NaN last) by insertion: for the three leaders
+    a sort of the whole swarm cost more than the step that uses them."""
+    n = values.shape[0]
+    k = min(k, n)
+    order = np.empty(k, np.int64)
+    count = 0
+    for i in range(n):
+        v = values[i]
+        p = count
+        while p > 0 and (v < values[order[p - 1]]
+                         or (values[order[p - 1]] != values[order[p - 1]] and v == v)):
+            p -= 1
+        if p < k:
+            for q in range(min(count, k - 1), p, -1):
+                order[q] = order[q - 1]
+            order[p] = i
+            count = min(count + 1, k)
+    return order
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the loop's kernels for the types minimize passes."""
     X = np.zeros((2, 1))
     _clip(X, np.zeros(1), np.ones(1))
     _keep_best(X, np.zeros(2), X.copy(), np.ones(2))
+    _first_k(np.zeros(2), 3)

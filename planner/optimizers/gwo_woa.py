@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -71,17 +72,21 @@ class GWOWOA:
             raise ValueError("P must lie in [0, 1] and l_min in [-1, 1)")
 
     def step(self, swarm: Swarm, ctx: StepContext) -> Move:
-        X, rng = swarm.X, ctx.rng
+        X = swarm.X
         n, d = X.shape
         # Every random number of the step in one draw (slots below); a reading that draws
         # per agent reads coordinate 0 of its slot.
-        uniforms = rng.random((_SLOTS, n, d))
+        uniforms = ctx.rng.random((_SLOTS, n, d))
         out = np.empty((n, d))
-        _move(np.ascontiguousarray(X), swarm.leaders(3), 2.0 * (1.0 - ctx.progress),  # Eq. (6)
-              uniforms, float(self.P), float(self.b), float(self.l_min),
-              self.exploration == "section",
-              self.member == "whole", self.update == "in-place", DRAWS.index(self.draws), out)
+        _move(X if X.flags.c_contiguous else np.ascontiguousarray(X), swarm.leaders(3),
+              2.0 * (1.0 - ctx.progress), uniforms, *self._readings, out)  # Eq. (6)'s a
         return Move(out)
+
+    @cached_property
+    def _readings(self) -> tuple:
+        """The kernel's arguments for this instance's readings, converted once."""
+        return (float(self.P), float(self.b), float(self.l_min), self.exploration == "section",
+                self.member == "whole", self.update == "in-place", DRAWS.index(self.draws))
 
 
 # Slots of the step's uniform draw: the encircle branch's A, C, branch choice and random

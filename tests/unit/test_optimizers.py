@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.experiments.ablation import READINGS
 from planner.functions import BENCHMARKS
@@ -171,3 +173,15 @@ def test_whole_member_reading_copies_one_individual():
         gap = np.abs(new[~hunted, None, :] - swarm.X[None]).max(axis=2).min(axis=1)
         assert hunted.sum() < len(new)
         assert bool(np.all(gap < 0.1)) == onto_individuals, member
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 1.0, 2.0, -1.0, np.inf, np.nan]) | st.floats(-5, 5),
+                min_size=1, max_size=40), st.integers(1, 5))
+def test_leaders_are_the_first_of_a_stable_sort(values, k):
+    """Ties keep the swarm's order and NaN comes last, as np.argsort(kind="stable")."""
+    best_f = np.array(values, float)
+    best_X = np.arange(len(best_f), dtype=float)[:, None] * np.ones((1, 2))
+    swarm = Swarm(best_X.copy(), best_f.copy(), best_X, best_f, np.zeros_like(best_X))
+    expected = best_X[np.argsort(best_f, kind="stable")[:k]]
+    assert np.array_equal(swarm.leaders(k), expected)
