@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 
 from planner.experiments import ablation, functions, paths, sweep
+from planner.optimizers import WOA
+from planner.optimizers.woa import MEMBERS
 from planner.runtime import tune_allocator
 
 DEFAULTS = {"functions": (30, 500), "paths": (300, 300)}
@@ -31,6 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dims", type=_ints, help="sweep: dimensions, e.g. 10,30")
     parser.add_argument("--agents", type=_ints, help="sweep: agent counts, e.g. 30,50,300")
     parser.add_argument("--budgets", type=_ints, help="sweep: iterations, e.g. 500,1000,2000")
+    parser.add_argument("--woa-member", choices=MEMBERS, default="whole",
+                        help="functions: WOA's X_rand, one whole whale (the WOA paper's "
+                             "text) or a member per coordinate (its MATLAB code)")
     args = parser.parse_args(argv)
     tune_allocator()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -44,9 +49,14 @@ def main(argv: list[str] | None = None) -> int:
         table = sweep.report(sweep.run(args.runs, args.seed, grid), grid)
     else:
         population, iterations = DEFAULTS[args.experiment]
-        module = functions if args.experiment == "functions" else paths
-        results = module.run(args.runs, args.population or population,
-                             args.iterations or iterations, args.seed)
+        population, iterations = args.population or population, args.iterations or iterations
+        if args.experiment == "functions":
+            module = functions
+            results = functions.run(args.runs, population, iterations, args.seed,
+                                    {"woa": WOA(member=args.woa_member)})
+        else:
+            module = paths
+            results = paths.run(args.runs, population, iterations, args.seed)
         table = module.report(results)
         if not args.no_plots:
             for path in module.plot(results, args.out):

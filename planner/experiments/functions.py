@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
 from planner.experiments.progress import Bar
 from planner.experiments.tables import markdown
 from planner.functions import BENCHMARKS
-from planner.optimizers import make_algorithm, minimize
+from planner.optimizers import Algorithm, make_algorithm, minimize
 from planner.optimizers.init import uniform_population
 
 ORDER = ("gwo", "pso", "woa", "gwo-woa")
@@ -23,12 +25,14 @@ PAPER = {
 }
 
 
-def run(runs: int, population: int, iterations: int, seed: int) -> dict:
+def run(runs: int, population: int, iterations: int, seed: int,
+        readings: Mapping[str, Algorithm] = MappingProxyType({})) -> dict:
     """Best value and convergence of every (function, algorithm, run).
 
     Run r of every algorithm starts from the same uniform population, drawn from seed+r
     ("starting from same populations randomly generated"); GWO-WOA's tent initialisation
-    therefore does not apply here, as in the paper's comparison.
+    therefore does not apply here, as in the paper's comparison. ``readings`` replaces an
+    algorithm of ORDER, by name, with another reading of it (WOA(member="coordinate")).
     """
     out: dict = {}
     bar = Bar(len(BENCHMARKS) * len(ORDER) * runs, "functions")
@@ -37,7 +41,8 @@ def run(runs: int, population: int, iterations: int, seed: int) -> dict:
         for r in range(runs):
             X0 = uniform_population(population, lo, hi, np.random.default_rng(seed + r))
             for alg in ORDER:
-                res = minimize(bm.f, lo, hi, make_algorithm(alg), population, iterations,
+                algorithm = readings.get(alg) or make_algorithm(alg)
+                res = minimize(bm.f, lo, hi, algorithm, population, iterations,
                                np.random.default_rng(seed + 1000 + r), initial=X0)
                 out.setdefault((name, alg), []).append(res)
                 bar.step(f"{name} {alg}")

@@ -14,13 +14,26 @@ def spiral(distance: np.ndarray, target: np.ndarray, b: float, l: np.ndarray) ->
     return distance * np.exp(b * l) * np.cos(2.0 * np.pi * l) + target
 
 
+MEMBERS = ("whole", "coordinate")
+
+
 @dataclass(frozen=True)
 class WOA:
-    """As published: A, C, l and p are drawn once per whale; positions update synchronously."""
+    """As published: A, C, l and p are drawn once per whale; positions update synchronously.
+
+    ``member``: X_rand of Eq. (12). "whole" takes one random whale, as the WOA paper's text
+    has it; "coordinate" takes each coordinate from its own random whale, as its MATLAB
+    code does (it draws the member inside its loop over coordinates).
+    """
 
     b: float = 1.0
+    member: str = "whole"
     name: str = "woa"
     init: str = "uniform"
+
+    def __post_init__(self) -> None:
+        if self.member not in MEMBERS:
+            raise ValueError(f"member must be one of {MEMBERS}, not {self.member!r}")
 
     def step(self, swarm: Swarm, ctx: StepContext) -> Move:
         X, rng = swarm.X, ctx.rng
@@ -32,9 +45,11 @@ class WOA:
         l = ((a2 - 1.0) * rng.random(n) + 1.0)[:, None]
         p = rng.random(n)[:, None]
         best = swarm.leaders(1)[0]
-        # X_rand: one whole random whale, as the WOA paper's text has it (its MATLAB code
-        # draws a member per coordinate instead).
-        target = np.where(np.abs(A) >= 1.0, X[rng.integers(n, size=n)], best)
+        if self.member == "whole":
+            rand = X[rng.integers(n, size=n)]
+        else:
+            rand = X[rng.integers(n, size=X.shape), np.arange(X.shape[1])]
+        target = np.where(np.abs(A) >= 1.0, rand, best)
         encircled = target - A * np.abs(C * target - X)
         spiralled = spiral(np.abs(best - X), best, self.b, l)
         return Move(np.where(p < 0.5, encircled, spiralled))

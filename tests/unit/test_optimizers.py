@@ -185,3 +185,40 @@ def test_leaders_are_the_first_of_a_stable_sort(values, k):
     swarm = Swarm(best_X.copy(), best_f.copy(), best_X, best_f, np.zeros_like(best_X))
     expected = best_X[np.argsort(best_f, kind="stable")[:k]]
     assert np.array_equal(swarm.leaders(k), expected)
+
+
+@pytest.mark.parametrize("member", ["whole", "coordinate"])
+def test_woa_x_rand_is_a_whole_whale_or_taken_coordinate_by_coordinate(member):
+    """The step against Eqs. (8)-(13) replayed from the same draws; "whole" keeps the
+    stream the option came to (one member index per whale)."""
+    from planner.optimizers import WOA
+
+    n, d, t, iterations = 40, 5, 3, 10
+    rng = np.random.default_rng(9)
+    X = rng.random((n, d))
+    swarm = Swarm(X, rng.random(n), X.copy(), rng.random(n), np.zeros_like(X))
+    ctx = StepContext(np.random.default_rng(1), t, iterations, np.zeros(d), np.ones(d))
+    got = WOA(member=member).step(swarm, ctx).X
+
+    replay, progress = np.random.default_rng(1), t / iterations
+    a = 2.0 * (1 - progress)
+    A = (2.0 * a * replay.random(n) - a)[:, None]
+    C = (2.0 * replay.random(n))[:, None]
+    l = ((-1.0 - progress - 1.0) * replay.random(n) + 1.0)[:, None]
+    p = replay.random(n)[:, None]
+    if member == "whole":
+        picks = np.repeat(replay.integers(n, size=n)[:, None], d, axis=1)
+    else:
+        picks = replay.integers(n, size=(n, d))
+        assert np.mean([len(set(row)) > 1 for row in picks]) > 0.9
+    best = swarm.leaders(1)[0]
+    target = np.where(np.abs(A) >= 1.0, X[picks, np.arange(d)], best)
+    spiral = np.abs(best - X) * np.exp(l) * np.cos(2 * np.pi * l) + best
+    assert np.array_equal(got, np.where(p < 0.5, target - A * np.abs(C * target - X), spiral))
+
+
+def test_woa_refuses_an_unknown_member_reading():
+    from planner.optimizers import WOA
+
+    with pytest.raises(ValueError, match="member"):
+        WOA(member="row")
