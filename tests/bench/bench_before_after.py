@@ -4,8 +4,9 @@ Two worker processes plan the same (map, seed) pairs in turn: one imports the pl
 ``--before`` (the older code, e.g. ``mkdir /tmp/before && git archive <commit> planner |
 tar -x -C /tmp/before``), the other from this tree. Each reports the wall and CPU time of
 its own ``plan`` call; the CPU time is the steadier figure on a shared machine. Prints per
-map the median times, the speed-up, and whether the two returned the identical path and
-length.
+map the median times, the speed-up, whether the two returned the identical path and
+length, and the median and worst ratio of the after length to the before length over the
+runs both made feasible.
 
 With ``--scaling`` the maps are bench_quality's obstacle-count series instead (a 1 km site
 with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles); with
@@ -87,8 +88,8 @@ def main() -> None:
     before, after = Worker(args.before), Worker(here)
     print(f"settings {extra or 'defaults'}, seeds 0..{args.seeds - 1}, interleaved\n")
     print("| map | before median s (cpu) | after median s (cpu) | speed-up wall | speed-up cpu "
-          "| identical paths | feasible before, after |")
-    print("|---|---|---|---|---|---|---|")
+          "| identical paths | feasible before, after | length after / before: median, worst |")
+    print("|---|---|---|---|---|---|---|---|")
     all_b, all_a = [], []
     try:
         for name, group in maps:
@@ -112,7 +113,8 @@ def main() -> None:
             all_a += a
             feasible = f"{sum(r['feasible'] for r in b)}, {sum(r['feasible'] for r in a)}"
             print(f"| {name} | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-                  f"{bc / ac:.1f}x | {same}/{len(runs)} | {feasible} |", flush=True)
+                  f"{bc / ac:.1f}x | {same}/{len(runs)} | {feasible} | {ratios(runs)} |",
+                  flush=True)
     finally:
         before.close()
         after.close()
@@ -120,7 +122,15 @@ def main() -> None:
     aw, ac = (statistics.median(r[k] for r in all_a) for k in ("wall", "cpu"))
     feasible = f"{sum(r['feasible'] for r in all_b)}, {sum(r['feasible'] for r in all_a)}"
     print(f"| all plans (median) | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-          f"{bc / ac:.1f}x | | {feasible} |")
+          f"{bc / ac:.1f}x | | {feasible} | {ratios(list(zip(all_b, all_a, strict=True)))} |")
+
+
+def ratios(runs: list[tuple[dict, dict]]) -> str:
+    """Median and worst after/before length over the runs both made feasible."""
+    both = [y["length"] / x["length"] for x, y in runs if x["feasible"] and y["feasible"]]
+    if not both:
+        return "-"
+    return f"{statistics.median(both):.4f}, {max(both):.4f}"
 
 
 if __name__ == "__main__":
