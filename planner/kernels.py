@@ -1084,12 +1084,10 @@ def covered_discs(discs: np.ndarray, bounds: tuple[float, float, float, float],
     return out
 
 
-def warm_up() -> None:
+def warm_up(grid) -> None:
     """Compile (or load from the cache) every kernel for the argument types the wrappers
-    pass, so that no request pays for compilation."""
-    from planner.spatial import AllObstacles
-
-    grid = AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid
+    pass, so that no request pays for compilation; ``grid`` is any planner.spatial index
+    (built by the caller: the index is built on these kernels, not the other way)."""
     paths = np.linspace([0.0, 0.0], [1.0, 1.0], 4)[None]
     W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(

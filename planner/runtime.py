@@ -5,8 +5,11 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 
+import numpy as np
+
 from planner import kernels, shortest
 from planner.optimizers import base, gwo_woa, init
+from planner.spatial import AllObstacles
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
@@ -35,7 +38,7 @@ def prepare_process() -> None:
     allocator, and compile the kernels or load them from numba's cache (NUMBA_CACHE_DIR if
     set, else next to the source if writable, else the user's cache directory)."""
     tune_allocator()
-    kernels.warm_up()
+    kernels.warm_up(AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid)
     gwo_woa.warm_up()
     base.warm_up()
     shortest.warm_up()

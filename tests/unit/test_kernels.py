@@ -212,7 +212,7 @@ import numpy as np
 from numba.core.runtime import rtsys
 from planner import kernels
 from planner.spatial import AllObstacles, build_index
-kernels.warm_up()
+kernels.warm_up(AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid)
 rng = np.random.default_rng(0)
 discs = np.column_stack([rng.uniform(0, 1, (80, 2)), rng.uniform(0.01, 0.03, 80)])
 paths = rng.uniform(0, 1, (20, 300, 2))
