@@ -23,12 +23,15 @@ from planner.verdict import judge
 
 
 class PlanProgress:
-    """One iteration's news for ``on_progress``; the path is decoded only if asked for."""
+    """One iteration's news for ``on_progress``; the path is decoded only if asked for.
+    ``last``: the run ends after this iteration (its budget is spent or its best stalled),
+    unless a time limit ended it first."""
 
-    def __init__(self, problem: Problem, iteration: Iteration) -> None:
+    def __init__(self, problem: Problem, iteration: Iteration, last: bool) -> None:
         self._problem = problem
         self.iteration = iteration.iteration
         self.iterations = iteration.iterations
+        self.last = last
         self.evaluations = iteration.evaluations
         self.best_fitness = iteration.best_fitness * problem.world.scale
         self.feasible = iteration.best_fitness < INFEASIBLE_OFFSET
@@ -47,6 +50,20 @@ class PlanProgress:
 ProgressCallback = Callable[[PlanProgress], bool | None]
 
 
+def stalled(bests: list[float], window: int, tolerance: float) -> bool:
+    """Whether the best so far (one per iteration, ``bests``) is feasible and has improved by
+    at most ``tolerance`` of itself over the last ``window`` iterations.
+
+    A swarm started at the verified route is within 0.1 % of its final fitness after a
+    median of one iteration on the generated maps; the rest of a fixed budget polishes
+    the last digits. An infeasible best never stalls: its cost carries INFEASIBLE_OFFSET,
+    against which the step to a feasible path would look small.
+    """
+    if window == 0 or len(bests) <= window or bests[-1] >= INFEASIBLE_OFFSET:
+        return False
+    return bests[-window - 1] - bests[-1] <= tolerance * abs(bests[-1])
+
+
 def plan(
     m: Map | dict,
     settings: PlanSettings | dict | None = None,
@@ -56,7 +73,9 @@ def plan(
 
     ``on_progress`` is called once per iteration and may return True to stop early; the
     result then carries the best path so far and ``cut_short="stopped"``. A time limit in
-    the settings ends the run the same way with ``cut_short="time_limit"``.
+    the settings ends the run the same way with ``cut_short="time_limit"``. A run whose
+    feasible best has stalled (the settings' ``stall_iterations``) ends as a normal finish,
+    with fewer ``iterations`` than asked.
     Raises MapError for a map that cannot have a path, ValueError for bad settings.
     """
     t0 = time.perf_counter()
@@ -81,15 +100,19 @@ def plan(
     initial = initial_swarm(choice, enc, settings, settings.init or algorithm.init, rng)
 
     cut_short: list[str] = []
+    bests: list[float] = []
 
     def report(iteration: Iteration) -> bool:
-        if on_progress is not None and on_progress(PlanProgress(problem, iteration)):
+        bests.append(iteration.best_fitness)
+        done = stalled(bests, settings.stall_iterations, settings.stall_tolerance)
+        last = done or iteration.iteration == iteration.iterations
+        if on_progress is not None and on_progress(PlanProgress(problem, iteration, last)):
             cut_short.append("stopped")
             return True
-        if deadline is not None and time.perf_counter() >= deadline:
+        if deadline is not None and time.perf_counter() >= deadline and not last:
             cut_short.append("time_limit")
             return True
-        return False
+        return done
 
     t1 = time.perf_counter()
     opt = minimize(problem.cost, enc.lower, enc.upper, algorithm, settings.population,

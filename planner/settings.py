@@ -28,6 +28,10 @@ class PlanSettings:
     safety_weight: float = 0.0
     safety_margin: float = 0.0
     time_limit_s: float | None = None
+    # The run ends once a feasible best has improved by at most stall_tolerance of itself
+    # over the last stall_iterations iterations (0: every iteration runs).
+    stall_iterations: int = 30
+    stall_tolerance: float = 1e-5
 
     def __post_init__(self) -> None:
         choices = {"search": ("auto", "1d", "2d", "route"), "penalty": ("graded", "flat"),
@@ -39,6 +43,8 @@ class PlanSettings:
             raise ValueError(f"nodes must be 'auto' or a positive integer, not {self.nodes!r}")
         if self.population < 2 or self.iterations < 1 or self.samples_per_segment < 2:
             raise ValueError("population >= 2, iterations >= 1, samples_per_segment >= 2")
+        if self.stall_iterations < 0 or not self.stall_tolerance >= 0.0:
+            raise ValueError("stall_iterations >= 0, stall_tolerance >= 0")
 
     @classmethod
     def from_dict(cls, data: dict) -> PlanSettings:

@@ -208,6 +208,10 @@ class AlgorithmSettings(Strict):
     safety_weight: Finite = Field(0.0, ge=0, le=1e6)
     safety_margin: Finite = Field(0.0, ge=0)
     time_limit_s: Finite | None = Field(None, gt=0, description="ends with the best so far")
+    stall_iterations: int = Field(
+        30, ge=0, le=1_000_000, description="end once a feasible best has improved by at most "
+        "stall_tolerance of itself over this many iterations; 0: run every iteration")
+    stall_tolerance: Finite = Field(1e-5, ge=0, le=1)
 
 
 class PlanRequest(Strict):

@@ -21,4 +21,4 @@ CASE1_OBSTACLES = [(50, 50, 10), (35, 60, 6), (65, 38, 7)]
 # the build machine), so that a test can watch it run, queue others behind it and cancel
 # it: sized with room to spare, not by how fast the planner was when a test was written
 # (200 x 10,000 once took about ten seconds; a faster kernel made it three).
-LONG_JOB = {"population": 1000, "iterations": 10_000}
+LONG_JOB = {"population": 1000, "iterations": 10_000, "stall_iterations": 0}

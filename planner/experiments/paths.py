@@ -49,7 +49,8 @@ def run(runs: int, population: int, iterations: int, seed: int) -> dict:
             for r in range(runs):
                 result = plan(m, {"algorithm": algorithm, "search": search, "nodes": 3,
                                   "population": population, "iterations": iterations,
-                                  "seeding": "none", "seed": seed + r})
+                                  "seeding": "none", "seed": seed + r,
+                                  "stall_iterations": 0})  # the paper's fixed budget
                 out.setdefault((case, algorithm, search), []).append(result)
                 bar.step(f"{case} {algorithm}-{search}")
     return out

@@ -40,7 +40,7 @@ def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
         nonlocal last_sent
         stop = cancel.is_set() or os.getppid() != parent
         now = time.monotonic()
-        if stop or p.iteration in (1, p.iterations) or now - last_sent >= task.progress_interval_s:
+        if stop or p.last or p.iteration == 1 or now - last_sent >= task.progress_interval_s:
             last_sent = now
             payload = progress_payload(p, task.progress_path, task.progress_points)
             conn.send(ProgressMessage(task.job_id, payload))

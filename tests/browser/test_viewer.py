@@ -195,7 +195,7 @@ def test_a_job_link_follows_a_running_job_live(browser_page, server):
     request = json.loads((Path(__file__).resolve().parents[2]
                           / "service/static/examples/clutter-30.json").read_text())
     request.update(progress_path=True, settings={"seed": 2, "iterations": 10000,
-                                                 "population": 200})
+                                                 "population": 200, "stall_iterations": 0})
     job_id = httpx.post(f"{server.url}/v1/jobs", json=request, timeout=10).json()["id"]
     page = browser_page
     try:

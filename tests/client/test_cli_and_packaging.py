@@ -29,7 +29,11 @@ def test_cli_plans_the_example_and_draws_it(live, tmp_path, mode):
     result = json.loads(out.read_text())
     assert result["feasible"] and "feasible=True" in run.stderr
     if mode:
-        assert "best length" in run.stderr and "200/200" in run.stderr
+        # The last progress is the last iteration run: the budget's, or where the best
+        # stalled (the defaults end a stalled run early).
+        assert "best length" in run.stderr
+        assert f"{result['iterations']}/200" in run.stderr
+        assert f"iterations={result['iterations']}" in run.stderr
     root = ET.parse(svg).getroot()
     assert root.tag == f"{SVG}svg"
     (polyline,) = root.iter(f"{SVG}polyline")

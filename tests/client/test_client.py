@@ -14,7 +14,7 @@ from tests.client.proxy import DroppingProxy
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
 
-MEDIUM = {"population": 40, "iterations": 300, "seed": 4}
+MEDIUM = {"population": 40, "iterations": 300, "seed": 4, "stall_iterations": 0}
 LONG = {**LONG_JOB, "seed": 2}
 
 

@@ -185,7 +185,8 @@ async def test_a_resume_past_the_last_event_is_422_naming_the_header(client):
 
 
 async def test_cancel_a_queued_job_at_once(client):
-    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1})
+    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1,
+                                   "stall_iterations": 0})
     running = [(await client.post("/v1/jobs", json=long)).json()["id"] for _ in range(2)]
     for job_id in running:  # both workers have reported an iteration: a best path exists
         with anyio.fail_after(30):
@@ -202,7 +203,8 @@ async def test_cancel_a_queued_job_at_once(client):
 
 
 async def test_queue_limit_answers_429_with_retry_after(client):
-    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1})
+    long = body(settings={"population": 200, "iterations": 10_000, "seed": 1,
+                                   "stall_iterations": 0})
     ids = []
     try:
         for _ in range(20):

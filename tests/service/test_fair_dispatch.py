@@ -68,7 +68,8 @@ async def test_one_client_s_queued_jobs_do_not_delay_another_s_single_job(anyio_
     # Each job runs for a tenth of a second or so: far longer than a submission takes in
     # either mode, so that the count below is about the dispatch, not about timing.
     job = {"map": field_map(CASE1_OBSTACLES), "settings": {"population": 60,
-                                                           "iterations": 300}}
+                                                           "iterations": 300,
+                                                           "stall_iterations": 0}}
     with mode_settings(mode, workers=1, max_queue=16, queue_share=1.0,
                        api_keys=API_KEYS) as settings:
         await _one_job_among_many(create_app(settings), job)

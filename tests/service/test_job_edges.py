@@ -95,7 +95,7 @@ async def test_a_sync_plan_still_queued_at_its_limit_answers_504_then_not_a_grac
 
 def test_a_sync_plan_is_cancelled_when_its_client_goes_away(lone_server):
     url = lone_server.url
-    slow = body(population=100, iterations=10_000, seed=4)
+    slow = body(population=100, iterations=10_000, seed=4, stall_iterations=0)
     with pytest.raises(httpx.ReadTimeout):
         httpx.post(f"{url}/v1/plan", json=slow, timeout=1.0)
     deadline = time.monotonic() + 3
@@ -227,7 +227,7 @@ async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_b
 
 async def test_an_event_log_stops_growing_at_its_byte_cap_and_still_ends(anyio_backend):
     async with app_client(workers=1, max_event_log_bytes=20_000, progress_interval_s=0) as c:
-        request = body(population=10, iterations=300, nodes=10, seed=3)
+        request = body(population=10, iterations=300, nodes=10, seed=3, stall_iterations=0)
         # The paper's 1-D search samples every interval alike: a path of known length.
         job = (await c.post("/v1/jobs", json={**request, "search": "1d",
                                               "progress_path": True})).json()

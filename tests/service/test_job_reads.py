@@ -66,7 +66,8 @@ async def test_the_kept_json_stays_within_its_bound(served):
 
 async def test_a_running_job_is_not_kept(served):
     c, manager = served
-    slow = {**plan_body(20), "settings": {"population": 50, "iterations": 5_000, "seed": 20}}
+    slow = {**plan_body(20), "settings": {"population": 50, "iterations": 5_000, "seed": 20,
+                                               "stall_iterations": 0}}
     job = (await c.post("/v1/jobs", json=slow)).json()
     with anyio.fail_after(30):
         while (await c.get(f"/v1/jobs/{job['id']}")).json()["status"] != "running":

@@ -13,7 +13,7 @@ from httpx_sse import connect_sse
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.servers import start_server, stop_server
 
-MEDIUM = {"population": 60, "iterations": 400, "seed": 11}
+MEDIUM = {"population": 60, "iterations": 400, "seed": 11, "stall_iterations": 0}
 LONG = {**LONG_JOB, "seed": 2}
 
 

@@ -105,7 +105,8 @@ async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio
 
 # About a second on this machine's kind (30 agents x 2,000 iterations, 7 discs).
 BRIEF = {"map": field_map(CASE1_OBSTACLES),
-         "settings": {"population": 30, "iterations": 2000, "seed": 1}}
+         "settings": {"population": 30, "iterations": 2000, "seed": 1,
+                      "stall_iterations": 0}}
 BRIEF_WORK = plan_work(PlanRequest.model_validate(BRIEF))
 
 

@@ -274,7 +274,8 @@ def test_one_client_s_flood_does_not_delay_another_s_job_on_any_node(own):
     # A twentieth of LONG_JOB (a second or so): much longer than posting eight, which is
     # what lets both nodes be busy with Alice's when Bob's comes.
     body = {"map": _map(), "settings": {"population": LONG_JOB["population"] // 4,
-                                        "iterations": LONG_JOB["iterations"] // 5}}
+                                        "iterations": LONG_JOB["iterations"] // 5,
+                                        "stall_iterations": 0}}
 
     def post(name: str, seed: int) -> str:
         r = httpx.post(f"{api.url}/v1/jobs", timeout=10,

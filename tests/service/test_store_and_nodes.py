@@ -142,7 +142,7 @@ async def test_a_sync_plan_whose_record_left_redis_gets_a_503_not_a_500(caplog):
         async with app_client(workers=1, redis_url=REDIS_URL, redis_prefix=prefix,
                               sync_budget=10**9) as (c, _):
             plan = asyncio.ensure_future(c.post("/v1/plan", json=body(
-                population=200, iterations=10_000, seed=1, time_limit_s=10)))
+                population=200, iterations=10_000, seed=1, time_limit_s=10, stall_iterations=0)))
             key = None
             for _ in range(600):
                 ids = queued_ids(caplog)
@@ -173,7 +173,7 @@ async def test_simultaneous_event_streams_of_a_job_stay_within_the_cap(caplog):
     moment all got in."""
     async with app_client(workers=1, max_subscribers_per_job=2) as (c, _):
         job = (await c.post("/v1/jobs", json=body(population=200, iterations=10_000,
-                                                  seed=1))).json()
+                                                  seed=1, stall_iterations=0))).json()
         url = f"/v1/jobs/{job['id']}/events"
         streams = [asyncio.ensure_future(c.get(url)) for _ in range(5)]
         for _ in range(200):

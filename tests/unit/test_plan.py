@@ -32,7 +32,7 @@ def test_one_disc_straddling_the_line_is_passed_closely(algorithm):
 
 
 def test_result_has_the_contract_fields(case1_map):
-    r = plan(case1_map, {**FAST, "nodes": 3})
+    r = plan(case1_map, {**FAST, "nodes": 3, "stall_iterations": 0})
     for key in ("feasible", "path", "headings", "waypoints", "length", "fitness", "metrics",
                 "convergence", "timing", "algorithm", "search", "seed", "evaluations",
                 "optimality"):
@@ -95,7 +95,8 @@ def test_callback_stops_and_time_limit_cuts_short(case1_map):
     assert r.cut_short == "stopped" and r.iterations == 5
     assert [i for i, _ in seen] == [1, 2, 3, 4, 5]
     assert all(length > 84 for _, length in seen)
-    r = plan(case1_map, {**FAST, "iterations": 100000, "time_limit_s": 0.3})
+    r = plan(case1_map, {**FAST, "iterations": 100000, "time_limit_s": 0.3,
+                         "stall_iterations": 0})
     assert r.cut_short == "time_limit" and r.iterations < 100000
     assert r.timing.total_s < 5
 
@@ -226,3 +227,33 @@ def test_start_and_goal_close_together_get_a_short_path(gap):
     r = plan(m, {"seed": 0})
     assert r.feasible and r.optimality.status == "exact"
     assert r.optimality.length_ratio < 1.02
+
+
+def test_a_stalled_feasible_best_ends_the_run_as_a_normal_finish(case1_map):
+    """Defaults end once the best has stalled; the path is within the stall's tolerance of
+    the full budget's, and nothing says the run was cut short."""
+    full = plan(case1_map, {"seed": 4, "stall_iterations": 0})
+    early = plan(case1_map, {"seed": 4})
+    assert full.iterations == 200 and early.iterations < 200
+    assert early.cut_short is None and early.feasible
+    assert len(early.convergence) == early.iterations
+    assert early.evaluations == 50 * (early.iterations + 1)
+    # Same seed, same stream: the early run is the full run's first iterations.
+    assert np.array_equal(early.convergence, full.convergence[:early.iterations])
+    window = early.convergence[-31] - early.convergence[-1]
+    assert window <= 1e-5 * early.convergence[-1]
+    assert early.length <= full.length * (1 + 1e-3)
+
+
+def test_stalled_needs_a_feasible_best_and_a_whole_window():
+    from planner.objectives import INFEASIBLE_OFFSET
+    from planner.plan import stalled
+
+    flat = [2.0] * 31
+    assert stalled(flat, 30, 1e-5)
+    assert not stalled(flat[:30], 30, 1e-5)  # not yet a whole window behind the best
+    assert not stalled(flat, 0, 1e-5)  # 0: never
+    assert not stalled([2.1] + [2.0] * 30, 30, 1e-5)  # improved by 5 % over the window
+    assert stalled([2.00001] + [2.0] * 30, 30, 1e-5)
+    infeasible = [INFEASIBLE_OFFSET + 1.0] * 31
+    assert not stalled(infeasible, 30, 1e-5)

@@ -102,7 +102,8 @@ def run_plan(args: argparse.Namespace) -> int:
         else:
             result = client.plan(body).raw
     summary = (f"feasible={result['feasible']} length={result['length']:.4f} "
-               f"time={result['timing']['total_s']:.3f}s seed={result['seed']}")
+               f"iterations={result['iterations']} time={result['timing']['total_s']:.3f}s "
+               f"seed={result['seed']}")
     print(summary, file=sys.stderr)
     for v in result.get("violations") or []:
         print(f"  violates {v['constraint']} by {v['amount']:.4g}: {v['detail']}",
