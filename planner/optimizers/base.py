@@ -129,6 +129,14 @@ def minimize(
                           evaluations, len(convergence), stopped)
 
 
+def contiguous(a: np.ndarray) -> np.ndarray:
+    """``a`` as the C-contiguous float64 array the compiled steps were warmed up for (itself
+    if it is one already)."""
+    if a.flags.c_contiguous and a.dtype == np.float64:
+        return a
+    return np.ascontiguousarray(a, np.float64)
+
+
 @compiled
 def _clip(X, lower, upper):
     """np.clip(X, lower, upper, out=X) without a ufunc call's overhead (NaN stays NaN)."""
