@@ -8,7 +8,7 @@ import ctypes.util
 import numpy as np
 
 from planner import kernels, shortest
-from planner.optimizers import base, gwo, gwo_woa, init, woa
+from planner.optimizers import base, gwo, gwo_woa, init, pso, woa
 from planner.spatial import AllObstacles
 
 _M_TRIM_THRESHOLD = -1
@@ -41,6 +41,7 @@ def prepare_process() -> None:
     kernels.warm_up(AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid)
     gwo.warm_up()
     woa.warm_up()
+    pso.warm_up()
     gwo_woa.warm_up()
     base.warm_up()
     shortest.warm_up()
