@@ -140,6 +140,7 @@ def test_cancel_from_the_page_keeps_the_best_so_far(browser_page, server):
     page.open("?example=clutter-30")
     page.page.fill("#setting-iterations", "10000")
     page.page.fill("#setting-population", "300")
+    page.page.fill("#setting-stall_iterations", "0")  # the whole budget: long enough to cancel
     page.page.click("#run")
     page.status("running")
     page.page.click("#cancel")

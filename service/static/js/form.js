@@ -2,7 +2,7 @@
 
 // Where a setting is shown; any setting not named here lands under "More settings".
 const GROUPS = {
-  run: ["population", "iterations", "seed", "nodes"],
+  run: ["population", "iterations", "stall_iterations", "stall_tolerance", "seed", "nodes"],
   objective: ["penalty", "penalty_weight", "smoothness_weight", "safety_weight", "safety_margin"],
 };
 const LIMITS = { population: "max_population", iterations: "max_iterations", nodes: "max_nodes",
