@@ -53,6 +53,7 @@ class Dispatcher:
                                settings.worker_memory_mb, settings.worker_nice)
         self.running: dict[str, Running] = {}
         self._retries: deque[Claim] = deque()
+        self._starting: dict[str, bool] = {}  # jobs being started: whether a cancel came
         self._inbox: asyncio.Queue[tuple[Worker, FromWorker] | Death] = asyncio.Queue()
         self._slot = asyncio.Event()
         self._stopping = False
@@ -152,10 +153,22 @@ class Dispatcher:
             return None
 
     async def _start(self, worker: Worker, claim: Claim) -> None:
+        # A cancel is seen either in the job as read (asked for before) or, heard while the
+        # job is not yet in self.running, noted in _starting: no second read is needed.
+        self._starting[claim.job_id] = False
+        try:
+            run = await self._begin(worker, claim)
+        finally:
+            heard = self._starting.pop(claim.job_id)
+        if run is not None and (heard or run.job.cancel_requested):
+            self.cancel(run.job.id)
+
+    async def _begin(self, worker: Worker, claim: Claim) -> Running | None:
+        """Run the claimed job on ``worker``, or end it (finished, out of attempts)."""
         job = await self.store.get(claim.job_id)
         if job is None or job.status in FINISHED:
             await self.queue.done(claim)
-            return
+            return None
         attempts = job.attempts + 1
         if attempts > 1:
             if attempts > self.settings.max_attempts:
@@ -163,7 +176,7 @@ class Dispatcher:
                     "WORKER_DIED", f"the worker running the job stopped, {job.attempts} "
                     f"time(s); no attempts left (PLANNER_MAX_ATTEMPTS="
                     f"{self.settings.max_attempts})"))
-                return
+                return None
             await self.store.append(job.id, "retry", {"attempt": attempts,
                                                       "reason": "its worker stopped"})
         started = time.time()
@@ -182,9 +195,7 @@ class Dispatcher:
         self.pool.run(worker, task)
         self.pool.later(worker, remaining + self.settings.kill_grace_s,
                         lambda: self._kill(run, "TIMEOUT"))
-        fresh = await self.store.get(job.id)
-        if fresh is not None and fresh.cancel_requested:
-            self.cancel(job.id)
+        return run
 
     # -- cancels -----------------------------------------------------------------------
     async def _listen_for_cancels(self) -> None:
@@ -194,6 +205,8 @@ class Dispatcher:
     def cancel(self, job_id: str) -> None:
         """Stop a job running here at its next iteration; kill it past the grace."""
         run = self.running.get(job_id)
+        if run is None and job_id in self._starting:
+            self._starting[job_id] = True  # _start cancels it once it runs
         if run is None or run.cancelling:
             return
         run.cancelling = True
