@@ -32,16 +32,16 @@ async def finish(store: JobStore, queue: JobQueue, metrics: ServiceMetrics, job:
     now = time.time()
     error_doc = None if error is None else error.model_dump(exclude_none=True)
     event, data = ("error", error_doc) if error is not None else ("result", result)
-    if not await store.append(job.id, event, data, final=True, status=status, finished=now,
-                              result=result, error=error_doc):
-        return  # another worker or replica ended it first
-    await store.retire(job.id)
+    announce = None
     if job.listed:
         ended = JobEnded(id=job.id, status=status,
                          feasible=None if result is None else result["feasible"],
                          length=None if result is None else result["length"],
                          error_code=None if error is None else error.code)
-        await store.announce(job.client, "ended", ended.model_dump())
+        announce = (job.client, "ended", ended.model_dump())
+    if not await store.end(job.id, event, data, announce=announce, status=status,
+                           finished=now, result=result, error=error_doc):
+        return  # another worker or replica ended it first
     metrics.jobs.labels(status).inc()
     if job.started is not None:
         metrics.job_duration.observe(now - job.started)

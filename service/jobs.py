@@ -20,7 +20,7 @@ from service.endings import finish
 from service.errors import MAX_MSG, ServiceError, problem
 from service.limits import plan_work
 from service.metrics import ServiceMetrics
-from service.queue import Admission, JobQueue
+from service.queue import Admission, JobQueue, Load
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, LoggedEvent, StoreUnavailable
@@ -178,24 +178,19 @@ class JobManager:
 
     async def _admit(self, job: JobState) -> Admission:
         """Queue ``job``, or leave no trace of it and say why not."""
-        await self.store.add(job)
         # Idle local workers take that many queued jobs at once, before the queue's bound
         # applies: a burst of submissions may arrive before the dispatcher has run.
         extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
         share = self._share()
         try:
-            admitted = await self.queue.put(job.id, job.client, self.settings.max_queue + extra,
-                                            share + extra,
-                                            reserve=min(share, self.settings.max_queue),
-                                            work=job.work)
+            return await self.queue.admit(job, self.store, self.settings.max_queue + extra,
+                                          share + extra,
+                                          reserve=min(share, self.settings.max_queue))
         except StoreUnavailable:
-            # The queue is unreachable: the client hears 503, so the job must not stay
-            # listed as queued where nothing will ever run it.
+            # The client hears 503 and may send the plan again: a job queued before the
+            # answer was lost must not run as well (a worker drops a job without a record).
             await self.store.remove(job.id)
             raise
-        if admitted != "queued":
-            await self.store.remove(job.id)
-        return admitted
 
     async def _holdable(self, job: JobState, admitted: Admission) -> bool:
         """Whether a refused submission may wait here for a slot: the whole queue is full
@@ -206,20 +201,20 @@ class JobManager:
         every other client's."""
         if admitted != "full" or self._held[job.client] >= self.settings.max_queue:
             return False
-        interval = await self._slot_interval("", job.work)
+        interval = await self._slot_interval("", job.work, await self.queue.load())
         return (sum(self._held.values()) + 1) * interval <= self.settings.admission_wait_s
 
     async def _refusal(self, job: JobState, admitted: Admission) -> ServiceError:
         """The 429 of a refused submission, with the Retry-After of its slot."""
         share = self._share()
         own = admitted == "client_full"
-        wait = await self._retry_after(job.client if own else "", job.work)
+        load = await self.queue.load()
+        wait = await self._retry_after(job.client if own else "", job.work, load)
         if own:
             return ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
                                 "queued, its share of the queue; retry later", retry_after=wait)
-        depth = await self.queue.depth()
-        return ServiceError(429, "QUEUE_FULL", f"{depth} jobs are already queued; retry later",
-                            retry_after=wait)
+        return ServiceError(429, "QUEUE_FULL", f"{load.depth} jobs are already queued; retry "
+                            "later", retry_after=wait)
 
     async def forget(self, job_id: str) -> None:
         """Drop a job and its log now, as a sync plan once answered: nobody can read it."""
@@ -349,29 +344,28 @@ class JobManager:
                      before: float | None) -> list[JobState]:
         return await self.store.recent(client, limit, status, before)
 
-    async def _slot_interval(self, line: str, work: float) -> float:
+    async def _slot_interval(self, line: str, work: float, load: Load) -> float:
         """Seconds between two slots freeing for ``line`` (a client's own share, or "" for
         the whole queue). A slot frees each time a worker ends a job, and the jobs the
         workers take next are those waiting: so every mean waiting job's work (``work`` if
         none wait) times the seconds a unit of work took recently, over the workers (for a
         client's own share, times the clients whose shares are full, as the dispatch is
         fair)."""
-        depth = await self.queue.depth()
-        per_work = await self.queue.seconds_per_work() or PRIOR_SECONDS_PER_WORK
-        mean_work = await self.queue.queued_work() / depth if depth else work
+        per_work = load.seconds_per_work or PRIOR_SECONDS_PER_WORK
+        mean_work = load.queued_work / load.depth if load.depth else work
         mean = per_work * mean_work
-        workers, _ = await self.workers()
+        workers = load.workers if self.shared else (await self.workers())[0]
         interval = mean / max(1, workers)
         if line:
-            interval *= max(1.0, depth / self._share())
+            interval *= max(1.0, load.depth / self._share())
         # A slot frees within the longest a job may run, whatever the estimate says.
         return min(interval, self.settings.max_job_time_s)
 
-    async def _retry_after(self, line: str, work: float) -> float:
+    async def _retry_after(self, line: str, work: float, load: Load) -> float:
         """Seconds until a slot frees for this request. Each earlier 429 on the same line
         was promised one of the slots, so a crowd of retries is spread over them instead
         of all coming back at once."""
-        interval = await self._slot_interval(line, work)
+        interval = await self._slot_interval(line, work, load)
         now = time.monotonic()
         at = max(now, self._promised.get(line, now)) + interval
         if len(self._promised) >= MAX_PROMISES:

@@ -9,6 +9,8 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+from service.store import JobState, JobStore
+
 # What became of a job offered to the queue.
 Admission = Literal["queued", "full", "client_full"]
 
@@ -85,6 +87,16 @@ class NodeBeat:
     busy: int
 
 
+@dataclass(frozen=True)
+class Load:
+    """What a Retry-After is reckoned from, read in one step."""
+
+    depth: int  # jobs waiting for a worker, across the deployment
+    queued_work: float  # the work of every job waiting
+    seconds_per_work: float | None  # over the last 50 jobs (their seconds over their work)
+    workers: int  # worker processes of live nodes
+
+
 class JobQueue(Protocol):
     """Every call may raise StoreUnavailable if the queue's backing store is down."""
 
@@ -92,6 +104,12 @@ class JobQueue(Protocol):
                   reserve: int | None = None, work: float = 1.0) -> Admission:
         """Queue the job as ``admission`` says, in one step with the counts it reads;
         ``work`` is its size (limits.plan_work), kept while it waits or runs."""
+
+    async def admit(self, job: JobState, store: JobStore, limit: int, client_limit: int,
+                    reserve: int | None = None) -> Admission:
+        """``put`` the new job, keeping it in ``store`` (as ``store.add``) if it is queued,
+        in one step: a refused job leaves no trace in either. In shared mode ``store`` is
+        the Redis store of this queue's connection."""
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         """Take a waiting job out of the queue (a cancel); False if a worker has it."""
@@ -124,15 +142,12 @@ class JobQueue(Protocol):
     def cancels(self) -> AsyncIterator[str]:
         """Ids of jobs someone asked to cancel, as they come."""
 
-    async def queued_work(self) -> float:
-        """The work of every job waiting, across the deployment."""
-
     async def record_duration(self, seconds: float, work: float = 1.0) -> None:
         """A job of this ``work`` ran this long: for Retry-After estimates."""
 
-    async def seconds_per_work(self) -> float | None:
-        """Seconds a unit of work took over the last 50 jobs (their seconds over their
-        work), if any ran."""
+    async def load(self) -> Load:
+        """The jobs waiting, their work, the seconds a unit of work took over the last 50
+        jobs (None if none ran), and the live workers, at once."""
 
     async def close(self) -> None:
         """Release connections."""

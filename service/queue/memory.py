@@ -9,7 +9,8 @@ import itertools
 from collections import Counter, deque
 from collections.abc import AsyncIterator
 
-from service.queue import Admission, Claim, NodeBeat, Wakeups, admission
+from service.queue import Admission, Claim, Load, NodeBeat, Wakeups, admission
+from service.store import JobState, JobStore
 
 
 class MemoryQueue:
@@ -41,6 +42,15 @@ class MemoryQueue:
         self._waiting += 1
         self._changed.set()
         return "queued"
+
+    async def admit(self, job: JobState, store: JobStore, limit: int, client_limit: int,
+                    reserve: int | None = None) -> Admission:
+        # Nothing awaits between these steps in memory: a take sees the job kept and queued.
+        await store.add(job)
+        verdict = await self.put(job.id, job.client, limit, client_limit, reserve, job.work)
+        if verdict != "queued":
+            await store.remove(job.id)
+        return verdict
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         line = self._lines.get(client, ())
@@ -125,16 +135,16 @@ class MemoryQueue:
         finally:
             self._subscribers.remove(subscriber)
 
-    async def queued_work(self) -> float:
-        return sum(self._work.get(job_id, 1.0) for line in self._lines.values()
-                   for _, job_id in line)
-
     async def record_duration(self, seconds: float, work: float = 1.0) -> None:
         self._runs.append((seconds, work))
 
-    async def seconds_per_work(self) -> float | None:
-        return (sum(s for s, _ in self._runs) / sum(w for _, w in self._runs)
-                if self._runs else None)
+    async def load(self) -> Load:
+        queued = sum(self._work.get(job_id, 1.0) for line in self._lines.values()
+                     for _, job_id in line)
+        per_work = (sum(s for s, _ in self._runs) / sum(w for _, w in self._runs)
+                    if self._runs else None)
+        workers, _ = await self.live_workers()
+        return Load(self._waiting, queued, per_work, workers)
 
     async def close(self) -> None:
         return None

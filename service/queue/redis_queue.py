@@ -16,13 +16,15 @@ import contextlib
 import json
 import logging
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractContextManager
 
 from redis.asyncio import Redis
 
-from service.queue import Admission, Claim, NodeBeat, Wakeups
+from service.queue import Admission, Claim, Load, NodeBeat, Wakeups
 from service.settings import ServiceSettings
+from service.store import JobState
+from service.store.redis_store import KEEP_JOB_FN, RedisJobStore
 
 log = logging.getLogger("service.queue")
 # Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
@@ -74,8 +76,10 @@ local function release(token, job)
 end
 """
 # ARGV: line prefix, limit, client limit, job, client, wall time, reserve ('' for the
-# default), work.
-PUT = LINES + """
+# default), work. An admission (RedisQueue.admit) adds the job's hash and listing (KEYS[10],
+# KEYS[11]) and KEEP_JOB_FN's arguments: the job is kept only if queued, so that a refusal
+# leaves no trace of it.
+PUT = LINES + KEEP_JOB_FN + """
 -- service.queue.admission, in the script so that counts and queueing are one step.
 local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
 local reserve = tonumber(ARGV[7]) or math.min(share, limit)
@@ -86,6 +90,7 @@ if own >= share then
   if total > own then return 'client_full' end
   if total >= limit then return 'full' end
 end
+if KEYS[10] then keep_job(KEYS[10], KEYS[11], ARGV[4], 9) end
 local place = redis.call('INCR', seq)
 redis.call('ZADD', waiting, ARGV[6], ARGV[4])
 redis.call('ZADD', line_of(client), place, ARGV[4])
@@ -156,19 +161,6 @@ DONE = LINES + """
 if release(ARGV[2], ARGV[3]) then redis.call('HDEL', work, ARGV[3]) end
 return 1
 """
-# ARGV: line prefix. The work of the jobs waiting (at most MAX_QUEUE and its reserve),
-# read a thousand at a time (unpack has a limit of a few thousand).
-QUEUED_WORK = LINES + """
-local jobs = redis.call('ZRANGE', waiting, 0, -1)
-local total = 0
-for first = 1, #jobs, 1000 do
-  local last = math.min(first + 999, #jobs)
-  for _, w in ipairs(redis.call('HMGET', work, unpack(jobs, first, last))) do
-    total = total + (tonumber(w) or 1)
-  end
-end
-return tostring(total)
-"""
 # ARGV: line prefix, token (may be empty), job, client, wall time. Back to the front of
 # its client's line, as the embedded queue does; a job already waiting stays as it is.
 HAND_BACK = LINES + """
@@ -205,17 +197,36 @@ redis.call('ZADD', KEYS[2], now + tonumber(ARGV[2]) / 1000, ARGV[3])
 redis.call('PEXPIRE', KEYS[2], ARGV[2])
 return 1
 """
-# The heartbeats of live nodes: a range of the set of nodes, never a SCAN of the keyspace.
-LIVE = """
-local t = redis.call('TIME')
-local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
-redis.call('ZREMRANGEBYSCORE', KEYS[1], '-inf', now)
-local nodes = redis.call('ZRANGEBYSCORE', KEYS[1], now, '+inf')
-if #nodes == 0 then return {} end
-for i, node in ipairs(nodes) do nodes[i] = ARGV[1] .. node end
-return redis.call('MGET', unpack(nodes))
+# The heartbeats of live nodes (KEYS: the set of nodes; ARGV: the prefix of node keys): a
+# range of the set of nodes, never a SCAN of the keyspace.
+LIVE_FN = """
+local function live(nodes, prefix)
+  local t = redis.call('TIME')
+  local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
+  redis.call('ZREMRANGEBYSCORE', nodes, '-inf', now)
+  local found = redis.call('ZRANGEBYSCORE', nodes, now, '+inf')
+  if #found == 0 then return {} end
+  for i, node in ipairs(found) do found[i] = prefix .. node end
+  return redis.call('MGET', unpack(found))
+end
 """
+LIVE = LIVE_FN + "return live(KEYS[1], ARGV[1])"
 
+# ARGV: line prefix, the prefix of node keys. What Retry-After is reckoned from (see
+# JobQueue.load): the jobs waiting, their work (read a thousand at a time: unpack has a limit
+# of a few thousand; at most MAX_QUEUE and its reserve wait), the runs recorded, and the
+# heartbeats of live nodes.
+LOAD = LINES + LIVE_FN + """
+local jobs = redis.call('ZRANGE', waiting, 0, -1)
+local total = 0
+for first = 1, #jobs, 1000 do
+  local last = math.min(first + 999, #jobs)
+  for _, w in ipairs(redis.call('HMGET', work, unpack(jobs, first, last))) do
+    total = total + (tonumber(w) or 1)
+  end
+end
+return {#jobs, tostring(total), redis.call('LRANGE', KEYS[10], 0, -1), live(KEYS[11], ARGV[2])}
+"""
 
 class RedisQueue:
     def __init__(self, redis: Redis, settings: ServiceSettings,
@@ -234,24 +245,34 @@ class RedisQueue:
         self._rooms = Wakeups()
         self._room_listener: asyncio.Task | None = None
         self._closed = False
-        self._nodes = f"{p}:nodes"
+        self._nodes, self._node_prefix = f"{p}:nodes", f"{p}:node:"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
-        self._queued_work = redis.register_script(QUEUED_WORK)
+        self._load = redis.register_script(LOAD)
         self._beat = redis.register_script(BEAT)
         self._live = redis.register_script(LIVE)
         # A BLPOP must end before the socket timeout; it also bounds how long a lapsed
         # claim waits for an idle node that has no new job to wake it.
         self._block_s = min(1.0, settings.redis_timeout_s / 2)
 
-    async def _run(self, script, *args: object):
-        return await script(keys=self._keys, args=[self._line, *args])
+    async def _run(self, script, *args: object, extra_keys: Sequence[str] = ()):
+        return await script(keys=[*self._keys, *extra_keys], args=[self._line, *args])
 
     async def put(self, job_id: str, client: str, limit: int, client_limit: int,
                   reserve: int | None = None, work: float = 1.0) -> Admission:
         with self._unavailable():
             return await self._run(self._put, limit, client_limit, job_id, client, time.time(),
                                    "" if reserve is None else reserve, work)
+
+    async def admit(self, job: JobState, store: RedisJobStore, limit: int, client_limit: int,
+                    reserve: int | None = None) -> Admission:
+        # PUT with the store's own record of the job, written only if it is queued: the
+        # store shares this Redis (service.shared.connect).
+        record = store.record(job)
+        with self._unavailable():
+            return await self._run(self._put, limit, client_limit, job.id, job.client,
+                                   time.time(), "" if reserve is None else reserve, job.work,
+                                   *record.args, extra_keys=record.keys)
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         with self._unavailable():
@@ -321,7 +342,7 @@ class RedisQueue:
         with self._unavailable():
             if tokens:
                 await self._run(self._keep, node, self._settings.claim_idle_s, *tokens)
-            await self._beat(keys=[f"{self._p}:node:{node}", self._nodes],
+            await self._beat(keys=[f"{self._node_prefix}{node}", self._nodes],
                              args=[json.dumps({"processes": beat.processes, "busy": beat.busy}),
                                    ttl_ms, node])
 
@@ -331,9 +352,7 @@ class RedisQueue:
 
     async def live_workers(self) -> tuple[int, int]:
         with self._unavailable():
-            raw = await self._live(keys=[self._nodes], args=[f"{self._p}:node:"])
-        beats = [json.loads(v) for v in raw if v]
-        return sum(b["processes"] for b in beats), sum(b["busy"] for b in beats)
+            return _workers(await self._live(keys=[self._nodes], args=[self._node_prefix]))
 
     async def cancel(self, job_id: str) -> None:
         with self._unavailable():
@@ -342,9 +361,11 @@ class RedisQueue:
     def cancels(self) -> AsyncIterator[str]:
         return self._messages(self._channel, "cancel")
 
-    async def queued_work(self) -> float:
+    async def load(self) -> Load:
         with self._unavailable():
-            return float(await self._run(self._queued_work))
+            depth, work, runs, beats = await self._run(self._load, self._node_prefix,
+                                                       extra_keys=(self._runs, self._nodes))
+        return Load(int(depth), float(work), _seconds_per_work(runs), _workers(beats)[0])
 
     async def record_duration(self, seconds: float, work: float = 1.0) -> None:
         with self._unavailable():
@@ -352,12 +373,6 @@ class RedisQueue:
                 pipe.lpush(self._runs, f"{seconds} {work}")
                 pipe.ltrim(self._runs, 0, 49)
                 await pipe.execute()
-
-    async def seconds_per_work(self) -> float | None:
-        with self._unavailable():
-            runs = [v.split() for v in await self._redis.lrange(self._runs, 0, -1)]
-        work = sum(float(w) for _, w in runs)
-        return sum(float(s) for s, _ in runs) / work if runs and work > 0 else None
 
     async def close(self) -> None:
         # The store closes the shared connection.
@@ -367,3 +382,16 @@ class RedisQueue:
             listener.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await listener
+
+
+def _workers(beats: list[str | None]) -> tuple[int, int]:
+    """Worker processes and busy ones in the heartbeats of live nodes."""
+    found = [json.loads(v) for v in beats if v]
+    return sum(b["processes"] for b in found), sum(b["busy"] for b in found)
+
+
+def _seconds_per_work(runs: list[str]) -> float | None:
+    """The runs' seconds over their work ("seconds work" each), if any ran."""
+    pairs = [v.split() for v in runs]
+    work = sum(float(w) for _, w in pairs)
+    return sum(float(s) for s, _ in pairs) / work if pairs and work > 0 else None

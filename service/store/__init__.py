@@ -103,9 +103,14 @@ class JobStore(Protocol):
     async def last_event_id(self, job_id: str) -> int:
         """The id of the job's latest logged event; 0 if it has none or is unknown."""
 
-    async def announce(self, client: str, event: str, data: dict) -> int:
-        """Add to the client's feed (its latest MAX_FEED_EVENTS kept); returns the id,
-        above every id the client's feed has had."""
+    async def end(self, job_id: str, event: str, data: dict, *,
+                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+        """The job has finished: in one step, ``append`` its final event with ``fields``
+        and, if that closed its log, start its retention time (at most MAX_JOBS_KEPT
+        finished listed jobs are kept, the oldest go first) and add ``announce`` (client,
+        event, data) to that client's feed (its latest MAX_FEED_EVENTS kept, each id above
+        every id the feed has had). Returns the event id, or 0 if the job is unknown or its
+        log was closed already (nothing else is done then)."""
 
     async def feed_after(self, client: str, last_id: int,
                          timeout: float) -> list[LoggedEvent]:
@@ -115,10 +120,6 @@ class JobStore(Protocol):
     async def feed_last_id(self, client: str) -> int:
         """The id of the client's latest feed event (where a new stream starts; a resumption
         may give any id up to it)."""
-
-    async def retire(self, job_id: str) -> None:
-        """The job has finished: start its retention time, and keep at most MAX_JOBS_KEPT
-        finished listed jobs (the oldest go first)."""
 
     async def recent(self, client: str, limit: int, status: str | None = None,
                      before: float | None = None) -> list[JobState]:

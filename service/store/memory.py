@@ -81,7 +81,17 @@ class MemoryJobStore:
         self._feeds[client] = feed
         return feed
 
+    async def end(self, job_id: str, event: str, data: dict, *,
+                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+        event_id = await self.append(job_id, event, data, final=True, **fields)
+        if event_id:
+            await self.retire(job_id)
+            if announce is not None:
+                await self.announce(*announce)
+        return event_id
+
     async def announce(self, client: str, event: str, data: dict) -> int:
+        """Add to the client's feed; returns the id, above every id its feed has had."""
         feed = self._feed(client)
         before = len(feed)
         self._feed_id += 1
@@ -103,6 +113,7 @@ class MemoryJobStore:
         return self._feed_id if feed is None else feed.last_id
 
     async def retire(self, job_id: str) -> None:
+        """Start the finished job's retention, within MAX_JOBS_KEPT and MAX_KEPT_JOBS_BYTES."""
         job = self._jobs.get(job_id)
         if job is not None and job.listed:
             self._kept[job_id] = sum(len(json.dumps(part)) for part in

@@ -13,6 +13,7 @@ import logging
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from typing import Any
 
 from redis.asyncio import Redis
@@ -26,66 +27,113 @@ CLOSE_GRACE_S = 5.0
 # Longest a chunk of a blocking read may take: well inside the socket timeout.
 BLOCK_MS = 1000
 
-APPEND = """
-if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
-if redis.call('HGET', KEYS[1], 'closed') == 'true' then return 0 end
-if #ARGV > 4 then redis.call('HSET', KEYS[1], unpack(ARGV, 5)) end
-if ARGV[3] ~= '1' and redis.call('HGET', KEYS[1], 'listed') ~= 'true' then return 0 end
-local size = string.len(ARGV[2])
-local used = tonumber(redis.call('HGET', KEYS[1], 'bytes') or '0')
-if ARGV[3] ~= '1' and used + size > tonumber(ARGV[4]) then return 0 end
-redis.call('HINCRBY', KEYS[1], 'bytes', size)
-local n = redis.call('HINCRBY', KEYS[1], 'events', 1)
-redis.call('XADD', KEYS[2], '0-' .. n, 'e', ARGV[1], 'd', ARGV[2])
-local ttl = redis.call('PTTL', KEYS[1])
-if ttl > 0 then redis.call('PEXPIRE', KEYS[2], ttl) end
-if ARGV[3] == '1' then redis.call('HSET', KEYS[1], 'closed', 'true') end
-return n
+# Keeps a new job: its hash and, if listed, its place in its client's listing (or ''), both
+# for the safety TTL. ARGV from ``at``: that TTL, the job's creation time, then its fields.
+# The queue's admission runs it too (RedisQueue.admit).
+KEEP_JOB_FN = """
+local function keep_job(job, listing, id, at)
+  redis.call('HSET', job, unpack(ARGV, at + 2))
+  redis.call('EXPIRE', job, ARGV[at])
+  if listing ~= '' then
+    redis.call('ZADD', listing, ARGV[at + 1], id)
+    -- Outlives each of its jobs; a client gone that long leaves nothing.
+    redis.call('EXPIRE', listing, ARGV[at])
+  end
+end
 """
-# KEYS: the feed's stream and its counter. ARGV: event, data, length kept, seconds kept.
-ANNOUNCE = """
-local n = redis.call('INCR', KEYS[2])
-redis.call('XADD', KEYS[1], 'MAXLEN', '~', ARGV[3], '0-' .. n, 'e', ARGV[1], 'd', ARGV[2])
-redis.call('EXPIRE', KEYS[1], ARGV[4])
-redis.call('EXPIRE', KEYS[2], ARGV[4])
-return n
+# KEYS: the job, its listing or ''. ARGV: the job's id, then KEEP_JOB_FN's.
+ADD = KEEP_JOB_FN + "keep_job(KEYS[1], KEYS[2], ARGV[1], 2) return 1"
+# Appends to the job's event log and sets fields (JobStore.append); the fields are ARGV's
+# from ``at``.
+APPEND_FN = """
+local function append(job, events, event, data, final, cap, at)
+  if redis.call('EXISTS', job) == 0 then return 0 end
+  if redis.call('HGET', job, 'closed') == 'true' then return 0 end
+  if #ARGV >= at then redis.call('HSET', job, unpack(ARGV, at)) end
+  if not final and redis.call('HGET', job, 'listed') ~= 'true' then return 0 end
+  local size = string.len(data)
+  local used = tonumber(redis.call('HGET', job, 'bytes') or '0')
+  if not final and used + size > tonumber(cap) then return 0 end
+  redis.call('HINCRBY', job, 'bytes', size)
+  local n = redis.call('HINCRBY', job, 'events', 1)
+  redis.call('XADD', events, '0-' .. n, 'e', event, 'd', data)
+  local ttl = redis.call('PTTL', job)
+  if ttl > 0 then redis.call('PEXPIRE', events, ttl) end
+  if final then redis.call('HSET', job, 'closed', 'true') end
+  return n
+end
+"""
+# KEYS: the job and its events. ARGV: event, data, '1' if final, the byte cap, fields.
+APPEND = APPEND_FN + """
+return append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], ARGV[3] == '1', ARGV[4], 5)
+"""
+# A client's feed: its stream, its counter. The latest ``kept`` events stay, for ``ttl`` s.
+ANNOUNCE_FN = """
+local function announce(feed, count, event, data, kept, ttl)
+  local n = redis.call('INCR', count)
+  redis.call('XADD', feed, 'MAXLEN', '~', kept, '0-' .. n, 'e', event, 'd', data)
+  redis.call('EXPIRE', feed, ttl)
+  redis.call('EXPIRE', count, ttl)
+  return n
+end
 """
 UPDATE = """
 if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
 redis.call('HSET', KEYS[1], unpack(ARGV))
 return 1
 """
-# Finished: keep for the TTL; listed jobs count toward the cap, the oldest go first. A
-# client's listing loses the jobs the cap took and the oldest few whose keys expired, so
-# it does not grow for a client that never lists.
-RETIRE = """
-local function listing(job)
+# Finished: keep for the TTL (ms); listed jobs count toward the cap (``most`` in the set
+# ``kept``, by finish time ``now``), the oldest go first. A client's listing loses the jobs
+# the cap took and the oldest few whose keys expired, so it does not grow for a client that
+# never lists. ``jobs`` and ``listings`` are the prefixes of job and listing keys.
+RETIRE_FN = """
+local function listing(job, listings)
   local client = redis.call('HGET', job, 'client')
-  if client then return ARGV[6] .. cjson.decode(client) end
+  if client then return listings .. cjson.decode(client) end
 end
-local mine = listing(KEYS[1])
-if mine then
-  for _, id in ipairs(redis.call('ZRANGE', mine, 0, tonumber(ARGV[7]) - 1)) do
-    if redis.call('EXISTS', ARGV[5] .. id) == 0 then redis.call('ZREM', mine, id) end
+local function retire(job, events, kept, ttl, most, now, id, jobs, listings, prune)
+  local mine = listing(job, listings)
+  if mine then
+    for _, other in ipairs(redis.call('ZRANGE', mine, 0, tonumber(prune) - 1)) do
+      if redis.call('EXISTS', jobs .. other) == 0 then redis.call('ZREM', mine, other) end
+    end
+  end
+  redis.call('PEXPIRE', job, ttl)
+  redis.call('PEXPIRE', events, ttl)
+  redis.call('ZREMRANGEBYSCORE', kept, '-inf', tonumber(now) - tonumber(ttl) / 1000)
+  if redis.call('HGET', job, 'listed') ~= 'true' then return end
+  redis.call('ZADD', kept, now, id)
+  local over = redis.call('ZCARD', kept) - tonumber(most)
+  if over <= 0 then return end
+  local old = redis.call('ZPOPMIN', kept, over)
+  for i = 1, #old, 2 do
+    local theirs = listing(jobs .. old[i], listings)
+    if theirs then redis.call('ZREM', theirs, old[i]) end
+    redis.call('DEL', jobs .. old[i], jobs .. old[i] .. ':events')
   end
 end
-redis.call('PEXPIRE', KEYS[1], ARGV[1])
-redis.call('PEXPIRE', KEYS[2], ARGV[1])
-redis.call('ZREMRANGEBYSCORE', KEYS[3], '-inf', tonumber(ARGV[3]) - tonumber(ARGV[1]) / 1000)
-if redis.call('HGET', KEYS[1], 'listed') ~= 'true' then return 0 end
-redis.call('ZADD', KEYS[3], ARGV[3], ARGV[4])
-local over = redis.call('ZCARD', KEYS[3]) - tonumber(ARGV[2])
-if over <= 0 then return 0 end
-local old = redis.call('ZPOPMIN', KEYS[3], over)
-for i = 1, #old, 2 do
-  local theirs = listing(ARGV[5] .. old[i])
-  if theirs then redis.call('ZREM', theirs, old[i]) end
-  redis.call('DEL', ARGV[5] .. old[i], ARGV[5] .. old[i] .. ':events')
-end
-return over
+"""
+# JobStore.end in one step. KEYS: the job, its events, the set of kept jobs, the client's
+# feed and its counter. ARGV: event, data; RETIRE_FN's ttl, most, now, id, jobs, listings,
+# prune; the feed's event ('' for none), its data, kept, ttl; then the fields.
+END = APPEND_FN + RETIRE_FN + ANNOUNCE_FN + """
+local n = append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], true, 0, 14)
+if n == 0 then return 0 end
+retire(KEYS[1], KEYS[2], KEYS[3], unpack(ARGV, 3, 9))
+if ARGV[10] ~= '' then announce(KEYS[4], KEYS[5], ARGV[10], ARGV[11], ARGV[12], ARGV[13]) end
+return n
 """
 # Expired jobs a retire looks for at the old end of its client's listing.
 PRUNE_PER_RETIRE = 16
+
+
+@dataclass(frozen=True)
+class Record:
+    """A new job as KEEP_JOB_FN writes it: its keys (its hash, its listing or ''), and the
+    arguments KEEP_JOB_FN reads from ARGV (the TTL, the creation time, the fields)."""
+
+    keys: list[str]
+    args: list[Any]
 
 
 def _encode(fields: dict[str, Any]) -> list[str]:
@@ -99,10 +147,10 @@ class RedisJobStore:
         self._settings = settings
         self._unavailable = unavailable
         self._p = settings.redis_prefix
+        self._add = redis.register_script(ADD)
         self._append = redis.register_script(APPEND)
         self._update = redis.register_script(UPDATE)
-        self._retire = redis.register_script(RETIRE)
-        self._announce = redis.register_script(ANNOUNCE)
+        self._end = redis.register_script(END)
         # A job nobody finishes (every node gone for good) still goes away eventually.
         self._safety_ttl = int(settings.job_ttl_s + settings.max_job_time_s
                                * settings.max_attempts + 86_400)
@@ -116,17 +164,16 @@ class RedisJobStore:
     def _listing(self, client: str) -> str:
         return f"{self._p}:jobs:{client}"
 
+    def record(self, job: JobState) -> Record:
+        """What KEEP_JOB_FN writes of a new job."""
+        listing = self._listing(job.client) if job.listed else ""
+        return Record([self._job(job.id), listing],
+                      [self._safety_ttl, repr(job.created), *_encode(job.fields())])
+
     async def add(self, job: JobState) -> None:
+        record = self.record(job)
         with self._unavailable():
-            async with self._redis.pipeline(transaction=True) as pipe:
-                pipe.hset(self._job(job.id),
-                          mapping={k: json.dumps(v) for k, v in job.fields().items()})
-                pipe.expire(self._job(job.id), self._safety_ttl)
-                if job.listed:
-                    pipe.zadd(self._listing(job.client), {job.id: job.created})
-                    # Outlives each of its jobs; a client gone that long leaves nothing.
-                    pipe.expire(self._listing(job.client), self._safety_ttl)
-                await pipe.execute()
+            await self._add(keys=record.keys, args=[job.id, *record.args])
 
     async def get(self, job_id: str) -> JobState | None:
         with self._unavailable():
@@ -180,11 +227,20 @@ class RedisJobStore:
     def _feed(self, client: str) -> str:
         return f"{self._p}:feed:{client}"
 
-    async def announce(self, client: str, event: str, data: dict) -> int:
-        key = self._feed(client)
-        args = [event, json.dumps(data), self._settings.max_feed_events, self._safety_ttl]
+    async def end(self, job_id: str, event: str, data: dict, *,
+                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+        s = self._settings
+        client, feed_event, feed_data = announce or ("", "", None)
+        feed = self._feed(client)
+        args = [event, json.dumps(data),
+                max(1, int(s.job_ttl_s * 1000)), s.max_jobs_kept, time.time(), job_id,
+                f"{self._p}:job:", f"{self._p}:jobs:", PRUNE_PER_RETIRE,
+                feed_event, json.dumps(feed_data), s.max_feed_events, self._safety_ttl,
+                *_encode(fields)]
         with self._unavailable():
-            return int(await self._announce(keys=[key, f"{key}:count"], args=args))
+            return int(await self._end(keys=[self._job(job_id), self._events(job_id),
+                                             f"{self._p}:kept", feed, f"{feed}:count"],
+                                       args=args))
 
     async def feed_after(self, client: str, last_id: int,
                          timeout: float) -> list[LoggedEvent]:
@@ -206,16 +262,6 @@ class RedisJobStore:
         with self._unavailable():
             count = await self._redis.hget(self._job(job_id), "events")  # APPEND's counter
         return int(count or 0)
-
-    async def retire(self, job_id: str) -> None:
-        s = self._settings
-        ttl_ms = max(1, int(s.job_ttl_s * 1000))
-        with self._unavailable():
-            await self._retire(keys=[self._job(job_id), self._events(job_id),
-                                     f"{self._p}:kept"],
-                               args=[ttl_ms, s.max_jobs_kept, time.time(), job_id,
-                                     f"{self._p}:job:", f"{self._p}:jobs:",
-                                     PRUNE_PER_RETIRE])
 
     async def recent(self, client: str, limit: int, status: str | None = None,
                      before: float | None = None) -> list[JobState]:

@@ -18,9 +18,8 @@ def _job(job_id: str, obstacles: int) -> JobState:
 
 
 async def _finish(store: MemoryJobStore, job_id: str) -> None:
-    await store.append(job_id, "result", {"feasible": True}, final=True,
-                       status="succeeded", finished=time.time(), result={"feasible": True})
-    await store.retire(job_id)
+    await store.end(job_id, "result", {"feasible": True}, status="succeeded",
+                    finished=time.time(), result={"feasible": True})
 
 
 def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():

@@ -227,9 +227,7 @@ async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing
         async def finished() -> str:
             j = job()
             await store.add(j)
-            await store.append(j.id, "result", {}, final=True, status="succeeded",
-                               finished=time.time())
-            await store.retire(j.id)
+            await store.end(j.id, "result", {}, status="succeeded", finished=time.time())
             return j.id
 
         first = await finished()

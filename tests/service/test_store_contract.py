@@ -13,7 +13,7 @@ import pytest
 from service.backends import Backends, backends
 from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
-from service.store import JobState
+from service.store import JobState, LoggedEvent
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
 pytestmark = pytest.mark.anyio
@@ -134,9 +134,7 @@ async def test_retention_caps_listed_finished_jobs_and_forgets_after_the_ttl(par
     for j in [unlisted, *done]:
         await store.add(j)
     for j in [unlisted, *done]:
-        await store.append(j.id, "result", {}, final=True, status="succeeded",
-                           finished=time.time())
-        await store.retire(j.id)
+        await store.end(j.id, "result", {}, status="succeeded", finished=time.time())
     # Cap 2: the oldest listed one goes; the unlisted sync job does not count.
     assert await store.get(done[0].id) is None
     assert await store.get(done[1].id) is not None and await store.get(unlisted.id)
@@ -235,26 +233,72 @@ async def test_cancels_reach_every_listener_and_heartbeats_count_workers(parts):
     await queue.keep("node-a", [], NodeBeat("node-a", 2, 1))
     await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
     assert await queue.live_workers() == (3, 1)
+    assert (await queue.load()).seconds_per_work is None  # no job has run
     await queue.record_duration(2.0)
     await queue.record_duration(10.0, 3.0)
-    assert await queue.seconds_per_work() == 3.0  # their seconds over their work
+    load = await queue.load()
+    assert load.seconds_per_work == 3.0  # their seconds over their work
+    assert load.workers == 3
 
 
 async def test_the_queue_knows_the_work_waiting(parts):
     queue = parts[0].queue
-    assert await queue.queued_work() == 0
+
+    async def waiting() -> tuple[int, float]:
+        load = await queue.load()
+        return load.depth, load.queued_work
+
+    assert await waiting() == (0, 0)
     for job_id, work in (("a", 5.0), ("b", 7.0), ("c", 11.0)):
         assert await queue.put(job_id, "alice", 10, 10, work=work) == "queued"
-    assert await queue.queued_work() == 23.0
+    assert await waiting() == (3, 23.0)
     claim = await queue.take("node-a", timeout=1)
-    assert claim.job_id == "a" and await queue.queued_work() == 18.0
+    assert claim.job_id == "a" and await waiting() == (2, 18.0)
     await queue.hand_back(claim)  # back in the queue, with its work
-    assert await queue.queued_work() == 23.0
+    assert await waiting() == (3, 23.0)
     assert await queue.withdraw("b", "alice")
-    assert await queue.queued_work() == 16.0
+    assert await waiting() == (2, 16.0)
     claim = await queue.take("node-a", timeout=1)
     await queue.done(claim)
-    assert await queue.queued_work() == 11.0
+    assert await waiting() == (1, 11.0)
+
+
+async def test_an_admitted_job_is_kept_and_queued_and_a_refused_one_leaves_no_trace(parts):
+    (chosen, _) = parts
+    store, queue = chosen.store, chosen.queue
+    first, second, sync_plan = job(), job(), job(listed=False)
+    assert await queue.admit(first, store, 1, 1, reserve=0) == "queued"
+    assert await queue.admit(second, store, 1, 1, reserve=0) == "full"
+    assert await store.get(first.id) == first and await store.get(second.id) is None
+    assert [j.id for j in await store.recent("alice", 10)] == [first.id]
+    assert await queue.admit(sync_plan, store, 2, 2, reserve=0) == "queued"
+    assert await store.get(sync_plan.id) == sync_plan  # kept, never listed
+    assert [j.id for j in await store.recent("alice", 10)] == [first.id]
+    taken = [await queue.take("node-a", timeout=1) for _ in range(2)]
+    assert [c.job_id for c in taken] == [first.id, sync_plan.id]
+    assert await queue.depth() == 0
+
+
+async def test_a_job_ends_once_retired_and_announced_to_its_client_s_feed(parts):
+    store = parts[0].store
+    j = job()
+    await store.add(j)
+    before = await store.feed_last_id("alice")
+    ended = ("alice", "ended", {"id": j.id})
+    assert await store.end(j.id, "result", {"ok": True}, announce=ended,
+                           status="succeeded", finished=12.5) == 1
+    got = await store.get(j.id)
+    assert (got.status, got.finished, got.closed) == ("succeeded", 12.5, True)
+    assert await store.events_after(j.id, 0, timeout=0.1) == (
+        [LoggedEvent(1, "result", '{"ok": true}')], True)
+    feed = await store.feed_after("alice", before, timeout=0.1)
+    assert [(e.event, e.data) for e in feed] == [("ended", {"id": j.id})]
+    # Ended already: nothing is appended, set or announced again.
+    assert await store.end(j.id, "error", {}, announce=ended, status="failed") == 0
+    assert (await store.get(j.id)).status == "succeeded"
+    assert await store.feed_last_id("alice") == feed[-1].id
+    assert await store.end("nope", "result", {}, announce=ended) == 0
+    assert await store.feed_last_id("alice") == feed[-1].id
 
 
 async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
