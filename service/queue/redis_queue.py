@@ -212,10 +212,10 @@ end
 """
 LIVE = LIVE_FN + "return live(KEYS[1], ARGV[1])"
 
-# ARGV: line prefix, the prefix of node keys. What Retry-After is reckoned from (see
-# JobQueue.load): the jobs waiting, their work (read a thousand at a time: unpack has a limit
-# of a few thousand; at most MAX_QUEUE and its reserve wait), the runs recorded, and the
-# heartbeats of live nodes.
+# What Retry-After is reckoned from (JobQueue.load): the jobs waiting, their work (read a
+# thousand at a time: unpack has a limit of a few thousand; at most MAX_QUEUE and its
+# reserve wait), the runs recorded and the heartbeats of live nodes. KEYS[10]: the runs,
+# KEYS[11]: the set of nodes. ARGV: line prefix, the prefix of node keys.
 LOAD = LINES + LIVE_FN + """
 local jobs = redis.call('ZRANGE', waiting, 0, -1)
 local total = 0
@@ -227,6 +227,7 @@ for first = 1, #jobs, 1000 do
 end
 return {#jobs, tostring(total), redis.call('LRANGE', KEYS[10], 0, -1), live(KEYS[11], ARGV[2])}
 """
+
 
 class RedisQueue:
     def __init__(self, redis: Redis, settings: ServiceSettings,
