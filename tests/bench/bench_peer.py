@@ -100,7 +100,8 @@ def main() -> None:
     x_peer, t_peer = mealpy_run(GWO.GWO_WOA, pop, its)
     x_numpy, t_numpy = mealpy_run(GWO.GWO_WOA, pop, its, numpy_cost)
     body = {"map": world, "algorithm": "gwo-woa", "search": "1d",
-            "settings": {"nodes": 3, "seeding": "none", "population": pop, "iterations": its}}
+            "settings": {"nodes": 3, "seeding": "none", "population": pop, "iterations": its,
+                         "stall_iterations": 0}}
     server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning")
     served, lengths = [], []
     try:

@@ -32,7 +32,8 @@ def main() -> None:
           f"{'worker MiB ready -> peak':>25}")
     for name in CLASSES:
         body = {"map": pile(name, args.count),
-                "settings": {"population": 2, "iterations": 150, "seed": 1}}
+                "settings": {"population": 2, "iterations": 150, "seed": 1,
+                             "stall_iterations": 0}}
         size = len(json.dumps(body)) / 1e3
         server = start_server(PLANNER_WORKERS="1")
         try:

@@ -30,8 +30,8 @@ from planner.search import resolve
 from planner.settings import PlanSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 
-# The paper's method: no route seeding, three nodes, the search named.
-PAPER = {"nodes": 3, "seeding": "none"}
+# The paper's method: no route seeding, three nodes, the search named, the whole budget.
+PAPER = {"nodes": 3, "seeding": "none", "stall_iterations": 0}
 PAPER_1D = {**PAPER, "search": "1d", "population": 300, "iterations": 300}
 THREE, SEVEN = "3 discs", "7 discs"
 CASES = {

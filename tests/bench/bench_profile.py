@@ -44,7 +44,8 @@ CASES = {  # map, the request's settings, the request's other fields
     "default plan, 7 discs": (lambda: load_map("case1"), {}, {}),
     "paper's setting, 7 discs (1-D, 3 nodes, 300 x 300)": (
         lambda: load_map("case1"),
-        {"nodes": 3, "seeding": "none", "population": 300, "iterations": 300},
+        {"nodes": 3, "seeding": "none", "population": 300, "iterations": 300,
+         "stall_iterations": 0},
         {"search": "1d"}),
     "default plan, 199 discs (forest)": (lambda: generate("forest", 0), {}, {}),
 }

@@ -27,7 +27,8 @@ from tests.servers import plans_per_second, start_server, stop_server
 
 TINY = {"population": 10, "iterations": 10, "seed": 1}
 SMALL = {"population": 50, "iterations": 200, "seed": 1}
-PAPER = {"nodes": 3, "seeding": "none", "population": 300, "iterations": 300}
+PAPER = {"nodes": 3, "seeding": "none", "population": 300, "iterations": 300,
+         "stall_iterations": 0}
 
 
 def latency(url: str, n: int) -> tuple[float, float]:

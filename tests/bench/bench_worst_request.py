@@ -50,7 +50,8 @@ def main() -> None:
                              robot_radius=0.5, bounds=(0, 1000, 0, 1000)),
             "search": "2d", "progress_path": True,
             "settings": {"population": population, "iterations": args.iterations,
-                         "nodes": nodes, "samples_per_segment": samples, "seed": 1}}
+                         "nodes": nodes, "samples_per_segment": samples, "seed": 1,
+                         "stall_iterations": 0}}
     server = start_server(PLANNER_WORKERS="1")
     try:
         (worker,) = server.worker_pids()
