@@ -24,8 +24,8 @@ from planner.verdict import judge
 
 class PlanProgress:
     """One iteration's news for ``on_progress``; the path is decoded only if asked for.
-    ``last``: the run ends after this iteration (its budget is spent or its best stalled),
-    unless a time limit ended it first."""
+    ``last``: the run ends after this iteration, its budget spent or its best stalled (a
+    run that ``on_progress`` or a time limit ends is never told ``last``)."""
 
     def __init__(self, problem: Problem, iteration: Iteration, last: bool) -> None:
         self._problem = problem

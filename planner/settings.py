@@ -43,7 +43,8 @@ class PlanSettings:
             raise ValueError(f"nodes must be 'auto' or a positive integer, not {self.nodes!r}")
         if self.population < 2 or self.iterations < 1 or self.samples_per_segment < 2:
             raise ValueError("population >= 2, iterations >= 1, samples_per_segment >= 2")
-        if self.stall_iterations < 0 or not self.stall_tolerance >= 0.0:
+        if (not isinstance(self.stall_iterations, int) or self.stall_iterations < 0
+                or not self.stall_tolerance >= 0.0):
             raise ValueError("stall_iterations >= 0, stall_tolerance >= 0")
 
     @classmethod

@@ -93,7 +93,8 @@ class PathRun:
 def plan_path(m: Map, algorithm: GWOWOA, tent_q: float, agents: int, iterations: int,
               seed: int) -> PathRun:
     """``plan`` with the paper's settings (3 nodes, 2-D search, no route seeding) and any
-    GWO-WOA reading; for the default reading it returns plan()'s path for the same seed."""
+    GWO-WOA reading, for the whole budget; for the default reading it returns plan()'s path
+    for the same seed and ``stall_iterations: 0``."""
     settings = PlanSettings(search="2d", nodes=3, population=agents, iterations=iterations,
                             seeding="none", tent_q=tent_q)
     problem = build_problem(m, settings)

@@ -151,7 +151,7 @@ def _clip(X, lower, upper):
 @compiled
 def _keep_best(X, fitness, best_X, best_f):
     """Each agent's personal best updated where it strictly improved; the index of the best
-    of them (the first on a tie, as argmin)."""
+    of them (the first on a tie; a NaN best is never chosen, where argmin would take it)."""
     best = 0
     for i in range(X.shape[0]):
         if fitness[i] < best_f[i]:

@@ -46,6 +46,9 @@ class MemoryQueue:
     async def admit(self, job: JobState, store: JobStore, limit: int, client_limit: int,
                     reserve: int | None = None) -> Admission:
         # Nothing awaits between these steps in memory: a take sees the job kept and queued.
+        # A job kept already was admitted before (the contract: an admission may be resent).
+        if await store.get(job.id) is not None:
+            return "queued"
         await store.add(job)
         verdict = await self.put(job.id, job.client, limit, client_limit, reserve, job.work)
         if verdict != "queued":

@@ -81,6 +81,12 @@ end
 # leaves no trace of it.
 PUT = LINES + KEEP_JOB_FN + """
 -- service.queue.admission, in the script so that counts and queueing are one step.
+-- redis-py resends a script whose reply timed out: a job already kept (or still waiting)
+-- was queued by the first run, and must not count against its own client's share.
+if (KEYS[10] and redis.call('EXISTS', KEYS[10]) == 1)
+    or redis.call('ZSCORE', waiting, ARGV[4]) then
+  return 'queued'
+end
 local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
 local reserve = tonumber(ARGV[7]) or math.min(share, limit)
 if total >= limit + reserve then return 'full' end

@@ -279,6 +279,19 @@ async def test_an_admitted_job_is_kept_and_queued_and_a_refused_one_leaves_no_tr
     assert await queue.depth() == 0
 
 
+async def test_an_admission_sent_twice_queues_the_job_once(parts):
+    """redis-py resends a script whose reply timed out: the second run must not count the
+    job against its own client's share (a 429 for a job kept and queued)."""
+    (chosen, _) = parts
+    store, queue = chosen.store, chosen.queue
+    assert await queue.admit(job("bob"), store, 10, 1) == "queued"
+    again = job()
+    assert await queue.admit(again, store, 10, 1) == "queued"
+    assert await queue.admit(again, store, 10, 1) == "queued"
+    assert await queue.depth() == 2
+    assert [j.id for j in await store.recent("alice", 10)] == [again.id]
+
+
 async def test_a_job_ends_once_retired_and_announced_to_its_client_s_feed(parts):
     store = parts[0].store
     j = job()

@@ -55,7 +55,8 @@ def test_ablation_default_reading_plans_as_plan_does():
     m = Map.from_dict(paths.load_map("case1"))
     ours = ablation.plan_path(m, GWOWOA(), 0.7, 12, 15, seed=3)
     theirs = plan(m, {"algorithm": "gwo-woa", "search": "2d", "nodes": 3, "population": 12,
-                      "iterations": 15, "seeding": "none", "seed": 3})
+                      "iterations": 15, "seeding": "none", "seed": 3,
+                      "stall_iterations": 0})
     assert ours.feasible == theirs.feasible
     assert ours.length == pytest.approx(theirs.length, rel=1e-12)
 
