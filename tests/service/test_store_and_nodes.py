@@ -237,3 +237,46 @@ async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing
         assert await store.get(first) is None and await store.get(kept[0]) is None
         assert sorted(m.decode() for m in sync.zrange(listing, 0, -1)) == sorted(kept[1:])
         sync.close()
+
+
+@pytest.mark.parametrize("shared", [False, True], ids=["embedded", "shared"])
+async def test_a_cancel_heard_while_a_job_starts_stops_it_once_it_runs(shared):
+    """Starting a job reads it once: a cancel that comes after that read, while the job is
+    being marked running and is not yet running here, is noted and applied when it runs
+    (the read cannot have seen it; in shared mode it is a copy the store never touches)."""
+    with contextlib.ExitStack() as stack:
+        mode = {}
+        if shared:
+            _, prefix = stack.enter_context(redis_prefix())
+            mode = {"redis_url": REDIS_URL, "redis_prefix": prefix}
+        await _cancel_while_starting(mode)
+
+
+async def _cancel_while_starting(mode: dict) -> None:
+    # No heartbeat within the test: its recheck of the store's cancel flags would stop the
+    # job later whatever the start did.
+    async with app_client(workers=1, heartbeat_s=60, **mode) as (c, manager):
+        dispatcher = manager.dispatcher
+        store, marking, release = dispatcher.store, asyncio.Event(), asyncio.Event()
+        update = store.update
+
+        async def slow_update(job_id: str, **fields) -> None:
+            if fields.get("status") == "running":
+                marking.set()
+                await release.wait()
+            await update(job_id, **fields)
+
+        store.update = slow_update
+        job_id = (await c.post("/v1/jobs", json=body(population=1000, iterations=10_000,
+                                                     seed=1, stall_iterations=0))).json()["id"]
+        await asyncio.wait_for(marking.wait(), 30)
+        deleting = asyncio.ensure_future(c.delete(f"/v1/jobs/{job_id}"))
+        for _ in range(200):  # the cancel reaches the dispatcher while the job starts
+            if dispatcher._starting.get(job_id):
+                break
+            await asyncio.sleep(0.01)
+        assert dispatcher._starting.get(job_id), "the cancel never reached the dispatcher"
+        release.set()
+        answer = await asyncio.wait_for(deleting, 30)
+        # A run of ten million evaluations that was not cancelled would still be running.
+        assert answer.json()["status"] == "cancelled"
