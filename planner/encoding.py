@@ -40,8 +40,9 @@ def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
         M, rhs = np.zeros((k, k)), np.empty((k, k))
         if k == 3:
             M[0, :2], M[1], M[2, 1:] = 1.0, (h[1], 2.0 * (h[0] + h[1]), h[0]), 1.0
-            rhs[0], rhs[1], rhs[2] = 2.0 * slope[0], 3.0 * (h[0] * slope[1] + h[1] * slope[0]), \
-                2.0 * slope[1]
+            rhs[0] = 2.0 * slope[0]
+            rhs[1] = 3.0 * (h[0] * slope[1] + h[1] * slope[0])
+            rhs[2] = 2.0 * slope[1]
         else:
             inner = np.arange(1, k - 1)
             M[inner, inner - 1] = h[1:]

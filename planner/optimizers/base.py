@@ -110,7 +110,7 @@ def minimize(
     stopped = False
     for t in range(iterations):
         move = algorithm.step(swarm, StepContext(rng, t, iterations, lower, upper))
-        X = move.X if move.X.flags.c_contiguous else np.ascontiguousarray(move.X)
+        X = contiguous(move.X)
         _clip(X, lower, upper)  # the step's own array, so clipped in place
         fitness = objective(X)
         evaluations += len(X)

@@ -9,7 +9,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.kernels import compiled
-from planner.optimizers.base import Move, StepContext, Swarm
+from planner.optimizers.base import Move, StepContext, Swarm, contiguous
 
 EXPLORATIONS = ("section", "algorithm")
 DRAWS = ("mixed", "agent", "dimension", "leader")
@@ -78,8 +78,8 @@ class GWOWOA:
         # per agent reads coordinate 0 of its slot.
         uniforms = ctx.rng.random((_SLOTS, n, d))
         out = np.empty((n, d))
-        _move(X if X.flags.c_contiguous else np.ascontiguousarray(X), swarm.leaders(3),
-              2.0 * (1.0 - ctx.progress), uniforms, *self._readings, out)  # Eq. (6)'s a
+        a = 2.0 * (1.0 - ctx.progress)  # Eq. (6)
+        _move(contiguous(X), swarm.leaders(3), a, uniforms, *self._readings, out)
         return Move(out)
 
     @cached_property
