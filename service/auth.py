@@ -16,7 +16,8 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from service.auth_throttle import FailureThrottle, source_of
 from service.buckets import Buckets
-from service.errors import problem, problem_response
+from service.errors import problem_response
+from service.problems import problem
 from service.settings import ServiceSettings
 
 log = logging.getLogger("service.auth")

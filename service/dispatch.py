@@ -13,10 +13,10 @@ from collections import deque
 from dataclasses import dataclass
 
 from service.endings import ending, finish
-from service.errors import problem
 from service.messages import Failure, FromWorker, ProgressMessage, Ready, Result, Task
 from service.metrics import ServiceMetrics
 from service.pool import Worker, WorkerPool
+from service.problems import problem
 from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, StoreUnavailable

@@ -5,8 +5,8 @@ from __future__ import annotations
 import logging
 import time
 
-from service.errors import problem
 from service.metrics import ServiceMetrics
+from service.problems import problem
 from service.queue import JobQueue
 from service.schemas import JobEnded, ProblemDetails
 from service.store import JobState, JobStore

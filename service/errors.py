@@ -1,9 +1,9 @@
-"""Problem-details (RFC 9457) errors with stable codes, and the handlers that emit them."""
+"""The handlers that turn every failure, the framework's included, into a problem document
+answer (service.problems holds the documents themselves)."""
 
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Sequence
 
 from fastapi import FastAPI, Request
@@ -11,39 +11,15 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from service.problems import MAX_MSG, ServiceError, problem, store_unavailable
 from service.schemas import OBSTACLE_TAGS, FieldError, ProblemDetails
 from service.store import StoreUnavailable
 
 PROBLEM_JSON = "application/problem+json"
 INTERNAL_DETAIL = "unexpected server error"
-# Echoed texts (messages, locations) are cut to this many characters.
-MAX_MSG = 200
 HTTP_CODES = {400: "BAD_REQUEST", 404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED",
               408: "REQUEST_TIMEOUT", 413: "PAYLOAD_TOO_LARGE", 415: "UNSUPPORTED_MEDIA_TYPE"}
 log = logging.getLogger("service")
-
-
-def problem(status: int, code: str, detail: str, title: str | None = None,
-            errors: list[FieldError] | None = None) -> ProblemDetails:
-    """A problem document whose title, unless given, is spelled from its code."""
-    return ProblemDetails(title=title or code.replace("_", " ").capitalize(), status=status,
-                          detail=detail, code=code, errors=errors)
-
-
-class ServiceError(Exception):
-    """An answer other than success; ``code`` is what a client branches on."""
-
-    def __init__(self, status: int, code: str, detail: str, *, title: str | None = None,
-                 errors: list[FieldError] | None = None,
-                 headers: dict[str, str] | None = None,
-                 retry_after: float | None = None) -> None:
-        super().__init__(detail)
-        self.problem = problem(status, code, detail, title, errors)
-        # Seconds until a retry may succeed; HTTP's Retry-After counts whole ones.
-        self.retry_after = retry_after
-        if retry_after is not None:
-            headers = {**(headers or {}), "Retry-After": str(max(1, math.ceil(retry_after)))}
-        self.headers = headers
 
 
 def problem_response(problem: ProblemDetails,
@@ -92,15 +68,6 @@ def _validation_code(raw: Sequence[dict], errors: list[FieldError]) -> tuple[int
     if any(_obstacle_kind(e["loc"]) == "polygon" or e["type"] == "obstacle_type" for e in raw):
         return 422, "INVALID_OBSTACLE"
     return 422, "INVALID_REQUEST"
-
-
-# Seconds a client is told to wait after the shared store did not answer.
-STORE_RETRY_AFTER_S = 2.0
-
-
-def store_unavailable(exc: StoreUnavailable) -> ServiceError:
-    """The answer to a request the shared store could not serve."""
-    return ServiceError(503, "STORE_UNAVAILABLE", str(exc), retry_after=STORE_RETRY_AFTER_S)
 
 
 def install_handlers(app: FastAPI) -> None:

@@ -17,9 +17,9 @@ import anyio.to_thread
 
 from service.dispatch import Dispatcher
 from service.endings import finish
-from service.errors import MAX_MSG, ServiceError, problem
 from service.limits import plan_work
 from service.metrics import ServiceMetrics
+from service.problems import MAX_MSG, ServiceError, problem
 from service.queue import Admission, JobQueue, Load
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings

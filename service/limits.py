@@ -7,7 +7,7 @@ import numpy as np
 from planner import Map, MapError
 from planner.encoding import path_samples
 from planner.guidance import auto_path_samples
-from service.errors import ServiceError
+from service.problems import ServiceError
 from service.schemas import FieldError, MapModel, PlanRequest
 from service.settings import ServiceSettings
 

@@ -19,8 +19,9 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.auth import ANONYMOUS
 from service.buckets import Buckets, Policy
-from service.errors import problem, problem_response
+from service.errors import problem_response
 from service.metrics import ServiceMetrics
+from service.problems import problem
 from service.schemas import FieldError, ProblemDetails
 
 log = logging.getLogger("service.http")

@@ -12,9 +12,10 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
 from service.auth import ClientId
-from service.errors import ServiceError, invalid_request, store_unavailable
+from service.errors import invalid_request
 from service.limits import check_request
 from service.middleware import BodyShape, object_keys
+from service.problems import ServiceError, store_unavailable
 from service.routers import ERRORS, Manager
 from service.schemas import (
     BatchAnswer,

@@ -65,3 +65,37 @@ def test_modules_import_one_way(package):
 def test_a_loop_is_found():
     assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
     assert cycle({"a": {"b"}, "b": set()}) is None
+
+
+def imports_of(module: str) -> set[str]:
+    """Top-level names of every package ``module``'s source imports, anywhere in it."""
+    path = ROOT / (module.replace(".", "/") + ".py")
+    if not path.exists():
+        path = path.with_suffix("") / "__init__.py"
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def reached(graph: dict[str, set[str]], start: str) -> set[str]:
+    """``start`` and every module it imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        module = todo.pop()
+        if module not in seen:
+            seen.add(module)
+            todo.extend(graph[module])
+    return seen
+
+
+@pytest.mark.parametrize("layer", ["service.jobs", "service.dispatch", "service.shared"])
+def test_the_job_layer_knows_no_web_framework(layer):
+    """Jobs, their dispatch and their store answer in problem documents, which the HTTP
+    layer sends; they never import the framework that sends them."""
+    web = {"fastapi", "starlette"}
+    found = {m: imports_of(m) & web for m in reached(import_graph("service"), layer)}
+    assert not {m: w for m, w in found.items() if w}

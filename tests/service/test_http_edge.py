@@ -20,8 +20,8 @@ import httpx
 import pytest
 
 from service.app import create_app
-from service.errors import ServiceError
 from service.logs import EveryFewSeconds, JsonFormatter
+from service.problems import ServiceError
 from service.settings import ServiceSettings
 from tests.maps import field_map
 from tests.servers import free_port, wait_until_ready

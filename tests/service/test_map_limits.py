@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from service.app import create_app
-from service.errors import ServiceError
 from service.limits import boundary_cells, check_request
+from service.problems import ServiceError
 from service.schemas import MapModel, PlanRequest
 from service.settings import ServiceSettings
 from tests.maps import field_map
