@@ -1,19 +1,21 @@
-"""API docs that work offline (Swagger UI from the swagger-ui-bundle package) and the
+"""API docs that work offline (Swagger UI vendored in static/swagger) and the
 OpenAPI schema as this service is configured: its limits, its errors, its keys."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from fastapi import APIRouter, FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
-from swagger_ui_bundle import swagger_ui_path
 
 from service.auth import open_path
 from service.settings import ServiceSettings
 
 ASSETS = "/docs/assets"
+SWAGGER_DIR = Path(__file__).parent / "static" / "swagger"
 PROBLEM_REF = {"$ref": "#/components/schemas/ProblemDetails"}
 # Answers of the HTTP edge, before a route runs, by what the operation takes.
 EDGE_ANSWERS = {"401": "no valid API key",
@@ -43,7 +45,7 @@ def docs_router(app: FastAPI) -> APIRouter:
 
 
 def mount_docs(app: FastAPI) -> None:
-    app.mount(ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
+    app.mount(ASSETS, StaticFiles(directory=SWAGGER_DIR), name="docs-assets")
     app.include_router(docs_router(app))
 
 

@@ -2,30 +2,21 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import time
-from datetime import UTC, datetime
 
-# Fields of a LogRecord itself; anything else on a record came in through ``extra=``.
-_RECORD_FIELDS = frozenset(vars(logging.LogRecord("", 0, "", 0, "", None, None))) | {
-    "message", "asctime", "taskName"}
+from pythonjsonlogger.json import JsonFormatter
+
 TEXT_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
-class JsonFormatter(logging.Formatter):
-    """One JSON object a line: time, level, logger, message, and the record's extras
-    (job id, client, status, ...) as fields of their own."""
-
-    def format(self, record: logging.LogRecord) -> str:
-        stamp = datetime.fromtimestamp(record.created, UTC)
-        out = {"time": stamp.isoformat(timespec="milliseconds"), "level": record.levelname,
-               "logger": record.name,
-               "message": record.getMessage()}
-        out.update({k: v for k, v in vars(record).items() if k not in _RECORD_FIELDS})
-        if record.exc_info:
-            out["exception"] = self.formatException(record.exc_info)
-        return json.dumps(out, default=str)
+def json_formatter() -> logging.Formatter:
+    """One JSON object a line: level, logger, message, the record's extras (job id, client,
+    status, ...) as fields of their own, the traceback if any, and the time in UTC."""
+    return JsonFormatter("{levelname}{name}{message}", style="{", timestamp="time",
+                         rename_fields={"levelname": "level", "name": "logger",
+                                        "exc_info": "exception"},
+                         json_default=str)
 
 
 class EveryFewSeconds(logging.Filter):
@@ -55,7 +46,7 @@ class EveryFewSeconds(logging.Filter):
 def configure_logging(level: str, fmt: str) -> None:
     """Root handler in ``fmt`` ("text" or "json"); uvicorn's loggers go through it too."""
     handler = logging.StreamHandler()
-    handler.setFormatter(JsonFormatter() if fmt == "json" else logging.Formatter(TEXT_FORMAT))
+    handler.setFormatter(json_formatter() if fmt == "json" else logging.Formatter(TEXT_FORMAT))
     root = logging.getLogger()
     root.handlers[:] = [handler]
     root.setLevel(level.upper())

@@ -14,13 +14,14 @@ import threading
 import time
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import httpx
 import pytest
 
 from service.app import create_app
-from service.logs import EveryFewSeconds, JsonFormatter
+from service.logs import EveryFewSeconds, json_formatter
 from service.problems import ServiceError
 from service.settings import ServiceSettings
 from tests.maps import field_map
@@ -288,9 +289,17 @@ def test_json_log_lines_carry_their_extras():
     record = logging.getLogger("service.jobs").makeRecord(
         "service.jobs", logging.INFO, __file__, 1, "job %s done", ("abc",), None,
         extra={"job_id": "abc", "client": "alice"})
-    line = json.loads(JsonFormatter().format(record))
+    line = json.loads(json_formatter().format(record))
     assert line["message"] == "job abc done" and line["job_id"] == "abc"
     assert line["client"] == "alice" and line["level"] == "INFO"
+    assert line["logger"] == "service.jobs"
+    assert datetime.fromisoformat(line["time"]).utcoffset() == timedelta(0)
+    try:
+        raise ValueError("boom")
+    except ValueError:
+        failed = logging.getLogger("service").makeRecord(
+            "service", logging.ERROR, __file__, 1, "failed", None, sys.exc_info())
+    assert "ValueError: boom" in json.loads(json_formatter().format(failed))["exception"]
 
 
 # --- a real uvicorn: what only the server process decides ---------------------------------
