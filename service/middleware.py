@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import anyio
 import anyio.to_thread
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.routing import Match, Router
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -308,28 +309,35 @@ class HeaderLimit:
 
 
 class TrustedHosts:
-    """Answer 400 INVALID_HOST unless the Host header is one of ``hosts`` (``*.x`` allowed)."""
+    """Starlette's TrustedHostMiddleware decides which Host headers pass (``*.x``
+    allowed); the ones it refuses get a 400 INVALID_HOST problem document, like every other
+    refusal, instead of its plain-text answer."""
+
+    PASSED = "planner.host_passed"
 
     def __init__(self, app: ASGIApp, hosts: list[str]) -> None:
         self.app = app
-        self.exact = {h.lower() for h in hosts if not h.startswith("*.")}
-        self.suffixes = tuple(h[1:].lower() for h in hosts if h.startswith("*."))
+        self.check = TrustedHostMiddleware(self._passed, allowed_hosts=hosts,
+                                           www_redirect=False)
 
-    def allowed(self, host: str) -> bool:
-        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
-        name = name.lower()
-        return name in self.exact or (bool(self.suffixes) and name.endswith(self.suffixes))
+    async def _passed(self, scope: Scope, receive: Receive, send: Send) -> None:
+        scope[self.PASSED] = True
+        await self.app(scope, receive, send)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] == "http":
-            host = (header(scope, b"host") or b"").decode("latin-1")
-            if not self.allowed(host):
-                response = problem_response(problem(400, "INVALID_HOST",
-                                                    "the Host header is not one this service "
-                                                    "answers to"))
-                await response(scope, receive, send)
-                return
-        await self.app(scope, receive, send)
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def answer(message: Message) -> None:
+            if scope.get(self.PASSED):
+                await send(message)
+            elif message["type"] == "http.response.start":  # the refusal, in our words
+                await problem_response(problem(
+                    400, "INVALID_HOST", "the Host header is not one this service answers to"
+                ))(scope, receive, send)
+
+        await self.check(scope, receive, answer)
 
 
 class RateLimit:

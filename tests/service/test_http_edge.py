@@ -216,8 +216,10 @@ async def test_cors_answers_the_allowed_origins_only(anyio_backend):
         assert "access-control-allow-origin" not in no.headers
         problem_of(await c.get("/healthz", headers={"Host": "evil.example"}), 400,
                    "INVALID_HOST")
-        assert (await c.get("/healthz", headers={"Host": "a.fleet.example:8000"})
-                ).status_code == 200
+        for host in ("a.fleet.example:8000", "PLANNER", "planner:8000"):
+            assert (await c.get("/healthz", headers={"Host": host})).status_code == 200
+        for host in ("fleet.example", "[::1]:8000", "planner.evil.example"):
+            problem_of(await c.get("/healthz", headers={"Host": host}), 400, "INVALID_HOST")
 
 
 async def test_rate_limit_answers_429_with_retry_after_per_client(anyio_backend):
