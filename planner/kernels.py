@@ -177,8 +177,8 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
     single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     # Chosen once: assigning an array inside the loop would cost a reference count each time.
     ids = near if single else members
-    # Tested once here, not per obstacle: disc rows take the point test's arithmetic, as
-    # fast as before capsules came.
+    # Tested once here, not per obstacle: disc rows take the point test's arithmetic, which
+    # skips the capsule's projection.
     discs = obstacles.shape[1] == 3
     ax, ay = path[0, 0], path[0, 1]
     terms[4, 0] = (max(0.0, x_min - ax) + max(0.0, ax - x_max)

@@ -1,4 +1,4 @@
-"""Seeded generator of map classes the planner was not tuned on (issue 9's kinds and more).
+"""Seeded generator of map classes the planner was not tuned on (many kinds of disc maps).
 
 Each class is a function ``make(rng) -> map dict``; ``generate(name, index)`` draws map
 ``index`` of class ``name`` from its own seed, so a map is the same on every machine.
@@ -410,14 +410,15 @@ def far_copy(rng: np.random.Generator) -> dict:
     return transformed(base, scale, offset, int(rng.integers(4)))
 
 
-# Not among BASES, so that far_copy draws the same maps as before these came.
+# Not among BASES: far_copy draws from BASES alone, so its maps stay fixed whatever classes
+# are added here.
 CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {
     **BASES, "channel": channel, "angled-slit": angled_slit, "big-robot": big_robot,
     "warehouse": warehouse, "doors": doors, "dead-end": dead_end, "far-copy": far_copy}
 
 
-# The disc classes and tests/generated_shapes.py's polygon and grid classes (issue 20), kept
-# apart so that the disc classes' tests and benchmarks stay as they were.
+# The disc classes and tests/generated_shapes.py's polygon and grid classes, kept apart so
+# that the disc classes' tests and benchmarks draw the same maps whatever shapes are added.
 ALL_CLASSES: dict[str, Callable[[np.random.Generator], dict]] = {**CLASSES, **SHAPES}
 
 

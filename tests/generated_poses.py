@@ -1,4 +1,4 @@
-"""Seeded pose maps (issue 21): headings and a minimum turning radius on generated maps.
+"""Seeded pose maps: headings and a minimum turning radius on generated maps.
 
 ``generate_pose(name, index)`` draws case ``index`` of class ``name`` from a seed fixed by
 both (like tests/generated_maps.py's ``generate``). A case's ``map`` is a request map with

@@ -1,4 +1,4 @@
-"""Seeded polygon and grid map classes (issue 20), drawn like tests/generated_maps.py's.
+"""Seeded polygon and grid map classes, drawn like tests/generated_maps.py's.
 
 Each class is a function ``make(rng) -> map dict`` in the contract's shape (polygons,
 occupancy grids, discs, combined); tests/generated_maps.py's ``generate(name, index)``

@@ -103,7 +103,7 @@ def grid_office() -> dict:
 
 
 # The pose warehouse's aisles: racks 1.5 m deep with 3 m between them, and cross aisles of
-# 6 m at both ends. The turning radius is a third of an aisle's width (issue 21).
+# 6 m at both ends. The turning radius is a third of an aisle's width.
 POSE_AISLE = 3.0
 POSE_TURNING_RADIUS = POSE_AISLE / 3
 

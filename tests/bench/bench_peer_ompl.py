@@ -1,4 +1,4 @@
-"""Peer comparison on the pose maps (issue 21): OMPL's BIT* and RRT* in a Dubins space beside ours.
+"""Peer comparison on the pose maps: OMPL's BIT* and RRT* in a Dubins space beside ours.
 
 On tests/generated_poses.py's maps with both headings and a radius (the same poses and
 radius; pose-to-point cases are left out, as OMPL's Dubins space plans pose to pose),

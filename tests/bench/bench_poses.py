@@ -1,4 +1,4 @@
-"""Headings and turning radii (issue 21) on tests/generated_poses.py's maps: quality, time.
+"""Headings and turning radii on tests/generated_poses.py's maps: quality, time.
 
 For every pose class (maps that admit a path, by the generator's rule): plans at default
 settings on every seed, with the share the planner calls feasible and the share this
@@ -9,9 +9,9 @@ unreachable class, per reason: answers ``feasible: true`` (must be 0), answers t
 a violated constraint, and drivable plans of the same poses with radius 0 (the radius is
 what rules them out). Then the timing comparison on the same maps: median plan time with
 no pose, with headings only (radius 0) and with headings and radius, and their ratios
-(issue 21: headings add at most 20 %, a radius at most 2x).
+(the targets: headings add at most 20 %, a radius at most 2x).
 
-Where a result has no ``optimality.lower_bound`` yet (the planner before issue 21's core),
+Where a result has no ``optimality.lower_bound`` (the planner could not bound the map),
 the bound is the exact shortest length, or OMPL's Dubins length between the poses when it
 is longer (marked ``*``).
 

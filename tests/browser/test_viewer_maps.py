@@ -1,4 +1,4 @@
-"""The live viewer's polygon and grid maps (issue 20) in a real browser."""
+"""The live viewer's polygon and grid maps in a real browser."""
 
 from __future__ import annotations
 

@@ -1,14 +1,12 @@
-"""The live viewer's start and goal poses and turning radius (issue 21) in a real browser."""
+"""The live viewer's start and goal poses and turning radius in a real browser."""
 
 from __future__ import annotations
 
 import json
 import math
 
-import httpx
 import pytest
 
-from planner.plan import plan
 from tests.browser.viewer_page import RUN_TIMEOUT_MS, job
 from tests.viewer_maps import POSE_TURNING_RADIUS, pose_warehouse
 
@@ -160,30 +158,7 @@ def test_a_plan_without_poses_has_no_curvature_bound_and_names_its_status(browse
     assert page.errors == []
 
 
-def missing_pose_contract(server) -> list[str]:
-    """What the running service's schema, and the planner core it runs, lack of issue 21's
-    request and result fields."""
-    schemas = httpx.get(f"{server.url}/openapi.json", timeout=10).json()["components"]["schemas"]
-    wanted = {"MapModel": ["start_heading", "goal_heading", "min_turning_radius"],
-              "PathMetrics": ["curvature_bound"], "PlanResult": ["violations"],
-              "Optimality": ["lower_bound", "dubins_length"]}
-    missing = [f"{model}.{name}" for model, names in wanted.items() for name in names
-               if name not in schemas.get(model, {}).get("properties", {})]
-    # The service's workers run this checkout's planner: ask it directly, on a small map.
-    result = plan({"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10},
-                   "start": [1, 1], "goal": [9, 9], "obstacles": [], "start_heading": 0.0,
-                   "min_turning_radius": 1.0}, {"seed": 1, "iterations": 2, "population": 4}
-                  ).to_dict()
-    core = {"violations": result, "curvature_bound": result.get("metrics", {}),
-            "lower_bound": result.get("optimality", {}),
-            "dubins_length": result.get("optimality", {})}
-    return missing + [f"planner.plan's {k}" for k, part in core.items() if k not in part]
-
-
 def test_the_pose_example_plans_a_drivable_path_and_says_so(browser_page, server):
-    missing = missing_pose_contract(server)
-    if missing:
-        pytest.skip(f"the service does not serve issue 21's contract yet: {', '.join(missing)}")
     page = browser_page
     page.open("?example=pose-warehouse&run=1")
     run_to_the_end(page)
@@ -215,9 +190,6 @@ def test_the_pose_example_plans_a_drivable_path_and_says_so(browser_page, server
 
 def test_a_turn_too_tight_for_the_corridor_is_shown_with_its_violations(browser_page,
                                                                        server):
-    missing = missing_pose_contract(server)
-    if missing:
-        pytest.skip(f"the service does not serve issue 21's contract yet: {', '.join(missing)}")
     page = browser_page
     page.open()
     # A dead-end corridor 2 units wide: heading east, the robot must come back west to a

@@ -205,7 +205,7 @@ def test_cli_reports_a_negative_turning_radius_at_its_field(live, map_file):
     assert "INVALID_REQUEST" in run.stderr and "map.min_turning_radius" in run.stderr
 
 
-# These need issue 21's planner core (the result's new keys, headings and curvature kept).
+# Through the planner: the result's pose keys, headings and curvature kept.
 
 @pytest.mark.parametrize("mode", [[], ["--job"]])
 def test_cli_sends_the_pose_and_draws_its_arrows(live, map_file, tmp_path, mode):

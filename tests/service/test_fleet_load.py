@@ -11,9 +11,9 @@ import pytest
 from tests.bench.bench_fleet import measure
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
-JOBS = 300  # bench_fleet runs the 500; 300 keep the suite's time down
+JOBS = 300  # bench_fleet runs 500; 300 keep the suite's time down
 # Shares of the queued throughput each way must keep (docs/benchmarks.md has the figures,
-# bench_fleet the 500 jobs). Embedded, the naive client keeps 77-87 % in runs on
+# bench_fleet 500 jobs). Embedded, the naive client keeps 77-87 % in runs on
 # this 2-core machine (55-76 % without the queue's admission wait) and the batch client
 # 82-97 %. In shared mode the API process's own CPU per request (its Redis round trips)
 # is the limit on two cores: the naive client keeps 38-50 % there.

@@ -33,7 +33,7 @@ def paths(value, prefix=()):
             yield from paths(v, (*prefix, i))
 
 
-# The same with issue 21's pose, so that its fields are mutated too.
+# The same with a pose, so that its fields are mutated too.
 POSED = {**VALID, "map": {**VALID["map"], "start_heading": 0.5, "goal_heading": -1.0,
                           "min_turning_radius": 3.0}}
 

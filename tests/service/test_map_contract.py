@@ -136,7 +136,7 @@ async def test_the_union_tag_stays_out_of_every_location(client):
     assert not any(tag in loc for loc in locs for tag in ("circle", "polygon"))
 
 
-# --- through the planner's map checks (Map.validate): these need the planner of issue 20 ---
+# --- through the planner's map checks (Map.validate) ---
 
 def occupied_block(width: int, height: int, rows: range, cols: range) -> list[int]:
     return [100 if i in rows and j in cols else 0 for i in range(height) for j in range(width)]

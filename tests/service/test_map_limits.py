@@ -177,7 +177,7 @@ async def test_a_1000_by_1000_list_grid_fits_the_default_body(default_limits):
 
 
 async def test_a_1000_by_1000_grid_with_the_start_in_a_wall_is_start_occupied(default_limits):
-    # Needs the planner of issue 20 (Map.validate of a grid).
+    # Map.validate of a grid, through the planner.
     area = grid_map(_big_grid(0))
     area["start"] = [500.5, 500.5]
     r = await default_limits.post("/v1/plan", json={"map": area})

@@ -15,7 +15,7 @@ from tests.maps import CASE1_OBSTACLES, field_map
 pytestmark = pytest.mark.anyio
 
 SMALL = {"population": 30, "iterations": 60, "seed": 5}
-# The issue's promise holds at default settings: population and iterations left alone.
+# Poses are planned well at default settings: population and iterations left alone.
 DEFAULT = {"seed": 3}
 CONSTRAINTS = {"collision", "bounds", "curvature", "start_heading", "goal_heading"}
 HEADING_TOL = 1e-3
@@ -118,7 +118,7 @@ def drivable_faults(path: list[list[float]], radius: float) -> list[str]:
 
 
 def check_result(result: dict) -> PlanResult:
-    """The result fits the response model, carries issue 21's keys, and its verdict and
+    """The result fits the response model, carries the pose keys, and its verdict and
     violations agree."""
     model = PlanResult.model_validate(result)
     assert "violations" in result and "curvature_bound" in result["metrics"]
@@ -183,7 +183,7 @@ async def wait_job(client, job_id: str) -> dict:
     raise AssertionError(f"job {job_id} did not finish: {job}")
 
 
-# --- what the planner makes of them: these need issue 21's planner core on main ---
+# --- what the planner makes of them ---
 
 POSED = [
     # (case, start heading, goal heading, turning radius)

@@ -11,7 +11,7 @@ from tests.generated_maps import CLASSES, generate
 from tests.unit.test_properties import dense_clearance, rounding
 
 SEEDS = (0, 1)
-# Issue 9's targets over the generated benchmark: worst and median length / exact shortest.
+# The targets over the generated benchmark: worst and median length / exact shortest.
 WORST_RATIO_BOUND = 1.05
 MEDIAN_RATIO_BOUND = 1.005
 
