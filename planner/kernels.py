@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -57,6 +58,39 @@ _BLOCK = 128
 # keeps the disc rows (x, y, r): half the memory to walk, and disc maps score as fast as
 # before capsules came.
 AX, AY, EX, EY, EINV, RADIUS = range(6)
+
+
+class Grid(NamedTuple):
+    """A planner.spatial index as the kernels read it: the obstacle rows, the levels' cell
+    size, origin and shape, and the CSR table of every level's cells (see GridIndex)."""
+
+    obstacles: np.ndarray
+    cell0: float
+    origin: np.ndarray
+    columns: np.ndarray
+    rows: np.ndarray
+    bases: np.ndarray
+    starts: np.ndarray
+    members: np.ndarray
+    reach: float
+    units: int
+
+
+class Bounds(NamedTuple):
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+
+class Weights(NamedTuple):
+    """How a path's terms make its cost (objectives.PathCost)."""
+
+    flat: bool
+    penalty: float
+    smoothness: float
+    safety: float
+    safety_margin: float
 
 
 @inlined
@@ -123,24 +157,25 @@ def _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j):
 
 
 @inlined
-def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
+def _cell(ax, ay, dx, dy, len2, grid):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
     finest level whose cell size is at least the segment's half-length, the cell holding
     its midpoint (clipped to the grid)."""
+    columns, rows = grid.columns, grid.rows
     top = len(columns) - 1
     if top == 0 and columns[0] == 1 and rows[0] == 1:
         return 0
     half = 0.5 * math.sqrt(len2)
-    level, size = 0, cell0
+    level, size = 0, grid.cell0
     while level < top and half > size:
         level += 1
         size *= 2.0
     cols, nrows = columns[level], rows[level]
-    fx = (ax + 0.5 * dx - ox) / size
-    fy = (ay + 0.5 * dy - oy) / size
+    fx = (ax + 0.5 * dx - grid.origin[0]) / size
+    fy = (ay + 0.5 * dy - grid.origin[1]) / size
     ix = int(min(max(fx, 0.0), cols - 1.0)) if fx == fx else 0
     iy = int(min(max(fy, 0.0), nrows - 1.0)) if fy == fy else 0
-    return bases[level] + iy * cols + ix
+    return grid.bases[level] + iy * cols + ix
 
 
 @inlined
@@ -159,8 +194,7 @@ def _scored(dist2, r, total, nearest, reach):
 
 
 @inlined
-def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-          x_min, x_max, y_min, y_max, bending, near, terms):
+def _walk(path, grid, bounds, bending, near, terms):
     """One pass over the polyline ``path`` (S vertices) that fills ``terms`` (5, S): per
     segment k its length (row 0), summed depth max(0, 1 - d/r) over the discs (row 1),
     smallest rim distance, at most ``reach`` and 0 when ``reach`` is 0 (row 2), and, if
@@ -173,10 +207,11 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
     arrays costs a reference-count round trip, which was half of the fitness time.
     """
     segments = path.shape[0] - 1
-    ox, oy = origin[0], origin[1]
-    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    obstacles, starts, reach = grid.obstacles, grid.starts, grid.reach
+    x_min, x_max, y_min, y_max = bounds
+    single = len(grid.columns) == 1 and grid.columns[0] == 1 and grid.rows[0] == 1
     # Chosen once: assigning an array inside the loop would cost a reference count each time.
-    ids = near if single else members
+    ids = near if single else grid.members
     # Tested once here, not per obstacle: disc rows take the point test's arithmetic, which
     # skips the capsule's projection.
     discs = obstacles.shape[1] == 3
@@ -221,7 +256,7 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
             if single:
                 first, last = 0, kept
             else:
-                cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+                cell = _cell(ax, ay, dx, dy, len2, grid)
                 first, last = starts[cell], starts[cell + 1]
             inv = 1.0 / len2 if len2 > 0.0 else 0.0
             total, nearest = 0.0, reach
@@ -243,18 +278,16 @@ def _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members,
 
 
 @inlined
-def _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-               units, x_min, x_max, y_min, y_max, flat, penalty_weight, smoothness_weight,
-               safety_weight, safety_margin, near, terms):
+def _path_cost(path, grid, bounds, weights, near, terms):
     """The fitness of one path (see objectives.PathCost); ``near`` and ``terms`` are
     scratch buffers of _walk's sizes."""
     s = path.shape[0]
     segments = s - 1
-    cells = max(1, units) * segments
+    cells = max(1, grid.units) * segments
+    flat, penalty_weight, smoothness_weight, safety_weight, safety_margin = weights
     smooth = smoothness_weight != 0.0
-    safety = safety_weight != 0.0 and safety_margin > 0.0 and obstacles.shape[0] > 0
-    _walk(path, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-          x_min, x_max, y_min, y_max, smooth, near, terms)
+    safety = safety_weight != 0.0 and safety_margin > 0.0 and grid.obstacles.shape[0] > 0
+    _walk(path, grid, bounds, smooth, near, terms)
     # Summed pairwise like numpy's sum (see _sum).
     length = _sum(terms[0], 0, segments)  # Eq. (18)
     depth = _sum(terms[1], 0, segments)
@@ -294,18 +327,14 @@ def _decode(X, W, b, out):
 
 
 @compiled
-def _fitness_of_positions(X, W, b, obstacles, cell0, origin, columns, rows, bases, starts,
-                          members, reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
-                          smoothness_weight, safety_weight, safety_margin, out):
+def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
     s = b.shape[0] // 2
-    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, s))
     path = np.empty((s, 2))
     for i in range(X.shape[0]):
         _affine_path(X[i], W, b, path)
-        out[i] = _path_cost(path, obstacles, cell0, origin, columns, rows, bases, starts,
-                            members, reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
-                            smoothness_weight, safety_weight, safety_margin, near, terms)
+        out[i] = _path_cost(path, grid, bounds, weights, near, terms)
 
 
 @compiled
@@ -375,16 +404,14 @@ def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, exc
 
 @compiled
 def _fillet_costs(X, moves, base, start, goal, radii, min_radius, reserve0, reserve1, tau,
-                  max_turn, obstacles, cell0, origin, columns, rows, bases, starts, members,
-                  reach, units, x_min, x_max, y_min, y_max, flat, penalty_weight,
-                  smoothness_weight, safety_weight, safety_margin, out, excess, lengths):
+                  max_turn, grid, bounds, weights, out, excess, lengths):
     """planner.kernels.fillet_fitness: each wolf's corners, _fillets, then _path_cost."""
     k, m = base.shape[0], tau.shape[0]
     P = np.empty((1, k + 2, 2))
     path = np.empty((1, 2 + k * m, 2))
     radius, turn = np.empty((1, k)), np.empty((1, k))
     one_excess, one_length = np.empty(1), np.empty(1)
-    near = np.empty(obstacles.shape[0], dtype=np.int64)
+    near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, path.shape[1]))
     P[0, 0, 0], P[0, 0, 1] = start[0], start[1]
     P[0, k + 1, 0], P[0, k + 1, 1] = goal[0], goal[1]
@@ -398,10 +425,7 @@ def _fillet_costs(X, moves, base, start, goal, radii, min_radius, reserve0, rese
         _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, path, one_excess,
                  radius, turn, one_length)
         excess[i], lengths[i] = one_excess[0], one_length[0]
-        out[i] = _path_cost(path[0], obstacles, cell0, origin, columns, rows, bases, starts,
-                            members, reach, units, x_min, x_max, y_min, y_max, flat,
-                            penalty_weight, smoothness_weight, safety_weight, safety_margin,
-                            near, terms)
+        out[i] = _path_cost(path[0], grid, bounds, weights, near, terms)
 
 
 @inlined
@@ -480,15 +504,14 @@ def _menger(ax, ay, bx, by, cx, cy):
 
 
 @compiled
-def _segment_stats(a, b, obstacles, cell0, origin, columns, rows, bases, starts, members,
-                   reach, depth, rim):
-    near = np.empty(obstacles.shape[0], dtype=np.int64)
+def _segment_stats(a, b, grid, depth, rim):
+    near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
+    unbounded = Bounds(-math.inf, math.inf, -math.inf, math.inf)
     pair = np.empty((2, 2))
     terms = np.zeros((5, 2))
     for k in range(a.shape[0]):
         pair[0], pair[1] = a[k], b[k]
-        _walk(pair, obstacles, cell0, origin, columns, rows, bases, starts, members, reach,
-              -math.inf, math.inf, -math.inf, math.inf, False, near, terms)
+        _walk(pair, grid, unbounded, False, near, terms)
         depth[k], rim[k] = terms[1, 0], terms[2, 0]
 
 
@@ -886,9 +909,19 @@ def _capsule_rows(o):
     return rows
 
 
-def _grid_args(grid) -> tuple:
-    return (grid.rows, float(grid.cell0), grid.origin, grid.columns, grid.rows_per_level,
-            grid.bases, grid.starts, grid.members, float(grid.reach))
+def _grid(index) -> Grid:
+    """A planner.spatial.GridIndex's arrays, typed as the kernels take them."""
+    return Grid(index.rows, float(index.cell0), index.origin, index.columns,
+                index.rows_per_level, index.bases, index.starts, index.members,
+                float(index.reach), int(index.units))
+
+
+def _cost_terms(bounds: tuple[float, float, float, float], flat: bool, penalty_weight: float,
+                smoothness_weight: float, safety_weight: float,
+                safety_margin: float) -> tuple[Bounds, Weights]:
+    return (Bounds(*(float(v) for v in bounds)),
+            Weights(bool(flat), float(penalty_weight), float(smoothness_weight),
+                    float(safety_weight), float(safety_margin)))
 
 
 def fitness_function(W: np.ndarray, b: np.ndarray, grid,
@@ -899,9 +932,8 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     planner.spatial.GridIndex, (n,), one path at a time: no array of the population's
     paths is made. The arguments are converted once here, not on every call (the
     optimiser calls it once per iteration)."""
-    fixed = (W, b, *_grid_args(grid), int(grid.units), *(float(v) for v in bounds), bool(flat),
-             float(penalty_weight), float(smoothness_weight), float(safety_weight),
-             float(safety_margin))
+    fixed = (W, b, _grid(grid), *_cost_terms(bounds, flat, penalty_weight, smoothness_weight,
+                                             safety_weight, safety_margin))
 
     def cost(X: np.ndarray) -> np.ndarray:
         if not (X.ndim == 2 and X.dtype == np.float64 and X.flags.c_contiguous):
@@ -924,9 +956,9 @@ def fillet_fitness(base: np.ndarray, moves: np.ndarray, start: np.ndarray, goal:
     X (n, d) -> (cost, radius shortfall, polyline length), each (n,)."""
     fixed = (_points(moves), _points(base), _points(start), _points(goal), _points(radii),
              float(min_radius), float(reserve[0]), float(reserve[1]), _points(tau),
-             float(max_turn), *_grid_args(grid), int(grid.units), *(float(v) for v in bounds),
-             bool(flat), float(penalty_weight), float(smoothness_weight), float(safety_weight),
-             float(safety_margin))
+             float(max_turn), _grid(grid), *_cost_terms(bounds, flat, penalty_weight,
+                                                        smoothness_weight, safety_weight,
+                                                        safety_margin))
 
     def cost(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         X = _points(np.atleast_2d(X))
@@ -963,7 +995,7 @@ def segment_stats(a: np.ndarray, b: np.ndarray, grid) -> tuple[np.ndarray, np.nd
     shape = np.shape(a)[:-1]
     a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
     depth, rim = np.empty(len(a2)), np.empty(len(a2))
-    _segment_stats(a2, b2, *_grid_args(grid), depth, rim)
+    _segment_stats(a2, b2, _grid(grid), depth, rim)
     return depth.reshape(shape), rim.reshape(shape)
 
 
