@@ -14,6 +14,20 @@ from typing import Any
 import httpx
 from httpx_sse import aconnect_sse, connect_sse
 
+# tenacity rather than stamina: stamina retries only on exceptions, adds jitter and a total
+# time limit of its own, and its testing switches are global; tenacity takes a wait that is
+# handed the attempt's outcome (so the server's Retry-After, or a plan's own retry_after,
+# sets the wait), retries on returned answers as well as exceptions, and has the same API
+# for the sync and async clients (Retrying, AsyncRetrying).
+from tenacity import (
+    AsyncRetrying,
+    RetryCallState,
+    Retrying,
+    retry_if_exception_type,
+    retry_if_result,
+    stop_after_attempt,
+)
+
 from planner_client.errors import PlannerError, StreamError
 from planner_client.models import Job, Map, PlanResult, StreamEvent
 
@@ -30,6 +44,8 @@ def auth_headers(api_key: str | None) -> dict[str, str]:
 
 # Longest wait on a silent event stream when the caller has a deadline.
 DEADLINE_POLL_S = 2.0
+# Failed re-openings of GET /v1/events in a row after which as_completed gives up.
+FEED_RECONNECTS = 5
 # A job feed silent this long is re-opened and the jobs still awaited are read once: an
 # end whose event was lost (trimmed while away, or an outage as it was announced) is found.
 RECHECK_S = 10.0
@@ -74,12 +90,56 @@ def raise_for_problem(response: httpx.Response) -> None:
                        problem.get("detail", response.text[:500]), problem)
 
 
-def retry_delay(response: httpx.Response, attempt: int, backoff: float,
-                max_wait: float = 30.0) -> float:
-    """Seconds to wait before retrying: the server's Retry-After, else exponential backoff;
-    never more than ``max_wait``."""
-    header = response.headers.get("retry-after", "")
-    return min(max_wait, float(header) if header.isdigit() else backoff * 2**attempt)
+def _busy(response: httpx.Response) -> bool:
+    return response.status_code in RETRY_STATUSES
+
+
+class _Busy(Exception):
+    """A busy answer (429, 503) met while opening an event stream, to be waited out."""
+
+    def __init__(self, response: httpx.Response) -> None:
+        super().__init__(f"{response.status_code} on opening the event stream")
+        self.response = response
+
+
+class _EndedEarly(Exception):
+    """The server closed a job's event stream before its final event."""
+
+
+class _Backoff:
+    """tenacity's wait: the server's Retry-After if the attempt got a busy answer (returned,
+    or raised as _Busy), else ``backoff`` doubling with each failure in a row; a stream the
+    server closed cleanly is resumed at once (the line is fine). Never more than ``most``."""
+
+    def __init__(self, backoff: float, most: float) -> None:
+        self.backoff, self.most = backoff, most
+
+    def __call__(self, state: RetryCallState) -> float:
+        error = state.outcome.exception()
+        if isinstance(error, _EndedEarly):
+            return 0.0
+        response = error.response if isinstance(error, _Busy) else (
+            None if error else state.outcome.result())
+        header = "" if response is None else response.headers.get("retry-after", "")
+        return min(self.most, float(header) if header.isdigit()
+                   else self.backoff * 2 ** (state.attempt_number - 1))
+
+
+def _last_answer(state: RetryCallState) -> httpx.Response:
+    """The retries are spent: the last answer is the caller's, raised as its problem."""
+    return state.outcome.result()
+
+
+def _feed_gives_up(state: RetryCallState) -> bool:
+    """as_completed stops re-opening the feed after FEED_RECONNECTS failures in a row ending
+    in a dropped connection; busy answers are waited out until its deadline."""
+    return (not isinstance(state.outcome.exception(), _Busy)
+            and state.attempt_number > FEED_RECONNECTS)
+
+
+def _feed_dropped(state: RetryCallState) -> None:
+    raise StreamError(f"the event feed dropped: {state.outcome.exception()}") \
+        from state.outcome.exception()
 
 
 def _event(sse: Any) -> StreamEvent:
@@ -106,12 +166,18 @@ def _settle(part: list[int], answer: dict, outcomes: list, due: dict[int, float]
             del due[k]
 
 
-def _until_next(due: dict[int, float], most: float) -> float:
-    """How long submit_many sleeps: until the next plan may go again, and GATHER_S more, so
-    that the plans coming due meanwhile go in the same batch (each refused plan is due at
-    its own slot, a few milliseconds apart: one request each would cost more than the
-    queue's room, seconds of work, loses by waiting)."""
-    return min(max(0.0, min(due.values()) - time.monotonic()) + GATHER_S, most)
+class _UntilDue:
+    """tenacity's wait for submit_many: until the next refused plan may go again (its own
+    retry_after), and GATHER_S more, so that the plans coming due meanwhile go in the same
+    batch (each refused plan is due at its own slot, a few milliseconds apart: one request
+    each would cost more than the queue's room, seconds of work, loses by waiting); never
+    more than ``most``."""
+
+    def __init__(self, due: dict[int, float], most: float) -> None:
+        self.due, self.most = due, most
+
+    def __call__(self, state: RetryCallState) -> float:
+        return min(max(0.0, min(self.due.values()) - time.monotonic()) + GATHER_S, self.most)
 
 
 def _ended(sse: Any) -> str | None:
@@ -142,7 +208,51 @@ def _gone(ids: list[str]) -> PlannerError:
                         f"{', '.join(ids[:5])}{' ...' if len(ids) > 5 else ''}")
 
 
-class PlannerClient:
+class _Policies:
+    """The retries both clients make, as tenacity's arguments: each retried call or stream
+    gets a Retrying (AsyncRetrying) of its own, since a run's state is kept in it."""
+
+    retries: int
+    backoff: float
+    max_retry_wait: float
+
+    def _calls(self) -> dict[str, Any]:
+        """A request: its 429 and 503 answers are sent again, ``retries`` times at most."""
+        return {"retry": retry_if_result(_busy), "stop": stop_after_attempt(self.retries + 1),
+                "wait": _Backoff(self.backoff, self.max_retry_wait),
+                "retry_error_callback": _last_answer}
+
+    def _reconnects(self, job_id: str, reconnects: int) -> dict[str, Any]:
+        """A job's event stream: re-opened after a dropped connection or an early end, at
+        most ``reconnects`` times in a row (an event that gets through ends the row)."""
+        def give_up(state: RetryCallState) -> None:
+            error = state.outcome.exception()
+            what = "ended early" if isinstance(error, _EndedEarly) else f"dropped: {error}"
+            raise StreamError(f"event stream of job {job_id} {what}") from error
+
+        return {"retry": retry_if_exception_type((httpx.TransportError, _EndedEarly)),
+                "stop": stop_after_attempt(reconnects + 1),
+                "wait": _Backoff(self.backoff, self.max_retry_wait),
+                "retry_error_callback": give_up}
+
+    def _feed(self) -> dict[str, Any]:
+        """as_completed's ``GET /v1/events``: re-opened after a busy answer or a dropped
+        connection (see _feed_gives_up)."""
+        return {"retry": retry_if_exception_type((httpx.TransportError, _Busy)),
+                "stop": _feed_gives_up, "wait": _Backoff(self.backoff, self.max_retry_wait),
+                "retry_error_callback": _feed_dropped}
+
+    def _rounds(self, due: dict[int, float], deadline: float | None) -> dict[str, Any]:
+        """submit_many's rounds (each returns ``due``, the plans left): another while the
+        queue refused some, once the first of them is due, unless that is past the
+        deadline; then the refused plans keep their 429 as their outcome."""
+        return {"retry": retry_if_result(bool),
+                "stop": lambda state: deadline is not None and min(due.values()) > deadline,
+                "wait": _UntilDue(due, self.max_retry_wait),
+                "retry_error_callback": lambda state: None}
+
+
+class PlannerClient(_Policies):
     """Blocking client. Retries 429 and 503 answers (honouring Retry-After, at most
     ``max_retry_wait`` seconds a time) ``retries`` times. ``api_key`` defaults to
     $PLANNER_API_KEY."""
@@ -165,11 +275,7 @@ class PlannerClient:
         self._http.close()
 
     def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        for attempt in range(self.retries + 1):
-            response = self._http.request(method, path, **kwargs)
-            if response.status_code not in RETRY_STATUSES or attempt == self.retries:
-                break
-            time.sleep(retry_delay(response, attempt, self.backoff, self.max_retry_wait))
+        response = Retrying(**self._calls())(self._http.request, method, path, **kwargs)
         raise_for_problem(response)
         return response
 
@@ -212,7 +318,8 @@ class PlannerClient:
         outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
         deadline = None if timeout is None else time.monotonic() + timeout
         due = dict.fromkeys(range(len(bodies)), 0.0)  # when each pending plan may go again
-        while due:
+
+        def send_due() -> dict[int, float]:
             ready = sorted(k for k, at in due.items() if at <= time.monotonic())
             for start in range(0, len(ready), batch_size):
                 part = ready[start:start + batch_size]
@@ -223,9 +330,9 @@ class PlannerClient:
                     _unanswered(part, exc, outcomes, due)
                     continue
                 _settle(part, answer, outcomes, due, time.monotonic())
-            if not due or (deadline is not None and min(due.values()) > deadline):
-                break
-            time.sleep(_until_next(due, self.max_retry_wait))
+            return due
+
+        Retrying(**self._rounds(due, deadline))(send_due)
         return outcomes
 
     def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
@@ -240,48 +347,44 @@ class PlannerClient:
             raise ValueError("recheck_s must be positive")
         left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures, checked = None, 0, -math.inf
-        while left:
-            if deadline is not None and remaining(deadline) <= 0:
-                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
-            headers = {} if last is None else {"Last-Event-ID": str(last)}
-            read = min(recheck_s, MAX_SILENCE_S)
-            if deadline is not None:
-                read = max(0.01, min(read, remaining(deadline)))
-            try:
-                with connect_sse(self._http, "GET", "/v1/events", headers=headers,
-                                 timeout=httpx.Timeout(None, connect=10, read=read)) as s:
-                    if s.response.status_code >= 400:
-                        s.response.read()
-                        if last is not None and _stale_resume(s.response):
-                            last = None
-                            continue
-                        if s.response.status_code in RETRY_STATUSES:
-                            failures += 1
-                            time.sleep(retry_delay(s.response, failures, self.backoff,
-                                                   self.max_retry_wait))
-                            continue
-                        raise_for_problem(s.response)
-                    # The stream is open: a job that ends from now on is in it; one that
-                    # ended before, or whose event was lost, is found by reading it.
-                    if last is None or time.monotonic() - checked >= recheck_s:
-                        yield from self._finished(sorted(left), left, gone)
-                        checked = time.monotonic()
-                    for sse in s.iter_sse():
-                        last, failures = int(sse.id), 0
-                        if (job_id := _ended(sse)) in left:
-                            yield from self._finished([job_id], left, gone)
-                            checked = time.monotonic()
-                        if not left or time.monotonic() - checked >= recheck_s or (
-                                deadline is not None and remaining(deadline) <= 0):
-                            break
-            except httpx.ReadTimeout:
-                pass  # idle up to the read timeout: re-open, resuming after ``last``
-            except httpx.TransportError as exc:
-                failures += 1
-                if failures > 5:
-                    raise StreamError(f"the event feed dropped: {exc}") from exc
-                time.sleep(self.backoff * 2 ** (failures - 1))
+        last, checked = None, -math.inf
+        for attempt in Retrying(**self._feed()):
+            with attempt:
+                while left:  # each pass opens the feed; re-opening an idle one is no failure
+                    if deadline is not None and remaining(deadline) <= 0:
+                        raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
+                    headers = {} if last is None else {"Last-Event-ID": str(last)}
+                    read = min(recheck_s, MAX_SILENCE_S)
+                    if deadline is not None:
+                        read = max(0.01, min(read, remaining(deadline)))
+                    try:
+                        with connect_sse(self._http, "GET", "/v1/events", headers=headers,
+                                         timeout=httpx.Timeout(None, connect=10,
+                                                               read=read)) as s:
+                            if s.response.status_code >= 400:
+                                s.response.read()
+                                if last is not None and _stale_resume(s.response):
+                                    last = None
+                                    continue
+                                if _busy(s.response):
+                                    raise _Busy(s.response)
+                                raise_for_problem(s.response)
+                            # The stream is open: a job that ends from now on is in it; one
+                            # that ended before, or whose event was lost, is found by reading.
+                            if last is None or time.monotonic() - checked >= recheck_s:
+                                yield from self._finished(sorted(left), left, gone)
+                                checked = time.monotonic()
+                            for sse in s.iter_sse():
+                                last = int(sse.id)
+                                attempt.retry_state.attempt_number = 1  # the row of failures ends
+                                if (job_id := _ended(sse)) in left:
+                                    yield from self._finished([job_id], left, gone)
+                                    checked = time.monotonic()
+                                if not left or time.monotonic() - checked >= recheck_s or (
+                                        deadline is not None and remaining(deadline) <= 0):
+                                    break
+                    except httpx.ReadTimeout:
+                        pass  # idle up to the read timeout: re-open, resuming after ``last``
         if gone:
             raise _gone(gone)
 
@@ -310,54 +413,42 @@ class PlannerClient:
         left off (``Last-Event-ID``), at most ``reconnects`` times in a row. Past
         ``timeout`` seconds, raise TimeoutError, whether or not events are coming."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures = last_event_id, 0
-        while True:
-            headers = {} if last is None else {"Last-Event-ID": str(last)}
-            # With a deadline, the read timeout stays within it: an idle stream is
-            # re-opened every few seconds (resuming after ``last``) until the deadline.
-            read = None if deadline is None else min(DEADLINE_POLL_S, remaining(deadline))
-            rearm = False
-            try:
-                with connect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
-                                 headers=headers,
-                                 timeout=httpx.Timeout(None, connect=10, read=read)) as s:
-                    if s.response.status_code >= 400:
-                        s.response.read()
-                        raise_for_problem(s.response)
-                    for sse in s.iter_sse():
-                        event = _event(sse)
-                        last, failures = event.id, 0
-                        yield event
-                        if event.final:
-                            return
-                        if read is not None and remaining(deadline) < read:
-                            rearm = True
-                            break
-            except httpx.ReadTimeout as exc:
-                if deadline is None:
-                    failures = self._dropped(job_id, failures, reconnects, exc)
-                rearm = True
-            except httpx.TransportError as exc:
-                failures = self._dropped(job_id, failures, reconnects, exc)
-                rearm = True
-            if deadline is not None and remaining(deadline) <= 0:
-                raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
-            if rearm:
-                continue
-            # The server closed the stream without a final event: resume.
-            failures += 1
-            if failures > reconnects:
-                raise StreamError(f"event stream of job {job_id} ended early")
-
-    def _dropped(self, job_id: str, failures: int, reconnects: int, exc: Exception) -> int:
-        failures += 1
-        if failures > reconnects:
-            raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
-        time.sleep(self.backoff * 2 ** (failures - 1))
-        return failures
+        last = last_event_id
+        for attempt in Retrying(**self._reconnects(job_id, reconnects)):
+            with attempt:
+                while True:  # each pass opens the stream; re-arming an idle one is no failure
+                    if deadline is not None and remaining(deadline) <= 0:
+                        raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
+                    headers = {} if last is None else {"Last-Event-ID": str(last)}
+                    # With a deadline, the read timeout stays within it: an idle stream is
+                    # re-opened every few seconds (resuming after ``last``) until the deadline.
+                    read = None if deadline is None else min(DEADLINE_POLL_S,
+                                                             remaining(deadline))
+                    try:
+                        with connect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
+                                         headers=headers,
+                                         timeout=httpx.Timeout(None, connect=10,
+                                                               read=read)) as s:
+                            if s.response.status_code >= 400:
+                                s.response.read()
+                                raise_for_problem(s.response)
+                            for sse in s.iter_sse():
+                                event = _event(sse)
+                                last = event.id
+                                attempt.retry_state.attempt_number = 1  # the row of failures ends
+                                yield event
+                                if event.final:
+                                    return
+                                if read is not None and remaining(deadline) < read:
+                                    break  # re-arm with a read timeout within the deadline
+                            else:
+                                raise _EndedEarly
+                    except httpx.ReadTimeout:
+                        if deadline is None:
+                            raise
 
 
-class AsyncPlannerClient:
+class AsyncPlannerClient(_Policies):
     """The same API for asyncio code."""
 
     def __init__(self, base_url: str = DEFAULT_URL, *, api_key: str | None = None,
@@ -378,12 +469,8 @@ class AsyncPlannerClient:
         await self._http.aclose()
 
     async def _call(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
-        for attempt in range(self.retries + 1):
-            response = await self._http.request(method, path, **kwargs)
-            if response.status_code not in RETRY_STATUSES or attempt == self.retries:
-                break
-            await asyncio.sleep(retry_delay(response, attempt, self.backoff,
-                                            self.max_retry_wait))
+        response = await AsyncRetrying(**self._calls())(self._http.request, method, path,
+                                                        **kwargs)
         raise_for_problem(response)
         return response
 
@@ -418,7 +505,8 @@ class AsyncPlannerClient:
         outcomes: list[Job | PlannerError | None] = [None] * len(bodies)
         deadline = None if timeout is None else time.monotonic() + timeout
         due = dict.fromkeys(range(len(bodies)), 0.0)
-        while due:
+
+        async def send_due() -> dict[int, float]:
             ready = sorted(k for k, at in due.items() if at <= time.monotonic())
             for start in range(0, len(ready), batch_size):
                 part = ready[start:start + batch_size]
@@ -429,9 +517,9 @@ class AsyncPlannerClient:
                     _unanswered(part, exc, outcomes, due)
                     continue
                 _settle(part, answer, outcomes, due, time.monotonic())
-            if not due or (deadline is not None and min(due.values()) > deadline):
-                break
-            await asyncio.sleep(_until_next(due, self.max_retry_wait))
+            return due
+
+        await AsyncRetrying(**self._rounds(due, deadline))(send_due)
         return outcomes
 
     async def as_completed(self, job_ids: Iterable[str], *, timeout: float | None = None,
@@ -441,56 +529,50 @@ class AsyncPlannerClient:
             raise ValueError("recheck_s must be positive")
         left, gone = set(job_ids), []
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures, checked = None, 0, -math.inf
-        while left:
-            if deadline is not None and remaining(deadline) <= 0:
-                raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
-            headers = {} if last is None else {"Last-Event-ID": str(last)}
-            try:
-                async with aconnect_sse(self._http, "GET", "/v1/events", headers=headers,
-                                        timeout=httpx.Timeout(None, connect=10)) as s:
-                    if s.response.status_code >= 400:
-                        await s.response.aread()
-                        if last is not None and _stale_resume(s.response):
-                            last = None
-                            continue
-                        if s.response.status_code in RETRY_STATUSES:
-                            failures += 1
-                            await asyncio.sleep(retry_delay(s.response, failures, self.backoff,
-                                                            self.max_retry_wait))
-                            continue
-                        raise_for_problem(s.response)
-                    if last is None or time.monotonic() - checked >= recheck_s:
-                        async for job in self._finished(sorted(left), left, gone):
-                            yield job
-                        checked = time.monotonic()
-                    events = s.aiter_sse()
-                    while left:
-                        # The wait ends at the next recheck or the deadline (in this task,
-                        # so the stream closes with its context).
-                        wait = recheck_s - (time.monotonic() - checked)
-                        if deadline is not None:
-                            wait = min(wait, remaining(deadline))
-                        try:
-                            async with asyncio.timeout(max(wait, 0.0)):
-                                sse = await anext(events)
-                        except StopAsyncIteration:
-                            break
-                        except TimeoutError:
-                            if deadline is not None and remaining(deadline) <= 0:
-                                raise TimeoutError(f"{len(left)} jobs did not finish within "
-                                                   f"{timeout} s") from None
-                            break  # time to read the jobs again: re-open, then read
-                        last, failures = int(sse.id), 0
-                        if (job_id := _ended(sse)) in left:
-                            async for job in self._finished([job_id], left, gone):
+        last, checked = None, -math.inf
+        async for attempt in AsyncRetrying(**self._feed()):
+            with attempt:
+                while left:
+                    if deadline is not None and remaining(deadline) <= 0:
+                        raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
+                    headers = {} if last is None else {"Last-Event-ID": str(last)}
+                    async with aconnect_sse(self._http, "GET", "/v1/events", headers=headers,
+                                            timeout=httpx.Timeout(None, connect=10)) as s:
+                        if s.response.status_code >= 400:
+                            await s.response.aread()
+                            if last is not None and _stale_resume(s.response):
+                                last = None
+                                continue
+                            if _busy(s.response):
+                                raise _Busy(s.response)
+                            raise_for_problem(s.response)
+                        if last is None or time.monotonic() - checked >= recheck_s:
+                            async for job in self._finished(sorted(left), left, gone):
                                 yield job
                             checked = time.monotonic()
-            except httpx.TransportError as exc:
-                failures += 1
-                if failures > 5:
-                    raise StreamError(f"the event feed dropped: {exc}") from exc
-                await asyncio.sleep(self.backoff * 2 ** (failures - 1))
+                        events = s.aiter_sse()
+                        while left:
+                            # The wait ends at the next recheck or the deadline (in this
+                            # task, so the stream closes with its context).
+                            wait = recheck_s - (time.monotonic() - checked)
+                            if deadline is not None:
+                                wait = min(wait, remaining(deadline))
+                            try:
+                                async with asyncio.timeout(max(wait, 0.0)):
+                                    sse = await anext(events)
+                            except StopAsyncIteration:
+                                break
+                            except TimeoutError:
+                                if deadline is not None and remaining(deadline) <= 0:
+                                    raise TimeoutError(f"{len(left)} jobs did not finish "
+                                                       f"within {timeout} s") from None
+                                break  # time to read the jobs again: re-open, then read
+                            last = int(sse.id)
+                            attempt.retry_state.attempt_number = 1  # the row of failures ends
+                            if (job_id := _ended(sse)) in left:
+                                async for job in self._finished([job_id], left, gone):
+                                    yield job
+                                checked = time.monotonic()
         if gone:
             raise _gone(gone)
 
@@ -515,43 +597,37 @@ class AsyncPlannerClient:
     async def stream(self, job_id: str, last_event_id: int | None = None,
                      reconnects: int = 5, *,
                      timeout: float | None = None) -> AsyncIterator[StreamEvent]:
-        """As PlannerClient.stream: past ``timeout`` seconds, raise TimeoutError, whether or
-        not events are coming."""
+        """As PlannerClient.stream, re-arming alike: with a deadline, an idle stream is
+        re-opened every DEADLINE_POLL_S seconds (resuming after the last event) until it."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        last, failures = last_event_id, 0
-        while True:
-            headers = {} if last is None else {"Last-Event-ID": str(last)}
-            try:
-                async with aconnect_sse(self._http, "GET", f"/v1/jobs/{job_id}/events",
-                                        headers=headers,
-                                        timeout=httpx.Timeout(None, connect=10)) as s:
-                    if s.response.status_code >= 400:
-                        await s.response.aread()
-                        raise_for_problem(s.response)
-                    events = s.aiter_sse()
-                    while True:
-                        # The wait for the next event ends at the deadline (in this task,
-                        # so the stream closes with its context).
-                        left = None if deadline is None else max(remaining(deadline), 0.0)
-                        try:
-                            async with asyncio.timeout(left):
-                                sse = await anext(events)
-                        except StopAsyncIteration:
-                            break
-                        except TimeoutError:
-                            raise TimeoutError(
-                                f"job {job_id} did not finish within {timeout} s") from None
-                        event = _event(sse)
-                        last, failures = event.id, 0
-                        yield event
-                        if event.final:
-                            return
-            except httpx.TransportError as exc:
-                failures += 1
-                if failures > reconnects:
-                    raise StreamError(f"event stream of job {job_id} dropped: {exc}") from exc
-                await asyncio.sleep(self.backoff * 2 ** (failures - 1))
-                continue
-            failures += 1
-            if failures > reconnects:
-                raise StreamError(f"event stream of job {job_id} ended early")
+        last = last_event_id
+        async for attempt in AsyncRetrying(**self._reconnects(job_id, reconnects)):
+            with attempt:
+                while True:
+                    if deadline is not None and remaining(deadline) <= 0:
+                        raise TimeoutError(f"job {job_id} did not finish within {timeout} s")
+                    headers = {} if last is None else {"Last-Event-ID": str(last)}
+                    read = None if deadline is None else min(DEADLINE_POLL_S,
+                                                             remaining(deadline))
+                    try:
+                        async with aconnect_sse(self._http, "GET",
+                                                f"/v1/jobs/{job_id}/events", headers=headers,
+                                                timeout=httpx.Timeout(None, connect=10,
+                                                                      read=read)) as s:
+                            if s.response.status_code >= 400:
+                                await s.response.aread()
+                                raise_for_problem(s.response)
+                            async for sse in s.aiter_sse():
+                                event = _event(sse)
+                                last = event.id
+                                attempt.retry_state.attempt_number = 1  # the row of failures ends
+                                yield event
+                                if event.final:
+                                    return
+                                if read is not None and remaining(deadline) < read:
+                                    break
+                            else:
+                                raise _EndedEarly
+                    except httpx.ReadTimeout:
+                        if deadline is None:
+                            raise
