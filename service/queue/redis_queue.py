@@ -21,218 +21,24 @@ from contextlib import AbstractContextManager
 
 from redis.asyncio import Redis
 
+from service.lua import script
 from service.queue import Admission, Claim, Load, NodeBeat, Wakeups
 from service.settings import ServiceSettings
 from service.store import JobState
-from service.store.redis_store import KEEP_JOB_FN, RedisJobStore
+from service.store.redis_store import RedisJobStore
 
 log = logging.getLogger("service.queue")
-# Shared by the queue's scripts. KEYS: every job waiting (by time), clients with a line
-# (by their first job's place), running jobs per client, each client's last turn, claims
-# (by lease expiry), claims' jobs, the sequence of places/turns/tokens, the doorbell, the
-# work of each job waiting or running.
-# ARGV[1]: the prefix of a client's line key.
-LINES = """
-local waiting, lines, running, served, claims, held, seq, doorbell, work = unpack(KEYS, 1, 9)
-local function line_of(client) return ARGV[1] .. client end
-local function now()
-  local t = redis.call('TIME')
-  return tonumber(t[1]) + tonumber(t[2]) / 1000000
-end
--- A client with nothing waiting or running keeps no turn here.
-local function forget_if_idle(client)
-  if not redis.call('ZSCORE', lines, client) and redis.call('HEXISTS', running, client) == 0
-  then redis.call('HDEL', served, client) end
-end
--- A client's place among the lines is its first waiting job's place.
-local function relist(client)
-  local first = redis.call('ZRANGE', line_of(client), 0, 0, 'WITHSCORES')
-  if first[2] then redis.call('ZADD', lines, first[2], client)
-  else redis.call('ZREM', lines, client); forget_if_idle(client) end
-end
--- At most one ring per waiting job: a ring left by a job another node took wakes a
--- node once for nothing, and never more often than jobs wait.
-local function ring(more)
-  if more then redis.call('RPUSH', doorbell, 1) end
-  local depth = redis.call('ZCARD', waiting)
-  if depth == 0 then redis.call('DEL', doorbell)
-  else redis.call('LTRIM', doorbell, -depth, -1) end
-end
--- End a claim of this job; the client's running count follows the claims exactly. False
--- if the token holds no claim of it: taken over since (a takeover issues a new token), or
--- a token of before Redis lost its data.
-local function release(token, job)
-  local raw = redis.call('HGET', held, token)
-  if not raw then return false end
-  local claim = cjson.decode(raw)
-  if claim.job ~= job then return false end
-  redis.call('HDEL', held, token)
-  redis.call('ZREM', claims, token)
-  if redis.call('HINCRBY', running, claim.client, -1) <= 0 then
-    redis.call('HDEL', running, claim.client)
-  end
-  forget_if_idle(claim.client)
-  return true
-end
-"""
-# ARGV: line prefix, limit, client limit, job, client, wall time, reserve ('' for the
-# default), work. An admission (RedisQueue.admit) adds the job's hash and listing (KEYS[10],
-# KEYS[11]) and KEEP_JOB_FN's arguments: the job is kept only if queued, so that a refusal
-# leaves no trace of it.
-PUT = LINES + KEEP_JOB_FN + """
--- service.queue.admission, in the script so that counts and queueing are one step.
--- redis-py resends a script whose reply timed out: a job already kept (or still waiting)
--- was queued by the first run, and must not count against its own client's share.
-if (KEYS[10] and redis.call('EXISTS', KEYS[10]) == 1)
-    or redis.call('ZSCORE', waiting, ARGV[4]) then
-  return 'queued'
-end
-local total, limit, share = redis.call('ZCARD', waiting), tonumber(ARGV[2]), tonumber(ARGV[3])
-local reserve = tonumber(ARGV[7]) or math.min(share, limit)
-if total >= limit + reserve then return 'full' end
-local client = ARGV[5]
-local own = redis.call('ZCARD', line_of(client))
-if own >= share then
-  if total > own then return 'client_full' end
-  if total >= limit then return 'full' end
-end
-if KEYS[10] then keep_job(KEYS[10], KEYS[11], ARGV[4], 9) end
-local place = redis.call('INCR', seq)
-redis.call('ZADD', waiting, ARGV[6], ARGV[4])
-redis.call('ZADD', line_of(client), place, ARGV[4])
-redis.call('HSET', work, ARGV[4], ARGV[8])
-if not redis.call('ZSCORE', lines, client) then redis.call('ZADD', lines, place, client) end
-ring(true)
-return 'queued'
-"""
-# ARGV: line prefix, node, lease seconds, the room channel (told of each job that leaves the
-# queue, for the submissions held on a full one). Returns job, client, token, 1 if a
-# takeover.
-TAKE = LINES + """
-local t = now()
-local node, lease = ARGV[2], t + tonumber(ARGV[3])
-local lapsed = redis.call('ZRANGEBYSCORE', claims, '-inf', t, 'LIMIT', 0, 1)[1]
-local raw = lapsed and redis.call('HGET', held, lapsed)
--- A lease without its claim (no script leaves one) would stop every later takeover.
-if lapsed and not raw then redis.call('ZREM', claims, lapsed) end
-if raw then
-  -- A new token: the node that stopped answering may yet wake up, and its done or
-  -- hand-back must not end the claim that is now another node's.
-  local claim = cjson.decode(raw)
-  claim.node = node
-  local token = tostring(redis.call('INCR', seq))
-  redis.call('HDEL', held, lapsed)
-  redis.call('ZREM', claims, lapsed)
-  redis.call('HSET', held, token, cjson.encode(claim))
-  redis.call('ZADD', claims, lease, token)
-  return {claim.job, claim.client, token, 1}
-end
--- Lines come in the order of their first jobs, so among equals the earliest wins; there
--- are at most as many as jobs wait (PLANNER_MAX_QUEUE).
-local found = redis.call('ZRANGE', lines, 0, -1)
-local best, fewest, longest
-for _, client in ipairs(found) do
-  local r = tonumber(redis.call('HGET', running, client) or 0)
-  local s = tonumber(redis.call('HGET', served, client) or -1)
-  if not best or r < fewest or (r == fewest and s < longest) then
-    best, fewest, longest = client, r, s
-  end
-end
-if not best then return false end
-local job = redis.call('ZRANGE', line_of(best), 0, 0)[1]
-redis.call('ZREM', line_of(best), job)
-redis.call('ZREM', waiting, job)
-redis.call('HINCRBY', running, best, 1)
-redis.call('HSET', served, best, redis.call('INCR', seq))
-relist(best)
-local token = tostring(redis.call('INCR', seq))
-redis.call('HSET', held, token, cjson.encode({job = job, client = best, node = node}))
-redis.call('ZADD', claims, lease, token)
-ring(false)
-redis.call('PUBLISH', ARGV[4], job)
-return {job, best, token, 0}
-"""
-# ARGV: line prefix, job, client, the room channel.
-WITHDRAW = LINES + """
-if redis.call('ZREM', line_of(ARGV[3]), ARGV[2]) == 0 then return 0 end
-redis.call('ZREM', waiting, ARGV[2])
-redis.call('HDEL', work, ARGV[2])
-relist(ARGV[3])
-ring(false)
-redis.call('PUBLISH', ARGV[4], ARGV[2])
-return 1
-"""
-# ARGV: line prefix, token, job.
-DONE = LINES + """
-if release(ARGV[2], ARGV[3]) then redis.call('HDEL', work, ARGV[3]) end
-return 1
-"""
-# ARGV: line prefix, token (may be empty), job, client, wall time. Back to the front of
-# its client's line, as the embedded queue does; a job already waiting stays as it is.
-HAND_BACK = LINES + """
-local job, client = ARGV[3], ARGV[4]
-if ARGV[2] ~= '' and not release(ARGV[2], job) then return 0 end  -- not this node's now
-if redis.call('ZSCORE', waiting, job) then return 0 end
-local first = redis.call('ZRANGE', line_of(client), 0, 0, 'WITHSCORES')[2]
-redis.call('ZADD', waiting, ARGV[5], job)
-redis.call('ZADD', line_of(client), first and tonumber(first) - 1 or 0, job)
-relist(client)
-ring(true)
-return 1
-"""
-# ARGV: line prefix, node, lease seconds, tokens: renew the leases the node still holds
-# (a claim another node took over stays with it).
-KEEP = LINES + """
-local node, lease = ARGV[2], now() + tonumber(ARGV[3])
-for i = 4, #ARGV do
-  local raw = redis.call('HGET', held, ARGV[i])
-  if raw and cjson.decode(raw).node == node then
-    redis.call('ZADD', claims, 'XX', lease, ARGV[i])
-  end
-end
-return 1
-"""
-# A node's heartbeat: its own key (read by operators) and its expiry in the set of nodes,
-# both on Redis's clock so replicas with skewed clocks agree on who is alive.
-BEAT = """
-local t = redis.call('TIME')
-local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
-redis.call('SET', KEYS[1], ARGV[1], 'PX', ARGV[2])
-redis.call('ZREMRANGEBYSCORE', KEYS[2], '-inf', now)
-redis.call('ZADD', KEYS[2], now + tonumber(ARGV[2]) / 1000, ARGV[3])
-redis.call('PEXPIRE', KEYS[2], ARGV[2])
-return 1
-"""
-# The heartbeats of live nodes (KEYS: the set of nodes; ARGV: the prefix of node keys): a
-# range of the set of nodes, never a SCAN of the keyspace.
-LIVE_FN = """
-local function live(nodes, prefix)
-  local t = redis.call('TIME')
-  local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
-  redis.call('ZREMRANGEBYSCORE', nodes, '-inf', now)
-  local found = redis.call('ZRANGEBYSCORE', nodes, now, '+inf')
-  if #found == 0 then return {} end
-  for i, node in ipairs(found) do found[i] = prefix .. node end
-  return redis.call('MGET', unpack(found))
-end
-"""
-LIVE = LIVE_FN + "return live(KEYS[1], ARGV[1])"
-
-# What Retry-After is reckoned from (JobQueue.load): the jobs waiting, their work (read a
-# thousand at a time: unpack has a limit of a few thousand; at most MAX_QUEUE and its
-# reserve wait), the runs recorded and the heartbeats of live nodes. KEYS[10]: the runs,
-# KEYS[11]: the set of nodes. ARGV: line prefix, the prefix of node keys.
-LOAD = LINES + LIVE_FN + """
-local jobs = redis.call('ZRANGE', waiting, 0, -1)
-local total = 0
-for first = 1, #jobs, 1000 do
-  local last = math.min(first + 999, #jobs)
-  for _, w in ipairs(redis.call('HMGET', work, unpack(jobs, first, last))) do
-    total = total + (tonumber(w) or 1)
-  end
-end
-return {#jobs, tostring(total), redis.call('LRANGE', KEYS[10], 0, -1), live(KEYS[11], ARGV[2])}
-"""
+# The scripts, and the keys and invariants they keep together: service/queue/lua/README.md.
+# Every queue script but BEAT and LIVE starts with the prelude lines.lua (KEYS[1..9], ARGV[1]).
+PUT = script("queue/lines", "store/keep_job_fn", "queue/put")
+TAKE = script("queue/lines", "queue/take")
+WITHDRAW = script("queue/lines", "queue/withdraw")
+DONE = script("queue/lines", "queue/done")
+HAND_BACK = script("queue/lines", "queue/hand_back")
+KEEP = script("queue/lines", "queue/keep")
+BEAT = script("queue/beat")
+LIVE = script("queue/live_fn", "queue/live")
+LOAD = script("queue/lines", "queue/live_fn", "queue/load")
 
 
 class RedisQueue:

@@ -18,6 +18,7 @@ from typing import Any
 
 from redis.asyncio import Redis
 
+from service.lua import script
 from service.settings import ServiceSettings
 from service.store import JobState, LoggedEvent
 
@@ -27,110 +28,20 @@ CLOSE_GRACE_S = 5.0
 # Longest a chunk of a blocking read may take: well inside the socket timeout.
 BLOCK_MS = 1000
 
-# Keeps a new job: its hash and, if listed, its place in its client's listing (or ''), both
-# for the safety TTL. ARGV from ``at``: that TTL, the job's creation time, then its fields.
-# The queue's admission runs it too (RedisQueue.admit).
-KEEP_JOB_FN = """
-local function keep_job(job, listing, id, at)
-  redis.call('HSET', job, unpack(ARGV, at + 2))
-  redis.call('EXPIRE', job, ARGV[at])
-  if listing ~= '' then
-    redis.call('ZADD', listing, ARGV[at + 1], id)
-    -- Outlives each of its jobs; a client gone that long leaves nothing.
-    redis.call('EXPIRE', listing, ARGV[at])
-  end
-end
-"""
-# KEYS: the job, its listing or ''. ARGV: the job's id, then KEEP_JOB_FN's.
-ADD = KEEP_JOB_FN + "keep_job(KEYS[1], KEYS[2], ARGV[1], 2) return 1"
-# Appends to the job's event log and sets fields (JobStore.append); the fields are ARGV's
-# from ``at``.
-APPEND_FN = """
-local function append(job, events, event, data, final, cap, at)
-  if redis.call('EXISTS', job) == 0 then return 0 end
-  if redis.call('HGET', job, 'closed') == 'true' then return 0 end
-  if #ARGV >= at then redis.call('HSET', job, unpack(ARGV, at)) end
-  if not final and redis.call('HGET', job, 'listed') ~= 'true' then return 0 end
-  local size = string.len(data)
-  local used = tonumber(redis.call('HGET', job, 'bytes') or '0')
-  if not final and used + size > tonumber(cap) then return 0 end
-  redis.call('HINCRBY', job, 'bytes', size)
-  local n = redis.call('HINCRBY', job, 'events', 1)
-  redis.call('XADD', events, '0-' .. n, 'e', event, 'd', data)
-  local ttl = redis.call('PTTL', job)
-  if ttl > 0 then redis.call('PEXPIRE', events, ttl) end
-  if final then redis.call('HSET', job, 'closed', 'true') end
-  return n
-end
-"""
-# KEYS: the job and its events. ARGV: event, data, '1' if final, the byte cap, fields.
-APPEND = APPEND_FN + """
-return append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], ARGV[3] == '1', ARGV[4], 5)
-"""
-# A client's feed: its stream, its counter. The latest ``kept`` events stay, for ``ttl`` s.
-ANNOUNCE_FN = """
-local function announce(feed, count, event, data, kept, ttl)
-  local n = redis.call('INCR', count)
-  redis.call('XADD', feed, 'MAXLEN', '~', kept, '0-' .. n, 'e', event, 'd', data)
-  redis.call('EXPIRE', feed, ttl)
-  redis.call('EXPIRE', count, ttl)
-  return n
-end
-"""
-UPDATE = """
-if redis.call('EXISTS', KEYS[1]) == 0 then return 0 end
-redis.call('HSET', KEYS[1], unpack(ARGV))
-return 1
-"""
-# Finished: keep for the TTL (ms); listed jobs count toward the cap (``most`` in the set
-# ``kept``, by finish time ``now``), the oldest go first. A client's listing loses the jobs
-# the cap took and the oldest few whose keys expired, so it does not grow for a client that
-# never lists. ``jobs`` and ``listings`` are the prefixes of job and listing keys.
-RETIRE_FN = """
-local function listing(job, listings)
-  local client = redis.call('HGET', job, 'client')
-  if client then return listings .. cjson.decode(client) end
-end
-local function retire(job, events, kept, ttl, most, now, id, jobs, listings, prune)
-  local mine = listing(job, listings)
-  if mine then
-    for _, other in ipairs(redis.call('ZRANGE', mine, 0, tonumber(prune) - 1)) do
-      if redis.call('EXISTS', jobs .. other) == 0 then redis.call('ZREM', mine, other) end
-    end
-  end
-  redis.call('PEXPIRE', job, ttl)
-  redis.call('PEXPIRE', events, ttl)
-  redis.call('ZREMRANGEBYSCORE', kept, '-inf', tonumber(now) - tonumber(ttl) / 1000)
-  if redis.call('HGET', job, 'listed') ~= 'true' then return end
-  redis.call('ZADD', kept, now, id)
-  local over = redis.call('ZCARD', kept) - tonumber(most)
-  if over <= 0 then return end
-  local old = redis.call('ZPOPMIN', kept, over)
-  for i = 1, #old, 2 do
-    local theirs = listing(jobs .. old[i], listings)
-    if theirs then redis.call('ZREM', theirs, old[i]) end
-    redis.call('DEL', jobs .. old[i], jobs .. old[i] .. ':events')
-  end
-end
-"""
-# JobStore.end in one step. KEYS: the job, its events, the set of kept jobs, the client's
-# feed and its counter. ARGV: event, data; RETIRE_FN's ttl, most, now, id, jobs, listings,
-# prune; the feed's event ('' for none), its data, kept, ttl; then the fields.
-END = APPEND_FN + RETIRE_FN + ANNOUNCE_FN + """
-local n = append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], true, 0, 14)
-if n == 0 then return 0 end
-retire(KEYS[1], KEYS[2], KEYS[3], unpack(ARGV, 3, 9))
-if ARGV[10] ~= '' then announce(KEYS[4], KEYS[5], ARGV[10], ARGV[11], ARGV[12], ARGV[13]) end
-return n
-"""
+# The scripts, and the keys and invariants they keep together: service/store/lua/README.md.
+ADD = script("store/keep_job_fn", "store/add")
+APPEND = script("store/append_fn", "store/append")
+UPDATE = script("store/update")
+END = script("store/append_fn", "store/retire_fn", "store/announce_fn", "store/end")
 # Expired jobs a retire looks for at the old end of its client's listing.
 PRUNE_PER_RETIRE = 16
 
 
 @dataclass(frozen=True)
 class Record:
-    """A new job as KEEP_JOB_FN writes it: its keys (its hash, its listing or ''), and the
-    arguments KEEP_JOB_FN reads from ARGV (the TTL, the creation time, the fields)."""
+    """A new job as keep_job (lua/keep_job_fn.lua) writes it: its keys (its hash, its
+    listing or ''), and the arguments it reads from ARGV (the TTL, the creation time, the
+    fields)."""
 
     keys: list[str]
     args: list[Any]
@@ -165,7 +76,7 @@ class RedisJobStore:
         return f"{self._p}:jobs:{client}"
 
     def record(self, job: JobState) -> Record:
-        """What KEEP_JOB_FN writes of a new job."""
+        """What keep_job writes of a new job."""
         listing = self._listing(job.client) if job.listed else ""
         return Record([self._job(job.id), listing],
                       [self._safety_ttl, repr(job.created), *_encode(job.fields())])

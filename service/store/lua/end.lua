@@ -1,0 +1,14 @@
+-- END: a job's final event, its retention and its feed event in one step (RedisJobStore.end);
+--   after append_fn.lua, retire_fn.lua, announce_fn.lua.
+-- KEYS: [1] the job's hash, [2] its events, [3] the set of kept jobs, [4] the client's feed,
+--   [5] the feed's counter.
+-- ARGV: [1] event, [2] data; retire's [3] ttl (ms), [4] most, [5] now, [6] id, [7] jobs
+--   prefix, [8] listings prefix, [9] prune; [10] the feed's event ('' for none), [11] its
+--   data, [12] kept, [13] ttl (s); [14..] the fields.
+-- Returns: the final event's number, or 0 if the log was closed or the job gone.
+
+local n = append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], true, 0, 14)
+if n == 0 then return 0 end
+retire(KEYS[1], KEYS[2], KEYS[3], unpack(ARGV, 3, 9))
+if ARGV[10] ~= '' then announce(KEYS[4], KEYS[5], ARGV[10], ARGV[11], ARGV[12], ARGV[13]) end
+return n
