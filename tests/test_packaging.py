@@ -59,16 +59,19 @@ def test_compose_runs_redis_two_api_replicas_and_two_worker_nodes():
         assert service["environment"]["PLANNER_REDIS_PREFIX"]
 
 
-def test_package_data_ships_every_viewer_file():
+def test_package_data_ships_every_viewer_file_and_lua_script():
     import tomllib
     from fnmatch import fnmatch
 
     patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"][
         "package-data"]["service"]
-    static = ROOT / "service"
-    files = [p.relative_to(static).as_posix() for p in (static / "static").rglob("*")
-             if p.is_file()]
-    assert files
+    service = ROOT / "service"
+    # The viewer's files, and the shared mode's scripts (service/lua.py): a file left out
+    # of the wheel would fail only once installed.
+    data = [p for p in (service / "static").rglob("*") if p.is_file()]
+    scripts = list(service.glob("*/lua/*.lua"))
+    assert data and scripts
+    files = [p.relative_to(service).as_posix() for p in data + scripts]
     missing = [f for f in files if not any(fnmatch(f, pat) and f.count("/") == pat.count("/")
                                            for pat in patterns)]
     assert missing == []
