@@ -1,6 +1,6 @@
-"""The README, docs/ and tests/bench/README.md: the generated configuration page is current,
-every relative link (and anchor) points at something that exists, and the benchmarks'
-README names every benchmark."""
+"""The README, docs/, tests/bench/README.md and the Lua scripts' READMEs: the generated
+configuration page is current, every relative link (and anchor) points at something that
+exists, and the benchmarks' README names every benchmark."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "tests" / "bench"
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), BENCH / "README.md"]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), BENCH / "README.md",
+         *sorted((ROOT / "service").glob("*/lua/README.md"))]
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 
