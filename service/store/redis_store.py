@@ -11,6 +11,7 @@ import dataclasses
 import json
 import logging
 import time
+import uuid
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
@@ -147,7 +148,7 @@ class RedisJobStore:
                 max(1, int(s.job_ttl_s * 1000)), s.max_jobs_kept, time.time(), job_id,
                 f"{self._p}:job:", f"{self._p}:jobs:", PRUNE_PER_RETIRE,
                 feed_event, json.dumps(feed_data), s.max_feed_events, self._safety_ttl,
-                *_encode(fields)]
+                uuid.uuid4().hex, *_encode(fields)]
         with self._unavailable():
             return int(await self._end(keys=[self._job(job_id), self._events(job_id),
                                              f"{self._p}:kept", feed, f"{feed}:count"],

@@ -396,3 +396,29 @@ async def test_a_taken_over_job_still_counts_as_its_client_s_running_job(redis_p
     await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-b renews nothing either
     again = await queue.take("node-c", timeout=1)
     assert again.takeover and again.job_id in ("a0", "b0")
+
+
+async def test_an_end_resent_after_a_lost_reply_still_counts_as_the_one_that_ended(
+        redis_parts):
+    """redis-py resends a script whose reply timed out: the END that closed the log must
+    hear its own event's number again (else its caller skips the job's metrics as if
+    another node had ended it), and nothing is appended or announced twice."""
+    store = redis_parts[0].store
+    real = store._end
+
+    async def reply_lost_then_resent(**call):
+        await real(**call)
+        return await real(**call)
+
+    store._end = reply_lost_then_resent
+    j = job()
+    await store.add(j)
+    before = await store.feed_last_id("alice")
+    ended = ("alice", "ended", {"id": j.id})
+    assert await store.end(j.id, "result", {}, announce=ended, status="succeeded") == 1
+    assert await store.feed_last_id("alice") == before + 1
+    assert await store.events_after(j.id, 0, timeout=0.1) == (
+        [LoggedEvent(1, "result", "{}")], True)
+    # A different end, though, finds the job ended by another.
+    store._end = real
+    assert await store.end(j.id, "error", {}, announce=ended, status="failed") == 0
