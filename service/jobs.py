@@ -147,8 +147,12 @@ class JobManager:
                        request=request.model_dump(exclude_none=True),
                        time_limit_s=limit, listed=listed, created=time.time(), work=work)
         admitted = await self._admit(job)
-        if (admitted != "queued" and hold and self.settings.admission_wait_s > 0
-                and await self._holdable(job, admitted)):
+        # The load a refusal is judged by: read once, for the hold and its Retry-After alike.
+        load = None
+        if admitted != "queued" and hold and self._may_hold(job, admitted):
+            load = await self.queue.load()
+        if load is not None and await self._hold_fits(job, load):
+            load = None  # stale once the hold has waited
             held_until = time.monotonic() + self.settings.admission_wait_s
             self._held[client] += 1
             try:
@@ -165,7 +169,7 @@ class JobManager:
                 if not self._held[client]:
                     del self._held[client]
         if admitted != "queued":
-            raise await self._refusal(job, admitted)
+            raise await self._refusal(job, admitted, load)
         s = request.settings
         log.info("job %s client=%s queued algorithm=%s search=%s population=%d iterations=%d "
                  "nodes=%s obstacles=%d", job.id, client, request.algorithm, request.search,
@@ -192,23 +196,28 @@ class JobManager:
             await self.store.remove(job.id)
             raise
 
-    async def _holdable(self, job: JobState, admitted: Admission) -> bool:
-        """Whether a refused submission may wait here for a slot: the whole queue is full
-        (any job leaving makes room for it), the slots due before it (one per submission
-        held on this replica) come within ``admission_wait_s``, and its client holds fewer
-        than MAX_QUEUE here. A client at its share while others wait is not held: only its
-        own jobs leaving make room, and its held requests would look again in vain for
-        every other client's."""
-        if admitted != "full" or self._held[job.client] >= self.settings.max_queue:
-            return False
-        interval = await self._slot_interval("", job.work, await self.queue.load())
+    def _may_hold(self, job: JobState, admitted: Admission) -> bool:
+        """Whether a refused submission may wait here for a slot at all: the whole queue is
+        full (any job leaving makes room for it) and its client holds fewer than MAX_QUEUE
+        here. A client at its share while others wait is not held: only its own jobs
+        leaving make room, and its held requests would look again in vain for every other
+        client's."""
+        return (admitted == "full" and self.settings.admission_wait_s > 0
+                and self._held[job.client] < self.settings.max_queue)
+
+    async def _hold_fits(self, job: JobState, load: Load) -> bool:
+        """Whether the slots due before this submission (one per submission held on this
+        replica) come within ``admission_wait_s``."""
+        interval = await self._slot_interval("", job.work, load)
         return (sum(self._held.values()) + 1) * interval <= self.settings.admission_wait_s
 
-    async def _refusal(self, job: JobState, admitted: Admission) -> ServiceError:
-        """The 429 of a refused submission, with the Retry-After of its slot."""
+    async def _refusal(self, job: JobState, admitted: Admission,
+                       load: Load | None) -> ServiceError:
+        """The 429 of a refused submission, with the Retry-After of its slot (``load`` the
+        queue's, if just read)."""
         share = self._share()
         own = admitted == "client_full"
-        load = await self.queue.load()
+        load = load or await self.queue.load()
         wait = await self._retry_after(job.client if own else "", job.work, load)
         if own:
             return ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "

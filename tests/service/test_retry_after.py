@@ -145,6 +145,38 @@ async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_back
         await c.aclose()
 
 
+async def test_a_submission_refused_without_a_hold_reads_the_queue_s_load_once(anyio_backend):
+    """The hold's estimate and the Retry-After come from one read of the load (a round
+    trip in shared mode, on the path a flood of refusals takes)."""
+    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
+                                     admission_wait_s=1.0))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        with anyio.fail_after(60):
+            while (await c.get("/readyz")).json().get("workers") != 1:
+                await anyio.sleep(0.05)
+        queue = app.state.manager.queue
+        await queue.record_duration(30.0, LONG_WORK)  # a slot frees in 30 s: no hold
+        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]
+        with anyio.fail_after(30):
+            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
+                await anyio.sleep(0.01)
+        assert (await c.post("/v1/jobs", json=LONG)).status_code == 202  # the queue is full
+        reads, load = [], queue.load
+
+        async def counted():
+            reads.append(1)
+            return await load()
+
+        queue.load = counted
+        r = await c.post("/v1/jobs", json=LONG)
+        assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
+        assert int(r.headers["retry-after"]) >= 10 and len(reads) == 1
+        for job in (await c.get("/v1/jobs")).json()["jobs"]:
+            await c.delete(f"/v1/jobs/{job['id']}")
+        await c.aclose()
+
+
 async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_queued(
         anyio_backend):
     app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
