@@ -26,7 +26,7 @@ def backends(settings: ServiceSettings) -> Backends:
         store = MemoryJobStore(settings.job_ttl_s, settings.max_jobs_kept,
                                settings.max_event_log_bytes, settings.max_event_logs_bytes,
                                settings.max_kept_jobs_bytes, settings.max_feed_events)
-        return Backends(store, MemoryQueue(), shared=False)
+        return Backends(store, MemoryQueue(store), shared=False)
     from service.shared import connect  # needs the redis extra
 
     store, queue = connect(settings)

@@ -187,7 +187,7 @@ class JobManager:
         extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
         share = self._share()
         try:
-            return await self.queue.admit(job, self.store, self.settings.max_queue + extra,
+            return await self.queue.admit(job, self.settings.max_queue + extra,
                                           share + extra,
                                           reserve=min(share, self.settings.max_queue))
         except StoreUnavailable:

@@ -37,5 +37,5 @@ def redis_client(settings: ServiceSettings) -> Redis:
 
 def connect(settings: ServiceSettings) -> tuple[RedisJobStore, RedisQueue]:
     redis = redis_client(settings)
-    return (RedisJobStore(redis, settings, unavailable),
-            RedisQueue(redis, settings, unavailable))
+    store = RedisJobStore(redis, settings, unavailable)
+    return store, RedisQueue(redis, settings, unavailable, store)

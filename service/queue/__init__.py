@@ -9,7 +9,7 @@ from collections.abc import AsyncIterator
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
-from service.store import JobState, JobStore
+from service.store import JobState
 
 # What became of a job offered to the queue.
 Admission = Literal["queued", "full", "client_full"]
@@ -105,11 +105,11 @@ class JobQueue(Protocol):
         """Queue the job as ``admission`` says, in one step with the counts it reads;
         ``work`` is its size (limits.plan_work), kept while it waits or runs."""
 
-    async def admit(self, job: JobState, store: JobStore, limit: int, client_limit: int,
+    async def admit(self, job: JobState, limit: int, client_limit: int,
                     reserve: int | None = None) -> Admission:
-        """``put`` the new job, keeping it in ``store`` (as ``store.add``) if it is queued,
-        in one step: a refused job leaves no trace in either. In shared mode ``store`` is
-        the Redis store of this queue's connection."""
+        """``put`` the new job, keeping it in the job store the queue was made with (as
+        its ``add``) if it is queued, in one step: a refused job leaves no trace in
+        either."""
 
     async def withdraw(self, job_id: str, client: str) -> bool:
         """Take a waiting job out of the queue (a cancel); False if a worker has it."""

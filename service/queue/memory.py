@@ -14,7 +14,8 @@ from service.store import JobState, JobStore
 
 
 class MemoryQueue:
-    def __init__(self) -> None:
+    def __init__(self, store: JobStore) -> None:
+        self._store = store
         # Each client's waiting jobs as (arrival number, job id): the number breaks ties
         # between equally served clients in arrival order.
         self._lines: dict[str, deque[tuple[int, str]]] = {}
@@ -43,8 +44,9 @@ class MemoryQueue:
         self._changed.set()
         return "queued"
 
-    async def admit(self, job: JobState, store: JobStore, limit: int, client_limit: int,
+    async def admit(self, job: JobState, limit: int, client_limit: int,
                     reserve: int | None = None) -> Admission:
+        store = self._store
         # Nothing awaits between these steps in memory: a take sees the job kept and queued.
         # A job kept already was admitted before (the contract: an admission may be resent).
         if await store.get(job.id) is not None:

@@ -43,7 +43,10 @@ LOAD = script("queue/lines", "queue/live_fn", "queue/load")
 
 class RedisQueue:
     def __init__(self, redis: Redis, settings: ServiceSettings,
-                 unavailable: Callable[[], AbstractContextManager[None]]) -> None:
+                 unavailable: Callable[[], AbstractContextManager[None]],
+                 store: RedisJobStore) -> None:
+        # The store of admitted jobs, on this same connection: PUT writes its record.
+        self._store = store
         self._redis = redis
         self._settings = settings
         self._unavailable = unavailable
@@ -77,11 +80,10 @@ class RedisQueue:
             return await self._run(self._put, limit, client_limit, job_id, client, time.time(),
                                    "" if reserve is None else reserve, work)
 
-    async def admit(self, job: JobState, store: RedisJobStore, limit: int, client_limit: int,
+    async def admit(self, job: JobState, limit: int, client_limit: int,
                     reserve: int | None = None) -> Admission:
-        # PUT with the store's own record of the job, written only if it is queued: the
-        # store shares this Redis (service.shared.connect).
-        record = store.record(job)
+        # PUT with the store's own record of the job, written only if it is queued.
+        record = self._store.record(job)
         with self._unavailable():
             return await self._run(self._put, limit, client_limit, job.id, job.client,
                                    time.time(), "" if reserve is None else reserve, job.work,

@@ -11,8 +11,8 @@ import anyio
 import pytest
 
 from service.app import create_app
+from service.backends import backends
 from service.queue import JobQueue
-from service.queue.memory import MemoryQueue
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, field_map
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
@@ -25,7 +25,7 @@ pytestmark = pytest.mark.anyio
 @pytest.fixture(params=["memory", "redis"])
 async def queue(request, anyio_backend) -> AsyncIterator[JobQueue]:
     if request.param == "memory":
-        yield MemoryQueue()
+        yield backends(ServiceSettings(workers=1)).queue
         return
     async with on_redis() as (chosen, _):
         yield chosen.queue

@@ -267,11 +267,11 @@ async def test_an_admitted_job_is_kept_and_queued_and_a_refused_one_leaves_no_tr
     (chosen, _) = parts
     store, queue = chosen.store, chosen.queue
     first, second, sync_plan = job(), job(), job(listed=False)
-    assert await queue.admit(first, store, 1, 1, reserve=0) == "queued"
-    assert await queue.admit(second, store, 1, 1, reserve=0) == "full"
+    assert await queue.admit(first, 1, 1, reserve=0) == "queued"
+    assert await queue.admit(second, 1, 1, reserve=0) == "full"
     assert await store.get(first.id) == first and await store.get(second.id) is None
     assert [j.id for j in await store.recent("alice", 10)] == [first.id]
-    assert await queue.admit(sync_plan, store, 2, 2, reserve=0) == "queued"
+    assert await queue.admit(sync_plan, 2, 2, reserve=0) == "queued"
     assert await store.get(sync_plan.id) == sync_plan  # kept, never listed
     assert [j.id for j in await store.recent("alice", 10)] == [first.id]
     taken = [await queue.take("node-a", timeout=1) for _ in range(2)]
@@ -284,10 +284,10 @@ async def test_an_admission_sent_twice_queues_the_job_once(parts):
     job against its own client's share (a 429 for a job kept and queued)."""
     (chosen, _) = parts
     store, queue = chosen.store, chosen.queue
-    assert await queue.admit(job("bob"), store, 10, 1) == "queued"
+    assert await queue.admit(job("bob"), 10, 1) == "queued"
     again = job()
-    assert await queue.admit(again, store, 10, 1) == "queued"
-    assert await queue.admit(again, store, 10, 1) == "queued"
+    assert await queue.admit(again, 10, 1) == "queued"
+    assert await queue.admit(again, 10, 1) == "queued"
     assert await queue.depth() == 2
     assert [j.id for j in await store.recent("alice", 10)] == [again.id]
 
