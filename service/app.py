@@ -133,7 +133,7 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
 def main() -> None:
     import uvicorn
 
-    from service.http import guarded_h11
+    from service.http import guarded_protocol
     from service.server import PlannerServer
 
     settings = ServiceSettings()
@@ -148,8 +148,8 @@ def main() -> None:
                             timeout_graceful_shutdown=settings.shutdown_grace_s,
                             limit_concurrency=settings.limit_concurrency,
                             timeout_keep_alive=settings.keep_alive_s,
-                            h11_max_incomplete_event_size=settings.max_header_bytes,
-                            http=guarded_h11(settings.header_timeout_s))
+                            http=guarded_protocol(settings.header_timeout_s,
+                                                  settings.max_header_bytes))
     server = PlannerServer(config, app)
     with contextlib.suppress(KeyboardInterrupt):
         server.run()

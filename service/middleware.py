@@ -282,9 +282,9 @@ class JsonBody:
 
 
 class HeaderLimit:
-    """431 HEADERS_TOO_LARGE for request headers over ``limit`` bytes. uvicorn's h11 cap
-    (``h11_max_incomplete_event_size``) counts only a head still arriving: one that comes
-    in a single read passes it at any size, as one huge header or thousands of small ones."""
+    """431 HEADERS_TOO_LARGE for request headers over ``limit`` bytes. The protocol's cap
+    (service.http) counts only a head still arriving: one that comes in a single read
+    passes it at any size, as one huge header or thousands of small ones."""
 
     def __init__(self, app: ASGIApp, limit: int) -> None:
         self.app, self.limit = app, limit

@@ -163,8 +163,8 @@ async def test_more_keys_than_a_plan_within_the_limits_has_are_refused(edge):
 
 
 async def test_request_headers_over_the_limit_are_431_in_any_shape(edge):
-    """uvicorn's h11 cap counts only a head still arriving: one that came in one read got
-    through at any size, as one 70,000-byte header or 5,000 small ones."""
+    """The protocol's cap counts only a head still arriving: one that comes in one read
+    gets through it at any size, as one 70,000-byte header or 5,000 small ones."""
     for headers in ({"x-big": "a" * 70_000}, [(f"x-h{i}", "v") for i in range(5_000)]):
         r = await edge.get("/healthz", headers=headers)
         problem = problem_of(r, 431, "HEADERS_TOO_LARGE")
@@ -489,6 +489,8 @@ def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
         size = log.stat().st_size
         socks = [socket.create_connection(("127.0.0.1", port)) for _ in range(30)]
         time.sleep(4)
+        # The fault really happened: every descriptor the process may have is in use.
+        exhausted = len(os.listdir(f"/proc/{process.pid}/fd")) == open_fds + 2
         grown = log.stat().st_size - size
         text = log.read_text()
         for s in socks:
@@ -502,6 +504,8 @@ def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
             s.close()
         process.terminate()
         process.wait(timeout=30)
-    assert "socket.accept() out of system resource" in text  # the fault really happened
+    assert exhausted
     print(f"\naccept failures for 4 s wrote {grown:,} bytes of log")
-    assert grown < 5_000  # it was 72 MB in 10 s
+    # asyncio's loop logs each failed accept with its traceback (72 MB in 10 s, unfiltered);
+    # uvloop's, as libuv does, accepts and closes what it cannot hold, silently.
+    assert grown < 5_000, text[-2000:]
