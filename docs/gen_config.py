@@ -1,5 +1,5 @@
 """Writes docs/configuration.md from service/settings.py: every PLANNER_* variable, its
-default and its description.
+setting, default and description, a section per group.
 
     python docs/gen_config.py           # rewrite docs/configuration.md
     python docs/gen_config.py --check   # exit 1 if the page is out of date
@@ -14,94 +14,80 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from service.settings import ServiceSettings  # noqa: E402
+from service.settings import ServiceSettings, groups, usable_cpus, variables  # noqa: E402
 
 PAGE = ROOT / "docs" / "configuration.md"
 
 
-# What a one-line description cannot say.
+# What a one-line description cannot say, by the setting's path (group.field).
 NOTES = {
     "workers": "Default: the CPUs this process may run on (its affinity mask, so a "
                "container's cpuset).",
-    "max_queue": "Jobs queued in the whole deployment; a client alone may fill it, and its "
-                 "share is QUEUE_SHARE while others wait.",
-    "max_path_samples": "A request past it is 422 LIMIT_EXCEEDED.",
-    "kill_grace_s": "The killed worker is replaced.",
-    "api_keys": "Keys of 16 characters or more. With keys (here or in API_KEYS_FILE) "
-                "every request but the open paths needs `Authorization: Bearer <key>`.",
-    "api_keys_file": "`#` starts a comment.",
-    "rate_limit_per_s": "A token bucket per client (per address for `anonymous`); past it, "
-                        "429 RATE_LIMITED with Retry-After. Answers carry the IETF draft's "
-                        "RateLimit-Policy and RateLimit headers.",
-    "auth_failure_budget": "Counted per source address (IPv6 by /64); see "
-                           "[security](security.md).",
-    "trusted_hosts": "Other Host headers get 400 INVALID_HOST.",
+    "jobs.max_queue": "Jobs queued in the whole deployment; a client alone may fill it, and "
+                      "its share is QUEUE_SHARE while others wait.",
+    "limits.max_path_samples": "A request past it is 422 LIMIT_EXCEEDED.",
+    "jobs.kill_grace_s": "The killed worker is replaced.",
+    "jobs.max_attempts": "Above 1, another worker takes over the job of a worker that died "
+                         "(a `retry` event says so).",
+    "access.api_keys": "Keys of 16 characters or more. With keys (here or in API_KEYS_FILE) "
+                       "every request but the open paths needs `Authorization: Bearer <key>`.",
+    "access.api_keys_file": "`#` starts a comment.",
+    "access.rate_limit_per_s": "A token bucket per client (per address for `anonymous`); past "
+                               "it, 429 RATE_LIMITED with Retry-After. Answers carry the IETF "
+                               "draft's RateLimit-Policy and RateLimit headers.",
+    "access.auth_failure_budget": "Counted per source address (IPv6 by /64); see "
+                                  "[security](security.md).",
+    "access.trusted_hosts": "Other Host headers get 400 INVALID_HOST.",
     "redis_url": "Unset: embedded mode (in-memory store and queue). Needs the `redis` extra.",
-    "redis_timeout_s": "Such a call answers 503 STORE_UNAVAILABLE with Retry-After.",
-    "max_attempts": "Above 1, another worker takes over the job of a worker that died "
-                    "(a `retry` event says so).",
-    "heartbeat_s": "A node's key lives 3 heartbeats.",
-    "worker_memory_mb": "A worker with its compiled kernels maps about 500 MB before its "
-                        "first plan.",
-    "max_event_log_bytes": "GET still shows the latest progress; the final event is "
-                           "always logged.",
-    "max_subscribers_per_job": "The 429's code is TOO_MANY_SUBSCRIBERS. Each event is encoded "
-                               "once, when it is logged, and sent as it is to every "
-                               "subscriber.",
-    "max_progress_points": "A progress event's path is thinned to this many vertices, ends "
-                           "kept; the result keeps every one.",
+    "shared.redis_timeout_s": "Such a call answers 503 STORE_UNAVAILABLE with Retry-After.",
+    "shared.heartbeat_s": "A node's key lives 3 heartbeats.",
+    "pool.worker_memory_mb": "A worker with its compiled kernels maps about 500 MB before its "
+                             "first plan.",
+    "events.max_event_log_bytes": "GET still shows the latest progress; the final event is "
+                                  "always logged.",
+    "events.max_subscribers_per_job": "The 429's code is TOO_MANY_SUBSCRIBERS. Each event is "
+                                      "encoded once, when it is logged, and sent as it is to "
+                                      "every subscriber.",
+    "events.max_progress_points": "A progress event's path is thinned to this many vertices, "
+                                  "ends kept; the result keeps every one.",
 }
-
-GROUPS = [
-    ("Process", ["host", "port", "workers", "log_level", "log_format", "shutdown_grace_s"]),
-    ("Limits of a request", ["max_obstacles", "max_polygon_vertices", "max_grid_cells",
-                             "max_population", "max_iterations", "max_nodes",
-                             "max_samples_per_segment", "max_path_samples", "max_body_bytes",
-                             "sync_budget", "sync_time_limit_s", "max_job_time_s",
-                             "max_batch_jobs", "max_wait_s", "max_waits_per_client",
-                             "kill_grace_s",
-                             "worker_memory_mb", "worker_nice"]),
-    ("Jobs, queue and retention", ["max_queue", "queue_share", "admission_wait_s",
-                                   "max_attempts", "job_ttl_s",
-                                   "max_jobs_kept", "max_kept_jobs_bytes", "job_json_cache_bytes",
-                                   "progress_interval_s", "max_progress_points",
-                                   "max_event_log_bytes", "max_event_logs_bytes",
-                                   "max_feed_events",
-                                   "max_subscribers_per_job"]),
-    ("Shared mode (Redis)", ["redis_url", "redis_prefix", "redis_timeout_s", "heartbeat_s",
-                             "claim_idle_s"]),
-    ("Keys and access", ["api_keys", "api_keys_file", "allow_anonymous", "open_docs",
-                         "open_metrics", "auth_failure_budget", "auth_failure_window_s",
-                         "max_auth_sources", "rate_limit_per_s", "rate_limit_burst",
-                         "read_rate_limit_per_s", "read_rate_limit_burst"]),
-    ("HTTP edge", ["cors_origins", "trusted_hosts", "limit_concurrency", "keep_alive_s",
-                   "header_timeout_s", "body_timeout_s", "max_header_bytes",
-                   "max_validation_errors"]),
-]
 
 HEAD = """# Configuration
 
-Every field of `service/settings.py` is an environment variable with the prefix
+Every setting of `service/settings.py` is an environment variable with the prefix
 `PLANNER_`; `python -m service` and `python -m service.worker` read them at start-up (an
-invalid value stops the process with pydantic's message). `PLANNER_WORKERS=0` (a pure API
+invalid value stops the process with pydantic's message). The deployment's basics are at
+the top (`PLANNER_WORKERS`, `PLANNER_REDIS_URL`, ...); the rest are in groups, a group's
+setting named `PLANNER_<GROUP>__<SETTING>` with two underscores (`PLANNER_JOBS__MAX_QUEUE`).
+A list (API keys, CORS origins, trusted hosts) is comma-separated in the environment. An
+unknown setting in a group is an error, and so is a variable by its name before 0.3.0
+(`PLANNER_MAX_QUEUE`, now `PLANNER_JOBS__MAX_QUEUE`): the process says its new name and
+stops ([the renames](api.md#settings-renamed-in-030)). `PLANNER_WORKERS=0` (a pure API
 replica) needs `PLANNER_REDIS_URL`. The limits a running service applies are also in
 `GET /v1/algorithms`, and `/openapi.json` shows them in the schema.
+
+In Python a group is a model of its own, given as it or as a dict
+(`ServiceSettings(workers=1, jobs={"max_queue": 2})`), and read as `settings.jobs.max_queue`;
+what the environment sets and what the call sets are merged setting by setting.
 
 This page is generated by `python docs/gen_config.py` from the settings' field
 descriptions; `tests/test_docs.py` fails when it is out of date.
 """
 
+TOP = ("Deployment", "What every deployment sets: where it listens, how many workers it "
+                     "runs, how it logs, and whether it shares a Redis.")
 
-def default(name: str) -> str:
-    field = ServiceSettings.model_fields[name]
-    if field.default_factory is not None:
+
+def default(path: str, field: FieldInfo) -> str:
+    if field.default_factory is usable_cpus:
         return "CPU count"
-    value = field.default
+    value = field.get_default(call_default_factory=True)
     if value is PydanticUndefined or value is None:
         return "unset"
     if isinstance(value, bool):
@@ -109,32 +95,46 @@ def default(name: str) -> str:
     if isinstance(value, float):
         return f"{int(value):,}" if value.is_integer() else str(value)
     if isinstance(value, int):
-        return str(value) if name == "port" else f"{value:,}"
-    if value == "":
+        return str(value) if path == "port" else f"{value:,}"
+    if value in ("", []):
         return "empty"
     return f"`{value}`"
 
 
-def describe(name: str) -> str:
-    field = ServiceSettings.model_fields[name]
+def describe(path: str, field: FieldInfo) -> str:
     text = field.description
     if not text.endswith("."):
         text += "."
-    if name in NOTES:
-        text += " " + NOTES[name]
+    if path in NOTES:
+        text += " " + NOTES[path]
     return text.replace("|", "\\|").replace("*", "\\*")
 
 
+def sections() -> list[tuple[str, str, list[tuple[str, str, FieldInfo]]]]:
+    """(title, intro, [(variable, path, field)]): the top-level settings, then each group
+    in ServiceSettings' order."""
+    nested = groups()
+    rows: dict[str | None, list[tuple[str, str, FieldInfo]]] = {}
+    for env, group, name, field in variables():
+        rows.setdefault(group, []).append((env, f"{group}.{name}" if group else name, field))
+    out = [(TOP[0], TOP[1], rows[None])]
+    for group, model in nested.items():
+        title = f"{ServiceSettings.model_fields[group].description} (`{group}`)"
+        intro = " ".join(model.__doc__.split(": ", 1)[-1].split())
+        out.append((title, intro, rows[group]))
+    return out
+
+
 def render() -> str:
-    names = list(ServiceSettings.model_fields)
-    grouped = [n for _, group in GROUPS for n in group]
-    missing = sorted(set(names) - set(grouped))
-    if missing or len(grouped) != len(set(grouped)):
-        raise SystemExit(f"docs/gen_config.py: group these settings: {missing}")
+    stale = sorted(set(NOTES) - {path for _, _, rows in sections() for _, path, _ in rows})
+    if stale:
+        raise SystemExit(f"docs/gen_config.py: notes of no setting: {stale}")
     out = [HEAD]
-    for title, group in GROUPS:
-        out += [f"## {title}", "", "| variable | default | description |", "|---|---|---|"]
-        out += [f"| `PLANNER_{n.upper()}` | {default(n)} | {describe(n)} |" for n in group]
+    for title, intro, rows in sections():
+        out += [f"## {title}", "", intro[0].upper() + intro[1:], "",
+                "| variable | setting | default | description |", "|---|---|---|---|"]
+        out += [f"| `{env}` | `{path}` | {default(path, field)} | {describe(path, field)} |"
+                for env, path, field in rows]
         out.append("")
     return "\n".join(out)
 

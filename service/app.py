@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -35,7 +36,7 @@ from service.middleware import (
     TrustedHosts,
 )
 from service.routers import catalog, jobs, operations, plan
-from service.settings import ServiceSettings
+from service.settings import ServiceSettings, moved_variables
 from service.viewer import router as viewer
 
 # Path prefixes the rate limit leaves alone: probes, the viewer's assets, the docs.
@@ -44,10 +45,6 @@ UNLIMITED = ("/healthz", "/readyz", "/static/", "/docs", "/openapi.json")
 
 class StartupRefused(RuntimeError):
     """The settings would expose the service unsafely, or do not parse."""
-
-
-def _items(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
 
 
 def create_app(settings: ServiceSettings | None = None) -> FastAPI:
@@ -74,11 +71,11 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
                 await manager.shutdown()
             finally:
                 with contextlib.suppress(TimeoutError, OSError):
-                    await asyncio.wait_for(buckets.aclose(), settings.redis_timeout_s)
+                    await asyncio.wait_for(buckets.aclose(), settings.shared.redis_timeout_s)
 
     app = FastAPI(
         title="GWO-WOA path planner",
-        version="0.2.0",
+        version="0.3.0",
         summary="Smooth collision-free paths for mobile robots among discs, polygons and "
                 "occupancy grids",
         lifespan=lifespan,
@@ -105,26 +102,28 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     # Added innermost first: a request meets client-gone, metrics, header size, hosts, CORS,
     # keys, rate, methods, body, routes. The header check is inside metrics, so its 431s are counted
     # and logged like every other answer.
-    app.add_middleware(JsonBody, limit=settings.max_body_bytes, timeout_s=settings.body_timeout_s,
-                       shape=BodyShape(settings.max_obstacles, settings.max_polygon_vertices,
-                                       settings.max_batch_jobs))
+    app.add_middleware(JsonBody, limit=settings.limits.max_body_bytes,
+                       timeout_s=settings.http.body_timeout_s,
+                       shape=BodyShape(settings.limits.max_obstacles,
+                                       settings.limits.max_polygon_vertices,
+                                       settings.limits.max_batch_jobs))
     app.add_middleware(Methods, router=app.router)
-    if settings.rate_limit_per_s > 0:
-        reads = settings.read_rate_limit_per_s
+    if settings.access.rate_limit_per_s > 0:
+        reads = settings.access.read_rate_limit_per_s
         app.add_middleware(RateLimit,
-                           submit=Policy("submit", settings.rate_limit_per_s,
-                                         settings.rate_limit_burst),
-                           read=Policy("read", reads, settings.read_rate_limit_burst)
+                           submit=Policy("submit", settings.access.rate_limit_per_s,
+                                         settings.access.rate_limit_burst),
+                           read=Policy("read", reads, settings.access.read_rate_limit_burst)
                            if reads > 0 else None,
                            exempt=UNLIMITED, buckets=buckets.rate)
     app.add_middleware(Authenticate, keys=keys, settings=settings, buckets=buckets.auth)
-    if origins := _items(settings.cors_origins):
+    if origins := settings.access.cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=origins,
                            allow_methods=["GET", "POST", "DELETE"],
                            allow_headers=["Authorization", "Content-Type", "Last-Event-ID"])
-    if hosts := _items(settings.trusted_hosts):
+    if hosts := settings.access.trusted_hosts:
         app.add_middleware(TrustedHosts, hosts=hosts)
-    app.add_middleware(HeaderLimit, limit=settings.max_header_bytes)
+    app.add_middleware(HeaderLimit, limit=settings.http.max_header_bytes)
     app.add_middleware(RequestMetrics, metrics=metrics)
     app.add_middleware(ClientGone)
     return app
@@ -136,6 +135,10 @@ def main() -> None:
     from service.http import guarded_protocol
     from service.server import PlannerServer
 
+    if moved := moved_variables(os.environ):
+        # Left as they are, they would be ignored: the service would run on defaults.
+        print(f"planner: renamed in 0.3.0: {'; '.join(moved)}", file=sys.stderr)
+        sys.exit(2)
     settings = ServiceSettings()
     configure_logging(settings.log_level, settings.log_format)
     try:
@@ -146,10 +149,10 @@ def main() -> None:
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_config=None,
                             log_level=settings.log_level, access_log=False,
                             timeout_graceful_shutdown=settings.shutdown_grace_s,
-                            limit_concurrency=settings.limit_concurrency,
-                            timeout_keep_alive=settings.keep_alive_s,
-                            http=guarded_protocol(settings.header_timeout_s,
-                                                  settings.max_header_bytes))
+                            limit_concurrency=settings.http.limit_concurrency,
+                            timeout_keep_alive=settings.http.keep_alive_s,
+                            http=guarded_protocol(settings.http.header_timeout_s,
+                                                  settings.http.max_header_bytes))
     server = PlannerServer(config, app)
     with contextlib.suppress(KeyboardInterrupt):
         server.run()

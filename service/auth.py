@@ -69,14 +69,15 @@ def _entry(name: str, key: str, where: str) -> tuple[bytes, str]:
     return key.encode(), name
 
 
-def parse_keys(text: str) -> list[tuple[bytes, str]]:
-    """``client-name:key`` pairs separated by commas (PLANNER_API_KEYS)."""
+def parse_keys(pairs: list[str]) -> list[tuple[bytes, str]]:
+    """``client-name:key`` pairs (PLANNER_ACCESS__API_KEYS, split at its commas)."""
     entries = []
-    for i, pair in enumerate(p.strip() for p in text.split(",") if p.strip()):
+    for i, pair in enumerate(pairs):
+        where = f"PLANNER_ACCESS__API_KEYS entry {i + 1}"
         name, sep, key = pair.partition(":")
         if not sep:
-            raise KeyConfigError(f"PLANNER_API_KEYS entry {i + 1}: expected client-name:key")
-        entries.append(_entry(name.strip(), key.strip(), f"PLANNER_API_KEYS entry {i + 1}"))
+            raise KeyConfigError(f"{where}: expected client-name:key")
+        entries.append(_entry(name.strip(), key.strip(), where))
     return entries
 
 
@@ -96,13 +97,13 @@ def parse_key_file(text: str, source: str) -> list[tuple[bytes, str]]:
 
 def load_keys(settings: ServiceSettings) -> KeyRing | None:
     """The configured keys, or None when authentication is off."""
-    entries = parse_keys(settings.api_keys)
-    if settings.api_keys_file:
-        path = Path(settings.api_keys_file)
+    entries = parse_keys(settings.access.api_keys)
+    if settings.access.api_keys_file:
+        path = Path(settings.access.api_keys_file)
         try:
             text = path.read_text()
         except OSError as exc:
-            raise KeyConfigError(f"PLANNER_API_KEYS_FILE {path}: {exc.strerror}") from None
+            raise KeyConfigError(f"PLANNER_ACCESS__API_KEYS_FILE {path}: {exc.strerror}") from None
         entries += parse_key_file(text, str(path))
     keys = [k for k, _ in entries]
     if len(set(keys)) != len(keys):
@@ -121,19 +122,20 @@ def is_loopback(host: str) -> bool:
 
 def exposure_error(settings: ServiceSettings, keys: KeyRing | None) -> str | None:
     """Why the service must not start as configured, or None."""
-    if keys is None and not is_loopback(settings.host) and not settings.allow_anonymous:
+    if keys is None and not is_loopback(settings.host) and not settings.access.allow_anonymous:
         return (f"refusing to serve without API keys on {settings.host}, which is not a "
-                "loopback address: set PLANNER_API_KEYS or PLANNER_API_KEYS_FILE, or "
-                "PLANNER_ALLOW_ANONYMOUS=true to serve every client as 'anonymous'")
+                "loopback address: set PLANNER_ACCESS__API_KEYS or "
+                "PLANNER_ACCESS__API_KEYS_FILE, or PLANNER_ACCESS__ALLOW_ANONYMOUS=true to serve "
+                "every client as 'anonymous'")
     return None
 
 
 def open_path(path: str, settings: ServiceSettings) -> bool:
     if path in PROBE_PATHS or path.startswith("/static/"):
         return True
-    if settings.open_docs and (path in DOCS_PATHS or path.startswith("/docs/")):
+    if settings.access.open_docs and (path in DOCS_PATHS or path.startswith("/docs/")):
         return True
-    return settings.open_metrics and path == "/metrics"
+    return settings.access.open_metrics and path == "/metrics"
 
 
 def bearer(scope: Scope) -> bytes | None:
@@ -154,9 +156,9 @@ class Authenticate:
     def __init__(self, app: ASGIApp, keys: KeyRing | None, settings: ServiceSettings,
                  buckets: Buckets | None = None) -> None:
         self.app, self.keys, self.settings = app, keys, settings
-        self.throttle = FailureThrottle(settings.auth_failure_budget,
-                                        settings.auth_failure_window_s,
-                                        settings.max_auth_sources, buckets)
+        self.throttle = FailureThrottle(settings.access.auth_failure_budget,
+                                        settings.access.auth_failure_window_s,
+                                        settings.access.max_auth_sources, buckets)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -193,7 +195,7 @@ class Authenticate:
                 await self.throttle.refund(source)
             elif spent.emptied:
                 log.warning("%s spent its budget of %d failed key checks; throttled",
-                            source, self.settings.auth_failure_budget)
+                            source, self.settings.access.auth_failure_budget)
         if name:
             self.throttle.succeeded(source, token, name)
             state["client"] = name

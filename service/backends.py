@@ -23,9 +23,10 @@ class Backends:
 
 def backends(settings: ServiceSettings) -> Backends:
     if settings.redis_url is None:
-        store = MemoryJobStore(settings.job_ttl_s, settings.max_jobs_kept,
-                               settings.max_event_log_bytes, settings.max_event_logs_bytes,
-                               settings.max_kept_jobs_bytes, settings.max_feed_events)
+        store = MemoryJobStore(settings.jobs.job_ttl_s, settings.jobs.max_jobs_kept,
+                               settings.events.max_event_log_bytes,
+                               settings.events.max_event_logs_bytes,
+                               settings.jobs.max_kept_jobs_bytes, settings.events.max_feed_events)
         return Backends(store, MemoryQueue(store), shared=False)
     from service.shared import connect  # needs the redis extra
 
@@ -55,13 +56,13 @@ def limits(settings: ServiceSettings) -> Limits:
             return None
 
         return Limits(LocalBuckets(MAX_LIMITED_CLIENTS),
-                      LocalBuckets(settings.max_auth_sources), nothing)
+                      LocalBuckets(settings.access.max_auth_sources), nothing)
     from service.redis_buckets import RedisBuckets
     from service.shared import redis_client
 
     # One client of Redis for both, so that an outage is found out once; its fallback
     # holds both kinds (their keys are apart by policy name).
     redis = redis_client(settings)
-    shared = RedisBuckets(redis, f"{settings.redis_prefix}:bucket",
-                          LocalBuckets(MAX_LIMITED_CLIENTS + settings.max_auth_sources))
+    shared = RedisBuckets(redis, f"{settings.shared.redis_prefix}:bucket",
+                          LocalBuckets(MAX_LIMITED_CLIENTS + settings.access.max_auth_sources))
     return Limits(shared, shared, redis.aclose)

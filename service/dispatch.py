@@ -50,7 +50,7 @@ class Dispatcher:
         self.metrics = metrics
         self.node = f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
-                               settings.worker_memory_mb, settings.worker_nice)
+                               settings.pool.worker_memory_mb, settings.pool.worker_nice)
         self.running: dict[str, Running] = {}
         self._retries: deque[Claim] = deque()
         self._starting: dict[str, bool] = {}  # jobs being started: whether a cancel came
@@ -171,11 +171,11 @@ class Dispatcher:
             return None
         attempts = job.attempts + 1
         if attempts > 1:
-            if attempts > self.settings.max_attempts:
+            if attempts > self.settings.jobs.max_attempts:
                 await self._end(job, claim, *ending(
                     "WORKER_DIED", f"the worker running the job stopped, {job.attempts} "
-                    f"time(s); no attempts left (PLANNER_MAX_ATTEMPTS="
-                    f"{self.settings.max_attempts})"))
+                    f"time(s); no attempts left (PLANNER_JOBS__MAX_ATTEMPTS="
+                    f"{self.settings.jobs.max_attempts})"))
                 return None
             await self.store.append(job.id, "retry", {"attempt": attempts,
                                                       "reason": "its worker stopped"})
@@ -188,12 +188,12 @@ class Dispatcher:
             0.05, job.time_limit_s - (started - job.created))
         settings = dict(request["settings"], algorithm=request["algorithm"],
                         search=request["search"], time_limit_s=remaining)
-        task = Task(job.id, request["map"], settings, self.settings.progress_interval_s,
-                    request["progress_path"], self.settings.max_progress_points)
+        task = Task(job.id, request["map"], settings, self.settings.events.progress_interval_s,
+                    request["progress_path"], self.settings.events.max_progress_points)
         run = Running(job, claim, worker)
         self.running[job.id] = run
         self.pool.run(worker, task)
-        self.pool.later(worker, remaining + self.settings.kill_grace_s,
+        self.pool.later(worker, remaining + self.settings.jobs.kill_grace_s,
                         lambda: self._kill(run, "TIMEOUT"))
         return run
 
@@ -211,7 +211,7 @@ class Dispatcher:
             return
         run.cancelling = True
         run.worker.cancel.set()
-        self.pool.later(run.worker, self.settings.kill_grace_s,
+        self.pool.later(run.worker, self.settings.jobs.kill_grace_s,
                         lambda: self._kill(run, "CANCELLED"))
 
     def _kill(self, run: Running, reason: str) -> None:
@@ -303,7 +303,7 @@ class Dispatcher:
         self.running.pop(run.job.id, None)
         job = run.job
         code = run.kill_reason or ("CANCELLED" if run.cancelling else "WORKER_DIED")
-        if code == "WORKER_DIED" and job.attempts < self.settings.max_attempts:
+        if code == "WORKER_DIED" and job.attempts < self.settings.jobs.max_attempts:
             self._retries.append(run.claim)  # a seeded plan is safe to run again
             self._slot.set()
             return
@@ -331,7 +331,7 @@ class Dispatcher:
             claims = [r.claim for r in self.running.values()] + list(self._retries)
             await self._safely(self.queue.keep(self.node, claims, beat))
             await self._safely(self._recheck_cancels())
-            await asyncio.sleep(self.settings.heartbeat_s)
+            await asyncio.sleep(self.settings.shared.heartbeat_s)
 
     async def _recheck_cancels(self) -> None:
         """The cancel flag in the store, for a cancel whose message was lost (an outage)."""

@@ -62,12 +62,13 @@ def service_schema(app: FastAPI, settings: ServiceSettings, keyed: bool) -> dict
                        separate_input_output_schemas=app.separate_input_output_schemas)
     schemas = spec["components"]["schemas"]
     algo = schemas["AlgorithmSettings"]["properties"]
-    for name, limit in (("population", settings.max_population),
-                        ("iterations", settings.max_iterations), ("nodes", settings.max_nodes),
-                        ("samples_per_segment", settings.max_samples_per_segment)):
+    limits = settings.limits
+    for name, limit in (("population", limits.max_population),
+                        ("iterations", limits.max_iterations), ("nodes", limits.max_nodes),
+                        ("samples_per_segment", limits.max_samples_per_segment)):
         _limit(algo[name], limit)
-    schemas["MapModel"]["properties"]["obstacles"]["maxItems"] = settings.max_obstacles
-    schemas["PolygonObstacle"]["properties"]["points"]["maxItems"] = settings.max_polygon_vertices
+    schemas["MapModel"]["properties"]["obstacles"]["maxItems"] = limits.max_obstacles
+    schemas["PolygonObstacle"]["properties"]["points"]["maxItems"] = limits.max_polygon_vertices
     if keyed:
         spec["components"]["securitySchemes"] = {"bearer": {"type": "http", "scheme": "bearer"}}
     for path, operations in spec["paths"].items():

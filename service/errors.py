@@ -87,7 +87,7 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
         return problem_response(invalid_request(exc.errors(),
-                                                request.app.state.settings.max_validation_errors))
+                                                request.app.state.settings.limits.max_validation_errors))
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:

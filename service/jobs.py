@@ -134,7 +134,7 @@ class JobManager:
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
                                headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
-        limit = min(time_limit_s or self.settings.max_job_time_s,
+        limit = min(time_limit_s or self.settings.jobs.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
         if work is None:
             # A grid's size counts its boundary cells: tens of milliseconds for the largest
@@ -153,7 +153,7 @@ class JobManager:
             load = await self.queue.load()
         if load is not None and await self._hold_fits(job, load):
             load = None  # stale once the hold has waited
-            held_until = time.monotonic() + self.settings.admission_wait_s
+            held_until = time.monotonic() + self.settings.jobs.admission_wait_s
             self._held[client] += 1
             try:
                 while admitted != "queued" and (left := held_until - time.monotonic()) > 0:
@@ -178,7 +178,7 @@ class JobManager:
 
     def _share(self) -> int:
         """Queued jobs one client may hold while others wait."""
-        return max(1, math.floor(self.settings.max_queue * self.settings.queue_share))
+        return max(1, math.floor(self.settings.jobs.max_queue * self.settings.jobs.queue_share))
 
     async def _admit(self, job: JobState) -> Admission:
         """Queue ``job``, or leave no trace of it and say why not."""
@@ -187,9 +187,9 @@ class JobManager:
         extra = self.dispatcher.idle_workers if self.dispatcher is not None else 0
         share = self._share()
         try:
-            return await self.queue.admit(job, self.settings.max_queue + extra,
+            return await self.queue.admit(job, self.settings.jobs.max_queue + extra,
                                           share + extra,
-                                          reserve=min(share, self.settings.max_queue))
+                                          reserve=min(share, self.settings.jobs.max_queue))
         except StoreUnavailable:
             # The client hears 503 and may send the plan again: a job queued before the
             # answer was lost must not run as well (a worker drops a job without a record).
@@ -202,14 +202,14 @@ class JobManager:
         here. A client at its share while others wait is not held: only its own jobs
         leaving make room, and its held requests would look again in vain for every other
         client's."""
-        return (admitted == "full" and self.settings.admission_wait_s > 0
-                and self._held[job.client] < self.settings.max_queue)
+        return (admitted == "full" and self.settings.jobs.admission_wait_s > 0
+                and self._held[job.client] < self.settings.jobs.max_queue)
 
     async def _hold_fits(self, job: JobState, load: Load) -> bool:
         """Whether the slots due before this submission (one per submission held on this
         replica) come within ``admission_wait_s``."""
         interval = await self._slot_interval("", job.work, load)
-        return (sum(self._held.values()) + 1) * interval <= self.settings.admission_wait_s
+        return (sum(self._held.values()) + 1) * interval <= self.settings.jobs.admission_wait_s
 
     async def _refusal(self, job: JobState, admitted: Admission,
                        load: Load | None) -> ServiceError:
@@ -252,7 +252,7 @@ class JobManager:
             self._encoded.move_to_end(key)
             return body
         body = await anyio.to_thread.run_sync(lambda: job.view().model_dump_json().encode())
-        cap = self.settings.job_json_cache_bytes
+        cap = self.settings.jobs.job_json_cache_bytes
         if key is not None and len(body) <= cap and key not in self._encoded:
             self._encoded[key] = body
             self._encoded_bytes += len(body)
@@ -269,7 +269,7 @@ class JobManager:
             await self.store.update(job.id, cancel_requested=True)
             await self.queue.cancel(job.id)
         with contextlib.suppress(TimeoutError):
-            await self.wait(job.id, self.settings.kill_grace_s + 1.0)
+            await self.wait(job.id, self.settings.jobs.kill_grace_s + 1.0)
         return await self.get(job_id, client)
 
     async def events_after(self, job_id: str, last_id: int,
@@ -307,7 +307,7 @@ class JobManager:
     def check_subscribers(self, job_id: str, what: str | None = None) -> None:
         """429 if the job (or the stream ``what`` names) already has as many open streams
         here as a job may."""
-        if self._subscribers[job_id] >= self.settings.max_subscribers_per_job:
+        if self._subscribers[job_id] >= self.settings.events.max_subscribers_per_job:
             raise ServiceError(429, "TOO_MANY_SUBSCRIBERS",
                                f"{what or 'job ' + job_id} already has "
                                f"{self._subscribers[job_id]} open event streams here; retry "
@@ -343,7 +343,7 @@ class JobManager:
         once if the client already holds MAX_WAITS_PER_CLIENT long-polls here (each holds
         a connection and a task, so their number is bounded like event streams')."""
         slot = f"wait:{client}"
-        if self._subscribers[slot] >= self.settings.max_waits_per_client:
+        if self._subscribers[slot] >= self.settings.events.max_waits_per_client:
             return job
         with self.subscribed(slot), contextlib.suppress(TimeoutError):
             await self.wait(job.id, timeout)
@@ -368,7 +368,7 @@ class JobManager:
         if line:
             interval *= max(1.0, load.depth / self._share())
         # A slot frees within the longest a job may run, whatever the estimate says.
-        return min(interval, self.settings.max_job_time_s)
+        return min(interval, self.settings.jobs.max_job_time_s)
 
     async def _retry_after(self, line: str, work: float, load: Load) -> float:
         """Seconds until a slot frees for this request. Each earlier 429 on the same line
@@ -380,10 +380,10 @@ class JobManager:
         if len(self._promised) >= MAX_PROMISES:
             self._promised = {k: t for k, t in self._promised.items() if t > now}
         self._promised[line] = at
-        return min(at - now, self.settings.max_job_time_s)
+        return min(at - now, self.settings.jobs.max_job_time_s)
 
     async def _sweep_forever(self) -> None:
         while True:
-            await asyncio.sleep(min(30.0, self.settings.job_ttl_s / 2))
+            await asyncio.sleep(min(30.0, self.settings.jobs.job_ttl_s / 2))
             with contextlib.suppress(StoreUnavailable):
                 await self.store.sweep()

@@ -23,26 +23,26 @@ def check_request(request: PlanRequest, settings: ServiceSettings) -> None:
     """Raise a 422 naming each limit exceeded, or the map's first geometric fault."""
     s, area = request.settings, request.map
     errors = [e for e in (
-        _over(["body", "map", "obstacles"], len(area.obstacles), settings.max_obstacles,
+        _over(["body", "map", "obstacles"], len(area.obstacles), settings.limits.max_obstacles,
               "obstacle count"),
         _over(["body", "map", "obstacles"], polygon_vertices(area),
-              settings.max_polygon_vertices, "polygon vertex count"),
+              settings.limits.max_polygon_vertices, "polygon vertex count"),
         _over(["body", "map", "grid"], area.grid.width * area.grid.height,
-              settings.max_grid_cells, "grid cells") if area.grid else None,
-        _over(["body", "settings", "population"], s.population, settings.max_population,
+              settings.limits.max_grid_cells, "grid cells") if area.grid else None,
+        _over(["body", "settings", "population"], s.population, settings.limits.max_population,
               "population"),
-        _over(["body", "settings", "iterations"], s.iterations, settings.max_iterations,
+        _over(["body", "settings", "iterations"], s.iterations, settings.limits.max_iterations,
               "iterations"),
-        _over(["body", "settings", "nodes"], s.nodes, settings.max_nodes, "nodes")
+        _over(["body", "settings", "nodes"], s.nodes, settings.limits.max_nodes, "nodes")
         if s.nodes != "auto" else None,
         _over(["body", "settings", "samples_per_segment"], s.samples_per_segment,
-              settings.max_samples_per_segment, "samples_per_segment"),
+              settings.limits.max_samples_per_segment, "samples_per_segment"),
     ) if e is not None]
     if not errors:
         per_path = (auto_path_samples(s.samples_per_segment) if s.nodes == "auto"
                     else path_samples(s.nodes, s.samples_per_segment))
         samples = s.population * per_path
-        over = _over(["body", "settings"], samples, settings.max_path_samples,
+        over = _over(["body", "settings"], samples, settings.limits.max_path_samples,
                      "population x spline samples per path")
         errors += [over] if over else []
     if errors:
@@ -91,12 +91,12 @@ def plan_work(request: PlanRequest) -> int:
 def check_sync_budget(request: PlanRequest, settings: ServiceSettings) -> int:
     """The plan's work (plan_work), or a 422 if it is past the synchronous budget."""
     cost = plan_work(request)
-    if cost > settings.sync_budget:
+    if cost > settings.limits.sync_budget:
         raise ServiceError(
             422, "SYNC_BUDGET_EXCEEDED",
             f"population x iterations x (discs + polygon vertices + grid boundary cells / 16) "
             f"= "
-            f"{cost:,} exceeds the synchronous budget of {settings.sync_budget:,}; submit it "
-            "as a job with POST /v1/jobs",
+            f"{cost:,} exceeds the synchronous budget of {settings.limits.sync_budget:,}; "
+            "submit it as a job with POST /v1/jobs",
         )
     return cost

@@ -29,7 +29,7 @@ def unavailable() -> Iterator[None]:
 
 
 def redis_client(settings: ServiceSettings) -> Redis:
-    t = settings.redis_timeout_s
+    t = settings.shared.redis_timeout_s
     return Redis.from_url(settings.redis_url, decode_responses=True, socket_timeout=t,
                           socket_connect_timeout=t, retry=Retry(ConstantBackoff(0.05), 1),
                           health_check_interval=10)

@@ -76,7 +76,7 @@ def case1_map() -> dict:
 @pytest.fixture(scope="session")
 def live() -> Iterator[LiveServer]:
     """A real uvicorn on a loopback port with two workers, shared by the stream tests."""
-    server = start_server(PLANNER_WORKERS="2", PLANNER_PROGRESS_INTERVAL_S="0.02")
+    server = start_server(PLANNER_WORKERS="2", PLANNER_EVENTS__PROGRESS_INTERVAL_S="0.02")
     yield server
     stop_server(server)
 

@@ -44,13 +44,24 @@ def test_the_configuration_page_is_generated_from_the_settings():
 
 
 def test_the_configuration_page_names_every_setting_with_a_description():
-    from service.settings import ServiceSettings
+    from service.settings import variables
 
     module = gen_config()
     text = (ROOT / "docs" / "configuration.md").read_text()
-    for name in ServiceSettings.model_fields:
-        assert f"`PLANNER_{name.upper()}`" in text
-        assert module.describe(name).strip(". ")
+    for env, group, name, field in variables():
+        path = f"{group}.{name}" if group else name
+        assert f"| `{env}` | `{path}` |" in text
+        assert module.describe(path, field).strip(". ")
+
+
+def test_the_api_page_tells_every_setting_s_name_before_0_3_0():
+    from service.settings import variables
+
+    text = (ROOT / "docs" / "api.md").read_text()
+    section = text[text.index("## Settings renamed in 0.3.0"):]
+    for env, group, name, _ in variables():
+        if group:
+            assert f"| `PLANNER_{name.upper()}` | `{env}` |" in section, env
 
 
 def test_every_relative_link_resolves():

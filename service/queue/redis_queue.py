@@ -50,7 +50,7 @@ class RedisQueue:
         self._redis = redis
         self._settings = settings
         self._unavailable = unavailable
-        p = settings.redis_prefix
+        p = settings.shared.redis_prefix
         self._p = p
         self._waiting, self._doorbell = f"{p}:waiting", f"{p}:doorbell"
         self._keys = [self._waiting, f"{p}:lines", f"{p}:running", f"{p}:served",
@@ -69,7 +69,7 @@ class RedisQueue:
         self._live = redis.register_script(LIVE)
         # A BLPOP must end before the socket timeout; it also bounds how long a lapsed
         # claim waits for an idle node that has no new job to wake it.
-        self._block_s = min(1.0, settings.redis_timeout_s / 2)
+        self._block_s = min(1.0, settings.shared.redis_timeout_s / 2)
 
     async def _run(self, script, *args: object, extra_keys: Sequence[str] = ()):
         return await script(keys=[*self._keys, *extra_keys], args=[self._line, *args])
@@ -126,7 +126,7 @@ class RedisQueue:
         deadline = time.monotonic() + timeout
         with self._unavailable():
             while True:
-                found = await self._run(self._take, node, self._settings.claim_idle_s,
+                found = await self._run(self._take, node, self._settings.shared.claim_idle_s,
                                         self._room_channel)
                 if found:
                     job_id, client, token, takeover = found
@@ -152,11 +152,11 @@ class RedisQueue:
                             time.time())
 
     async def keep(self, node: str, claims: list[Claim], beat: NodeBeat) -> None:
-        ttl_ms = int(max(3 * self._settings.heartbeat_s, 1.0) * 1000)
+        ttl_ms = int(max(3 * self._settings.shared.heartbeat_s, 1.0) * 1000)
         tokens = [c.token for c in claims if c.token]
         with self._unavailable():
             if tokens:
-                await self._run(self._keep, node, self._settings.claim_idle_s, *tokens)
+                await self._run(self._keep, node, self._settings.shared.claim_idle_s, *tokens)
             await self._beat(keys=[f"{self._node_prefix}{node}", self._nodes],
                              args=[json.dumps({"processes": beat.processes, "busy": beat.busy}),
                                    ttl_ms, node])

@@ -26,14 +26,14 @@ async def algorithms(jobs: Manager) -> Catalog:
             name=name, default=field.default, description=field.description,
             minimum=bounds.get("minimum", bounds.get("exclusiveMinimum")),
             maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices or None))
-    s = jobs.settings
+    s, j = jobs.settings.limits, jobs.settings.jobs
     limits = {"max_obstacles": s.max_obstacles, "max_polygon_vertices": s.max_polygon_vertices,
               "max_grid_cells": s.max_grid_cells, "max_population": s.max_population,
               "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,
               "max_samples_per_segment": s.max_samples_per_segment,
               "max_path_samples": s.max_path_samples,
               "max_body_bytes": s.max_body_bytes, "sync_budget": s.sync_budget,
-              "sync_time_limit_s": s.sync_time_limit_s, "max_job_time_s": s.max_job_time_s,
-              "max_queue": s.max_queue}
+              "sync_time_limit_s": j.sync_time_limit_s, "max_job_time_s": j.max_job_time_s,
+              "max_queue": j.max_queue}
     return Catalog(algorithms=list(get_args(Algorithm)), searches=list(get_args(Search)),
                    settings=infos, limits=limits)

@@ -77,7 +77,7 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
     itself."""
     # A batch past MAX_BATCH_JOBS never gets here (middleware.BodyShape refuses it unread).
     settings = jobs.settings
-    shape = BodyShape(settings.max_obstacles, settings.max_polygon_vertices)
+    shape = BodyShape(settings.limits.max_obstacles, settings.limits.max_polygon_vertices)
 
     def validated(raw: dict) -> PlanRequest | ProblemDetails:
         """The plan ``raw`` as POST /v1/jobs would validate it, or its problem."""
@@ -88,7 +88,7 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
             check_request(request, settings)
         except ValidationError as exc:
             errors = [{**e, "loc": ("body", *e["loc"])} for e in exc.errors()]
-            return invalid_request(errors, settings.max_validation_errors)
+            return invalid_request(errors, settings.limits.max_validation_errors)
         except ServiceError as exc:
             return exc.problem
         return request
@@ -134,7 +134,7 @@ async def get_job(
 ) -> Response:
     """The job: status, progress, and ``result`` or ``error`` once it has ended."""
     if wait and job.status not in FINISHED:
-        job = await jobs.wait_for(job, client, min(wait, jobs.settings.max_wait_s))
+        job = await jobs.wait_for(job, client, min(wait, jobs.settings.events.max_wait_s))
     return Response(await jobs.job_json(job), media_type="application/json")
 
 

@@ -32,7 +32,7 @@ async def plan_now(body: PlanRequest, jobs: Manager, client: ClientId, request: 
     s = jobs.settings
     check_request(body, s)
     work = check_sync_budget(body, s)
-    job = await jobs.submit(body, client, listed=False, time_limit_s=s.sync_time_limit_s,
+    job = await jobs.submit(body, client, listed=False, time_limit_s=s.jobs.sync_time_limit_s,
                             work=work)
     try:
         return await _answer(job.id, jobs, client, request)
@@ -45,11 +45,11 @@ async def _settled(job_id: str, jobs: JobManager, client: str) -> JobState | Non
     then); one running gets the kill grace more to hand in its best path."""
     s = jobs.settings
     try:
-        return await jobs.wait(job_id, s.sync_time_limit_s)
+        return await jobs.wait(job_id, s.jobs.sync_time_limit_s)
     except TimeoutError:
         if (await jobs.get(job_id, client)).status == "queued":
             raise
-    return await jobs.wait(job_id, s.kill_grace_s)
+    return await jobs.wait(job_id, s.jobs.kill_grace_s)
 
 
 async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) -> dict:
@@ -70,7 +70,7 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
     except TimeoutError:
         await jobs.cancel(job_id, client)
         raise ServiceError(504, "TIMEOUT", "the plan did not finish within the synchronous "
-                           f"time limit of {s.sync_time_limit_s:g} s") from None
+                           f"time limit of {s.jobs.sync_time_limit_s:g} s") from None
     if done is None:
         await jobs.stop_orphan(job_id)
         raise ServiceError(503, "STORE_UNAVAILABLE", "the plan's record left the job store "

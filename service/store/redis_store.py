@@ -58,14 +58,14 @@ class RedisJobStore:
         self._redis = redis
         self._settings = settings
         self._unavailable = unavailable
-        self._p = settings.redis_prefix
+        self._p = settings.shared.redis_prefix
         self._add = redis.register_script(ADD)
         self._append = redis.register_script(APPEND)
         self._update = redis.register_script(UPDATE)
         self._end = redis.register_script(END)
         # A job nobody finishes (every node gone for good) still goes away eventually.
-        self._safety_ttl = int(settings.job_ttl_s + settings.max_job_time_s
-                               * settings.max_attempts + 86_400)
+        self._safety_ttl = int(settings.jobs.job_ttl_s + settings.jobs.max_job_time_s
+                               * settings.jobs.max_attempts + 86_400)
 
     def _job(self, job_id: str) -> str:
         return f"{self._p}:job:{job_id}"
@@ -105,7 +105,7 @@ class RedisJobStore:
     async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
                      **fields: Any) -> int:
         args = [event, json.dumps(data), "1" if final else "0",
-                self._settings.max_event_log_bytes, *_encode(fields)]
+                self._settings.events.max_event_log_bytes, *_encode(fields)]
         with self._unavailable():
             return int(await self._append(keys=[self._job(job_id), self._events(job_id)],
                                           args=args))
@@ -145,9 +145,9 @@ class RedisJobStore:
         client, feed_event, feed_data = announce or ("", "", None)
         feed = self._feed(client)
         args = [event, json.dumps(data),
-                max(1, int(s.job_ttl_s * 1000)), s.max_jobs_kept, time.time(), job_id,
+                max(1, int(s.jobs.job_ttl_s * 1000)), s.jobs.max_jobs_kept, time.time(), job_id,
                 f"{self._p}:job:", f"{self._p}:jobs:", PRUNE_PER_RETIRE,
-                feed_event, json.dumps(feed_data), s.max_feed_events, self._safety_ttl,
+                feed_event, json.dumps(feed_data), s.events.max_feed_events, self._safety_ttl,
                 uuid.uuid4().hex, *_encode(fields)]
         with self._unavailable():
             return int(await self._end(keys=[self._job(job_id), self._events(job_id),

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 import signal
 
 from service.dispatch import Dispatcher
 from service.logs import configure_logging
 from service.metrics import ServiceMetrics
-from service.settings import ServiceSettings
+from service.settings import ServiceSettings, moved_variables
 
 log = logging.getLogger("service.worker")
 
@@ -26,7 +27,7 @@ async def run_node(settings: ServiceSettings) -> None:
         loop.add_signal_handler(sig, stop.set)
     dispatcher.start()
     log.info("worker node %s: %d processes on %s", dispatcher.node, settings.workers,
-             settings.redis_prefix)
+             settings.shared.redis_prefix)
     await stop.wait()
     log.info("worker node %s stopping (grace %g s)", dispatcher.node,
              settings.shutdown_grace_s)
@@ -35,6 +36,9 @@ async def run_node(settings: ServiceSettings) -> None:
 
 
 def main() -> None:
+    if moved := moved_variables(os.environ):
+        # Left as they are, they would be ignored: the node would run on defaults.
+        raise SystemExit(f"planner worker: renamed in 0.3.0: {'; '.join(moved)}")
     settings = ServiceSettings()
     configure_logging(settings.log_level, settings.log_format)
     if settings.redis_url is None:

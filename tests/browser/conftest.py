@@ -12,7 +12,7 @@ from tests.servers import LiveServer, start_server, stop_server
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[LiveServer]:
-    live = start_server(PLANNER_WORKERS="2", PLANNER_PROGRESS_INTERVAL_S="0.02")
+    live = start_server(PLANNER_WORKERS="2", PLANNER_EVENTS__PROGRESS_INTERVAL_S="0.02")
     yield live
     stop_server(live)
 

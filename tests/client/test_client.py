@@ -70,7 +70,7 @@ def test_stream_survives_the_connection_dropping(live):
 
 
 def test_submit_retries_a_full_queue_after_retry_after():
-    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_QUEUE="0")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_JOBS__MAX_QUEUE="0")
     try:
         with PlannerClient(server.url, retries=0) as impatient, \
                 PlannerClient(server.url, retries=5) as patient:
@@ -108,7 +108,7 @@ def test_async_client(live):
 @pytest.fixture(scope="module")
 def small_queue():
     """A real service whose queue holds only four jobs: a fleet's batch must wait for room."""
-    server = start_server(PLANNER_WORKERS="2", PLANNER_MAX_QUEUE="4")
+    server = start_server(PLANNER_WORKERS="2", PLANNER_JOBS__MAX_QUEUE="4")
     yield server
     stop_server(server)
 
@@ -159,7 +159,7 @@ def test_as_completed_gives_up_at_its_timeout(small_queue):
 @pytest.fixture(scope="module")
 def short_feed():
     """One worker, and feeds that keep only the latest ten ends."""
-    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_FEED_EVENTS="10")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_EVENTS__MAX_FEED_EVENTS="10")
     yield server
     stop_server(server)
 
@@ -200,7 +200,7 @@ def test_as_completed_finds_the_ends_whose_events_were_lost(short_feed, kind):
 def test_submit_many_keeps_every_outcome_when_a_batch_is_refused_whole():
     # The second batch is past the body limit (a 413 for the whole request): its plans get
     # that error, and the first and third batches' jobs are still returned.
-    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_BODY_BYTES="20000")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_LIMITS__MAX_BODY_BYTES="20000")
     try:
         corner = [(2.0 + 0.02 * k, 2.0, 0.01) for k in range(300)]
         heavy = {"map": field_map(corner), "settings": {"population": 10, "iterations": 5}}

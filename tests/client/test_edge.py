@@ -124,7 +124,7 @@ def test_a_long_retry_after_is_capped(always_429):
 
 @pytest.fixture(scope="module")
 def keyed():
-    server = start_server(PLANNER_WORKERS="1", PLANNER_API_KEYS=f"robots:{KEY}")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_ACCESS__API_KEYS=f"robots:{KEY}")
     yield server
     stop_server(server)
 

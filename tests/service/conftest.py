@@ -14,8 +14,19 @@ from service.app import create_app
 from service.settings import ServiceSettings
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
-TEST_LIMITS = {"workers": 2, "max_queue": 8, "max_body_bytes": 200_000, "max_obstacles": 500,
-               "sync_budget": 2_000_000, "queue_share": 1.0}
+TEST_LIMITS = {"workers": 2, "jobs": {"max_queue": 8, "queue_share": 1.0},
+               "limits": {"max_body_bytes": 200_000, "max_obstacles": 500,
+                          "sync_budget": 2_000_000}}
+
+
+def limited_settings(**fields: object) -> ServiceSettings:
+    """TEST_LIMITS with ``fields`` over them; a group's fields replace its own one by one
+    (``limits={"max_batch_jobs": 3}`` keeps the other test limits)."""
+    merged = dict(TEST_LIMITS)
+    for name, value in fields.items():
+        base = merged.get(name)
+        merged[name] = {**base, **value} if isinstance(base, dict) else value
+    return ServiceSettings(**merged)
 
 
 @pytest.fixture(scope="session")
@@ -38,7 +49,7 @@ def keyed_client(app: ASGIApp, name: str | None) -> httpx.AsyncClient:
 @pytest.fixture(scope="session")
 async def service_app(anyio_backend) -> AsyncIterator[ASGIApp]:
     """One app with its real process pool for the whole session."""
-    app = create_app(ServiceSettings(**TEST_LIMITS))
+    app = create_app(limited_settings())
     async with app.router.lifespan_context(app):
         yield app
 
@@ -55,7 +66,7 @@ async def client(service_app) -> AsyncIterator[httpx.AsyncClient]:
 @pytest.fixture(scope="session")
 async def keyed_app(anyio_backend) -> AsyncIterator[ASGIApp]:
     """An app that authenticates alice and bob by their keys, with one worker."""
-    app = create_app(ServiceSettings(**{**TEST_LIMITS, "workers": 1}, api_keys=API_KEYS))
+    app = create_app(limited_settings(workers=1, access={"api_keys": API_KEYS}))
     async with app.router.lifespan_context(app):
         yield app
 
@@ -79,8 +90,8 @@ async def shared_client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
     """An app in shared mode on the real Redis (its own key prefix), with two workers."""
     sync = redis_or_skip()
     prefix = fresh_prefix()
-    app = create_app(ServiceSettings(**TEST_LIMITS, redis_url=REDIS_URL, redis_prefix=prefix,
-                                     heartbeat_s=0.2))
+    app = create_app(limited_settings(redis_url=REDIS_URL,
+                                      shared={"redis_prefix": prefix, "heartbeat_s": 0.2}))
     try:
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)

@@ -242,7 +242,7 @@ async def test_openapi_is_generated_from_the_models(client):
 
 
 async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, job_ttl_s=0.3))
+    app = create_app(ServiceSettings(workers=1, jobs={"job_ttl_s": 0.3}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:

@@ -26,8 +26,8 @@ ALICE, BOB = "alice-key-0123456789abcdef", "bob-key-fedcba9876543210"
 async def keyed(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
     # These tests send dozens of wrong keys from one address on purpose: a budget above
     # that, so they see 401s (the throttle past it: test_auth_throttle.py).
-    app = create_app(ServiceSettings(workers=1, api_keys=f"alice:{ALICE}, bob:{BOB}",
-                                     auth_failure_budget=1000))
+    app = create_app(ServiceSettings(workers=1, access={"api_keys": f"alice:{ALICE}, bob:{BOB}",
+                                                        "auth_failure_budget": 1000}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
@@ -76,8 +76,8 @@ async def test_probes_and_docs_are_open_metrics_are_not(keyed):
 
 
 async def test_settings_choose_which_operator_paths_need_a_key(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, api_keys=f"alice:{ALICE}", open_docs=False,
-                                     open_metrics=True))
+    app = create_app(ServiceSettings(workers=1, access={"api_keys": f"alice:{ALICE}",
+                                                        "open_docs": False, "open_metrics": True}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
@@ -90,7 +90,8 @@ async def test_settings_choose_which_operator_paths_need_a_key(anyio_backend):
 def test_key_list_and_key_file_parse_and_name_the_faulty_entry(tmp_path):
     path = tmp_path / "keys"
     path.write_text(f"# fleet keys\n\nalice {ALICE}\n  bob   {BOB}  \n")
-    ring = load_keys(ServiceSettings(api_keys=f"carol:{'c' * 16}", api_keys_file=str(path)))
+    ring = load_keys(ServiceSettings(access={"api_keys": f"carol:{'c' * 16}",
+                                             "api_keys_file": str(path)}))
     assert ring.client(ALICE.encode()) == "alice" and ring.client(BOB.encode()) == "bob"
     assert ring.client(b"c" * 16) == "carol" and ring.client(b"c" * 15) is None
     assert ALICE not in repr(ring)
@@ -100,12 +101,12 @@ def test_key_list_and_key_file_parse_and_name_the_faulty_entry(tmp_path):
     for text, match in (("alice", "expected client-name:key"), ("alice:short", "shorter than 16"),
                         (f":{ALICE}", "expected a client name")):
         with pytest.raises(KeyConfigError, match=match) as err:
-            load_keys(ServiceSettings(api_keys=text))
+            load_keys(ServiceSettings(access={"api_keys": text}))
         assert ALICE not in str(err.value)
     with pytest.raises(KeyConfigError, match="more than one client"):
-        load_keys(ServiceSettings(api_keys=f"a:{ALICE},b:{ALICE}"))
+        load_keys(ServiceSettings(access={"api_keys": f"a:{ALICE},b:{ALICE}"}))
     with pytest.raises(KeyConfigError, match="No such file"):
-        load_keys(ServiceSettings(api_keys_file=str(tmp_path / "missing")))
+        load_keys(ServiceSettings(access={"api_keys_file": str(tmp_path / "missing")}))
     assert load_keys(ServiceSettings()) is None
 
 
@@ -113,12 +114,13 @@ def test_keys_are_needed_off_loopback_unless_anonymous_is_allowed():
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("10.0.0.7")
     assert not is_loopback("planner.example.org")
-    ring = load_keys(ServiceSettings(api_keys=f"alice:{ALICE}"))
+    ring = load_keys(ServiceSettings(access={"api_keys": f"alice:{ALICE}"}))
     assert exposure_error(ServiceSettings(host="0.0.0.0"), None) is not None
     assert exposure_error(ServiceSettings(host="0.0.0.0"), ring) is None
-    assert exposure_error(ServiceSettings(host="0.0.0.0", allow_anonymous=True), None) is None
+    assert exposure_error(ServiceSettings(host="0.0.0.0",
+                                          access={"allow_anonymous": True}), None) is None
     assert exposure_error(ServiceSettings(host="127.0.0.1"), None) is None
-    with pytest.raises(StartupRefused, match="PLANNER_ALLOW_ANONYMOUS"):
+    with pytest.raises(StartupRefused, match="PLANNER_ACCESS__ALLOW_ANONYMOUS"):
         create_app(ServiceSettings(host="0.0.0.0"))
 
 
@@ -133,7 +135,7 @@ def test_the_service_refuses_to_start_exposed_without_keys():
     assert done.returncode == 2
     assert "refusing to serve without API keys on 0.0.0.0" in done.stderr
     assert "Traceback" not in done.stderr
-    done = run_service(PLANNER_HOST="127.0.0.1", PLANNER_API_KEYS="alice:short")
+    done = run_service(PLANNER_HOST="127.0.0.1", PLANNER_ACCESS__API_KEYS="alice:short")
     assert done.returncode == 2 and "shorter than 16" in done.stderr
 
 
@@ -142,7 +144,7 @@ def test_keys_never_reach_the_log(tmp_path):
     out = (tmp_path / "log").open("w+")
     environ = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
                "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "debug",
-               "PLANNER_API_KEYS": f"alice:{ALICE}"}
+               "PLANNER_ACCESS__API_KEYS": f"alice:{ALICE}"}
     process = subprocess.Popen([sys.executable, "-m", "service"], env=environ, stdout=out,
                                stderr=subprocess.STDOUT)
     url = f"http://127.0.0.1:{port}"

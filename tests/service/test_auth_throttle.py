@@ -26,8 +26,9 @@ WRONG = "wrong-key-0123456789abcdef"
 async def peer(anyio_backend) -> AsyncIterator[Callable[..., httpx.AsyncClient]]:
     """Clients of one keyed app as seen from a given address, with a key or none. Each
     test spends the budgets of addresses of its own."""
-    app = create_app(ServiceSettings(workers=1, api_keys=API_KEYS,
-                                     auth_failure_budget=BUDGET, auth_failure_window_s=600))
+    app = create_app(ServiceSettings(workers=1, access={"api_keys": API_KEYS,
+                                                        "auth_failure_budget": BUDGET,
+                                                        "auth_failure_window_s": 600}))
     opened: list[httpx.AsyncClient] = []
 
     def make(host: str, key: str | None = None) -> httpx.AsyncClient:
@@ -171,8 +172,8 @@ def test_sources_are_addresses_ipv6_by_64_and_mapped_ipv4_as_ipv4():
 
 
 def test_a_real_server_throttles_a_flood_of_wrong_keys_and_keeps_serving_alice():
-    server = start_server(PLANNER_WORKERS="1", PLANNER_API_KEYS=API_KEYS,
-                          PLANNER_AUTH_FAILURE_BUDGET=str(BUDGET))
+    server = start_server(PLANNER_WORKERS="1", PLANNER_ACCESS__API_KEYS=API_KEYS,
+                          PLANNER_ACCESS__AUTH_FAILURE_BUDGET=str(BUDGET))
     try:
         with httpx.Client(base_url=server.url, timeout=10) as c:
             alice = {"Authorization": f"Bearer {KEYS['alice']}"}
@@ -192,9 +193,10 @@ async def test_concurrent_wrong_keys_get_no_more_checks_than_the_budget(anyio_ba
     # still get only BUDGET key checks (a look, then a take, let most of them through).
     sync = redis_or_skip()
     prefix = fresh_prefix()
-    app = create_app(ServiceSettings(workers=1, api_keys=API_KEYS, redis_url=REDIS_URL,
-                                     redis_prefix=prefix, auth_failure_budget=BUDGET,
-                                     auth_failure_window_s=600))
+    app = create_app(ServiceSettings(workers=1, access={"api_keys": API_KEYS,
+                                                        "auth_failure_budget": BUDGET,
+                                                        "auth_failure_window_s": 600},
+                                     redis_url=REDIS_URL, shared={"redis_prefix": prefix}))
     try:
         async with app.router.lifespan_context(app), httpx.AsyncClient(
                 transport=httpx.ASGITransport(app=app, client=("198.51.100.77", 40000)),

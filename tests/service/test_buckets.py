@@ -24,15 +24,15 @@ async def shared_buckets(count: int = 1,
                          url: str = REDIS_URL) -> AsyncIterator[list[Buckets]]:
     """``count`` replicas' rate buckets in Redis under one fresh prefix."""
     sync = redis_or_skip()
-    settings = ServiceSettings(redis_url=url, redis_prefix=fresh_prefix(),
-                               redis_timeout_s=0.5)
+    settings = ServiceSettings(redis_url=url,
+                               shared={"redis_prefix": fresh_prefix(), "redis_timeout_s": 0.5})
     made = [limits(settings) for _ in range(count)]
     try:
         yield [m.rate for m in made]
     finally:
         for m in made:
             await m.aclose()
-        delete_prefix(sync, settings.redis_prefix)
+        delete_prefix(sync, settings.shared.redis_prefix)
         sync.close()
 
 

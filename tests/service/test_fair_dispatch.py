@@ -40,8 +40,8 @@ def mode_settings(mode: str, **fields) -> Iterator[ServiceSettings]:
     sync = redis_or_skip()
     prefix = fresh_prefix()
     try:
-        yield ServiceSettings(**fields, redis_url=REDIS_URL, redis_prefix=prefix,
-                              heartbeat_s=0.2)
+        yield ServiceSettings(**fields, redis_url=REDIS_URL,
+                              shared={"redis_prefix": prefix, "heartbeat_s": 0.2})
     finally:
         delete_prefix(sync, prefix)
         sync.close()
@@ -70,8 +70,8 @@ async def test_one_client_s_queued_jobs_do_not_delay_another_s_single_job(anyio_
     job = {"map": field_map(CASE1_OBSTACLES), "settings": {"population": 60,
                                                            "iterations": 300,
                                                            "stall_iterations": 0}}
-    with mode_settings(mode, workers=1, max_queue=16, queue_share=1.0,
-                       api_keys=API_KEYS) as settings:
+    with mode_settings(mode, workers=1, jobs={"max_queue": 16, "queue_share": 1.0},
+                       access={"api_keys": API_KEYS}) as settings:
         await _one_job_among_many(create_app(settings), job)
 
 

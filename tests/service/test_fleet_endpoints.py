@@ -18,8 +18,8 @@ from tests.servers import start_server, stop_server
 from tests.service.conftest import (
     API_KEYS,
     KEYS,
-    TEST_LIMITS,
     keyed_client,
+    limited_settings,
     problem_of,
     wait_ready,
 )
@@ -57,7 +57,7 @@ async def test_a_batch_answers_each_plan_on_its_own_in_order(client_as):
 
 
 async def test_a_batch_past_its_limit_or_empty_is_refused_whole(anyio_backend):
-    app = create_app(ServiceSettings(**TEST_LIMITS, max_batch_jobs=3))
+    app = create_app(limited_settings(limits={"max_batch_jobs": 3}))
     async with app.router.lifespan_context(app), keyed_client(app, None) as c:
         body = problem_of(await c.post("/v1/jobs/batch", json={"jobs": [plan()] * 4}), 422,
                           "LIMIT_EXCEEDED")
@@ -68,7 +68,8 @@ async def test_a_batch_past_its_limit_or_empty_is_refused_whole(anyio_backend):
 
 
 async def test_a_batch_past_the_queue_says_when_to_retry_each_refused_plan(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=2, api_keys=API_KEYS))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 2},
+                                     access={"api_keys": API_KEYS}))
     async with app.router.lifespan_context(app), keyed_client(app, "alice") as c:
         await wait_ready(c)
         long = plan(**LONG_JOB)
@@ -98,8 +99,8 @@ async def test_a_long_poll_answers_at_the_end_or_when_its_wait_runs_out(client_a
 
 
 async def test_long_polls_past_the_clients_limit_answer_at_once(anyio_backend):
-    app = create_app(ServiceSettings(**TEST_LIMITS, api_keys=API_KEYS,
-                                     max_waits_per_client=2))
+    app = create_app(limited_settings(access={"api_keys": API_KEYS},
+                                      events={"max_waits_per_client": 2}))
     async with app.router.lifespan_context(app), keyed_client(app, "alice") as alice:
         await wait_ready(alice)
         job = (await alice.post("/v1/jobs", json=plan(**LONG_JOB))).json()
@@ -135,11 +136,11 @@ async def test_a_batch_in_shared_mode(shared_client):
 def live(request):
     """A real service on loopback with alice's and bob's keys: embedded, or in shared mode
     on the real Redis (a key prefix of its own)."""
-    env = {"PLANNER_WORKERS": "2", "PLANNER_API_KEYS": API_KEYS}
+    env = {"PLANNER_WORKERS": "2", "PLANNER_ACCESS__API_KEYS": API_KEYS}
     redis = None
     if request.param == "shared":
         redis, prefix = redis_or_skip(), fresh_prefix()
-        env.update(PLANNER_REDIS_URL=REDIS_URL, PLANNER_REDIS_PREFIX=prefix)
+        env.update(PLANNER_REDIS_URL=REDIS_URL, PLANNER_SHARED__REDIS_PREFIX=prefix)
     server = start_server(**env)
     try:
         yield server

@@ -28,7 +28,7 @@ def mode(request):
         return
     redis, prefix = redis_or_skip(), fresh_prefix()
     try:
-        yield "shared", {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix}
+        yield "shared", {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_SHARED__REDIS_PREFIX": prefix}
     finally:
         delete_prefix(redis, prefix)
         redis.close()

@@ -65,7 +65,8 @@ async def crashes() -> None:
 
 @pytest.fixture(scope="module")
 async def edge(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
-    settings = ServiceSettings(workers=1, rate_limit_per_s=0, max_obstacles=10_000)
+    settings = ServiceSettings(workers=1, access={"rate_limit_per_s": 0},
+                               limits={"max_obstacles": 10_000})
     async for c in _app_client(settings, leak=leaks_worker_text, crash=crashes):
         yield c
 
@@ -74,7 +75,7 @@ pytestmark = pytest.mark.anyio
 
 
 async def test_a_chunked_body_over_the_limit_is_413(edge):
-    over = ServiceSettings().max_body_bytes + 100_000
+    over = ServiceSettings().limits.max_body_bytes + 100_000
 
     async def chunks():
         for _ in range(over // 100_000):
@@ -206,8 +207,8 @@ async def test_cors_is_off_by_default(edge):
 
 
 async def test_cors_answers_the_allowed_origins_only(anyio_backend):
-    settings = ServiceSettings(workers=1, cors_origins="https://fleet.example",
-                               trusted_hosts="planner, *.fleet.example")
+    settings = ServiceSettings(workers=1, access={"cors_origins": "https://fleet.example",
+                                                  "trusted_hosts": "planner, *.fleet.example"})
     async for c in _app_client(settings):
         ok = await c.options("/v1/plan", headers={"Origin": "https://fleet.example",
                                                   "Access-Control-Request-Method": "POST"})
@@ -223,8 +224,9 @@ async def test_cors_answers_the_allowed_origins_only(anyio_backend):
 
 
 async def test_rate_limit_answers_429_with_retry_after_per_client(anyio_backend):
-    settings = ServiceSettings(workers=1, rate_limit_per_s=0.5, rate_limit_burst=3,
-                               read_rate_limit_per_s=2, read_rate_limit_burst=2)
+    settings = ServiceSettings(workers=1, access={"rate_limit_per_s": 0.5, "rate_limit_burst": 3,
+                                                  "read_rate_limit_per_s": 2,
+                                                  "read_rate_limit_burst": 2})
     async for c in _app_client(settings):
         first = await c.get("/v1/algorithms")
         assert first.headers["ratelimit-policy"] == '"read";q=2;w=1'
@@ -253,8 +255,8 @@ async def test_docs_work_offline(edge):
 
 
 async def test_openapi_has_problem_schemas_and_the_service_limits(anyio_backend):
-    settings = ServiceSettings(workers=1, max_population=300, max_iterations=700, max_nodes=9,
-                               max_obstacles=123)
+    settings = ServiceSettings(workers=1, limits={"max_population": 300, "max_iterations": 700,
+                                                  "max_nodes": 9, "max_obstacles": 123})
     async for c in _app_client(settings):
         spec = (await c.get("/openapi.json")).json()
     for path, operations in spec["paths"].items():
@@ -327,9 +329,9 @@ def served(tmp_path_factory) -> Iterator[Served]:
     log = tmp_path_factory.mktemp("edge") / "service.log"
     env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
            "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info", "PLANNER_LOG_FORMAT": "json",
-           "PLANNER_HEADER_TIMEOUT_S": "1", "PLANNER_BODY_TIMEOUT_S": "1",
-           "PLANNER_KEEP_ALIVE_S": "1", "PLANNER_LIMIT_CONCURRENCY": "30",
-           "PLANNER_RATE_LIMIT_PER_S": "0"}
+           "PLANNER_HTTP__HEADER_TIMEOUT_S": "1", "PLANNER_HTTP__BODY_TIMEOUT_S": "1",
+           "PLANNER_HTTP__KEEP_ALIVE_S": "1", "PLANNER_HTTP__LIMIT_CONCURRENCY": "30",
+           "PLANNER_ACCESS__RATE_LIMIT_PER_S": "0"}
     with log.open("w") as out:
         process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stdout=out,
                                    stderr=subprocess.STDOUT)
@@ -475,7 +477,8 @@ def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
 
     port, log = free_port(), tmp_path / "service.log"
     env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
-           "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info", "PLANNER_RATE_LIMIT_PER_S": "0"}
+           "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info",
+           "PLANNER_ACCESS__RATE_LIMIT_PER_S": "0"}
     with log.open("w") as out:
         process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stdout=out,
                                    stderr=subprocess.STDOUT)

@@ -70,7 +70,7 @@ async def test_a_cancel_sent_before_the_worker_reads_its_task_still_stops_it(any
 
 
 async def test_a_sync_plan_s_deadline_counts_its_time_in_the_queue(anyio_backend):
-    async with app_client(workers=1, sync_time_limit_s=1.0, kill_grace_s=0.5) as c:
+    async with app_client(workers=1, jobs={"sync_time_limit_s": 1.0, "kill_grace_s": 0.5}) as c:
         blocker = (await c.post("/v1/jobs", json=body(**LONG))).json()
         t0 = time.monotonic()
         r = await c.post("/v1/plan", json=body(seed=3))
@@ -83,7 +83,7 @@ async def test_a_sync_plan_still_queued_at_its_limit_answers_504_then_not_a_grac
         anyio_backend):
     """The kill grace is for a running plan to hand in its best path; a queued one has none
     (it was answered at limit + grace, 6 s here)."""
-    async with app_client(workers=1, sync_time_limit_s=1.0, kill_grace_s=5.0) as c:
+    async with app_client(workers=1, jobs={"sync_time_limit_s": 1.0, "kill_grace_s": 5.0}) as c:
         blocker = (await c.post("/v1/jobs", json=body(**LONG))).json()
         t0 = time.monotonic()
         r = await c.post("/v1/plan", json=body(seed=3))
@@ -115,7 +115,7 @@ async def test_listing_returns_summaries_in_pages(client):
 
 
 async def test_progress_paths_are_thinned_and_the_result_is_not(anyio_backend):
-    async with app_client(workers=1, max_progress_points=50) as c:
+    async with app_client(workers=1, events={"max_progress_points": 50}) as c:
         request = body(nodes=20, samples_per_segment=100, population=4, iterations=5)
         # The paper's 1-D search samples every interval alike: a path of known length.
         job = (await c.post("/v1/jobs", json={**request, "search": "1d",
@@ -183,8 +183,9 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
     # A worker with its compiled kernels loaded maps about 500 MB; the decoder of this
     # request's paths alone (100 coordinates x 510,001 points x 2, planner.encoding's
     # affine map) is 0.8 GB, built twice over on the way.
-    async with app_client(workers=1, worker_memory_mb=1000, max_samples_per_segment=10_000,
-                          max_path_samples=100_000_000) as c:
+    async with app_client(workers=1, pool={"worker_memory_mb": 1000},
+                          limits={"max_samples_per_segment": 10_000,
+                                  "max_path_samples": 100_000_000}) as c:
         huge = body(population=10, nodes=50, samples_per_segment=10_000, iterations=2, seed=1)
         r = await c.post("/v1/jobs", json={**huge, "search": "2d"})
         assert r.status_code == 202, r.text
@@ -200,7 +201,8 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
 
 
 async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=4, queue_share=0.5, api_keys=API_KEYS))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 4, "queue_share": 0.5},
+                                     access={"api_keys": API_KEYS}))
     async with app.router.lifespan_context(app):
         alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await wait_ready(alice)
@@ -226,7 +228,8 @@ async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_b
 
 
 async def test_an_event_log_stops_growing_at_its_byte_cap_and_still_ends(anyio_backend):
-    async with app_client(workers=1, max_event_log_bytes=20_000, progress_interval_s=0) as c:
+    async with app_client(workers=1,
+                          events={"max_event_log_bytes": 20_000, "progress_interval_s": 0}) as c:
         request = body(population=10, iterations=300, nodes=10, seed=3, stall_iterations=0)
         # The paper's 1-D search samples every interval alike: a path of known length.
         job = (await c.post("/v1/jobs", json={**request, "search": "1d",
@@ -241,7 +244,7 @@ async def test_an_event_log_stops_growing_at_its_byte_cap_and_still_ends(anyio_b
 
 
 def test_a_job_s_event_streams_are_capped():
-    server = start_server(PLANNER_WORKERS="1", PLANNER_MAX_SUBSCRIBERS_PER_JOB="2")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_EVENTS__MAX_SUBSCRIBERS_PER_JOB="2")
     try:
         r = httpx.post(f"{server.url}/v1/jobs", json=body(**LONG), timeout=10)
         url = f"{server.url}/v1/jobs/{r.json()['id']}/events"
@@ -259,7 +262,7 @@ def test_a_job_s_event_streams_are_capped():
 
 
 async def test_retry_after_is_when_a_slot_frees_not_when_the_queue_drains(anyio_backend):
-    app = create_app(ServiceSettings(workers=2, max_queue=8, queue_share=1.0))
+    app = create_app(ServiceSettings(workers=2, jobs={"max_queue": 8, "queue_share": 1.0}))
     async with app.router.lifespan_context(app):
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
         for _ in range(600):

@@ -27,7 +27,8 @@ def plan_body(seed: int) -> dict:
 
 @pytest.fixture(scope="module")
 async def served(anyio_backend) -> AsyncIterator[tuple[httpx.AsyncClient, object]]:
-    app = create_app(ServiceSettings(workers=1, rate_limit_per_s=0, job_json_cache_bytes=CAP))
+    app = create_app(ServiceSettings(workers=1, access={"rate_limit_per_s": 0},
+                                     jobs={"job_json_cache_bytes": CAP}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:

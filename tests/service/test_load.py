@@ -24,11 +24,11 @@ BURST = 125  # what the queue holds with every client's share: 5 x 25 < 128
 # rate limit above what retries and event streams of 100 jobs ask for.
 SETTINGS = {
     "PLANNER_WORKERS": "2",
-    "PLANNER_MAX_QUEUE": str(MAX_QUEUE),
-    "PLANNER_QUEUE_SHARE": "0.2",
-    "PLANNER_RATE_LIMIT_PER_S": "500",
-    "PLANNER_RATE_LIMIT_BURST": "500",
-    "PLANNER_API_KEYS": ",".join(f"{n}:{k}" for n, k in KEYS.items()),
+    "PLANNER_JOBS__MAX_QUEUE": str(MAX_QUEUE),
+    "PLANNER_JOBS__QUEUE_SHARE": "0.2",
+    "PLANNER_ACCESS__RATE_LIMIT_PER_S": "500",
+    "PLANNER_ACCESS__RATE_LIMIT_BURST": "500",
+    "PLANNER_ACCESS__API_KEYS": ",".join(f"{n}:{k}" for n, k in KEYS.items()),
 }
 SMALL = {"population": 30, "iterations": 60}
 

@@ -41,7 +41,8 @@ def grid_map(cells: np.ndarray, resolution: float = 1.0, **extra) -> dict:
 async def small_limits(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
     """An app with room for 10 polygon vertices and 100 grid cells. Its checks answer before
     any worker is needed, so the test does not wait for one."""
-    app = create_app(ServiceSettings(workers=1, max_polygon_vertices=10, max_grid_cells=100))
+    app = create_app(ServiceSettings(workers=1,
+                                     limits={"max_polygon_vertices": 10, "max_grid_cells": 100}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
@@ -62,7 +63,7 @@ async def default_limits(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
 async def test_the_catalog_lists_the_map_limits(small_limits):
     limits = (await small_limits.get("/v1/algorithms")).json()["limits"]
     assert limits["max_polygon_vertices"] == 10 and limits["max_grid_cells"] == 100
-    defaults = ServiceSettings(workers=1)
+    defaults = ServiceSettings(workers=1).limits
     assert (defaults.max_polygon_vertices, defaults.max_grid_cells) == (100_000, 4_000_000)
 
 
@@ -82,7 +83,7 @@ def test_check_request_counts_the_vertices_too():
     area["obstacles"] = [square(10, 10), square(20, 20), square(30, 30)]
     with pytest.raises(ServiceError) as caught:
         check_request(PlanRequest.model_validate({"map": area}),
-                      ServiceSettings(workers=1, max_polygon_vertices=10))
+                      ServiceSettings(workers=1, limits={"max_polygon_vertices": 10}))
     assert caught.value.problem.code == "LIMIT_EXCEEDED"
     assert caught.value.problem.errors[0].loc == ["body", "map", "obstacles"]
 

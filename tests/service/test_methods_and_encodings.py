@@ -28,7 +28,7 @@ def plan_body() -> dict:
 
 @pytest.fixture(scope="module")
 async def client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
-    app = create_app(ServiceSettings(workers=1, rate_limit_per_s=0))
+    app = create_app(ServiceSettings(workers=1, access={"rate_limit_per_s": 0}))
     async with app.router.lifespan_context(app):
         transport = httpx.ASGITransport(app=app, raise_app_exceptions=False)
         async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:

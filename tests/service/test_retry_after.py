@@ -29,8 +29,8 @@ async def both_workers_up(c: httpx.AsyncClient) -> None:
 
 
 async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_backend):
-    app = create_app(ServiceSettings(workers=2, max_queue=6, queue_share=0.34,
-                                     api_keys=API_KEYS))
+    app = create_app(ServiceSettings(workers=2, jobs={"max_queue": 6, "queue_share": 0.34},
+                                     access={"api_keys": API_KEYS}))
     async with app.router.lifespan_context(app):
         alice, bob = keyed_client(app, "alice"), keyed_client(app, "bob")
         await both_workers_up(alice)
@@ -63,7 +63,7 @@ async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_back
 
 async def test_retry_after_reckons_with_the_waiting_jobs_sizes_not_the_last_runs(
         anyio_backend):
-    app = create_app(ServiceSettings(workers=2, max_queue=4, queue_share=1.0))
+    app = create_app(ServiceSettings(workers=2, jobs={"max_queue": 4, "queue_share": 1.0}))
     async with app.router.lifespan_context(app):
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
         await both_workers_up(c)
@@ -88,7 +88,7 @@ async def test_retry_after_reckons_with_the_waiting_jobs_sizes_not_the_last_runs
 async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio_backend):
     """/v1/plan re-raised its job's SHUTTING_DOWN error without the job's headers: the
     one 503 without Retry-After."""
-    app = create_app(ServiceSettings(workers=1, shutdown_grace_s=3, sync_budget=10**9))
+    app = create_app(ServiceSettings(workers=1, shutdown_grace_s=3, limits={"sync_budget": 10**9}))
     async with app.router.lifespan_context(app), httpx.AsyncClient(
             transport=httpx.ASGITransport(app=app), base_url="http://planner") as c:
         await wait_ready(c)
@@ -112,8 +112,8 @@ BRIEF_WORK = plan_work(PlanRequest.model_validate(BRIEF))
 
 @pytest.mark.parametrize("wait_s", [5.0, 0.0])
 async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_backend, wait_s):
-    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
-                                     admission_wait_s=wait_s))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
+                                                      "admission_wait_s": wait_s}))
     async with app.router.lifespan_context(app):
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
         with anyio.fail_after(60):
@@ -179,8 +179,9 @@ async def test_a_submission_refused_without_a_hold_reads_the_queue_s_load_once(a
 
 async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_queued(
         anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
-                                     admission_wait_s=5.0, shutdown_grace_s=1.0))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
+                                                      "admission_wait_s": 5.0},
+                                     shutdown_grace_s=1.0))
     async with app.router.lifespan_context(app):
         manager = app.state.manager
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
@@ -205,8 +206,8 @@ async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_que
 
 async def test_before_any_job_ran_small_jobs_are_not_told_to_wait_a_second_each(
         anyio_backend):
-    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
-                                     admission_wait_s=0.0))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
+                                                      "admission_wait_s": 0.0}))
     async with app.router.lifespan_context(app):
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
         with anyio.fail_after(60):

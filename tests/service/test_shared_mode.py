@@ -27,8 +27,8 @@ from tests.servers import (
 from tests.service.conftest import API_KEYS, KEYS
 from tests.service.test_live import LONG, MEDIUM, read_events, submit, wait_status
 
-FAST = {"PLANNER_PROGRESS_INTERVAL_S": "0.02", "PLANNER_HEARTBEAT_S": "0.5",
-        "PLANNER_CLAIM_IDLE_S": "2", "PLANNER_SHUTDOWN_GRACE_S": "3"}
+FAST = {"PLANNER_EVENTS__PROGRESS_INTERVAL_S": "0.02", "PLANNER_SHARED__HEARTBEAT_S": "0.5",
+        "PLANNER_SHARED__CLAIM_IDLE_S": "2", "PLANNER_SHUTDOWN_GRACE_S": "3"}
 
 
 @dataclass
@@ -63,7 +63,7 @@ class Deployment:
 
 def deploy(apis: int = 2, nodes: int = 2, **env: str) -> Deployment:
     prefix = fresh_prefix()
-    d = Deployment(prefix, {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix,
+    d = Deployment(prefix, {"PLANNER_REDIS_URL": REDIS_URL, "PLANNER_SHARED__REDIS_PREFIX": prefix,
                             **FAST, **env})
     try:
         for _ in range(nodes):
@@ -94,7 +94,7 @@ def redis_client():
 @pytest.fixture(scope="module")
 def pair(redis_client) -> Iterator[Deployment]:
     """Two API replicas (no workers of their own) and two one-process worker nodes."""
-    d = deploy(PLANNER_MAX_QUEUE="2", PLANNER_QUEUE_SHARE="1")
+    d = deploy(PLANNER_JOBS__MAX_QUEUE="2", PLANNER_JOBS__QUEUE_SHARE="1")
     yield d
     undeploy(d, redis_client)
 
@@ -157,7 +157,7 @@ def test_the_queue_bound_and_429_hold_across_replicas(pair):
                 wait_status(url, ids[-1], ("running",))
         assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL"
         assert int(r.headers["retry-after"]) >= 1
-        assert len(ids) == 2 + 2  # two nodes busy, two queued (PLANNER_MAX_QUEUE=2)
+        assert len(ids) == 2 + 2  # two nodes busy, two queued (PLANNER_JOBS__MAX_QUEUE=2)
         metrics = httpx.get(f"{b.url}/metrics").text
         assert "planner_queue_depth 2.0" in metrics and "planner_workers 2.0" in metrics
     finally:
@@ -165,8 +165,10 @@ def test_the_queue_bound_and_429_hold_across_replicas(pair):
             httpx.delete(f"{b.url}/v1/jobs/{job_id}", timeout=10)
 
 
-@pytest.mark.deployment(nodes=1, PLANNER_API_KEYS=API_KEYS, PLANNER_AUTH_FAILURE_BUDGET="4",
-                        PLANNER_READ_RATE_LIMIT_BURST="6", PLANNER_READ_RATE_LIMIT_PER_S="0.01")
+@pytest.mark.deployment(nodes=1, PLANNER_ACCESS__API_KEYS=API_KEYS,
+                        PLANNER_ACCESS__AUTH_FAILURE_BUDGET="4",
+                        PLANNER_ACCESS__READ_RATE_LIMIT_BURST="6",
+                        PLANNER_ACCESS__READ_RATE_LIMIT_PER_S="0.01")
 def test_rate_limits_and_the_failed_key_throttle_hold_across_replicas(own):
     a, b = own.apis
     alice = {"Authorization": f"Bearer {KEYS['alice']}"}
@@ -205,7 +207,7 @@ def test_a_killed_api_replica_loses_no_job(redis_client):
         undeploy(d, redis_client)
 
 
-@pytest.mark.deployment(apis=1, nodes=2, PLANNER_MAX_ATTEMPTS="2")
+@pytest.mark.deployment(apis=1, nodes=2, PLANNER_JOBS__MAX_ATTEMPTS="2")
 def test_a_killed_worker_node_s_job_is_taken_over_by_another(own, redis_client):
     (api,) = own.apis
     # Long enough (several seconds) to be killed while it runs, short enough to run twice
@@ -267,8 +269,8 @@ def test_a_worker_node_hands_back_its_job_on_sigterm(own):
     httpx.delete(f"{api.url}/v1/jobs/{job['id']}", timeout=10)
 
 
-@pytest.mark.deployment(apis=1, nodes=2, PLANNER_API_KEYS=API_KEYS, PLANNER_MAX_QUEUE="16",
-                        PLANNER_QUEUE_SHARE="1")
+@pytest.mark.deployment(apis=1, nodes=2, PLANNER_ACCESS__API_KEYS=API_KEYS,
+                        PLANNER_JOBS__MAX_QUEUE="16", PLANNER_JOBS__QUEUE_SHARE="1")
 def test_one_client_s_flood_does_not_delay_another_s_job_on_any_node(own):
     (api,) = own.apis
     # A twentieth of LONG_JOB (a second or so): much longer than posting eight, which is
@@ -307,8 +309,8 @@ def test_a_redis_outage_gives_503s_and_recovery_without_a_restart(redis_client, 
     port = free_port()
     server = _redis_server(port, tmp_path)
     prefix = fresh_prefix()
-    env = {"PLANNER_REDIS_URL": f"redis://127.0.0.1:{port}/0", "PLANNER_REDIS_PREFIX": prefix,
-           "PLANNER_REDIS_TIMEOUT_S": "1", **FAST}
+    env = {"PLANNER_REDIS_URL": f"redis://127.0.0.1:{port}/0",
+           "PLANNER_SHARED__REDIS_PREFIX": prefix, "PLANNER_SHARED__REDIS_TIMEOUT_S": "1", **FAST}
     d = Deployment(prefix, env)
     try:
         d.add_node()

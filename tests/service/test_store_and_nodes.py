@@ -39,7 +39,7 @@ def test_a_worker_node_logs_one_json_object_a_line_when_asked(tmp_path):
     sync = redis_or_skip()
     prefix = fresh_prefix()
     log = tmp_path / "node.log"
-    env = {**os.environ, "PLANNER_REDIS_URL": REDIS_URL, "PLANNER_REDIS_PREFIX": prefix,
+    env = {**os.environ, "PLANNER_REDIS_URL": REDIS_URL, "PLANNER_SHARED__REDIS_PREFIX": prefix,
            "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info", "PLANNER_LOG_FORMAT": "json"}
     with log.open("w") as out:
         process = subprocess.Popen([sys.executable, "-m", "service.worker"], env=env,
@@ -125,7 +125,8 @@ async def test_an_answered_sync_plan_leaves_nothing_in_the_store(mode, caplog):
     """Sync plans used to stay for job_ttl_s, their logs counting toward the byte cap."""
     with redis_prefix() if mode == "shared" else contextlib.nullcontext((None, None)) as (
             sync, prefix):
-        shared = {"redis_url": REDIS_URL, "redis_prefix": prefix} if mode == "shared" else {}
+        shared = ({"redis_url": REDIS_URL, "shared": {"redis_prefix": prefix}}
+                  if mode == "shared" else {})
         async with app_client(workers=1, **shared) as (c, manager):
             ok = await c.post("/v1/plan", json=body(seed=1))
             assert ok.status_code == 200, ok.text
@@ -139,8 +140,8 @@ async def test_an_answered_sync_plan_leaves_nothing_in_the_store(mode, caplog):
 
 async def test_a_sync_plan_whose_record_left_redis_gets_a_503_not_a_500(caplog):
     with redis_prefix() as (sync, prefix):
-        async with app_client(workers=1, redis_url=REDIS_URL, redis_prefix=prefix,
-                              sync_budget=10**9) as (c, _):
+        async with app_client(workers=1, redis_url=REDIS_URL, shared={"redis_prefix": prefix},
+                              limits={"sync_budget": 10**9}) as (c, _):
             plan = asyncio.ensure_future(c.post("/v1/plan", json=body(
                 population=200, iterations=10_000, seed=1, time_limit_s=10, stall_iterations=0)))
             key = None
@@ -171,7 +172,7 @@ async def test_an_unlisted_job_logs_only_its_final_event(parts):  # noqa: F811 (
 async def test_simultaneous_event_streams_of_a_job_stay_within_the_cap(caplog):
     """The cap was checked before the count rose (in the stream), so connects at the same
     moment all got in."""
-    async with app_client(workers=1, max_subscribers_per_job=2) as (c, _):
+    async with app_client(workers=1, events={"max_subscribers_per_job": 2}) as (c, _):
         job = (await c.post("/v1/jobs", json=body(population=200, iterations=10_000,
                                                   seed=1, stall_iterations=0))).json()
         url = f"/v1/jobs/{job['id']}/events"
@@ -189,7 +190,7 @@ async def test_simultaneous_event_streams_of_a_job_stay_within_the_cap(caplog):
 
 async def test_live_workers_reads_the_node_set_and_never_scans_the_keyspace(anyio_backend):
     async with on_redis() as (chosen, settings):
-        queue, prefix = chosen.queue, settings.redis_prefix
+        queue, prefix = chosen.queue, settings.shared.redis_prefix
         monitor_client = redis_or_skip()
         heard: list[str] = []
         done = f"{prefix}:done"
@@ -208,7 +209,7 @@ async def test_live_workers_reads_the_node_set_and_never_scans_the_keyspace(anyi
         await queue.keep("node-a", [], NodeBeat("node-a", 2, 1))
         await queue.keep("node-b", [], NodeBeat("node-b", 1, 0))
         assert await queue.live_workers() == (3, 1)
-        await asyncio.sleep(max(3 * settings.heartbeat_s, 1.0) + 0.2)
+        await asyncio.sleep(max(3 * settings.shared.heartbeat_s, 1.0) + 0.2)
         assert await queue.live_workers() == (0, 0)  # their heartbeats ran out
         sync = redis_or_skip()
         sync.echo(done)
@@ -222,7 +223,7 @@ async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing
     """jobs:{client} had no expiry and lost entries only when its client listed."""
     async with on_redis() as (chosen, settings):
         store, sync = chosen.store, redis_or_skip()
-        listing = f"{settings.redis_prefix}:jobs:alice"
+        listing = f"{settings.shared.redis_prefix}:jobs:alice"
 
         async def finished() -> str:
             j = job()
@@ -232,7 +233,7 @@ async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing
 
         first = await finished()
         assert sync.ttl(listing) > 0
-        await asyncio.sleep(settings.job_ttl_s + 0.2)  # the first job's keys expire
+        await asyncio.sleep(settings.jobs.job_ttl_s + 0.2)  # the first job's keys expire
         kept = [await finished() for _ in range(3)]  # the cap (2) takes the oldest
         assert await store.get(first) is None and await store.get(kept[0]) is None
         assert sorted(m.decode() for m in sync.zrange(listing, 0, -1)) == sorted(kept[1:])
@@ -248,14 +249,15 @@ async def test_a_cancel_heard_while_a_job_starts_stops_it_once_it_runs(shared):
         mode = {}
         if shared:
             _, prefix = stack.enter_context(redis_prefix())
-            mode = {"redis_url": REDIS_URL, "redis_prefix": prefix}
+            mode = {"redis_url": REDIS_URL, "shared": {"redis_prefix": prefix}}
         await _cancel_while_starting(mode)
 
 
 async def _cancel_while_starting(mode: dict) -> None:
     # No heartbeat within the test: its recheck of the store's cancel flags would stop the
     # job later whatever the start did.
-    async with app_client(workers=1, heartbeat_s=60, **mode) as (c, manager):
+    shared = {**mode.get("shared", {}), "heartbeat_s": 60}
+    async with app_client(**{**mode, "workers": 1, "shared": shared}) as (c, manager):
         dispatcher = manager.dispatcher
         store, marking, release = dispatcher.store, asyncio.Event(), asyncio.Event()
         update = store.update

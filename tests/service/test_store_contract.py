@@ -19,14 +19,16 @@ from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_sk
 pytestmark = pytest.mark.anyio
 
 
-OVERRIDES = {"job_ttl_s": 1.0, "max_jobs_kept": 2, "claim_idle_s": 0.3, "heartbeat_s": 0.1}
+JOBS = {"job_ttl_s": 1.0, "max_jobs_kept": 2}
+SHARED = {"claim_idle_s": 0.3, "heartbeat_s": 0.1}
 
 
 @contextlib.asynccontextmanager
 async def on_redis() -> AsyncIterator[tuple[Backends, ServiceSettings]]:
     sync = redis_or_skip()
     prefix = fresh_prefix()
-    settings = ServiceSettings(**OVERRIDES, redis_url=REDIS_URL, redis_prefix=prefix)
+    settings = ServiceSettings(jobs=JOBS, shared={**SHARED, "redis_prefix": prefix},
+                               redis_url=REDIS_URL)
     chosen = backends(settings)
     try:
         yield chosen, settings
@@ -49,7 +51,7 @@ async def parts(request, anyio_backend) -> AsyncIterator[tuple[Backends, Service
         async with on_redis() as found:
             yield found
         return
-    settings = ServiceSettings(**OVERRIDES)
+    settings = ServiceSettings(jobs=JOBS, shared=SHARED)
     yield backends(settings), settings
 
 
@@ -322,7 +324,7 @@ async def test_a_job_held_by_a_silent_node_is_taken_over(redis_parts):
     held = await queue.take("node-a", timeout=1)
     await queue.keep("node-a", [held], NodeBeat("node-a", 1, 1))
     assert await queue.take("node-b", timeout=0.1) is None  # still kept alive
-    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-a falls silent
+    await asyncio.sleep(settings.shared.claim_idle_s + 0.2)  # node-a falls silent
     taken = None
     for _ in range(20):
         taken = await queue.take("node-b", timeout=0.1)
@@ -336,7 +338,7 @@ async def taken_over(queue: JobQueue, settings: ServiceSettings) -> tuple[Claim,
     """Alice's job a0 as node-a took it before it fell silent, and as node-b took it over."""
     await queue.put("a0", "alice", 10, 10)
     held = await queue.take("node-a", timeout=1)
-    await asyncio.sleep(settings.claim_idle_s + 0.2)
+    await asyncio.sleep(settings.shared.claim_idle_s + 0.2)
     taken = await queue.take("node-b", timeout=1)
     assert taken.takeover and taken.job_id == "a0"
     return held, taken
@@ -393,7 +395,7 @@ async def test_a_taken_over_job_still_counts_as_its_client_s_running_job(redis_p
     await queue.put("b0", "bob", 10, 10)
     # Alice still runs one (on node-b), Bob none: Bob's goes first.
     assert (await queue.take("node-c", timeout=1)).job_id == "b0"
-    await asyncio.sleep(settings.claim_idle_s + 0.2)  # node-b renews nothing either
+    await asyncio.sleep(settings.shared.claim_idle_s + 0.2)  # node-b renews nothing either
     again = await queue.take("node-c", timeout=1)
     assert again.takeover and again.job_id in ("a0", "b0")
 
