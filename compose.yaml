@@ -1,5 +1,5 @@
 # The shared mode: one Redis, two API replicas without local workers, two worker nodes.
-#   PLANNER_API_KEYS=fleet:$(openssl rand -hex 16) docker compose up --build
+#   PLANNER_ACCESS__API_KEYS=fleet:$(openssl rand -hex 16) docker compose up --build
 # API replicas on 127.0.0.1:8001 and 127.0.0.1:8002 (PLANNER_API_1_PORT, PLANNER_API_2_PORT);
 # they listen on all interfaces of their containers, where the service serves only with
 # API keys. Put a load balancer in front of the API replicas; any replica answers for any
@@ -18,7 +18,7 @@ x-planner: &planner
 
 x-shared: &shared
   PLANNER_REDIS_URL: redis://redis:6379/0
-  PLANNER_REDIS_PREFIX: planner
+  PLANNER_SHARED__REDIS_PREFIX: planner
 
 services:
   redis:
@@ -36,7 +36,7 @@ services:
     environment:
       <<: *shared
       PLANNER_WORKERS: "0"
-      PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
+      PLANNER_ACCESS__API_KEYS: ${PLANNER_ACCESS__API_KEYS:?set PLANNER_ACCESS__API_KEYS=client-name:key,...}
     ports: ["127.0.0.1:${PLANNER_API_1_PORT:-8001}:8000"]
 
   api-2:
@@ -44,7 +44,7 @@ services:
     environment:
       <<: *shared
       PLANNER_WORKERS: "0"
-      PLANNER_API_KEYS: ${PLANNER_API_KEYS:?set PLANNER_API_KEYS=client-name:key,...}
+      PLANNER_ACCESS__API_KEYS: ${PLANNER_ACCESS__API_KEYS:?set PLANNER_ACCESS__API_KEYS=client-name:key,...}
     ports: ["127.0.0.1:${PLANNER_API_2_PORT:-8002}:8000"]
 
   worker-1:

@@ -56,7 +56,7 @@ def test_compose_runs_redis_two_api_replicas_and_two_worker_nodes():
     assert len(apis) == 2 and len(workers) == 2
     for service in apis + workers:
         assert service["environment"]["PLANNER_REDIS_URL"].startswith("redis://redis:6379")
-        assert service["environment"]["PLANNER_REDIS_PREFIX"]
+        assert service["environment"]["PLANNER_SHARED__REDIS_PREFIX"]
 
 
 def test_package_data_ships_every_viewer_file_and_lua_script():

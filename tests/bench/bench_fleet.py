@@ -3,7 +3,7 @@
 - ``queued``: the yardstick. A service with room for every job and no rate limit
   (MAX_QUEUE=600, RATE_LIMIT_PER_S=0): all 500 queued at once (``submit_many``, five
   batches), then followed to their ends (``as_completed``).
-Every service runs its workers at nice 5 (PLANNER_WORKER_NICE), as the figures in
+Every service runs its workers at nice 5 (PLANNER_POOL__WORKER_NICE), as the figures in
 docs/benchmarks.md were taken.
 
 - ``naive``: the default service and a client written without this project's client:
@@ -36,7 +36,7 @@ from tests.servers import start_server, stop_server
 SEVEN_DISCS = [(50, 50, 10), (35, 60, 6), (65, 38, 7), (30, 30, 5), (70, 70, 6), (20, 55, 4),
                (80, 45, 5)]
 FINISHED = ("succeeded", "failed", "cancelled")
-YARDSTICK = {"PLANNER_MAX_QUEUE": "600", "PLANNER_RATE_LIMIT_PER_S": "0"}
+YARDSTICK = {"PLANNER_JOBS__MAX_QUEUE": "600", "PLANNER_ACCESS__RATE_LIMIT_PER_S": "0"}
 
 
 def job_body(seed: int) -> dict:
@@ -113,7 +113,7 @@ def batch(url: str, jobs: int) -> Run:
 
 def measure(kind: str, jobs: int, **env: str) -> Run:
     """One run of ``kind`` on a fresh service (``env``: more of its settings)."""
-    server = start_server(PLANNER_WORKERS="2", PLANNER_WORKER_NICE="5",
+    server = start_server(PLANNER_WORKERS="2", PLANNER_POOL__WORKER_NICE="5",
                           **(YARDSTICK if kind == "queued" else {}), **env)
     try:
         warm = [job_body(s) for s in range(20)]

@@ -33,7 +33,7 @@ async def median_ms(read, reads: int) -> float:
 
 
 async def measure(url: str, prefix: str, reads: int) -> tuple[float, float]:
-    settings = ServiceSettings(redis_url=url, redis_prefix=prefix, heartbeat_s=30)
+    settings = ServiceSettings(redis_url=url, shared={"redis_prefix": prefix, "heartbeat_s": 30})
     store, queue = connect(settings)
     scanner = Redis.from_url(url, decode_responses=True)
     try:

@@ -167,7 +167,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
     prepare_process()
-    server = start_server(PLANNER_WORKERS="1", PLANNER_RATE_LIMIT_PER_S="0")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_ACCESS__RATE_LIMIT_PER_S="0")
     try:
         for name, (make_map, settings, options) in CASES.items():
             body = {"map": make_map(), "settings": {**settings, "seed": 1}, **options}

@@ -29,9 +29,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--redis", default="redis://127.0.0.1:6379/0")
     args = parser.parse_args()
-    quiet = {"PLANNER_LOG_LEVEL": "warning", "PLANNER_MAX_QUEUE": "1000"}
+    quiet = {"PLANNER_LOG_LEVEL": "warning", "PLANNER_JOBS__MAX_QUEUE": "1000"}
     prefix = fresh_prefix()
-    env = {**quiet, "PLANNER_REDIS_URL": args.redis, "PLANNER_REDIS_PREFIX": prefix}
+    env = {**quiet, "PLANNER_REDIS_URL": args.redis, "PLANNER_SHARED__REDIS_PREFIX": prefix}
     started = []
     try:
         embedded = start_server(PLANNER_WORKERS="2", **quiet)

@@ -81,8 +81,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for workers in pools:
         # One client sending as fast as it can: no per-client rate limit to measure.
-        server = start_server(PLANNER_WORKERS=str(workers), PLANNER_MAX_QUEUE="1000",
-                              PLANNER_LOG_LEVEL="warning", PLANNER_RATE_LIMIT_PER_S="0")
+        server = start_server(PLANNER_WORKERS=str(workers), PLANNER_JOBS__MAX_QUEUE="1000",
+                              PLANNER_LOG_LEVEL="warning", PLANNER_ACCESS__RATE_LIMIT_PER_S="0")
         try:
             direct, served = latency(server.url, args.requests)
             rate = asyncio.run(plans_per_second(

@@ -42,7 +42,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--iterations", type=int, default=20)
     args = parser.parse_args()
-    limits = ServiceSettings()
+    limits = ServiceSettings().limits
     nodes, samples = limits.max_nodes, limits.max_samples_per_segment
     population = min(limits.max_population,
                      limits.max_path_samples // ((nodes + 1) * samples + 1))

@@ -25,7 +25,7 @@ pytestmark = pytest.mark.timeout(1500)
 # The image listens on 0.0.0.0, where the service serves only with API keys.
 KEY = uuid.uuid4().hex
 AUTH = {"Authorization": f"Bearer {KEY}"}
-KEYS = ["-e", f"PLANNER_API_KEYS=ci:{KEY}"]
+KEYS = ["-e", f"PLANNER_ACCESS__API_KEYS=ci:{KEY}"]
 PLAN = {"map": json.loads((ROOT / "planner/experiments/maps/case1.json").read_text()),
         "settings": {"population": 30, "iterations": 40, "seed": 5}}
 
@@ -139,7 +139,7 @@ def test_shared_mode_an_api_container_and_a_worker_container_plan_together(run_c
     port = free_port()
     # Host networking reaches the host's Redis on loopback; each process binds loopback only.
     common = ["--network", "host", "-e", "PLANNER_REDIS_URL=redis://127.0.0.1:6379/0",
-              "-e", f"PLANNER_REDIS_PREFIX={prefix}", "-e", "PLANNER_HOST=127.0.0.1", *KEYS]
+              "-e", f"PLANNER_SHARED__REDIS_PREFIX={prefix}", "-e", "PLANNER_HOST=127.0.0.1", *KEYS]
     api, worker = compose_service("api-1"), compose_service("worker-1")
     api_name = run_container(*common, "-e", f"PLANNER_PORT={port}",
                              "-e", f"PLANNER_WORKERS={api['environment']['PLANNER_WORKERS']}")
@@ -209,7 +209,7 @@ def test_compose_yaml_brings_up_the_shared_mode_and_serves_a_fleet_s_batch(image
         pytest.skip("no docker compose: install Debian's docker-compose (as .ci/run does)")
     ports = [free_port(), free_port()]
     env = {**{k: v for k, v in os.environ.items() if not k.startswith("PLANNER_")},
-           "PLANNER_API_KEYS": f"ci:{KEY}", "PLANNER_IMAGE": image,
+           "PLANNER_ACCESS__API_KEYS": f"ci:{KEY}", "PLANNER_IMAGE": image,
            "PLANNER_REDIS_IMAGE": redis_image,
            "PLANNER_API_1_PORT": str(ports[0]), "PLANNER_API_2_PORT": str(ports[1])}
     project = ["-p", f"planner-test-{uuid.uuid4().hex[:10]}", "-f", str(ROOT / "compose.yaml")]
