@@ -71,7 +71,7 @@ async def submit(body: PlanRequest, jobs: Manager, client: ClientId, response: R
 
 @router.post("/v1/jobs/batch", status_code=202, response_model=BatchAnswer, responses=ERRORS)
 async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> BatchAnswer:
-    """Queue up to MAX_BATCH_JOBS plans at once. Each is validated and queued on its own,
+    """Queue up to LIMITS__MAX_BATCH_JOBS plans at once. Each is validated and queued on its own,
     in order: the answer holds, per request, its job or the problem ``POST /v1/jobs`` would
     have answered (a 429's ``retry_after`` with it), so one bad or refused plan costs only
     itself."""
@@ -130,7 +130,7 @@ async def get_job(
     job: OwnedJob, jobs: Manager, client: ClientId,
     wait: Annotated[float | None, Query(ge=0, allow_inf_nan=False, description=(
         "long-poll: answer once the job has ended, or after this many seconds (at most "
-        "the service's MAX_WAIT_S), whichever comes first"))] = None,
+        "the service's EVENTS__MAX_WAIT_S), whichever comes first"))] = None,
 ) -> Response:
     """The job: status, progress, and ``result`` or ``error`` once it has ended."""
     if wait and job.status not in FINISHED:
@@ -190,7 +190,7 @@ async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager
     """One stream for all the caller's jobs: an ``ended`` event (a JobEnded: id, status,
     feasible, length, error_code) as each one ends, from the moment the stream starts.
     Ids increase (from 1 per client in shared mode; drawn service-wide embedded):
-    reconnect with ``Last-Event-ID`` to get what was missed (the latest MAX_FEED_EVENTS
+    reconnect with ``Last-Event-ID`` to get what was missed (the latest EVENTS__MAX_FEED_EVENTS
     are kept). The stream stays open until the client leaves or the service stops (after
     the ends of the jobs it stops)."""
     while True:
