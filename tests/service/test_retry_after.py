@@ -148,8 +148,8 @@ async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_back
 async def test_a_submission_refused_without_a_hold_reads_the_queue_s_load_once(anyio_backend):
     """The hold's estimate and the Retry-After come from one read of the load (a round
     trip in shared mode, on the path a flood of refusals takes)."""
-    app = create_app(ServiceSettings(workers=1, max_queue=1, queue_share=1.0,
-                                     admission_wait_s=1.0))
+    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
+                                                      "admission_wait_s": 1.0}))
     async with app.router.lifespan_context(app):
         c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
         with anyio.fail_after(60):

@@ -1,6 +1,6 @@
 -- LOAD: what Retry-After is reckoned from (RedisQueue.load); after lines.lua, live_fn.lua.
 -- The jobs' work is read a thousand at a time: unpack has a limit of a few thousand, and
---   at most PLANNER_MAX_QUEUE and its reserve wait.
+--   at most PLANNER_JOBS__MAX_QUEUE and its reserve wait.
 -- KEYS[1..9]: lines.lua's; [10] the runs (list of "seconds work"), [11] the set of nodes.
 -- ARGV: [1] line prefix, [2] the prefix of node keys.
 -- Returns: {jobs waiting, their work (a string; 1 for a job without any), the runs,

@@ -24,7 +24,7 @@ if raw then
   return {claim.job, claim.client, token, 1}
 end
 -- Lines come in the order of their first jobs, so among equals the earliest wins; there
--- are at most as many as jobs wait (PLANNER_MAX_QUEUE).
+-- are at most as many as jobs wait (PLANNER_JOBS__MAX_QUEUE).
 local found = redis.call('ZRANGE', lines, 0, -1)
 local best, fewest, longest
 for _, client in ipairs(found) do
