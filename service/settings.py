@@ -159,6 +159,15 @@ class AccessSettings(Group):
     def _lists(cls, value: object) -> object:
         return comma_list(value)
 
+    @field_validator("trusted_hosts")
+    @classmethod
+    def _host_patterns(cls, hosts: list[str]) -> list[str]:
+        # Starlette's TrustedHostMiddleware asserts on any other wildcard at start-up.
+        for host in hosts:
+            if "*" in host.removeprefix("*.") or not host.strip("*."):
+                raise ValueError(f"{host!r}: a host name, or *.domain for its subdomains")
+        return hosts
+
 
 class HttpSettings(Group):
     """HTTP edge: connections and how long a client may take to send a request."""
@@ -169,8 +178,8 @@ class HttpSettings(Group):
     header_timeout_s: float = Field(10.0, gt=0, description="time to send the request headers")
     body_timeout_s: float = Field(30.0, gt=0, description="time to send the request body")
     max_header_bytes: int = Field(
-        16_384, ge=1024, description="request line and headers' size, then 431 (h11's cap on "
-        "a request head still arriving, then 400)")
+        16_384, ge=1024, description="request line and headers' size, then 431 (a request "
+        "head still arriving past it: 400)")
 
 
 class SharedSettings(Group):

@@ -82,3 +82,11 @@ def test_the_service_refuses_a_variable_by_its_old_name(module):
                           text=True, timeout=60)
     assert done.returncode != 0
     assert "PLANNER_MAX_QUEUE is now PLANNER_JOBS__MAX_QUEUE" in done.stderr
+
+
+@pytest.mark.parametrize("pattern", ["a*.example.org", "*", "*.", "planner.*"])
+def test_a_trusted_host_pattern_starlette_would_refuse_is_a_settings_error(pattern):
+    with pytest.raises(ValidationError, match="host name"):
+        ServiceSettings(access={"trusted_hosts": ["planner", pattern]})
+    assert ServiceSettings(access={"trusted_hosts": "planner, *.fleet.example"}
+                           ).access.trusted_hosts == ["planner", "*.fleet.example"]
