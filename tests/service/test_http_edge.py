@@ -25,8 +25,8 @@ from service.logs import EveryFewSeconds, json_formatter
 from service.problems import ServiceError
 from service.settings import ServiceSettings
 from tests.maps import field_map
-from tests.servers import free_port, wait_until_ready
-from tests.service.conftest import problem_of, wait_ready
+from tests.servers import free_port, start_server, stop_server, wait_until_ready
+from tests.service.conftest import API_KEYS, problem_of, wait_ready
 
 JSON = {"content-type": "application/json"}
 
@@ -380,6 +380,31 @@ def test_a_trickled_request_head_is_closed_after_the_head_timeout(served):
                 break
         closed = closed or closed_within(sock, 1) is not None
     assert closed and time.monotonic() - started < 5
+
+
+def test_an_answer_before_the_body_lets_the_client_finish_sending_it(tmp_path):
+    """A 401 goes out before the body is read; a client (httpx among them) sends its whole
+    body before it reads the answer, so the connection must not be closed as a head that
+    never came while the body is still arriving, slower than the head timeout."""
+    server = start_server(PLANNER_ACCESS__API_KEYS=API_KEYS, PLANNER_HTTP__HEADER_TIMEOUT_S="1",
+                          PLANNER_HTTP__BODY_TIMEOUT_S="30", PLANNER_WORKERS="1")
+    body = json.dumps({"map": field_map(), "pad": "x" * 30_000}).encode()
+    try:
+        with socket.create_connection(("127.0.0.1", int(server.url.rsplit(":", 1)[1]))) as sock:
+            sock.sendall(b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json"
+                         b"\r\nAuthorization: Bearer " + b"w" * 32 + b"\r\nContent-Length: "
+                         + str(len(body)).encode() + b"\r\n\r\n")
+            for start in range(0, len(body), 2_500):  # over about 3 s
+                sock.sendall(body[start:start + 2_500])
+                time.sleep(0.25)
+            sock.settimeout(5)
+            answer = sock.recv(65536)
+            assert answer.startswith(b"HTTP/1.1 401"), answer[:200]
+            # Still open for the next request.
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+            assert sock.recv(65536).startswith(b"HTTP/1.1 200")
+    finally:
+        stop_server(server)
 
 
 def test_a_body_sent_too_slowly_is_408(served):
