@@ -377,7 +377,7 @@ class RateLimit:
             response = problem_response(
                 problem(429, "RATE_LIMITED",
                         f"more than {policy.rate:g} {policy.name} requests a second; retry "
-                        "later"),
+                        "later", retry_after=wait),
                 headers={"Retry-After": str(max(1, math.ceil(wait)))})
             response.raw_headers.extend(announced)
             await response(scope, receive, send)

@@ -16,10 +16,12 @@ STORE_RETRY_AFTER_S = 2.0
 
 
 def problem(status: int, code: str, detail: str, title: str | None = None,
-            errors: list[FieldError] | None = None) -> ProblemDetails:
+            errors: list[FieldError] | None = None,
+            retry_after: float | None = None) -> ProblemDetails:
     """A problem document whose title, unless given, is spelled from its code."""
     return ProblemDetails(title=title or code.replace("_", " ").capitalize(), status=status,
-                          detail=detail, code=code, errors=errors)
+                          detail=detail, code=code, errors=errors,
+                          retry_after=None if retry_after is None else round(retry_after, 3))
 
 
 class ServiceError(Exception):
@@ -30,7 +32,7 @@ class ServiceError(Exception):
                  headers: dict[str, str] | None = None,
                  retry_after: float | None = None) -> None:
         super().__init__(detail)
-        self.problem = problem(status, code, detail, title, errors)
+        self.problem = problem(status, code, detail, title, errors, retry_after)
         # Seconds until a retry may succeed; HTTP's Retry-After counts whole ones.
         self.retry_after = retry_after
         if retry_after is not None:

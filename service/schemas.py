@@ -335,6 +335,9 @@ class ProblemDetails(BaseModel):
     detail: str
     code: str
     errors: list[FieldError] | None = None
+    retry_after: float | None = Field(
+        None, description="on a refusal a retry may overcome (429, 503): the seconds until "
+        "it may, to the millisecond (the Retry-After header counts whole seconds)")
 
 
 class Job(BaseModel):

@@ -16,7 +16,10 @@ Each job is 30 agents x 50 iterations on the 7-disc map (under 50 ms of work). P
 way, the seconds until every job was accepted and until every job had ended, the jobs a
 second, the share of the yardstick, and any job that did not succeed.
 
-Run: python -m tests.bench.bench_fleet [--jobs N] [--rounds R]
+With ``--redis-url``, each service runs in shared mode on that Redis, under a key prefix of
+its own that is deleted afterwards.
+
+Run: python -m tests.bench.bench_fleet [--jobs N] [--rounds R] [--redis-url redis://...]
 """
 
 from __future__ import annotations
@@ -24,11 +27,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import time
+import uuid
 from collections import Counter
 from dataclasses import dataclass
 
 import httpx
 from planner_client import Job, PlannerClient
+from redis import Redis
 
 from tests.maps import field_map
 from tests.servers import start_server, stop_server
@@ -126,16 +131,33 @@ def measure(kind: str, jobs: int, **env: str) -> Run:
         stop_server(server)
 
 
+def measure_in(kind: str, jobs: int, redis_url: str | None) -> Run:
+    """``measure``, in shared mode on ``redis_url`` if given (a prefix of its own)."""
+    if redis_url is None:
+        return measure(kind, jobs)
+    redis = Redis.from_url(redis_url)
+    prefix = f"bench-fleet-{uuid.uuid4().hex[:8]}"
+    try:
+        return measure(kind, jobs, PLANNER_REDIS_URL=redis_url,
+                       PLANNER_SHARED__REDIS_PREFIX=prefix)
+    finally:
+        for key in redis.scan_iter(f"{prefix}:*", count=1000):
+            redis.delete(key)
+        redis.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--jobs", type=int, default=500)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--redis-url", help="shared mode on this Redis")
     args = parser.parse_args()
-    print(f"{args.jobs} jobs from one client, 2 workers; best of {args.rounds} rounds")
+    mode = f"shared mode on {args.redis_url}" if args.redis_url else "embedded"
+    print(f"{args.jobs} jobs from one client, 2 workers, {mode}; best of {args.rounds} rounds")
     best: dict[str, Run] = {}
     for _ in range(args.rounds):
         for kind in ("queued", "naive", "batch"):
-            run = measure(kind, args.jobs)
+            run = measure_in(kind, args.jobs, args.redis_url)
             if kind not in best or run.jobs_per_s() > best[kind].jobs_per_s():
                 best[kind] = run
     yardstick = best["queued"].jobs_per_s()

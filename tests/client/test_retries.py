@@ -149,6 +149,17 @@ def test_retry_after_is_waited_out(serve, kind, status):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_the_problem_s_retry_after_to_the_millisecond_is_waited_rather_than_the_header(
+        serve, kind):
+    refused = busy(429, "1")
+    refused.body["retry_after"] = 0.2
+    url, script = serve({"POST /v1/jobs": [refused, Answer(201, body=JOB)]})
+    run(kind, url, lambda c: c.submit(PLAN), backoff=0.01)
+    first, second = script.times("POST /v1/jobs")
+    assert 0.19 <= second - first < 0.6
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_without_retry_after_the_backoff_doubles(serve, kind):
     url, script = serve({"POST /v1/jobs": [busy(503), busy(503), Answer(201, body=JOB)]})
     run(kind, url, lambda c: c.submit(PLAN), backoff=0.3)

@@ -242,6 +242,8 @@ async def test_rate_limit_answers_429_with_retry_after_per_client(anyio_backend)
         r = await c.delete("/v1/jobs/" + "0" * 32)
         problem_of(r, 429, "RATE_LIMITED")
         assert 1 <= int(r.headers["retry-after"]) <= 2
+        # A token every 2 s, the last taken just now: the problem says when, to the ms.
+        assert 1.5 < r.json()["retry_after"] <= 2.0
         assert r.headers["ratelimit-policy"] == '"submit";q=3;w=6'
 
 

@@ -4,6 +4,7 @@ and on every 503."""
 from __future__ import annotations
 
 import asyncio
+import math
 
 import anyio
 import httpx
@@ -50,6 +51,8 @@ async def test_successive_429s_are_spread_over_the_slots_as_they_free(anyio_back
             r = await alice.post("/v1/jobs", json=LONG)
             assert r.status_code == 429 and r.json()["code"] == "CLIENT_QUEUE_FULL"
             waits.append(int(r.headers["retry-after"]))
+            # The problem says the same wait to the millisecond.
+            assert math.ceil(r.json()["retry_after"]) == waits[-1]
         # A slot frees every 10 s / 2 workers; two clients share them fairly: one of
         # Alice's every 10 s, and each retry gets the next one.
         assert waits == [10, 20, 30]

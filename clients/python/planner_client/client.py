@@ -90,6 +90,20 @@ def raise_for_problem(response: httpx.Response) -> None:
                        problem.get("detail", response.text[:500]), problem)
 
 
+def server_wait(response: httpx.Response) -> float | None:
+    """The seconds the server says to wait: its problem's ``retry_after`` (to the
+    millisecond), else the Retry-After header (whole seconds), else None."""
+    if "json" in response.headers.get("content-type", ""):
+        try:
+            precise = response.json().get("retry_after")
+        except (ValueError, AttributeError, httpx.ResponseNotRead):
+            precise = None
+        if isinstance(precise, int | float) and precise >= 0:
+            return float(precise)
+    header = response.headers.get("retry-after", "")
+    return float(header) if header.isdigit() else None
+
+
 def _busy(response: httpx.Response) -> bool:
     return response.status_code in RETRY_STATUSES
 
@@ -120,9 +134,9 @@ class _Backoff:
             return 0.0
         response = error.response if isinstance(error, _Busy) else (
             None if error else state.outcome.result())
-        header = "" if response is None else response.headers.get("retry-after", "")
-        return min(self.most, float(header) if header.isdigit()
-                   else self.backoff * 2 ** (state.attempt_number - 1))
+        wait = None if response is None else server_wait(response)
+        return min(self.most, self.backoff * 2 ** (state.attempt_number - 1) if wait is None
+                   else wait)
 
 
 def _last_answer(state: RetryCallState) -> httpx.Response:
