@@ -157,25 +157,24 @@ def _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j):
 
 
 @inlined
-def _cell(ax, ay, dx, dy, len2, grid):
+def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
     finest level whose cell size is at least the segment's half-length, the cell holding
     its midpoint (clipped to the grid)."""
-    columns, rows = grid.columns, grid.rows
     top = len(columns) - 1
     if top == 0 and columns[0] == 1 and rows[0] == 1:
         return 0
     half = 0.5 * math.sqrt(len2)
-    level, size = 0, grid.cell0
+    level, size = 0, cell0
     while level < top and half > size:
         level += 1
         size *= 2.0
     cols, nrows = columns[level], rows[level]
-    fx = (ax + 0.5 * dx - grid.origin[0]) / size
-    fy = (ay + 0.5 * dy - grid.origin[1]) / size
+    fx = (ax + 0.5 * dx - ox) / size
+    fy = (ay + 0.5 * dy - oy) / size
     ix = int(min(max(fx, 0.0), cols - 1.0)) if fx == fx else 0
     iy = int(min(max(fy, 0.0), nrows - 1.0)) if fy == fy else 0
-    return grid.bases[level] + iy * cols + ix
+    return bases[level] + iy * cols + ix
 
 
 @inlined
@@ -207,11 +206,14 @@ def _walk(path, grid, bounds, bending, near, terms):
     arrays costs a reference-count round trip, which was half of the fitness time.
     """
     segments = path.shape[0] - 1
-    obstacles, starts, reach = grid.obstacles, grid.starts, grid.reach
+    # Every field in a local of its own: read through the tuple inside the loops, the
+    # fitness took 5 % longer.
+    obstacles, cell0, origin, columns, rows, bases, starts, members, reach, _ = grid
     x_min, x_max, y_min, y_max = bounds
-    single = len(grid.columns) == 1 and grid.columns[0] == 1 and grid.rows[0] == 1
+    ox, oy = origin[0], origin[1]
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     # Chosen once: assigning an array inside the loop would cost a reference count each time.
-    ids = near if single else grid.members
+    ids = near if single else members
     # Tested once here, not per obstacle: disc rows take the point test's arithmetic, which
     # skips the capsule's projection.
     discs = obstacles.shape[1] == 3
@@ -256,7 +258,7 @@ def _walk(path, grid, bounds, bending, near, terms):
             if single:
                 first, last = 0, kept
             else:
-                cell = _cell(ax, ay, dx, dy, len2, grid)
+                cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
                 first, last = starts[cell], starts[cell + 1]
             inv = 1.0 / len2 if len2 > 0.0 else 0.0
             total, nearest = 0.0, reach
