@@ -160,6 +160,16 @@ def test_the_problem_s_retry_after_to_the_millisecond_is_waited_rather_than_the_
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_a_server_wait_shorter_than_the_backoff_waits_the_backoff(serve, kind):
+    refused = busy(429, "1")
+    refused.body["retry_after"] = 0.02
+    url, script = serve({"POST /v1/jobs": [refused, Answer(201, body=JOB)]})
+    run(kind, url, lambda c: c.submit(PLAN), backoff=0.3)
+    first, second = script.times("POST /v1/jobs")
+    assert 0.29 <= second - first < 0.8
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_without_retry_after_the_backoff_doubles(serve, kind):
     url, script = serve({"POST /v1/jobs": [busy(503), busy(503), Answer(201, body=JOB)]})
     run(kind, url, lambda c: c.submit(PLAN), backoff=0.3)

@@ -51,8 +51,10 @@ async def one_job(client: AsyncPlannerClient, seed: int) -> tuple[str, str]:
 
 async def run_jobs(url: str, seeds: list[int], burst: int | None) -> Run:
     """All ``seeds`` as jobs spread over the clients: at once, or ``burst`` at a time."""
-    clients = [AsyncPlannerClient(url, api_key=KEYS[n], retries=1000, max_retry_wait=30)
-               for n in CLIENTS]
+    # A fleet's client, set to follow the service's refusals to the millisecond: the
+    # default backoff (0.5 s) floors every wait for clients of few retries.
+    clients = [AsyncPlannerClient(url, api_key=KEYS[n], retries=1000, backoff=0.01,
+                                  max_retry_wait=30) for n in CLIENTS]
     try:
         started = time.perf_counter()
         results: list[tuple[str, str]] = []

@@ -121,9 +121,10 @@ class _EndedEarly(Exception):
 
 
 class _Backoff:
-    """tenacity's wait: the server's Retry-After if the attempt got a busy answer (returned,
-    or raised as _Busy), else ``backoff`` doubling with each failure in a row; a stream the
-    server closed cleanly is resumed at once (the line is fine). Never more than ``most``."""
+    """tenacity's wait: the server's wait (server_wait) if the attempt got a busy answer
+    (returned, or raised as _Busy), at least ``backoff``; else ``backoff`` doubling with
+    each failure in a row; a stream the server closed cleanly is resumed at once (the line
+    is fine). Never more than ``most``."""
 
     def __init__(self, backoff: float, most: float) -> None:
         self.backoff, self.most = backoff, most
@@ -135,8 +136,12 @@ class _Backoff:
         response = error.response if isinstance(error, _Busy) else (
             None if error else state.outcome.result())
         wait = None if response is None else server_wait(response)
-        return min(self.most, self.backoff * 2 ** (state.attempt_number - 1) if wait is None
-                   else wait)
+        if wait is None:
+            return min(self.most, self.backoff * 2 ** (state.attempt_number - 1))
+        # The server's estimate, but not below the backoff: a slot estimated to free in
+        # milliseconds may not (a long job holds it), and a client's few retries would all
+        # be spent before it does.
+        return min(self.most, max(wait, self.backoff))
 
 
 def _last_answer(state: RetryCallState) -> httpx.Response:
@@ -267,8 +272,9 @@ class _Policies:
 
 
 class PlannerClient(_Policies):
-    """Blocking client. Retries 429 and 503 answers (honouring Retry-After, at most
-    ``max_retry_wait`` seconds a time) ``retries`` times. ``api_key`` defaults to
+    """Blocking client. Retries 429 and 503 answers (waiting what the server says, to the
+    millisecond if its problem says, at least ``backoff`` and at most ``max_retry_wait``
+    seconds a time) ``retries`` times. ``api_key`` defaults to
     $PLANNER_API_KEY."""
 
     def __init__(self, base_url: str = DEFAULT_URL, *, api_key: str | None = None,
