@@ -152,7 +152,10 @@ def main() -> None:
                             limit_concurrency=settings.http.limit_concurrency,
                             timeout_keep_alive=settings.http.keep_alive_s,
                             http=guarded_protocol(settings.http.header_timeout_s,
-                                                  settings.http.max_header_bytes))
+                                                  settings.http.max_header_bytes),
+                            # Not uvloop: under it a sync plan's handler never hears that
+                            # its client left, and the abandoned plan runs on.
+                            loop="asyncio")
     server = PlannerServer(config, app)
     with contextlib.suppress(KeyboardInterrupt):
         server.run()

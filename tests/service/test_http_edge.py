@@ -534,8 +534,6 @@ def test_accept_failures_under_fd_exhaustion_do_not_flood_the_log(tmp_path):
             s.close()
         process.terminate()
         process.wait(timeout=30)
-    assert exhausted
+    assert exhausted and "socket.accept() out of system resource" in text
     print(f"\naccept failures for 4 s wrote {grown:,} bytes of log")
-    # asyncio's loop logs each failed accept with its traceback (72 MB in 10 s, unfiltered);
-    # uvloop's, as libuv does, accepts and closes what it cannot hold, silently.
-    assert grown < 5_000, text[-2000:]
+    assert grown < 5_000, text[-2000:]  # it was 72 MB in 10 s
