@@ -13,11 +13,12 @@ from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_sk
 
 JOBS = 300  # bench_fleet runs 500; 300 keep the suite's time down
 # Shares of the queued throughput each way must keep (docs/benchmarks.md has the figures,
-# bench_fleet 500 jobs). Embedded, the naive client keeps 77-87 % in runs on
-# this 2-core machine (55-76 % without the queue's admission wait) and the batch client
-# 82-97 %. In shared mode the API process's own CPU per request (its Redis round trips)
-# is the limit on two cores: the naive client keeps 38-50 % there.
-LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.6},
+# bench_fleet 500 jobs). The queued way now ends 300 jobs in under 1.5 s, so the naive
+# client's polls a second and its own CPU on the same two cores weigh more: embedded it
+# keeps 57-65 % here (74 % with bench_fleet's 500), the batch client 88-91 %. In shared
+# mode the API process's own CPU per request (its Redis round trips) is the limit: the
+# naive client keeps 56 % there.
+LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.5},
                "shared": {"queued": 1.0, "batch": 0.5, "naive": 0.3}}
 
 
