@@ -149,24 +149,18 @@ def test_retry_after_is_waited_out(serve, kind, status):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_the_problem_s_retry_after_to_the_millisecond_is_waited_rather_than_the_header(
-        serve, kind):
+@pytest.mark.parametrize(("retry_after", "backoff", "least", "most"), [
+    (0.2, 0.01, 0.19, 0.6),  # the problem's millisecond wait, not the header's second
+    (0.02, 0.3, 0.29, 0.8),  # but never less than the backoff
+])
+def test_the_problem_s_retry_after_is_waited_at_least_the_backoff(
+        serve, kind, retry_after, backoff, least, most):
     refused = busy(429, "1")
-    refused.body["retry_after"] = 0.2
+    refused.body["retry_after"] = retry_after
     url, script = serve({"POST /v1/jobs": [refused, Answer(201, body=JOB)]})
-    run(kind, url, lambda c: c.submit(PLAN), backoff=0.01)
+    run(kind, url, lambda c: c.submit(PLAN), backoff=backoff)
     first, second = script.times("POST /v1/jobs")
-    assert 0.19 <= second - first < 0.6
-
-
-@pytest.mark.parametrize("kind", KINDS)
-def test_a_server_wait_shorter_than_the_backoff_waits_the_backoff(serve, kind):
-    refused = busy(429, "1")
-    refused.body["retry_after"] = 0.02
-    url, script = serve({"POST /v1/jobs": [refused, Answer(201, body=JOB)]})
-    run(kind, url, lambda c: c.submit(PLAN), backoff=0.3)
-    first, second = script.times("POST /v1/jobs")
-    assert 0.29 <= second - first < 0.8
+    assert least <= second - first < most
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -4,11 +4,14 @@ and on every 503."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
+from collections.abc import AsyncIterator
 
 import anyio
 import httpx
 import pytest
+from fastapi import FastAPI
 
 from service.app import create_app
 from service.limits import plan_work
@@ -113,20 +116,36 @@ BRIEF = {"map": field_map(CASE1_OBSTACLES),
 BRIEF_WORK = plan_work(PlanRequest.model_validate(BRIEF))
 
 
-@pytest.mark.parametrize("wait_s", [5.0, 0.0])
-async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_backend, wait_s):
+@contextlib.asynccontextmanager
+async def one_slot_service(admission_wait_s: float, **settings: object
+                           ) -> AsyncIterator[tuple[FastAPI, httpx.AsyncClient]]:
+    """A service of one worker and a queue of one slot, ready, and a client of it."""
     app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
-                                                      "admission_wait_s": wait_s}))
-    async with app.router.lifespan_context(app):
-        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+                                                      "admission_wait_s": admission_wait_s},
+                                     **settings))
+    transport = httpx.ASGITransport(app=app)
+    async with (app.router.lifespan_context(app),
+                httpx.AsyncClient(transport=transport, base_url="http://p") as c):
         with anyio.fail_after(60):
             while (await c.get("/readyz")).json().get("workers") != 1:
                 await anyio.sleep(0.05)
+        yield app, c
+
+
+async def running_job(c: httpx.AsyncClient, body: dict) -> str:
+    """Submit ``body`` and wait until a worker runs it; its id."""
+    job_id = (await c.post("/v1/jobs", json=body)).json()["id"]
+    with anyio.fail_after(30):
+        while (await c.get(f"/v1/jobs/{job_id}")).json()["status"] != "running":
+            await anyio.sleep(0.01)
+    return job_id
+
+
+@pytest.mark.parametrize("wait_s", [5.0, 0.0])
+async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_backend, wait_s):
+    async with one_slot_service(wait_s) as (app, c):
         await app.state.manager.queue.record_duration(1.0, BRIEF_WORK)
-        running = (await c.post("/v1/jobs", json=BRIEF)).json()["id"]
-        with anyio.fail_after(30):
-            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
-                await anyio.sleep(0.01)
+        running = await running_job(c, BRIEF)
         assert (await c.post("/v1/jobs", json=BRIEF)).status_code == 202  # the queue is full
         r = await c.post("/v1/jobs", json=BRIEF)
         first = (await c.get(f"/v1/jobs/{running}")).json()["status"]
@@ -145,25 +164,15 @@ async def test_a_full_queue_holds_a_submission_whose_slot_is_due_soon(anyio_back
             assert first == "running"
         for job in (await c.get("/v1/jobs")).json()["jobs"]:
             await c.delete(f"/v1/jobs/{job['id']}")
-        await c.aclose()
 
 
 async def test_a_submission_refused_without_a_hold_reads_the_queue_s_load_once(anyio_backend):
     """The hold's estimate and the Retry-After come from one read of the load (a round
     trip in shared mode, on the path a flood of refusals takes)."""
-    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
-                                                      "admission_wait_s": 1.0}))
-    async with app.router.lifespan_context(app):
-        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
-        with anyio.fail_after(60):
-            while (await c.get("/readyz")).json().get("workers") != 1:
-                await anyio.sleep(0.05)
+    async with one_slot_service(1.0) as (app, c):
         queue = app.state.manager.queue
         await queue.record_duration(30.0, LONG_WORK)  # a slot frees in 30 s: no hold
-        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]
-        with anyio.fail_after(30):
-            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
-                await anyio.sleep(0.01)
+        await running_job(c, LONG)
         assert (await c.post("/v1/jobs", json=LONG)).status_code == 202  # the queue is full
         reads, load = [], queue.load
 
@@ -177,24 +186,13 @@ async def test_a_submission_refused_without_a_hold_reads_the_queue_s_load_once(a
         assert int(r.headers["retry-after"]) >= 10 and len(reads) == 1
         for job in (await c.get("/v1/jobs")).json()["jobs"]:
             await c.delete(f"/v1/jobs/{job['id']}")
-        await c.aclose()
 
 
 async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_queued(
         anyio_backend):
-    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
-                                                      "admission_wait_s": 5.0},
-                                     shutdown_grace_s=1.0))
-    async with app.router.lifespan_context(app):
+    async with one_slot_service(5.0, shutdown_grace_s=1.0) as (app, c):
         manager = app.state.manager
-        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
-        with anyio.fail_after(60):
-            while (await c.get("/readyz")).json().get("workers") != 1:
-                await anyio.sleep(0.05)
-        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]
-        with anyio.fail_after(30):
-            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
-                await anyio.sleep(0.01)
+        await running_job(c, LONG)
         assert (await c.post("/v1/jobs", json=LONG)).status_code == 202  # the queue is full
         await manager.queue.record_duration(0.01, LONG_WORK)  # slots seem to free at once
         held = asyncio.ensure_future(c.post("/v1/jobs", json=LONG))
@@ -204,22 +202,12 @@ async def test_a_submission_held_at_shutdown_is_told_503_and_nothing_is_left_que
         r = await held
         assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
         assert await manager.queue.depth() == 0
-        await c.aclose()
 
 
 async def test_before_any_job_ran_small_jobs_are_not_told_to_wait_a_second_each(
         anyio_backend):
-    app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 1, "queue_share": 1.0,
-                                                      "admission_wait_s": 0.0}))
-    async with app.router.lifespan_context(app):
-        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
-        with anyio.fail_after(60):
-            while (await c.get("/readyz")).json().get("workers") != 1:
-                await anyio.sleep(0.05)
-        running = (await c.post("/v1/jobs", json=LONG)).json()["id"]  # nothing ends
-        with anyio.fail_after(30):
-            while (await c.get(f"/v1/jobs/{running}")).json()["status"] != "running":
-                await anyio.sleep(0.01)
+    async with one_slot_service(0.0) as (app, c):
+        running = await running_job(c, LONG)  # nothing ends
         small = {"map": field_map(CASE1_OBSTACLES),
                  "settings": {"population": 30, "iterations": 50, "seed": 1}}
         queued = (await c.post("/v1/jobs", json=small)).json()["id"]
@@ -233,4 +221,3 @@ async def test_before_any_job_ran_small_jobs_are_not_told_to_wait_a_second_each(
         assert waits == ["1"] * 5
         for job_id in (queued, running):
             await c.delete(f"/v1/jobs/{job_id}")
-        await c.aclose()
