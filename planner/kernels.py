@@ -200,16 +200,31 @@ def _walk(path, grid, bounds, bending, near, terms):
     ``bending``, the bending energy at vertex k + 1 (row 3); per vertex its distance
     outside the bounds (row 4).
 
-    With one cell (few discs) a run of segments first keeps, in ``near``, only the discs
-    within r + reach of the run's bounding box; with a grid the segment's cell has done so.
-    Both are written out here rather than called per run or segment: a call that passes
-    arrays costs a reference-count round trip, which was half of the fitness time.
+    The lengths, the bounds and the bending come first, each in a loop of its own that
+    carries no branch and so vectorises; only then are the discs visited. With one cell
+    (few discs) a run of segments first keeps, in ``near``, only the discs within
+    r + reach of the run's bounding box, and a run that keeps none costs nothing more;
+    with a grid the segment's cell has done so. Both are written out here rather than
+    called per run or segment: a call that passes arrays costs a reference-count round
+    trip, which was half of the fitness time.
     """
     segments = path.shape[0] - 1
     # Every field in a local of its own: read through the tuple inside the loops, the
     # fitness took 5 % longer.
     obstacles, cell0, origin, columns, rows, bases, starts, members, reach, _ = grid
     x_min, x_max, y_min, y_max = bounds
+    for k in range(segments):
+        dx, dy = path[k + 1, 0] - path[k, 0], path[k + 1, 1] - path[k, 1]
+        terms[0, k] = math.sqrt(dx * dx + dy * dy)
+    for k in range(segments + 1):
+        x, y = path[k, 0], path[k, 1]
+        terms[4, k] = (max(0.0, x_min - x) + max(0.0, x - x_max)
+                       + max(0.0, y_min - y) + max(0.0, y - y_max))
+    if bending:
+        for k in range(1, segments):
+            kappa = _menger(path[k - 1, 0], path[k - 1, 1], path[k, 0], path[k, 1],
+                            path[k + 1, 0], path[k + 1, 1])
+            terms[3, k - 1] = kappa * kappa * 0.5 * (terms[0, k] + terms[0, k - 1])
     ox, oy = origin[0], origin[1]
     single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     # Chosen once: assigning an array inside the loop would cost a reference count each time.
@@ -217,10 +232,6 @@ def _walk(path, grid, bounds, bending, near, terms):
     # Tested once here, not per obstacle: disc rows take the point test's arithmetic, which
     # skips the capsule's projection.
     discs = obstacles.shape[1] == 3
-    ax, ay = path[0, 0], path[0, 1]
-    terms[4, 0] = (max(0.0, x_min - ax) + max(0.0, ax - x_max)
-                   + max(0.0, y_min - ay) + max(0.0, ay - y_max))
-    qx = qy = 0.0
     kept = 0
     for c0 in range(0, segments, _RUN):
         c1 = min(c0 + _RUN, segments)
@@ -245,16 +256,12 @@ def _walk(path, grid, bounds, bending, near, terms):
                     near[kept] = j
                     kept += 1
         for k in range(c0, c1):
-            bx, by = path[k + 1, 0], path[k + 1, 1]
-            dx, dy = bx - ax, by - ay
+            if single and kept == 0:
+                terms[1, k], terms[2, k] = 0.0, reach
+                continue
+            ax, ay = path[k, 0], path[k, 1]
+            dx, dy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
             len2 = dx * dx + dy * dy
-            ds = math.sqrt(len2)
-            terms[0, k] = ds
-            terms[4, k + 1] = (max(0.0, x_min - bx) + max(0.0, bx - x_max)
-                               + max(0.0, y_min - by) + max(0.0, by - y_max))
-            if bending and k > 0:
-                kappa = _menger(qx, qy, ax, ay, bx, by)
-                terms[3, k - 1] = kappa * kappa * 0.5 * (ds + terms[0, k - 1])
             if single:
                 first, last = 0, kept
             else:
@@ -276,7 +283,6 @@ def _walk(path, grid, bounds, bending, near, terms):
                     dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
                     total, nearest = _scored(dist2, r, total, nearest, reach)
             terms[1, k], terms[2, k] = total, nearest
-            qx, qy, ax, ay = ax, ay, bx, by
 
 
 @inlined
