@@ -277,9 +277,16 @@ def _walk(path, grid, bounds, bending, near, terms):
                                             inv)
                     total, nearest = _scored(dist2, r, total, nearest, reach)
             else:
+                # The gap between bounding boxes is a lower bound of the capsule's distance
+                # and a fifth of its cost: most of a cell's capsules fail it.
+                lo_x, hi_x = min(ax, path[k + 1, 0]), max(ax, path[k + 1, 0])
+                lo_y, hi_y = min(ay, path[k + 1, 1]), max(ay, path[k + 1, 1])
                 for m in range(first, last):
                     j = ids[m]
                     r = obstacles[j, RADIUS]
+                    lim = r + nearest if nearest > 0.0 else r
+                    if _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
+                        continue
                     dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
                     total, nearest = _scored(dist2, r, total, nearest, reach)
             terms[1, k], terms[2, k] = total, nearest
