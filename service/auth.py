@@ -187,7 +187,7 @@ class Authenticate:
                 if not open_path_:
                     response = problem_response(
                         problem(429, "AUTH_THROTTLED", "too many failed authentications "
-                                "from this address; retry later"),
+                                "from this address; retry later", retry_after=spent.wait),
                         headers={"Retry-After": str(max(1, math.ceil(spent.wait)))})
                     await response(scope, receive, send)
                     return

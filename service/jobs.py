@@ -31,7 +31,7 @@ MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at on
 # small fleet job (30 x 50 on 7 discs, 26 ms) took on a 2-core machine. A guess of a whole
 # second a job told a crowd of refused small jobs to come back minutes later.
 PRIOR_SECONDS_PER_WORK = 5e-6
-SHUTDOWN_RETRY_AFTER = "5"  # seconds, in every SHUTTING_DOWN answer
+SHUTDOWN_RETRY_AFTER = 5.0  # seconds, in every SHUTTING_DOWN answer
 
 
 class JobManager:
@@ -98,13 +98,13 @@ class JobManager:
         """What /readyz reports; raises 503 when this replica cannot serve."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
+                               retry_after=SHUTDOWN_RETRY_AFTER)
         await self.store.ping()
         local = self.dispatcher.ready if self.dispatcher else 0
         if self.dispatcher is not None and local == 0:
             error = self.dispatcher.spawn_error
             raise ServiceError(503, "NOT_READY", error or "no worker process is ready yet",
-                               headers={"Retry-After": "1"})
+                               retry_after=1.0)
         workers, busy = await self.workers()
         return {"status": "ready", "workers": workers, "busy": busy,
                 "queued": await self.queue.depth()}
@@ -133,7 +133,7 @@ class JobManager:
         idle while slots of small jobs free every few milliseconds."""
         if not self.accepting:
             raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting down",
-                               headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
+                               retry_after=SHUTDOWN_RETRY_AFTER)
         limit = min(time_limit_s or self.settings.jobs.max_job_time_s,
                     request.settings.time_limit_s or math.inf)
         if work is None:
@@ -162,7 +162,7 @@ class JobManager:
                         # The drain that ended the queued jobs has run: a job queued now
                         # would never be taken.
                         raise ServiceError(503, "SHUTTING_DOWN", "the service is shutting "
-                                           "down", headers={"Retry-After": SHUTDOWN_RETRY_AFTER})
+                                           "down", retry_after=SHUTDOWN_RETRY_AFTER)
                     admitted = await self._admit(job)
             finally:
                 self._held[client] -= 1
@@ -311,7 +311,7 @@ class JobManager:
             raise ServiceError(429, "TOO_MANY_SUBSCRIBERS",
                                f"{what or 'job ' + job_id} already has "
                                f"{self._subscribers[job_id]} open event streams here; retry "
-                               "later", headers={"Retry-After": "5"})
+                               "later", retry_after=5.0)
 
     @contextlib.contextmanager
     def subscribed(self, job_id: str) -> Iterator[None]:

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request
 from service.auth import ClientId
 from service.jobs import SHUTDOWN_RETRY_AFTER, JobManager
 from service.limits import check_request, check_sync_budget
-from service.problems import ServiceError
+from service.problems import STORE_RETRY_AFTER_S, ServiceError
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
 from service.store import JobState, StoreUnavailable
@@ -74,10 +74,10 @@ async def _answer(job_id: str, jobs: JobManager, client: str, request: Request) 
     if done is None:
         await jobs.stop_orphan(job_id)
         raise ServiceError(503, "STORE_UNAVAILABLE", "the plan's record left the job store "
-                           "before it finished; retry", headers={"Retry-After": "2"})
+                           "before it finished; retry", retry_after=STORE_RETRY_AFTER_S)
     if done.status == "succeeded":
         return done.result
     error = done.error
     # The job's own 503 (SHUTTING_DOWN) needs the Retry-After every 503 of the API carries.
-    retry = {"Retry-After": SHUTDOWN_RETRY_AFTER} if error["status"] == 503 else None
-    raise ServiceError(error["status"], error["code"], error["detail"], headers=retry)
+    retry = SHUTDOWN_RETRY_AFTER if error["status"] == 503 else None
+    raise ServiceError(error["status"], error["code"], error["detail"], retry_after=retry)

@@ -56,6 +56,8 @@ async def test_an_address_past_its_budget_gets_429_and_no_more_checks(peer):
     r = await wrong.get("/v1/jobs")
     assert r.status_code == 429 and r.headers["content-type"] == "application/problem+json"
     assert r.json()["code"] == "AUTH_THROTTLED" and int(r.headers["retry-after"]) >= 1
+    # The same wait to the millisecond, as every refusal that says when to retry.
+    assert 0 < r.json()["retry_after"] <= int(r.headers["retry-after"])
     # No key, a spoofed X-Forwarded-For, even a right key never used from here: not
     # checked, so the address cannot go on guessing.
     assert (await peer("198.51.100.1").get("/v1/jobs")).status_code == 429

@@ -256,6 +256,7 @@ def test_a_job_s_event_streams_are_capped():
             assert [next(it).startswith("event:") for it in lines] == [True, True]
             third = httpx.get(url, timeout=10)
             assert third.status_code == 429 and third.json()["code"] == "TOO_MANY_SUBSCRIBERS"
+            assert third.headers["retry-after"] == "5" and third.json()["retry_after"] == 5.0
         httpx.delete(url.removesuffix("/events"), timeout=10)
     finally:
         stop_server(server)

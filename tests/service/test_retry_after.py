@@ -106,7 +106,7 @@ async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio
         await manager.end_jobs()  # what the server does first when it is told to stop
         r = await plan
     assert r.status_code == 503 and r.json()["code"] == "SHUTTING_DOWN", r.text
-    assert r.headers["retry-after"] == "5"
+    assert r.headers["retry-after"] == "5" and r.json()["retry_after"] == 5.0
 
 
 # About a second on this machine's kind (30 agents x 2,000 iterations, 7 discs).
