@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -90,8 +91,8 @@ class Map:
             grid=grid,
             disc_index=np.array(disc_index, int),
             polygon_index=np.array(polygon_index, int),
-            start_heading=_optional_float(data.get("start_heading")),
-            goal_heading=_optional_float(data.get("goal_heading")),
+            start_heading=_heading(data.get("start_heading")),
+            goal_heading=_heading(data.get("goal_heading")),
             min_turning_radius=float(data.get("min_turning_radius") or 0.0),
         )
 
@@ -254,8 +255,17 @@ class Map:
         )
 
 
-def _optional_float(value: object) -> float | None:
-    return None if value is None else float(value)
+def _heading(value: object) -> float | None:
+    """A heading read modulo 2 pi, into [-pi, pi] if it lies outside: the planner's angle
+    arithmetic (a difference taken modulo 2 pi, a Dubins pose's remainder) loses a large
+    angle's direction, where sine and cosine reduce it exactly. A value that validate
+    refuses (not finite, or beyond MAX_COORDINATE) is kept for it to name."""
+    if value is None:
+        return None
+    angle = float(value)
+    if math.pi < abs(angle) <= MAX_COORDINATE:
+        return math.atan2(math.sin(angle), math.cos(angle))
+    return angle
 
 
 def _vertices(points: object, i: int) -> np.ndarray:

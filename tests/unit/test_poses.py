@@ -71,6 +71,23 @@ def test_headings_without_a_radius_leave_and_arrive_along_them():
     assert result.optimality.length_ratio <= 1.01
 
 
+@pytest.mark.parametrize("turns", [1e6, 1e14, -1e20, 1e99])
+@pytest.mark.parametrize("radius", [0.0, 1.5])
+def test_a_heading_is_read_modulo_two_pi_however_large(turns, radius):
+    """A heading of 1e14 rad and more was planned as no heading: the difference the
+    verdict takes modulo 2 pi lost its direction, so every stub along it was refused."""
+    m = {**CLUTTER, "start_heading": turns, "min_turning_radius": radius}
+    result = plan(m, {"seed": 1})
+    assert result.feasible, result.violations
+    first = np.subtract(*np.array(result.path)[[1, 0]])
+    # Against the heading's own direction (cosine and sine reduce any angle exactly).
+    along = np.array([np.cos(turns), np.sin(turns)])
+    cross = along[0] * first[1] - along[1] * first[0]
+    assert abs(np.arctan2(cross, along @ first)) <= 1e-3
+    same = plan({**m, "start_heading": float(np.arctan2(along[1], along[0]))}, {"seed": 1})
+    assert np.array_equal(result.path, same.path)
+
+
 def corridor(width: float) -> dict:
     """A dead-end corridor along x, walls above and below, closed by the bounds."""
     return {"bounds": {"x_min": 0, "x_max": 30, "y_min": 0, "y_max": 10}, "robot_radius": 0.2,
