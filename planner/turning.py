@@ -32,8 +32,9 @@ GROWTH = 1.03
 # ... and every obstacle by at least this (normalised units), like the route margins.
 MARGIN = 1e-4
 # Straight stub before the first arc and after the last, as a share of R: the first and
-# last segments then run exactly along the headings.
-STUB = 1e-3
+# last segments then run exactly along the headings. The shorter ones are for a heading
+# that points at an obstacle with less room than the first stub before the turn.
+STUBS = (1e-3, 1e-5, 1e-7)
 # Stub lengths (fractions of the map) tried for a robot that turns on the spot.
 STUB_LENGTHS = (1e-4, 1e-6, 1e-8)
 # Connection poses along the route: at most this many, this many R apart.
@@ -231,48 +232,70 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     """The drivable seed on the normalised map ``local`` (its scene ``scene``, the
     optimiser's guarded capsules ``obstacles``); ``accept`` is the result's own test of an
     encoding's zero position, ``shortest`` the exact shortest length if known. None when no
-    route exists at all."""
+    route exists at all.
+
+    Each of STUBS is tried in turn until a seed verifies: a stub along a heading that
+    points at an obstacle takes its length from the room the first turn has."""
     radius = local.min_turning_radius
-    stub = STUB * radius
-    start, goal = local.start.copy(), local.goal.copy()
-    hs, hg = local.start_heading, local.goal_heading
-    if hs is not None:
-        start = start + stub * np.array([np.cos(hs), np.sin(hs)])
-    if hg is not None:
-        goal = goal - stub * np.array([np.cos(hg), np.sin(hg)])
     grown = grown_scene(local, scene, radius)
     route = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
                                 blocking(local.start, local.goal, grown.capsules), max_circles,
                                 deadline=deadline).route
-    candidates = [] if route is None else _grown_candidates(
-        route, radius, start, goal, hs, hg, obstacles, local.bounds)
-    fallback = None
     # Obstacles grown by g lengthen a route that keeps its way round them by about g per
     # radian it turns: a route among the grown ones longer than that has gone another way.
     detour = shortest is not None and route is not None and (
         route.length > shortest * (1.0 + DETOUR) + GROWTH * radius * route.turning)
-    if route is None or not candidates or detour:
-        # A passage narrower than about 2R closes when the obstacles grow by R, yet a
-        # vehicle may drive straight through it: Dubins curves along the exact route.
-        exact = lazy_shortest_route(local.start, local.goal, grown_scene(local, scene, 0.0),
-                                    local.bounds, blocking(local.start, local.goal,
-                                                           scene.capsules),
-                                    max_circles, deadline=deadline).route
-        if exact is None and route is None:
-            return None
-        along = None if exact is None else _along_route(exact, radius, (*start, hs),
-                                                        (*goal, hg), obstacles, local.bounds)
-        if along is not None:
-            candidates.append(along)
-        fallback = exact
-    if not candidates:
-        arcs = _clip_route(route or fallback, 0.0, (route or fallback).length)
-        detail = ("no Dubins curve from a heading to the route keeps clear" if route else
-                  "the obstacles grown by the turning radius close every way, and no chain "
-                  "of Dubins curves along the exact route keeps clear")
-        return DrivableSeed(_encoding(local, start, goal, arcs, ARC_SAMPLES), False, detail)
-    candidates.sort(key=lambda c: c[0])
-    return _verified(local, start, goal, [arcs for _, arcs in candidates], accept, deadline)
+    exact: list[Route | None] = []  # the route among the ungrown obstacles, once needed
+    first = None
+    for share in STUBS:
+        stub = share * radius
+        start, goal = _stubbed(local, stub)
+        candidates = [] if route is None else _grown_candidates(
+            route, radius, start, goal, local.start_heading, local.goal_heading, obstacles,
+            local.bounds)
+        if route is None or not candidates or detour:
+            # A passage narrower than about 2R closes when the obstacles grow by R, yet a
+            # vehicle may drive straight through it: Dubins curves along the exact route.
+            if not exact:
+                exact.append(lazy_shortest_route(
+                    local.start, local.goal, grown_scene(local, scene, 0.0), local.bounds,
+                    blocking(local.start, local.goal, scene.capsules), max_circles,
+                    deadline=deadline).route)
+            if exact[0] is None and route is None:
+                return None
+            along = None if exact[0] is None else _along_route(
+                exact[0], radius, (*start, local.start_heading), (*goal, local.goal_heading),
+                obstacles, local.bounds)
+            if along is not None:
+                candidates.append(along)
+        if candidates:
+            candidates.sort(key=lambda c: c[0])
+            seed = _verified(local, start, goal, stub, [arcs for _, arcs in candidates],
+                             accept, deadline)
+        else:
+            arcs = _clip_route(route or exact[0], 0.0, (route or exact[0]).length)
+            detail = ("no Dubins curve from a heading to the route keeps clear" if route else
+                      "the obstacles grown by the turning radius close every way, and no "
+                      "chain of Dubins curves along the exact route keeps clear")
+            seed = DrivableSeed(_encoding(local, start, goal, stub, arcs, ARC_SAMPLES),
+                                False, detail)
+        if seed.verified:
+            return seed
+        first = first or seed
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+    return first
+
+
+def _stubbed(local: Map, stub: float) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal moved ``stub`` along their headings (into the path), where given."""
+    start, goal = local.start.copy(), local.goal.copy()
+    if local.start_heading is not None:
+        start = start + stub * np.array([np.cos(local.start_heading),
+                                         np.sin(local.start_heading)])
+    if local.goal_heading is not None:
+        goal = goal - stub * np.array([np.cos(local.goal_heading), np.sin(local.goal_heading)])
+    return start, goal
 
 
 def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.ndarray,
@@ -311,14 +334,15 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
     return candidates
 
 
-def _verified(local: Map, start: np.ndarray, goal: np.ndarray, candidates: list[np.ndarray],
+def _verified(local: Map, start: np.ndarray, goal: np.ndarray, stub: float,
+              candidates: list[np.ndarray],
               accept: Callable[[FilletEncoding], bool], deadline: float | None) -> DrivableSeed:
     """The encoding of start -> arcs -> goal for the first of ``candidates`` (arcs each,
     shortest first) that ``accept`` passes at one of FINER's samplings; else the first's."""
     first = None
     for arcs in candidates:
         for samples in FINER:
-            encoding = _encoding(local, start, goal, arcs, samples)
+            encoding = _encoding(local, start, goal, stub, arcs, samples)
             if first is None:
                 first = encoding
             if accept(encoding):
@@ -472,10 +496,11 @@ def _reversed(arcs: np.ndarray) -> np.ndarray:
     return out
 
 
-def _encoding(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
+def _encoding(local: Map, start: np.ndarray, goal: np.ndarray, stub: float, arcs: np.ndarray,
               samples: int) -> FilletEncoding:
     """The fillet encoding whose zero position is the curve start -> ``arcs`` -> goal
-    (straight stubs from the true start and to the true goal when headings were given)."""
+    (straight stubs of length ``stub`` from the true start and to the true goal when
+    headings were given)."""
     radius = local.min_turning_radius
     corners, radii, outward = [], [], []
     for cx, cy, r, t0, sweep in arcs:
@@ -511,11 +536,11 @@ def _encoding(local: Map, start: np.ndarray, goal: np.ndarray, arcs: np.ndarray,
             row[i] = direction
             rows.append(row.reshape(-1))
             if ray is not None:
-                lower.append(-(along - 2.0 * STUB * radius))
+                lower.append(-(along - 2.0 * stub))
             else:
                 lower.append(-reach)
             upper.append(reach)
-    half = 0.5 * STUB * radius
+    half = 0.5 * stub
     reserve = (half if local.start_heading is not None else 0.0,
                half if local.goal_heading is not None else 0.0)
     return FilletEncoding(np.array(lower), np.array(upper), base, np.array(rows),

@@ -107,6 +107,23 @@ def test_a_u_turn_in_a_corridor_narrower_than_two_radii_is_infeasible():
     assert result.optimality.detail
 
 
+@pytest.mark.parametrize("room", [1e-3, 1e-5])
+def test_a_heading_at_a_wall_with_little_room_for_its_turn_is_driven(room):
+    """Facing a wall, the first turn keeps ``room`` from it: the seed's stub along the
+    heading (1e-3 R) took that room, so no Dubins curve kept clear, although the exact
+    one does."""
+    m = {"bounds": {"x_min": -10, "x_max": 20, "y_min": -5, "y_max": 15},
+         "start": [2.0 + room, 5], "goal": [18, 5], "robot_radius": 0.5,
+         "obstacles": [{"x": 10, "y": 5, "r": 1},
+                       {"type": "polygon", "points": [[-5, -5], [-0.5, -5], [-0.5, 15],
+                                                      [-5, 15]]}],
+         "start_heading": np.pi, "goal_heading": 0.0, "min_turning_radius": 2.0}
+    result = plan(m, {"seed": 1})
+    assert_drivable(result, m)
+    assert result.optimality.status == "exact"
+    assert result.length <= result.optimality.dubins_length * 1.001
+
+
 def test_the_same_corridor_driven_straight_is_feasible():
     m = {**corridor(2.0), "start": [2, 5], "goal": [28, 5], "start_heading": 0.0,
          "goal_heading": 0.0, "min_turning_radius": 1.5}
