@@ -377,6 +377,23 @@ def route_margins(local: Map) -> list[float]:
     return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
 
 
+def pinched(local: Map, scene: Scene, first: np.ndarray, reach: np.ndarray | None,
+            max_circles: int, deadline: float | None = None) -> bool:
+    """Whether every way from start to goal passes a gap of less than MIN_MARGIN to spare,
+    which no margin route opens: no route is left among the obstacles grown by that much
+    (less near start and goal, so that an end touching a rim stays outside). On a grid
+    whose cells lie exactly a robot's diameter apart (a door three cells wide for a robot
+    1.5 cells in radius), the only ways pass where the robot touches both sides.
+    ``first`` and ``reach`` are the exact search's masks (planner.guidance)."""
+    reach = np.ones(len(scene.capsules), bool) if reach is None else reach
+    capsules = scene.capsules.copy()
+    gap = point_gaps(np.stack([local.start, local.goal]), capsules).min(axis=0)
+    capsules[:, 4] += np.minimum(MIN_MARGIN, np.maximum(0.5 * gap, 0.0))
+    lazy = lazy_shortest_route(local.start, local.goal, scene.with_capsules(capsules).subset(reach),
+                               local.bounds, first[reach], max_circles, deadline=deadline)
+    return lazy.complete and lazy.route is None
+
+
 def route_corridor(local: Map, scene: Scene, *, first: np.ndarray, obstacles: np.ndarray,
                    samples_per_segment: int,
                    clear: Callable[[np.ndarray], np.ndarray], nodes: int | None,

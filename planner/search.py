@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.corridor import grid_corridor, route_corridor
+from planner.corridor import MIN_MARGIN, grid_corridor, pinched, route_corridor
 from planner.encoding import Encoding, path_samples
 from planner.fillets import FilletEncoding
 from planner.geometry import frame_angle
@@ -114,6 +114,13 @@ def resolve(m: Map, local: Map, settings: PlanSettings, *, world: Scene | None =
                                max_samples=max_samples)
     if corridor is not None:
         return SearchChoice("route", corridor.encoding.nodes, guidance, corridor.encoding)
+    note = None
+    if wants_route and guidance.status == "exact" and pinched(
+            local, scene, guidance.considered, guidance.reach,
+            settings.reference_max_obstacles, deadline):
+        note = (f"every way from start to goal passes a gap with less than {MIN_MARGIN:g} "
+                "of the map to spare, where the robot all but touches both sides; the "
+                "planner keeps a clearance that closes such gaps")
     if wants_route and guidance.route is not None and (settings.seeding == "route"
                                                        or auto_count):
         guidance = with_warm_route(local, scene, guidance)
@@ -124,7 +131,7 @@ def resolve(m: Map, local: Map, settings: PlanSettings, *, world: Scene | None =
                                                 frame_angle(local.start, local.goal))
         search = "1d" if forward else "2d"
     nodes = auto_nodes(guidance, len(scene.circles)) if auto_count else int(settings.nodes)
-    return SearchChoice(search, nodes, guidance)
+    return SearchChoice(search, nodes, guidance, note=note)
 
 
 def initial_swarm(choice: SearchChoice, encoding: Encoding | FilletEncoding,

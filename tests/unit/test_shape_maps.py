@@ -97,6 +97,26 @@ def test_a_sealed_goal_is_no_path():
     assert not result.feasible
 
 
+@pytest.mark.parametrize("resolution, door, radius, passes", [
+    (0.1, 3, 0.15, False), (1.0, 3, 1.5, False), (0.05, 6, 0.15, False), (0.1, 4, 0.15, True)])
+def test_a_door_exactly_the_robots_width_is_said_to_be_one(resolution, door, radius, passes):
+    """A robot 1.5 cells in radius and a door three cells wide: the door's rims touch, the
+    exact route squeezes through where the robot touches both jambs, and the planner,
+    which keeps a clearance, cannot follow it. The answer says why instead of leaving an
+    exact route beside an infeasible path unexplained."""
+    occupied = np.zeros((20, 20), bool)
+    occupied[:, 10] = True
+    occupied[8:8 + door, 10] = False
+    side = 20 * resolution
+    m = {"start": [0.25 * side, 0.5 * side], "goal": [0.8 * side, 0.5 * side],
+         "robot_radius": radius, "grid": grid_map(occupied, resolution)}
+    result = plan(m, {"seed": 1})
+    assert result.optimality.status == "exact"
+    assert result.feasible == passes, result.violations
+    if not passes:
+        assert "all but touches both sides" in result.optimality.detail
+
+
 @pytest.mark.parametrize("obstacle, code, loc", [
     ({"type": "polygon", "points": [[0, 0], [1, 1]]}, "INVALID_OBSTACLE", ("obstacles", 1)),
     ({"type": "polygon", "points": [[0, 0], [1, 1], [1, 0], [0, 1]]}, "INVALID_OBSTACLE",
