@@ -16,17 +16,23 @@ router = APIRouter(tags=["plan"])
 async def algorithms(jobs: Manager) -> Catalog:
     """What a client may send: algorithms, searches, settings with defaults and limits."""
     schema = AlgorithmSettings.model_json_schema()["properties"]
+    s, j = jobs.settings.limits, jobs.settings.jobs
+    # The maximum this service takes: the model's own bound, or the limit under it.
+    capped = {"population": s.max_population, "iterations": s.max_iterations,
+              "nodes": s.max_nodes, "samples_per_segment": s.max_samples_per_segment}
     infos = []
     for name, field in AlgorithmSettings.model_fields.items():
         prop = schema[name]
         options = prop.get("anyOf", [prop])
         bounds = next((o for o in options if "minimum" in o or "exclusiveMinimum" in o), {})
         choices = [c for o in options for c in o.get("enum", [o["const"]] if "const" in o else [])]
+        maximum = bounds.get("maximum", bounds.get("exclusiveMaximum"))
+        if name in capped:
+            maximum = min(maximum, capped[name])
         infos.append(SettingInfo(
             name=name, default=field.default, description=field.description,
             minimum=bounds.get("minimum", bounds.get("exclusiveMinimum")),
-            maximum=bounds.get("maximum", bounds.get("exclusiveMaximum")), choices=choices or None))
-    s, j = jobs.settings.limits, jobs.settings.jobs
+            maximum=maximum, choices=choices or None))
     limits = {"max_obstacles": s.max_obstacles, "max_polygon_vertices": s.max_polygon_vertices,
               "max_grid_cells": s.max_grid_cells, "max_population": s.max_population,
               "max_iterations": s.max_iterations, "max_nodes": s.max_nodes,

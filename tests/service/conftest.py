@@ -59,7 +59,8 @@ async def client(service_app) -> AsyncIterator[httpx.AsyncClient]:
     """The session's app driven over ASGI, as the anonymous client."""
     transport = httpx.ASGITransport(app=service_app)
     async with httpx.AsyncClient(transport=transport, base_url="http://planner") as c:
-        await wait_ready(c)
+        # Every worker, so that a test may count on the pool's size from its first request.
+        await wait_ready(c, workers=TEST_LIMITS["workers"])
         yield c
 
 
@@ -103,13 +104,16 @@ async def shared_client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
         sync.close()
 
 
-async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0) -> None:
+async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0, workers: int = 1) -> None:
+    """Until /readyz answers 200 with at least ``workers`` workers ready (it answers 200
+    from the first)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if (await c.get("/readyz")).status_code == 200:
+        r = await c.get("/readyz")
+        if r.status_code == 200 and r.json()["workers"] >= workers:
             return
         await anyio.sleep(0.05)
-    raise TimeoutError("service never became ready")
+    raise TimeoutError(f"service never had {workers} workers ready")
 
 
 def problem_of(r: httpx.Response, status: int, code: str) -> dict:

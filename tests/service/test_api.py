@@ -9,6 +9,7 @@ import httpx
 import pytest
 
 from service.app import create_app
+from service.schemas import AlgorithmSettings
 from service.settings import ServiceSettings
 from tests.maps import CASE1_OBSTACLES, LONG_JOB, field_map
 from tests.service.conftest import wait_ready
@@ -226,6 +227,12 @@ async def test_catalog_health_and_metrics(client):
     assert cat["algorithms"] == ["gwo-woa", "gwo", "woa", "pso"]
     population = next(s for s in cat["settings"] if s["name"] == "population")
     assert population["default"] == 50 and population["minimum"] == 2
+    # The maxima are what this service takes (its limits), not the model's own bounds.
+    maxima = {s["name"]: s["maximum"] for s in cat["settings"]}
+    for name in ("population", "iterations", "nodes", "samples_per_segment"):
+        assert maxima[name] == cat["limits"][f"max_{name}"], name
+    model = AlgorithmSettings.model_json_schema()["properties"]["population"]["maximum"]
+    assert maxima["population"] < model
     assert cat["limits"]["max_obstacles"] == 500
     assert (await client.get("/healthz")).json() == {"status": "ok"}
     assert (await client.get("/readyz")).json()["workers"] == 2
