@@ -389,7 +389,7 @@ class JobList(BaseModel):
 class BatchRequest(BaseModel):
     """Plans to queue in one request, each validated and queued on its own."""
 
-    jobs: list[dict[str, Any]] = Field(
+    jobs: list[Any] = Field(
         min_length=1, description="each a POST /v1/jobs body (PlanRequest)",
         json_schema_extra={"items": {"$ref": "#/components/schemas/PlanRequest"}})
 

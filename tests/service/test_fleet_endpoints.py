@@ -37,16 +37,19 @@ async def test_a_batch_answers_each_plan_on_its_own_in_order(client_as):
     occupied = {"map": field_map(CASE1_OBSTACLES, start=(50, 50))}
     crowded = {"map": field_map([(1, 1, 0.1)] * 501)}  # past this app's 500 obstacles
     r = await alice.post("/v1/jobs/batch", json={"jobs": [
-        plan(1), {"map": {"start": [1, 1]}}, occupied, crowded, plan(2)]})
+        plan(1), {"map": {"start": [1, 1]}}, occupied, crowded, 1, plan(2)]})
     assert r.status_code == 202, r.text
     items = r.json()["jobs"]
-    assert [bool(i["job"]) for i in items] == [True, False, False, False, True]
+    assert [bool(i["job"]) for i in items] == [True, False, False, False, False, True]
     assert items[1]["problem"]["code"] == "INVALID_REQUEST"
     assert ["body", "map", "goal"] in [e["loc"] for e in items[1]["problem"]["errors"]]
     assert items[2]["problem"]["code"] == "START_OCCUPIED"
     assert items[2]["problem"]["errors"][0]["loc"] == ["body", "map", "start"]
     assert items[3]["problem"]["code"] == "LIMIT_EXCEEDED"
-    ids = [items[0]["job"]["id"], items[4]["job"]["id"]]
+    # Not an object at all: a problem of its own too, as POST /v1/jobs would answer.
+    assert items[4]["problem"]["code"] == "INVALID_REQUEST"
+    assert items[4]["problem"]["errors"][0]["loc"] == ["body"]
+    ids = [items[0]["job"]["id"], items[5]["job"]["id"]]
     for job_id, seed in zip(ids, (1, 2), strict=True):
         job = (await alice.get(f"/v1/jobs/{job_id}", params={"wait": 30})).json()
         assert job["status"] == "succeeded" and job["result"]["feasible"]
