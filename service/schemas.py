@@ -13,6 +13,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    StrictBool,
     StrictInt,
     Tag,
     ValidationInfo,
@@ -21,11 +22,10 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Point = tuple[Finite, Finite]
-# A map's numbers: "1.5" is an error there, not 1.5 (an int is still a number).
-MapNumber = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-MapPoint = tuple[MapNumber, MapNumber]
+# A request's numbers: "1.5" is an error, not 1.5 (an int is still a number), and a count
+# is an integer, not 80.0.
+Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+MapPoint = tuple[Number, Number]
 Algorithm = Literal["gwo-woa", "gwo", "woa", "pso"]
 Search = Literal["auto", "1d", "2d", "route"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -36,19 +36,19 @@ class Strict(BaseModel):
 
 
 class Bounds(Strict):
-    x_min: MapNumber
-    x_max: MapNumber
-    y_min: MapNumber
-    y_max: MapNumber
+    x_min: Number
+    x_max: Number
+    y_min: Number
+    y_max: Number
 
 
 class Obstacle(Strict):
     """A disc."""
 
     type: Literal["circle"] = "circle"
-    x: MapNumber
-    y: MapNumber
-    r: MapNumber = Field(gt=0, description="radius; the robot radius is added to it")
+    x: Number
+    y: Number
+    r: Number = Field(gt=0, description="radius; the robot radius is added to it")
 
 
 class PolygonObstacle(Strict):
@@ -103,7 +103,7 @@ def grid_values(data: list[int] | str) -> np.ndarray:
 class Grid(Strict):
     """An occupancy grid in ROS nav_msgs/OccupancyGrid conventions."""
 
-    resolution: MapNumber = Field(gt=0, description="metres (map units) per cell")
+    resolution: Number = Field(gt=0, description="metres (map units) per cell")
     origin: MapPoint = Field(description="world position of the lower-left corner of cell (0, 0)")
     width: StrictInt = Field(ge=1, description="cells per row")
     height: StrictInt = Field(ge=1, description="rows")
@@ -147,15 +147,15 @@ class MapModel(Strict):
     start: MapPoint
     goal: MapPoint
     obstacles: list[AnyObstacle] = []
-    robot_radius: MapNumber = Field(0.0, ge=0)
+    robot_radius: Number = Field(0.0, ge=0)
     grid: Grid | None = None
-    start_heading: MapNumber | None = Field(
+    start_heading: Number | None = Field(
         None, description="radians, counter-clockwise from +x (read modulo 2 pi): the path "
         "leaves the start along it; absent or null: free")
-    goal_heading: MapNumber | None = Field(
+    goal_heading: Number | None = Field(
         None, description="radians, counter-clockwise from +x (read modulo 2 pi): the path "
         "arrives at the goal along it; absent or null: free")
-    min_turning_radius: MapNumber = Field(
+    min_turning_radius: Number = Field(
         0.0, ge=0, description="map units; the path's curvature stays within 1 / this "
         "(forward driving); 0: the robot turns on the spot")
 
@@ -186,32 +186,32 @@ class MapModel(Strict):
 class AlgorithmSettings(Strict):
     """Hard bounds live here; the service's configurable limits are checked on top."""
 
-    population: int = Field(50, ge=2, le=100_000, description="search agents")
-    iterations: int = Field(200, ge=1, le=1_000_000)
-    nodes: Annotated[int, Field(ge=1, le=1_000)] | Literal["auto"] = Field(
+    population: StrictInt = Field(50, ge=2, le=100_000, description="search agents")
+    iterations: StrictInt = Field(200, ge=1, le=1_000_000)
+    nodes: Annotated[StrictInt, Field(ge=1, le=1_000)] | Literal["auto"] = Field(
         "auto", description="free mid-points of the spline; auto: chosen from the map")
-    seed: int | None = Field(None, ge=0, lt=2**63, description="omit for a random seed")
+    seed: StrictInt | None = Field(None, ge=0, lt=2**63, description="omit for a random seed")
     seeding: Literal["route", "none"] = Field(
         "route", description="seed part of the population along the exact shortest route")
-    seed_fraction: Finite = Field(0.2, ge=0, le=1)
-    reference_max_obstacles: int = Field(
+    seed_fraction: Number = Field(0.2, ge=0, le=1)
+    reference_max_obstacles: StrictInt = Field(
         400, ge=0, le=1_000, description="most circles (discs and polygon or cell corners) "
         "the exact shortest-path yardstick may use")
-    samples_per_segment: int = Field(20, ge=2, le=10_000)
+    samples_per_segment: StrictInt = Field(20, ge=2, le=10_000)
     init: Literal["uniform", "tent"] | None = Field(
         None, description="initial population; default: tent for gwo-woa, else uniform"
     )
-    tent_q: Finite = Field(0.7, gt=0, lt=1)
+    tent_q: Number = Field(0.7, gt=0, lt=1)
     penalty: Literal["graded", "flat"] = "graded"
-    penalty_weight: Finite = Field(100.0, ge=0, le=1e6)
-    smoothness_weight: Finite = Field(0.0, ge=0, le=1e6)
-    safety_weight: Finite = Field(0.0, ge=0, le=1e6)
-    safety_margin: Finite = Field(0.0, ge=0)
-    time_limit_s: Finite | None = Field(None, gt=0, description="ends with the best so far")
-    stall_iterations: int = Field(
+    penalty_weight: Number = Field(100.0, ge=0, le=1e6)
+    smoothness_weight: Number = Field(0.0, ge=0, le=1e6)
+    safety_weight: Number = Field(0.0, ge=0, le=1e6)
+    safety_margin: Number = Field(0.0, ge=0)
+    time_limit_s: Number | None = Field(None, gt=0, description="ends with the best so far")
+    stall_iterations: StrictInt = Field(
         30, ge=0, le=1_000_000, description="end once a feasible best has improved by at most "
         "stall_tolerance of itself over this many iterations; 0: run every iteration")
-    stall_tolerance: Finite = Field(1e-5, ge=0, le=1)
+    stall_tolerance: Number = Field(1e-5, ge=0, le=1)
 
 
 class PlanRequest(Strict):
@@ -219,7 +219,7 @@ class PlanRequest(Strict):
     algorithm: Algorithm = "gwo-woa"
     search: Search = Field("auto", description="auto: route when the exact shortest route is known")
     settings: AlgorithmSettings = AlgorithmSettings()
-    progress_path: bool = Field(False, description="include the best path in progress events")
+    progress_path: StrictBool = Field(False, description="include the best path in progress events")
 
 
 class PathMetrics(BaseModel):

@@ -113,6 +113,22 @@ async def test_a_bad_map_gets_its_code_and_location(client, case, request_body, 
     assert loc in [e["loc"] for e in problem["errors"]], problem["errors"]
 
 
+@pytest.mark.parametrize(("settings", "top", "loc"), [
+    ({"seed": "7"}, {}, ["body", "settings", "seed"]),
+    ({"population": 80.0}, {}, ["body", "settings", "population"]),
+    ({"penalty_weight": "100"}, {}, ["body", "settings", "penalty_weight"]),
+    ({}, {"progress_path": "yes"}, ["body", "progress_path"]),
+    ({}, {"progress_path": 1}, ["body", "progress_path"]),
+])
+async def test_settings_are_not_coerced_either(client, settings, top, loc):
+    """As in the map, a number is a JSON number and a flag a JSON boolean."""
+    request_body = body()
+    request_body["settings"].update(settings)
+    r = await client.post("/v1/plan", json={**request_body, **top})
+    assert r.status_code == 422 and r.json()["code"] == "INVALID_REQUEST", r.text
+    assert loc in [e["loc"][:len(loc)] for e in r.json()["errors"]], r.json()["errors"]
+
+
 async def test_an_infinite_grid_origin_is_invalid_grid(client):
     r = await client.post("/v1/plan", **_infinite_origin())
     assert r.status_code == 422 and r.json()["code"] == "INVALID_GRID"
