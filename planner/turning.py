@@ -14,6 +14,7 @@ drivable. The optimiser then pulls it tighter.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -245,7 +246,15 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     # radian it turns: a route among the grown ones longer than that has gone another way.
     detour = shortest is not None and route is not None and (
         route.length > shortest * (1.0 + DETOUR) + GROWTH * radius * route.turning)
-    exact: list[Route | None] = []  # the route among the ungrown obstacles, once needed
+
+    @functools.cache
+    def exact() -> Route | None:
+        """The route among the obstacles ungrown, computed once if needed."""
+        return lazy_shortest_route(local.start, local.goal, grown_scene(local, scene, 0.0),
+                                   local.bounds, blocking(local.start, local.goal,
+                                                          scene.capsules),
+                                   max_circles, deadline=deadline).route
+
     first = None
     for share in STUBS:
         stub = share * radius
@@ -256,15 +265,10 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         if route is None or not candidates or detour:
             # A passage narrower than about 2R closes when the obstacles grow by R, yet a
             # vehicle may drive straight through it: Dubins curves along the exact route.
-            if not exact:
-                exact.append(lazy_shortest_route(
-                    local.start, local.goal, grown_scene(local, scene, 0.0), local.bounds,
-                    blocking(local.start, local.goal, scene.capsules), max_circles,
-                    deadline=deadline).route)
-            if exact[0] is None and route is None:
+            if exact() is None and route is None:
                 return None
-            along = None if exact[0] is None else _along_route(
-                exact[0], radius, (*start, local.start_heading), (*goal, local.goal_heading),
+            along = None if exact() is None else _along_route(
+                exact(), radius, (*start, local.start_heading), (*goal, local.goal_heading),
                 obstacles, local.bounds)
             if along is not None:
                 candidates.append(along)
@@ -273,7 +277,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             seed = _verified(local, start, goal, stub, [arcs for _, arcs in candidates],
                              accept, deadline)
         else:
-            arcs = _clip_route(route or exact[0], 0.0, (route or exact[0]).length)
+            arcs = _clip_route(route or exact(), 0.0, (route or exact()).length)
             detail = ("no Dubins curve from a heading to the route keeps clear" if route else
                       "the obstacles grown by the turning radius close every way, and no "
                       "chain of Dubins curves along the exact route keeps clear")
