@@ -738,11 +738,12 @@ def _points_clear_of(points, owners, obstacles, tol, out):
 
 
 @compiled
-def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, fill,
-                   out_a, out_b, out_i, out_j):
+def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, out_a, out_b,
+                   out_i, out_j):
     """The outer, then inner, tangent segments of every pair i < j of circles whose ends
-    lie inside the bounds and clear of each end circle's own obstacles; counted, and
-    written out if ``fill``. The order is numpy's: by kind, side, then pair."""
+    lie inside the bounds and clear of each end circle's own obstacles; all counted, and
+    the first as many as the outputs hold written out. The order is numpy's: by kind,
+    side, then pair."""
     m = circles.shape[0]
     count = 0
     for inner in range(2):
@@ -770,7 +771,7 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
                     if not (_clear_of_owners(ax, ay, owners, i, obstacles, tol)
                             and _clear_of_owners(bx, by, owners, j, obstacles, tol)):
                         continue
-                    if fill:
+                    if count < out_i.shape[0]:
                         out_a[count, 0], out_a[count, 1] = ax, ay
                         out_b[count, 0], out_b[count, 1] = bx, by
                         out_i[count], out_j[count] = i, j
@@ -1080,7 +1081,7 @@ def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarra
     return out
 
 
-# Tangent rows pair_tangents fills in one pass (48 MB); past them it counts first.
+# Tangent rows pair_tangents fills in one pass (48 MB); more are counted, then filled again.
 MAX_TANGENT_ROWS = 1_000_000
 
 
@@ -1095,15 +1096,17 @@ def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray
     rows = kernel_rows(obstacles)
     box = tuple(float(v) for v in bounds)
     m = len(circles)
-    most = 2 * m * (m - 1)  # four tangents per pair
-    if most > MAX_TANGENT_ROWS:  # count first, then fill: memory for what is kept only
-        a, b = np.empty((0, 2)), np.empty((0, 2))
-        i, j = np.empty(0, np.int64), np.empty(0, np.int64)
-        most = _pair_tangents(circles, owners, rows, *box, float(tol), False, a, b, i, j)
-    a, b = np.empty((most, 2)), np.empty((most, 2))
-    i, j = np.empty(most, np.int64), np.empty(most, np.int64)
-    count = _pair_tangents(circles, owners, rows, *box, float(tol), True, a, b, i, j)
-    return a[:count], b[:count], i[:count], j[:count]
+    # Four tangents per pair at most, but most ends lie inside their own obstacles: one
+    # pass usually holds them all, and memory stays at the larger of the buffer and what
+    # is kept.
+    rows_held = min(2 * m * (m - 1), MAX_TANGENT_ROWS)
+    while True:
+        a, b = np.empty((rows_held, 2)), np.empty((rows_held, 2))
+        i, j = np.empty(rows_held, np.int64), np.empty(rows_held, np.int64)
+        count = _pair_tangents(circles, owners, rows, *box, float(tol), a, b, i, j)
+        if count <= rows_held:
+            return a[:count], b[:count], i[:count], j[:count]
+        rows_held = count
 
 
 def covered_discs(discs: np.ndarray, bounds: tuple[float, float, float, float],
