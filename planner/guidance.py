@@ -15,9 +15,10 @@ import numpy as np
 
 from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
+from planner.kernels import polyline_gaps
 from planner.maps import Map
 from planner.scene import Scene, nearest_points, point_gaps
-from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps, shortest_chain
+from planner.shortest import Route, blocking, lazy_shortest_route, shortest_chain
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the warm start's route, widest first.
@@ -131,8 +132,15 @@ def near_line(line: np.ndarray, capsules: np.ndarray, band: float,
     slack = float(np.add.reduceat(legs, keep[:-1]).max()) if len(keep) > 1 else 0.0
     if len(coarse) == 1:
         coarse = np.concatenate([coarse, coarse])
-    radii = np.asarray(capsules)[:, -1]
-    return route_gaps(coarse, capsules, band + slack) < radii + band + slack
+    capsules = np.asarray(capsules)
+    radii = capsules[:, -1]
+    # A grid route has thousands of short legs: each is measured against the capsules
+    # near it, not against all in the line's bounding box.
+    ends = np.concatenate([coarse, capsules[:, :-1].reshape(-1, 2)])
+    box = (*(float(v) for v in (ends[:, 0].min(), ends[:, 0].max())),
+           *(float(v) for v in (ends[:, 1].min(), ends[:, 1].max())))
+    index = build_index(capsules, box, 0.0, band + slack)
+    return polyline_gaps(coarse, index) < radii + band + slack
 
 
 def _within_reach(local: Map, scene: Scene, route: Route | None) -> np.ndarray | None:

@@ -622,6 +622,81 @@ def _segments_clear(a, b, obstacles, tol, out):
 
 
 @inlined
+def _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
+    """Whether the segment a -> a + d (bounding box lo, hi) comes more than ``tol`` inside
+    obstacle row j's rim: _segments_clear's test."""
+    lim = _radius(obstacles, j) - tol
+    if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+        return False
+    return not math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) \
+        - _radius(obstacles, j) >= -tol
+
+
+@compiled
+def _segments_clear_indexed(a, b, grid, tol, out):
+    """_segments_clear with each segment tested only against the obstacles that the index
+    lists for it: cut into pieces of half-length at most the finest cell, each piece's
+    cell lists every obstacle it comes near (see planner.spatial.GridIndex). A long
+    segment's own cell, a coarse one, would list most of the map. Each listed obstacle is
+    tested against the whole segment with _segments_clear's arithmetic, so the answer is
+    the same bit for bit; one listed by several pieces is tested again, which costs less
+    than remembering it. A segment of no finite length has no pieces: it meets every
+    obstacle, as in _segments_clear."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        lo_x, hi_x = min(ax, ax + dx), max(ax, ax + dx)
+        lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
+        clear = True
+        if single or not len2 < math.inf:
+            for j in range(obstacles.shape[0]):
+                if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
+                    clear = False
+                    break
+            out[k] = clear
+            continue
+        pieces = max(1, int(math.ceil(math.sqrt(len2) / (2.0 * cell0))))
+        px, py = dx / pieces, dy / pieces
+        piece2 = px * px + py * py
+        for p in range(pieces):
+            cell = _cell(ax + p * px, ay + p * py, px, py, piece2, cell0, ox, oy, columns, rows,
+                         bases)
+            for m in range(starts[cell], starts[cell + 1]):
+                if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, members[m],
+                           tol):
+                    clear = False
+                    break
+            if not clear:
+                break
+        out[k] = clear
+
+
+@compiled
+def _polyline_gaps(line, grid, gap):
+    """gap[j] = the least distance from the polyline's segments to obstacle j's segment,
+    over the segments whose index cell lists j (inf where none does)."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    gap[:] = math.inf
+    for k in range(line.shape[0] - 1):
+        ax, ay = line[k, 0], line[k, 1]
+        dx, dy = line[k + 1, 0] - ax, line[k + 1, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
+            d = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
+            if d < gap[j]:
+                gap[j] = d
+
+
+@inlined
 def _on_arc(x, y, cx, cy, t0, sweep):
     """Whether the direction from the centre to (x, y) lies on the arc t0 .. t0 + sweep."""
     return (math.atan2(y - cy, x - cx) - t0) % (2.0 * math.pi) <= sweep
@@ -1051,6 +1126,26 @@ def segments_clear(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray,
     return out
 
 
+def segments_clear_indexed(a: np.ndarray, b: np.ndarray, index, tol: float = 0.0) -> np.ndarray:
+    """segments_clear against the obstacles of a planner.spatial index (built with reach 0
+    or more; ``tol`` >= 0), the same answer at a cost that follows the obstacles near each
+    segment rather than all of them."""
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    out = np.empty(len(a2), dtype=np.bool_)
+    _segments_clear_indexed(a2, b2, _grid(index.grid), float(tol), out)
+    return out
+
+
+def polyline_gaps(line: np.ndarray, index) -> np.ndarray:
+    """Per obstacle of a planner.spatial index: the distance from the polyline ``line``
+    (two vertices or more) to its segment (radius not subtracted), as
+    segment_capsule_distance's least over the segments, where that is below its radius +
+    the index's reach, and at least that (perhaps inf) elsewhere."""
+    gap = np.empty(index.count)
+    _polyline_gaps(_points(line).reshape(-1, 2), _grid(index.grid), gap)
+    return gap
+
+
 def arcs_clear(arcs: np.ndarray, obstacles: np.ndarray, tol: float = 0.0) -> np.ndarray:
     """Per arc (n, 5: centre x, y, radius, start angle, counter-clockwise sweep >= 0):
     whether every obstacle's rim stays at most ``tol`` inside the arc's distance to it."""
@@ -1146,6 +1241,8 @@ def warm_up(grid) -> None:
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
     segment_capsule_distance(paths[0, :-1], paths[0, 1:], grid.obstacles)
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
+    segments_clear_indexed(paths[0, :-1], paths[0, 1:], grid)
+    polyline_gaps(paths[0], grid)
     kernel_rows(np.zeros((1, 5)))
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)

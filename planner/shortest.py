@@ -20,16 +20,21 @@ from planner.kernels import (
     compiled,
     pair_tangents,
     points_clear_of,
+    polyline_gaps,
     segment_capsule_distance,
     segments_clear,
+    segments_clear_indexed,
 )
 from planner.scene import GRID, SMALL_GROUP, Scene, as_scene
+from planner.spatial import build_index
 
 TWO_PI = 2.0 * np.pi
 # Rounds of the lazy search after which it takes every obstacle, if they fit its cap.
 WHOLE_AFTER = 3
 # Arcs are drawn as chords at most this angle apart (finer where a sagitta bound asks).
 ARC_STEP = np.pi / 32
+# A capsule this much nearer the lazy route than its radius and the chords' depth is in reach.
+NEAR_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -254,7 +259,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     pa, pb, pi, pj = pair_tangents(discs, owners, capsules, bounds, tol)
     a, b = np.concatenate([a[ends_free], pa]), np.concatenate([b[ends_free], pb])
     da, db = np.concatenate([da[ends_free], pi]), np.concatenate([db[ends_free], pj])
-    free = segments_clear(a, b, capsules, tol)
+    # Most candidates run far across the map: each is tested against the capsules near it.
+    free = segments_clear_indexed(a, b, build_index(capsules, bounds, 0.0), tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
@@ -377,6 +383,11 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     for side in (0, 1):
         np.minimum.at(circle_sagitta, ends[:, side], sagittas)
     considered = _with_groups(scene, np.asarray(first, bool), whole)
+    # Each round measures the route against the capsules near it only: the index lists
+    # every capsule within the widest reach a round asks (band + the deepest chord).
+    deepest = chord_depth(scene.circles[:, 2], circle_sagitta) if len(scene.circles) else 0.0
+    index = build_index(capsules, bounds, 0.0,
+                        band + float(np.max(deepest, initial=0.0)) + NEAR_SLACK)
     rounds = 0
     while True:
         nodes = np.unique(ends[considered].ravel())
@@ -396,8 +407,8 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
             return LazyRoute(route, considered, True)
         depths = chord_depth(scene.circles[nodes, 2], circle_sagitta[nodes])
         sagitta = float(np.max(depths)) if np.size(depths) else 0.0
-        gap = route_gaps(route.polyline, capsules[others], band + sagitta)
-        near = gap < capsules[others, 4] + sagitta + 1e-9
+        gap = polyline_gaps(route.polyline, index)[others]
+        near = gap < capsules[others, 4] + sagitta + NEAR_SLACK
         if not near.any():
             return LazyRoute(route, considered, True)
         banded = (gap < capsules[others, 4] + band) & (scene.kind[others] != GRID)
@@ -439,26 +450,6 @@ def _with_groups(scene: Scene, mask: np.ndarray, whole: np.ndarray) -> np.ndarra
     """``mask`` with every small group that it touches made whole."""
     groups = np.unique(scene.group[mask & whole])
     return mask | (whole & np.isin(scene.group, groups))
-
-
-def route_gaps(line: np.ndarray, capsules: np.ndarray, reach: float) -> np.ndarray:
-    """Distance from the polyline ``line`` (two vertices or more) to each capsule's segment
-    (radius not subtracted), exact where it is below the capsule's radius + ``reach``, and
-    at least that (perhaps inf) elsewhere. Memory bounded: capsules far from the line's bounding
-    box are not measured."""
-    gap = np.full(len(capsules), np.inf)
-    if not len(capsules):
-        return gap
-    lo, hi = line.min(axis=0), line.max(axis=0)
-    box_lo = np.minimum(capsules[:, :2], capsules[:, 2:4])
-    box_hi = np.maximum(capsules[:, :2], capsules[:, 2:4])
-    apart = np.maximum(np.maximum(lo - box_hi, box_lo - hi), 0.0)
-    near = np.flatnonzero(np.hypot(*apart.T) <= capsules[:, 4] + reach)
-    chunk = max(1, 2_000_000 // len(line))
-    for k in range(0, len(near), chunk):
-        part = near[k:k + chunk]
-        gap[part] = segment_capsule_distance(line[:-1], line[1:], capsules[part]).min(axis=1)
-    return gap
 
 
 def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.ndarray:

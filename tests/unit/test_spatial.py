@@ -3,6 +3,12 @@
 import numpy as np
 import pytest
 
+from planner.kernels import (
+    polyline_gaps,
+    segment_capsule_distance,
+    segments_clear,
+    segments_clear_indexed,
+)
 from planner.spatial import AllObstacles, GridIndex, build_index
 from tests import fitness_oracle as oracle
 
@@ -39,3 +45,71 @@ def test_no_obstacles():
                       build_index(np.empty((0, 3)), (0, 1, 0, 1), 0.01, reach)):
             s = index.stats(a, a + 1)
             assert (s.depth == 0).all() and (s.rim == reach).all()
+
+
+def _capsules(rng: np.random.Generator, m: int) -> np.ndarray:
+    """``m`` capsules over the unit square, a third of them discs (a = b)."""
+    a = rng.uniform(0, 1, (m, 2))
+    b = a + rng.normal(0, 0.05, (m, 2)) * (rng.random((m, 1)) < 2 / 3)
+    return np.column_stack([a, b, rng.uniform(0.002, 0.02, m)])
+
+
+def _tangent_segments(rng: np.random.Generator, capsules: np.ndarray,
+                      off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segments that pass at radius + ``off`` from the centre of a random disc: touching,
+    grazing and just missing its rim."""
+    discs = np.flatnonzero(np.all(capsules[:, :2] == capsules[:, 2:4], axis=1))
+    pick = rng.choice(discs, len(off))
+    centre = capsules[pick, :2]
+    angle = rng.uniform(0, 2 * np.pi, len(off))
+    normal = np.column_stack([np.cos(angle), np.sin(angle)])
+    foot = centre + (capsules[pick, 4] + off)[:, None] * normal
+    along = np.column_stack([-normal[:, 1], normal[:, 0]]) * rng.uniform(0.001, 0.03,
+                                                                         (len(off), 1))
+    return foot - along, foot + along * rng.uniform(0.0, 1.0, (len(off), 1))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tol", [0.0, 1e-9])
+def test_indexed_segment_test_is_the_brute_force_one(seed, tol):
+    """The index's segment test answers what testing every capsule answers, bit for bit,
+    on segments of every length and on ones that touch or just miss a rim."""
+    rng = np.random.default_rng(seed)
+    capsules = _capsules(rng, int(rng.integers(60, 600)))
+    index = build_index(capsules, (0.0, 1.0, 0.0, 1.0), 0.0)
+    assert isinstance(index, GridIndex) and len(index.columns) > 1
+    a = rng.uniform(-0.05, 1.05, (3000, 2))
+    b = a + rng.normal(0, 1, (3000, 2)) * rng.choice([0.002, 0.02, 0.3, 1.0], (3000, 1))
+    off = rng.choice([-1e-9, -1e-12, 0.0, 1e-12, 1e-9, 1e-6], 3000)
+    ta, tb = _tangent_segments(rng, capsules, off)
+    a, b = np.concatenate([a, ta, b[:5]]), np.concatenate([b, tb, b[:5]])  # and points
+    a[7], b[8] = np.nan, np.inf
+    brute = segments_clear(a, b, capsules, tol)
+    assert brute.sum() > 100 and (~brute).sum() > 100
+    touching = brute[3000:6000]
+    assert touching.sum() > 30 and (~touching).sum() > 30
+    assert np.array_equal(segments_clear_indexed(a, b, index, tol), brute)
+    few = AllObstacles(capsules[:20])
+    assert np.array_equal(segments_clear_indexed(a, b, few, tol),
+                          segments_clear(a, b, capsules[:20], tol))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_polyline_gaps_are_the_distances_within_reach(seed):
+    """Per capsule: the least distance to the polyline exactly where it is below radius +
+    reach, and no less than that elsewhere."""
+    rng = np.random.default_rng(seed)
+    capsules = _capsules(rng, int(rng.integers(60, 2000)))
+    reach = float(rng.choice([0.0, 0.01, 0.05]))
+    index = build_index(capsules, (0.0, 1.0, 0.0, 1.0), 0.0, reach)
+    assert isinstance(index, GridIndex)
+    steps = rng.normal(0, 1, (200, 2)) * rng.choice([0.001, 0.01, 0.2], (200, 1))
+    line = np.cumsum(np.concatenate([[[0.5, 0.5]], steps]), axis=0)
+    exact = segment_capsule_distance(line[:-1], line[1:], capsules).min(axis=1)
+    gaps = polyline_gaps(line, index)
+    within = exact < capsules[:, 4] + reach
+    assert within.sum() > 10
+    assert np.array_equal(gaps[within], exact[within])
+    assert np.all(gaps[~within] >= exact[~within])
+    one = AllObstacles(capsules, reach)
+    assert np.array_equal(polyline_gaps(line, one), exact)
