@@ -32,9 +32,13 @@ MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 256
 ROUTE_SAMPLE_GROWTH = 4
 GRID_ROUTE_CELLS = 512
 MAX_ROUTE_CELLS = 2048
-# Most discs the exact search may need where no grid route focuses it (routes needing
-# 220-350 discs took 0.6-1.9 s; the reference_max_obstacles a client sets otherwise).
-GRIDLESS_MAX_DISCS = 400
+# Most discs the exact search may need where no grid route focuses it (the
+# reference_max_obstacles a client sets otherwise): office grids with stray cells whose
+# doors a grid route misses needed 482 and 666 corners, in 0.08 and 0.47 s CPU.
+GRIDLESS_MAX_DISCS = 1000
+# Maps of more circles than this (or than the cap, if fewer) are first cut down along a
+# grid route: unfocused, tests/generated_maps.py's dead-end (518) took 1.32 s, not 0.88.
+FOCUS_ABOVE = 400
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
 GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS
@@ -56,8 +60,9 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     ``scene`` (in the same units).
 
     The exact route is found among as few obstacles as it needs (planner.shortest's lazy
-    search), starting from those across the straight line. A large map is first cut down
-    to the obstacles a short path can reach: a path no longer than a known clear one (the
+    search), starting from those across the straight line. A large map (more than
+    FOCUS_ABOVE circles, or than ``max_obstacles``) is first cut down to the obstacles a
+    short path can reach: a path no longer than a known clear one (the
     grid route) stays inside the ellipse with foci start and goal, and the obstacles near
     that grid route are where the search starts (those across the straight line, among
     all of them, when the grid finds no clear route). If the exact route needs more than
@@ -70,7 +75,7 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     reach = np.ones(len(capsules), bool)
     first = blocking(local.start, local.goal, capsules)
     grid, cap = None, max_obstacles
-    if len(scene.circles) > max_obstacles:
+    if len(scene.circles) > min(max_obstacles, FOCUS_ABOVE):
         cells = route_cells(local)
         grid = grid_route(local, capsules, cells)
         near = _within_reach(local, scene, grid)

@@ -18,7 +18,7 @@ class PlanSettings:
     seed: int | None = None
     seeding: str = "route"
     seed_fraction: float = 0.2
-    reference_max_obstacles: int = 400
+    reference_max_obstacles: int = 1000
     samples_per_segment: int = 20
     init: str | None = None
     tent_q: float = 0.7

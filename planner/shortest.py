@@ -386,8 +386,9 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     # Each round measures the route against the capsules near it only: the index lists
     # every capsule within the widest reach a round asks (band + the deepest chord).
     deepest = chord_depth(scene.circles[:, 2], circle_sagitta) if len(scene.circles) else 0.0
-    index = build_index(capsules, bounds, 0.0,
-                        band + float(np.max(deepest, initial=0.0)) + NEAR_SLACK)
+    reach = band + float(np.max(deepest, initial=0.0)) + NEAR_SLACK
+    # Cells as wide as the reach: finer ones would each list the same capsules again.
+    index = build_index(capsules, bounds, reach, reach)
     rounds = 0
     while True:
         nodes = np.unique(ends[considered].ravel())

@@ -195,7 +195,7 @@ class AlgorithmSettings(Strict):
         "route", description="seed part of the population along the exact shortest route")
     seed_fraction: Finite = Field(0.2, ge=0, le=1)
     reference_max_obstacles: int = Field(
-        400, ge=0, le=1_000, description="most circles (discs and polygon or cell corners) "
+        1000, ge=0, le=1_000, description="most circles (discs and polygon or cell corners) "
         "the exact shortest-path yardstick may use")
     samples_per_segment: int = Field(20, ge=2, le=10_000)
     init: Literal["uniform", "tent"] | None = Field(

@@ -160,3 +160,32 @@ def test_shortest_chain_is_scipys_dijkstra(nodes, density, seed):
     steps = zip(chain[:-1], chain[1:], strict=True)
     walked = sum(lightest[(min(a, b), max(a, b))] for a, b in steps)
     assert walked == pytest.approx(length, rel=1e-12, abs=1e-12)
+
+
+def test_pair_tangents_past_its_buffer_are_the_same_rows(monkeypatch):
+    """More tangents kept than the one-pass buffer holds: counted, then filled again, the
+    same rows in the same order."""
+    from planner import kernels
+
+    rng = np.random.default_rng(4)
+    circles = np.column_stack([rng.uniform(0, 1, (30, 2)), rng.uniform(0.001, 0.02, 30)])
+    owners = np.full((30, 1), -1)
+    capsules = np.column_stack([circles[:, :2], circles[:, :2], circles[:, 2]])
+    args = (circles, owners, capsules, (0.0, 1.0, 0.0, 1.0), 1e-9)
+    whole = kernels.pair_tangents(*args)
+    assert len(whole[0]) > 1000
+    monkeypatch.setattr(kernels, "MAX_TANGENT_ROWS", 100)
+    for got, want in zip(kernels.pair_tangents(*args), whole, strict=True):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_an_office_grid_with_stray_cells_gets_its_exact_route():
+    """tests/bench/bench_maps.py's 1000 x 1000-cell office with 0.2 % of the cells occupied
+    at random: the exact route needs 863 corner circles, past the old cap of 400 (then
+    ``skipped``); within the default cap it is exact, and the plan's path no shorter."""
+    from planner import plan
+    from tests.bench.bench_maps import office
+
+    result = plan(office(np.random.default_rng(1), 0.002), {"seed": 0})
+    assert result.optimality.status == "exact"
+    assert result.feasible and 1.0 <= result.optimality.length_ratio < 1.01
