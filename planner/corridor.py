@@ -19,11 +19,12 @@ import numpy as np
 
 from planner.encoding import RouteEncoding, route_counts, route_encoding
 from planner.guidance import near_line
-from planner.kernels import ray_entries, segment_capsule_distance, segments_clear
+from planner.kernels import ray_entries, segment_capsule_distance_near, segments_clear
 from planner.maps import Map
 from planner.objectives import TOUCH
 from planner.scene import Scene, nearest_points, point_gaps, radii_clear_of
 from planner.shortest import lazy_shortest_route
+from planner.spatial import build_index
 
 # Clearance margins (fractions of the map's longer side) tried for the route: tight first,
 # since the tighter the route, the closer its verified start to the optimum; then wider ones
@@ -89,7 +90,8 @@ def clearances(local: Map, scene: Scene, near: np.ndarray, margin: float) -> Cle
     lie across the obstacle's inside. A disc with one such gap to another disc or a wall
     keeps ``margin`` elsewhere: grown by it but moved away from the gap by the difference,
     its rim facing the gap keeps the share, and more the farther round it, so a route round
-    it needs no finer spline than before. Time and memory O(near x capsules), in blocks."""
+    it needs no finer spline than before. Memory O(near x capsules), in blocks; time
+    that of the capsules near each (planner.spatial's index)."""
     capsules = scene.capsules
     n = len(capsules)
     keep, walls = np.full(n, margin), np.full(4, margin)
@@ -111,11 +113,15 @@ def clearances(local: Map, scene: Scene, near: np.ndarray, margin: float) -> Cle
     to_walls_all = np.stack([lo[:, 0] - x_min, x_max - hi[:, 0], lo[:, 1] - y_min,
                              y_max - hi[:, 1]], axis=1) - radii[:, None]
     block = max(1, 1_000_000 // max(1, n))
+    # Only gaps whose share is under the margin count: wider ones (inf from the index) are
+    # never kept, counted tight, nor leaned from.
+    reach = float(radii.max(initial=0.0)) + margin / GAP_SHARE
+    index = build_index(capsules, local.bounds, reach, reach)
     for k in range(0, len(idx), block):
         part = idx[k:k + block]
         rows = np.arange(len(part))
-        between = segment_capsule_distance(capsules[part, :2], capsules[part, 2:4],
-                                           capsules).T
+        between = segment_capsule_distance_near(capsules[part, :2], capsules[part, 2:4],
+                                                index).T
         between -= radii[part, None] + radii[None, :]
         between[scene.group[part, None] == scene.group[None, :]] = np.inf
         to_walls = usable(to_walls_all[part])

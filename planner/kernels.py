@@ -696,6 +696,24 @@ def _polyline_gaps(line, grid, gap):
                 gap[j] = d
 
 
+@compiled
+def _segment_capsule_distance_near(a, b, grid, out):
+    """_segment_capsule_distance for the obstacles each segment's index cell lists; out
+    holds inf elsewhere."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    out[:] = math.inf
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
+            out[j, k] = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
+
+
 @inlined
 def _on_arc(x, y, cx, cy, t0, sweep):
     """Whether the direction from the centre to (x, y) lies on the arc t0 .. t0 + sweep."""
@@ -1115,6 +1133,17 @@ def segment_capsule_distance(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray
     return out.reshape((len(rows), *shape))
 
 
+def segment_capsule_distance_near(a: np.ndarray, b: np.ndarray, index) -> np.ndarray:
+    """segment_capsule_distance against the obstacles of a planner.spatial index, shape
+    (obstacles, segments): the same distance wherever it is below the obstacle's radius +
+    the index's reach, at least that (perhaps inf) elsewhere; the cost follows the
+    obstacles near each segment."""
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    out = np.empty((index.count, len(a2)))
+    _segment_capsule_distance_near(a2, b2, _grid(index.grid), out)
+    return out
+
+
 def segments_clear(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray,
                    tol: float = 0.0) -> np.ndarray:
     """Per segment a -> b (n, 2): whether every obstacle (discs (m, 3) or capsules (m, 5))
@@ -1243,6 +1272,7 @@ def warm_up(grid) -> None:
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
     segments_clear_indexed(paths[0, :-1], paths[0, 1:], grid)
     polyline_gaps(paths[0], grid)
+    segment_capsule_distance_near(paths[0, :-1], paths[0, 1:], grid)
     kernel_rows(np.zeros((1, 5)))
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)

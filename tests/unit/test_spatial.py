@@ -6,6 +6,7 @@ import pytest
 from planner.kernels import (
     polyline_gaps,
     segment_capsule_distance,
+    segment_capsule_distance_near,
     segments_clear,
     segments_clear_indexed,
 )
@@ -113,3 +114,21 @@ def test_polyline_gaps_are_the_distances_within_reach(seed):
     assert np.all(gaps[~within] >= exact[~within])
     one = AllObstacles(capsules, reach)
     assert np.array_equal(polyline_gaps(line, one), exact)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_distances_near_segments_are_the_distances_within_reach(seed):
+    """Per capsule and segment: the distance exactly where it is below radius + reach, and
+    no less than that elsewhere, the capsules' own segments among them."""
+    rng = np.random.default_rng(seed)
+    capsules = _capsules(rng, int(rng.integers(60, 2000)))
+    reach = float(rng.choice([0.0, 0.01, 0.05]))
+    index = build_index(capsules, (0.0, 1.0, 0.0, 1.0), 0.0, reach)
+    a = np.concatenate([rng.uniform(-0.05, 1.05, (300, 2)), capsules[:100, :2]])
+    b = np.concatenate([a[:300] + rng.normal(0, 0.05, (300, 2)), capsules[:100, 2:4]])
+    exact = segment_capsule_distance(a, b, capsules)
+    near = segment_capsule_distance_near(a, b, index)
+    within = exact < capsules[:, 4:5] + reach
+    assert near.shape == exact.shape and within.sum() > 100
+    assert np.array_equal(near[within], exact[within])
+    assert np.all(near[~within] >= exact[~within])
