@@ -7,7 +7,7 @@ import ctypes.util
 
 import numpy as np
 
-from planner import kernels, shortest
+from planner import kernels, shortest, spatial
 from planner.optimizers import base, gwo, gwo_woa, init, pso, woa
 from planner.spatial import AllObstacles
 
@@ -45,4 +45,5 @@ def prepare_process() -> None:
     gwo_woa.warm_up()
     base.warm_up()
     shortest.warm_up()
+    spatial.warm_up()
     init.warm_up()

@@ -14,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 
-from planner.kernels import AX, AY, EX, EY, RADIUS, kernel_rows, segment_stats
+from planner.kernels import AX, AY, EX, EY, RADIUS, compiled, kernel_rows, segment_stats
 
 # Below this many obstacles, checking all of them is faster than any index.
 GRID_THRESHOLD = 48
@@ -131,35 +131,53 @@ def build_index(obstacles: np.ndarray, bounds: tuple[float, float, float, float]
                 or cell0 >= extent):
             break
         cell0 *= 2.0
-    shapes, cells, owners, base = [], [], [], 0
+    levels = []
     size = cell0
     while True:
-        cols, rows, lo_x, hi_x, lo_y, hi_y = spans(size)
-        cell, owner = _registrations(lo_x, hi_x, lo_y, hi_y, cols)
-        shapes.append((cols, rows))
-        cells.append(cell + base)
-        owners.append(owner)
-        base += cols * rows
-        if cols == 1 and rows == 1:
+        levels.append(spans(size))
+        if levels[-1][:2] == (1, 1):
             break
         size *= 2.0
-    cell, owner = np.concatenate(cells), np.concatenate(owners)
-    order = np.argsort(cell, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=base))])
-    columns, rows = (np.array(v) for v in zip(*shapes, strict=True))
-    bases = np.concatenate([[0], np.cumsum(columns * rows)[:-1]])
-    ints = {"dtype": np.int64}
+    columns, rows = (np.array([level[k] for level in levels], dtype=np.int64) for k in (0, 1))
+    bases = np.concatenate([[0], np.cumsum(columns * rows)[:-1]]).astype(np.int64)
+    lo_x, hi_x, lo_y, hi_y = (np.array([level[k] for level in levels], dtype=np.int64)
+                              for k in (2, 3, 4, 5))
+    starts, members = _cell_table(lo_x, hi_x, lo_y, hi_y, columns, bases,
+                                  int((columns * rows).sum()))
     return GridIndex(obstacles, float(cell0), np.array([x_min, y_min], dtype=float),
-                     np.array(columns, **ints), np.array(rows, **ints), np.array(bases, **ints),
-                     np.array(starts, **ints), np.ascontiguousarray(owner[order], **ints),
-                     float(reach), len(rows_) if units is None else units, rows_)
+                     columns, rows, bases, starts, members, float(reach),
+                     len(rows_) if units is None else units, rows_)
 
 
-def _registrations(lo_x, hi_x, lo_y, hi_y, cols) -> tuple[np.ndarray, np.ndarray]:
-    """(cell, obstacle) pairs for every cell of every obstacle's [lo, hi] rectangle."""
-    nx, ny = hi_x - lo_x + 1, hi_y - lo_y + 1
-    per = nx * ny
-    owner = np.repeat(np.arange(len(per)), per)
-    k = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-    cell = (lo_y[owner] + k // nx[owner]) * cols + lo_x[owner] + k % nx[owner]
-    return cell, owner
+@compiled
+def _cell_table(lo_x, hi_x, lo_y, hi_y, columns, bases, cells):
+    """The CSR table (starts, members) of every level's cells: obstacle i is a member of
+    each cell of its rectangle [lo, hi] (one row per level), in obstacle order within a
+    cell. Compiled and counted first: a million registrations cost their list, their
+    sort and their copies in numpy, most of a large scene's index."""
+    starts = np.zeros(cells + 1, np.int64)
+    for level in range(lo_x.shape[0]):
+        for i in range(lo_x.shape[1]):
+            for y in range(lo_y[level, i], hi_y[level, i] + 1):
+                row = bases[level] + y * columns[level]
+                for x in range(lo_x[level, i], hi_x[level, i] + 1):
+                    starts[row + x + 1] += 1
+    for c in range(cells):
+        starts[c + 1] += starts[c]
+    members = np.empty(starts[cells], np.int64)
+    fill = starts[:-1].copy()
+    for level in range(lo_x.shape[0]):
+        for i in range(lo_x.shape[1]):
+            for y in range(lo_y[level, i], hi_y[level, i] + 1):
+                row = bases[level] + y * columns[level]
+                for x in range(lo_x[level, i], hi_x[level, i] + 1):
+                    members[fill[row + x]] = i
+                    fill[row + x] += 1
+    return starts, members
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the cell table for the types build_index passes."""
+    discs = np.column_stack([np.linspace(0.1, 0.9, GRID_THRESHOLD), np.full(GRID_THRESHOLD, 0.5),
+                             np.full(GRID_THRESHOLD, 0.01)])
+    build_index(discs, (0.0, 1.0, 0.0, 1.0), 0.01)

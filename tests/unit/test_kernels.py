@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import kernels, plan
+from planner import kernels, plan, spatial
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import gwo_woa, init
@@ -187,6 +187,7 @@ def test_no_compilation_after_prepare_process(case1_map):
                    kernels._segment_capsule_distance, kernels._segments_clear,
                    kernels._segments_clear_indexed, kernels._polyline_gaps,
                    kernels._segment_capsule_distance_near,
+                   spatial._cell_table,
                    kernels._arcs_clear, kernels._ray_entries, kernels._points_clear_of,
                    kernels._pair_tangents, gwo_woa._move, init._tent]
     before = {d: list(d.signatures) for d in dispatchers}
@@ -219,8 +220,10 @@ rng = np.random.default_rng(0)
 discs = np.column_stack([rng.uniform(0, 1, (80, 2)), rng.uniform(0.01, 0.03, 80)])
 paths = rng.uniform(0, 1, (20, 300, 2))
 W, b = rng.uniform(0, 0.01, (60, 600)), paths[0].reshape(-1).copy()
+# Built first: the index's cell table is numba's too, and lives on in the index.
+indexes = (AllObstacles(discs[:5], 0.01), build_index(discs, (0, 1, 0, 1), 0.01, 0.01))
 before = rtsys.get_allocation_stats()
-for index in (AllObstacles(discs[:5], 0.01), build_index(discs, (0, 1, 0, 1), 0.01, 0.01)):
+for index in indexes:
     for _ in range(50):
         X = paths.reshape(20, -1)
         kernels.fitness_function(W, b, index.grid, (0, 1, 0, 1), False, 1.0, 1.0, 1.0,

@@ -132,3 +132,27 @@ def test_distances_near_segments_are_the_distances_within_reach(seed):
     assert near.shape == exact.shape and within.sum() > 100
     assert np.array_equal(near[within], exact[within])
     assert np.all(near[~within] >= exact[~within])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_each_cell_lists_the_obstacles_whose_grown_box_covers_it_in_order(seed):
+    """The CSR table: a cell of size g lists, in obstacle order, exactly the obstacles whose
+    bounding box grown by r + g + reach reaches it (clipped to the grid)."""
+    rng = np.random.default_rng(seed)
+    capsules = _capsules(rng, 300)
+    reach = 0.01
+    index = build_index(capsules, (0.0, 1.0, 0.0, 0.8), 0.004, reach)
+    lo = np.minimum(capsules[:, :2], capsules[:, 2:4])
+    hi = np.maximum(capsules[:, :2], capsules[:, 2:4])
+    size = index.cell0
+    for cols, rows, base in zip(index.columns, index.rows_per_level, index.bases, strict=True):
+        grow = (capsules[:, 4] + size + reach)[:, None]
+        first = np.clip((lo - grow) // size, 0, [cols - 1, rows - 1]).astype(int)
+        last = np.clip((hi + grow) // size, 0, [cols - 1, rows - 1]).astype(int)
+        for cell in rng.integers(0, cols * rows, 50):
+            x, y = cell % cols, cell // cols
+            want = np.flatnonzero((first[:, 0] <= x) & (x <= last[:, 0])
+                                  & (first[:, 1] <= y) & (y <= last[:, 1]))
+            got = index.members[index.starts[base + cell]:index.starts[base + cell + 1]]
+            np.testing.assert_array_equal(got, want)
+        size *= 2.0
