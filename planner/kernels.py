@@ -770,6 +770,31 @@ def _arcs_clear(arcs, obstacles, tol, out):
 
 
 @compiled
+def _arcs_clear_indexed(arcs, grid, tol, out):
+    """_arcs_clear for the obstacles the index lists near each arc's whole circle: the cell
+    of its bounding box's diagonal (half-length R sqrt 2 from the centre) lists every
+    obstacle within R of the centre's cell. Same test, same order within a cell."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    for k in range(arcs.shape[0]):
+        cx, cy, R, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
+        lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
+        cell = _cell(lo_x, lo_y, 2.0 * R, 2.0 * R, 8.0 * R * R, cell0, ox, oy, columns, rows,
+                     bases)
+        clear = True
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
+            lim = _radius(obstacles, j) - tol
+            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+                continue
+            if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
+                    - _radius(obstacles, j) >= -tol:
+                clear = False
+                break
+        out[k] = clear
+
+
+@compiled
 def _ray_entries(points, dirs, obstacles, cap, out):
     """Per point p and unit direction d: the least t in [0, cap] at which p + t d is within
     some obstacle's radius of its segment (cap if none); 0 where p already is."""
@@ -1183,6 +1208,14 @@ def arcs_clear(arcs: np.ndarray, obstacles: np.ndarray, tol: float = 0.0) -> np.
     return out
 
 
+def arcs_clear_indexed(arcs: np.ndarray, index, tol: float = 0.0) -> np.ndarray:
+    """arcs_clear against the obstacles of a planner.spatial index (reach 0 or more;
+    ``tol`` >= 0): the same answer, each arc tested only against the obstacles near it."""
+    out = np.empty(len(arcs), dtype=np.bool_)
+    _arcs_clear_indexed(_points(arcs).reshape(-1, 5), _grid(index.grid), float(tol), out)
+    return out
+
+
 def ray_entries(points: np.ndarray, directions: np.ndarray, obstacles: np.ndarray,
                 cap: float) -> np.ndarray:
     """How far each point may move along its unit direction, at most ``cap``, before it comes
@@ -1275,6 +1308,7 @@ def warm_up(grid) -> None:
     segment_capsule_distance_near(paths[0, :-1], paths[0, 1:], grid)
     kernel_rows(np.zeros((1, 5)))
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
+    arcs_clear_indexed(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)
     pair_tangents(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1]]), np.full((2, 1), -1),

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.kernels import (
-    arcs_clear,
+    arcs_clear_indexed,
     compiled,
     pair_tangents,
     points_clear_of,
@@ -26,7 +26,7 @@ from planner.kernels import (
     segments_clear_indexed,
 )
 from planner.scene import GRID, SMALL_GROUP, Scene, as_scene
-from planner.spatial import build_index
+from planner.spatial import AllObstacles, GridIndex, build_index
 
 TWO_PI = 2.0 * np.pi
 # Rounds of the lazy search after which it takes every obstacle, if they fit its cap.
@@ -64,10 +64,11 @@ def _tangent_dirs(d: np.ndarray, cos_a: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
-          capsules: np.ndarray, bounds: tuple[float, float, float, float],
+          index: AllObstacles | GridIndex, bounds: tuple[float, float, float, float],
           tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The free arcs between angularly consecutive points of each circle, as node pairs
-    u < v sorted by (u, v), with the signed sweep from u to v (counter-clockwise positive).
+    """The free arcs between angularly consecutive points of each circle (clear of the
+    capsules of ``index``), as node pairs u < v sorted by (u, v), with the signed sweep
+    from u to v (counter-clockwise positive).
     Of two arcs between the same pair (a circle with two points), the shorter is kept, the
     first found on a tie."""
     on = np.flatnonzero(point_circle >= 0)
@@ -90,7 +91,7 @@ def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
     c = circles[point_circle[u]]
     arcs = np.column_stack([c, t0, span])
     free = _arcs_inside(arcs, bounds, tol)
-    free[free] = arcs_clear(arcs[free], capsules, tol)
+    free[free] = arcs_clear_indexed(arcs[free], index, tol)
     u, v, sweep = u[free], v[free], span[free]
     flip = u > v
     u, v = np.where(flip, v, u), np.where(flip, u, v)
@@ -260,7 +261,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     a, b = np.concatenate([a[ends_free], pa]), np.concatenate([b[ends_free], pb])
     da, db = np.concatenate([da[ends_free], pi]), np.concatenate([db[ends_free], pj])
     # Most candidates run far across the map: each is tested against the capsules near it.
-    free = segments_clear_indexed(a, b, build_index(capsules, bounds, 0.0), tol)
+    index = build_index(capsules, bounds, 0.0)
+    free = segments_clear_indexed(a, b, index, tol)
     a, b, da, db = a[free], b[free], da[free], db[free]
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
@@ -275,7 +277,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     point_disc = np.concatenate([[-1, -1], end_disc[on_disc]])
     half = len(a)
 
-    arc_u, arc_v, arc_sweep = _arcs(points, point_disc, discs, capsules, bounds, tol)
+    arc_u, arc_v, arc_sweep = _arcs(points, point_disc, discs, index, bounds, tol)
     rows = np.concatenate([node[:half], arc_u])
     cols = np.concatenate([node[half:], arc_v])
     weights = np.concatenate([np.linalg.norm(b - a, axis=1),

@@ -187,6 +187,7 @@ def test_no_compilation_after_prepare_process(case1_map):
                    kernels._segment_capsule_distance, kernels._segments_clear,
                    kernels._segments_clear_indexed, kernels._polyline_gaps,
                    kernels._segment_capsule_distance_near,
+                   kernels._arcs_clear_indexed,
                    spatial._cell_table,
                    kernels._arcs_clear, kernels._ray_entries, kernels._points_clear_of,
                    kernels._pair_tangents, gwo_woa._move, init._tent]

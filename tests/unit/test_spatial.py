@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from planner.kernels import (
+    arcs_clear,
+    arcs_clear_indexed,
     polyline_gaps,
     segment_capsule_distance,
     segment_capsule_distance_near,
@@ -156,3 +158,33 @@ def test_each_cell_lists_the_obstacles_whose_grown_box_covers_it_in_order(seed):
             got = index.members[index.starts[base + cell]:index.starts[base + cell + 1]]
             np.testing.assert_array_equal(got, want)
         size *= 2.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("tol", [0.0, 1e-9])
+def test_indexed_arc_test_is_the_brute_force_one(seed, tol):
+    """Arcs of every size and sweep, some on the rim of a disc grown by just under, at and
+    just over a capsule's radius (touching it from outside): the index's answer is the
+    brute force's, bit for bit."""
+    rng = np.random.default_rng(seed)
+    capsules = _capsules(rng, int(rng.integers(60, 600)))
+    index = build_index(capsules, (0.0, 1.0, 0.0, 1.0), 0.0)
+    assert isinstance(index, GridIndex)
+    free = np.column_stack([rng.uniform(0, 1, (2000, 2)),
+                            rng.choice([0.001, 0.01, 0.1], 2000) * rng.random(2000)])
+    discs = np.flatnonzero(np.all(capsules[:, :2] == capsules[:, 2:4], axis=1))
+    pick = rng.choice(discs, 2000)
+    hugging = np.column_stack([capsules[pick, :2], rng.uniform(0.001, 0.02, 2000)])
+    # A circle round a point outside the disc, touching its rim: radius = gap to the rim.
+    angle = rng.uniform(0, 2 * np.pi, 2000)
+    off = rng.choice([-1e-9, 0.0, 1e-9], 2000)
+    far = capsules[pick, 4] + hugging[:, 2] + off
+    hugging[:, :2] += far[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    circles = np.concatenate([free, hugging])
+    arcs = np.column_stack([circles, rng.uniform(0, 2 * np.pi, len(circles)),
+                            rng.uniform(0, 2 * np.pi, len(circles))])
+    brute = arcs_clear(arcs, capsules, tol)
+    assert brute.sum() > 100 and (~brute).sum() > 100
+    assert np.array_equal(arcs_clear_indexed(arcs, index, tol), brute)
+    few = AllObstacles(capsules[:20])
+    assert np.array_equal(arcs_clear_indexed(arcs, few, tol), arcs_clear(arcs, capsules[:20], tol))
