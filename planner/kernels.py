@@ -856,12 +856,13 @@ def _points_clear_of(points, owners, obstacles, tol, out):
 
 
 @compiled
-def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, out_a, out_b,
-                   out_i, out_j):
-    """The outer, then inner, tangent segments of every pair i < j of circles whose ends
-    lie inside the bounds and clear of each end circle's own obstacles; all counted, and
-    the first as many as the outputs hold written out. The order is numpy's: by kind,
-    side, then pair."""
+def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, fresh,
+                   out_a, out_b, out_i, out_j, out_kind):
+    """The outer, then inner, tangent segments of every pair i < j of circles, one of them
+    ``fresh``, whose ends lie inside the bounds and clear of each end circle's own
+    obstacles; all counted, and the first as many as the outputs hold written out with
+    their kind (2 x inner + 0 for the left side, 1 for the right). The order is numpy's:
+    by kind, then pair."""
     m = circles.shape[0]
     count = 0
     for inner in range(2):
@@ -869,6 +870,8 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
             for i in range(m):
                 cx, cy, ri = circles[i, 0], circles[i, 1], circles[i, 2]
                 for j in range(i + 1, m):
+                    if not (fresh[i] or fresh[j]):
+                        continue
                     dx, dy = circles[j, 0] - cx, circles[j, 1] - cy
                     rj = circles[j, 2]
                     dist = math.sqrt(dx * dx + dy * dy)
@@ -893,6 +896,7 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
                         out_a[count, 0], out_a[count, 1] = ax, ay
                         out_b[count, 0], out_b[count, 1] = bx, by
                         out_i[count], out_j[count] = i, j
+                        out_kind[count] = 2 * inner + (0 if side > 0.0 else 1)
                     count += 1
     return count
 
@@ -1243,13 +1247,15 @@ MAX_TANGENT_ROWS = 1_000_000
 
 
 def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
-                  bounds: tuple[float, float, float, float],
-                  tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The tangent segments between every two circles (x, y, r) that leave both clear of
-    their own obstacles (``owners`` (circles, k) rows of ``obstacles``, -1: none) and stay
-    in the bounds: (a, b, circle of a, circle of b), outer tangents first."""
+                  bounds: tuple[float, float, float, float], tol: float,
+                  fresh: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The tangent segments between every two circles (x, y, r), or every two of which one
+    is ``fresh`` (a mask), that leave both clear of their own obstacles (``owners``
+    (circles, k) rows of ``obstacles``, -1: none) and stay in the bounds: (a, b, circle of
+    a, circle of b, kind: 0-1 outer, 2-3 inner), outer tangents first."""
     circles = _points(circles).reshape(-1, 3)
     owners = np.ascontiguousarray(owners, dtype=np.int64).reshape(len(circles), -1)
+    fresh = np.ones(len(circles), np.bool_) if fresh is None else np.asarray(fresh, np.bool_)
     rows = kernel_rows(obstacles)
     box = tuple(float(v) for v in bounds)
     m = len(circles)
@@ -1260,9 +1266,10 @@ def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray
     while True:
         a, b = np.empty((rows_held, 2)), np.empty((rows_held, 2))
         i, j = np.empty(rows_held, np.int64), np.empty(rows_held, np.int64)
-        count = _pair_tangents(circles, owners, rows, *box, float(tol), a, b, i, j)
+        kind = np.empty(rows_held, np.int64)
+        count = _pair_tangents(circles, owners, rows, *box, float(tol), fresh, a, b, i, j, kind)
         if count <= rows_held:
-            return a[:count], b[:count], i[:count], j[:count]
+            return a[:count], b[:count], i[:count], j[:count], kind[:count]
         rows_held = count
 
 

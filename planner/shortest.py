@@ -35,6 +35,8 @@ WHOLE_AFTER = 3
 ARC_STEP = np.pi / 32
 # A capsule this much nearer the lazy route than its radius and the chords' depth is in reach.
 NEAR_SLACK = 1e-9
+# The slack a segment may touch a rim with (shortest_route's tol).
+TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -213,10 +215,11 @@ def _dijkstra(rows, cols, weights, nodes, source, target, pred):
 
 
 def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
-                   bounds: tuple[float, float, float, float], tol: float = 1e-9,
+                   bounds: tuple[float, float, float, float], tol: float = TOL,
                    max_sagitta: float | np.ndarray = np.inf,
                    capsules: np.ndarray | None = None,
-                   adjacent: np.ndarray | None = None) -> Route | None:
+                   adjacent: np.ndarray | None = None,
+                   pairs: tuple[np.ndarray, ...] | None = None) -> Route | None:
     """Shortest collision-free route from start to goal that bends on ``circles`` (x, y, r)
     and keeps clear of ``capsules`` (ax, ay, bx, by, r; default: the circles as discs), or
     None if there is none.
@@ -225,7 +228,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     The polyline's chords of an arc lie inside the rim by at most ``max_sagitta`` (one
     bound, or one per circle). ``adjacent`` (circles, k) lists the capsules that end on
     each circle (-1 for none): a tangent point inside one of them is dropped before the
-    full test (most of a polygon corner's circle lies inside its two edges).
+    full test (most of a polygon corner's circle lies inside its two edges). ``pairs``, if
+    given, are the clear tangents between the circles, as ``clear_pairs`` gives them.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     discs = np.asarray(circles, float).reshape(-1, 3)
@@ -256,14 +260,14 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
     owners = adjacent if adjacent is not None else np.full((m, 1), -1)
     ends_free = inside(a) & inside(b) & _outside_own(b, db, capsules, owners, tol)
-    # The tangents between circles come pre-checked the same way.
-    pa, pb, pi, pj = pair_tangents(discs, owners, capsules, bounds, tol)
-    a, b = np.concatenate([a[ends_free], pa]), np.concatenate([b[ends_free], pb])
-    da, db = np.concatenate([da[ends_free], pi]), np.concatenate([db[ends_free], pj])
+    a, b, da, db = a[ends_free], b[ends_free], da[ends_free], db[ends_free]
     # Most candidates run far across the map: each is tested against the capsules near it.
     index = build_index(capsules, bounds, 0.0)
     free = segments_clear_indexed(a, b, index, tol)
-    a, b, da, db = a[free], b[free], da[free], db[free]
+    pa, pb, pi, pj, _ = pairs if pairs is not None else clear_pairs(discs, owners, capsules,
+                                                                     index, bounds, tol)
+    a, b = np.concatenate([a[free], pa]), np.concatenate([b[free], pb])
+    da, db = np.concatenate([da[free], pi]), np.concatenate([db[free], pj])
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
     ends = np.concatenate([a, b])
@@ -316,6 +320,66 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             polyline.append(points[v])
     return Route(length, np.array(polyline), arcs, turning,
                  np.array(bends, float).reshape(-1, 5))
+
+
+def clear_pairs(circles: np.ndarray, owners: np.ndarray, capsules: np.ndarray,
+                index: AllObstacles | GridIndex, bounds: tuple[float, float, float, float],
+                tol: float, fresh: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The tangents between circles (every two, or every two of which one is ``fresh``)
+    that keep clear of the capsules (``index`` lists them): pair_tangents' rows, in its
+    order, that segments_clear_indexed passes. Their ends come pre-checked against each
+    end circle's own capsules (``owners`` rows of ``capsules``)."""
+    pa, pb, pi, pj, kind = pair_tangents(circles, owners, capsules, bounds, tol, fresh)
+    free = segments_clear_indexed(pa, pb, index, tol)
+    return pa[free], pb[free], pi[free], pj[free], kind[free]
+
+
+@dataclass
+class _Tangents:
+    """The clear tangents between the circles of the lazy search's last round, kept for the
+    next: circle and capsule ids are the scene's. A round only adds circles and capsules,
+    so a tangent between two circles whose own capsules stay as they were stays a
+    candidate, and stays clear unless a new capsule blocks it; only the pairs with a new
+    circle, or one whose own capsules changed, are computed again. The rows are then
+    merged into pair_tangents' order, so that the graph, and the route, are the ones the
+    whole computation gives."""
+
+    circles: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    owners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), int))
+    considered: np.ndarray | None = None
+    rows: tuple[np.ndarray, ...] = ()  # a, b, circle id of a, circle id of b, kind
+
+    def update(self, nodes: np.ndarray, adjacent: np.ndarray, considered: np.ndarray,
+               scene: Scene, bounds: tuple[float, float, float, float],
+               tol: float) -> tuple[np.ndarray, ...]:
+        """The clear tangents among the circles ``nodes`` (their own capsules ``adjacent``,
+        rows of the scene's capsules ``considered``), as clear_pairs gives them."""
+        ids = np.flatnonzero(considered)
+        owners = np.where(adjacent >= 0, ids[np.maximum(adjacent, 0)], -1)
+        at = np.minimum(np.searchsorted(self.circles, nodes), max(len(self.circles) - 1, 0))
+        same = np.zeros(len(nodes), bool)
+        if len(self.circles):
+            same = (self.circles[at] == nodes) & np.all(self.owners[at] == owners, axis=1)
+        capsules = scene.capsules[considered]
+        fresh_a, fresh_b, fresh_i, fresh_j, fresh_kind = clear_pairs(
+            scene.circles[nodes], adjacent, capsules, build_index(capsules, bounds, 0.0),
+            bounds, tol, ~same)
+        rows = [(fresh_a, fresh_b, fresh_i, fresh_j, fresh_kind)]
+        if self.rows:
+            a, b, ci, cj, kind = self.rows
+            where = np.full(len(scene.circles), -1)
+            where[nodes[same]] = np.flatnonzero(same)
+            i, j = where[ci], where[cj]
+            kept = (i >= 0) & (j >= 0)
+            added = scene.capsules[considered & ~self.considered]
+            kept[kept] = segments_clear(a[kept], b[kept], added, tol)
+            rows.append((a[kept], b[kept], i[kept], j[kept], kind[kept]))
+        a, b, i, j, kind = (np.concatenate(column) for column in zip(*rows, strict=True))
+        order = np.lexsort((j, i, kind))
+        a, b, i, j, kind = a[order], b[order], i[order], j[order], kind[order]
+        self.circles, self.owners, self.considered = nodes, owners, considered.copy()
+        self.rows = (a, b, nodes[i], nodes[j], kind)
+        return a, b, i, j, kind
 
 
 def arc_step(radius: float | np.ndarray,
@@ -391,7 +455,8 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
     reach = band + float(np.max(deepest, initial=0.0)) + NEAR_SLACK
     # Cells as wide as the reach: finer ones would each list the same capsules again.
     index = build_index(capsules, bounds, reach, reach)
-    rounds = 0
+    tangents = _Tangents()
+    rounds, first_round = 0, None
     while True:
         nodes = np.unique(ends[considered].ravel())
         nodes = nodes[~skip[nodes]]
@@ -399,10 +464,15 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         if len(nodes) > max_circles or late:
             return LazyRoute(None, considered, False, late and len(nodes) <= max_circles)
         began = time.perf_counter()
-        route = shortest_route(start, goal, scene.circles[nodes], bounds,
+        adjacent = _adjacency(ends[considered], nodes)
+        # No circle, no tangent between two (shortest_route then tries the straight line).
+        pairs = tangents.update(nodes, adjacent, considered, scene, bounds, TOL) \
+            if len(nodes) else None
+        route = shortest_route(start, goal, scene.circles[nodes], bounds, TOL,
                                max_sagitta=circle_sagitta[nodes], capsules=capsules[considered],
-                               adjacent=_adjacency(ends[considered], nodes))
-        took = time.perf_counter() - began
+                               adjacent=adjacent, pairs=pairs)
+        # The first round computes every tangent, as a round among all would.
+        first_round = first_round or (time.perf_counter() - began, len(nodes))
         if route is None:
             return LazyRoute(None, considered, True)
         others = np.flatnonzero(~considered)
@@ -420,7 +490,7 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
         rounds += 1
         every = len(scene.circles) - np.count_nonzero(skip)
         # A round's time grows as the square of its circles.
-        whole_takes = took * (every / max(len(nodes), 1)) ** 2
+        whole_takes = first_round[0] * (every / max(first_round[1], 1)) ** 2
         if (rounds >= WHOLE_AFTER and every <= max_circles
                 and (deadline is None or time.perf_counter() + whole_takes < deadline)):
             # A route that keeps running into more obstacles round after round will need

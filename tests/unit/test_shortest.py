@@ -189,3 +189,30 @@ def test_an_office_grid_with_stray_cells_gets_its_exact_route():
     result = plan(office(np.random.default_rng(1), 0.002), {"seed": 0})
     assert result.optimality.status == "exact"
     assert result.feasible and 1.0 <= result.optimality.length_ratio < 1.01
+
+
+@pytest.mark.parametrize("name", ["noisy-grid", "racks", "office"])
+def test_tangents_kept_between_rounds_are_the_ones_computed_anew(name):
+    """The lazy search's tangents, carried from round to round as capsules join (corners
+    gaining their second edge among them), are each round's full computation, row for row."""
+    from planner.maps import Map
+    from planner.scene import build_scene
+    from planner.shortest import TOL, _adjacency, _Tangents, clear_pairs
+    from planner.spatial import build_index
+    from tests.generated_maps import generate
+
+    local = Map.from_dict(generate(name, 0)).normalized()
+    scene = build_scene(local)
+    order = np.random.default_rng(0).permutation(len(scene.capsules))
+    tangents, considered = _Tangents(), np.zeros(len(scene.capsules), bool)
+    for count in np.linspace(len(order) // 8, len(order), 5).astype(int):
+        considered[order[:count]] = True
+        nodes = np.unique(scene.ends[considered].ravel())
+        adjacent = _adjacency(scene.ends[considered], nodes)
+        got = tangents.update(nodes, adjacent, considered, scene, local.bounds, TOL)
+        capsules = scene.capsules[considered]
+        want = clear_pairs(scene.circles[nodes], adjacent, capsules,
+                           build_index(capsules, local.bounds, 0.0), local.bounds, TOL)
+        assert len(want[0]) > 10
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
