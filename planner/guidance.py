@@ -15,9 +15,10 @@ import numpy as np
 
 from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
+from planner.kernels import polyline_gaps
 from planner.maps import Map
 from planner.scene import Scene, nearest_points, point_gaps
-from planner.shortest import Route, blocking, lazy_shortest_route, route_gaps, shortest_chain
+from planner.shortest import Route, blocking, lazy_shortest_route, shortest_chain
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side) tried for the warm start's route, widest first.
@@ -31,9 +32,13 @@ MIN_NODES, MAX_PAPER_AUTO_NODES, MAX_AUTO_NODES = 3, 12, 256
 ROUTE_SAMPLE_GROWTH = 4
 GRID_ROUTE_CELLS = 512
 MAX_ROUTE_CELLS = 2048
-# Most discs the exact search may need where no grid route focuses it (routes needing
-# 220-350 discs took 0.6-1.9 s; the reference_max_obstacles a client sets otherwise).
-GRIDLESS_MAX_DISCS = 400
+# Most discs the exact search may need where no grid route focuses it (the
+# reference_max_obstacles a client sets otherwise): office grids with stray cells whose
+# doors a grid route misses needed 482 and 666 corners, in 0.08 and 0.47 s CPU.
+GRIDLESS_MAX_DISCS = 1000
+# Maps of more circles than this (or than the cap, if fewer) are first cut down along a
+# grid route: unfocused, tests/generated_maps.py's dead-end (518) took 1.32 s, not 0.88.
+FOCUS_ABOVE = 400
 # A grid cell of the default grid is free when its centre is this far (a quarter cell)
 # outside every disc.
 GRID_CLEARANCE = 0.25 / GRID_ROUTE_CELLS
@@ -55,8 +60,9 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     ``scene`` (in the same units).
 
     The exact route is found among as few obstacles as it needs (planner.shortest's lazy
-    search), starting from those across the straight line. A large map is first cut down
-    to the obstacles a short path can reach: a path no longer than a known clear one (the
+    search), starting from those across the straight line. A large map (more than
+    FOCUS_ABOVE circles, or than ``max_obstacles``) is first cut down to the obstacles a
+    short path can reach: a path no longer than a known clear one (the
     grid route) stays inside the ellipse with foci start and goal, and the obstacles near
     that grid route are where the search starts (those across the straight line, among
     all of them, when the grid finds no clear route). If the exact route needs more than
@@ -69,7 +75,7 @@ def guide(local: Map, scene: Scene, max_obstacles: int,
     reach = np.ones(len(capsules), bool)
     first = blocking(local.start, local.goal, capsules)
     grid, cap = None, max_obstacles
-    if len(scene.circles) > max_obstacles:
+    if len(scene.circles) > min(max_obstacles, FOCUS_ABOVE):
         cells = route_cells(local)
         grid = grid_route(local, capsules, cells)
         near = _within_reach(local, scene, grid)
@@ -131,8 +137,15 @@ def near_line(line: np.ndarray, capsules: np.ndarray, band: float,
     slack = float(np.add.reduceat(legs, keep[:-1]).max()) if len(keep) > 1 else 0.0
     if len(coarse) == 1:
         coarse = np.concatenate([coarse, coarse])
-    radii = np.asarray(capsules)[:, -1]
-    return route_gaps(coarse, capsules, band + slack) < radii + band + slack
+    capsules = np.asarray(capsules)
+    radii = capsules[:, -1]
+    # A grid route has thousands of short legs: each is measured against the capsules
+    # near it, not against all in the line's bounding box.
+    ends = np.concatenate([coarse, capsules[:, :-1].reshape(-1, 2)])
+    box = (*(float(v) for v in (ends[:, 0].min(), ends[:, 0].max())),
+           *(float(v) for v in (ends[:, 1].min(), ends[:, 1].max())))
+    index = build_index(capsules, box, 0.0, band + slack)
+    return polyline_gaps(coarse, index) < radii + band + slack
 
 
 def _within_reach(local: Map, scene: Scene, route: Route | None) -> np.ndarray | None:

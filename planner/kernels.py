@@ -629,6 +629,99 @@ def _segments_clear(a, b, obstacles, tol, out):
 
 
 @inlined
+def _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
+    """Whether the segment a -> a + d (bounding box lo, hi) comes more than ``tol`` inside
+    obstacle row j's rim: _segments_clear's test."""
+    lim = _radius(obstacles, j) - tol
+    if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+        return False
+    return not math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) \
+        - _radius(obstacles, j) >= -tol
+
+
+@compiled
+def _segments_clear_indexed(a, b, grid, tol, out):
+    """_segments_clear with each segment tested only against the obstacles that the index
+    lists for it: cut into pieces of half-length at most the finest cell, each piece's
+    cell lists every obstacle it comes near (see planner.spatial.GridIndex). A long
+    segment's own cell, a coarse one, would list most of the map. Each listed obstacle is
+    tested against the whole segment with _segments_clear's arithmetic, so the answer is
+    the same bit for bit; one listed by several pieces is tested again, which costs less
+    than remembering it. A segment of no finite length has no pieces: it meets every
+    obstacle, as in _segments_clear."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        lo_x, hi_x = min(ax, ax + dx), max(ax, ax + dx)
+        lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
+        clear = True
+        if single or not len2 < math.inf:
+            for j in range(obstacles.shape[0]):
+                if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
+                    clear = False
+                    break
+            out[k] = clear
+            continue
+        pieces = max(1, int(math.ceil(math.sqrt(len2) / (2.0 * cell0))))
+        px, py = dx / pieces, dy / pieces
+        piece2 = px * px + py * py
+        for p in range(pieces):
+            cell = _cell(ax + p * px, ay + p * py, px, py, piece2, cell0, ox, oy, columns, rows,
+                         bases)
+            for m in range(starts[cell], starts[cell + 1]):
+                if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, members[m],
+                           tol):
+                    clear = False
+                    break
+            if not clear:
+                break
+        out[k] = clear
+
+
+@compiled
+def _polyline_gaps(line, grid, gap):
+    """gap[j] = the least distance from the polyline's segments to obstacle j's segment,
+    over the segments whose index cell lists j (inf where none does)."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    gap[:] = math.inf
+    for k in range(line.shape[0] - 1):
+        ax, ay = line[k, 0], line[k, 1]
+        dx, dy = line[k + 1, 0] - ax, line[k + 1, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
+            d = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
+            if d < gap[j]:
+                gap[j] = d
+
+
+@compiled
+def _segment_capsule_distance_near(a, b, grid, out):
+    """_segment_capsule_distance for the obstacles each segment's index cell lists; out
+    holds inf elsewhere."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    out[:] = math.inf
+    for k in range(a.shape[0]):
+        ax, ay = a[k, 0], a[k, 1]
+        dx, dy = b[k, 0] - ax, b[k, 1] - ay
+        len2 = dx * dx + dy * dy
+        inv = 1.0 / len2 if len2 > 0.0 else 0.0
+        cell = _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases)
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
+            out[j, k] = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
+
+
+@inlined
 def _on_arc(x, y, cx, cy, t0, sweep):
     """Whether the direction from the centre to (x, y) lies on the arc t0 .. t0 + sweep."""
     return (math.atan2(y - cy, x - cx) - t0) % (2.0 * math.pi) <= sweep
@@ -673,6 +766,31 @@ def _arcs_clear(arcs, obstacles, tol, out):
         lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
         clear = True
         for j in range(obstacles.shape[0]):
+            lim = _radius(obstacles, j) - tol
+            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
+                continue
+            if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
+                    - _radius(obstacles, j) >= -tol:
+                clear = False
+                break
+        out[k] = clear
+
+
+@compiled
+def _arcs_clear_indexed(arcs, grid, tol, out):
+    """_arcs_clear for the obstacles the index lists near each arc's whole circle: the cell
+    of its bounding box's diagonal (half-length R sqrt 2 from the centre) lists every
+    obstacle within R of the centre's cell. Same test, same order within a cell."""
+    obstacles, cell0, origin, columns, rows, bases, starts, members, _, _ = grid
+    ox, oy = origin[0], origin[1]
+    for k in range(arcs.shape[0]):
+        cx, cy, R, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
+        lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
+        cell = _cell(lo_x, lo_y, 2.0 * R, 2.0 * R, 8.0 * R * R, cell0, ox, oy, columns, rows,
+                     bases)
+        clear = True
+        for m in range(starts[cell], starts[cell + 1]):
+            j = members[m]
             lim = _radius(obstacles, j) - tol
             if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
                 continue
@@ -745,11 +863,13 @@ def _points_clear_of(points, owners, obstacles, tol, out):
 
 
 @compiled
-def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, fill,
-                   out_a, out_b, out_i, out_j):
-    """The outer, then inner, tangent segments of every pair i < j of circles whose ends
-    lie inside the bounds and clear of each end circle's own obstacles; counted, and
-    written out if ``fill``. The order is numpy's: by kind, side, then pair."""
+def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, fresh,
+                   out_a, out_b, out_i, out_j, out_kind):
+    """The outer, then inner, tangent segments of every pair i < j of circles, one of them
+    ``fresh``, whose ends lie inside the bounds and clear of each end circle's own
+    obstacles; all counted, and the first as many as the outputs hold written out with
+    their kind (2 x inner + 0 for the left side, 1 for the right). The order is numpy's:
+    by kind, then pair."""
     m = circles.shape[0]
     count = 0
     for inner in range(2):
@@ -757,6 +877,8 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
             for i in range(m):
                 cx, cy, ri = circles[i, 0], circles[i, 1], circles[i, 2]
                 for j in range(i + 1, m):
+                    if not (fresh[i] or fresh[j]):
+                        continue
                     dx, dy = circles[j, 0] - cx, circles[j, 1] - cy
                     rj = circles[j, 2]
                     dist = math.sqrt(dx * dx + dy * dy)
@@ -777,10 +899,11 @@ def _pair_tangents(circles, owners, obstacles, x_min, x_max, y_min, y_max, tol, 
                     if not (_clear_of_owners(ax, ay, owners, i, obstacles, tol)
                             and _clear_of_owners(bx, by, owners, j, obstacles, tol)):
                         continue
-                    if fill:
+                    if count < out_i.shape[0]:
                         out_a[count, 0], out_a[count, 1] = ax, ay
                         out_b[count, 0], out_b[count, 1] = bx, by
                         out_i[count], out_j[count] = i, j
+                        out_kind[count] = 2 * inner + (0 if side > 0.0 else 1)
                     count += 1
     return count
 
@@ -1046,6 +1169,17 @@ def segment_capsule_distance(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray
     return out.reshape((len(rows), *shape))
 
 
+def segment_capsule_distance_near(a: np.ndarray, b: np.ndarray, index) -> np.ndarray:
+    """segment_capsule_distance against the obstacles of a planner.spatial index, shape
+    (obstacles, segments): the same distance wherever it is below the obstacle's radius +
+    the index's reach, at least that (perhaps inf) elsewhere; the cost follows the
+    obstacles near each segment."""
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    out = np.empty((index.count, len(a2)))
+    _segment_capsule_distance_near(a2, b2, _grid(index.grid), out)
+    return out
+
+
 def segments_clear(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray,
                    tol: float = 0.0) -> np.ndarray:
     """Per segment a -> b (n, 2): whether every obstacle (discs (m, 3) or capsules (m, 5))
@@ -1057,11 +1191,39 @@ def segments_clear(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray,
     return out
 
 
+def segments_clear_indexed(a: np.ndarray, b: np.ndarray, index, tol: float = 0.0) -> np.ndarray:
+    """segments_clear against the obstacles of a planner.spatial index (built with reach 0
+    or more; ``tol`` >= 0), the same answer at a cost that follows the obstacles near each
+    segment rather than all of them."""
+    a2, b2 = _points(a).reshape(-1, 2), _points(b).reshape(-1, 2)
+    out = np.empty(len(a2), dtype=np.bool_)
+    _segments_clear_indexed(a2, b2, _grid(index.grid), float(tol), out)
+    return out
+
+
+def polyline_gaps(line: np.ndarray, index) -> np.ndarray:
+    """Per obstacle of a planner.spatial index: the distance from the polyline ``line``
+    (two vertices or more) to its segment (radius not subtracted), as
+    segment_capsule_distance's least over the segments, where that is below its radius +
+    the index's reach, and at least that (perhaps inf) elsewhere."""
+    gap = np.empty(index.count)
+    _polyline_gaps(_points(line).reshape(-1, 2), _grid(index.grid), gap)
+    return gap
+
+
 def arcs_clear(arcs: np.ndarray, obstacles: np.ndarray, tol: float = 0.0) -> np.ndarray:
     """Per arc (n, 5: centre x, y, radius, start angle, counter-clockwise sweep >= 0):
     whether every obstacle's rim stays at most ``tol`` inside the arc's distance to it."""
     out = np.empty(len(arcs), dtype=np.bool_)
     _arcs_clear(_points(arcs).reshape(-1, 5), kernel_rows(obstacles), float(tol), out)
+    return out
+
+
+def arcs_clear_indexed(arcs: np.ndarray, index, tol: float = 0.0) -> np.ndarray:
+    """arcs_clear against the obstacles of a planner.spatial index (reach 0 or more;
+    ``tol`` >= 0): the same answer, each arc tested only against the obstacles near it."""
+    out = np.empty(len(arcs), dtype=np.bool_)
+    _arcs_clear_indexed(_points(arcs).reshape(-1, 5), _grid(index.grid), float(tol), out)
     return out
 
 
@@ -1087,30 +1249,35 @@ def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarra
     return out
 
 
-# Tangent rows pair_tangents fills in one pass (48 MB); past them it counts first.
+# Tangent rows pair_tangents fills in one pass (48 MB); more are counted, then filled again.
 MAX_TANGENT_ROWS = 1_000_000
 
 
 def pair_tangents(circles: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
-                  bounds: tuple[float, float, float, float],
-                  tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The tangent segments between every two circles (x, y, r) that leave both clear of
-    their own obstacles (``owners`` (circles, k) rows of ``obstacles``, -1: none) and stay
-    in the bounds: (a, b, circle of a, circle of b), outer tangents first."""
+                  bounds: tuple[float, float, float, float], tol: float,
+                  fresh: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The tangent segments between every two circles (x, y, r), or every two of which one
+    is ``fresh`` (a mask), that leave both clear of their own obstacles (``owners``
+    (circles, k) rows of ``obstacles``, -1: none) and stay in the bounds: (a, b, circle of
+    a, circle of b, kind: 0-1 outer, 2-3 inner), outer tangents first."""
     circles = _points(circles).reshape(-1, 3)
     owners = np.ascontiguousarray(owners, dtype=np.int64).reshape(len(circles), -1)
+    fresh = np.ones(len(circles), np.bool_) if fresh is None else np.asarray(fresh, np.bool_)
     rows = kernel_rows(obstacles)
     box = tuple(float(v) for v in bounds)
     m = len(circles)
-    most = 2 * m * (m - 1)  # four tangents per pair
-    if most > MAX_TANGENT_ROWS:  # count first, then fill: memory for what is kept only
-        a, b = np.empty((0, 2)), np.empty((0, 2))
-        i, j = np.empty(0, np.int64), np.empty(0, np.int64)
-        most = _pair_tangents(circles, owners, rows, *box, float(tol), False, a, b, i, j)
-    a, b = np.empty((most, 2)), np.empty((most, 2))
-    i, j = np.empty(most, np.int64), np.empty(most, np.int64)
-    count = _pair_tangents(circles, owners, rows, *box, float(tol), True, a, b, i, j)
-    return a[:count], b[:count], i[:count], j[:count]
+    # Four tangents per pair at most, but most ends lie inside their own obstacles: one
+    # pass usually holds them all, and memory stays at the larger of the buffer and what
+    # is kept.
+    rows_held = min(2 * m * (m - 1), MAX_TANGENT_ROWS)
+    while True:
+        a, b = np.empty((rows_held, 2)), np.empty((rows_held, 2))
+        i, j = np.empty(rows_held, np.int64), np.empty(rows_held, np.int64)
+        kind = np.empty(rows_held, np.int64)
+        count = _pair_tangents(circles, owners, rows, *box, float(tol), fresh, a, b, i, j, kind)
+        if count <= rows_held:
+            return a[:count], b[:count], i[:count], j[:count], kind[:count]
+        rows_held = count
 
 
 def covered_discs(discs: np.ndarray, bounds: tuple[float, float, float, float],
@@ -1150,8 +1317,12 @@ def warm_up(grid) -> None:
     segment_point_distance(paths[0, :-1], paths[0, 1:], grid.obstacles[:, :2])
     segment_capsule_distance(paths[0, :-1], paths[0, 1:], grid.obstacles)
     segments_clear(paths[0, :-1], paths[0, 1:], grid.obstacles)
+    segments_clear_indexed(paths[0, :-1], paths[0, 1:], grid)
+    polyline_gaps(paths[0], grid)
+    segment_capsule_distance_near(paths[0, :-1], paths[0, 1:], grid)
     kernel_rows(np.zeros((1, 5)))
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
+    arcs_clear_indexed(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)
     pair_tangents(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1]]), np.full((2, 1), -1),
