@@ -104,16 +104,18 @@ async def shared_client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
         sync.close()
 
 
-async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0, workers: int = 1) -> None:
-    """Until /readyz answers 200 with at least ``workers`` workers ready (it answers 200
-    from the first)."""
+async def wait_ready(c: httpx.AsyncClient, timeout: float = 60.0,
+                     workers: int | None = None) -> None:
+    """Until /readyz answers 200 (from the first worker ready), and reports at least
+    ``workers`` workers if given."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         r = await c.get("/readyz")
-        if r.status_code == 200 and r.json()["workers"] >= workers:
+        if r.status_code == 200 and (workers is None or r.json()["workers"] >= workers):
             return
         await anyio.sleep(0.05)
-    raise TimeoutError(f"service never had {workers} workers ready")
+    raise TimeoutError("service never became ready" if workers is None
+                       else f"service never had {workers} workers ready")
 
 
 def problem_of(r: httpx.Response, status: int, code: str) -> dict:
