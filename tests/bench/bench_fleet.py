@@ -13,8 +13,11 @@ docs/benchmarks.md were taken.
   100, resending what the queue refused) and ``as_completed`` over ``GET /v1/events``.
 
 Each job is 30 agents x 50 iterations on the 7-disc map (under 50 ms of work). Prints, per
-way, the seconds until every job was accepted and until every job had ended, the jobs a
-second, the share of the yardstick, and any job that did not succeed.
+way, the seconds until every job was accepted, until the service had ended the last job
+(its ``finished_at``), and until the client had seen every end; the jobs a second and the
+share of the yardstick, both as the service served them and as the client saw them; and
+any job that did not succeed. A client that polls once a second sees an end up to a second
+after it, which on a run of a few seconds is a large share of the client's figure.
 
 With ``--redis-url``, each service runs in shared mode on that Redis, under a key prefix of
 its own that is deleted afterwards.
@@ -30,6 +33,7 @@ import time
 import uuid
 from collections import Counter
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 import httpx
 from planner_client import Job, PlannerClient
@@ -52,11 +56,29 @@ def job_body(seed: int) -> dict:
 @dataclass(frozen=True)
 class Run:
     accepted_s: float
-    done_s: float
+    served_s: float  # until the service ended the last job
+    done_s: float  # until the client had seen every end
     statuses: Counter
 
     def jobs_per_s(self) -> float:
         return sum(self.statuses.values()) / self.done_s
+
+    def served_per_s(self) -> float:
+        return sum(self.statuses.values()) / self.served_s
+
+
+class Clock:
+    """Seconds since the run began, on this clock and on the service's (the same host's
+    wall clock, read from a job's ``finished_at``)."""
+
+    def __init__(self) -> None:
+        self.wall, self.perf = datetime.now(UTC), time.perf_counter()
+
+    def now(self) -> float:
+        return time.perf_counter() - self.perf
+
+    def since(self, stamp: str) -> float:
+        return (datetime.fromisoformat(stamp) - self.wall).total_seconds()
 
 
 async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
@@ -86,19 +108,20 @@ async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
                 return response
             await asyncio.sleep(float(response.headers.get("retry-after", "1")))
 
-    async def one(seed: int) -> str:
+    async def one(seed: int) -> dict:
         job_id = (await call("POST", "/v1/jobs", json=job_body(seed))).json()["id"]
-        accepted.append(time.perf_counter())
+        accepted.append(clock.now())
         while True:
             await asyncio.sleep(1.0)
             job = (await call("GET", f"/v1/jobs/{job_id}")).json()
             if job["status"] in FINISHED:
-                return job["status"]
+                return job
 
     try:
-        t0 = time.perf_counter()
-        statuses = Counter(await asyncio.gather(*(one(s) for s in range(jobs))))
-        return Run(max(accepted) - t0, time.perf_counter() - t0, statuses)
+        clock = Clock()
+        ended = await asyncio.gather(*(one(s) for s in range(jobs)))
+        return Run(max(accepted), max(clock.since(j["finished_at"]) for j in ended),
+                   clock.now(), Counter(j["status"] for j in ended))
     finally:
         for lane in lanes:
             await lane.aclose()
@@ -107,13 +130,15 @@ async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
 def batch(url: str, jobs: int) -> Run:
     """This project's client: submit_many, then as_completed."""
     with PlannerClient(url, timeout=60) as client:
-        t0 = time.perf_counter()
+        clock = Clock()
         outcomes = client.submit_many([job_body(s) for s in range(jobs)], timeout=120)
-        accepted = time.perf_counter() - t0
+        accepted = clock.now()
         ids = [o.id for o in outcomes if isinstance(o, Job)]
-        statuses = Counter(j.status for j in client.as_completed(ids, timeout=120))
+        ended = list(client.as_completed(ids, timeout=120))
+        statuses = Counter(j.status for j in ended)
         statuses["refused"] += len(outcomes) - len(ids)
-        return Run(accepted, time.perf_counter() - t0, statuses)
+        return Run(accepted, max(clock.since(j.finished_at) for j in ended), clock.now(),
+                   statuses)
 
 
 def measure(kind: str, jobs: int, **env: str) -> Run:
@@ -160,11 +185,14 @@ def main() -> None:
             run = measure_in(kind, args.jobs, args.redis_url)
             if kind not in best or run.jobs_per_s() > best[kind].jobs_per_s():
                 best[kind] = run
-    yardstick = best["queued"].jobs_per_s()
-    print(f"{'way':<8} {'accepted s':>10} {'done s':>7} {'jobs/s':>7} {'of queued':>9}  ended")
+    served, seen = best["queued"].served_per_s(), best["queued"].jobs_per_s()
+    print(f"{'way':<8} {'accepted s':>10} {'served s':>8} {'jobs/s':>7} {'of queued':>9} "
+          f"{'seen s':>7} {'jobs/s':>7} {'of queued':>9}  ended")
     for kind, run in best.items():
-        print(f"{kind:<8} {run.accepted_s:>10.1f} {run.done_s:>7.1f} {run.jobs_per_s():>7.1f} "
-              f"{run.jobs_per_s() / yardstick:>9.0%}  {dict(run.statuses)}")
+        print(f"{kind:<8} {run.accepted_s:>10.2f} {run.served_s:>8.2f} "
+              f"{run.served_per_s():>7.1f} {run.served_per_s() / served:>9.0%} "
+              f"{run.done_s:>7.2f} {run.jobs_per_s():>7.1f} {run.jobs_per_s() / seen:>9.0%}  "
+              f"{dict(run.statuses)}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 and in shared mode (the real Redis): sent naively (50 requests in flight, Retry-After
 honoured, polls once a second) or with the client's submit_many and as_completed, none is
 lost or stuck, every one succeeds, and the throughput keeps near what the same service
-reaches with every job queued at once (tests/bench/bench_fleet.py prints the figures)."""
+reaches with every job queued at once, as the client sees it and by the service's own
+clock (tests/bench/bench_fleet.py prints the figures)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,10 @@ JOBS = 300  # bench_fleet runs 500; 300 keep the suite's time down
 # naive client keeps 56 % there.
 LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.5},
                "shared": {"queued": 1.0, "batch": 0.5, "naive": 0.3}}
+# The same share by the service's own clock (the last job's finished_at), which a client's
+# polls once a second do not blur: the naive client is served 89-90 % of the queued pace
+# here, in both modes, the batch client 110-113 %.
+LEAST_SERVED = {"batch": 0.6, "naive": 0.6}
 
 
 @pytest.fixture(params=["embedded", "shared"])
@@ -43,5 +48,8 @@ def test_one_client_gets_the_services_throughput(mode):
         assert run.statuses["succeeded"] == JOBS, (kind, run.statuses)
     yardstick = runs["queued"].jobs_per_s()
     shares = {kind: run.jobs_per_s() / yardstick for kind, run in runs.items()}
-    print({kind: f"{run.jobs_per_s():.1f} jobs/s" for kind, run in runs.items()})
+    served = {kind: run.served_per_s() / runs["queued"].served_per_s()
+              for kind, run in runs.items()}
+    print({kind: f"{run.jobs_per_s():.1f} jobs/s" for kind, run in runs.items()}, served)
     assert all(shares[kind] >= least for kind, least in LEAST_SHARE[name].items()), shares
+    assert all(served[kind] >= least for kind, least in LEAST_SERVED.items()), served
