@@ -187,8 +187,11 @@ def compare(classes: list[str], maps: int, seeds: int) -> None:
             step = min(0.25 * case.narrowest, MAX_STEP * world.scale)
             r_min = float(capsules[:, 4].min()) if len(capsules) else np.inf
             # Between two checks a curve of curvature 1/R bulges at most step^2 / (8 R)
-            # off its chord, and a rim of radius r curves away by step^2 / (8 r) more.
-            margin = step * step / 8 * (1 / case.radius + 1 / r_min) * 1.5
+            # off its chord, and a rim of radius r curves away by step^2 / (8 r) more, but
+            # never by more than r (a chord through the whole disc): a point robot's
+            # polygon edges, capsules of radius 1e-5, would otherwise block every state.
+            rim = min(step * step / (8 * r_min), r_min)
+            margin = (step * step / (8 * case.radius) + rim) * 1.5
             checker = Checker(capsules, world.bounds, margin)
             bound, times = None, []
             for seed in range(seeds):
