@@ -47,6 +47,11 @@ def inlined(fn):
 # of the segment; the squared test in front skips the square root for all others and is
 # loosened by this factor so that rounding can never skip a disc that counts.
 _SKIP_SLACK = 1.0 + 1e-9
+# A bounding-box gap, a lower bound of the exact distance, skips an obstacle only beyond
+# its limit by this much more (normalised map units, coordinates of order 1): the exact
+# test's rounding is absolute, a few ulps of the coordinates, which the relative slack
+# alone does not cover at a point robot's edge radius of 1e-7.
+_BOX_ROUNDING = 1e-12
 # Segments per run that share one bounding-box pass over the discs (one-cell index only).
 _RUN = 8
 # numpy's pairwise summation adds blocks of up to this many items with eight lanes.
@@ -157,6 +162,13 @@ def _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j):
 
 
 @inlined
+def _beyond(box2, lim):
+    """Whether a squared bounding-box gap ``box2`` rules out coming within ``lim``."""
+    reach = lim + _BOX_ROUNDING
+    return box2 > reach * reach * _SKIP_SLACK
+
+
+@inlined
 def _cell(ax, ay, dx, dy, len2, cell0, ox, oy, columns, rows, bases):
     """Global id of the grid cell that lists every disc near the segment a -> a + d: at the
     finest level whose cell size is at least the segment's half-length, the cell holding
@@ -252,7 +264,7 @@ def _walk(path, grid, bounds, bending, near, terms):
                 else:
                     lim = obstacles[j, RADIUS] + reach
                     box2 = _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j)
-                if not box2 > lim * lim * _SKIP_SLACK:
+                if not _beyond(box2, lim):
                     near[kept] = j
                     kept += 1
         for k in range(c0, c1):
@@ -285,7 +297,7 @@ def _walk(path, grid, bounds, bending, near, terms):
                     j = ids[m]
                     r = obstacles[j, RADIUS]
                     lim = r + nearest if nearest > 0.0 else r
-                    if _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
+                    if _beyond(_box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j), lim):
                         continue
                     dist2 = _capsule2(ax, ay, dx, dy, inv, obstacles, j)
                     total, nearest = _scored(dist2, r, total, nearest, reach)
@@ -572,7 +584,7 @@ def _nearest_rim(path, c0, c1, obstacles, nearest):
     for j in range(obstacles.shape[0]):
         r = _radius(obstacles, j)
         lim = r + nearest
-        if lim < 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) > lim * lim * _SKIP_SLACK:
+        if lim < 0.0 or _beyond(_box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j), lim):
             continue
         for k in range(c0, c1):
             ax, ay = path[k, 0], path[k, 1]
@@ -607,25 +619,32 @@ def _segment_capsule_distance(a, b, obstacles, out):
             out[j, k] = math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j))
 
 
+@inlined
+def _segment_at(a, b, k):
+    """Segment k from a[k] to b[k]: its start, direction, squared length, 1 / that (0 for
+    a point) and bounding box."""
+    ax, ay = a[k, 0], a[k, 1]
+    dx, dy = b[k, 0] - ax, b[k, 1] - ay
+    len2 = dx * dx + dy * dy
+    inv = 1.0 / len2 if len2 > 0.0 else 0.0
+    return (ax, ay, dx, dy, len2, inv, min(ax, ax + dx), max(ax, ax + dx),
+            min(ay, ay + dy), max(ay, ay + dy))
+
+
+@inlined
+def _clear_of_all(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, tol):
+    """Whether the segment a -> a + d comes no more than ``tol`` inside any obstacle's rim."""
+    for j in range(obstacles.shape[0]):
+        if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
+            return False
+    return True
+
+
 @compiled
 def _segments_clear(a, b, obstacles, tol, out):
     for k in range(a.shape[0]):
-        ax, ay = a[k, 0], a[k, 1]
-        dx, dy = b[k, 0] - ax, b[k, 1] - ay
-        len2 = dx * dx + dy * dy
-        inv = 1.0 / len2 if len2 > 0.0 else 0.0
-        lo_x, hi_x = min(ax, ax + dx), max(ax, ax + dx)
-        lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
-        clear = True
-        for j in range(obstacles.shape[0]):
-            lim = _radius(obstacles, j) - tol
-            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
-                continue
-            if not math.sqrt(_capsule2(ax, ay, dx, dy, inv, obstacles, j)) \
-                    - _radius(obstacles, j) >= -tol:
-                clear = False
-                break
-        out[k] = clear
+        ax, ay, dx, dy, _, inv, lo_x, hi_x, lo_y, hi_y = _segment_at(a, b, k)
+        out[k] = _clear_of_all(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, tol)
 
 
 @inlined
@@ -653,21 +672,17 @@ def _segments_clear_indexed(a, b, grid, tol, out):
     ox, oy = origin[0], origin[1]
     single = len(columns) == 1 and columns[0] == 1 and rows[0] == 1
     for k in range(a.shape[0]):
-        ax, ay = a[k, 0], a[k, 1]
-        dx, dy = b[k, 0] - ax, b[k, 1] - ay
-        len2 = dx * dx + dy * dy
-        inv = 1.0 / len2 if len2 > 0.0 else 0.0
-        lo_x, hi_x = min(ax, ax + dx), max(ax, ax + dx)
-        lo_y, hi_y = min(ay, ay + dy), max(ay, ay + dy)
-        clear = True
+        ax, ay, dx, dy, len2, inv, lo_x, hi_x, lo_y, hi_y = _segment_at(a, b, k)
         if single or not len2 < math.inf:
-            for j in range(obstacles.shape[0]):
-                if _enters(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, j, tol):
-                    clear = False
-                    break
-            out[k] = clear
+            out[k] = _clear_of_all(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, tol)
             continue
+        clear = True
         pieces = max(1, int(math.ceil(math.sqrt(len2) / (2.0 * cell0))))
+        if pieces > obstacles.shape[0]:
+            # More pieces than obstacles: every obstacle, tested once each, is the same
+            # answer for less, and bounds the work of a segment far longer than the map.
+            out[k] = _clear_of_all(ax, ay, dx, dy, inv, lo_x, hi_x, lo_y, hi_y, obstacles, tol)
+            continue
         px, py = dx / pieces, dy / pieces
         piece2 = px * px + py * py
         for p in range(pieces):
@@ -759,18 +774,24 @@ def _arc_capsule2(cx, cy, R, t0, sweep, obstacles, j):
     return best
 
 
+@inlined
+def _arc_enters(cx, cy, R, t0, sweep, obstacles, j, tol):
+    """Whether the arc comes more than ``tol`` inside obstacle row j's rim (its circle's
+    bounding box tested first)."""
+    lim = _radius(obstacles, j) - tol
+    if lim <= 0.0 or _box_gap2(cx - R, cx + R, cy - R, cy + R, obstacles, j) >= lim * lim:
+        return False
+    return not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
+        - _radius(obstacles, j) >= -tol
+
+
 @compiled
 def _arcs_clear(arcs, obstacles, tol, out):
     for k in range(arcs.shape[0]):
         cx, cy, R, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
-        lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
         clear = True
         for j in range(obstacles.shape[0]):
-            lim = _radius(obstacles, j) - tol
-            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
-                continue
-            if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
-                    - _radius(obstacles, j) >= -tol:
+            if _arc_enters(cx, cy, R, t0, sweep, obstacles, j, tol):
                 clear = False
                 break
         out[k] = clear
@@ -785,17 +806,11 @@ def _arcs_clear_indexed(arcs, grid, tol, out):
     ox, oy = origin[0], origin[1]
     for k in range(arcs.shape[0]):
         cx, cy, R, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
-        lo_x, hi_x, lo_y, hi_y = cx - R, cx + R, cy - R, cy + R
-        cell = _cell(lo_x, lo_y, 2.0 * R, 2.0 * R, 8.0 * R * R, cell0, ox, oy, columns, rows,
-                     bases)
+        cell = _cell(cx - R, cy - R, 2.0 * R, 2.0 * R, 8.0 * R * R, cell0, ox, oy, columns,
+                     rows, bases)
         clear = True
         for m in range(starts[cell], starts[cell + 1]):
-            j = members[m]
-            lim = _radius(obstacles, j) - tol
-            if lim <= 0.0 or _box_gap2(lo_x, hi_x, lo_y, hi_y, obstacles, j) >= lim * lim:
-                continue
-            if not math.sqrt(_arc_capsule2(cx, cy, R, t0, sweep, obstacles, j)) \
-                    - _radius(obstacles, j) >= -tol:
+            if _arc_enters(cx, cy, R, t0, sweep, obstacles, members[m], tol):
                 clear = False
                 break
         out[k] = clear

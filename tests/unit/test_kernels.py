@@ -314,3 +314,23 @@ def test_kernel_rows_of_capsules_are_the_numpy_formula(discs_only):
     len2 = e[:, 0] ** 2 + e[:, 1] ** 2
     inverse = np.divide(1.0, len2, out=np.zeros(len(len2)), where=len2 > 0.0)
     assert np.array_equal(rows, np.column_stack([capsules[:, :2], e, inverse, capsules[:, 4]]))
+
+
+def test_the_box_test_never_skips_a_point_robots_edge_a_segment_grazes():
+    """A point robot's polygon and grid edges are capsules of radius 1e-7 of the map. The
+    bounding-box gap in front of the exact test skipped this edge, which the segment enters
+    by rounding (9e-11 of its radius): the relative slack alone is below the exact test's
+    absolute rounding at that radius, and the contact was lost."""
+    r = 1e-7
+    edge = [0.15257909091493463, 0.19148927009491026, 0.41267483843504715,
+            0.4904294789323138, r]
+    far = np.column_stack([np.linspace(0.9, 0.99, 60), np.full(60, 0.95),
+                           np.linspace(0.9, 0.99, 60), np.full(60, 0.96), np.full(60, r)])
+    capsules = np.vstack([[edge], far])
+    index = build_index(capsules, (0.0, 1.0, 0.0, 1.0), 0.02, 0.0)
+    assert isinstance(index, GridIndex)
+    a = np.array([[0.41267488313952755, 0.49042956838347057]])
+    b = np.array([[0.4300322618107159, 0.5292481186572129]])
+    depth, _ = kernels.segment_stats(a, b, index.grid)
+    exact = kernels.segment_capsule_distance(a, b, capsules[:1]).ravel()[0]
+    assert depth[0] == max(0.0, (r - exact) / r) > 0.0
