@@ -286,8 +286,9 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         if seed.verified:
             return seed
         first = first or seed
-        if deadline is not None and time.perf_counter() >= deadline:
-            break
+        headless = local.start_heading is None and local.goal_heading is None
+        if headless or (deadline is not None and time.perf_counter() >= deadline):
+            break  # without a heading every stub gives the same ends
     return first
 
 
