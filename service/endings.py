@@ -6,7 +6,7 @@ import logging
 import time
 
 from service.metrics import ServiceMetrics
-from service.problems import problem
+from service.problems import SHUTDOWN_RETRY_AFTER, problem
 from service.queue import JobQueue
 from service.schemas import JobEnded, ProblemDetails
 from service.store import JobState, JobStore
@@ -21,7 +21,9 @@ ENDINGS = {"WORKER_DIED": ("failed", 500), "TIMEOUT": ("failed", 504),
 
 def ending(code: str, detail: str) -> tuple[str, ProblemDetails]:
     status, http = ENDINGS[code]
-    return status, problem(http, code, detail)
+    # A job the shutdown ended says when to submit it again, as every 503 does.
+    retry = SHUTDOWN_RETRY_AFTER if http == 503 else None
+    return status, problem(http, code, detail, retry_after=retry)
 
 
 async def finish(store: JobStore, queue: JobQueue, metrics: ServiceMetrics, job: JobState,

@@ -19,7 +19,7 @@ from service.dispatch import Dispatcher
 from service.endings import finish
 from service.limits import plan_work
 from service.metrics import ServiceMetrics
-from service.problems import MAX_MSG, ServiceError, problem
+from service.problems import MAX_MSG, SHUTDOWN_RETRY_AFTER, ServiceError, problem
 from service.queue import Admission, JobQueue, Load
 from service.schemas import FieldError, PlanRequest
 from service.settings import ServiceSettings
@@ -31,7 +31,6 @@ MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at on
 # small fleet job (30 x 50 on 7 discs, 26 ms) took on a 2-core machine. A guess of a whole
 # second a job told a crowd of refused small jobs to come back minutes later.
 PRIOR_SECONDS_PER_WORK = 5e-6
-SHUTDOWN_RETRY_AFTER = 5.0  # seconds, in every SHUTTING_DOWN answer
 
 
 class JobManager:
@@ -88,7 +87,8 @@ class JobManager:
                 if job is not None:
                     await finish(self.store, self.queue, self.metrics, job, "cancelled",
                                  error=problem(503, "SHUTTING_DOWN",
-                                               "service shut down before the job ran"))
+                                               "service shut down before the job ran",
+                                               retry_after=SHUTDOWN_RETRY_AFTER))
         if self.dispatcher is not None:
             await self.dispatcher.shutdown(self.settings.shutdown_grace_s,
                                            hand_back=self.shared)

@@ -13,6 +13,7 @@ from service.store import StoreUnavailable
 MAX_MSG = 200
 # Seconds a client is told to wait after the shared store did not answer.
 STORE_RETRY_AFTER_S = 2.0
+SHUTDOWN_RETRY_AFTER = 5.0  # seconds, in every SHUTTING_DOWN answer and job error
 
 
 def problem(status: int, code: str, detail: str, title: str | None = None,

@@ -8,9 +8,9 @@ import contextlib
 from fastapi import APIRouter, Request
 
 from service.auth import ClientId
-from service.jobs import SHUTDOWN_RETRY_AFTER, JobManager
+from service.jobs import JobManager
 from service.limits import check_request, check_sync_budget
-from service.problems import STORE_RETRY_AFTER_S, ServiceError
+from service.problems import SHUTDOWN_RETRY_AFTER, STORE_RETRY_AFTER_S, ServiceError
 from service.routers import ERRORS, Manager
 from service.schemas import PlanRequest, PlanResult
 from service.store import JobState, StoreUnavailable

@@ -175,6 +175,7 @@ async def test_shutdown_ends_jobs_with_503_and_counts_no_worker_deaths(anyio_bac
         job = await manager.store.get(job_id)
         assert job.status == "cancelled"
         assert job.error["code"] == "SHUTTING_DOWN" and job.error["status"] == 503
+        assert job.error["retry_after"] == 5.0  # as every 503 says when to retry
     assert (await manager.store.get(running["id"])).result["cut_short"] == "stopped"
     assert app.state.metrics.worker_deaths._value.get() == 0
 
