@@ -1,5 +1,7 @@
 """Poses and a turning radius: drivable paths from pose to pose, honest verdicts where none is."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -84,7 +86,8 @@ def test_a_heading_is_read_modulo_two_pi_however_large(turns, radius):
     along = np.array([np.cos(turns), np.sin(turns)])
     cross = along[0] * first[1] - along[1] * first[0]
     assert abs(np.arctan2(cross, along @ first)) <= 1e-3
-    same = plan({**m, "start_heading": float(np.arctan2(along[1], along[0]))}, {"seed": 1})
+    reduced = math.atan2(math.sin(turns), math.cos(turns))  # as the map reads it
+    same = plan({**m, "start_heading": reduced}, {"seed": 1})
     assert np.array_equal(result.path, same.path)
 
 
