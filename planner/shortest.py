@@ -219,7 +219,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                    max_sagitta: float | np.ndarray = np.inf,
                    capsules: np.ndarray | None = None,
                    adjacent: np.ndarray | None = None,
-                   pairs: tuple[np.ndarray, ...] | None = None) -> Route | None:
+                   pairs: tuple[np.ndarray, ...] | None = None,
+                   index: AllObstacles | GridIndex | None = None) -> Route | None:
     """Shortest collision-free route from start to goal that bends on ``circles`` (x, y, r)
     and keeps clear of ``capsules`` (ax, ay, bx, by, r; default: the circles as discs), or
     None if there is none.
@@ -229,7 +230,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     bound, or one per circle). ``adjacent`` (circles, k) lists the capsules that end on
     each circle (-1 for none): a tangent point inside one of them is dropped before the
     full test (most of a polygon corner's circle lies inside its two edges). ``pairs``, if
-    given, are the clear tangents between the circles, as ``clear_pairs`` gives them.
+    given, are the clear tangents between the circles, as ``clear_pairs`` gives them;
+    ``index``, if given, is build_index's of the capsules.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     discs = np.asarray(circles, float).reshape(-1, 3)
@@ -262,7 +264,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     ends_free = inside(a) & inside(b) & _outside_own(b, db, capsules, owners, tol)
     a, b, da, db = a[ends_free], b[ends_free], da[ends_free], db[ends_free]
     # Most candidates run far across the map: each is tested against the capsules near it.
-    index = build_index(capsules, bounds, 0.0)
+    index = build_index(capsules, bounds, 0.0) if index is None else index
     free = segments_clear_indexed(a, b, index, tol)
     pa, pb, pi, pj, _ = pairs if pairs is not None else clear_pairs(discs, owners, capsules,
                                                                      index, bounds, tol)
@@ -350,10 +352,12 @@ class _Tangents:
     rows: tuple[np.ndarray, ...] = ()  # a, b, circle id of a, circle id of b, kind
 
     def update(self, nodes: np.ndarray, adjacent: np.ndarray, considered: np.ndarray,
-               scene: Scene, bounds: tuple[float, float, float, float],
+               scene: Scene, index: AllObstacles | GridIndex,
+               bounds: tuple[float, float, float, float],
                tol: float) -> tuple[np.ndarray, ...]:
         """The clear tangents among the circles ``nodes`` (their own capsules ``adjacent``,
-        rows of the scene's capsules ``considered``), as clear_pairs gives them."""
+        rows of the scene's capsules ``considered``, which ``index`` lists), as clear_pairs
+        gives them."""
         ids = np.flatnonzero(considered)
         owners = np.where(adjacent >= 0, ids[np.maximum(adjacent, 0)], -1)
         at = np.minimum(np.searchsorted(self.circles, nodes), max(len(self.circles) - 1, 0))
@@ -362,8 +366,7 @@ class _Tangents:
             same = (self.circles[at] == nodes) & np.all(self.owners[at] == owners, axis=1)
         capsules = scene.capsules[considered]
         fresh_a, fresh_b, fresh_i, fresh_j, fresh_kind = clear_pairs(
-            scene.circles[nodes], adjacent, capsules, build_index(capsules, bounds, 0.0),
-            bounds, tol, ~same)
+            scene.circles[nodes], adjacent, capsules, index, bounds, tol, ~same)
         rows = [(fresh_a, fresh_b, fresh_i, fresh_j, fresh_kind)]
         if self.rows:
             a, b, ci, cj, kind = self.rows
@@ -465,12 +468,14 @@ def lazy_shortest_route(start: np.ndarray, goal: np.ndarray, obstacles: Scene | 
             return LazyRoute(None, considered, False, late and len(nodes) <= max_circles)
         began = time.perf_counter()
         adjacent = _adjacency(ends[considered], nodes)
+        # One index of the round's capsules, for its tangents and its route alike.
+        round_index = build_index(capsules[considered], bounds, 0.0)
         # No circle, no tangent between two (shortest_route then tries the straight line).
-        pairs = tangents.update(nodes, adjacent, considered, scene, bounds, TOL) \
+        pairs = tangents.update(nodes, adjacent, considered, scene, round_index, bounds, TOL) \
             if len(nodes) else None
         route = shortest_route(start, goal, scene.circles[nodes], bounds, TOL,
                                max_sagitta=circle_sagitta[nodes], capsules=capsules[considered],
-                               adjacent=adjacent, pairs=pairs)
+                               adjacent=adjacent, pairs=pairs, index=round_index)
         # The first round computes every tangent, as a round among all would.
         first_round = first_round or (time.perf_counter() - began, len(nodes))
         if route is None:

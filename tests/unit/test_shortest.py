@@ -209,10 +209,10 @@ def test_tangents_kept_between_rounds_are_the_ones_computed_anew(name):
         considered[order[:count]] = True
         nodes = np.unique(scene.ends[considered].ravel())
         adjacent = _adjacency(scene.ends[considered], nodes)
-        got = tangents.update(nodes, adjacent, considered, scene, local.bounds, TOL)
         capsules = scene.capsules[considered]
-        want = clear_pairs(scene.circles[nodes], adjacent, capsules,
-                           build_index(capsules, local.bounds, 0.0), local.bounds, TOL)
+        index = build_index(capsules, local.bounds, 0.0)
+        got = tangents.update(nodes, adjacent, considered, scene, index, local.bounds, TOL)
+        want = clear_pairs(scene.circles[nodes], adjacent, capsules, index, local.bounds, TOL)
         assert len(want[0]) > 10
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
