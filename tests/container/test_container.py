@@ -28,6 +28,24 @@ AUTH = {"Authorization": f"Bearer {KEY}"}
 KEYS = ["-e", f"PLANNER_ACCESS__API_KEYS=ci:{KEY}"]
 PLAN = {"map": json.loads((ROOT / "planner/experiments/maps/case1.json").read_text()),
         "settings": {"population": 30, "iterations": 40, "seed": 5}}
+# Run in the container: a new process plans from the installed package, which its user
+# cannot write, loading every compiled kernel from the cache the build filled.
+KERNEL_PROBE = """
+import json, os, sys
+from numba.core.registry import CPUDispatcher
+import planner
+from planner import plan
+from planner.runtime import prepare_process
+prepare_process()
+result = plan(json.loads(sys.argv[1]), {"population": 10, "iterations": 5, "seed": 3})
+kernels = {id(k): k for name, module in list(sys.modules.items())
+           if name.startswith("planner") and module is not None
+           for k in vars(module).values() if isinstance(k, CPUDispatcher)}.values()
+print(json.dumps({"feasible": result.feasible,
+                  "writable": os.access(os.path.dirname(planner.__file__), os.W_OK),
+                  "hits": sum(sum(k.stats.cache_hits.values()) for k in kernels),
+                  "misses": sum(sum(k.stats.cache_misses.values()) for k in kernels)}))
+"""
 
 
 def docker(*args: str, timeout: float = 120, check: bool = True) -> subprocess.CompletedProcess:
@@ -116,6 +134,10 @@ def test_embedded_mode_serves_plans_as_a_non_root_user_and_turns_healthy(image, 
     uid = next(line.split()[1] for line in status.splitlines() if line.startswith("Uid:"))
     assert uid == "10001", "the service (pid 1) does not run as the unprivileged user"
     assert docker("exec", name, "id", "-u").stdout.strip() == "10001"
+    probe = docker("exec", name, "python", "-c", KERNEL_PROBE, json.dumps(PLAN["map"]))
+    kernels = json.loads(probe.stdout)
+    assert kernels["feasible"] and not kernels["writable"]
+    assert kernels["misses"] == 0 and kernels["hits"] >= 20, kernels
     wait_for("the HEALTHCHECK", lambda: health(name) == "healthy", 120)
 
 

@@ -1,5 +1,5 @@
-"""Where the compiled kernels are cached: a read-only install still plans, and a second
-process loads the machine code instead of compiling it."""
+"""Where the compiled kernels are cached: a read-only install caches them in NUMBA_CACHE_DIR
+or the user's cache, and a second process loads the machine code instead of compiling it."""
 
 from __future__ import annotations
 
@@ -18,29 +18,21 @@ from numba.core import caching
 import planner
 from planner import kernels
 
-PROBE = """
-import json, sys
-from planner import kernels, plan
-from planner.optimizers import gwo_woa, init
-from planner.runtime import prepare_process
-prepare_process()
-entry = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
-         kernels._path_metrics, kernels._segment_point_distance, gwo_woa._move, init._tent]
-r = plan(json.loads(sys.argv[1]), {"population": 10, "iterations": 5, "seed": 3})
-print(json.dumps({"file": kernels.__file__, "feasible": r.feasible, "length": r.length,
-                  "hits": sum(sum(k.stats.cache_hits.values()) for k in entry),
-                  "misses": sum(sum(k.stats.cache_misses.values()) for k in entry)}))
-"""
 # One small kernel: where numba writes a cache is decided per source file, the same for
-# every kernel of it, so compiling all of them again (minutes) would show nothing more.
-PROBE_ONE = """
-import json, sys
+# every kernel of it, so compiling all of them again (a minute and more) would show nothing
+# more. That every kernel caches, and that a process started from a read-only install
+# loads them all, tests/container shows on the image, whose kernels are compiled at build.
+PROBE = """
+import json
 import numpy as np
 from planner import kernels
 X, W, b = np.ones((2, 3)), np.ones((3, 4)), np.zeros(4)
 out = np.empty((2, 4))
 kernels._decode(X, W, b, out)
-print(json.dumps({"file": kernels.__file__, "decoded": out.tolist(), "feasible": True}))
+stats = kernels._decode.stats
+print(json.dumps({"file": kernels.__file__, "decoded": out.tolist(),
+                  "hits": sum(stats.cache_hits.values()),
+                  "misses": sum(stats.cache_misses.values())}))
 """
 
 
@@ -50,13 +42,13 @@ def read_only(root: Path) -> None:
         path.chmod(mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
 
 
-def run(site: Path, cache: Path | None, home: Path, m: dict, probe: str = PROBE) -> dict:
+def run(site: Path, cache: Path | None, home: Path) -> dict:
     env = {k: v for k, v in os.environ.items()
            if not k.startswith("NUMBA_") and k != "XDG_CACHE_HOME"}
     env.update(PYTHONPATH=str(site), HOME=str(home))
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = str(cache)
-    out = subprocess.run([sys.executable, "-c", probe, json.dumps(m)], env=env, cwd=home,
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, cwd=home,
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
@@ -77,25 +69,25 @@ def install(tmp_path: Path) -> Path:
             path.chmod(0o755)
 
 
-def test_read_only_install_caches_in_numba_cache_dir(install, tmp_path, case1_map):
+def test_read_only_install_caches_in_numba_cache_dir(install, tmp_path):
     cache, home = tmp_path / "cache", tmp_path / "home"
     home.mkdir()
-    first = run(install, cache, home, case1_map)
+    first = run(install, cache, home)
     assert Path(first["file"]).is_relative_to(install)
-    assert first["misses"] > 0 and first["feasible"]
+    assert first["misses"] == 1 and first["decoded"] == [[3.0] * 4] * 2
     assert list(cache.rglob("*.nbi")), "no index written to NUMBA_CACHE_DIR"
     assert not [p for p in install.rglob("*") if p.suffix in (".nbi", ".nbc")]
-    second = run(install, cache, home, case1_map)
-    assert second["misses"] == 0 and second["hits"] >= 7
-    assert second["length"] == first["length"]
+    second = run(install, cache, home)
+    assert second["misses"] == 0 and second["hits"] == 1
+    assert second["decoded"] == first["decoded"]
 
 
-def test_without_numba_cache_dir_the_users_cache_serves(install, tmp_path, case1_map):
+def test_without_numba_cache_dir_the_users_cache_serves(install, tmp_path):
     """No NUMBA_CACHE_DIR: a read-only tree falls back to the user's cache directory (a
     root user writes next to the source instead); either way the kernel runs."""
     home = tmp_path / "home"
     home.mkdir()
-    r = run(install, None, home, case1_map, PROBE_ONE)
+    r = run(install, None, home)
     assert r["decoded"] == [[3.0] * 4] * 2
     written = list(home.rglob("*.nbi")) + list(install.rglob("*.nbi"))
     assert written
