@@ -1,6 +1,7 @@
 # Build wheels of the project and its dependencies in one stage; install only those wheels
 # (no network, no compiler) in a slim runtime that runs as an unprivileged user.
-# Few instructions: with the vfs storage driver every step copies the whole file system.
+# Few instructions: where Docker runs on vfs storage (no overlayfs), every step copies the
+# whole file system.
 FROM python:3.11-slim AS build
 # .dockerignore lets in only what the wheel is built from.
 COPY . /src

@@ -5,8 +5,10 @@
 #   .ci/container-base.sh        # then: docker build --network host -t planner .
 #
 # 1. installs docker.io and debootstrap from Debian's packages if missing, and
-#    starts dockerd (vfs storage driver, which needs no kernel overlay support)
-#    if no daemon answers;
+#    starts dockerd if no daemon answers: with the overlay2 storage driver where
+#    this kernel mounts overlayfs (a build and each container start then take a
+#    fraction of vfs's time, which copies every layer), else with vfs, which
+#    needs no kernel support;
 # 2. builds a minimal Debian bookworm root with python3, venv and pip, trusting
 #    the same CA bundle as this machine (so pip inside a build reaches PyPI as
 #    it does here), with `python` and `pip` on PATH and no PEP 668 marker, and
@@ -21,11 +23,30 @@ if ! need dockerd || ! need debootstrap; then
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq docker.io debootstrap >/dev/null
 fi
-if ! docker info >/dev/null 2>&1; then
+overlay_mounts() {
+  local probe ok=1
+  probe=$(mktemp -d)
+  mkdir -p "$probe"/lower "$probe"/upper "$probe"/work "$probe"/merged
+  if mount -t overlay overlay \
+      -o "lowerdir=$probe/lower,upperdir=$probe/upper,workdir=$probe/work" \
+      "$probe/merged" 2>/dev/null; then
+    umount "$probe/merged"
+    ok=0
+  fi
+  rm -rf "$probe"
+  return $ok
+}
+start_dockerd() {
   dlog=$(mktemp -t dockerd.XXXXXX.log)
-  nohup dockerd --storage-driver=vfs >"$dlog" 2>&1 &
-  for _ in $(seq 60); do docker info >/dev/null 2>&1 && break; sleep 1; done
-  docker info >/dev/null 2>&1 || { echo "dockerd did not start; see $dlog" >&2; exit 1; }
+  nohup dockerd --storage-driver="$1" >"$dlog" 2>&1 &
+  for _ in $(seq 60); do docker info >/dev/null 2>&1 && return 0; sleep 1; done
+  kill "$!" 2>/dev/null || true
+  wait "$!" 2>/dev/null || true
+  echo "dockerd --storage-driver=$1 did not start; see $dlog" >&2
+  return 1
+}
+if ! docker info >/dev/null 2>&1; then
+  { overlay_mounts && start_dockerd overlay2; } || start_dockerd vfs || exit 1
 fi
 if docker image inspect "$TAG" >/dev/null 2>&1; then
   echo "$TAG already present"; exit 0

@@ -20,7 +20,8 @@ from tests.servers import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 REDIS = ("127.0.0.1", 6379)
-# Building the image takes minutes on a fresh machine (vfs storage copies every layer).
+# Building the image takes minutes on a fresh machine (more where Docker falls back to vfs
+# storage, which copies every layer).
 pytestmark = pytest.mark.timeout(1500)
 # The image listens on 0.0.0.0, where the service serves only with API keys.
 KEY = uuid.uuid4().hex
