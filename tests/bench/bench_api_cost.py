@@ -6,7 +6,13 @@ requests (3,000 GETs after 200 to warm up, then 400 POSTs of 30 agents x 50 iter
 the 7-disc map). The API's CPU seconds come from /proc (user + system of the service's own
 process), so the client's CPU and the machine's other load do not count.
 
-Run: python -m tests.bench.bench_api_cost [--gets N] [--posts N]
+With ``--redis-url`` the service runs in shared mode on that Redis (its jobs, queue and rate
+buckets there), under a key prefix of its own that is deleted afterwards; ``--rate-limited``
+keeps the default rate limits (reads have a bucket of their own), whose buckets then cost a
+Redis round trip a request.
+
+Run: python -m tests.bench.bench_api_cost [--gets N] [--posts N] [--redis-url URL]
+     [--rate-limited]
 """
 
 from __future__ import annotations
@@ -15,8 +21,10 @@ import argparse
 import asyncio
 import os
 import time
+import uuid
 
 import httpx
+from redis import Redis
 
 from tests.bench.bench_fleet import job_body
 from tests.servers import start_server, stop_server
@@ -61,13 +69,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--gets", type=int, default=3000)
     parser.add_argument("--posts", type=int, default=400)
+    parser.add_argument("--redis-url", help="shared mode on this Redis")
+    parser.add_argument("--rate-limited", action="store_true",
+                        help="keep the default rate limits")
     args = parser.parse_args()
-    server = start_server(PLANNER_WORKERS="2", PLANNER_ACCESS__RATE_LIMIT_PER_S="0",
-                          PLANNER_JOBS__MAX_QUEUE=str(args.posts + 100))
+    env = {"PLANNER_WORKERS": "2", "PLANNER_JOBS__MAX_QUEUE": str(args.posts + 100)}
+    if not args.rate_limited:
+        env["PLANNER_ACCESS__RATE_LIMIT_PER_S"] = "0"
+    prefix = f"bench-api-cost-{uuid.uuid4().hex[:8]}"
+    if args.redis_url:
+        env.update(PLANNER_REDIS_URL=args.redis_url, PLANNER_SHARED__REDIS_PREFIX=prefix)
+    server = start_server(**env)
     try:
         asyncio.run(measure(server.url, server.process.pid, args.gets, args.posts))
     finally:
         stop_server(server)
+        if args.redis_url:
+            redis = Redis.from_url(args.redis_url)
+            for key in redis.scan_iter(f"{prefix}:*", count=1000):
+                redis.delete(key)
+            redis.close()
 
 
 if __name__ == "__main__":
