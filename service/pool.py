@@ -15,10 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from multiprocessing.context import SpawnProcess
-from multiprocessing.synchronize import Event
 
 from service.messages import FromWorker, Ready, Stop, Task
-from service.worker.process import worker_main
+from service.worker.process import CancelFlag, worker_main
 
 log = logging.getLogger("service.pool")
 
@@ -27,7 +26,7 @@ log = logging.getLogger("service.pool")
 class Worker:
     process: SpawnProcess
     conn: Connection
-    cancel: Event
+    cancel: CancelFlag
     ready: bool = False
     job_id: str | None = None
     gone: bool = False
@@ -68,7 +67,7 @@ class WorkerPool:
     def _spawn(self) -> None:
         parent, child = self._ctx.Pipe(duplex=True)
         try:
-            cancel = self._ctx.Event()
+            cancel = CancelFlag(self._ctx)
             process = self._ctx.Process(
                 target=worker_main, args=(child, cancel, self._memory_limit_mb, self._nice),
                 daemon=True,

@@ -2,18 +2,40 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import resource
 import signal
 import time
 from multiprocessing.connection import Connection
-from multiprocessing.synchronize import Event
+from multiprocessing.context import BaseContext
 
 import numpy as np
 
 from planner import MapError, PlanProgress, plan
 from planner.runtime import prepare_process
 from service.messages import Failure, ProgressMessage, Ready, Result, Stop, Task
+
+
+class CancelFlag:
+    """A worker's cancel flag: one byte of memory that the service and the worker share.
+
+    Not a multiprocessing Event: an Event's five semaphores are named system objects that
+    only a normal interpreter exit releases, and uvicorn ends the service by re-raising
+    SIGTERM once it has shut down, so every stop left the resource tracker warning of them.
+    """
+
+    def __init__(self, ctx: BaseContext) -> None:
+        self._byte = ctx.RawValue(ctypes.c_bool, False)
+
+    def set(self) -> None:
+        self._byte.value = True
+
+    def clear(self) -> None:
+        self._byte.value = False
+
+    def is_set(self) -> bool:
+        return bool(self._byte.value)
 
 
 def thinned(path: np.ndarray, points: int) -> list[list[float]]:
@@ -33,7 +55,7 @@ def progress_payload(p: PlanProgress, with_path: bool, points: int) -> dict:
     return payload
 
 
-def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
+def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> None:
     last_sent = -float("inf")
 
     def on_progress(p: PlanProgress) -> bool:
@@ -61,7 +83,7 @@ def run_job(conn: Connection, cancel: Event, task: Task, parent: int) -> None:
         conn.send(Result(task.job_id, result.to_dict()))
 
 
-def worker_main(conn: Connection, cancel: Event, memory_limit_mb: int | None = None,
+def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | None = None,
                 nice: int = 0) -> None:
     """Serve tasks from ``conn`` until it sends Stop or closes.
 

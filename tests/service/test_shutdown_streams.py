@@ -92,6 +92,9 @@ def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path
         log = f.read()
     assert "Shutting down" in log  # the log was written at all
     assert "Traceback" not in log and " ERROR " not in log and "ERROR:" not in log, log
+    # Nor a warning (the resource tracker's of leaked semaphores, once each worker's cancel
+    # flag was a multiprocessing Event, which the re-raised signal's exit never released).
+    assert "Warning" not in log, log
 
 
 def read_event(lines, got: list[tuple[str, dict]]) -> None:
