@@ -97,14 +97,15 @@ class DubinsPath:
         pieces = self.pieces
         return pieces[-1].end() if pieces else self.start
 
-    def sample(self, max_step: float) -> np.ndarray:
+    def sample(self, max_step: float, arc_step: float | None = None) -> np.ndarray:
         """Points from start to end inclusive, at most ``max_step`` apart along the path and
-        a quarter turn apart on arcs; every junction is a sample, but a piece too short to
-        sample (see below) adds no samples, and the end is always the last."""
+        a quarter turn (or ``arc_step``, if less) apart on arcs; every junction is a sample,
+        but a piece too short to sample (see below) adds no samples, and the end is always
+        the last."""
         pieces = self.pieces
         ends = np.array([self.start[:2]] + [p.end()[:2] for p in pieces])
         size = max(1.0, float(np.abs(ends).max()))
-        arc_step = min(max_step, self.radius * math.pi / 2.0)
+        arc_step = min(max_step, self.radius * math.pi / 2.0, arc_step or math.inf)
         # Sampling a piece of length e between samples s apart bends the polyline by about
         # rounding/e there, skipping it by e/s: below sqrt(rounding * s), skipping errs less.
         short = max(4e-12 * size, math.sqrt(2e-15 * max(size, self.radius) * arc_step))

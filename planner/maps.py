@@ -25,6 +25,14 @@ RESOLUTION = 1e-9
 # hundred times the exact search's tolerance, so that the edges count there), so
 # that crossing an edge is never a touch: see planner.scene.edge_radius.
 POINT_ROBOT = 1e-7
+# A turning radius below this fraction of the map is planned with this one: a turn that
+# tight is a turn on the spot at the map's size, and the arcs of a tighter one round away
+# (on a radius of 1e-10 of the map a path left its start 22 degrees off its heading). The
+# paths keep the client's looser bound and are longer by about this fraction at most.
+MIN_TURNING_RADIUS = 1e-6
+# A turning radius above this many times the map is refused: within the map its curves are
+# straight to rounding, and the Dubins arithmetic at 1e7 times lost the straight line.
+MAX_TURNING_RADIUS = 1e6
 # A disc is left out only when the others hold its rim this deep (of the map's longer
 # side): far past rounding and past the verdict's touching tolerance, so a path the verdict
 # passes among the rest passes among all.
@@ -167,6 +175,12 @@ class Map:
         if self.min_turning_radius < 0:
             raise MapError("INVALID_MAP", "min_turning_radius is negative",
                            ("min_turning_radius",))
+        if self.min_turning_radius > MAX_TURNING_RADIUS * self.scale:
+            raise MapError("INVALID_MAP", f"min_turning_radius {self.min_turning_radius:g} is "
+                           f"more than {MAX_TURNING_RADIUS:g} times the bounds' longer side "
+                           f"({self.scale:g}): its curves are straight lines across the map; "
+                           f"give at most {MAX_TURNING_RADIUS * self.scale:g}",
+                           ("min_turning_radius",))
         if np.any(self.obstacles[:, 2] <= 0):
             k = int(np.argmax(self.obstacles[:, 2] <= 0))
             i = self.request_index("disc", k)
@@ -186,8 +200,13 @@ class Map:
                 raise MapError(f"{name.upper()}_OCCUPIED",
                                f"{name} {point.tolist()} lies inside {what} (inflated by "
                                f"robot_radius {self.robot_radius})", (name,))
-        if np.allclose(self.start, self.goal, rtol=0.0, atol=1e-9 * self.scale):
-            raise MapError("INVALID_MAP", "start and goal are the same point", ("goal",))
+        if np.allclose(self.start, self.goal, rtol=0.0, atol=RESOLUTION * self.scale):
+            gap = float(np.hypot(*(self.goal - self.start)))
+            raise MapError("INVALID_MAP", "start and goal are the same point" if gap == 0.0
+                           else f"start and goal are {gap:g} apart, closer than "
+                           f"{RESOLUTION:g} of the bounds' longer side ({self.scale:g}) to "
+                           "tell apart: give bounds nearer the area the path crosses",
+                           ("goal",))
 
     def occupant(self, point: np.ndarray) -> str | None:
         """What inflated obstacle holds ``point`` in its interior, named for a client, or None."""
@@ -250,7 +269,8 @@ class Map:
             polygon_index=self.polygon_index,
             start_heading=self.start_heading,
             goal_heading=self.goal_heading,
-            min_turning_radius=self.min_turning_radius / s,
+            min_turning_radius=(max(self.min_turning_radius / s, MIN_TURNING_RADIUS)
+                                if self.min_turning_radius > 0.0 else 0.0),
             covered_discs=self.covered_discs,
         )
 

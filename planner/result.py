@@ -4,6 +4,7 @@ their JSON form."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,7 +122,9 @@ def dubins_bound(m: Map, world: Scene) -> tuple[float | None, bool]:
     if hs is None:
         return dubins_from_point(m.start, (*m.goal, hg), radius), False
     best = dubins_paths((*m.start, hs), (*m.goal, hg), radius)[0]
-    points = best.sample(radius * np.pi / 64)
+    # Straight pieces as one segment each: a step tied to a radius of 1e-7 of the map cut
+    # them into hundreds of millions.
+    points = best.sample(math.inf, arc_step=radius * np.pi / 64)
     x_min, x_max, y_min, y_max = m.bounds
     inside = bool(np.all((points[:, 0] >= x_min) & (points[:, 0] <= x_max)
                          & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)))

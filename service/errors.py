@@ -12,7 +12,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from service.problems import MAX_MSG, ServiceError, problem, store_unavailable
-from service.schemas import OBSTACLE_TAGS, FieldError, ProblemDetails
+from service.schemas import OBSTACLE_TAGS, FieldError, PlanRequest, ProblemDetails
 from service.store import StoreUnavailable
 
 PROBLEM_JSON = "application/problem+json"
@@ -41,7 +41,11 @@ def _field_error(e: dict) -> FieldError:
     if _obstacle_kind(loc):
         del loc[4]  # the client wrote obstacles[3].points, not obstacles[3].polygon.points
     loc = [p if isinstance(p, int) else str(p)[:MAX_MSG] for p in loc]
-    return FieldError(loc=loc, msg=str(e["msg"])[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
+    msg = str(e["msg"])
+    if (e["type"] == "extra_forbidden" and loc[:2] == ["body", "settings"] and len(loc) == 3
+            and loc[2] in PlanRequest.model_fields):
+        msg += f"; {loc[2]} is a field of the request itself, beside map and settings"
+    return FieldError(loc=loc, msg=msg[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
 
 
 def invalid_request(raw: Sequence[dict], cap: int) -> ProblemDetails:

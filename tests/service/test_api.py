@@ -99,6 +99,21 @@ async def test_bad_input_gets_a_clear_4xx(client, case, kwargs, status, code, lo
         assert loc in [e["loc"] for e in problem["errors"]]
 
 
+@pytest.mark.parametrize("name", ["algorithm", "search", "progress_path"])
+async def test_a_request_field_sent_among_the_settings_is_told_where_it_belongs(client, name):
+    r = await client.post("/v1/plan", json=body(settings={name: "gwo"}))
+    assert r.status_code == 422, r.text
+    error = next(e for e in r.json()["errors"] if e["loc"] == ["body", "settings", name])
+    assert "a field of the request itself, beside map and settings" in error["msg"]
+
+
+async def test_a_turning_radius_past_a_million_maps_is_a_422_at_its_field(client):
+    m = {**field_map(), "start_heading": 0.0, "min_turning_radius": 1e9}
+    r = await client.post("/v1/plan", json=body(map=m))
+    assert r.status_code == 422 and r.json()["code"] == "INVALID_MAP", r.text
+    assert ["body", "map", "min_turning_radius"] in [e["loc"] for e in r.json()["errors"]]
+
+
 async def test_sync_budget_points_to_jobs(client):
     r = await client.post("/v1/plan", json=body(settings={"population": 1000,
                                                           "iterations": 1000}))

@@ -24,6 +24,16 @@ def test_validation_codes(kwargs, code):
     assert err.value.code == code
 
 
+def test_start_and_goal_too_close_for_the_bounds_are_told_apart_from_the_same_point():
+    with pytest.raises(MapError, match="the same point"):
+        Map.from_dict(field_map(goal=(20.0, 80.0))).validate()
+    far = {"bounds": {"x_min": 0, "x_max": 1e10, "y_min": 0, "y_max": 10},
+           "start": [1, 1], "goal": [9, 9]}
+    with pytest.raises(MapError, match="11.3137 apart, closer than 1e-09") as err:
+        Map.from_dict(far).validate()
+    assert err.value.location == ("goal",)
+
+
 def test_occupied_names_the_obstacle_and_counts_robot_radius():
     # The goal is 1.0 from obstacle 1's centre: clear of r = 0.8 unless the robot adds 0.5.
     m = field_map([(10, 10, 1), (81, 20, 0.8)], robot_radius=0.5)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from planner.geometry import menger_curvature
+from planner.maps import MapError
 from planner.plan import plan
 
 CLUTTER = {"bounds": {"x_min": 0, "x_max": 20, "y_min": 0, "y_max": 20},
@@ -241,3 +242,34 @@ def test_a_slot_beside_a_wide_opening_is_not_passed_by_for_the_detour():
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
     assert result.length <= 1.01 * result.optimality.lower_bound
+
+
+@pytest.mark.parametrize("size", [1.0, 1000.0])
+@pytest.mark.parametrize("relative", [1e-14, 1e-10, 3e-7])
+@pytest.mark.parametrize("headings", [(0.0, 3.14), (0.0, None), (None, 1.0)])
+def test_a_turning_radius_far_below_the_map_drives_as_a_turn_on_the_spot(size, relative,
+                                                                         headings):
+    """Below 1e-6 of the map the planner turns on a circle of that size: the yardstick once
+    cut the straight pieces of the Dubins curve at a step of the radius (hundreds of
+    millions of points, OUT_OF_MEMORY), and arcs of 1e-10 of the map rounded to chords 22
+    degrees off the heading."""
+    m = {"bounds": {"x_min": 0, "x_max": size, "y_min": 0, "y_max": size},
+         "start": [0.1 * size, 0.1 * size], "goal": [0.9 * size, 0.9 * size],
+         "robot_radius": 0.02 * size, "min_turning_radius": relative * size,
+         "start_heading": headings[0], "goal_heading": headings[1]}
+    result = plan(m, {"seed": 1})
+    assert_drivable(result, m)
+    assert result.optimality.dubins_length is not None
+    assert result.optimality.length_ratio == pytest.approx(1.0, abs=1e-5)
+
+
+def test_a_turning_radius_beyond_a_million_maps_is_refused_and_one_within_drives_straight():
+    m = {"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10}, "start": [1, 5],
+         "goal": [9, 5], "start_heading": 0.0, "goal_heading": 0.0, "robot_radius": 0.2}
+    for radius in (1e7 * 1.000001, 1e14):
+        with pytest.raises(MapError, match="more than 1e[+]06 times") as refused:
+            plan({**m, "min_turning_radius": radius}, {"seed": 1})
+        assert refused.value.location == ("min_turning_radius",)
+    result = plan({**m, "min_turning_radius": 1e7}, {"seed": 1})
+    assert result.feasible and result.length == pytest.approx(8.0)
+    assert result.optimality.status == "exact" and result.optimality.dubins_length == 8.0
