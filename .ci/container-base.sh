@@ -23,14 +23,16 @@ if ! need dockerd || ! need debootstrap; then
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq docker.io debootstrap >/dev/null
 fi
+# Probed where dockerd keeps its layers, whose file system is the one that must take it.
 overlay_mounts() {
   local probe ok=1
-  probe=$(mktemp -d)
+  mkdir -p /var/lib/docker
+  probe=$(mktemp -d -p /var/lib/docker overlay-probe.XXXXXX)
   mkdir -p "$probe"/lower "$probe"/upper "$probe"/work "$probe"/merged
   if mount -t overlay overlay \
       -o "lowerdir=$probe/lower,upperdir=$probe/upper,workdir=$probe/work" \
       "$probe/merged" 2>/dev/null; then
-    umount "$probe/merged"
+    umount "$probe/merged" || return 1  # never remove the layers of a live mount
     ok=0
   fi
   rm -rf "$probe"
@@ -39,9 +41,14 @@ overlay_mounts() {
 start_dockerd() {
   dlog=$(mktemp -t dockerd.XXXXXX.log)
   nohup dockerd --storage-driver="$1" >"$dlog" 2>&1 &
-  for _ in $(seq 60); do docker info >/dev/null 2>&1 && return 0; sleep 1; done
-  kill "$!" 2>/dev/null || true
-  wait "$!" 2>/dev/null || true
+  local pid=$!
+  for _ in $(seq 60); do
+    docker info >/dev/null 2>&1 && return 0
+    kill -0 "$pid" 2>/dev/null || break
+    sleep 1
+  done
+  kill "$pid" 2>/dev/null || true
+  wait "$pid" 2>/dev/null || true
   echo "dockerd --storage-driver=$1 did not start; see $dlog" >&2
   return 1
 }

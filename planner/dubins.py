@@ -105,7 +105,8 @@ class DubinsPath:
         pieces = self.pieces
         ends = np.array([self.start[:2]] + [p.end()[:2] for p in pieces])
         size = max(1.0, float(np.abs(ends).max()))
-        arc_step = min(max_step, self.radius * math.pi / 2.0, arc_step or math.inf)
+        arc_step = min(max_step, self.radius * math.pi / 2.0,
+                       math.inf if arc_step is None else arc_step)
         # Sampling a piece of length e between samples s apart bends the polyline by about
         # rounding/e there, skipping it by e/s: below sqrt(rounding * s), skipping errs less.
         short = max(4e-12 * size, math.sqrt(2e-15 * max(size, self.radius) * arc_step))

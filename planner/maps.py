@@ -28,7 +28,8 @@ POINT_ROBOT = 1e-7
 # A turning radius below this fraction of the map is planned with this one: a turn that
 # tight is a turn on the spot at the map's size, and the arcs of a tighter one round away
 # (on a radius of 1e-10 of the map a path left its start 22 degrees off its heading). The
-# paths keep the client's looser bound and are longer by about this fraction at most.
+# paths keep the client's looser bound; each turn costs up to pi times this much of the map
+# more than the client's radius would, and the answer's optimality detail says so.
 MIN_TURNING_RADIUS = 1e-6
 # A turning radius above this many times the map is refused: within the map its curves are
 # straight to rounding, and the Dubins arithmetic at 1e7 times lost the straight line.
@@ -203,9 +204,10 @@ class Map:
         if np.allclose(self.start, self.goal, rtol=0.0, atol=RESOLUTION * self.scale):
             gap = float(np.hypot(*(self.goal - self.start)))
             raise MapError("INVALID_MAP", "start and goal are the same point" if gap == 0.0
-                           else f"start and goal are {gap:g} apart, closer than "
-                           f"{RESOLUTION:g} of the bounds' longer side ({self.scale:g}) to "
-                           "tell apart: give bounds nearer the area the path crosses",
+                           else f"start and goal are {gap:g} apart, within {RESOLUTION:g} of "
+                           f"the bounds' longer side ({self.scale:g}) in each coordinate, "
+                           "too close to tell apart: give bounds nearer the area the path "
+                           "crosses",
                            ("goal",))
 
     def occupant(self, point: np.ndarray) -> str | None:

@@ -12,7 +12,7 @@ import numpy as np
 from planner.dubins import dubins_from_point, dubins_paths, dubins_to_point
 from planner.guidance import Guidance
 from planner.kernels import segments_clear
-from planner.maps import Map
+from planner.maps import MIN_TURNING_RADIUS, Map
 from planner.objectives import touching
 from planner.scene import Scene, SceneSummary
 from planner.verdict import PathMetrics, Violation
@@ -103,20 +103,31 @@ def optimality(guidance: Guidance, length: float, m: Map, world: Scene,
             status = "lower_bound"
             note = ("with a turning radius the exact shortest path and the Dubins length "
                     "are lower bounds")
+    if 0.0 < m.min_turning_radius < MIN_TURNING_RADIUS * m.scale:
+        floored = (f"min_turning_radius {m.min_turning_radius:g} was planned as "
+                   f"{MIN_TURNING_RADIUS * m.scale:g}, {MIN_TURNING_RADIUS:g} of the bounds' "
+                   "longer side")
+        note = f"{note}; {floored}" if note else floored
     if detail is not None:
         note = f"{note}; {detail}" if note else detail
     return Optimality(status, note, shortest, dubins, lower,
                       length / lower if lower else None, line)
 
 
+_DUBINS_FLOOR = 1e-12
+
+
 def dubins_bound(m: Map, world: Scene) -> tuple[float | None, bool]:
     """The obstacle-free Dubins length between the poses (pose to point with one heading;
     None without a radius or a heading), and whether the shortest such curve between two
     poses keeps clear of ``world``'s obstacles and inside the bounds."""
-    radius = m.min_turning_radius
     hs, hg = m.start_heading, m.goal_heading
-    if radius <= 0.0 or (hs is None and hg is None):
+    if m.min_turning_radius <= 0.0 or (hs is None and hg is None):
         return None, False
+    # Far below the planner's own floor (MIN_TURNING_RADIUS), where the length changes
+    # by less than the map's resolution: a radius of 1e-160 of the map overflowed to an
+    # infinite length, one of 1e-308 to NaN.
+    radius = max(m.min_turning_radius, _DUBINS_FLOOR * m.scale)
     if hg is None:
         return dubins_to_point((*m.start, hs), m.goal, radius), False
     if hs is None:

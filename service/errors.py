@@ -20,6 +20,8 @@ INTERNAL_DETAIL = "unexpected server error"
 HTTP_CODES = {400: "BAD_REQUEST", 404: "NOT_FOUND", 405: "METHOD_NOT_ALLOWED",
               408: "REQUEST_TIMEOUT", 413: "PAYLOAD_TOO_LARGE", 415: "UNSUPPORTED_MEDIA_TYPE"}
 log = logging.getLogger("service")
+# The request's own fields that a client may send inside ``settings`` by mistake.
+_BESIDE_SETTINGS = frozenset(PlanRequest.model_fields) - {"map", "settings"}
 
 
 def problem_response(problem: ProblemDetails,
@@ -43,7 +45,7 @@ def _field_error(e: dict) -> FieldError:
     loc = [p if isinstance(p, int) else str(p)[:MAX_MSG] for p in loc]
     msg = str(e["msg"])
     if (e["type"] == "extra_forbidden" and loc[:2] == ["body", "settings"] and len(loc) == 3
-            and loc[2] in PlanRequest.model_fields):
+            and loc[2] in _BESIDE_SETTINGS):
         msg += f"; {loc[2]} is a field of the request itself, beside map and settings"
     return FieldError(loc=loc, msg=msg[:MAX_MSG], type=str(e["type"])[:MAX_MSG])
 

@@ -8,8 +8,8 @@ process), so the client's CPU and the machine's other load do not count.
 
 With ``--redis-url`` the service runs in shared mode on that Redis (its jobs, queue and rate
 buckets there), under a key prefix of its own that is deleted afterwards; ``--rate-limited``
-keeps the default rate limits (reads have a bucket of their own), whose buckets then cost a
-Redis round trip a request.
+keeps the rate limits on (reads have a bucket of their own), with buckets deep enough never
+to refuse the run; in shared mode each then costs a Redis round trip a request.
 
 Run: python -m tests.bench.bench_api_cost [--gets N] [--posts N] [--redis-url URL]
      [--rate-limited]
@@ -27,6 +27,7 @@ import httpx
 from redis import Redis
 
 from tests.bench.bench_fleet import job_body
+from tests.redis_help import delete_prefix
 from tests.servers import start_server, stop_server
 
 
@@ -74,7 +75,11 @@ def main() -> None:
                         help="keep the default rate limits")
     args = parser.parse_args()
     env = {"PLANNER_WORKERS": "2", "PLANNER_JOBS__MAX_QUEUE": str(args.posts + 100)}
-    if not args.rate_limited:
+    if args.rate_limited:
+        # Buckets deep enough never to refuse this run: their cost is what is measured.
+        env.update(PLANNER_ACCESS__READ_RATE_LIMIT_BURST=str(args.gets + 300),
+                   PLANNER_ACCESS__RATE_LIMIT_BURST=str(args.posts + 10))
+    else:
         env["PLANNER_ACCESS__RATE_LIMIT_PER_S"] = "0"
     prefix = f"bench-api-cost-{uuid.uuid4().hex[:8]}"
     if args.redis_url:
@@ -86,8 +91,7 @@ def main() -> None:
         stop_server(server)
         if args.redis_url:
             redis = Redis.from_url(args.redis_url)
-            for key in redis.scan_iter(f"{prefix}:*", count=1000):
-                redis.delete(key)
+            delete_prefix(redis, prefix)
             redis.close()
 
 

@@ -135,7 +135,9 @@ def test_embedded_mode_serves_plans_as_a_non_root_user_and_turns_healthy(image, 
     uid = next(line.split()[1] for line in status.splitlines() if line.startswith("Uid:"))
     assert uid == "10001", "the service (pid 1) does not run as the unprivileged user"
     assert docker("exec", name, "id", "-u").stdout.strip() == "10001"
-    probe = docker("exec", name, "python", "-c", KERNEL_PROBE, json.dumps(PLAN["map"]))
+    # Compiling instead of loading takes minutes: time enough to fail on the count.
+    probe = docker("exec", name, "python", "-c", KERNEL_PROBE, json.dumps(PLAN["map"]),
+                   timeout=600)
     kernels = json.loads(probe.stdout)
     assert kernels["feasible"] and not kernels["writable"]
     assert kernels["misses"] == 0 and kernels["hits"] >= 20, kernels

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import httpx
@@ -21,20 +23,25 @@ LONG = {"map": field_map(CASE1_OBSTACLES),
         "settings": {**LONG_JOB, "seed": 1}}
 
 
-def start_logged_server(log_path: str) -> tuple[subprocess.Popen, str]:
-    """A real service process on loopback whose stderr (its log) goes to ``log_path``."""
+def start_logged_server(log_path: str) -> tuple[subprocess.Popen, str, threading.Thread]:
+    """A real service process on loopback whose stderr (its log) a thread copies to
+    ``log_path``. Through a pipe, not a file: the copy ends only once every process
+    holding it has exited, multiprocessing's resource tracker included, which writes its
+    warnings after the service itself has gone."""
     port = free_port()
     env = {**os.environ, "PLANNER_HOST": "127.0.0.1", "PLANNER_PORT": str(port),
            "PLANNER_WORKERS": "1", "PLANNER_LOG_LEVEL": "info",
            "PLANNER_SHUTDOWN_GRACE_S": str(GRACE_S)}
-    with open(log_path, "wb") as log:
-        process = subprocess.Popen([sys.executable, "-m", "service"], env=env, stderr=log)
+    process = subprocess.Popen([sys.executable, "-m", "service"], env=env,
+                               stderr=subprocess.PIPE)
+    copier = threading.Thread(target=copy_to, args=(process.stderr, log_path), daemon=True)
+    copier.start()
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
             if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                return process, url
+                return process, url, copier
         except httpx.TransportError:
             pass
         assert process.poll() is None, f"server exited with {process.returncode}"
@@ -43,9 +50,14 @@ def start_logged_server(log_path: str) -> tuple[subprocess.Popen, str]:
     raise TimeoutError("server never became ready")
 
 
+def copy_to(pipe, path: str) -> None:
+    with open(path, "wb") as log:
+        shutil.copyfileobj(pipe, log)
+
+
 def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path):
     log_path = str(tmp_path / "service.log")
-    process, url = start_logged_server(log_path)
+    process, url, copier = start_logged_server(log_path)
     try:
         feed = httpx.stream("GET", f"{url}/v1/events", timeout=30)  # the client's feed
         feed_lines = feed.__enter__().iter_lines()
@@ -88,6 +100,8 @@ def test_sigterm_sends_open_streams_their_final_event_and_exits_in_time(tmp_path
     assert streams_ended < GRACE_S and exited < GRACE_S, (streams_ended, exited)
     # uvicorn raises the signal it caught again once it has shut down cleanly.
     assert process.returncode in (0, -signal.SIGTERM)
+    copier.join(timeout=10)
+    assert not copier.is_alive(), "a process still holds the service's stderr"
     with open(log_path, encoding="utf-8", errors="replace") as f:
         log = f.read()
     assert "Shutting down" in log  # the log was written at all

@@ -60,7 +60,7 @@ def test_a_worker_node_logs_one_json_object_a_line_when_asked(tmp_path):
 
 
 
-def close_pipe_then_linger(conn, cancel, memory_limit_mb) -> None:
+def close_pipe_then_linger(conn, cancel, memory_limit_mb, nice) -> None:
     """A worker whose pipe closes well before its process exits."""
     conn.close()
     time.sleep(3)

@@ -29,7 +29,7 @@ def test_start_and_goal_too_close_for_the_bounds_are_told_apart_from_the_same_po
         Map.from_dict(field_map(goal=(20.0, 80.0))).validate()
     far = {"bounds": {"x_min": 0, "x_max": 1e10, "y_min": 0, "y_max": 10},
            "start": [1, 1], "goal": [9, 9]}
-    with pytest.raises(MapError, match="11.3137 apart, closer than 1e-09") as err:
+    with pytest.raises(MapError, match="11.3137 apart, within 1e-09 of") as err:
         Map.from_dict(far).validate()
     assert err.value.location == ("goal",)
 

@@ -245,14 +245,14 @@ def test_a_slot_beside_a_wide_opening_is_not_passed_by_for_the_detour():
 
 
 @pytest.mark.parametrize("size", [1.0, 1000.0])
-@pytest.mark.parametrize("relative", [1e-14, 1e-10, 3e-7])
+@pytest.mark.parametrize("relative", [1e-300, 1e-160, 1e-14, 1e-10, 3e-7])
 @pytest.mark.parametrize("headings", [(0.0, 3.14), (0.0, None), (None, 1.0)])
 def test_a_turning_radius_far_below_the_map_drives_as_a_turn_on_the_spot(size, relative,
                                                                          headings):
     """Below 1e-6 of the map the planner turns on a circle of that size: the yardstick once
     cut the straight pieces of the Dubins curve at a step of the radius (hundreds of
-    millions of points, OUT_OF_MEMORY), and arcs of 1e-10 of the map rounded to chords 22
-    degrees off the heading."""
+    millions of points, OUT_OF_MEMORY), arcs of 1e-10 of the map rounded to chords 22
+    degrees off the heading, and the Dubins length overflowed below 1e-160."""
     m = {"bounds": {"x_min": 0, "x_max": size, "y_min": 0, "y_max": size},
          "start": [0.1 * size, 0.1 * size], "goal": [0.9 * size, 0.9 * size],
          "robot_radius": 0.02 * size, "min_turning_radius": relative * size,
@@ -261,6 +261,7 @@ def test_a_turning_radius_far_below_the_map_drives_as_a_turn_on_the_spot(size, r
     assert_drivable(result, m)
     assert result.optimality.dubins_length is not None
     assert result.optimality.length_ratio == pytest.approx(1.0, abs=1e-5)
+    assert "was planned as" in result.optimality.detail
 
 
 def test_a_turning_radius_beyond_a_million_maps_is_refused_and_one_within_drives_straight():
