@@ -42,7 +42,8 @@ def test_the_image_installs_the_redis_extra_and_builds_its_kernels_as_the_user()
     prepare = 'RUN python -c "from planner.runtime import prepare_process; prepare_process()"'
     assert prepare in text
     assert text.index("USER planner") < text.index(prepare), "kernels built as root"
-    assert re.search(r'^redis = \["redis\[hiredis\]>=5', (ROOT / "pyproject.toml").read_text(), re.M)
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    assert re.search(r'^redis = \["redis\[hiredis\]>=5', pyproject, re.M)
 
 
 def test_compose_runs_redis_two_api_replicas_and_two_worker_nodes():
