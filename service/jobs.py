@@ -243,6 +243,11 @@ class JobManager:
                                "(unknown, or finished longer ago than the retention time)")
         return job
 
+    async def many(self, job_ids: list[str], client: str) -> list[JobState]:
+        """Those of the jobs that are the client's listed ones, in the order given."""
+        return [job for job in await self.store.many(job_ids)
+                if job is not None and job.client == client and job.listed]
+
     async def job_json(self, job: JobState) -> bytes:
         """``job`` as the API's JSON, encoded off the event loop (a 10,000-disc request is
         most of a megabyte); a finished job's is encoded once and kept while it fits in

@@ -85,6 +85,9 @@ class JobStore(Protocol):
     async def get(self, job_id: str) -> JobState | None:
         """A snapshot of the job, or None if unknown or forgotten."""
 
+    async def many(self, job_ids: list[str]) -> list[JobState | None]:
+        """``get`` of each of the jobs, in one round trip."""
+
     async def update(self, job_id: str, **fields: Any) -> None:
         """Set some fields of a known job (other fields are left as they are)."""
 

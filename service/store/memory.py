@@ -44,6 +44,9 @@ class MemoryJobStore:
         job = self._jobs.get(job_id)
         return None if job is None else dataclasses.replace(job)
 
+    async def many(self, job_ids: list[str]) -> list[JobState | None]:
+        return [await self.get(job_id) for job_id in job_ids]
+
     async def update(self, job_id: str, **fields: Any) -> None:
         job = self._jobs.get(job_id)
         if job is not None:

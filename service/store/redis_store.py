@@ -92,6 +92,14 @@ class RedisJobStore:
             raw = await self._redis.hgetall(self._job(job_id))
         return self._decode(raw)
 
+    async def many(self, job_ids: list[str]) -> list[JobState | None]:
+        with self._unavailable():
+            async with self._redis.pipeline(transaction=False) as pipe:
+                for job_id in job_ids:
+                    pipe.hgetall(self._job(job_id))
+                raws = await pipe.execute()
+        return [self._decode(raw) for raw in raws]
+
     @staticmethod
     def _decode(raw: dict[str, str]) -> JobState | None:
         if not raw or "id" not in raw:

@@ -7,6 +7,7 @@ import threading
 import time
 from urllib.parse import urlparse
 
+import httpx
 import pytest
 from planner_client import AsyncPlannerClient, PlannerClient, PlannerError
 
@@ -195,6 +196,76 @@ def test_as_completed_finds_the_ends_whose_events_were_lost(short_feed, kind):
         assert all(j.status == "succeeded" for j in done)
     finally:
         proxy.close()
+
+
+class Counting(httpx.HTTPTransport):
+    """A transport that notes each request's method and path (a listing's as LIST)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[str] = []
+
+    def note(self, request: httpx.Request) -> None:
+        path = request.url.path
+        self.seen.append("LIST" if path == "/v1/jobs" and request.method == "GET"
+                         else "READ" if path.startswith("/v1/jobs/") else path)
+
+    def handle_request(self, request: httpx.Request) -> httpx.Response:
+        self.note(request)
+        return super().handle_request(request)
+
+
+class AsyncCounting(httpx.AsyncHTTPTransport):
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[str] = []
+
+    async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
+        Counting.note(self, request)
+        return await super().handle_async_request(request)
+
+
+@pytest.mark.parametrize("kind", ["sync", "async"])
+def test_as_completed_looks_at_its_jobs_a_hundred_a_listing_and_reads_only_the_ended(kind):
+    """Opening its feed, as_completed read each awaited job whole, one GET apiece: 500
+    jobs queued at once cost the service 500 requests (and the workers' CPU on a small
+    machine) before the first had ended. A listing by id now says which have ended."""
+    server = start_server(PLANNER_WORKERS="1", PLANNER_JOBS__MAX_QUEUE="200",
+                          PLANNER_ACCESS__RATE_LIMIT_PER_S="0")
+    try:
+        with PlannerClient(server.url) as direct:
+            blocker = direct.submit(field_map(CASE1_OBSTACLES), settings=LONG)
+            ids = [j.id for j in direct.submit_many(_fleet(150), timeout=30)]
+            assert len(ids) == 150
+            counting = Counting() if kind == "sync" else AsyncCounting()
+
+            def release() -> None:
+                while "LIST" not in counting.seen:
+                    time.sleep(0.02)
+                time.sleep(0.3)
+                direct.cancel(blocker.id)
+
+            threading.Thread(target=release, daemon=True).start()
+            done: list = []
+            with pytest.raises(PlannerError) as gone:  # once every other job is yielded
+                if kind == "sync":
+                    with PlannerClient(server.url, transport=counting) as client:
+                        done.extend(client.as_completed(ids + ["unknown"], timeout=60))
+                else:
+                    async def follow() -> None:
+                        async with AsyncPlannerClient(server.url, transport=counting) as c:
+                            async for job in c.as_completed(ids + ["unknown"], timeout=60):
+                                done.append(job)
+                    asyncio.run(follow())
+        assert gone.value.code == "JOB_NOT_FOUND" and "unknown" in gone.value.detail
+        assert sorted(j.id for j in done) == sorted(ids)
+        assert all(j.status == "succeeded" and j.result.feasible for j in done)
+        # Two listings of the 151 ids at the start (and one per recheck, were any due);
+        # each of the 150 jobs read whole once, when it had ended.
+        assert 2 <= counting.seen.count("LIST") <= 4
+        assert counting.seen.count("READ") == 150
+    finally:
+        stop_server(server)
 
 
 def test_submit_many_keeps_every_outcome_when_a_batch_is_refused_whole():

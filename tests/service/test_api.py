@@ -283,6 +283,26 @@ async def test_finished_jobs_are_forgotten_after_their_retention_time(anyio_back
             assert seen_gone
 
 
+async def test_a_listing_by_id_gives_the_callers_jobs_in_the_order_asked(client_as):
+    alice, bob = client_as("alice"), client_as("bob")
+    mine = [(await alice.post("/v1/jobs", json=body())).json()["id"] for _ in range(3)]
+    theirs = (await bob.post("/v1/jobs", json=body())).json()["id"]
+    asked = [mine[2], theirs, "unknown", mine[0], mine[1]]
+    r = await alice.get("/v1/jobs", params={"id": asked})
+    assert r.status_code == 200 and r.json()["next_before"] is None
+    assert [j["id"] for j in r.json()["jobs"]] == [mine[2], mine[0], mine[1]]
+    assert [j["id"] for j in (await alice.get("/v1/jobs", params={"id": asked, "limit": 2})
+                              ).json()["jobs"]] == [mine[2], mine[0]]
+    listed = (await bob.get("/v1/jobs", params={"id": asked})).json()["jobs"]
+    assert [j["id"] for j in listed] == [theirs]
+    for job_id in mine:
+        await alice.get(f"/v1/jobs/{job_id}", params={"wait": 30})
+    done = (await alice.get("/v1/jobs", params={"id": mine, "status": "succeeded"})).json()
+    assert [j["id"] for j in done["jobs"]] == mine
+    r = await alice.get("/v1/jobs", params={"id": [f"j{k}" for k in range(101)]})
+    assert r.status_code == 422 and r.json()["errors"][0]["loc"] == ["query", "id"]
+
+
 async def test_each_client_sees_only_its_own_jobs(client_as):
     alice, bob, nobody = client_as("alice"), client_as("bob"), client_as(None)
     job = (await alice.post("/v1/jobs", json=body())).json()

@@ -127,6 +127,9 @@ async def test_listing_is_per_client_newest_first_with_pages_and_a_status_filter
     assert [j.id for j in rest] == [mine[1].id, mine[0].id]
     assert [j.id for j in await store.recent("alice", 10, "succeeded")] == [mine[1].id]
     assert [j.client for j in await store.recent("bob", 10)] == ["bob"]
+    many = await store.many([mine[3].id, "nope", mine[0].id])
+    assert [j and j.id for j in many] == [mine[3].id, None, mine[0].id]
+    assert many[0].status == "queued" and (await store.many([]) == [])
 
 
 async def test_retention_caps_listed_finished_jobs_and_forgets_after_the_ttl(parts):

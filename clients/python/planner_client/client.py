@@ -29,7 +29,7 @@ from tenacity import (
 )
 
 from planner_client.errors import PlannerError, StreamError
-from planner_client.models import Job, Map, PlanResult, StreamEvent
+from planner_client.models import FINISHED, Job, Map, PlanResult, StreamEvent
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 RETRY_STATUSES = (429, 503)
@@ -54,6 +54,8 @@ GATHER_S = 0.1
 # Longest wait for a byte of a feed: under the server's 15 s keep-alive pings, so that a
 # silent feed's read times out and the clock is looked at.
 MAX_SILENCE_S = 10.0
+# Ids one ``GET /v1/jobs?id=...`` may name (the service's bound).
+LISTED_IDS = 100
 
 
 def remaining(deadline: float) -> float:
@@ -213,6 +215,26 @@ def _unanswered(part: list[int], error: Exception, outcomes: list, due: dict) ->
     for k in part:
         outcomes[k] = error
         del due[k]
+
+
+def _parts(job_ids: list[str]) -> Iterator[list[str]]:
+    for start in range(0, len(job_ids), LISTED_IDS):
+        yield job_ids[start:start + LISTED_IDS]
+
+
+def _listing(part: list[str]) -> dict[str, Any]:
+    return {"id": part, "limit": len(part)}
+
+
+def _ended_of(part: list[str], listed: dict, left: set[str], gone: list[str]) -> list[str]:
+    """The jobs of ``part`` that ``listed`` (their ``GET /v1/jobs?id=...``) shows ended;
+    those it leaves out are no longer kept, and go from ``left`` to ``gone``."""
+    status = {job["id"]: job["status"] for job in listed["jobs"]}
+    for job_id in part:
+        if job_id not in status:
+            left.discard(job_id)
+            gone.append(job_id)
+    return [job_id for job_id in part if status.get(job_id) in FINISHED]
 
 
 def _stale_resume(response: httpx.Response) -> bool:
@@ -410,22 +432,32 @@ class PlannerClient(_Policies):
 
     def _finished(self, job_ids: list[str], left: set[str], gone: list[str]) -> Iterator[Job]:
         """Those of ``job_ids`` that have ended, read and taken out of ``left``; those no
-        longer kept go to ``gone``. A read the service refuses for now (429, 503, after the
-        retries) ends the reading: the jobs not read yet are read next time."""
-        for job_id in job_ids:
-            try:
-                job = self.get(job_id)
-            except PlannerError as exc:
-                if exc.status in RETRY_STATUSES:
-                    return  # busy: the rest wait for the next reading
-                if exc.status != 404:
+        longer kept go to ``gone``. Many jobs are looked at in one listing a hundred, and
+        only the ended ones read whole. A read the service refuses for now (429, 503, after
+        the retries) ends the reading: the jobs not read yet are read next time."""
+        for part in _parts(job_ids):
+            if len(part) > 1:
+                try:
+                    listed = self._call("GET", "/v1/jobs", params=_listing(part)).json()
+                except PlannerError as exc:
+                    if exc.status in RETRY_STATUSES:
+                        return
                     raise
-                left.discard(job_id)
-                gone.append(job_id)
-                continue
-            if job.finished:
-                left.discard(job_id)
-                yield job
+                part = _ended_of(part, listed, left, gone)
+            for job_id in part:
+                try:
+                    job = self.get(job_id)
+                except PlannerError as exc:
+                    if exc.status in RETRY_STATUSES:
+                        return  # busy: the rest wait for the next reading
+                    if exc.status != 404:
+                        raise
+                    left.discard(job_id)
+                    gone.append(job_id)
+                    continue
+                if job.finished:
+                    left.discard(job_id)
+                    yield job
 
     def stream(self, job_id: str, last_event_id: int | None = None,
                reconnects: int = 5, *, timeout: float | None = None) -> Iterator[StreamEvent]:
@@ -599,20 +631,30 @@ class AsyncPlannerClient(_Policies):
     async def _finished(self, job_ids: list[str], left: set[str],
                         gone: list[str]) -> AsyncIterator[Job]:
         """As PlannerClient._finished."""
-        for job_id in job_ids:
-            try:
-                job = await self.get(job_id)
-            except PlannerError as exc:
-                if exc.status in RETRY_STATUSES:
-                    return
-                if exc.status != 404:
+        for part in _parts(job_ids):
+            if len(part) > 1:
+                try:
+                    listed = (await self._call("GET", "/v1/jobs",
+                                               params=_listing(part))).json()
+                except PlannerError as exc:
+                    if exc.status in RETRY_STATUSES:
+                        return
                     raise
-                left.discard(job_id)
-                gone.append(job_id)
-                continue
-            if job.finished:
-                left.discard(job_id)
-                yield job
+                part = _ended_of(part, listed, left, gone)
+            for job_id in part:
+                try:
+                    job = await self.get(job_id)
+                except PlannerError as exc:
+                    if exc.status in RETRY_STATUSES:
+                        return
+                    if exc.status != 404:
+                        raise
+                    left.discard(job_id)
+                    gone.append(job_id)
+                    continue
+                if job.finished:
+                    left.discard(job_id)
+                    yield job
 
     async def stream(self, job_id: str, last_event_id: int | None = None,
                      reconnects: int = 5, *,

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+FINISHED = ("succeeded", "failed", "cancelled")  # the statuses a job ends in
+
 
 def _pick(cls, data: dict) -> dict:
     names = {f.name for f in fields(cls)}
@@ -163,7 +165,7 @@ class Job:
 
     @property
     def finished(self) -> bool:
-        return self.status in ("succeeded", "failed", "cancelled")
+        return self.status in FINISHED
 
     @classmethod
     def from_dict(cls, data: dict) -> Job:
