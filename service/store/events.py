@@ -32,6 +32,10 @@ class EventLog:
     def last_id(self) -> int:
         return len(self._events)
 
+    @property
+    def last_text(self) -> str:
+        return self._events[-1].text if self._events else ""
+
     async def after(self, last_id: int, timeout: float) -> tuple[list[LoggedEvent], bool]:
         changed, closed = self._changed, self.closed
         if last_id >= len(self._events) and not closed:

@@ -26,8 +26,10 @@ class MemoryJobStore:
         self._bytes = 0
         self._jobs: dict[str, JobState] = {}
         self._logs: dict[str, EventLog] = {}
-        # Finished jobs' request and result as JSON, by size: what retention is bounded by.
+        # Finished listed jobs, in the order they finished, by the size of their request and
+        # final event as JSON: what retention is bounded by, and its running total.
         self._kept: dict[str, int] = {}
+        self._kept_bytes = 0
         self._feed_events = feed_events
         self._feeds: OrderedDict[str, Feed] = OrderedDict()
         self._feed_total = 0  # events in all feeds
@@ -88,7 +90,7 @@ class MemoryJobStore:
                   announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
         event_id = await self.append(job_id, event, data, final=True, **fields)
         if event_id:
-            await self.retire(job_id)
+            await self.retire(job_id, self._logs[job_id].last_text)
             if announce is not None:
                 await self.announce(*announce)
         return event_id
@@ -115,20 +117,17 @@ class MemoryJobStore:
         feed = self._feeds.get(client)
         return self._feed_id if feed is None else feed.last_id
 
-    async def retire(self, job_id: str) -> None:
-        """Start the finished job's retention, within MAX_JOBS_KEPT and MAX_KEPT_JOBS_BYTES."""
+    async def retire(self, job_id: str, final_text: str) -> None:
+        """Start the finished job's retention, within MAX_JOBS_KEPT and MAX_KEPT_JOBS_BYTES:
+        the earliest finished go first, so a client sending the largest maps cannot make
+        the store outgrow the process."""
         job = self._jobs.get(job_id)
         if job is not None and job.listed:
-            self._kept[job_id] = sum(len(json.dumps(part)) for part in
-                                     (job.request, job.result, job.error))
-        # Oldest first, until at most MAX_JOBS_KEPT and MAX_KEPT_JOBS_BYTES remain: a client
-        # sending the largest maps cannot make the store outgrow the process.
-        finished = [j.id for j in self._jobs.values() if j.id in self._kept]
-        total = sum(self._kept.values())
-        while finished and (len(finished) > self._cap or total > self._kept_cap):
-            oldest = finished.pop(0)
-            total -= self._kept[oldest]
-            await self.remove(oldest)
+            size = len(json.dumps(job.request)) + len(final_text)
+            self._kept[job_id] = size
+            self._kept_bytes += size
+        while self._kept and (len(self._kept) > self._cap or self._kept_bytes > self._kept_cap):
+            await self.remove(next(iter(self._kept)))
 
     async def recent(self, client: str, limit: int, status: str | None = None,
                      before: float | None = None) -> list[JobState]:
@@ -143,7 +142,7 @@ class MemoryJobStore:
 
     async def remove(self, job_id: str) -> None:
         self._jobs.pop(job_id, None)
-        self._kept.pop(job_id, None)
+        self._kept_bytes -= self._kept.pop(job_id, 0)
         log = self._logs.pop(job_id, None)
         if log is not None:
             self._bytes -= log.bytes

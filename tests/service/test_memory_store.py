@@ -38,6 +38,23 @@ def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
     assert asyncio.run(scenario()) == [False, False, False, True, True, True, True]
 
 
+def test_jobs_forgotten_early_give_their_bytes_back_to_the_cap():
+    async def scenario() -> list[bool]:
+        size = len(json.dumps(_job("x", 1000).request)) + len(json.dumps({"feasible": True}))
+        store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size), 100)
+        for k in range(3):
+            await store.add(_job(f"j{k}", 1000))
+            await _finish(store, f"j{k}")
+        await store.remove("j0")
+        await store.remove("j1")
+        for k in range(3, 5):
+            await store.add(_job(f"j{k}", 1000))
+            await _finish(store, f"j{k}")
+        return [await store.get(f"j{k}") is not None for k in range(5)]
+
+    assert asyncio.run(scenario()) == [False, False, True, True, True]
+
+
 def test_small_jobs_are_still_kept_up_to_the_count():
     async def scenario() -> list[bool]:
         store = MemoryJobStore(3600.0, 3, 1_000_000, 10_000_000, 50_000_000, 100)
