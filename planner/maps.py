@@ -137,6 +137,10 @@ class Map:
                        ) -> tuple[str | int, ...] | None:
         """The location of the first number ``bad`` flags among the bounds, the ends, the
         robot's radius and the discs."""
+        every = np.concatenate([np.asarray(self.bounds, float), self.start, self.goal,
+                                [self.robot_radius], self.obstacles.ravel()])
+        if not bad(every).any():  # the usual answer, in one pass rather than one per part
+            return None
         for name, value in (("bounds", self.bounds), ("start", self.start),
                             ("goal", self.goal), ("robot_radius", self.robot_radius)):
             if np.any(bad(np.asarray(value, float))):
@@ -201,7 +205,7 @@ class Map:
                 raise MapError(f"{name.upper()}_OCCUPIED",
                                f"{name} {point.tolist()} lies inside {what} (inflated by "
                                f"robot_radius {self.robot_radius})", (name,))
-        if np.allclose(self.start, self.goal, rtol=0.0, atol=RESOLUTION * self.scale):
+        if np.all(np.abs(self.goal - self.start) <= RESOLUTION * self.scale):
             gap = float(np.hypot(*(self.goal - self.start)))
             raise MapError("INVALID_MAP", "start and goal are the same point" if gap == 0.0
                            else f"start and goal are {gap:g} apart, within {RESOLUTION:g} of "
