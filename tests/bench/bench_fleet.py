@@ -3,14 +3,15 @@
 - ``queued``: the yardstick. A service with room for every job and no rate limit
   (MAX_QUEUE=600, RATE_LIMIT_PER_S=0): all 500 queued at once (``submit_many``, five
   batches), then followed to their ends (``as_completed``).
-Every service runs its workers at nice 5 (PLANNER_POOL__WORKER_NICE), as the figures in
-docs/benchmarks.md were taken.
-
-- ``naive``: the default service and a client written without this project's client:
-  50 requests in flight, every 429 waited out as its Retry-After says, each pending job
-  polled about once a second (a 429 on a poll waited out too).
+- ``naive``: the default service and a client written without this project's client
+  (aiohttp, or httpx with ``--naive-http httpx``): 50 requests in flight, every 429 waited
+  out as its Retry-After says, each pending job polled about once a second (a 429 on a
+  poll waited out too).
 - ``batch``: the default service and this project's client: ``submit_many`` (batches of
   100, resending what the queue refused) and ``as_completed`` over ``GET /v1/events``.
+
+Every service runs its workers at nice 5 (PLANNER_POOL__WORKER_NICE), as the figures in
+docs/benchmarks.md were taken.
 
 Each job is 30 agents x 50 iterations on the 7-disc map (under 50 ms of work). Prints, per
 way, the seconds until every job was accepted, until the service had ended the last job
@@ -23,18 +24,22 @@ With ``--redis-url``, each service runs in shared mode on that Redis, under a ke
 its own that is deleted afterwards.
 
 Run: python -m tests.bench.bench_fleet [--jobs N] [--rounds R] [--redis-url redis://...]
+     [--naive-http aiohttp|httpx]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import time
 import uuid
 from collections import Counter
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
+import aiohttp
 import httpx
 from planner_client import Job, PlannerClient
 from redis import Redis
@@ -81,14 +86,60 @@ class Clock:
         return (datetime.fromisoformat(stamp) - self.wall).total_seconds()
 
 
-async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
-    """The naive fleet manager: ``in_flight`` requests at most, Retry-After honoured.
+async def naive(url: str, jobs: int, in_flight: int = 50, http: str = "aiohttp") -> Run:
+    """The naive fleet manager: ``in_flight`` requests at most, Retry-After honoured, on
+    aiohttp (or ``http="httpx"``).
 
-    Each request borrows one of ``in_flight`` one-connection clients: one pooled client
-    with 50 connections spends most of its CPU in httpcore's pool bookkeeping, which scans
-    every connection for each queued request (encode/httpcore#1035), and on a 2-core
-    machine that CPU is taken from the service being measured."""
+    The client shares the service's two cores here, so its own CPU is taken from the
+    workers being measured: over 500 jobs, httpx spent 2.5-3.2 s of CPU and aiohttp
+    0.5-0.8 s (docs/benchmarks.md). A fleet manager on a machine of its own costs the
+    service none, so aiohttp is the default."""
+    calls = _aiohttp_calls if http == "aiohttp" else _httpx_calls
     accepted: list[float] = []
+    async with calls(url, in_flight) as call:
+        async def one(seed: int) -> dict:
+            job_id = (await call("POST", "/v1/jobs", job_body(seed)))["id"]
+            accepted.append(clock.now())
+            while True:
+                await asyncio.sleep(1.0)
+                job = await call("GET", f"/v1/jobs/{job_id}", None)
+                if job["status"] in FINISHED:
+                    return job
+
+        clock = Clock()
+        ended = await asyncio.gather(*(one(s) for s in range(jobs)))
+    return Run(max(accepted), max(clock.since(j["finished_at"]) for j in ended),
+               clock.now(), Counter(j["status"] for j in ended))
+
+
+Call = Callable[[str, str, dict | None], Awaitable[dict]]
+
+
+@contextlib.asynccontextmanager
+async def _aiohttp_calls(url: str, in_flight: int) -> AsyncIterator[Call]:
+    """A request, at most ``in_flight`` at once, sent again after a 429's Retry-After."""
+    limit = asyncio.Semaphore(in_flight)
+    connector = aiohttp.TCPConnector(limit=in_flight)
+    async with aiohttp.ClientSession(url, connector=connector,
+                                     timeout=aiohttp.ClientTimeout(total=60)) as session:
+        async def call(method: str, path: str, body: dict | None) -> dict:
+            while True:
+                async with limit, session.request(method, path, json=body) as response:
+                    if response.status != 429:
+                        response.raise_for_status()
+                        return await response.json()
+                    wait = float(response.headers.get("retry-after", "1"))
+                await asyncio.sleep(wait)
+
+        yield call
+
+
+@contextlib.asynccontextmanager
+async def _httpx_calls(url: str, in_flight: int) -> AsyncIterator[Call]:
+    """As _aiohttp_calls, each request on one of ``in_flight`` one-connection httpx
+    clients: one pooled client with 50 connections spends most of its CPU in httpcore's
+    pool bookkeeping, which scans every connection for each queued request
+    (encode/httpcore#1035)."""
     idle: asyncio.Queue[httpx.AsyncClient] = asyncio.Queue()
     limits = httpx.Limits(max_connections=1, max_keepalive_connections=1)
     lanes = [httpx.AsyncClient(base_url=url, timeout=60, limits=limits)
@@ -96,32 +147,20 @@ async def naive(url: str, jobs: int, in_flight: int = 50) -> Run:
     for lane in lanes:
         idle.put_nowait(lane)
 
-    async def call(method: str, path: str, **kwargs) -> httpx.Response:
+    async def call(method: str, path: str, body: dict | None) -> dict:
         while True:
             lane = await idle.get()
             try:
-                response = await lane.request(method, path, **kwargs)
+                response = await lane.request(method, path, json=body)
             finally:
                 idle.put_nowait(lane)
             if response.status_code != 429:
                 response.raise_for_status()
-                return response
+                return response.json()
             await asyncio.sleep(float(response.headers.get("retry-after", "1")))
 
-    async def one(seed: int) -> dict:
-        job_id = (await call("POST", "/v1/jobs", json=job_body(seed))).json()["id"]
-        accepted.append(clock.now())
-        while True:
-            await asyncio.sleep(1.0)
-            job = (await call("GET", f"/v1/jobs/{job_id}")).json()
-            if job["status"] in FINISHED:
-                return job
-
     try:
-        clock = Clock()
-        ended = await asyncio.gather(*(one(s) for s in range(jobs)))
-        return Run(max(accepted), max(clock.since(j["finished_at"]) for j in ended),
-                   clock.now(), Counter(j["status"] for j in ended))
+        yield call
     finally:
         for lane in lanes:
             await lane.aclose()
@@ -141,8 +180,9 @@ def batch(url: str, jobs: int) -> Run:
                    statuses)
 
 
-def measure(kind: str, jobs: int, **env: str) -> Run:
-    """One run of ``kind`` on a fresh service (``env``: more of its settings)."""
+def measure(kind: str, jobs: int, http: str = "aiohttp", **env: str) -> Run:
+    """One run of ``kind`` on a fresh service (``env``: more of its settings; ``http``:
+    the naive client's library)."""
     server = start_server(PLANNER_WORKERS="2", PLANNER_POOL__WORKER_NICE="5",
                           **(YARDSTICK if kind == "queued" else {}), **env)
     try:
@@ -150,20 +190,20 @@ def measure(kind: str, jobs: int, **env: str) -> Run:
         with PlannerClient(server.url) as client:
             list(client.as_completed([j.id for j in client.submit_many(warm)]))
         if kind == "naive":
-            return asyncio.run(naive(server.url, jobs))
+            return asyncio.run(naive(server.url, jobs, http=http))
         return batch(server.url, jobs)
     finally:
         stop_server(server)
 
 
-def measure_in(kind: str, jobs: int, redis_url: str | None) -> Run:
+def measure_in(kind: str, jobs: int, redis_url: str | None, http: str) -> Run:
     """``measure``, in shared mode on ``redis_url`` if given (a prefix of its own)."""
     if redis_url is None:
-        return measure(kind, jobs)
+        return measure(kind, jobs, http)
     redis = Redis.from_url(redis_url)
     prefix = f"bench-fleet-{uuid.uuid4().hex[:8]}"
     try:
-        return measure(kind, jobs, PLANNER_REDIS_URL=redis_url,
+        return measure(kind, jobs, http, PLANNER_REDIS_URL=redis_url,
                        PLANNER_SHARED__REDIS_PREFIX=prefix)
     finally:
         for key in redis.scan_iter(f"{prefix}:*", count=1000):
@@ -176,13 +216,16 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=500)
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--redis-url", help="shared mode on this Redis")
+    parser.add_argument("--naive-http", choices=("aiohttp", "httpx"), default="aiohttp",
+                        help="the naive client's HTTP library")
     args = parser.parse_args()
     mode = f"shared mode on {args.redis_url}" if args.redis_url else "embedded"
-    print(f"{args.jobs} jobs from one client, 2 workers, {mode}; best of {args.rounds} rounds")
+    print(f"{args.jobs} jobs from one client, 2 workers, {mode}; best of {args.rounds} rounds; "
+          f"the naive client on {args.naive_http}")
     best: dict[str, Run] = {}
     for _ in range(args.rounds):
         for kind in ("queued", "naive", "batch"):
-            run = measure_in(kind, args.jobs, args.redis_url)
+            run = measure_in(kind, args.jobs, args.redis_url, args.naive_http)
             if kind not in best or run.jobs_per_s() > best[kind].jobs_per_s():
                 best[kind] = run
     served, seen = best["queued"].served_per_s(), best["queued"].jobs_per_s()
