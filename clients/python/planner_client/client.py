@@ -382,7 +382,8 @@ class PlannerClient(_Policies):
         """Yield each of the jobs, finished, as it ends (``GET /v1/events``: one stream for
         them all, resumed after a dropped connection). When the stream starts, and every
         ``recheck_s`` seconds in which none of the jobs ended, the jobs still awaited are
-        read once, so that an end whose event was lost is found too. Raise TimeoutError
+        looked at (a hundred a listing, the ended ones then read whole), so that an end
+        whose event was lost is found too. Raise TimeoutError
         past ``timeout`` seconds; once the others are yielded, PlannerError (404
         JOB_NOT_FOUND) if some jobs are no longer kept."""
         if recheck_s <= 0:
