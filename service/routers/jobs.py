@@ -33,6 +33,7 @@ router = APIRouter(tags=["jobs"])
 # Ids one listing may name: 100 of them keep the request line near 4 kB, well inside the
 # header limit (HTTP__MAX_HEADER_BYTES, 16 kB by default).
 MAX_LISTED_IDS = 100
+DEFAULT_LISTED = 50  # recent jobs a listing gives unless asked for more
 log = logging.getLogger("service.jobs")
 
 
@@ -118,21 +119,26 @@ async def submit_batch(body: BatchRequest, jobs: Manager, client: ClientId) -> B
 
 @router.get("/v1/jobs", response_model=JobList, responses=ERRORS)
 async def list_jobs(jobs: Manager, client: ClientId,
-                    limit: Annotated[int, Query(ge=1, le=1000)] = 50,
+                    limit: Annotated[int | None, Query(ge=1, le=1000, description=(
+                        f"at most this many (default {DEFAULT_LISTED}; with id, all named)"
+                    ))] = None,
                     status: JobStatus | None = None,
                     before: Annotated[float | None, Query(allow_inf_nan=False)] = None,
-                    id: Annotated[list[str] | None, Query(max_length=MAX_LISTED_IDS, description=(
-                        "only these jobs (repeat the parameter), in the order given; those "
-                        "unknown, another client's or no longer kept are left out"))] = None,
-                    ) -> JobList:
+                    ids: Annotated[list[str] | None, Query(
+                        alias="id", max_length=MAX_LISTED_IDS, description=(
+                            "only these jobs (repeat the parameter), in the order given; "
+                            "those unknown, another client's or no longer kept are left "
+                            "out"))] = None) -> JobList:
     """The caller's recent jobs as summaries, newest first, optionally only those in one
     ``status``; ``next_before`` pages on to older ones. With ``id``, the state of up to
-    100 given jobs in one read: what a fleet manager following many jobs polls."""
-    if id is not None:
-        picked = [j for j in await jobs.many(id, client)
+    100 given jobs in one read (what a fleet manager following many jobs polls), filtered
+    by ``status``, ``before`` and ``limit`` alike."""
+    if ids is not None:
+        picked = [j for j in await jobs.many(ids, client)
                   if (status is None or j.status == status)
                   and (before is None or j.created < before)][:limit]
         return JobList(jobs=[j.summary() for j in picked], next_before=None)
+    limit = limit or DEFAULT_LISTED
     picked = await jobs.recent(client, limit, status, before)
     more = picked[-1].created if len(picked) == limit else None
     return JobList(jobs=[j.summary() for j in picked], next_before=more)

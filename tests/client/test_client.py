@@ -261,9 +261,10 @@ def test_as_completed_looks_at_its_jobs_a_hundred_a_listing_and_reads_only_the_e
         assert sorted(j.id for j in done) == sorted(ids)
         assert all(j.status == "succeeded" and j.result.feasible for j in done)
         # Two listings of the 151 ids at the start (and one per recheck, were any due);
-        # each of the 150 jobs read whole once, when it had ended.
+        # each of the 150 jobs read whole once, when it had ended, and the unknown id once
+        # (its 404 tells it from a job the listing missed).
         assert 2 <= counting.seen.count("LIST") <= 4
-        assert counting.seen.count("READ") == 150
+        assert counting.seen.count("READ") == 151
     finally:
         stop_server(server)
 

@@ -221,6 +221,22 @@ def test_as_completed_waits_out_the_feeds_retry_after(serve, kind):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_as_completed_reads_whole_what_a_listing_leaves_out_or_does_not_filter(serve, kind):
+    """A service that ignores ``?id=`` lists the caller's newest jobs instead: the jobs
+    it leaves out were taken for gone (a 404 for jobs that were running)."""
+    ended = {**JOB, "status": "succeeded", "result": None}
+    url, script = serve({
+        "GET /v1/events": [Answer(events=[])],
+        "GET /v1/jobs?id=j1&id=j2": [Answer(body={"jobs": [{**JOB, "id": "j9"}],
+                                                   "next_before": None})],
+        "GET /v1/jobs/j1": [Answer(body=ended)],
+        "GET /v1/jobs/j2": [Answer(body={**ended, "id": "j2"})]})
+    done = run(kind, url, lambda c: c.as_completed(["j1", "j2"], timeout=10))
+    assert sorted(j.id for j in done) == ["j1", "j2"]
+    assert len(script.times("GET /v1/jobs?id=j1&id=j2")) == 1
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_a_stalled_stream_is_re_armed_before_the_deadline(serve, kind):
     # The first connection gives two events and then goes silent: with a deadline, both
     # clients re-open it within DEADLINE_POLL_S, resuming after event 2.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from datetime import datetime
 
 import anyio
 import httpx
@@ -297,8 +298,18 @@ async def test_a_listing_by_id_gives_the_callers_jobs_in_the_order_asked(client_
     assert [j["id"] for j in listed] == [theirs]
     for job_id in mine:
         await alice.get(f"/v1/jobs/{job_id}", params={"wait": 30})
-    done = (await alice.get("/v1/jobs", params={"id": mine, "status": "succeeded"})).json()
+    cancelled = (await alice.post("/v1/jobs", json=body(settings=LONG))).json()["id"]
+    assert (await alice.delete(f"/v1/jobs/{cancelled}")).json()["status"] == "cancelled"
+    done = (await alice.get("/v1/jobs", params={"id": [*mine, cancelled],
+                                                "status": "succeeded"})).json()
     assert [j["id"] for j in done["jobs"]] == mine
+    created = {j["id"]: j["created_at"] for j in (await alice.get("/v1/jobs")).json()["jobs"]}
+    before = datetime.fromisoformat(created[mine[2]]).timestamp()
+    older = (await alice.get("/v1/jobs", params={"id": mine, "before": before})).json()
+    assert [j["id"] for j in older["jobs"]] == mine[:2]
+    # Every job named is listed, not the 50 a listing of recent jobs gives by default.
+    many = (await alice.get("/v1/jobs", params={"id": [*mine * 30]})).json()["jobs"]
+    assert len(many) == 90
     r = await alice.get("/v1/jobs", params={"id": [f"j{k}" for k in range(101)]})
     assert r.status_code == 422 and r.json()["errors"][0]["loc"] == ["query", "id"]
 

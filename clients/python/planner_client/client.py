@@ -222,19 +222,15 @@ def _parts(job_ids: list[str]) -> Iterator[list[str]]:
         yield job_ids[start:start + LISTED_IDS]
 
 
-def _listing(part: list[str]) -> dict[str, Any]:
-    return {"id": part, "limit": len(part)}
-
-
-def _ended_of(part: list[str], listed: dict, left: set[str], gone: list[str]) -> list[str]:
-    """The jobs of ``part`` that ``listed`` (their ``GET /v1/jobs?id=...``) shows ended;
-    those it leaves out are no longer kept, and go from ``left`` to ``gone``."""
-    status = {job["id"]: job["status"] for job in listed["jobs"]}
-    for job_id in part:
-        if job_id not in status:
-            left.discard(job_id)
-            gone.append(job_id)
-    return [job_id for job_id in part if status.get(job_id) in FINISHED]
+def _to_read(part: list[str], answer: dict) -> list[str]:
+    """The jobs of ``part`` to read whole after their listing's ``answer``: those it shows
+    ended, and those it leaves out (a read tells a job no longer kept from one the listing
+    missed); all of them if it lists a job not asked for (a service that ignores ``id``
+    lists its newest jobs instead)."""
+    status = {job["id"]: job["status"] for job in answer["jobs"]}
+    if not status.keys() <= set(part):
+        return part
+    return [job_id for job_id in part if job_id not in status or status[job_id] in FINISHED]
 
 
 def _stale_resume(response: httpx.Response) -> bool:
@@ -434,17 +430,18 @@ class PlannerClient(_Policies):
     def _finished(self, job_ids: list[str], left: set[str], gone: list[str]) -> Iterator[Job]:
         """Those of ``job_ids`` that have ended, read and taken out of ``left``; those no
         longer kept go to ``gone``. Many jobs are looked at in one listing a hundred, and
-        only the ended ones read whole. A read the service refuses for now (429, 503, after
-        the retries) ends the reading: the jobs not read yet are read next time."""
+        only those it shows ended (or leaves out) read whole. A read the service refuses
+        for now (429, 503, after the retries) ends the reading: the jobs not read yet are
+        read next time."""
         for part in _parts(job_ids):
             if len(part) > 1:
                 try:
-                    listed = self._call("GET", "/v1/jobs", params=_listing(part)).json()
+                    answer = self._call("GET", "/v1/jobs", params={"id": part}).json()
                 except PlannerError as exc:
                     if exc.status in RETRY_STATUSES:
                         return
                     raise
-                part = _ended_of(part, listed, left, gone)
+                part = _to_read(part, answer)
             for job_id in part:
                 try:
                     job = self.get(job_id)
@@ -635,13 +632,13 @@ class AsyncPlannerClient(_Policies):
         for part in _parts(job_ids):
             if len(part) > 1:
                 try:
-                    listed = (await self._call("GET", "/v1/jobs",
-                                               params=_listing(part))).json()
+                    answer = (await self._call("GET", "/v1/jobs",
+                                               params={"id": part})).json()
                 except PlannerError as exc:
                     if exc.status in RETRY_STATUSES:
                         return
                     raise
-                part = _ended_of(part, listed, left, gone)
+                part = _to_read(part, answer)
             for job_id in part:
                 try:
                     job = await self.get(job_id)
