@@ -23,6 +23,7 @@ from service.store import FINISHED, JobState, JobStore, StoreUnavailable
 
 log = logging.getLogger("service.dispatch")
 TASK_STOP_GRACE_S = 5.0
+SYNC_GRACE_S = 0.05  # a sync plan whose time queueing ate its limit still runs this long
 
 
 @dataclass(eq=False)
@@ -183,9 +184,10 @@ class Dispatcher:
         await self.store.update(job.id, status="running", started=started, attempts=attempts)
         job.status, job.started, job.attempts = "running", started, attempts
         request = job.request
-        # A sync plan's deadline runs from its arrival, so time in the queue counts.
+        # A sync plan's deadline runs from its arrival, so time in the queue counts; one
+        # that queued past it still gets a moment to answer, but never more than it asked.
         remaining = job.time_limit_s if job.listed else max(
-            0.05, job.time_limit_s - (started - job.created))
+            min(SYNC_GRACE_S, job.time_limit_s), job.time_limit_s - (started - job.created))
         settings = dict(request["settings"], algorithm=request["algorithm"],
                         search=request["search"], time_limit_s=remaining)
         task = Task(job.id, request["map"], settings, self.settings.events.progress_interval_s,

@@ -386,7 +386,7 @@ class JobList(BaseModel):
         None, description="pass as ?before= for the next page (older jobs); null at the end")
 
 
-class BatchRequest(BaseModel):
+class BatchRequest(Strict):
     """Plans to queue in one request, each validated and queued on its own."""
 
     jobs: list[Any] = Field(

@@ -39,6 +39,19 @@ async def test_plan_returns_a_feasible_smoothed_path(client):
     assert again["path"] == result["path"]
 
 
+async def test_a_sync_plan_keeps_a_time_limit_below_the_queueing_grace(client):
+    """/v1/plan ran every plan at least 0.05 s (the moment a plan that queued past its
+    limit gets), so a limit below it was ignored where /v1/jobs kept it."""
+    request = body(settings={**SMALL, "iterations": 2000, "stall_iterations": 0,
+                             "time_limit_s": 0.001})
+    planned = (await client.post("/v1/plan", json=request)).json()
+    queued = (await client.post("/v1/jobs", json=request)).json()
+    job = (await client.get(f"/v1/jobs/{queued['id']}", params={"wait": 30})).json()
+    # The route search alone takes about a millisecond; 0.05 s ran over a hundred.
+    for result in (planned, job["result"]):
+        assert result["cut_short"] == "time_limit" and result["iterations"] <= 10
+
+
 @pytest.mark.parametrize("algorithm", ["gwo", "woa", "pso"])
 @pytest.mark.parametrize("search", ["1d", "2d"])
 async def test_every_algorithm_and_search(client, algorithm, search):

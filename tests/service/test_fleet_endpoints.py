@@ -67,6 +67,11 @@ async def test_a_batch_past_its_limit_or_empty_is_refused_whole(anyio_backend):
         assert body["errors"][0]["loc"] == ["body", "jobs"]
         problem_of(await c.post("/v1/jobs/batch", json={"jobs": []}), 422, "INVALID_REQUEST")
         problem_of(await c.post("/v1/jobs/batch", json={"jobs": "x"}), 422, "INVALID_REQUEST")
+        # An unknown field is refused as POST /v1/jobs refuses one: it was queued unread.
+        extra = problem_of(await c.post("/v1/jobs/batch", json={"jobs": [plan()],
+                                                                "priority": "high"}),
+                           422, "INVALID_REQUEST")
+        assert extra["errors"][0]["loc"] == ["body", "priority"]
         assert (await c.get("/v1/jobs")).json()["jobs"] == []  # nothing was queued
 
 
