@@ -27,6 +27,7 @@ from planner.kernels import arcs_clear, segments_clear
 from planner.maps import Map
 from planner.scene import Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
+from planner.verdict import HEADING_TOLERANCE
 
 # Circles grow to this many times R, so that arcs drawn as chords still bend at <= 1 / R.
 GROWTH = 1.03
@@ -237,6 +238,9 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
     Each of STUBS is tried in turn until a seed verifies: a stub along a heading that
     points at an obstacle takes its length from the room the first turn has."""
+    straight = _straight_seed(local, accept)
+    if straight is not None:
+        return straight
     radius = local.min_turning_radius
     grown = grown_scene(local, scene, radius)
     route = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
@@ -257,7 +261,9 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
     first = None
     for share in STUBS:
-        stub = share * radius
+        # Of the radius, but never of more than the map: a radius of 1e5 maps made the
+        # first stub a hundred maps long, out of the bounds.
+        stub = share * min(radius, 1.0)
         start, goal = _stubbed(local, stub)
         candidates = [] if route is None else _grown_candidates(
             route, radius, start, goal, local.start_heading, local.goal_heading, obstacles,
@@ -290,6 +296,24 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         if headless or (deadline is not None and time.perf_counter() >= deadline):
             break  # without a heading every stub gives the same ends
     return first
+
+
+def _straight_seed(local: Map, accept: Callable[[FilletEncoding], bool]
+                   ) -> DrivableSeed | None:
+    """The straight line from start to goal, if its direction meets the headings (within
+    the verdict's tolerance) and ``accept`` passes it: no curve is shorter. With a radius
+    thousands of times the map it is the one drivable path found at all, since a Dubins
+    curve bends there by less than its arcs' points, computed from a centre that far away,
+    keep in their last digits."""
+    along = np.arctan2(*(local.goal - local.start)[::-1])
+    for heading in (local.start_heading, local.goal_heading):
+        if heading is not None and abs((heading - along + np.pi) % (2 * np.pi) - np.pi) > (
+                HEADING_TOLERANCE):
+            return None
+    stub = STUBS[0] * min(local.min_turning_radius, 1.0)
+    start, goal = _stubbed(local, stub)
+    encoding = _encoding(local, start, goal, stub, np.zeros((0, 5)), ARC_SAMPLES)
+    return DrivableSeed(encoding, True, None) if accept(encoding) else None
 
 
 def _stubbed(local: Map, stub: float) -> tuple[np.ndarray, np.ndarray]:

@@ -186,7 +186,7 @@ def unreachable(maps: int, seeds: int) -> None:
             row[0] += 1
             row[1] += r.feasible
             row[2] += judge(case.map, r.path).drivable
-            named = {v.get("constraint") for v in r.get("violations") or []}
+            named = {v.constraint for v in r.violations}
             row[3] += bool(named & {"curvature", "start_heading", "goal_heading", "collision",
                                     "bounds"})
             row[4].append(t)

@@ -274,3 +274,26 @@ def test_a_turning_radius_beyond_a_million_maps_is_refused_and_one_within_drives
     result = plan({**m, "min_turning_radius": 1e7}, {"seed": 1})
     assert result.feasible and result.length == pytest.approx(8.0)
     assert result.optimality.status == "exact" and result.optimality.dubins_length == 8.0
+
+
+@pytest.mark.parametrize("radius", [1e3, 1.5e5, 1e6, 1e7])
+def test_a_radius_thousands_of_maps_drives_straight_along_headings_a_rounding_off(radius):
+    """Headings of 0.785398 on a diagonal (pi / 4 rounded) need a Dubins S-curve that bends
+    by less than its arc points, computed from a centre 1e6 away, keep: past 1e4 maps the
+    path failed its curvature, or (its first stub a share of R) left the bounds by 1,000."""
+    m = {"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10}, "start": [1, 1],
+         "goal": [9, 9], "start_heading": 0.785398, "goal_heading": 0.785398,
+         "min_turning_radius": radius}
+    result = plan(m, {"seed": 1})
+    assert_drivable(result, m)
+    assert result.length == pytest.approx(8 * math.sqrt(2), rel=1e-9)
+
+
+def test_a_radius_past_the_map_keeps_its_seed_in_the_bounds_where_no_path_drives():
+    m = {"bounds": {"x_min": 0, "x_max": 10, "y_min": 0, "y_max": 10}, "start": [1, 1],
+         "goal": [9, 9], "start_heading": 0.785398, "goal_heading": 0.785398,
+         "min_turning_radius": 1e6, "obstacles": [{"x": 5, "y": 5, "r": 1}]}
+    result = plan(m, {"seed": 1})
+    path = np.array(result.path)
+    assert not result.feasible
+    assert path.min() >= 0.0 and path.max() <= 10.0
