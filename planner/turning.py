@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.corridor import shrunk_bounds
 from planner.dubins import DubinsPath, dubins_paths, piece_table
 from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
 from planner.kernels import arcs_clear, segments_clear
@@ -51,6 +52,9 @@ MANOEUVRE_DEPTH, MANOEUVRE_TURN, MANOEUVRE_STATIONS = 3, np.pi / 3, 16
 # Slack (a share of the exact shortest length) before the route among grown obstacles
 # counts as a detour, and Dubins curves along the exact route are tried beside it.
 DETOUR = 0.01
+# Shares of R the obstacles grow by for the routes Dubins chains follow when neither the
+# exact route nor the one among obstacles grown by R gives a drivable path.
+PARTIAL_GROWTHS = (0.5, 0.75, 0.9)
 # Links of a Dubins chain along the exact route join each station to the next this many.
 LINK_SPAN = 24
 # Free headings tried at an end without one, when the route turns too tightly there.
@@ -259,6 +263,16 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                                                           scene.capsules),
                                    max_circles, deadline=deadline).route
 
+    @functools.cache
+    def partly_grown(share: float) -> Route | None:
+        """The route among the obstacles and walls grown by ``share`` of the radius: closed
+        to gaps too narrow to drive through, yet open along aisles narrower than 2R."""
+        grown = grown_scene(local, scene, share * radius)
+        return lazy_shortest_route(local.start, local.goal, grown,
+                                   shrunk_bounds(local, share * radius),
+                                   blocking(local.start, local.goal, grown.capsules),
+                                   max_circles, deadline=deadline).route
+
     first = None
     for share in STUBS:
         # Of the radius, but never of more than the map: a radius of 1e5 maps made the
@@ -278,6 +292,16 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                 obstacles, local.bounds)
             if along is not None:
                 candidates.append(along)
+        for growth in PARTIAL_GROWTHS if not candidates or detour else ():
+            # The ways the exact and the fully grown routes take are not driven: a
+            # route among obstacles grown less may go round where a vehicle fits.
+            route_in = partly_grown(growth)
+            along = None if route_in is None else _along_route(
+                route_in, radius, (*start, local.start_heading), (*goal, local.goal_heading),
+                obstacles, local.bounds)
+            if along is not None:
+                candidates.append(along)
+                break
         if candidates:
             candidates.sort(key=lambda c: c[0])
             seed = _verified(local, start, goal, stub, [arcs for _, arcs in candidates],

@@ -297,3 +297,29 @@ def test_a_radius_past_the_map_keeps_its_seed_in_the_bounds_where_no_path_drives
     path = np.array(result.path)
     assert not result.feasible
     assert path.min() >= 0.0 and path.max() <= 10.0
+
+
+def _racks() -> list[dict]:
+    """A warehouse of 3 x 4 racks 10 x 2, aisles 3 wide, 2 between racks in a row."""
+    return [{"type": "polygon", "points": [[x, y], [x + 10, y], [x + 10, y + 2], [x, y + 2]]}
+            for y in (3.0, 8.0, 13.0, 18.0) for x in (2.0, 14.0, 26.0)]
+
+
+@pytest.mark.parametrize("radius", [1.3, 1.4, 1.6])
+@pytest.mark.parametrize(("start", "goal", "headings"), [
+    ([8, 1.5], [20, 6.5], (0.0, np.pi)),  # east along one aisle, back west along the next
+    ([1, 1.5], [37, 13], (np.pi / 2, -np.pi / 2)),  # north at the left wall, south at the end
+])
+def test_aisles_narrower_than_two_radii_are_left_round_the_racks_ends(radius, start, goal,
+                                                                    headings):
+    """Neither the exact route (through the 2 m gaps between racks) nor the one among
+    racks grown by R (which closes every aisle) can be driven: the path that drives to
+    the end of the row and turns there, 47-55 m, was missed from R = 1.4 on, and R = 1.3
+    found a way 23 % longer. Routes among racks grown by part of R now lead the way."""
+    m = {"bounds": {"x_min": 0, "x_max": 40.0, "y_min": 0, "y_max": 23.0}, "start": start,
+         "goal": goal, "obstacles": _racks(), "robot_radius": 0.3,
+         "start_heading": headings[0], "goal_heading": headings[1],
+         "min_turning_radius": radius}
+    result = plan(m, {"seed": 3})
+    assert_drivable(result, m)
+    assert result.length < (49.0 if start == [8, 1.5] else 56.0)
