@@ -19,23 +19,15 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import time
 import uuid
 
 import httpx
 from redis import Redis
 
-from tests.bench.bench_fleet import job_body
+from tests.bench.bench_fleet import cpu_seconds, job_body
 from tests.redis_help import delete_prefix
 from tests.servers import start_server, stop_server
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU of process ``pid`` itself (its children apart)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 async def measure(url: str, pid: int, gets: int, posts: int) -> None:

@@ -16,8 +16,9 @@ docs/benchmarks.md were taken.
 Each job is 30 agents x 50 iterations on the 7-disc map (under 50 ms of work). Prints, per
 way, the seconds until every job was accepted, until the service had ended the last job
 (its ``finished_at``), and until the client had seen every end; the jobs a second and the
-share of the yardstick, both as the service served them and as the client saw them; and
-any job that did not succeed. A client that polls once a second sees an end up to a second
+share of the yardstick, both as the service served them and as the client saw them; the
+CPU seconds the API process (its workers apart) and this client spent; and any job that
+did not succeed. A client that polls once a second sees an end up to a second
 after it, which on a run of a few seconds is a large share of the client's figure.
 
 With ``--redis-url``, each service runs in shared mode on that Redis, under a key prefix of
@@ -32,6 +33,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import dataclasses
+import os
 import time
 import uuid
 from collections import Counter
@@ -64,6 +67,9 @@ class Run:
     served_s: float  # until the service ended the last job
     done_s: float  # until the client had seen every end
     statuses: Counter
+    # CPU seconds over the run: the API process's own (its workers apart), this client's.
+    api_cpu_s: float = 0.0
+    client_cpu_s: float = 0.0
 
     def jobs_per_s(self) -> float:
         return sum(self.statuses.values()) / self.done_s
@@ -180,6 +186,13 @@ def batch(url: str, jobs: int) -> Run:
                    statuses)
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU of process ``pid`` itself (its children apart)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def measure(kind: str, jobs: int, http: str = "aiohttp", **env: str) -> Run:
     """One run of ``kind`` on a fresh service (``env``: more of its settings; ``http``:
     the naive client's library)."""
@@ -189,9 +202,11 @@ def measure(kind: str, jobs: int, http: str = "aiohttp", **env: str) -> Run:
         warm = [job_body(s) for s in range(20)]
         with PlannerClient(server.url) as client:
             list(client.as_completed([j.id for j in client.submit_many(warm)]))
-        if kind == "naive":
-            return asyncio.run(naive(server.url, jobs, http=http))
-        return batch(server.url, jobs)
+        api, client = cpu_seconds(server.process.pid), time.process_time()
+        run = (asyncio.run(naive(server.url, jobs, http=http)) if kind == "naive"
+               else batch(server.url, jobs))
+        return dataclasses.replace(run, api_cpu_s=cpu_seconds(server.process.pid) - api,
+                                   client_cpu_s=time.process_time() - client)
     finally:
         stop_server(server)
 
@@ -230,12 +245,13 @@ def main() -> None:
                 best[kind] = run
     served, seen = best["queued"].served_per_s(), best["queued"].jobs_per_s()
     print(f"{'way':<8} {'accepted s':>10} {'served s':>8} {'jobs/s':>7} {'of queued':>9} "
-          f"{'seen s':>7} {'jobs/s':>7} {'of queued':>9}  ended")
+          f"{'seen s':>7} {'jobs/s':>7} {'of queued':>9} {'API CPU s':>9} {'client CPU s':>12}"
+          "  ended")
     for kind, run in best.items():
         print(f"{kind:<8} {run.accepted_s:>10.2f} {run.served_s:>8.2f} "
               f"{run.served_per_s():>7.1f} {run.served_per_s() / served:>9.0%} "
-              f"{run.done_s:>7.2f} {run.jobs_per_s():>7.1f} {run.jobs_per_s() / seen:>9.0%}  "
-              f"{dict(run.statuses)}")
+              f"{run.done_s:>7.2f} {run.jobs_per_s():>7.1f} {run.jobs_per_s() / seen:>9.0%} "
+              f"{run.api_cpu_s:>9.2f} {run.client_cpu_s:>12.2f}  {dict(run.statuses)}")
 
 
 if __name__ == "__main__":

@@ -14,18 +14,18 @@ from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_sk
 
 JOBS = 300  # bench_fleet runs 500; 300 keep the suite's time down
 # Shares of the queued throughput each way must keep (docs/benchmarks.md has the figures,
-# bench_fleet 500 jobs). The queued way now ends 300 jobs in under 1.5 s, so the naive
-# client's polls a second and its own CPU on the same two cores weigh more: embedded it
-# keeps 57-65 % here (74 % with bench_fleet's 500), the batch client 88-91 %. In shared
-# mode the API process's own CPU per request (its Redis round trips) is the limit: the
-# naive client keeps 56 % there.
+# bench_fleet 500 jobs). The queued way ends 300 jobs in under 3 s, so the naive client's
+# polls once a second weigh heavily on what it sees; with it on aiohttp, one run gave, as
+# seen, naive 0.76 and batch 1.00 embedded; naive 0.82 and batch 0.89 in shared mode,
+# where the API process's own CPU per request (its Redis round trips) is the limit, and
+# on slower days the naive client kept 0.56 there.
 LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.5},
                "shared": {"queued": 1.0, "batch": 0.5, "naive": 0.3}}
 # The same share by the service's own clock (the last job's finished_at), which a client's
-# polls once a second do not blur: embedded, the naive client is served 89-90 % of the
-# queued pace, the batch client 110-113 %. In shared mode the naive client's 300 polls a
-# second cost the API process Redis round trips on the cores the workers use: 89-90 % on
-# one day, 53 % on a day this machine ran at a third of its usual speed (64 jobs/s queued).
+# polls once a second do not blur: in the same run, embedded naive 1.08 and batch 1.32,
+# shared 0.88 and 1.15; on a day this machine ran at a third of its usual speed (64 jobs/s
+# queued) the naive client was served 0.53 in shared mode, its Redis round trips on the
+# cores the workers use.
 LEAST_SERVED = {"embedded": {"batch": 0.6, "naive": 0.6},
                 "shared": {"batch": 0.6, "naive": 0.4}}
 
