@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from planner.dubins import DubinsPath, dubins_paths, piece_table
 from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
 from planner.kernels import arcs_clear, segments_clear
 from planner.maps import Map
-from planner.scene import Scene, point_gaps
+from planner.scene import POLYGON, Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
 from planner.verdict import HEADING_TOLERANCE
 
@@ -55,6 +55,8 @@ DETOUR = 0.01
 # Shares of R the obstacles grow by for the routes Dubins chains follow when neither the
 # exact route nor the one among obstacles grown by R gives a drivable path.
 PARTIAL_GROWTHS = (0.5, 0.75, 0.9)
+# ... the ends of those routes barred behind the start and past the goal this far off them.
+BAR_GAP = 1e-4
 # Links of a Dubins chain along the exact route join each station to the next this many.
 LINK_SPAN = 24
 # Free headings tried at an end without one, when the route turns too tightly there.
@@ -84,6 +86,35 @@ def grown_scene(local: Map, scene: Scene, radius: float) -> Scene:
     wanted = np.maximum(capsules[:, 4] + MARGIN, GROWTH * radius)
     capsules[:, 4] = np.minimum(wanted, capsules[:, 4] + np.maximum(0.5 * gap, 0.0))
     return scene.with_capsules(capsules)
+
+
+def _barred(local: Map, scene: Scene, radius: float) -> Scene:
+    """``scene`` with a thin wall 4R long across each heading, just behind the start and
+    just past the goal: a route then leaves the start and reaches the goal along their
+    headings, as a vehicle that cannot turn round on the spot does, instead of running
+    off the way it cannot take (back along an aisle too narrow to turn in)."""
+    walls = []
+    for point, heading, side in ((local.start, local.start_heading, -1.0),
+                                 (local.goal, local.goal_heading, 1.0)):
+        if heading is None:
+            continue
+        along = np.array([np.cos(heading), np.sin(heading)])
+        across = np.array([-along[1], along[0]])
+        centre = point + side * BAR_GAP * along
+        walls.append([*(centre - 2 * radius * across), *(centre + 2 * radius * across),
+                      BAR_GAP / 4])
+    if not walls:
+        return scene
+    extra = np.array(walls)
+    n, c = len(extra), len(scene.circles)
+    circles = np.vstack([scene.circles, np.column_stack(
+        [extra[:, :4].reshape(-1, 2), np.repeat(extra[:, 4], 2)])])
+    return replace(scene, capsules=np.vstack([scene.capsules, extra]),
+                   ends=np.vstack([scene.ends, c + np.arange(2 * n).reshape(n, 2)]),
+                   circles=circles, reflex=np.concatenate([scene.reflex, np.zeros(2 * n, bool)]),
+                   group=np.concatenate([scene.group, scene.group.max(initial=-1) + 1
+                                         + np.arange(n)]),
+                   kind=np.concatenate([scene.kind, np.full(n, POLYGON)]))
 
 
 @dataclass(frozen=True)
@@ -267,7 +298,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     def partly_grown(share: float) -> Route | None:
         """The route among the obstacles and walls grown by ``share`` of the radius: closed
         to gaps too narrow to drive through, yet open along aisles narrower than 2R."""
-        grown = grown_scene(local, scene, share * radius)
+        grown = _barred(local, grown_scene(local, scene, share * radius), radius)
         return lazy_shortest_route(local.start, local.goal, grown,
                                    shrunk_bounds(local, share * radius),
                                    blocking(local.start, local.goal, grown.capsules),

@@ -85,6 +85,8 @@ class PoseCase:
     pinch: tuple[tuple[float, float], tuple[float, float]] | None = None  # its point, direction
     room: tuple[float, float] = (np.inf, np.inf)  # free radius round start and goal
     route: np.ndarray | None = field(default=None, repr=False)  # the exact route, world units
+    # A drivable path the map is built round (the turn-at-end class), world units.
+    witness: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def reachable(self) -> bool:
@@ -439,6 +441,64 @@ def _wall_ahead(rng: np.random.Generator, at_goal: bool) -> tuple[dict, str]:
                f"closer than R = {radius:.4g}")
 
 
+def _arc(centre: np.ndarray, radius: float, t0: float, sweep: float) -> np.ndarray:
+    t = t0 + sweep * np.linspace(0.0, 1.0, 65)
+    return centre + radius * np.column_stack([np.cos(t), np.sin(t)])
+
+
+def turn_at_end(name: str, index: int, rng: np.random.Generator) -> PoseCase:
+    """Rows of racks whose aisles leave the robot's centre 0.5-0.9 of 2R, gaps between
+    the racks of a row that leave it under R, and room to turn beyond both ends of the
+    rows. The start faces along its aisle towards one end and the goal faces back along
+    another aisle: no U-turn fits in an aisle, so a path drives to the end of the rows and
+    turns there (``witness``, built with the map: a straight, two quarter turns of radius
+    R joined by a straight past the racks' ends, a straight). The exact route slips
+    through the gaps, and obstacles grown by R close every aisle."""
+    robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
+    slack = 0.05 * radius
+    aisle = 2 * radius * rng.uniform(0.5, 0.9) + 2 * robot  # wall to wall
+    depth = max(float(rng.uniform(1.0, 3.0)), 2 * radius + slack - aisle)
+    pitch = aisle + depth  # >= 2R + slack between aisle centres
+    rows = int(rng.integers(2, 5))
+    ends = [float(rng.uniform(1.05, 1.6)) * (radius + 2 * robot + 2 * slack) for _ in "lr"]
+    length = float(rng.uniform(6, 12)) * radius
+    width, height = ends[0] + length + ends[1], (rows + 1) * aisle + rows * depth
+    racks_per_row = int(rng.integers(1, 4))
+    gap = float(rng.uniform(0.2, 0.8)) * radius + 2 * robot  # wall to wall
+    piece = (length - (racks_per_row - 1) * gap) / racks_per_row
+    obstacles = []
+    for row in range(rows):
+        y = aisle + row * pitch
+        for k in range(racks_per_row):
+            x = ends[0] + k * (piece + gap)
+            obstacles.append(rect(x, y, x + piece, y + depth))
+    lanes = [0.5 * aisle + k * pitch for k in range(rows + 1)]
+    a, b = (int(v) for v in rng.choice(rows + 1, 2, replace=False))
+    east = bool(rng.random() < 0.5)  # the start faces east and turns at the right end
+    # Each end beside a rack, not in the gap between two, where it would have room to turn.
+    xs, xg = (ends[0] + int(rng.integers(racks_per_row)) * (piece + gap)
+              + float(rng.uniform(0.1, 0.9)) * piece for _ in "sg")
+    up = 1.0 if lanes[b] > lanes[a] else -1.0
+    if east:
+        xc = ends[0] + length + robot + slack
+        turn = np.vstack([_arc(np.array([xc, lanes[a] + up * radius]), radius,
+                               -up * np.pi / 2, up * np.pi / 2),
+                          _arc(np.array([xc, lanes[b] - up * radius]), radius, 0.0,
+                               up * np.pi / 2)])
+    else:
+        xc = ends[0] - robot - slack
+        turn = np.vstack([_arc(np.array([xc, lanes[a] + up * radius]), radius,
+                               -up * np.pi / 2, -up * np.pi / 2),
+                          _arc(np.array([xc, lanes[b] - up * radius]), radius, np.pi,
+                               -up * np.pi / 2)])
+    witness = np.vstack([[xs, lanes[a]], turn, [xg, lanes[b]]])
+    m = shape_map(obstacles, robot=robot, bounds=(0.0, width, 0.0, height),
+                  start=(xs, lanes[a]), goal=(xg, lanes[b]))
+    m.update(start_heading=0.0 if east else float(np.pi),
+             goal_heading=float(np.pi) if east else 0.0, min_turning_radius=radius)
+    return PoseCase(name, index, m, "aligned", radius, witness=witness)
+
+
 UNREACHABLE_KINDS = ("u-turn", "wall-ahead", "wall-behind-goal")
 
 
@@ -448,7 +508,7 @@ def unreachable(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     return PoseCase(name, index, m, kind, float(m["min_turning_radius"]), reason)
 
 
-POSE_CLASSES = (*BASES, "unreachable")
+POSE_CLASSES = (*BASES, "turn-at-end", "unreachable")
 
 
 def generate_pose(name: str, index: int) -> PoseCase:
@@ -456,6 +516,8 @@ def generate_pose(name: str, index: int) -> PoseCase:
     rng = np.random.default_rng(zlib.crc32(f"poses/{name}/{index}".encode()))
     if name == "unreachable":
         return unreachable(name, index, rng)
+    if name == "turn-at-end":
+        return turn_at_end(name, index, rng)
     return _posed(name, index, rng, BASES[name])
 
 

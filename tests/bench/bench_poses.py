@@ -31,7 +31,7 @@ from planner import PlanResult, plan
 from planner.geometry import menger_curvature
 from planner.runtime import prepare_process
 from tests.generated_poses import (
-    BASES,
+    POSE_CLASSES,
     POSE_MAPS_PER_CLASS,
     UNREACHABLE_KINDS,
     generate_pose,
@@ -236,7 +236,7 @@ def main() -> None:
                         help="cases per class (default %(default)s)")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--classes", default=None,
-                        help="comma-separated, of " + ",".join([*BASES, "unreachable"]))
+                        help="comma-separated, of " + ",".join(POSE_CLASSES))
     parser.add_argument("--no-timing", action="store_true",
                         help="skip the no-pose and headings-only runs")
     parser.add_argument("--quick", action="store_true", help="3 cases per class, 1 seed")
@@ -244,7 +244,7 @@ def main() -> None:
     if args.quick:
         args.maps, args.seeds = 3, 1
     prepare_process()
-    classes = args.classes.split(",") if args.classes else [*BASES, "unreachable"]
+    classes = args.classes.split(",") if args.classes else list(POSE_CLASSES)
     reachable = [c for c in classes if c != "unreachable"]
     runs = quality(reachable, args.maps, args.seeds) if reachable else {}
     if "unreachable" in classes:

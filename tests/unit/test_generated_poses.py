@@ -139,6 +139,23 @@ def test_unreachable_cases_hold_their_reason():
     assert kinds == set(UNREACHABLE_KINDS)
 
 
+def test_turn_at_end_cases_hold_their_witness_and_no_aisle_turns_round():
+    from tests.bench.bench_poses import judge
+
+    for index in range(CASES):
+        case = generate_pose("turn-at-end", index)
+        m = case.map
+        Map.from_dict(m).validate()
+        assert case.reachable and m["min_turning_radius"] == case.radius
+        assert judge(m, case.witness).drivable, index
+        assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
+        s = scene(m)
+        eps = RIM_EPS * s.scale
+        for end in ("start", "goal"):  # across its aisle, under 2R of room for the centre
+            across = ray(s, m[end], (0.0, 1.0), eps) + ray(s, m[end], (0.0, -1.0), eps)
+            assert across < 2 * case.radius, (index, end)
+
+
 def test_the_benchmarks_judge_curvature_and_headings():
     """tests/bench/bench_poses.py's judge: a quarter circle of radius R sampled densely is
     drivable with R and its end tangents; a tighter bound or a turned heading is not."""

@@ -323,3 +323,18 @@ def test_aisles_narrower_than_two_radii_are_left_round_the_racks_ends(radius, st
     result = plan(m, {"seed": 3})
     assert_drivable(result, m)
     assert result.length < (49.0 if start == [8, 1.5] else 56.0)
+
+
+@pytest.mark.parametrize("index", range(8))
+def test_a_u_turn_at_the_end_of_the_rows_is_driven_no_longer_than_the_witness(index):
+    """tests/generated_poses.py's turn-at-end class: the start faces along an aisle too
+    narrow to turn in, the goal back along another. Half of these were answered
+    infeasible: every route the chains followed left the start backwards, the shortest
+    way, which a vehicle facing the other way cannot take."""
+    from tests.generated_poses import generate_pose
+
+    case = generate_pose("turn-at-end", index)
+    result = plan(case.map, {"seed": 0})
+    assert_drivable(result, case.map)
+    witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
+    assert result.length <= witness
