@@ -22,6 +22,12 @@ The promises of the classes that admit a path (checked by tests/unit/test_genera
   ``mixed`` (one of each), ``start-only`` or ``goal-only`` (one heading, random, the other
   free), drawn from the case's numpy Generator.
 
+The ``turn-at-end`` class breaks the radius rule on purpose: rows of racks whose aisles
+are narrower than 2R, the start facing along its aisle and the goal facing back along
+another, each case built round a drivable path (``PoseCase.witness``: to the end of the
+rows, a U-turn there, back), so a path exists that follows neither the exact route nor one
+among obstacles grown by R.
+
 The ``unreachable`` class has no path, for a known reason (``PoseCase.reason``): a U-turn
 demanded in a dead-end corridor narrower than 2R (a forward curve whose heading turns by
 pi spans at least 2R across it); the start heading straight into a wall closer than R
