@@ -88,9 +88,9 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.metrics = metrics
     install_handlers(app)
-    for module in (plan, jobs, catalog, operations):
-        app.include_router(module.router)
-    app.include_router(viewer)
+    routers = [module.router for module in (plan, jobs, catalog, operations)] + [viewer]
+    for router in routers:
+        app.include_router(router)
     mount_docs(app)
 
     def openapi() -> dict:
@@ -107,7 +107,8 @@ def create_app(settings: ServiceSettings | None = None) -> FastAPI:
                        shape=BodyShape(settings.limits.max_obstacles,
                                        settings.limits.max_polygon_vertices,
                                        settings.limits.max_batch_jobs))
-    app.add_middleware(Methods, router=app.router)
+    app.add_middleware(Methods, router=app.router,
+                       routes=[route for router in routers for route in router.routes])
     if settings.access.rate_limit_per_s > 0:
         reads = settings.access.read_rate_limit_per_s
         app.add_middleware(RateLimit,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import anyio
 import anyio.to_thread
 from starlette.middleware.trustedhost import TrustedHostMiddleware
-from starlette.routing import Match, Router
+from starlette.routing import BaseRoute, Match, Router
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.auth import ANONYMOUS
@@ -166,12 +166,18 @@ class Methods:
     otherwise answer a PUT or PATCH with 415. HEAD is answered as GET without the body (a
     stream ends after its headers)."""
 
-    def __init__(self, app: ASGIApp, router: Router) -> None:
+    def __init__(self, app: ASGIApp, router: Router, routes: list[BaseRoute]) -> None:
         self.app, self.router = app, router
+        # The API's routes by their literal paths: a path that names a route of its own is
+        # that route's only, so GET /v1/jobs/batch is not a read of the job "batch".
+        self.literal: dict[str, list[BaseRoute]] = {}
+        for route in routes:
+            self.literal.setdefault(getattr(route, "path", ""), []).append(route)
 
     def _takes(self, scope: Scope, method: str) -> bool:
         probe = {**scope, "method": method}
-        return any(route.matches(probe)[0] is Match.FULL for route in self.router.routes)
+        routes = self.literal.get(scope["path"]) or self.router.routes
+        return any(route.matches(probe)[0] is Match.FULL for route in routes)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or self._takes(scope, scope["method"]):

@@ -317,7 +317,8 @@ async def test_a_listing_by_id_gives_the_callers_jobs_in_the_order_asked(client_
                                                 "status": "succeeded"})).json()
     assert [j["id"] for j in done["jobs"]] == mine
     created = {j["id"]: j["created_at"] for j in (await alice.get("/v1/jobs")).json()["jobs"]}
-    before = datetime.fromisoformat(created[mine[2]]).timestamp()
+    # Between the second and the third (created_at rounds to the microsecond).
+    before = sum(datetime.fromisoformat(created[j]).timestamp() for j in mine[1:]) / 2
     older = (await alice.get("/v1/jobs", params={"id": mine, "before": before})).json()
     assert [j["id"] for j in older["jobs"]] == mine[:2]
     # Every job named is listed, not the 50 a listing of recent jobs gives by default.

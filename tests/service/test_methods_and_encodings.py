@@ -43,6 +43,8 @@ async def client(anyio_backend) -> AsyncIterator[httpx.AsyncClient]:
     ("GET", "/v1/plan", "POST"),
     ("DELETE", "/healthz", "GET, HEAD"),
     ("POST", "/v1/jobs/0123/events", "GET, HEAD"),
+    ("GET", "/v1/jobs/batch", "POST"),  # not the job "batch", which answered 404
+    ("DELETE", "/v1/jobs/batch", "POST"),
 ])
 async def test_a_method_the_path_does_not_take_is_405_with_allow(client, method, path, allow):
     # A body and a JSON type make no difference: the method is wrong before the body is.
