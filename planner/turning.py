@@ -34,9 +34,10 @@ from planner.verdict import HEADING_TOLERANCE
 GROWTH = 1.03
 # ... and every obstacle by at least this (normalised units), like the route margins.
 MARGIN = 1e-4
-# Straight stub before the first arc and after the last, as a share of R: the first and
-# last segments then run exactly along the headings. The shorter ones are for a heading
-# that points at an obstacle with less room than the first stub before the turn.
+# Straight stub before the first arc and after the last, as a share of R (of the map, for
+# a radius beyond it): the first and last segments then run exactly along the headings.
+# The shorter ones are for a heading that points at an obstacle with less room than the
+# first stub before the turn.
 STUBS = (1e-3, 1e-5, 1e-7)
 # Stub lengths (fractions of the map) tried for a robot that turns on the spot.
 STUB_LENGTHS = (1e-4, 1e-6, 1e-8)
@@ -295,10 +296,12 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                                    max_circles, deadline=deadline).route
 
     @functools.cache
-    def partly_grown(share: float) -> Route | None:
-        """The route among the obstacles and walls grown by ``share`` of the radius: closed
-        to gaps too narrow to drive through, yet open along aisles narrower than 2R."""
-        grown = _barred(local, grown_scene(local, scene, share * radius), radius)
+    def partly_grown(share: float, barred: bool) -> Route | None:
+        """The route among the obstacles and walls grown by ``share`` of the radius (closed
+        to gaps too narrow to drive through, yet open along aisles narrower than 2R), and
+        ``barred`` behind the start and past the goal."""
+        grown = grown_scene(local, scene, share * radius)
+        grown = _barred(local, grown, radius) if barred else grown
         return lazy_shortest_route(local.start, local.goal, grown,
                                    shrunk_bounds(local, share * radius),
                                    blocking(local.start, local.goal, grown.capsules),
@@ -323,10 +326,12 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                 obstacles, local.bounds)
             if along is not None:
                 candidates.append(along)
-        for growth in PARTIAL_GROWTHS if not candidates or detour else ():
-            # The ways the exact and the fully grown routes take are not driven: a
-            # route among obstacles grown less may go round where a vehicle fits.
-            route_in = partly_grown(growth)
+        # The ways the exact and the fully grown routes take are not driven: a route among
+        # obstacles grown less may go round where a vehicle fits. Barred first; a bar can
+        # also close the only way (across a neighbouring aisle nearer than 2R), so then not.
+        tries = [(g, b) for g in PARTIAL_GROWTHS for b in (True, False)]
+        for growth, barred in tries if not candidates or detour else ():
+            route_in = partly_grown(growth, barred)
             along = None if route_in is None else _along_route(
                 route_in, radius, (*start, local.start_heading), (*goal, local.goal_heading),
                 obstacles, local.bounds)

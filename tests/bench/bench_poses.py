@@ -86,7 +86,12 @@ def judge(m: dict, path) -> Verdict:
     corner = np.min(p, axis=0) if len(p) else 0.0
     kappa = float(menger_curvature(p - corner).max()) if len(p) >= 3 else 0.0
     radius = float(m.get("min_turning_radius") or 0.0)
-    ok = radius == 0.0 or kappa <= (1.0 / radius) * (1.0 + CURVATURE_TOL)
+    # Three points that double back are collinear, of Menger curvature 0: a turn of a
+    # quarter or more at one vertex is a cusp, whatever their curvature says.
+    legs = np.diff(p, axis=0)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(legs[:, 1], legs[:, 0])))))
+    cusp = bool(len(p) >= 3 and turn.max() >= np.pi / 2)
+    ok = radius == 0.0 or (kappa <= (1.0 / radius) * (1.0 + CURVATURE_TOL) and not cusp)
     errors = []
     for key, end in (("start_heading", 0), ("goal_heading", -1)):
         if m.get(key) is None:

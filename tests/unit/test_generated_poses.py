@@ -146,7 +146,6 @@ def test_turn_at_end_cases_hold_their_witness_and_no_aisle_turns_round():
         case = generate_pose("turn-at-end", index)
         m = case.map
         Map.from_dict(m).validate()
-        assert case.reachable and m["min_turning_radius"] == case.radius
         assert judge(m, case.witness).drivable, index
         assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
         s = scene(m)

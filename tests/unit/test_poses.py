@@ -338,3 +338,15 @@ def test_a_u_turn_at_the_end_of_the_rows_is_driven_no_longer_than_the_witness(in
     assert_drivable(result, case.map)
     witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
     assert result.length <= witness
+
+
+@pytest.mark.parametrize("radius", [2.2, 2.5, 2.8])
+def test_a_bar_across_a_neighbouring_aisle_does_not_close_the_only_way(radius):
+    """Aisles 3.6 apart, under 2R: the bar past the goal also crossed the start's aisle,
+    the barred routes found no way at all, and the plan was answered infeasible."""
+    m = {"bounds": {"x_min": 0, "x_max": 32, "y_min": 0, "y_max": 10.2}, "start": [5, 1.5],
+         "goal": [12, 5.1], "robot_radius": 0.3, "start_heading": 0.0, "goal_heading": np.pi,
+         "min_turning_radius": radius,
+         "obstacles": [{"type": "polygon", "points": [[2, y], [22, y], [22, y + 0.6], [2, y + 0.6]]}
+                       for y in (3.0, 6.6)]}
+    assert_drivable(plan(m, {"seed": 0}), m)
