@@ -37,6 +37,26 @@ def test_plan_submit_get_wait_stream(live):
         assert "gwo-woa" in client.algorithms()["algorithms"]
 
 
+@pytest.mark.parametrize("kind", ["sync", "async"])
+def test_summaries_give_many_jobs_states_in_the_order_asked(live, kind):
+    with PlannerClient(live.url) as client:
+        first, second = (client.submit(field_map(CASE1_OBSTACLES), settings=MEDIUM)
+                         for _ in range(2))
+        client.wait(first.id)
+    asked = [second.id, "unknown", first.id, *[first.id] * 120]  # two listings
+    if kind == "sync":
+        with PlannerClient(live.url) as client:
+            got = client.summaries(asked)
+    else:
+        async def read() -> list:
+            async with AsyncPlannerClient(live.url) as client:
+                return await client.summaries(asked)
+        got = asyncio.run(read())
+    assert [s.id for s in got] == [second.id, first.id, *[first.id] * 120]
+    assert got[1].finished and got[1].status == "succeeded" and got[1].feasible
+    assert got[1].algorithm == "gwo-woa" and got[1].created_at
+
+
 def test_cancel(live):
     with PlannerClient(live.url) as client:
         job = client.submit(field_map(CASE1_OBSTACLES), settings=LONG)

@@ -29,7 +29,7 @@ from tenacity import (
 )
 
 from planner_client.errors import PlannerError, StreamError
-from planner_client.models import FINISHED, Job, Map, PlanResult, StreamEvent
+from planner_client.models import FINISHED, Job, JobSummary, Map, PlanResult, StreamEvent
 
 DEFAULT_URL = "http://127.0.0.1:8000"
 RETRY_STATUSES = (429, 503)
@@ -330,6 +330,12 @@ class PlannerClient(_Policies):
     def get(self, job_id: str) -> Job:
         return Job.from_dict(self._call("GET", f"/v1/jobs/{job_id}").json())
 
+    def summaries(self, job_ids: Iterable[str]) -> list[JobSummary]:
+        """The state of each of the jobs (``GET /v1/jobs?id=...``, a hundred a request), in
+        the order given; those no longer kept are left out."""
+        return [JobSummary.from_dict(job) for part in _parts(list(job_ids))
+                for job in self._call("GET", "/v1/jobs", params={"id": part}).json()["jobs"]]
+
     def cancel(self, job_id: str) -> Job:
         return Job.from_dict(self._call("DELETE", f"/v1/jobs/{job_id}").json())
 
@@ -534,6 +540,12 @@ class AsyncPlannerClient(_Policies):
 
     async def get(self, job_id: str) -> Job:
         return Job.from_dict((await self._call("GET", f"/v1/jobs/{job_id}")).json())
+
+    async def summaries(self, job_ids: Iterable[str]) -> list[JobSummary]:
+        """As PlannerClient.summaries."""
+        return [JobSummary.from_dict(job) for part in _parts(list(job_ids))
+                for job in (await self._call("GET", "/v1/jobs",
+                                             params={"id": part})).json()["jobs"]]
 
     async def cancel(self, job_id: str) -> Job:
         return Job.from_dict((await self._call("DELETE", f"/v1/jobs/{job_id}")).json())

@@ -178,6 +178,31 @@ class Job:
 
 
 @dataclass(frozen=True)
+class JobSummary:
+    """A job as ``GET /v1/jobs`` lists it: its state, without the request and the result."""
+
+    id: str
+    status: str
+    algorithm: str
+    search: str
+    created_at: str
+    started_at: str | None = None
+    finished_at: str | None = None
+    iteration: int | None = None
+    best_length: float | None = None
+    feasible: bool | None = None
+    error_code: str | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.status in FINISHED
+
+    @classmethod
+    def from_dict(cls, data: dict) -> JobSummary:
+        return cls(**_pick(cls, data))
+
+
+@dataclass(frozen=True)
 class StreamEvent:
     """One Server-Sent Event of a job: ``progress``, then ``result`` or ``error``."""
 
