@@ -97,9 +97,9 @@ async def naive(url: str, jobs: int, in_flight: int = 50, http: str = "aiohttp")
     aiohttp (or ``http="httpx"``).
 
     The client shares the service's two cores here, so its own CPU is taken from the
-    workers being measured: over 500 jobs, httpx spent 2.5-3.2 s of CPU and aiohttp
-    0.5-0.8 s (docs/benchmarks.md). A fleet manager on a machine of its own costs the
-    service none, so aiohttp is the default."""
+    workers being measured: over 500 jobs httpx spends several times aiohttp's (the
+    "client CPU s" column; docs/benchmarks.md). A fleet manager on a machine of its own
+    costs the service none, so aiohttp is the default."""
     calls = _aiohttp_calls if http == "aiohttp" else _httpx_calls
     accepted: list[float] = []
     async with calls(url, in_flight) as call:
