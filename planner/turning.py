@@ -440,7 +440,8 @@ def _verified(local: Map, start: np.ndarray, goal: np.ndarray, stub: float,
                 return DrivableSeed(first, False, "the time limit ran out before a drivable "
                                     "seed passed the verdict")
     return DrivableSeed(first, False,
-                        "the drivable seed's chords cut an obstacle at every sampling tried")
+                        "the drivable seed failed the verdict (its chords' clearance, its "
+                        "curvature or its headings) at every sampling tried")
 
 
 def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
