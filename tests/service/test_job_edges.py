@@ -93,15 +93,20 @@ async def test_a_sync_plan_still_queued_at_its_limit_answers_504_then_not_a_grac
         await c.delete(f"/v1/jobs/{blocker['id']}")
 
 
-def test_a_sync_plan_is_cancelled_when_its_client_goes_away(lone_server):
-    url = lone_server.url
-    slow = body(population=100, iterations=10_000, seed=4, stall_iterations=0)
-    with pytest.raises(httpx.ReadTimeout):
-        httpx.post(f"{url}/v1/plan", json=slow, timeout=1.0)
-    deadline = time.monotonic() + 3
-    while httpx.get(f"{url}/readyz").json()["busy"]:
-        assert time.monotonic() < deadline, "the abandoned plan still runs"
-        time.sleep(0.1)
+def test_a_sync_plan_is_cancelled_when_its_client_goes_away():
+    # A plan of some ten seconds, over the default sync budget: at 100 x 10,000 (the most
+    # the budget allowed) a fast moment of this machine answered within the client's 1 s.
+    server = start_server(PLANNER_WORKERS="1", PLANNER_LIMITS__SYNC_BUDGET="50000000")
+    try:
+        slow = body(population=1000, iterations=10_000, seed=4, stall_iterations=0)
+        with pytest.raises(httpx.ReadTimeout):
+            httpx.post(f"{server.url}/v1/plan", json=slow, timeout=1.0)
+        deadline = time.monotonic() + 3
+        while httpx.get(f"{server.url}/readyz").json()["busy"]:
+            assert time.monotonic() < deadline, "the abandoned plan still runs"
+            time.sleep(0.1)
+    finally:
+        stop_server(server)
 
 
 async def test_listing_returns_summaries_in_pages(client):
