@@ -28,7 +28,7 @@ from planner.kernels import arcs_clear, segments_clear
 from planner.maps import Map
 from planner.scene import POLYGON, Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
-from planner.verdict import HEADING_TOLERANCE
+from planner.verdict import HEADING_TOLERANCE, heading_errors
 
 # Circles grow to this many times R, so that arcs drawn as chords still bend at <= 1 / R.
 GROWTH = 1.03
@@ -309,9 +309,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
     first = None
     for share in STUBS:
-        # Of the radius, but never of more than the map: a radius of 1e5 maps made the
-        # first stub a hundred maps long, out of the bounds.
-        stub = share * min(radius, 1.0)
+        stub = _stub(share, radius)
         start, goal = _stubbed(local, stub)
         candidates = [] if route is None else _grown_candidates(
             route, radius, start, goal, local.start_heading, local.goal_heading, obstacles,
@@ -365,15 +363,18 @@ def _straight_seed(local: Map, accept: Callable[[FilletEncoding], bool]
     thousands of times the map it is the one drivable path found at all, since a Dubins
     curve bends there by less than its arcs' points, computed from a centre that far away,
     keep in their last digits."""
-    along = np.arctan2(*(local.goal - local.start)[::-1])
-    for heading in (local.start_heading, local.goal_heading):
-        if heading is not None and abs((heading - along + np.pi) % (2 * np.pi) - np.pi) > (
-                HEADING_TOLERANCE):
-            return None
-    stub = STUBS[0] * min(local.min_turning_radius, 1.0)
+    if max(heading_errors(np.stack([local.start, local.goal]), local)) > HEADING_TOLERANCE:
+        return None
+    stub = _stub(STUBS[0], local.min_turning_radius)
     start, goal = _stubbed(local, stub)
     encoding = _encoding(local, start, goal, stub, np.zeros((0, 5)), ARC_SAMPLES)
     return DrivableSeed(encoding, True, None) if accept(encoding) else None
+
+
+def _stub(share: float, radius: float) -> float:
+    """A stub of ``share`` of the radius, but never of more than the (normalised) map: a
+    radius of 1e5 maps made the first stub a hundred maps long, out of the bounds."""
+    return share * min(radius, 1.0)
 
 
 def _stubbed(local: Map, stub: float) -> tuple[np.ndarray, np.ndarray]:

@@ -196,13 +196,8 @@ class RedisJobStore:
                 if not ids:
                     break
                 offset += len(ids)
-                async with self._redis.pipeline(transaction=False) as pipe:
-                    for job_id in ids:
-                        pipe.hgetall(self._job(job_id))
-                    raws = await pipe.execute()
                 gone = []
-                for job_id, raw in zip(ids, raws, strict=True):
-                    job = self._decode(raw)
+                for job_id, job in zip(ids, await self.many(ids), strict=True):
                     if job is None:
                         gone.append(job_id)
                     elif (status is None or job.status == status) and len(picked) < limit:

@@ -218,20 +218,23 @@ def test_as_completed_finds_the_ends_whose_events_were_lost(short_feed, kind):
         proxy.close()
 
 
+def _seen(request: httpx.Request) -> str:
+    """What a request was: a listing of jobs (LIST), a job read (READ), or its path."""
+    path = request.url.path
+    if path == "/v1/jobs" and request.method == "GET":
+        return "LIST"
+    return "READ" if path.startswith("/v1/jobs/") else path
+
+
 class Counting(httpx.HTTPTransport):
-    """A transport that notes each request's method and path (a listing's as LIST)."""
+    """A transport that notes what each request was."""
 
     def __init__(self) -> None:
         super().__init__()
         self.seen: list[str] = []
 
-    def note(self, request: httpx.Request) -> None:
-        path = request.url.path
-        self.seen.append("LIST" if path == "/v1/jobs" and request.method == "GET"
-                         else "READ" if path.startswith("/v1/jobs/") else path)
-
     def handle_request(self, request: httpx.Request) -> httpx.Response:
-        self.note(request)
+        self.seen.append(_seen(request))
         return super().handle_request(request)
 
 
@@ -241,7 +244,7 @@ class AsyncCounting(httpx.AsyncHTTPTransport):
         self.seen: list[str] = []
 
     async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
-        Counting.note(self, request)
+        self.seen.append(_seen(request))
         return await super().handle_async_request(request)
 
 
