@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import time
+from collections import OrderedDict
+from dataclasses import dataclass
 
 from redis.asyncio import Redis
 from redis.exceptions import RedisError
@@ -14,15 +17,22 @@ log = logging.getLogger("service.buckets")
 # After a Redis failure, this process's own buckets serve for this long before one
 # request asks Redis again: an outage holds up one request in this many seconds.
 OUTAGE_PAUSE_S = 1.0
+# A replica takes a fast policy's tokens from Redis this many seconds' worth at a time (at
+# most a tenth of the burst) and spends them here: a client sending a hundred requests a
+# second costs Redis a few scripts a second, not a hundred.
+LEASE_S = 0.05
 
-# KEYS[1]: the bucket (tokens, stamp, emptied). ARGV: rate, burst, cost. On Redis's clock,
-# so every replica refills alike; the key lapses once the bucket would be full again.
+# KEYS[1]: the bucket (tokens, stamp, emptied). ARGV: rate, burst, cost, and '1' to take up
+# to cost whole tokens (a lease) rather than cost exactly. On Redis's clock, so every
+# replica refills alike; the key lapses once the bucket would be full again.
+# Returns: {wait, tokens left, emptied, tokens taken}.
 TAKE = """
 local rate, burst, cost = tonumber(ARGV[1]), tonumber(ARGV[2]), tonumber(ARGV[3])
+local up_to = ARGV[4] == '1'
 local t = redis.call('TIME')
 local now = tonumber(t[1]) + tonumber(t[2]) / 1000000
 local held = redis.call('HMGET', KEYS[1], 'tokens', 'stamp', 'emptied')
-if cost <= 0 and not held[1] then return {'0', ARGV[2], 0} end
+if cost <= 0 and not held[1] then return {'0', ARGV[2], 0, '0'} end
 local tokens = tonumber(held[1]) or burst
 local stamp = tonumber(held[2]) or now
 local was_emptied = held[3] == '1'
@@ -34,36 +44,85 @@ if cost < 0 then
 elseif tokens < 1 then
   wait = (1 - tokens) / rate
 else
+  if up_to then cost = math.min(cost, math.floor(tokens)) end
   tokens = tokens - cost
   if tokens < 1 and not was_emptied then emptied = 1; was_emptied = true end
 end
 redis.call('HSET', KEYS[1], 'tokens', string.format('%.17g', tokens),
            'stamp', string.format('%.17g', now), 'emptied', was_emptied and '1' or '0')
 redis.call('PEXPIRE', KEYS[1], math.ceil((burst - tokens) / rate * 1000) + 1000)
-return {string.format('%.17g', wait), string.format('%.17g', tokens), emptied}
+return {string.format('%.17g', wait), string.format('%.17g', tokens), emptied,
+        wait > 0 and '0' or string.format('%.17g', cost)}
 """
 
 
+@dataclass
+class _Lease:
+    """Tokens taken from a bucket in Redis and not spent yet, and what it had left then."""
+
+    tokens: int
+    left: float
+
+
+def lease_size(policy: Policy) -> int:
+    """Tokens a replica takes at once: LEASE_S of the rate, at most a tenth of the burst
+    (1 for a slow policy, which Redis then counts take by take)."""
+    return max(1, min(int(policy.rate * LEASE_S), policy.burst // 10))
+
+
 class RedisBuckets:
-    """Buckets in Redis under ``prefix``, one script a take. While Redis fails, the
-    ``fallback`` (this process's) serves, so a limit still holds per replica; once a call
-    has failed, Redis is asked again by one request at a time, every OUTAGE_PAUSE_S, so an
-    outage holds up one request a second rather than every one."""
+    """Buckets in Redis under ``prefix``. A take spends this replica's lease of the
+    bucket's tokens if it holds one, else takes a new lease (``lease_size``) in one
+    script; the deployment never lets more through than the bucket has given out, and a
+    replica may hold up to a lease's worth that the others then find missing. Looks and
+    refunds go to Redis as they come. While Redis fails, the ``fallback`` (this
+    process's) serves, so a limit still holds per replica; once a call has failed, Redis
+    is asked again by one request at a time, every OUTAGE_PAUSE_S, so an outage holds up
+    one request a second rather than every one. At most ``fallback.max_keys`` leases are
+    kept, the longest idle dropped first (their tokens unspent)."""
 
     def __init__(self, redis: Redis, prefix: str, fallback: LocalBuckets) -> None:
         self._prefix, self.fallback = prefix, fallback
         self._take = redis.register_script(TAKE)
         self._healthy, self._probing, self._paused_until = True, False, 0.0
+        self._leases: OrderedDict[str, _Lease] = OrderedDict()
+        # Buckets whose next lease is being taken: the takes that come meanwhile wait for
+        # it rather than each take a lease of their own (and empty the bucket between them).
+        self._granting: dict[str, asyncio.Event] = {}
 
     async def take(self, key: str, policy: Policy, cost: float = 1.0) -> Taken:
+        bucket = f"{self._prefix}:{policy.name}:{key}"
+        if cost != 1.0:
+            return await self._redis_take(bucket, key, policy, cost, 0)
+        while (granting := self._granting.get(bucket)) is not None:
+            await granting.wait()
+        lease = self._leases.get(bucket)
+        if lease is not None and lease.tokens >= 1:
+            lease.tokens -= 1
+            self._leases.move_to_end(bucket)
+            return Taken(0.0, lease.left + lease.tokens)
+        size = lease_size(policy)
+        if size == 1:
+            return await self._redis_take(bucket, key, policy, 1.0, 1)
+        self._granting[bucket] = granted = asyncio.Event()
+        try:
+            return await self._redis_take(bucket, key, policy, 1.0, size)
+        finally:
+            del self._granting[bucket]
+            granted.set()
+
+    async def _redis_take(self, bucket: str, key: str, policy: Policy, cost: float,
+                          size: int) -> Taken:
+        """One script: ``cost`` tokens, or with ``size`` up to that many, one of them spent
+        now and the rest kept as this replica's lease."""
         if not self._healthy and (self._probing or time.monotonic() < self._paused_until):
             return await self.fallback.take(key, policy, cost)
         probing = not self._healthy
         self._probing = probing
         try:
-            wait, left, emptied = await self._take(
-                keys=[f"{self._prefix}:{policy.name}:{key}"],
-                args=[policy.rate, policy.burst, cost])
+            wait, left, emptied, taken = await self._take(
+                keys=[bucket], args=[policy.rate, policy.burst, size or cost,
+                                     "1" if size else "0"])
         except RedisError as exc:
             if self._healthy:
                 log.warning("rate buckets in Redis unreachable (%s); this replica's own "
@@ -76,4 +135,10 @@ class RedisBuckets:
         if not self._healthy:
             log.info("rate buckets in Redis reachable again")
             self._healthy = True
-        return Taken(float(wait), float(left), bool(int(emptied)))
+        spare = int(float(taken)) - 1 if size else 0
+        if spare > 0:
+            self._leases[bucket] = _Lease(spare, float(left))
+            self._leases.move_to_end(bucket)
+            while len(self._leases) > self.fallback.max_keys:
+                self._leases.popitem(last=False)
+        return Taken(float(wait), float(left) + max(spare, 0), bool(int(emptied)))

@@ -3,14 +3,17 @@ mode's: one bucket for every replica, this process's while Redis is out."""
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
+import time
 from collections.abc import AsyncIterator
 
 import pytest
 
 from service.backends import MAX_LIMITED_CLIENTS, limits
 from service.buckets import Buckets, LocalBuckets, Policy
+from service.redis_buckets import lease_size
 from service.settings import ServiceSettings
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
@@ -85,3 +88,51 @@ async def test_this_process_keeps_a_bounded_number_of_buckets(anyio_backend):
         await local.take(f"client{k}", SLOW)
     assert len(local) == MAX_LIMITED_CLIENTS
     assert (await local.take("client10499", SLOW)).left == pytest.approx(1)  # recent: kept
+
+
+class _Counted:
+    """A registered script that counts its calls."""
+
+    def __init__(self, script) -> None:
+        self.script, self.calls = script, 0
+
+    async def __call__(self, **kwargs):
+        self.calls += 1
+        return await self.script(**kwargs)
+
+
+async def test_a_fast_policy_is_taken_from_redis_a_lease_at_a_time(anyio_backend):
+    fast = Policy("read", rate=400.0, burst=400)
+    size = lease_size(fast)
+    assert size == 20 and lease_size(SLOW) == 1
+    async with shared_buckets() as (made,):
+        made._take = counted = _Counted(made._take)
+        taken = [await made.take("alice", fast) for _ in range(200)]
+        assert all(t.wait == 0.0 for t in taken)
+        assert counted.calls == 200 // size
+        # What is left counts the lease's spare tokens: one fewer each take.
+        assert taken[1].left == pytest.approx(taken[0].left - 1, abs=0.5)
+        # Looks and refunds still go to Redis one by one, and a look sees the lease taken.
+        look = await made.take("alice", fast, cost=0.0)
+        assert counted.calls == 200 // size + 1 and look.left < fast.burst - 190
+
+
+async def test_leases_never_let_the_replicas_past_the_bucket(anyio_backend):
+    fast = Policy("read", rate=400.0, burst=400)
+    async with shared_buckets(2) as (a, b):
+        began = time.monotonic()
+        waits = [(await (a, b)[k % 2].take("alice", fast)).wait for k in range(700)]
+        took = time.monotonic() - began
+    admitted = sum(1 for w in waits if w == 0.0)
+    # Every token spent was taken from the one bucket in Redis; a replica may hold back a
+    # lease's worth that the other then finds missing.
+    assert fast.burst - 2 * lease_size(fast) <= admitted <= fast.burst + fast.rate * took
+
+
+async def test_takes_that_come_while_a_lease_is_taken_wait_for_it(anyio_backend):
+    fast = Policy("read", rate=400.0, burst=400)
+    async with shared_buckets() as (made,):
+        made._take = counted = _Counted(made._take)
+        taken = await asyncio.gather(*(made.take("alice", fast) for _ in range(60)))
+        assert all(t.wait == 0.0 for t in taken)
+        assert counted.calls == 60 // lease_size(fast)  # one lease after another
