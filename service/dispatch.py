@@ -9,7 +9,7 @@ import os
 import socket
 import time
 import uuid
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 
 from service.endings import ending, finish
@@ -17,12 +17,13 @@ from service.messages import Failure, FromWorker, ProgressMessage, Ready, Result
 from service.metrics import ServiceMetrics
 from service.pool import Worker, WorkerPool
 from service.problems import problem
-from service.queue import Claim, JobQueue, NodeBeat
+from service.queue import Claim, JobQueue, NodeBeat, Started
 from service.settings import ServiceSettings
 from service.store import FINISHED, JobState, JobStore, StoreUnavailable
 
 log = logging.getLogger("service.dispatch")
 TASK_STOP_GRACE_S = 5.0
+MAX_HEARD = 1024  # cancels remembered for jobs not running here
 SYNC_GRACE_S = 0.05  # a sync plan whose time queueing ate its limit still runs this long
 
 
@@ -33,11 +34,25 @@ class Running:
     worker: Worker
     kill_reason: str | None = None
     cancelling: bool = False
+    answered: float | None = None  # when its result or failure came
+
+    def busy_s(self) -> float:
+        """How long its worker was taken by it (until now if it never answered)."""
+        return (self.answered or time.time()) - (self.job.started or time.time())
 
 
 @dataclass(frozen=True)
 class Death:
     worker: Worker
+
+
+@dataclass(frozen=True)
+class Heard:
+    """What a worker sent about a job it runs; with a result or failure, the worker is
+    free again already."""
+
+    run: Running
+    message: ProgressMessage | Result | Failure
 
 
 class Dispatcher:
@@ -53,9 +68,11 @@ class Dispatcher:
         self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
                                settings.pool.worker_memory_mb, settings.pool.worker_nice)
         self.running: dict[str, Running] = {}
-        self._retries: deque[Claim] = deque()
-        self._starting: dict[str, bool] = {}  # jobs being started: whether a cancel came
-        self._inbox: asyncio.Queue[tuple[Worker, FromWorker] | Death] = asyncio.Queue()
+        self._next: deque[Started] = deque()  # taken (or run again), waiting for a worker
+        # Cancels heard for jobs not running here, the latest MAX_HEARD: one heard while
+        # its job was being started applies once it runs.
+        self._heard: OrderedDict[str, bool] = OrderedDict()
+        self._inbox: asyncio.Queue[Heard | Death] = asyncio.Queue()
         self._slot = asyncio.Event()
         self._stopping = False
         self._tasks: list[asyncio.Task] = []
@@ -94,9 +111,12 @@ class Dispatcher:
         """Take no more jobs; running ones are cancelled (embedded: the whole service stops)
         or finish within ``grace`` and are then handed back to the queue (a node leaves)."""
         self.pause()
-        for claim in self._retries:
-            await self._safely(self.queue.hand_back(claim))
-        self._retries.clear()
+        for started in self._next:
+            if started.job is None:
+                await self._safely(self.queue.done(started.claim))
+            else:
+                await self._safely(self._requeue(started.job, started.claim))
+        self._next.clear()
         self.pool.begin_close()
         if not hand_back:
             for run in self.running.values():
@@ -109,10 +129,7 @@ class Dispatcher:
         if hand_back:
             for run in list(self.running.values()):
                 self.running.pop(run.job.id, None)
-                await self._safely(self.store.append(
-                    run.job.id, "requeued", {"reason": "its worker node shut down"},
-                    status="queued", started=None, attempts=run.job.attempts - 1))
-                await self._safely(self.queue.hand_back(run.claim))
+                await self._safely(self._requeue(run.job, run.claim))
         await self.pool.close(max(0.5, deadline - loop.time()), cancel=not hand_back)
         await self._drain_inbox()
         for task in self._tasks:
@@ -130,6 +147,12 @@ class Dispatcher:
             log.warning("dispatch task %s did not stop within %.0f s; left behind",
                         task.get_name(), TASK_STOP_GRACE_S)
 
+    async def _requeue(self, job: JobState, claim: Claim) -> None:
+        """Give a started job back to the queue, as it was before its start."""
+        await self.store.append(job.id, "requeued", {"reason": "its worker node shut down"},
+                                status="queued", started=None, attempts=job.attempts - 1)
+        await self.queue.hand_back(claim)
+
     # -- taking jobs -------------------------------------------------------------------
     async def _feed(self) -> None:
         while not self._stopping:
@@ -137,57 +160,50 @@ class Dispatcher:
                 self._slot.clear()
                 await self._slot.wait()
                 continue
-            claim = self._retries.popleft() if self._retries else await self._take()
-            if claim is None:
+            started = self._next.popleft() if self._next else await self._take()
+            if started is None:
                 continue
             worker = self.pool.idle_worker()
             if worker is None or self._stopping:
-                self._retries.appendleft(claim)
+                self._next.appendleft(started)
                 continue
-            await self._safely(self._start(worker, claim))
+            await self._safely(self._start(worker, started))
 
-    async def _take(self) -> Claim | None:
+    async def _take(self) -> Started | None:
         try:
-            return await self.queue.take(self.node, timeout=1.0)
+            return await self.queue.start(self.node, timeout=1.0)
         except StoreUnavailable:
             await asyncio.sleep(1.0)  # the store is down: try again, without a busy loop
             return None
 
-    async def _start(self, worker: Worker, claim: Claim) -> None:
-        # A cancel is seen either in the job as read (asked for before) or, heard while the
-        # job is not yet in self.running, noted in _starting: no second read is needed.
-        self._starting[claim.job_id] = False
-        try:
-            run = await self._begin(worker, claim)
-        finally:
-            heard = self._starting.pop(claim.job_id)
+    async def _start(self, worker: Worker, started: Started) -> None:
+        # A cancel is seen either in the job as the start read it (asked for before) or,
+        # heard before the job is in self.running, in _heard: no second read is needed.
+        run = await self._begin(worker, started)
+        heard = self._heard.pop(started.claim.job_id, False)
         if run is not None and (heard or run.job.cancel_requested):
             self.cancel(run.job.id)
 
-    async def _begin(self, worker: Worker, claim: Claim) -> Running | None:
-        """Run the claimed job on ``worker``, or end it (finished, out of attempts)."""
-        job = await self.store.get(claim.job_id)
+    async def _begin(self, worker: Worker, started: Started) -> Running | None:
+        """Run the started job on ``worker``, or end it (finished, out of attempts)."""
+        claim, job = started.claim, started.job
         if job is None or job.status in FINISHED:
             await self.queue.done(claim)
             return None
-        attempts = job.attempts + 1
-        if attempts > 1:
-            if attempts > self.settings.jobs.max_attempts:
+        if job.attempts > 1:
+            if job.attempts > self.settings.jobs.max_attempts:
                 await self._end(job, claim, *ending(
-                    "WORKER_DIED", f"the worker running the job stopped, {job.attempts} "
+                    "WORKER_DIED", f"the worker running the job stopped, {job.attempts - 1} "
                     f"time(s); no attempts left (PLANNER_JOBS__MAX_ATTEMPTS="
                     f"{self.settings.jobs.max_attempts})"))
                 return None
-            await self.store.append(job.id, "retry", {"attempt": attempts,
+            await self.store.append(job.id, "retry", {"attempt": job.attempts,
                                                       "reason": "its worker stopped"})
-        started = time.time()
-        await self.store.update(job.id, status="running", started=started, attempts=attempts)
-        job.status, job.started, job.attempts = "running", started, attempts
         request = job.request
         # A sync plan's deadline runs from its arrival, so time in the queue counts; one
         # that queued past it still gets a moment to answer, but never more than it asked.
         remaining = job.time_limit_s if job.listed else max(
-            min(SYNC_GRACE_S, job.time_limit_s), job.time_limit_s - (started - job.created))
+            min(SYNC_GRACE_S, job.time_limit_s), job.time_limit_s - (job.started - job.created))
         settings = dict(request["settings"], algorithm=request["algorithm"],
                         search=request["search"], time_limit_s=remaining)
         task = Task(job.id, request["map"], settings, self.settings.events.progress_interval_s,
@@ -207,9 +223,12 @@ class Dispatcher:
     def cancel(self, job_id: str) -> None:
         """Stop a job running here at its next iteration; kill it past the grace."""
         run = self.running.get(job_id)
-        if run is None and job_id in self._starting:
-            self._starting[job_id] = True  # _start cancels it once it runs
-        if run is None or run.cancelling:
+        if run is None:
+            self._heard[job_id] = True
+            if len(self._heard) > MAX_HEARD:
+                self._heard.popitem(last=False)
+            return
+        if run.cancelling:
             return
         run.cancelling = True
         run.worker.cancel.set()
@@ -225,7 +244,20 @@ class Dispatcher:
 
     # -- what workers send back --------------------------------------------------------
     def _on_message(self, worker: Worker, message: FromWorker) -> None:
-        self._inbox.put_nowait((worker, message))
+        if isinstance(message, Ready):
+            self._slot.set()
+            return
+        run = self.running.get(message.job_id)
+        if run is None:
+            return
+        if isinstance(message, Result | Failure):
+            # The worker is free once its answer is here: the next job starts on it while
+            # this one's end is written to the store, a few round trips in shared mode.
+            del self.running[run.job.id]
+            run.answered = time.time()
+            self.pool.finish(worker)
+            self._slot.set()
+        self._inbox.put_nowait(Heard(run, message))
 
     def _on_death(self, worker: Worker) -> None:
         self._inbox.put_nowait(Death(worker))
@@ -239,51 +271,40 @@ class Dispatcher:
         while not self._inbox.empty():
             await self._safely(self._handle(self._inbox.get_nowait()))
 
-    async def _handle(self, item: tuple[Worker, FromWorker] | Death) -> None:
+    async def _handle(self, item: Heard | Death) -> None:
         if isinstance(item, Death):
             await self._died(item.worker)
+            return
+        run, message = item.run, item.message
+        if isinstance(message, ProgressMessage):
+            run.job.progress = message.payload
+            await self.store.append(run.job.id, "progress", message.payload,
+                                    progress=message.payload)
+        elif isinstance(message, Result):
+            await self._complete(run, message.result, message.progress)
         else:
-            worker, message = item
-            if isinstance(message, Ready):
-                self._slot.set()
-                return
-            run = self.running.get(message.job_id)
-            if run is None:
-                return
-            if isinstance(message, ProgressMessage):
-                run.job.progress = message.payload
-                await self.store.append(run.job.id, "progress", message.payload,
-                                        progress=message.payload)
-                return
-            self.running.pop(run.job.id, None)
-            self.pool.finish(worker)
-            self._slot.set()
-            if isinstance(message, Result):
-                await self._complete(run, message.result)
-            elif isinstance(message, Failure):
-                await self._failed(run, message)
+            await self._failed(run, message)
 
-    async def _complete(self, run: Running, result: dict) -> None:
+    async def _complete(self, run: Running, result: dict, final: dict | None) -> None:
         job = run.job
         result["timing"]["queued_s"] = job.started - job.created
         last = job.progress["iteration"] if job.progress else 0
-        if last < result["iterations"]:
+        if final is None and last < result["iterations"]:
             final = {"iteration": result["iterations"],
                      "iterations": job.request["settings"]["iterations"],
                      "best_fitness": result["fitness"], "best_length": result["length"],
                      "feasible": result["feasible"]}
             if job.request["progress_path"]:
                 final["path"] = result["path"]
-            await self.store.append(job.id, "progress", final, progress=final)
+        status, error = "succeeded", None
         if run.cancelling or run.kill_reason:
             code = run.kill_reason or "CANCELLED"
             status, error = ending(code, "cancelled while running; result holds the best "
                                    "so far" if code == "CANCELLED" else
                                    "the service shut down while the job ran; result holds "
                                    "the best so far")
-            await self._end(job, run.claim, status, error, result=result)
-        else:
-            await self._end(job, run.claim, "succeeded", None, result=result)
+        await self._end(job, run.claim, status, error, result=result, progress=final,
+                        busy_s=run.busy_s())
 
     async def _failed(self, run: Running, failure: Failure) -> None:
         if failure.code == "OUT_OF_MEMORY":
@@ -292,7 +313,7 @@ class Dispatcher:
             status = "failed"
             error = problem(422 if failure.code != "INTERNAL" else 500, failure.code,
                             failure.detail)
-        await self._end(run.job, run.claim, status, error)
+        await self._end(run.job, run.claim, status, error, busy_s=run.busy_s())
 
     async def _died(self, worker: Worker) -> None:
         self._slot.set()
@@ -306,7 +327,10 @@ class Dispatcher:
         job = run.job
         code = run.kill_reason or ("CANCELLED" if run.cancelling else "WORKER_DIED")
         if code == "WORKER_DIED" and job.attempts < self.settings.jobs.max_attempts:
-            self._retries.append(run.claim)  # a seeded plan is safe to run again
+            # A seeded plan is safe to run again: the next idle worker does, as a new attempt.
+            job.started, job.attempts = time.time(), job.attempts + 1
+            await self.store.update(job.id, started=job.started, attempts=job.attempts)
+            self._next.append(Started(run.claim, job))
             self._slot.set()
             return
         detail = {
@@ -316,13 +340,14 @@ class Dispatcher:
             "SHUTTING_DOWN": "the service shut down while the job ran",
         }.get(code, f"the worker process running the job exited unexpectedly "
                     f"(exit code {worker.process.exitcode}; killed or out of memory)")
-        await self._end(job, run.claim, *ending(code, detail))
+        await self._end(job, run.claim, *ending(code, detail), busy_s=run.busy_s())
 
     async def _end(self, job: JobState, claim: Claim, status: str, error,
-                   result: dict | None = None) -> None:
-        await finish(self.store, self.queue, self.metrics, job, status, result=result,
-                     error=error)
-        await self.queue.done(claim)
+                   result: dict | None = None, progress: dict | None = None,
+                   busy_s: float | None = None) -> None:
+        ended = await finish(self.store, self.metrics, job, status, result=result, error=error,
+                             progress=progress)
+        await self.queue.done(claim, busy_s if ended else None)
 
     # -- liveness ----------------------------------------------------------------------
     async def _beat(self) -> None:
@@ -330,7 +355,7 @@ class Dispatcher:
             beat = NodeBeat(self.node, self.pool.ready, self.pool.busy)
             # Claims waiting for a respawned worker are this node's too: kept alive, no other
             # node takes them over while the replacement loads.
-            claims = [r.claim for r in self.running.values()] + list(self._retries)
+            claims = [r.claim for r in self.running.values()] + [s.claim for s in self._next]
             await self._safely(self.queue.keep(self.node, claims, beat))
             await self._safely(self._recheck_cancels())
             await asyncio.sleep(self.settings.shared.heartbeat_s)

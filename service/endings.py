@@ -7,7 +7,6 @@ import time
 
 from service.metrics import ServiceMetrics
 from service.problems import SHUTDOWN_RETRY_AFTER, problem
-from service.queue import JobQueue
 from service.schemas import JobEnded, ProblemDetails
 from service.store import JobState, JobStore
 
@@ -26,11 +25,12 @@ def ending(code: str, detail: str) -> tuple[str, ProblemDetails]:
     return status, problem(http, code, detail, retry_after=retry)
 
 
-async def finish(store: JobStore, queue: JobQueue, metrics: ServiceMetrics, job: JobState,
-                 status: str, *, result: dict | None = None,
-                 error: ProblemDetails | None = None) -> None:
-    """Close the job's log with its result or error, let retention take it, and tell the
-    client's feed."""
+async def finish(store: JobStore, metrics: ServiceMetrics, job: JobState, status: str, *,
+                 result: dict | None = None, error: ProblemDetails | None = None,
+                 progress: dict | None = None) -> bool:
+    """Close the job's log with its result or error (after a last ``progress`` event, if
+    given), let retention take it, and tell the client's feed; False if another worker or
+    replica ended it first."""
     now = time.time()
     error_doc = None if error is None else error.model_dump(exclude_none=True)
     event, data = ("error", error_doc) if error is not None else ("result", result)
@@ -41,15 +41,15 @@ async def finish(store: JobStore, queue: JobQueue, metrics: ServiceMetrics, job:
                          length=None if result is None else result["length"],
                          error_code=None if error is None else error.code)
         announce = (job.client, "ended", ended.model_dump())
-    if not await store.end(job.id, event, data, announce=announce, status=status,
-                           finished=now, result=result, error=error_doc):
-        return  # another worker or replica ended it first
+    if not await store.end(job.id, event, data, announce=announce, progress=progress,
+                           status=status, finished=now, result=result, error=error_doc):
+        return False
     metrics.jobs.labels(status).inc()
     if job.started is not None:
         metrics.job_duration.observe(now - job.started)
-        await queue.record_duration(now - job.started, job.work)
     log.info("job %s client=%s %s%s%s", job.id, job.client, status,
              f" code={error.code}" if error else "",
              f" feasible={result['feasible']} length={result['length']:.6g} "
              f"iterations={result['iterations']} seconds={result['timing']['total_s']:.3f}"
              if result else "")
+    return True

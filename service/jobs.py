@@ -31,6 +31,7 @@ MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at on
 # small fleet job (30 x 50 on 7 discs, 26 ms) took on a 2-core machine. A guess of a whole
 # second a job told a crowd of refused small jobs to come back minutes later.
 PRIOR_SECONDS_PER_WORK = 5e-6
+LOAD_FRESH_S = 0.05
 
 
 class JobManager:
@@ -51,6 +52,7 @@ class JobManager:
         self._held: Counter[str] = Counter()  # each client's submissions waiting for a slot
         # When each client (and, under "", the whole queue) was last told a slot frees.
         self._promised: dict[str, float] = {}
+        self._load_read: tuple[float, Load] | None = None  # (when, the load then)
         # Finished jobs' JSON by (id, finish time), least recently read first.
         self._encoded: OrderedDict[tuple[str, float], bytes] = OrderedDict()
         self._encoded_bytes = 0
@@ -85,7 +87,7 @@ class JobManager:
             while (claim := await self.queue.take("shutdown", timeout=0)) is not None:
                 job = await self.store.get(claim.job_id)
                 if job is not None:
-                    await finish(self.store, self.queue, self.metrics, job, "cancelled",
+                    await finish(self.store, self.metrics, job, "cancelled",
                                  error=problem(503, "SHUTTING_DOWN",
                                                "service shut down before the job ran",
                                                retry_after=SHUTDOWN_RETRY_AFTER))
@@ -150,7 +152,7 @@ class JobManager:
         # The load a refusal is judged by: read once, for the hold and its Retry-After alike.
         load = None
         if admitted != "queued" and hold and self._may_hold(job, admitted):
-            load = await self.queue.load()
+            load = await self._load()
         if load is not None and await self._hold_fits(job, load):
             load = None  # stale once the hold has waited
             held_until = time.monotonic() + self.settings.jobs.admission_wait_s
@@ -205,6 +207,14 @@ class JobManager:
         return (admitted == "full" and self.settings.jobs.admission_wait_s > 0
                 and self._held[job.client] < self.settings.jobs.max_queue)
 
+    async def _load(self) -> Load:
+        """The queue's load, read at most every LOAD_FRESH_S: each refused submission of a
+        crowd reckons with it, and it changes by a job or two in that time."""
+        now = time.monotonic()
+        if self._load_read is None or now - self._load_read[0] > LOAD_FRESH_S:
+            self._load_read = (now, await self.queue.load())
+        return self._load_read[1]
+
     async def _hold_fits(self, job: JobState, load: Load) -> bool:
         """Whether the slots due before this submission (one per submission held on this
         replica) come within ``admission_wait_s``."""
@@ -217,7 +227,7 @@ class JobManager:
         queue's, if just read)."""
         share = self._share()
         own = admitted == "client_full"
-        load = load or await self.queue.load()
+        load = load or await self._load()
         wait = await self._retry_after(job.client if own else "", job.work, load)
         if own:
             return ServiceError(429, "CLIENT_QUEUE_FULL", f"this client has {share} jobs "
@@ -268,7 +278,7 @@ class JobManager:
     async def cancel(self, job_id: str, client: str) -> JobState:
         job = await self.get(job_id, client)
         if job.status == "queued" and await self.queue.withdraw(job.id, job.client):
-            await finish(self.store, self.queue, self.metrics, job, "cancelled",
+            await finish(self.store, self.metrics, job, "cancelled",
                          error=problem(409, "CANCELLED", "cancelled before it ran"))
         elif job.status not in FINISHED and not job.cancel_requested:
             await self.store.update(job.id, cancel_requested=True)
@@ -378,10 +388,15 @@ class JobManager:
     async def _retry_after(self, line: str, work: float, load: Load) -> float:
         """Seconds until a slot frees for this request. Each earlier 429 on the same line
         was promised one of the slots, so a crowd of retries is spread over them instead
-        of all coming back at once."""
+        of all coming back at once; but no later than the slots of everything ahead of it
+        now (the jobs waiting and the submissions held here, or a client's own share):
+        a refused request that comes back is promised again, and a chain of promises
+        that outgrew the backlog would leave the workers idle while the refused wait."""
         interval = await self._slot_interval(line, work, load)
         now = time.monotonic()
-        at = max(now, self._promised.get(line, now)) + interval
+        ahead = self._share() if line else load.depth + sum(self._held.values())
+        at = min(max(now, self._promised.get(line, now)) + interval,
+                 now + (ahead + 1) * interval)
         if len(self._promised) >= MAX_PROMISES:
             self._promised = {k: t for k, t in self._promised.items() if t > now}
         self._promised[line] = at

@@ -35,8 +35,12 @@ class ProgressMessage:
 
 @dataclass(frozen=True)
 class Result:
+    """The plan's result, and the progress of its last iteration (sent with it rather than
+    before it, so that the service stores both in one step)."""
+
     job_id: str
     result: dict
+    progress: dict | None = None
 
 
 @dataclass(frozen=True)

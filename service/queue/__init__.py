@@ -36,8 +36,9 @@ def admission(waiting: int, own: int, limit: int, share: int,
 
 
 # A held submission looks again at least this often: a wake can go to a waiter that cannot
-# use the slot (its client is at its share) or be lost with a pub/sub message.
-LOOK_AGAIN_S = 0.25
+# use the slot (its client is at its share) or be lost with a pub/sub message. Each look
+# is a script in shared mode, so a crowd held at once looks again a few times a second.
+LOOK_AGAIN_S = 0.5
 
 
 class Wakeups:
@@ -79,6 +80,15 @@ class Claim:
 
 
 @dataclass(frozen=True)
+class Started:
+    """A claimed job and its record as the claim marked it running: None if the job store
+    no longer has it; a job that had finished comes as it was."""
+
+    claim: Claim
+    job: JobState | None
+
+
+@dataclass(frozen=True)
 class NodeBeat:
     """A worker node's heartbeat: it is alive, with this many processes, this many busy."""
 
@@ -117,12 +127,18 @@ class JobQueue(Protocol):
     async def take(self, node: str, timeout: float) -> Claim | None:
         """The next job for ``node``, or one a dead node held; None after ``timeout``."""
 
+    async def start(self, node: str, timeout: float) -> Started | None:
+        """``take`` the next job and, in the same step, mark it running in the job store
+        the queue was made with: status running, started now, one more attempt (a job
+        that finished meanwhile is left as it is)."""
+
     async def room(self, timeout: float) -> None:
         """Return once a slot may have freed (a job taken or withdrawn), or after
         ``timeout``: a full queue's held submissions try again then."""
 
-    async def done(self, claim: Claim) -> None:
-        """The claimed job has ended; nobody need take it over."""
+    async def done(self, claim: Claim, busy_s: float | None = None) -> None:
+        """The claimed job has ended; nobody need take it over. ``busy_s``: how long it took
+        its worker, recorded as ``record_duration`` does, in the same step."""
 
     async def hand_back(self, claim: Claim) -> None:
         """Put a claimed job back in the queue (its node is stopping)."""

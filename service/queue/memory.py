@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import time
 from collections import Counter, deque
 from collections.abc import AsyncIterator
 
-from service.queue import Admission, Claim, Load, NodeBeat, Wakeups, admission
-from service.store import JobState, JobStore
+from service.queue import Admission, Claim, Load, NodeBeat, Started, Wakeups, admission
+from service.store import FINISHED, JobState, JobStore
 
 
 class MemoryQueue:
@@ -88,6 +89,17 @@ class MemoryQueue:
         self._rooms.wake_one()
         return Claim(job_id, client)
 
+    async def start(self, node: str, timeout: float) -> Started | None:
+        claim = await self.take(node, timeout)
+        if claim is None:
+            return None
+        job = await self._store.get(claim.job_id)
+        if job is not None and job.status not in FINISHED:
+            job.status, job.started, job.attempts = "running", time.time(), job.attempts + 1
+            await self._store.update(job.id, status=job.status, started=job.started,
+                                     attempts=job.attempts)
+        return Started(claim, job)
+
     async def room(self, timeout: float) -> None:
         await self._rooms.wait(timeout)
 
@@ -107,8 +119,10 @@ class MemoryQueue:
         if client not in self._lines and client not in self._running:
             self._served.pop(client, None)
 
-    async def done(self, claim: Claim) -> None:
-        self._work.pop(claim.job_id, None)
+    async def done(self, claim: Claim, busy_s: float | None = None) -> None:
+        work = self._work.pop(claim.job_id, 1.0)
+        if busy_s is not None:
+            self._runs.append((busy_s, work))
         self._stopped(claim.client)
 
     async def hand_back(self, claim: Claim) -> None:

@@ -22,16 +22,17 @@ from contextlib import AbstractContextManager
 from redis.asyncio import Redis
 
 from service.lua import script
-from service.queue import Admission, Claim, Load, NodeBeat, Wakeups
+from service.queue import Admission, Claim, Load, NodeBeat, Started, Wakeups
 from service.settings import ServiceSettings
 from service.store import JobState
-from service.store.redis_store import RedisJobStore
+from service.store.redis_store import RedisJobStore, job_from_hash
 
 log = logging.getLogger("service.queue")
 # The scripts, and the keys and invariants they keep together: service/queue/lua/README.md.
 # Every queue script but BEAT and LIVE starts with the prelude lines.lua (KEYS[1..9], ARGV[1]).
 PUT = script("queue/lines", "store/keep_job_fn", "queue/put")
-TAKE = script("queue/lines", "queue/take")
+TAKE = script("queue/lines", "queue/take_fn", "queue/take")
+START = script("queue/lines", "queue/take_fn", "queue/start")
 WITHDRAW = script("queue/lines", "queue/withdraw")
 DONE = script("queue/lines", "queue/done")
 HAND_BACK = script("queue/lines", "queue/hand_back")
@@ -64,6 +65,7 @@ class RedisQueue:
         self._nodes, self._node_prefix = f"{p}:nodes", f"{p}:node:"
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
+        self._start = redis.register_script(START)
         self._load = redis.register_script(LOAD)
         self._beat = redis.register_script(BEAT)
         self._live = redis.register_script(LIVE)
@@ -123,28 +125,43 @@ class RedisQueue:
                 await asyncio.sleep(1.0)
 
     async def take(self, node: str, timeout: float) -> Claim | None:
+        found = await self._claim(self._take, node, timeout)
+        return None if found is None else _claim(found)
+
+    async def start(self, node: str, timeout: float) -> Started | None:
+        found = await self._claim(self._start, node, timeout, self._store.prefix,
+                                  json.dumps(time.time()))
+        if found is None:
+            return None
+        flat = found[4]
+        return Started(_claim(found), job_from_hash(dict(zip(flat[::2], flat[1::2],
+                                                             strict=True))))
+
+    async def _claim(self, script, node: str, timeout: float, *args: object) -> list | None:
+        """``script``'s answer for the next job, blocking on the doorbell up to ``timeout``
+        while none waits."""
         deadline = time.monotonic() + timeout
         with self._unavailable():
             while True:
-                found = await self._run(self._take, node, self._settings.shared.claim_idle_s,
-                                        self._room_channel)
+                found = await self._run(script, node, self._settings.shared.claim_idle_s,
+                                        self._room_channel, *args)
                 if found:
-                    job_id, client, token, takeover = found
-                    if takeover:
+                    if found[3]:
                         log.warning("taking over job %s from a node that stopped answering",
-                                    job_id)
-                    return Claim(job_id, client, token, takeover=bool(takeover))
+                                    found[0])
+                    return found
                 left = deadline - time.monotonic()
                 if left <= 0:
                     return None
                 await self._redis.blpop([self._doorbell],
                                         timeout=round(max(0.01, min(left, self._block_s)), 3))
 
-    async def done(self, claim: Claim) -> None:
+    async def done(self, claim: Claim, busy_s: float | None = None) -> None:
         if not claim.token:
             return
         with self._unavailable():
-            await self._run(self._done, claim.token, claim.job_id)
+            await self._run(self._done, claim.token, claim.job_id,
+                            "" if busy_s is None else repr(busy_s), extra_keys=[self._runs])
 
     async def hand_back(self, claim: Claim) -> None:
         with self._unavailable():
@@ -197,6 +214,11 @@ class RedisQueue:
             listener.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await listener
+
+
+def _claim(found: list) -> Claim:
+    job_id, client, token, takeover = found[:4]
+    return Claim(job_id, client, token, takeover=bool(takeover))
 
 
 def _workers(beats: list[str | None]) -> tuple[int, int]:

@@ -107,9 +107,11 @@ class JobStore(Protocol):
         """The id of the job's latest logged event; 0 if it has none or is unknown."""
 
     async def end(self, job_id: str, event: str, data: dict, *,
-                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+                  announce: tuple[str, str, dict] | None = None, progress: dict | None = None,
+                  **fields: Any) -> int:
         """The job has finished: in one step, ``append`` its final event with ``fields``
-        and, if that closed its log, start its retention time (at most MAX_JOBS_KEPT
+        (after a last ``progress`` event, if given, which becomes the job's progress) and,
+        if that closed its log, start its retention time (at most MAX_JOBS_KEPT
         finished listed jobs are kept, the oldest go first) and add ``announce`` (client,
         event, data) to that client's feed (its latest MAX_FEED_EVENTS kept, each id above
         every id the feed has had). Returns the event id, or 0 if the job is unknown or its

@@ -87,7 +87,10 @@ class MemoryJobStore:
         return feed
 
     async def end(self, job_id: str, event: str, data: dict, *,
-                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+                  announce: tuple[str, str, dict] | None = None, progress: dict | None = None,
+                  **fields: Any) -> int:
+        if progress is not None:
+            await self.append(job_id, "progress", progress, progress=progress)
         event_id = await self.append(job_id, event, data, final=True, **fields)
         if event_id:
             await self.retire(job_id, self._logs[job_id].last_text)

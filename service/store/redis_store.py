@@ -67,8 +67,13 @@ class RedisJobStore:
         self._safety_ttl = int(settings.jobs.job_ttl_s + settings.jobs.max_job_time_s
                                * settings.jobs.max_attempts + 86_400)
 
+    @property
+    def prefix(self) -> str:
+        """The prefix of every job's record: ``prefix + id`` is its hash."""
+        return f"{self._p}:job:"
+
     def _job(self, job_id: str) -> str:
-        return f"{self._p}:job:{job_id}"
+        return f"{self.prefix}{job_id}"
 
     def _events(self, job_id: str) -> str:
         return f"{self._p}:job:{job_id}:events"
@@ -90,7 +95,7 @@ class RedisJobStore:
     async def get(self, job_id: str) -> JobState | None:
         with self._unavailable():
             raw = await self._redis.hgetall(self._job(job_id))
-        return self._decode(raw)
+        return job_from_hash(raw)
 
     async def many(self, job_ids: list[str]) -> list[JobState | None]:
         with self._unavailable():
@@ -98,13 +103,7 @@ class RedisJobStore:
                 for job_id in job_ids:
                     pipe.hgetall(self._job(job_id))
                 raws = await pipe.execute()
-        return [self._decode(raw) for raw in raws]
-
-    @staticmethod
-    def _decode(raw: dict[str, str]) -> JobState | None:
-        if not raw or "id" not in raw:
-            return None
-        return JobState(**{k: json.loads(v) for k, v in raw.items() if k in FIELDS})
+        return [job_from_hash(raw) for raw in raws]
 
     async def update(self, job_id: str, **fields: Any) -> None:
         with self._unavailable():
@@ -148,15 +147,18 @@ class RedisJobStore:
         return f"{self._p}:feed:{client}"
 
     async def end(self, job_id: str, event: str, data: dict, *,
-                  announce: tuple[str, str, dict] | None = None, **fields: Any) -> int:
+                  announce: tuple[str, str, dict] | None = None, progress: dict | None = None,
+                  **fields: Any) -> int:
         s = self._settings
         client, feed_event, feed_data = announce or ("", "", None)
         feed = self._feed(client)
         args = [event, json.dumps(data),
                 max(1, int(s.jobs.job_ttl_s * 1000)), s.jobs.max_jobs_kept, time.time(), job_id,
-                f"{self._p}:job:", f"{self._p}:jobs:", PRUNE_PER_RETIRE,
+                self.prefix, f"{self._p}:jobs:", PRUNE_PER_RETIRE,
                 feed_event, json.dumps(feed_data), s.events.max_feed_events, self._safety_ttl,
-                uuid.uuid4().hex, *_encode(fields)]
+                uuid.uuid4().hex, "" if progress is None else json.dumps(progress),
+                s.events.max_event_log_bytes,
+                *_encode(fields if progress is None else {**fields, "progress": progress})]
         with self._unavailable():
             return int(await self._end(keys=[self._job(job_id), self._events(job_id),
                                              f"{self._p}:kept", feed, f"{feed}:count"],
@@ -228,6 +230,13 @@ class RedisJobStore:
             await asyncio.wait_for(self._redis.aclose(), CLOSE_GRACE_S)
         except TimeoutError:
             log.warning("the Redis connections did not close within %.0f s", CLOSE_GRACE_S)
+
+
+def job_from_hash(raw: dict[str, str]) -> JobState | None:
+    """The job a record's hash holds (JSON values), None for a gone or partial one."""
+    if not raw or "id" not in raw:
+        return None
+    return JobState(**{k: json.loads(v) for k, v in raw.items() if k in FIELDS})
 
 
 def _sid(event_id: int) -> str:

@@ -57,12 +57,15 @@ def progress_payload(p: PlanProgress, with_path: bool, points: int) -> dict:
 
 def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> None:
     last_sent = -float("inf")
+    last: dict | None = None
 
     def on_progress(p: PlanProgress) -> bool:
-        nonlocal last_sent
+        nonlocal last_sent, last
         stop = cancel.is_set() or os.getppid() != parent
         now = time.monotonic()
-        if stop or p.last or p.iteration == 1 or now - last_sent >= task.progress_interval_s:
+        if p.last and not stop:
+            last = progress_payload(p, task.progress_path, task.progress_points)
+        elif stop or p.iteration == 1 or now - last_sent >= task.progress_interval_s:
             last_sent = now
             payload = progress_payload(p, task.progress_path, task.progress_points)
             conn.send(ProgressMessage(task.job_id, payload))
@@ -80,7 +83,7 @@ def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> No
     except Exception as exc:  # a planner bug must fail its job, not the worker
         conn.send(Failure(task.job_id, "INTERNAL", f"planner failed: {type(exc).__name__}"))
     else:
-        conn.send(Result(task.job_id, result.to_dict()))
+        conn.send(Result(task.job_id, result.to_dict(), last))
 
 
 def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | None = None,

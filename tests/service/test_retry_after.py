@@ -91,6 +91,35 @@ async def test_retry_after_reckons_with_the_waiting_jobs_sizes_not_the_last_runs
         await c.aclose()
 
 
+async def test_the_promised_slots_never_reach_past_what_waits_now(anyio_backend):
+    """Each refusal is promised the slot after the last one promised, but no later than the
+    slots of the jobs waiting now: a refused client that comes back is promised again, and
+    a chain grown past the backlog had fleets sleeping for ten seconds while the workers,
+    the queue drained, had nothing to do."""
+    app = create_app(ServiceSettings(workers=2, jobs={"max_queue": 2, "queue_share": 1.0}))
+    async with app.router.lifespan_context(app):
+        c = httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://p")
+        await both_workers_up(c)
+        await app.state.manager.queue.record_duration(10.0, LONG_WORK)  # they take 10 s
+        ids = []
+        for _ in range(4):  # two running, two waiting
+            r = await c.post("/v1/jobs", json=LONG)
+            assert r.status_code == 202, r.text
+            ids.append(r.json()["id"])
+            await anyio.sleep(0.3)
+        waits = []
+        for _ in range(6):
+            r = await c.post("/v1/jobs", json=LONG)
+            assert r.status_code == 429 and r.json()["code"] == "QUEUE_FULL", r.text
+            waits.append(int(r.headers["retry-after"]))
+        # A slot every 5 s; the two jobs waiting are taken within 10 s, so no one is told
+        # to come back past the slot after theirs.
+        assert waits == [5, 10, 15, 15, 15, 15]
+        for job_id in ids:
+            await c.delete(f"/v1/jobs/{job_id}")
+        await c.aclose()
+
+
 async def test_a_sync_plan_cut_short_by_shutdown_gets_503_with_retry_after(anyio_backend):
     """/v1/plan re-raised its job's SHUTTING_DOWN error without the job's headers: the
     one 503 without Retry-After."""

@@ -242,9 +242,9 @@ async def test_a_client_s_listing_in_redis_is_trimmed_without_the_client_listing
 
 @pytest.mark.parametrize("shared", [False, True], ids=["embedded", "shared"])
 async def test_a_cancel_heard_while_a_job_starts_stops_it_once_it_runs(shared):
-    """Starting a job reads it once: a cancel that comes after that read, while the job is
-    being marked running and is not yet running here, is noted and applied when it runs
-    (the read cannot have seen it; in shared mode it is a copy the store never touches)."""
+    """Starting a job reads it once, as the queue marks it running: a cancel that comes
+    after that read, before the job runs here, is noted and applied when it runs (the read
+    cannot have seen it; in shared mode it is a copy the store never touches)."""
     with contextlib.ExitStack() as stack:
         mode = {}
         if shared:
@@ -259,26 +259,56 @@ async def _cancel_while_starting(mode: dict) -> None:
     shared = {**mode.get("shared", {}), "heartbeat_s": 60}
     async with app_client(**{**mode, "workers": 1, "shared": shared}) as (c, manager):
         dispatcher = manager.dispatcher
-        store, marking, release = dispatcher.store, asyncio.Event(), asyncio.Event()
-        update = store.update
+        queue, started, release = dispatcher.queue, asyncio.Event(), asyncio.Event()
+        start = queue.start
 
-        async def slow_update(job_id: str, **fields) -> None:
-            if fields.get("status") == "running":
-                marking.set()
+        async def slow_start(node: str, timeout: float):
+            found = await start(node, timeout)
+            if found is not None:
+                started.set()
                 await release.wait()
-            await update(job_id, **fields)
+            return found
 
-        store.update = slow_update
+        queue.start = slow_start
+        # The dispatcher's take in progress, from before the patch, waits at most 1 s.
+        await asyncio.sleep(1.5)
         job_id = (await c.post("/v1/jobs", json=body(population=1000, iterations=10_000,
                                                      seed=1, stall_iterations=0))).json()["id"]
-        await asyncio.wait_for(marking.wait(), 30)
+        await asyncio.wait_for(started.wait(), 30)
         deleting = asyncio.ensure_future(c.delete(f"/v1/jobs/{job_id}"))
-        for _ in range(200):  # the cancel reaches the dispatcher while the job starts
-            if dispatcher._starting.get(job_id):
+        for _ in range(200):  # the cancel reaches the dispatcher before the job runs
+            if job_id in dispatcher._heard:
                 break
             await asyncio.sleep(0.01)
-        assert dispatcher._starting.get(job_id), "the cancel never reached the dispatcher"
+        assert job_id in dispatcher._heard, "the cancel never reached the dispatcher"
         release.set()
         answer = await asyncio.wait_for(deleting, 30)
         # A run of ten million evaluations that was not cancelled would still be running.
         assert answer.json()["status"] == "cancelled"
+
+
+async def test_a_worker_takes_the_next_job_while_another_job_s_end_is_written():
+    """What the workers send is heard in order: a worker whose answer came used to wait,
+    idle, behind every store write for the answers before it (a few round trips each in
+    shared mode). It is given the next job as soon as its answer is here."""
+    async with app_client(workers=2) as (c, manager):
+        store = manager.dispatcher.store
+        end, writing, release = store.end, asyncio.Event(), asyncio.Event()
+
+        async def slow_end(job_id: str, *args, **kwargs) -> int:
+            if not writing.is_set():  # the first end to be written waits
+                writing.set()
+                await release.wait()
+            return await end(job_id, *args, **kwargs)
+
+        store.end = slow_end
+        ids = [(await c.post("/v1/jobs", json=body(seed=k))).json()["id"] for k in range(3)]
+        await asyncio.wait_for(writing.wait(), 30)
+        try:
+            async with asyncio.timeout(30):  # the other worker answers, then starts the third
+                while (await c.get(f"/v1/jobs/{ids[2]}")).json()["status"] == "queued":
+                    await asyncio.sleep(0.02)
+        finally:
+            release.set()
+        for job_id in ids:
+            assert (await c.get(f"/v1/jobs/{job_id}?wait=30")).json()["status"] == "succeeded"

@@ -427,3 +427,62 @@ async def test_an_end_resent_after_a_lost_reply_still_counts_as_the_one_that_end
     # A different end, though, finds the job ended by another.
     store._end = real
     assert await store.end(j.id, "error", {}, announce=ended, status="failed") == 0
+
+
+async def test_a_start_takes_the_next_job_and_marks_it_running_in_one_step(parts):
+    (chosen, _) = parts
+    store, queue = chosen.store, chosen.queue
+    first, second, gone = job(), job(), job()
+    for j in (first, second, gone):
+        assert await queue.admit(j, 10, 10) == "queued"
+    before = time.time()
+    started = await queue.start("node-a", timeout=1)
+    assert started.claim.job_id == first.id and started.claim.client == "alice"
+    marked = started.job
+    assert (marked.id, marked.status, marked.attempts) == (first.id, "running", 1)
+    assert before <= marked.started <= time.time()
+    assert await store.get(first.id) == marked  # the record says what the start returned
+    # A job that finished meanwhile comes as it was; one the store lost comes as None.
+    await store.end(second.id, "error", {}, status="cancelled")
+    ended = await queue.start("node-a", timeout=1)
+    assert (ended.job.status, ended.job.attempts, ended.job.started) == ("cancelled", 0, None)
+    await store.remove(gone.id)
+    lost = await queue.start("node-a", timeout=1)
+    assert lost.claim.job_id == gone.id and lost.job is None
+    assert await queue.start("node-a", timeout=0.1) is None
+    # Handed back and started again: one more attempt.
+    await queue.hand_back(started.claim)
+    again = await queue.start("node-b", timeout=1)
+    assert (again.job.id, again.job.attempts) == (first.id, 2)
+
+
+async def test_done_records_how_long_the_job_took_its_worker(parts):
+    queue = parts[0].queue
+    for job_id, work in (("a", 4.0), ("b", 2.0)):
+        assert await queue.put(job_id, "alice", 10, 10, work=work) == "queued"
+    a, b = [await queue.take("node-a", timeout=1) for _ in range(2)]
+    await queue.done(a, 2.0)  # 2 s for 4 units of work
+    assert (await queue.load()).seconds_per_work == 0.5
+    await queue.done(b)  # ended without a run to count
+    assert (await queue.load()).seconds_per_work == 0.5
+    assert (await queue.load()).depth == 0
+
+
+async def test_an_end_may_bring_a_last_progress_event_before_its_final_one(parts):
+    store = parts[0].store
+    listed, unlisted = job(), job(listed=False)
+    for j in (listed, unlisted):
+        await store.add(j)
+    last = {"iteration": 50, "best_length": 88.2}
+    assert await store.end(listed.id, "result", {"ok": True}, progress=last,
+                           status="succeeded") == 2
+    events, closed = await store.events_after(listed.id, 0, timeout=0.1)
+    assert [(e.id, e.event, e.data) for e in events] == [
+        (1, "progress", last), (2, "result", {"ok": True})] and closed
+    assert (await store.get(listed.id)).progress == last
+    # An unlisted job (a sync plan) logs no progress, but keeps it, as append does.
+    assert await store.end(unlisted.id, "result", {}, progress=last, status="succeeded") == 1
+    assert (await store.get(unlisted.id)).progress == last
+    # Ended already: the progress is not appended either.
+    assert await store.end(listed.id, "result", {}, progress={"iteration": 51}) == 0
+    assert (await store.get(listed.id)).progress == last
