@@ -68,6 +68,8 @@ class Dispatcher:
         self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
                                settings.pool.worker_memory_mb, settings.pool.worker_nice)
         self.running: dict[str, Running] = {}
+        # Jobs whose answer came, until their end is written: their claims are still kept.
+        self._ending: dict[str, Claim] = {}
         self._next: deque[Started] = deque()  # taken (or run again), waiting for a worker
         # Cancels heard for jobs not running here, the latest MAX_HEARD: one heard while
         # its job was being started applies once it runs.
@@ -76,12 +78,14 @@ class Dispatcher:
         self._slot = asyncio.Event()
         self._stopping = False
         self._tasks: list[asyncio.Task] = []
+        self._feeder: asyncio.Task | None = None
 
     # -- lifecycle ---------------------------------------------------------------------
     def start(self) -> None:
         self.pool.start()
         loop = asyncio.get_running_loop()
-        self._tasks = [loop.create_task(self._handle_inbox()), loop.create_task(self._feed()),
+        self._feeder = loop.create_task(self._feed())
+        self._tasks = [loop.create_task(self._handle_inbox()), self._feeder,
                        loop.create_task(self._listen_for_cancels()),
                        loop.create_task(self._beat())]
 
@@ -111,11 +115,18 @@ class Dispatcher:
         """Take no more jobs; running ones are cancelled (embedded: the whole service stops)
         or finish within ``grace`` and are then handed back to the queue (a node leaves)."""
         self.pause()
+        if self._feeder is not None:
+            # A start in flight ends within its 1 s take, its job then among self._next.
+            await asyncio.wait({self._feeder}, timeout=TASK_STOP_GRACE_S)
         for started in self._next:
-            if started.job is None:
+            job = started.job
+            if job is None or job.status in FINISHED:
                 await self._safely(self.queue.done(started.claim))
+            elif hand_back:
+                await self._safely(self._requeue(job, started.claim))
             else:
-                await self._safely(self._requeue(started.job, started.claim))
+                await self._safely(self._end(job, started.claim, *ending(
+                    "SHUTTING_DOWN", "the service shut down before the job ran")))
         self._next.clear()
         self.pool.begin_close()
         if not hand_back:
@@ -124,7 +135,7 @@ class Dispatcher:
                 run.worker.cancel.set()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + grace
-        while self.running and loop.time() < deadline:
+        while (self.running or self._ending) and loop.time() < deadline:
             await asyncio.sleep(0.05)
         if hand_back:
             for run in list(self.running.values()):
@@ -197,8 +208,10 @@ class Dispatcher:
                     f"time(s); no attempts left (PLANNER_JOBS__MAX_ATTEMPTS="
                     f"{self.settings.jobs.max_attempts})"))
                 return None
+            job.started = time.time()
             await self.store.append(job.id, "retry", {"attempt": job.attempts,
-                                                      "reason": "its worker stopped"})
+                                                      "reason": "its worker stopped"},
+                                    started=job.started, attempts=job.attempts)
         request = job.request
         # A sync plan's deadline runs from its arrival, so time in the queue counts; one
         # that queued past it still gets a moment to answer, but never more than it asked.
@@ -221,10 +234,12 @@ class Dispatcher:
             self.cancel(job_id)
 
     def cancel(self, job_id: str) -> None:
-        """Stop a job running here at its next iteration; kill it past the grace."""
+        """Stop a job running here at its next iteration; kill it past the grace. A job not
+        running here is remembered, should it start here next."""
         run = self.running.get(job_id)
         if run is None:
             self._heard[job_id] = True
+            self._heard.move_to_end(job_id)
             if len(self._heard) > MAX_HEARD:
                 self._heard.popitem(last=False)
             return
@@ -254,6 +269,7 @@ class Dispatcher:
             # The worker is free once its answer is here: the next job starts on it while
             # this one's end is written to the store, a few round trips in shared mode.
             del self.running[run.job.id]
+            self._ending[run.job.id] = run.claim
             run.answered = time.time()
             self.pool.finish(worker)
             self._slot.set()
@@ -327,9 +343,9 @@ class Dispatcher:
         job = run.job
         code = run.kill_reason or ("CANCELLED" if run.cancelling else "WORKER_DIED")
         if code == "WORKER_DIED" and job.attempts < self.settings.jobs.max_attempts:
-            # A seeded plan is safe to run again: the next idle worker does, as a new attempt.
-            job.started, job.attempts = time.time(), job.attempts + 1
-            await self.store.update(job.id, started=job.started, attempts=job.attempts)
+            # A seeded plan is safe to run again: the next idle worker does, as a new attempt
+            # (written when it starts, so that a node lost meanwhile does not count it).
+            job.attempts += 1
             self._next.append(Started(run.claim, job))
             self._slot.set()
             return
@@ -345,9 +361,12 @@ class Dispatcher:
     async def _end(self, job: JobState, claim: Claim, status: str, error,
                    result: dict | None = None, progress: dict | None = None,
                    busy_s: float | None = None) -> None:
-        ended = await finish(self.store, self.metrics, job, status, result=result, error=error,
-                             progress=progress)
-        await self.queue.done(claim, busy_s if ended else None)
+        try:
+            ended = await finish(self.store, self.metrics, job, status, result=result,
+                                 error=error, progress=progress)
+            await self.queue.done(claim, busy_s if ended else None)
+        finally:
+            self._ending.pop(job.id, None)
 
     # -- liveness ----------------------------------------------------------------------
     async def _beat(self) -> None:
@@ -355,7 +374,8 @@ class Dispatcher:
             beat = NodeBeat(self.node, self.pool.ready, self.pool.busy)
             # Claims waiting for a respawned worker are this node's too: kept alive, no other
             # node takes them over while the replacement loads.
-            claims = [r.claim for r in self.running.values()] + [s.claim for s in self._next]
+            claims = ([r.claim for r in self.running.values()] + list(self._ending.values())
+                      + [s.claim for s in self._next])
             await self._safely(self.queue.keep(self.node, claims, beat))
             await self._safely(self._recheck_cancels())
             await asyncio.sleep(self.settings.shared.heartbeat_s)

@@ -388,10 +388,11 @@ class JobManager:
     async def _retry_after(self, line: str, work: float, load: Load) -> float:
         """Seconds until a slot frees for this request. Each earlier 429 on the same line
         was promised one of the slots, so a crowd of retries is spread over them instead
-        of all coming back at once; but no later than the slots of everything ahead of it
-        now (the jobs waiting and the submissions held here, or a client's own share):
-        a refused request that comes back is promised again, and a chain of promises
-        that outgrew the backlog would leave the workers idle while the refused wait."""
+        of all coming back at once; but no later than the slot after everything ahead of
+        it now (the jobs waiting and the submissions held here, or a client's own share),
+        which the rest of a crowd is told alike: a refused request that comes back is
+        promised again, and a chain of promises that outgrew the backlog would leave the
+        workers idle while the refused wait."""
         interval = await self._slot_interval(line, work, load)
         now = time.monotonic()
         ahead = self._share() if line else load.depth + sum(self._held.values())

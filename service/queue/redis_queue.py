@@ -16,6 +16,7 @@ import contextlib
 import json
 import logging
 import time
+import uuid
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import AbstractContextManager
 
@@ -125,26 +126,34 @@ class RedisQueue:
                 await asyncio.sleep(1.0)
 
     async def take(self, node: str, timeout: float) -> Claim | None:
-        found = await self._claim(self._take, node, timeout)
+        found = await self._claim(self._take, node, timeout, list)
         return None if found is None else _claim(found)
 
     async def start(self, node: str, timeout: float) -> Started | None:
-        found = await self._claim(self._start, node, timeout, self._store.prefix,
-                                  json.dumps(time.time()))
+        # Each run of the script is stamped when it runs, and named: redis-py resends a
+        # script whose reply timed out, and the resend must answer with the job the first
+        # run started rather than start a second one (the first would be left claimed,
+        # marked with an attempt it never made).
+        def args() -> list:
+            return [self._store.prefix, json.dumps(time.time()),
+                    f"{self._p}:start:{uuid.uuid4().hex}"]
+
+        found = await self._claim(self._start, node, timeout, args)
         if found is None:
             return None
         flat = found[4]
         return Started(_claim(found), job_from_hash(dict(zip(flat[::2], flat[1::2],
                                                              strict=True))))
 
-    async def _claim(self, script, node: str, timeout: float, *args: object) -> list | None:
-        """``script``'s answer for the next job, blocking on the doorbell up to ``timeout``
-        while none waits."""
+    async def _claim(self, script, node: str, timeout: float,
+                     args: Callable[[], list]) -> list | None:
+        """``script``'s answer for the next job (``args()`` its last arguments, made anew
+        for each run), blocking on the doorbell up to ``timeout`` while none waits."""
         deadline = time.monotonic() + timeout
         with self._unavailable():
             while True:
                 found = await self._run(script, node, self._settings.shared.claim_idle_s,
-                                        self._room_channel, *args)
+                                        self._room_channel, *args())
                 if found:
                     if found[3]:
                         log.warning("taking over job %s from a node that stopped answering",

@@ -2,8 +2,9 @@
 
 Runs ``bench_fleet``'s queued and naive ways (``--jobs`` small jobs from one client on a
 2-worker shared-mode service, under a key prefix of its own) while a MONITOR connection
-counts every command the service sends, each Lua script by its name (``queue.START``,
-``store.END``, ``buckets.TAKE`` ...), the commands scripts run inside Redis apart. Prints
+counts every command the service sends that names one of its keys, each Lua script by its
+name (``queue.START``, ``store.END``, ``buckets.TAKE`` ...), the commands scripts run
+inside Redis and the connections' handshakes (HELLO, PING) apart. Prints
 each way's commands a job, most frequent first. In this shared mode each command is a
 round trip whose socket write and reply cost the API process's CPU, on the cores its
 workers use; MONITOR slows Redis down, so the run's pace here means nothing.
@@ -42,15 +43,16 @@ def script_names() -> dict[str, str]:
 
 
 def count_commands(url: str, prefix: str, stop: threading.Event, counts: Counter) -> None:
-    """Count the commands clients send to Redis until ``stop`` is set (and one more
-    command arrives to end the MONITOR's wait)."""
+    """Count the commands that name a key under ``prefix`` (every command of the service
+    but its connections' own handshakes) until ``stop`` is set and one more command comes
+    to end the MONITOR's wait; other programs on the same Redis are left out."""
     names = script_names()
     with Redis.from_url(url).monitor() as monitor:
         for command in monitor.listen():
             if stop.is_set():
                 return
             words = command["command"].split()
-            if command.get("client_type") == "lua" or not words:
+            if command.get("client_type") == "lua" or prefix not in command["command"]:
                 continue
             name = words[0].lower()
             if name == "evalsha":

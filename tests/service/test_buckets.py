@@ -13,7 +13,7 @@ import pytest
 
 from service.backends import MAX_LIMITED_CLIENTS, limits
 from service.buckets import Buckets, LocalBuckets, Policy
-from service.redis_buckets import lease_size
+from service.redis_buckets import LEASE_TTL_S, lease_size
 from service.settings import ServiceSettings
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
@@ -136,3 +136,29 @@ async def test_takes_that_come_while_a_lease_is_taken_wait_for_it(anyio_backend)
         taken = await asyncio.gather(*(made.take("alice", fast) for _ in range(60)))
         assert all(t.wait == 0.0 for t in taken)
         assert counted.calls == 60 // lease_size(fast)  # one lease after another
+
+
+async def test_a_lease_left_idle_goes_back_and_lets_none_past_the_burst(anyio_backend):
+    """Leases held while the bucket in Redis fills up again would let each replica past
+    the burst by a lease; they lapse after LEASE_TTL_S and go back with the next take."""
+    fast = Policy("read", rate=400.0, burst=400)
+    async with shared_buckets(2) as (a, b):
+        for replica in (a, b):
+            await replica.take("alice", fast)  # each holds a lease's spare tokens
+        await asyncio.sleep(0.5)  # the bucket in Redis is full again
+        began = time.monotonic()
+        waits = [(await (a, b)[k % 2].take("alice", fast)).wait for k in range(1000)]
+        took = time.monotonic() - began
+    assert sum(1 for w in waits if w == 0.0) <= fast.burst + fast.rate * took
+
+
+async def test_a_lapsed_lease_gives_its_tokens_back_with_the_next_one(anyio_backend):
+    fast = Policy("read", rate=400.0, burst=4000)
+    async with shared_buckets() as (made,):
+        await made.take("alice", fast, cost=3000.0)  # 1,000 left: refills do not hide it
+        await made.take("alice", fast)  # a lease: one spent, 19 held here
+        await asyncio.sleep(LEASE_TTL_S * 1.5)
+        refilled = (await made.take("alice", fast, cost=0.0)).left
+        await made.take("alice", fast)  # the lapsed 19 back, a new lease of 20 out
+        after = (await made.take("alice", fast, cost=0.0)).left
+    assert after == pytest.approx(refilled + 19 - lease_size(fast), abs=3)

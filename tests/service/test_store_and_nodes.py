@@ -302,13 +302,41 @@ async def test_a_worker_takes_the_next_job_while_another_job_s_end_is_written():
             return await end(job_id, *args, **kwargs)
 
         store.end = slow_end
-        ids = [(await c.post("/v1/jobs", json=body(seed=k))).json()["id"] for k in range(3)]
+        ids = [(await c.post("/v1/jobs", json=body(seed=k))).json()["id"] for k in range(4)]
         await asyncio.wait_for(writing.wait(), 30)
         try:
-            async with asyncio.timeout(30):  # the other worker answers, then starts the third
-                while (await c.get(f"/v1/jobs/{ids[2]}")).json()["status"] == "queued":
+            # The worker whose end is held took the third job before, as it does now; the
+            # other answers, and only a worker freed by its answer starts the fourth.
+            async with asyncio.timeout(30):
+                while (await c.get(f"/v1/jobs/{ids[3]}")).json()["status"] == "queued":
                     await asyncio.sleep(0.02)
         finally:
             release.set()
         for job_id in ids:
             assert (await c.get(f"/v1/jobs/{job_id}?wait=30")).json()["status"] == "succeeded"
+
+
+async def test_a_job_started_as_its_node_leaves_is_handed_back_unattempted():
+    """A node that leaves while a start is in flight gets that job after it stopped taking
+    jobs: it goes back to the queue as it was, and another node runs it (counted as a
+    start, it would have failed WORKER_DIED there, never having run)."""
+    with redis_prefix() as (_, prefix):
+        mode = {"redis_url": REDIS_URL, "workers": 1,
+                "shared": {"redis_prefix": prefix, "heartbeat_s": 0.2, "claim_idle_s": 1.0}}
+        async with app_client(**mode) as (c, manager):
+            dispatcher = manager.dispatcher
+            queue = dispatcher.queue
+            start = queue.start
+
+            async def late_start(node: str, timeout: float):
+                while not dispatcher._stopping:
+                    await asyncio.sleep(0.01)
+                return await start(node, 0)
+
+            queue.start = late_start
+            await asyncio.sleep(1.5)  # the take in progress from before the patch ends
+            job_id = (await c.post("/v1/jobs", json=body(seed=3))).json()["id"]
+            await manager.end_jobs()
+        async with app_client(**mode) as (c, _):
+            job = (await c.get(f"/v1/jobs/{job_id}?wait=30")).json()
+    assert job["status"] == "succeeded", job

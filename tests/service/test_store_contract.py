@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import time
 import uuid
 from collections.abc import AsyncIterator
@@ -486,3 +487,36 @@ async def test_an_end_may_bring_a_last_progress_event_before_its_final_one(parts
     # Ended already: the progress is not appended either.
     assert await store.end(listed.id, "result", {}, progress={"iteration": 51}) == 0
     assert (await store.get(listed.id)).progress == last
+
+
+async def test_a_start_is_stamped_when_its_job_is_taken_not_when_it_began_to_wait(parts):
+    queue = parts[0].queue
+
+    async def later() -> JobState:
+        await asyncio.sleep(0.6)
+        arrived = job()  # created now, while the start waits
+        assert await queue.admit(arrived, 10, 10) == "queued"
+        return arrived
+
+    adding = asyncio.ensure_future(later())
+    started = await queue.start("node-a", timeout=3)
+    arrived = await adding
+    assert started.job.id == arrived.id and started.job.started >= arrived.created
+
+
+async def test_a_start_resent_after_a_lost_reply_answers_with_the_job_it_started(
+        redis_parts):
+    """redis-py resends a script whose reply timed out: the resend must not start a second
+    job and leave the first claimed, marked with an attempt it never made."""
+    chosen, settings = redis_parts
+    queue = chosen.queue
+    first, second = job(), job()
+    for j in (first, second):
+        assert await queue.admit(j, 10, 10) == "queued"
+    run = [chosen.store.prefix, json.dumps(time.time()),
+           f"{settings.shared.redis_prefix}:start:{uuid.uuid4().hex}"]
+    answers = [await queue._run(queue._start, "node-a", settings.shared.claim_idle_s,
+                                "room", *run) for _ in range(2)]
+    assert answers[0][:4] == answers[1][:4] and answers[0][0] == first.id
+    assert (await chosen.store.get(first.id)).attempts == 1  # counted once
+    assert await queue.depth() == 1  # the second job still waits

@@ -9,7 +9,9 @@
 -- Returns: the final event's number, or 0 if the log was closed by another end or the job
 --   is gone.
 
-if ARGV[15] ~= '' then append(KEYS[1], KEYS[2], 'progress', ARGV[15], false, ARGV[16], #ARGV + 1) end
+if ARGV[15] ~= '' then
+  append(KEYS[1], KEYS[2], 'progress', ARGV[15], false, ARGV[16], #ARGV + 1)
+end
 local n = append(KEYS[1], KEYS[2], ARGV[1], ARGV[2], true, 0, 17)
 if n == 0 then
   -- redis-py resends a script whose reply timed out: the end that closed the log hears its
