@@ -118,16 +118,7 @@ class Dispatcher:
         if self._feeder is not None:
             # A start in flight ends within its 1 s take, its job then among self._next.
             await asyncio.wait({self._feeder}, timeout=TASK_STOP_GRACE_S)
-        for started in self._next:
-            job = started.job
-            if job is None or job.status in FINISHED:
-                await self._safely(self.queue.done(started.claim))
-            elif hand_back:
-                await self._safely(self._requeue(job, started.claim))
-            else:
-                await self._safely(self._end(job, started.claim, *ending(
-                    "SHUTTING_DOWN", "the service shut down before the job ran")))
-        self._next.clear()
+        await self._put_aside_next(hand_back)
         self.pool.begin_close()
         if not hand_back:
             for run in self.running.values():
@@ -139,10 +130,11 @@ class Dispatcher:
             await asyncio.sleep(0.05)
         if hand_back:
             for run in list(self.running.values()):
-                self.running.pop(run.job.id, None)
-                await self._safely(self._requeue(run.job, run.claim))
+                if self.running.pop(run.job.id, None) is run:  # not answered meanwhile
+                    await self._safely(self._requeue(run.job, run.claim))
         await self.pool.close(max(0.5, deadline - loop.time()), cancel=not hand_back)
         await self._drain_inbox()
+        await self._put_aside_next(hand_back)  # retries of workers that died meanwhile
         for task in self._tasks:
             task.cancel()
         # A task inside a library's teardown that waits out a cancellation (redis-py's
@@ -157,6 +149,20 @@ class Dispatcher:
         for task in pending:
             log.warning("dispatch task %s did not stop within %.0f s; left behind",
                         task.get_name(), TASK_STOP_GRACE_S)
+
+    async def _put_aside_next(self, hand_back: bool) -> None:
+        """The started jobs no worker here will run: back to the queue (a node leaves) or
+        ended (the service stops), and to done those that finished meanwhile."""
+        while self._next:
+            started = self._next.popleft()
+            job = started.job
+            if job is None or job.status in FINISHED:
+                await self._safely(self.queue.done(started.claim))
+            elif hand_back:
+                await self._safely(self._requeue(job, started.claim))
+            else:
+                await self._safely(self._end(job, started.claim, *ending(
+                    "SHUTTING_DOWN", "the service shut down before the job ran")))
 
     async def _requeue(self, job: JobState, claim: Claim) -> None:
         """Give a started job back to the queue, as it was before its start."""
@@ -296,10 +302,15 @@ class Dispatcher:
             run.job.progress = message.payload
             await self.store.append(run.job.id, "progress", message.payload,
                                     progress=message.payload)
-        elif isinstance(message, Result):
-            await self._complete(run, message.result, message.progress)
-        else:
-            await self._failed(run, message)
+            return
+        try:
+            if isinstance(message, Result):
+                await self._complete(run, message.result, message.progress)
+            else:
+                await self._failed(run, message)
+        finally:
+            # Kept alive no longer, ended or not: a claim that lapses is taken over.
+            self._ending.pop(run.job.id, None)
 
     async def _complete(self, run: Running, result: dict, final: dict | None) -> None:
         job = run.job
@@ -361,12 +372,9 @@ class Dispatcher:
     async def _end(self, job: JobState, claim: Claim, status: str, error,
                    result: dict | None = None, progress: dict | None = None,
                    busy_s: float | None = None) -> None:
-        try:
-            ended = await finish(self.store, self.metrics, job, status, result=result,
-                                 error=error, progress=progress)
-            await self.queue.done(claim, busy_s if ended else None)
-        finally:
-            self._ending.pop(job.id, None)
+        ended = await finish(self.store, self.metrics, job, status, result=result, error=error,
+                             progress=progress)
+        await self.queue.done(claim, busy_s if ended else None)
 
     # -- liveness ----------------------------------------------------------------------
     async def _beat(self) -> None:

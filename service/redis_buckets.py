@@ -158,8 +158,11 @@ class RedisBuckets:
             self._healthy = True
         spare = int(float(taken)) - 1 if size else 0
         if spare > 0:
-            self._leases[bucket] = _Lease(spare, float(left), asked + LEASE_TTL_S,
-                                          asked + (policy.burst - float(left)) / policy.rate)
+            # Its time to be spent runs from its arrival (a slow reply must not leave it
+            # lapsed at once); the bucket, without it, could have filled up sooner.
+            self._leases[bucket] = _Lease(
+                spare, float(left), time.monotonic() + LEASE_TTL_S,
+                asked + (policy.burst - float(left) - spare) / policy.rate)
             self._leases.move_to_end(bucket)
             while len(self._leases) > self.fallback.max_keys:
                 self._leases.popitem(last=False)

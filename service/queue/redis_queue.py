@@ -67,6 +67,7 @@ class RedisQueue:
         self._put, self._take, self._withdraw, self._done, self._hand_back, self._keep = (
             redis.register_script(s) for s in (PUT, TAKE, WITHDRAW, DONE, HAND_BACK, KEEP))
         self._start = redis.register_script(START)
+        self._start_name = self._new_start_name()
         self._load = redis.register_script(LOAD)
         self._beat = redis.register_script(BEAT)
         self._live = redis.register_script(LIVE)
@@ -131,19 +132,24 @@ class RedisQueue:
 
     async def start(self, node: str, timeout: float) -> Started | None:
         # Each run of the script is stamped when it runs, and named: redis-py resends a
-        # script whose reply timed out, and the resend must answer with the job the first
-        # run started rather than start a second one (the first would be left claimed,
-        # marked with an attempt it never made).
+        # script whose reply timed out, and a call that failed is followed by another; the
+        # run under a name that started a job answers with it again rather than start a
+        # second (the first would be left claimed, marked with an attempt it never made).
+        # A run that found nothing leaves its name free, so one name serves until a job
+        # comes back.
         def args() -> list:
-            return [self._store.prefix, json.dumps(time.time()),
-                    f"{self._p}:start:{uuid.uuid4().hex}"]
+            return [self._store.prefix, json.dumps(time.time()), self._start_name]
 
         found = await self._claim(self._start, node, timeout, args)
         if found is None:
             return None
+        self._start_name = self._new_start_name()
         flat = found[4]
         return Started(_claim(found), job_from_hash(dict(zip(flat[::2], flat[1::2],
                                                              strict=True))))
+
+    def _new_start_name(self) -> str:
+        return f"{self._p}:start:{uuid.uuid4().hex}"
 
     async def _claim(self, script, node: str, timeout: float,
                      args: Callable[[], list]) -> list | None:

@@ -162,3 +162,19 @@ async def test_a_lapsed_lease_gives_its_tokens_back_with_the_next_one(anyio_back
         await made.take("alice", fast)  # the lapsed 19 back, a new lease of 20 out
         after = (await made.take("alice", fast, cost=0.0)).left
     assert after == pytest.approx(refilled + 19 - lease_size(fast), abs=3)
+
+
+async def test_a_lease_that_came_slowly_is_still_spent(anyio_backend):
+    """A lease's time to be spent runs from its arrival: counted from the request, a reply
+    slower than LEASE_TTL_S came lapsed, and every take went to Redis in turn."""
+    fast = Policy("read", rate=400.0, burst=400)
+    async with shared_buckets() as (made,):
+        take = made._take
+
+        async def slow(**kwargs):
+            await asyncio.sleep(LEASE_TTL_S * 1.5)
+            return await take(**kwargs)
+
+        made._take = counted = _Counted(slow)
+        taken = [await made.take("alice", fast) for _ in range(2 * lease_size(fast))]
+    assert all(t.wait == 0.0 for t in taken) and counted.calls == 2

@@ -10,11 +10,12 @@ import uuid
 from collections.abc import AsyncIterator
 
 import pytest
+from redis.exceptions import ConnectionError as RedisConnectionError
 
 from service.backends import Backends, backends
 from service.queue import Claim, JobQueue, NodeBeat
 from service.settings import ServiceSettings
-from service.store import JobState, LoggedEvent
+from service.store import JobState, LoggedEvent, StoreUnavailable
 from tests.redis_help import REDIS_URL, delete_prefix, fresh_prefix, redis_or_skip
 
 pytestmark = pytest.mark.anyio
@@ -520,3 +521,26 @@ async def test_a_start_resent_after_a_lost_reply_answers_with_the_job_it_started
     assert answers[0][:4] == answers[1][:4] and answers[0][0] == first.id
     assert (await chosen.store.get(first.id)).attempts == 1  # counted once
     assert await queue.depth() == 1  # the second job still waits
+
+
+async def test_a_start_whose_call_failed_is_answered_by_the_next_one(redis_parts):
+    """A START that ran but whose reply never came (its call failed with the store
+    unavailable) left its job claimed and marked: the next call answers with that job."""
+    chosen, _ = redis_parts
+    queue = chosen.queue
+    first, second = job(), job()
+    for j in (first, second):
+        assert await queue.admit(j, 10, 10) == "queued"
+    script = queue._start
+
+    async def lost_reply(**kwargs):
+        await script(**kwargs)
+        raise RedisConnectionError("the reply was lost")
+
+    queue._start = lost_reply
+    with pytest.raises(StoreUnavailable):
+        await queue.start("node-a", timeout=1)
+    queue._start = script
+    started = await queue.start("node-a", timeout=1)
+    assert started.job.id == first.id and started.job.attempts == 1
+    assert await queue.depth() == 1  # the second still waits
