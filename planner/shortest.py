@@ -10,6 +10,7 @@ the graph then gives the length.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -55,14 +56,36 @@ class Route:
     bends: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
 
 
-def _tangent_dirs(d: np.ndarray, cos_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit vectors n with n . d/|d| = cos_a, both signs: shapes (..., 2) each."""
-    dist = np.linalg.norm(d, axis=-1, keepdims=True)
-    u = d / dist
-    perp = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-    c = cos_a[..., None]
-    s = np.sqrt(np.clip(1.0 - c * c, 0.0, None))
-    return c * u + s * perp, c * u - s * perp
+@compiled
+def _end_tangents(start, goal, centres, radii, a, b, from_start):
+    """The candidate segments from start and goal: row 0 the straight one (start to goal),
+    then, for start and then goal, the tangent points on every circle (x, y) ``centres`` of
+    ``radii`` of both signs: n with n . d/|d| = r/|d|, d the point less the centre. Fills
+    a and b (1 + 4 m, 2) and ``from_start`` (whether a row's a is the start)."""
+    m = centres.shape[0]
+    a[0], b[0], from_start[0] = start, goal, True
+    row = 1
+    for end in range(2):
+        px, py = (start[0], start[1]) if end == 0 else (goal[0], goal[1])
+        for sign in (1.0, -1.0):
+            for k in range(m):
+                dx, dy = px - centres[k, 0], py - centres[k, 1]
+                dist = math.sqrt(dx * dx + dy * dy)
+                if dist == 0.0:  # the end on a centre: no tangent, as numpy's nan says
+                    a[row, 0], a[row, 1] = px, py
+                    b[row, 0] = b[row, 1] = math.nan
+                    from_start[row] = end == 0
+                    row += 1
+                    continue
+                c = radii[k] / dist
+                ux, uy = dx / dist, dy / dist
+                s = sign * math.sqrt(max(1.0 - c * c, 0.0))
+                a[row, 0], a[row, 1] = px, py
+                # c u + s perp, perp = (-uy, ux); the second sign's is c u - |s| perp
+                b[row, 0] = centres[k, 0] + radii[k] * (c * ux + s * -uy)
+                b[row, 1] = centres[k, 1] + radii[k] * (c * uy + s * ux)
+                from_start[row] = end == 0
+                row += 1
 
 
 def _arcs(points: np.ndarray, point_circle: np.ndarray, circles: np.ndarray,
@@ -117,25 +140,30 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
                  tol: float) -> np.ndarray:
     """Per arc (cx, cy, r, t0, sweep): whether it stays within the bounds (to ``tol``): its
     extreme points are its ends and the circle's axis points that lie on it."""
-    cx, cy, r, t0, sweep = arcs.T
-    ends = t0[:, None] + np.stack([np.zeros_like(sweep), sweep], axis=1)
-    xs, ys = cx[:, None] + r[:, None] * np.cos(ends), cy[:, None] + r[:, None] * np.sin(ends)
-    x_lo, x_hi = xs.min(axis=1), xs.max(axis=1)
-    y_lo, y_hi = ys.min(axis=1), ys.max(axis=1)
-    for angle, pick in ((0.0, "x_hi"), (np.pi / 2, "y_hi"), (np.pi, "x_lo"),
-                        (1.5 * np.pi, "y_lo")):
-        on = np.mod(angle - t0, TWO_PI) <= sweep
-        if pick == "x_hi":
-            x_hi = np.where(on, cx + r, x_hi)
-        elif pick == "y_hi":
-            y_hi = np.where(on, cy + r, y_hi)
-        elif pick == "x_lo":
-            x_lo = np.where(on, cx - r, x_lo)
-        else:
-            y_lo = np.where(on, cy - r, y_lo)
-    x_min, x_max, y_min, y_max = bounds
-    return ((x_lo >= x_min - tol) & (x_hi <= x_max + tol)
-            & (y_lo >= y_min - tol) & (y_hi <= y_max + tol))
+    out = np.empty(len(arcs), np.bool_)
+    _arcs_inside_kernel(np.ascontiguousarray(arcs, np.float64), *(float(v) for v in bounds),
+                        float(tol), out)
+    return out
+
+
+@compiled
+def _arcs_inside_kernel(arcs, x_min, x_max, y_min, y_max, tol, out):
+    for k in range(arcs.shape[0]):
+        cx, cy, r, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
+        e0, e1 = t0 + 0.0, t0 + sweep
+        x0, x1 = cx + r * math.cos(e0), cx + r * math.cos(e1)
+        y0, y1 = cy + r * math.sin(e0), cy + r * math.sin(e1)
+        x_lo, x_hi, y_lo, y_hi = min(x0, x1), max(x0, x1), min(y0, y1), max(y0, y1)
+        if (0.0 - t0) % TWO_PI <= sweep:
+            x_hi = cx + r
+        if (math.pi / 2 - t0) % TWO_PI <= sweep:
+            y_hi = cy + r
+        if (math.pi - t0) % TWO_PI <= sweep:
+            x_lo = cx - r
+        if (1.5 * math.pi - t0) % TWO_PI <= sweep:
+            y_lo = cy - r
+        out[k] = (x_lo >= x_min - tol and x_hi <= x_max + tol
+                  and y_lo >= y_min - tol and y_hi <= y_max + tol)
 
 
 def shortest_chain(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, nodes: int,
@@ -245,24 +273,21 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     centres, radii = discs[:, :2], discs[:, 2]
     sagittas = np.broadcast_to(np.asarray(max_sagitta, float), (m,))
 
-    # Candidate segments as (point a, point b, disc of a or -1, disc of b or -1).
-    seg_a, seg_b, disc_a, disc_b = [start[None]], [goal[None]], [np.array([-1])], [np.array([-1])]
-    for p in (start, goal):
-        d = p - centres
-        dirs = _tangent_dirs(d, radii / np.linalg.norm(d, axis=1))
-        for n in dirs:
-            seg_a.append(np.broadcast_to(p, (m, 2)))
-            seg_b.append(centres + radii[:, None] * n)
-            disc_a.append(np.full(m, -1))
-            disc_b.append(np.arange(m))
-    a, b = np.concatenate(seg_a), np.concatenate(seg_b)
-    da, db = np.concatenate(disc_a), np.concatenate(disc_b)
+    # Candidate segments as (point a, point b, disc of a or -1, disc of b or -1); whether
+    # a is the start is kept, not found again by comparing points.
+    a, b = np.empty((1 + 4 * m, 2)), np.empty((1 + 4 * m, 2))
+    from_start = np.empty(1 + 4 * m, np.bool_)
+    _end_tangents(start, goal, np.ascontiguousarray(centres), np.ascontiguousarray(radii), a, b,
+                  from_start)
+    da = np.full(1 + 4 * m, -1)
+    db = np.concatenate([[-1], np.tile(np.arange(m), 4)])
     x_min, x_max, y_min, y_max = bounds
     inside = lambda p: ((p[:, 0] >= x_min - tol) & (p[:, 0] <= x_max + tol)  # noqa: E731
                         & (p[:, 1] >= y_min - tol) & (p[:, 1] <= y_max + tol))
     owners = adjacent if adjacent is not None else np.full((m, 1), -1)
     ends_free = inside(a) & inside(b) & _outside_own(b, db, capsules, owners, tol)
     a, b, da, db = a[ends_free], b[ends_free], da[ends_free], db[ends_free]
+    from_start = from_start[ends_free]
     # Most candidates run far across the map: each is tested against the capsules near it.
     index = build_index(capsules, bounds, 0.0) if index is None else index
     free = segments_clear_indexed(a, b, index, tol)
@@ -270,6 +295,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                                                                      index, bounds, tol)
     a, b = np.concatenate([a[free], pa]), np.concatenate([b[free], pb])
     da, db = np.concatenate([da[free], pi]), np.concatenate([db[free], pj])
+    # Only candidates' a ends are the start; their b ends off a disc are the goal.
+    is_start = np.concatenate([from_start[free], np.zeros(len(pa) + len(b), np.bool_)])
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
     ends = np.concatenate([a, b])
@@ -277,7 +304,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     on_disc = end_disc >= 0
     n_pts = int(on_disc.sum())
     node = np.empty(len(ends), int)
-    node[~on_disc] = np.where(np.all(np.isclose(ends[~on_disc], start), axis=1), 0, 1)
+    node[~on_disc] = np.where(is_start[~on_disc], 0, 1)
     node[on_disc] = 2 + np.arange(n_pts)
     points = np.concatenate([[start, goal], ends[on_disc]])
     point_disc = np.concatenate([[-1, -1], end_disc[on_disc]])
@@ -300,6 +327,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
     length, chain = found
     arc_key = arc_u * n_nodes + arc_v  # sorted: _arcs returns the arcs in this order
     polyline, arcs, turning, bends = [points[0]], 0, 0.0, []
+    step = arc_step(radii, sagittas)  # per circle, in one call rather than one per arc
     for u, v in zip(chain[:-1], chain[1:], strict=True):
         # Two points of one disc are joined only by an arc (segments join different discs);
         # two tangent points that coincide, by an arc of no sweep, which is no turn.
@@ -312,7 +340,7 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
             c, r = centres[point_disc[u]], radii[point_disc[u]]
             t0 = np.arctan2(points[u][1] - c[1], points[u][0] - c[0])
             disc = point_disc[u]
-            steps = max(2, int(np.ceil(abs(sweep) / arc_step(r, sagittas[disc]))) + 1)
+            steps = max(2, int(np.ceil(abs(sweep) / step[disc])) + 1)
             t = t0 + np.linspace(0.0, sweep, steps)[1:]
             polyline.extend(c + r * np.stack([np.cos(t), np.sin(t)], axis=1))
             arcs += 1
@@ -391,11 +419,25 @@ def arc_step(radius: float | np.ndarray,
     chord lies inside the rim by at most ``max_sagitta``, but not under ARC_STEP / 32 (a
     route's polyline stays at most 32 times its default size; that floor binds only for a
     sagitta under 1.2e-6 of the disc's radius). Elementwise over arrays."""
-    radius, max_sagitta = np.asarray(radius, float), np.asarray(max_sagitta, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fine = 2.0 * np.arccos(np.clip(1.0 - max_sagitta / radius, -1.0, 1.0))
-    coarse = radius * (1.0 - np.cos(ARC_STEP / 2)) <= max_sagitta
-    return np.where(coarse, ARC_STEP, np.maximum(fine, ARC_STEP / 32))[()]
+    radius, max_sagitta = np.broadcast_arrays(np.asarray(radius, float),
+                                              np.asarray(max_sagitta, float))
+    out = np.empty(radius.shape)
+    _arc_steps(np.ravel(radius), np.ravel(max_sagitta), out.reshape(-1))
+    return out[()]
+
+
+@compiled
+def _arc_steps(radius, max_sagitta, out):
+    """arc_step over flat arrays, in one pass: it is asked a few times per route search."""
+    depth = 1.0 - math.cos(ARC_STEP / 2)
+    for k in range(radius.shape[0]):
+        r, sagitta = radius[k], max_sagitta[k]
+        if r * depth <= sagitta:
+            out[k] = ARC_STEP
+        elif r == 0.0:  # a negative sagitta: numpy's -inf quotient gave the floor
+            out[k] = ARC_STEP / 32
+        else:
+            out[k] = max(2.0 * math.acos(min(max(1.0 - sagitta / r, -1.0), 1.0)), ARC_STEP / 32)
 
 
 def chord_depth(radius: float | np.ndarray,
@@ -526,8 +568,9 @@ def _adjacency(ends: np.ndarray, nodes: np.ndarray) -> np.ndarray:
 
 def _with_groups(scene: Scene, mask: np.ndarray, whole: np.ndarray) -> np.ndarray:
     """``mask`` with every small group that it touches made whole."""
-    groups = np.unique(scene.group[mask & whole])
-    return mask | (whole & np.isin(scene.group, groups))
+    touched = np.zeros(int(scene.group.max(initial=-1)) + 1, bool)
+    touched[scene.group[mask & whole]] = True
+    return mask | (whole & touched[scene.group])
 
 
 def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
@@ -539,5 +582,6 @@ def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.n
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the search for the types shortest_chain passes."""
+    """Compile (or load from the cache) the search's kernels for the types it passes."""
     shortest_chain(np.zeros(1, np.int64), np.ones(1, np.int64), np.ones(1), 2, 0, 1)
+    shortest_route(np.zeros(2), np.full(2, 3.0), np.array([[1.5, 1.5, 0.5]]), (0.0, 3.0, 0.0, 3.0))

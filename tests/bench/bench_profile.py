@@ -35,6 +35,7 @@ from planner.runtime import prepare_process
 from service.limits import check_request, check_sync_budget
 from service.schemas import PlanRequest, PlanResult
 from service.settings import ServiceSettings
+from tests.bench.bench_fleet import job_body
 from tests.generated_maps import generate
 from tests.servers import start_server, stop_server
 
@@ -48,6 +49,9 @@ CASES = {  # map, the request's settings, the request's other fields
          "stall_iterations": 0},
         {"search": "1d"}),
     "default plan, 199 discs (forest)": (lambda: generate("forest", 0), {}, {}),
+    # bench_fleet's job: what the service's throughput of small jobs is made of.
+    "fleet's small job, 7 discs (30 x 50)": (lambda: job_body(1)["map"],
+                                             {"population": 30, "iterations": 50}, {}),
 }
 # The planner's phases: the functions plan() calls, by the module it finds them in (none
 # calls another of them, so nothing is counted twice; the cases have no turning radius).
