@@ -87,12 +87,16 @@ def plan(
     m.validate()
     # The verdict and the reported clearance see every disc of the request; the search
     # sees the discs a path can meet.
-    every_capsule = build_scene(m).capsules
-    m = m.without_covered_discs()
+    whole = build_scene(m)
+    every_capsule = whole.capsules
+    searched = m.without_covered_discs()
     # The route searches before the optimiser count against a time limit too.
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
+    # Most maps cover no disc: their scene is built once (a large grid's takes a while).
+    world = whole if searched is m else build_scene(searched)
+    m = searched
     local = m.normalized()
-    world, scene = build_scene(m), build_scene(local)
+    scene = build_scene(local)
     choice = choose_search(m, local, settings, world=world, scene=scene, deadline=deadline)
     problem = build_problem(m, settings, choice.search, choice.nodes, choice.encoding, scene)
     enc = problem.encoding
