@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Protocol
 
@@ -43,7 +44,10 @@ class JobState:
     work: float = 1.0  # its size (limits.plan_work): Retry-After reckons with it
 
     def fields(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields by name, their values shared, not copied: each is encoded at once (a
+        deep copy of the request, as dataclasses.asdict makes, was a tenth of a shared-mode
+        API's CPU under a fleet's retried submissions)."""
+        return {name: getattr(self, name) for name in _FIELD_NAMES}
 
     def view(self) -> Job:
         return Job(id=self.id, status=self.status, request=self.request,
@@ -61,6 +65,9 @@ class JobState:
             iteration=progress.get("iteration"), best_length=progress.get("best_length"),
             feasible=None if self.result is None else self.result["feasible"],
             error_code=None if self.error is None else self.error["code"])
+
+
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(JobState))
 
 
 @dataclass(frozen=True)

@@ -48,8 +48,13 @@ class Record:
     args: list[Any]
 
 
-def _encode(fields: dict[str, Any]) -> list[str]:
-    return [part for name, value in fields.items() for part in (name, json.dumps(value))]
+def _encode(fields: dict[str, Any], known: tuple[object, str] | None = None) -> list[str]:
+    """Name and JSON of each field; ``known`` is a value already encoded, and its text (a
+    job's end stores its result twice, as the final event and as a field)."""
+    def text(value: object) -> str:
+        return known[1] if known is not None and value is known[0] else json.dumps(value)
+
+    return [part for name, value in fields.items() for part in (name, text(value))]
 
 
 class RedisJobStore:
@@ -111,7 +116,8 @@ class RedisJobStore:
 
     async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
                      **fields: Any) -> int:
-        args = [event, json.dumps(data), "1" if final else "0",
+        data_text = json.dumps(data)
+        args = [event, data_text, "1" if final else "0",
                 self._settings.events.max_event_log_bytes, *_encode(fields)]
         with self._unavailable():
             return int(await self._append(keys=[self._job(job_id), self._events(job_id)],
@@ -152,13 +158,15 @@ class RedisJobStore:
         s = self._settings
         client, feed_event, feed_data = announce or ("", "", None)
         feed = self._feed(client)
-        args = [event, json.dumps(data),
+        data_text = json.dumps(data)
+        args = [event, data_text,
                 max(1, int(s.jobs.job_ttl_s * 1000)), s.jobs.max_jobs_kept, time.time(), job_id,
                 self.prefix, f"{self._p}:jobs:", PRUNE_PER_RETIRE,
                 feed_event, json.dumps(feed_data), s.events.max_feed_events, self._safety_ttl,
                 uuid.uuid4().hex, "" if progress is None else json.dumps(progress),
                 s.events.max_event_log_bytes,
-                *_encode(fields if progress is None else {**fields, "progress": progress})]
+                *_encode(fields if progress is None else {**fields, "progress": progress},
+                         (data, data_text))]
         with self._unavailable():
             return int(await self._end(keys=[self._job(job_id), self._events(job_id),
                                              f"{self._p}:kept", feed, f"{feed}:count"],
