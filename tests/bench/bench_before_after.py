@@ -10,10 +10,13 @@ runs both made feasible.
 
 With ``--scaling`` the maps are bench_quality's obstacle-count series instead (a 1 km site
 with 10 discs near the route, and uniform clutter, at 10 to 10,000 obstacles); with
-``--generated N`` maps 0..N-1 of every class of tests/generated_maps.py, one row per class.
+``--generated N`` maps 0..N-1 of every class of tests/generated_maps.py, one row per class;
+with ``--fleet`` bench_fleet's small job (its own 30 x 50 settings) and map 0 of each of
+bench_maps' families (a 100-rack polygon warehouse, a 400 x 300 warehouse grid, a
+1000 x 1000 office grid).
 
 Run: python -m tests.bench.bench_before_after --before /tmp/before [--seeds N] [--settings JSON]
-     [--scaling | --generated N]
+     [--scaling | --generated N | --fleet]
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from tests.bench.bench_fleet import job_body
+from tests.bench.bench_maps import grid_warehouse, office, rack_warehouse
 from tests.bench.bench_quality import clutter, site
 from tests.generated_maps import CLASSES, generate
 from tests.hard_maps import SUITE
@@ -74,8 +81,18 @@ def main() -> None:
     parser.add_argument("--settings", default="{}", help="plan settings as JSON")
     parser.add_argument("--scaling", action="store_true")
     parser.add_argument("--generated", type=int, metavar="N", default=0)
+    parser.add_argument("--fleet", action="store_true")
     args = parser.parse_args()
-    if args.scaling:
+    own: dict[str, dict] = {}  # settings of a map's own, under --settings
+    if args.fleet:
+        job = job_body(0)
+        maps = [("fleet's small job", [job["map"]]),
+                *((name, [make(np.random.default_rng(0))]) for name, make in (
+                    ("100-rack polygon warehouse", rack_warehouse),
+                    ("400 x 300 warehouse grid", grid_warehouse),
+                    ("1000 x 1000 office grid", lambda rng: office(rng, 0.0))))]
+        own["fleet's small job"] = {k: v for k, v in job["settings"].items() if k != "seed"}
+    elif args.scaling:
         maps = [(f"{label} {n:,}", [make(n)]) for label, make in (("site", site),
                                                                  ("clutter", clutter))
                 for n in (10, 100, 1000, 10_000)]
@@ -96,7 +113,7 @@ def main() -> None:
             runs = []
             for m in group:
                 for seed in range(args.seeds):
-                    settings = {**extra, "seed": seed}
+                    settings = {**own.get(name, {}), **extra, "seed": seed}
                     # Alternate who goes first, so neither always meets a warmer machine.
                     if (seed + len(runs)) % 2:
                         y = after.plan(m, settings)
@@ -112,8 +129,8 @@ def main() -> None:
             all_b += b
             all_a += a
             feasible = f"{sum(r['feasible'] for r in b)}, {sum(r['feasible'] for r in a)}"
-            print(f"| {name} | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-                  f"{bc / ac:.1f}x | {same}/{len(runs)} | {feasible} | {ratios(runs)} |",
+            print(f"| {name} | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.2f}x | "
+                  f"{bc / ac:.2f}x | {same}/{len(runs)} | {feasible} | {ratios(runs)} |",
                   flush=True)
     finally:
         before.close()
@@ -121,8 +138,8 @@ def main() -> None:
     bw, bc = (statistics.median(r[k] for r in all_b) for k in ("wall", "cpu"))
     aw, ac = (statistics.median(r[k] for r in all_a) for k in ("wall", "cpu"))
     feasible = f"{sum(r['feasible'] for r in all_b)}, {sum(r['feasible'] for r in all_a)}"
-    print(f"| all plans (median) | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.1f}x | "
-          f"{bc / ac:.1f}x | | {feasible} | {ratios(list(zip(all_b, all_a, strict=True)))} |")
+    print(f"| all plans (median) | {bw:.3f} ({bc:.3f}) | {aw:.3f} ({ac:.3f}) | {bw / aw:.2f}x | "
+          f"{bc / ac:.2f}x | | {feasible} | {ratios(list(zip(all_b, all_a, strict=True)))} |")
 
 
 def ratios(runs: list[tuple[dict, dict]]) -> str:

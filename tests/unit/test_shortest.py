@@ -21,6 +21,19 @@ def test_no_obstacle_and_an_obstacle_off_the_line_give_the_straight_segment():
     assert route((20, 80), (80, 20), [(10, 10, 5)]).length == pytest.approx(np.hypot(60, 60))
 
 
+@pytest.mark.parametrize("apart", [4e-6, 2e-7])
+def test_start_and_goal_a_hair_apart_round_a_disc_still_have_a_route(apart):
+    """Start and goal within np.isclose of each other once merged into one graph node,
+    which left the goal unreachable: the yardstick said no_path beside a clear path."""
+    start, goal = np.array([0.5, 0.4]), np.array([0.5 + apart, 0.4])
+    r = apart / 10
+    found = shortest_route(start, goal, np.array([[0.5 + apart / 2, 0.4, r]]), (0, 1, 0, 1))
+    assert found is not None
+    d = apart / 2  # a tangent from either end and the arc between them
+    arc = r * (np.pi - 2 * np.arccos(r / d))
+    assert found.length == pytest.approx(2 * np.sqrt(d**2 - r**2) + arc, rel=1e-9)
+
+
 def test_disc_straddling_the_line():
     R, d = 10.5, np.hypot(30, 30)
     r = route((20, 80), (80, 20), [(50, 50, R)])
