@@ -150,6 +150,9 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
 def _arcs_inside_kernel(arcs, x_min, x_max, y_min, y_max, tol, out):
     for k in range(arcs.shape[0]):
         cx, cy, r, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
+        if sweep != sweep:  # numpy's min and max of a nan are nan, which fails the test
+            out[k] = False
+            continue
         e0, e1 = t0 + 0.0, t0 + sweep
         x0, x1 = cx + r * math.cos(e0), cx + r * math.cos(e1)
         y0, y1 = cy + r * math.sin(e0), cy + r * math.sin(e1)
@@ -295,7 +298,8 @@ def shortest_route(start: np.ndarray, goal: np.ndarray, circles: np.ndarray,
                                                                      index, bounds, tol)
     a, b = np.concatenate([a[free], pa]), np.concatenate([b[free], pb])
     da, db = np.concatenate([da[free], pi]), np.concatenate([db[free], pj])
-    # Only candidates' a ends are the start; their b ends off a disc are the goal.
+    # Only candidates' a ends are the start (the pairs' a ends lie on circles); their b
+    # ends off a circle are the goal. ``ends`` below is a, then b.
     is_start = np.concatenate([from_start[free], np.zeros(len(pa) + len(b), np.bool_)])
 
     # Graph nodes: 0 = start, 1 = goal, then every kept tangent point.
@@ -422,7 +426,8 @@ def arc_step(radius: float | np.ndarray,
     radius, max_sagitta = np.broadcast_arrays(np.asarray(radius, float),
                                               np.asarray(max_sagitta, float))
     out = np.empty(radius.shape)
-    _arc_steps(np.ravel(radius), np.ravel(max_sagitta), out.reshape(-1))
+    # Fresh copies: one argument type (broadcast views are read-only), the one warm_up compiles.
+    _arc_steps(np.ravel(radius).copy(), np.ravel(max_sagitta).copy(), out.reshape(-1))
     return out[()]
 
 
@@ -434,10 +439,14 @@ def _arc_steps(radius, max_sagitta, out):
         r, sagitta = radius[k], max_sagitta[k]
         if r * depth <= sagitta:
             out[k] = ARC_STEP
-        elif r == 0.0:  # a negative sagitta: numpy's -inf quotient gave the floor
-            out[k] = ARC_STEP / 32
+            continue
+        if r == 0.0:  # numpy's quotient, where numba would raise: +-inf, or nan for nan / 0
+            ratio = (math.copysign(math.inf, sagitta) * math.copysign(1.0, r)
+                     if sagitta == sagitta else math.nan)
         else:
-            out[k] = max(2.0 * math.acos(min(max(1.0 - sagitta / r, -1.0), 1.0)), ARC_STEP / 32)
+            ratio = sagitta / r
+        fine = 2.0 * math.acos(min(max(1.0 - ratio, -1.0), 1.0))
+        out[k] = fine if fine != fine else max(fine, ARC_STEP / 32)
 
 
 def chord_depth(radius: float | np.ndarray,

@@ -48,11 +48,14 @@ class Record:
     args: list[Any]
 
 
-def _encode(fields: dict[str, Any], known: tuple[object, str] | None = None) -> list[str]:
-    """Name and JSON of each field; ``known`` is a value already encoded, and its text (a
-    job's end stores its result twice, as the final event and as a field)."""
+def _encode(fields: dict[str, Any], known: tuple[tuple[object, str], ...] = ()) -> list[str]:
+    """Name and JSON of each field; ``known`` pairs values already encoded with their text
+    (a job's end stores its result and last progress twice, as events and as fields)."""
     def text(value: object) -> str:
-        return known[1] if known is not None and value is known[0] else json.dumps(value)
+        for encoded, its_text in known:
+            if value is encoded:
+                return its_text
+        return json.dumps(value)
 
     return [part for name, value in fields.items() for part in (name, text(value))]
 
@@ -118,7 +121,8 @@ class RedisJobStore:
                      **fields: Any) -> int:
         data_text = json.dumps(data)
         args = [event, data_text, "1" if final else "0",
-                self._settings.events.max_event_log_bytes, *_encode(fields)]
+                self._settings.events.max_event_log_bytes,
+                *_encode(fields, ((data, data_text),))]
         with self._unavailable():
             return int(await self._append(keys=[self._job(job_id), self._events(job_id)],
                                           args=args))
@@ -159,14 +163,17 @@ class RedisJobStore:
         client, feed_event, feed_data = announce or ("", "", None)
         feed = self._feed(client)
         data_text = json.dumps(data)
+        progress_text = "" if progress is None else json.dumps(progress)
+        known = ((data, data_text),) if progress is None else ((data, data_text),
+                                                               (progress, progress_text))
         args = [event, data_text,
                 max(1, int(s.jobs.job_ttl_s * 1000)), s.jobs.max_jobs_kept, time.time(), job_id,
                 self.prefix, f"{self._p}:jobs:", PRUNE_PER_RETIRE,
                 feed_event, json.dumps(feed_data), s.events.max_feed_events, self._safety_ttl,
-                uuid.uuid4().hex, "" if progress is None else json.dumps(progress),
+                uuid.uuid4().hex, progress_text,
                 s.events.max_event_log_bytes,
                 *_encode(fields if progress is None else {**fields, "progress": progress},
-                         (data, data_text))]
+                         known)]
         with self._unavailable():
             return int(await self._end(keys=[self._job(job_id), self._events(job_id),
                                              f"{self._p}:kept", feed, f"{feed}:count"],
