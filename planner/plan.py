@@ -92,7 +92,7 @@ def plan(
     searched = m.without_covered_discs()
     # The route searches before the optimiser count against a time limit too.
     deadline = None if settings.time_limit_s is None else t0 + settings.time_limit_s
-    # Most maps cover no disc: their scene is built once (a large grid's takes a while).
+    # Most maps keep every disc: their scene is built once (a large grid's takes a while).
     world = whole if searched is m else build_scene(searched)
     m = searched
     local = m.normalized()

@@ -69,22 +69,18 @@ def _end_tangents(start, goal, centres, radii, a, b, from_start):
         px, py = (start[0], start[1]) if end == 0 else (goal[0], goal[1])
         for sign in (1.0, -1.0):
             for k in range(m):
+                a[row, 0], a[row, 1], from_start[row] = px, py, end == 0
                 dx, dy = px - centres[k, 0], py - centres[k, 1]
                 dist = math.sqrt(dx * dx + dy * dy)
                 if dist == 0.0:  # the end on a centre: no tangent, as numpy's nan says
-                    a[row, 0], a[row, 1] = px, py
                     b[row, 0] = b[row, 1] = math.nan
-                    from_start[row] = end == 0
-                    row += 1
-                    continue
-                c = radii[k] / dist
-                ux, uy = dx / dist, dy / dist
-                s = sign * math.sqrt(max(1.0 - c * c, 0.0))
-                a[row, 0], a[row, 1] = px, py
-                # c u + s perp, perp = (-uy, ux); the second sign's is c u - |s| perp
-                b[row, 0] = centres[k, 0] + radii[k] * (c * ux + s * -uy)
-                b[row, 1] = centres[k, 1] + radii[k] * (c * uy + s * ux)
-                from_start[row] = end == 0
+                else:
+                    c = radii[k] / dist
+                    ux, uy = dx / dist, dy / dist
+                    s = sign * math.sqrt(max(1.0 - c * c, 0.0))
+                    # c u + s perp, perp = (-uy, ux); the second sign's is c u - |s| perp
+                    b[row, 0] = centres[k, 0] + radii[k] * (c * ux + s * -uy)
+                    b[row, 1] = centres[k, 1] + radii[k] * (c * uy + s * ux)
                 row += 1
 
 
@@ -150,7 +146,7 @@ def _arcs_inside(arcs: np.ndarray, bounds: tuple[float, float, float, float],
 def _arcs_inside_kernel(arcs, x_min, x_max, y_min, y_max, tol, out):
     for k in range(arcs.shape[0]):
         cx, cy, r, t0, sweep = arcs[k, 0], arcs[k, 1], arcs[k, 2], arcs[k, 3], arcs[k, 4]
-        if sweep != sweep:  # numpy's min and max of a nan are nan, which fails the test
+        if math.isnan(sweep):  # numpy's min and max of a nan are nan, which fails the test
             out[k] = False
             continue
         e0, e1 = t0 + 0.0, t0 + sweep
@@ -442,11 +438,11 @@ def _arc_steps(radius, max_sagitta, out):
             continue
         if r == 0.0:  # numpy's quotient, where numba would raise: +-inf, or nan for nan / 0
             ratio = (math.copysign(math.inf, sagitta) * math.copysign(1.0, r)
-                     if sagitta == sagitta else math.nan)
+                     if not math.isnan(sagitta) else math.nan)
         else:
             ratio = sagitta / r
         fine = 2.0 * math.acos(min(max(1.0 - ratio, -1.0), 1.0))
-        out[k] = fine if fine != fine else max(fine, ARC_STEP / 32)
+        out[k] = fine if math.isnan(fine) else max(fine, ARC_STEP / 32)
 
 
 def chord_depth(radius: float | np.ndarray,
