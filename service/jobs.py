@@ -32,6 +32,10 @@ MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at on
 # second a job told a crowd of refused small jobs to come back minutes later.
 PRIOR_SECONDS_PER_WORK = 5e-6
 LOAD_FRESH_S = 0.05
+# A job at most this large (obstacles, and points of their outlines) is encoded on the event
+# loop: a small fleet job's JSON (7 kB) takes 70 us to encode, a hop to a thread and back
+# 150 us of CPU.
+INLINE_JSON_POINTS = 256
 
 
 class JobManager:
@@ -259,14 +263,18 @@ class JobManager:
                 if job is not None and job.client == client and job.listed]
 
     async def job_json(self, job: JobState) -> bytes:
-        """``job`` as the API's JSON, encoded off the event loop (a 10,000-disc request is
-        most of a megabyte); a finished job's is encoded once and kept while it fits in
-        ``job_json_cache_bytes``, least recently read out first."""
+        """``job`` as the API's JSON, encoded off the event loop unless it is small (a
+        10,000-disc request is most of a megabyte); a finished job's is encoded once and
+        kept while it fits in ``job_json_cache_bytes``, least recently read out first."""
         key = (job.id, job.finished) if job.status in FINISHED and job.finished else None
         if key is not None and (body := self._encoded.get(key)) is not None:
             self._encoded.move_to_end(key)
             return body
-        body = await anyio.to_thread.run_sync(lambda: job.view().model_dump_json().encode())
+
+        def encode() -> bytes:
+            return job.view().model_dump_json().encode()
+
+        body = encode() if _small(job) else await anyio.to_thread.run_sync(encode)
         cap = self.settings.jobs.job_json_cache_bytes
         if key is not None and len(body) <= cap and key not in self._encoded:
             self._encoded[key] = body
@@ -408,3 +416,12 @@ class JobManager:
             await asyncio.sleep(min(30.0, self.settings.jobs.job_ttl_s / 2))
             with contextlib.suppress(StoreUnavailable):
                 await self.store.sweep()
+
+
+def _small(job: JobState) -> bool:
+    """Whether the job's map is one whose JSON encodes in well under a millisecond: no grid,
+    and at most INLINE_JSON_POINTS obstacles and polygon points."""
+    area = job.request["map"]
+    obstacles = area["obstacles"]
+    return (area.get("grid") is None and len(obstacles) <= INLINE_JSON_POINTS
+            and sum(len(o.get("points", ())) or 1 for o in obstacles) <= INLINE_JSON_POINTS)

@@ -8,6 +8,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Protocol
 
+from pydantic_core import to_json
+
 from service.schemas import Job, JobSummary
 
 FINISHED = ("succeeded", "failed", "cancelled")
@@ -16,6 +18,12 @@ FINISHED = ("succeeded", "failed", "cancelled")
 class StoreUnavailable(Exception):
     """The shared store (Redis) of the jobs and the queue did not answer; the HTTP layer
     answers it as a 503 a client may retry."""
+
+
+def to_text(value: Any) -> str:
+    """``value`` (plain JSON data) as JSON text, by pydantic's compiled encoder: a result's
+    hundreds of floats take a tenth of json.dumps's time."""
+    return to_json(value).decode()
 
 
 def _stamp(t: float | None) -> datetime | None:

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections import OrderedDict
 from typing import Any
 
-from service.store import FINISHED, JobState, LoggedEvent
+from service.store import FINISHED, JobState, LoggedEvent, to_text
 from service.store.events import EventLog, Feed
 
 MAX_FEEDS = 10_000  # clients whose feeds are kept at once, the longest quiet dropped first
@@ -63,7 +62,7 @@ class MemoryJobStore:
         await self.update(job_id, **fields, closed=final)
         if not final and not self._jobs[job_id].listed:
             return 0  # nobody follows a sync plan's log: it keeps only its final event
-        text = json.dumps(data)
+        text = to_text(data)
         if not final and (log.bytes + len(text) > self._log_bytes
                           or self._bytes + len(text) > self._all_logs_bytes):
             return 0  # progress past a byte cap is shown by GET, not kept in the log
@@ -103,7 +102,7 @@ class MemoryJobStore:
         feed = self._feed(client)
         before = len(feed)
         self._feed_id += 1
-        event_id = feed.append(self._feed_id, event, json.dumps(data))
+        event_id = feed.append(self._feed_id, event, to_text(data))
         self._feed_total += len(feed) - before
         # At most MAX_FEEDS feeds, and FEEDS_SHARE feeds' worth of events in all of them:
         # the longest quiet go first.
@@ -126,7 +125,7 @@ class MemoryJobStore:
         the store outgrow the process."""
         job = self._jobs.get(job_id)
         if job is not None and job.listed:
-            size = len(json.dumps(job.request)) + len(final_text)
+            size = len(to_text(job.request)) + len(final_text)
             self._kept[job_id] = size
             self._kept_bytes += size
         while self._kept and (len(self._kept) > self._cap or self._kept_bytes > self._kept_cap):

@@ -21,7 +21,7 @@ from redis.asyncio import Redis
 
 from service.lua import script
 from service.settings import ServiceSettings
-from service.store import JobState, LoggedEvent
+from service.store import JobState, LoggedEvent, to_text
 
 log = logging.getLogger("service.store")
 FIELDS = {f.name for f in dataclasses.fields(JobState)}
@@ -55,7 +55,7 @@ def _encode(fields: dict[str, Any], known: tuple[tuple[object, str], ...] = ()) 
         for encoded, its_text in known:
             if value is encoded:
                 return its_text
-        return json.dumps(value)
+        return to_text(value)
 
     return [part for name, value in fields.items() for part in (name, text(value))]
 
@@ -119,7 +119,7 @@ class RedisJobStore:
 
     async def append(self, job_id: str, event: str, data: dict, *, final: bool = False,
                      **fields: Any) -> int:
-        data_text = json.dumps(data)
+        data_text = to_text(data)
         args = [event, data_text, "1" if final else "0",
                 self._settings.events.max_event_log_bytes,
                 *_encode(fields, ((data, data_text),))]
@@ -162,14 +162,14 @@ class RedisJobStore:
         s = self._settings
         client, feed_event, feed_data = announce or ("", "", None)
         feed = self._feed(client)
-        data_text = json.dumps(data)
-        progress_text = "" if progress is None else json.dumps(progress)
+        data_text = to_text(data)
+        progress_text = "" if progress is None else to_text(progress)
         known = ((data, data_text),) if progress is None else ((data, data_text),
                                                                (progress, progress_text))
         args = [event, data_text,
                 max(1, int(s.jobs.job_ttl_s * 1000)), s.jobs.max_jobs_kept, time.time(), job_id,
                 self.prefix, f"{self._p}:jobs:", PRUNE_PER_RETIRE,
-                feed_event, json.dumps(feed_data), s.events.max_feed_events, self._safety_ttl,
+                feed_event, to_text(feed_data), s.events.max_feed_events, self._safety_ttl,
                 uuid.uuid4().hex, progress_text,
                 s.events.max_event_log_bytes,
                 *_encode(fields if progress is None else {**fields, "progress": progress},

@@ -2,10 +2,9 @@
 events."""
 
 import asyncio
-import json
 import time
 
-from service.store import JobState
+from service.store import JobState, to_text
 from service.store.memory import FEEDS_SHARE, MemoryJobStore
 from tests.maps import field_map
 
@@ -25,7 +24,7 @@ async def _finish(store: MemoryJobStore, job_id: str) -> None:
 def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
     async def scenario() -> list[bool]:
         # The cap holds three of these jobs' JSON, the count ten.
-        size = len(json.dumps(_job("x", 1000).request)) + len(json.dumps({"feasible": True}))
+        size = len(to_text(_job("x", 1000).request)) + len(to_text({"feasible": True}))
         store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size), 100)
         for k in range(6):
             await store.add(_job(f"j{k}", 1000))
@@ -40,7 +39,7 @@ def test_the_oldest_finished_jobs_go_once_their_json_exceeds_the_byte_cap():
 
 def test_jobs_forgotten_early_give_their_bytes_back_to_the_cap():
     async def scenario() -> list[bool]:
-        size = len(json.dumps(_job("x", 1000).request)) + len(json.dumps({"feasible": True}))
+        size = len(to_text(_job("x", 1000).request)) + len(to_text({"feasible": True}))
         store = MemoryJobStore(3600.0, 10, 1_000_000, 10_000_000, int(3.5 * size), 100)
         for k in range(3):
             await store.add(_job(f"j{k}", 1000))

@@ -310,7 +310,7 @@ async def test_a_job_ends_once_retired_and_announced_to_its_client_s_feed(parts)
     got = await store.get(j.id)
     assert (got.status, got.finished, got.closed) == ("succeeded", 12.5, True)
     assert await store.events_after(j.id, 0, timeout=0.1) == (
-        [LoggedEvent(1, "result", '{"ok": true}')], True)
+        [LoggedEvent(1, "result", '{"ok":true}')], True)
     feed = await store.feed_after("alice", before, timeout=0.1)
     assert [(e.event, e.data) for e in feed] == [("ended", {"id": j.id})]
     # Ended already: nothing is appended, set or announced again.
