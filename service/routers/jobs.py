@@ -13,6 +13,7 @@ from pydantic import ValidationError
 
 from service.auth import ClientId
 from service.errors import invalid_request
+from service.jobs import JobManager
 from service.limits import check_request
 from service.middleware import BodyShape, object_keys
 from service.problems import ServiceError, store_unavailable
@@ -27,7 +28,7 @@ from service.schemas import (
     PlanRequest,
     ProblemDetails,
 )
-from service.store import FINISHED, JobState, StoreUnavailable
+from service.store import FINISHED, JobState, LoggedEvent, StoreUnavailable
 
 router = APIRouter(tags=["jobs"])
 # Ids one listing may name: 100 of them keep the request line near 4 kB, well inside the
@@ -204,10 +205,15 @@ async def feed_start(
 
 
 @router.get("/v1/events", response_class=EventSourceResponse, responses=ERRORS)
-async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager,
-                        client: ClientId) -> AsyncIterator[ServerSentEvent]:
+async def client_events(
+    last: Annotated[int, Depends(feed_start)], jobs: Manager, client: ClientId,
+    with_jobs: Annotated[bool, Query(
+        description="each ended event also carries the whole job as ``job``, as "
+        "GET /v1/jobs/{id} gives it, while the job is kept")] = False,
+) -> AsyncIterator[ServerSentEvent]:
     """One stream for all the caller's jobs: an ``ended`` event (a JobEnded: id, status,
-    feasible, length, error_code) as each one ends, from the moment the stream starts.
+    feasible, length, error_code; with ``with_jobs``, the job too) as each one ends, from
+    the moment the stream starts.
     Ids increase (from 1 per client in shared mode; drawn service-wide embedded):
     reconnect with ``Last-Event-ID`` to get what was missed (the latest EVENTS__MAX_FEED_EVENTS
     are kept). The stream stays open until the client leaves or the service stops (after
@@ -220,7 +226,21 @@ async def client_events(last: Annotated[int, Depends(feed_start)], jobs: Manager
             log.warning("event feed of client %s ended: %s", client, exc)
             return  # the answer has begun: the client resumes with Last-Event-ID
         for event in events:
-            yield ServerSentEvent(raw_data=event.text, event=event.event, id=str(event.id))
+            text = (await _with_job(jobs, client, event) if with_jobs and event.event == "ended"
+                    else event.text)
+            yield ServerSentEvent(raw_data=text, event=event.event, id=str(event.id))
             last = event.id
         if stopped:
             return
+
+
+async def _with_job(jobs: JobManager, client: str, event: LoggedEvent) -> str:
+    """An ended event's data with the job as ``job``: what a fleet would read next, sent
+    without its round trip. A job no longer kept, or a store that does not answer, leaves
+    the event as it is (the client reads the job itself)."""
+    try:
+        job = await jobs.get(event.data["id"], client)
+    except (ServiceError, StoreUnavailable):
+        return event.text
+    body = (await jobs.job_json(job)).decode()
+    return f'{event.text[:-1]},"job":{body}}}'

@@ -252,7 +252,8 @@ class AsyncCounting(httpx.AsyncHTTPTransport):
 def test_as_completed_looks_at_its_jobs_a_hundred_a_listing_and_reads_only_the_ended(kind):
     """Opening its feed, as_completed read each awaited job whole, one GET apiece: 500
     jobs queued at once cost the service 500 requests (and the workers' CPU on a small
-    machine) before the first had ended. A listing by id now says which have ended."""
+    machine) before the first had ended. A listing by id now says which have ended, and
+    the feed brings each job whole as it ends."""
     server = start_server(PLANNER_WORKERS="1", PLANNER_JOBS__MAX_QUEUE="200",
                           PLANNER_ACCESS__RATE_LIMIT_PER_S="0")
     try:
@@ -284,10 +285,10 @@ def test_as_completed_looks_at_its_jobs_a_hundred_a_listing_and_reads_only_the_e
         assert sorted(j.id for j in done) == sorted(ids)
         assert all(j.status == "succeeded" and j.result.feasible for j in done)
         # Two listings of the 151 ids at the start (and one per recheck, were any due);
-        # each of the 150 jobs read whole once, when it had ended, and the unknown id once
-        # (its 404 tells it from a job the listing missed).
+        # each of the 150 jobs came whole in its event as it ended (no read of its own),
+        # and the unknown id was read once (its 404 tells it from a job the listing missed).
         assert 2 <= counting.seen.count("LIST") <= 4
-        assert counting.seen.count("READ") == 151
+        assert counting.seen.count("READ") == 1
     finally:
         stop_server(server)
 

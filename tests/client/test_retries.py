@@ -1,7 +1,7 @@
 """The client's retries against a scripted loopback server: Retry-After honoured (429 and
 503, requests, submit_many's per-plan retry_after, the event feed), exponential backoff
-without it, the retry limits, and event streams re-armed alike by the sync and async
-clients."""
+without it, the retry limits, event streams re-armed alike by the sync and async
+clients, and what as_completed reads after an ended event."""
 
 from __future__ import annotations
 
@@ -24,12 +24,13 @@ PLAN = {"map": {"start": [1, 1], "goal": [9, 9]}}
 @dataclass
 class Answer:
     """One scripted answer: a status, headers and a JSON body; or, for an event stream,
-    its events (id, event), then an end: closed, or held open and silent."""
+    its events (id, event, and data if not {}), then an end: closed, or held open and
+    silent."""
 
     status: int = 200
     headers: dict = field(default_factory=dict)
     body: object = None
-    events: list[tuple[int, str]] | None = None
+    events: list[tuple] | None = None
     stall: bool = False
 
 
@@ -70,8 +71,9 @@ def handler(script: Script) -> type[http.server.BaseHTTPRequestHandler]:
                 self.send_response(answer.status)
                 self.send_header("Content-Type", "text/event-stream")
                 self.end_headers()
-                for event_id, event in answer.events:
-                    self.wfile.write(f"id: {event_id}\nevent: {event}\ndata: {{}}\n\n".encode())
+                for event_id, event, *data in answer.events:
+                    text = json.dumps(data[0]) if data else "{}"
+                    self.wfile.write(f"id: {event_id}\nevent: {event}\ndata: {text}\n\n".encode())
                 self.wfile.flush()
                 if answer.stall:
                     script.released.wait(30)  # open and silent, as a stalled line
@@ -212,12 +214,33 @@ def test_submit_many_gives_up_on_a_refused_plan_past_its_timeout(serve, kind):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_as_completed_waits_out_the_feeds_retry_after(serve, kind):
-    url, script = serve({"GET /v1/events": [busy(429, "1"), Answer(events=[])],
+    url, script = serve({"GET /v1/events?with_jobs=true": [busy(429, "1"), Answer(events=[])],
                          "GET /v1/jobs/j1": [Answer(body={**JOB, "status": "cancelled"})]})
     done = run(kind, url, lambda c: c.as_completed(["j1"], timeout=10), backoff=0.01)
     assert [j.id for j in done] == ["j1"]
-    first, second = script.times("GET /v1/events")
+    first, second = script.times("GET /v1/events?with_jobs=true")
     assert 0.95 <= second - first < 2.0
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("sent", ["whole", "not ended", "plain"])
+def test_as_completed_reads_a_job_only_when_its_ended_event_does_not_bring_it(serve, kind,
+                                                                               sent):
+    """A service that sends the job whole with its ended event saves the read; one that
+    sends the plain event (an older service, or a job no longer kept), or a job not
+    shown ended, is read."""
+    ended = {**JOB, "status": "succeeded", "finished_at": "2025-01-01T00:00:01Z"}
+    data = {"id": "j1", "status": "succeeded", "feasible": None, "length": None,
+            "error_code": None}
+    if sent != "plain":
+        data["job"] = ended if sent == "whole" else JOB
+    url, script = serve({
+        "GET /v1/events?with_jobs=true": [Answer(events=[(1, "ended", data)])],
+        # The look at the awaited job as the feed opens, then the read after the event.
+        "GET /v1/jobs/j1": [Answer(body=JOB), Answer(body=ended)]})
+    done = run(kind, url, lambda c: c.as_completed(["j1"], timeout=10))
+    assert [(j.id, j.status) for j in done] == [("j1", "succeeded")]
+    assert len(script.times("GET /v1/jobs/j1")) == (1 if sent == "whole" else 2)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -226,7 +249,7 @@ def test_as_completed_reads_whole_what_a_listing_leaves_out_or_does_not_filter(s
     it leaves out were taken for gone (a 404 for jobs that were running)."""
     ended = {**JOB, "status": "succeeded", "result": None}
     url, script = serve({
-        "GET /v1/events": [Answer(events=[])],
+        "GET /v1/events?with_jobs=true": [Answer(events=[])],
         "GET /v1/jobs?id=j1&id=j2": [Answer(body={"jobs": [{**JOB, "id": "j9"}],
                                                    "next_before": None})],
         "GET /v1/jobs/j1": [Answer(body=ended)],

@@ -54,6 +54,8 @@ GATHER_S = 0.1
 # Longest wait for a byte of a feed: under the server's 15 s keep-alive pings, so that a
 # silent feed's read times out and the clock is looked at.
 MAX_SILENCE_S = 10.0
+# as_completed's feed sends each job whole as it ends: no read of its own per job.
+FEED_PARAMS = {"with_jobs": "true"}
 # Ids one ``GET /v1/jobs?id=...`` may name (the service's bound).
 LISTED_IDS = 100
 
@@ -201,9 +203,14 @@ class _UntilDue:
         return min(max(0.0, min(self.due.values()) - time.monotonic()) + GATHER_S, self.most)
 
 
-def _ended(sse: Any) -> str | None:
-    """The job id of a ``GET /v1/events`` event, if it says a job has ended."""
-    return json.loads(sse.data)["id"] if sse.event == "ended" else None
+def _ended(sse: Any) -> tuple[str, Job | None] | None:
+    """The job id of a ``GET /v1/events`` event, if it says a job has ended, and the job, if
+    the event carries it finished (a service that was asked ``with_jobs``)."""
+    if sse.event != "ended":
+        return None
+    data = json.loads(sse.data)
+    job = Job.from_dict(data["job"]) if data.get("job") else None
+    return data["id"], job if job is not None and job.finished else None
 
 
 def _unanswered(part: list[int], error: Exception, outcomes: list, due: dict) -> None:
@@ -404,7 +411,7 @@ class PlannerClient(_Policies):
                         read = max(0.01, min(read, remaining(deadline)))
                     try:
                         with connect_sse(self._http, "GET", "/v1/events", headers=headers,
-                                         timeout=httpx.Timeout(None, connect=10,
+                                         params=FEED_PARAMS, timeout=httpx.Timeout(None, connect=10,
                                                                read=read)) as s:
                             if s.response.status_code >= 400:
                                 s.response.read()
@@ -422,8 +429,9 @@ class PlannerClient(_Policies):
                             for sse in s.iter_sse():
                                 last = int(sse.id)
                                 attempt.retry_state.attempt_number = 1  # the row of failures ends
-                                if (job_id := _ended(sse)) in left:
-                                    yield from self._finished([job_id], left, gone)
+                                if (ended := _ended(sse)) is not None and ended[0] in left:
+                                    yield from self._finished([ended[0]], left, gone,
+                                                              ended[1])
                                     checked = time.monotonic()
                                 if not left or time.monotonic() - checked >= recheck_s or (
                                         deadline is not None and remaining(deadline) <= 0):
@@ -433,12 +441,18 @@ class PlannerClient(_Policies):
         if gone:
             raise _gone(gone)
 
-    def _finished(self, job_ids: list[str], left: set[str], gone: list[str]) -> Iterator[Job]:
+    def _finished(self, job_ids: list[str], left: set[str], gone: list[str],
+                  known: Job | None = None) -> Iterator[Job]:
         """Those of ``job_ids`` that have ended, read and taken out of ``left``; those no
         longer kept go to ``gone``. Many jobs are looked at in one listing a hundred, and
-        only those it shows ended (or leaves out) read whole. A read the service refuses
+        only those it shows ended (or leaves out) read whole; ``known``, a job that ended
+        as its event came, is not read again. A read the service refuses
         for now (429, 503, after the retries) ends the reading: the jobs not read yet are
         read next time."""
+        if known is not None:
+            left.discard(known.id)
+            yield known
+            return
         for part in _parts(job_ids):
             if len(part) > 1:
                 try:
@@ -599,6 +613,7 @@ class AsyncPlannerClient(_Policies):
                         raise TimeoutError(f"{len(left)} jobs did not finish within {timeout} s")
                     headers = {} if last is None else {"Last-Event-ID": str(last)}
                     async with aconnect_sse(self._http, "GET", "/v1/events", headers=headers,
+                                            params=FEED_PARAMS,
                                             timeout=httpx.Timeout(None, connect=10)) as s:
                         if s.response.status_code >= 400:
                             await s.response.aread()
@@ -631,16 +646,21 @@ class AsyncPlannerClient(_Policies):
                                 break  # time to read the jobs again: re-open, then read
                             last = int(sse.id)
                             attempt.retry_state.attempt_number = 1  # the row of failures ends
-                            if (job_id := _ended(sse)) in left:
-                                async for job in self._finished([job_id], left, gone):
+                            if (ended := _ended(sse)) is not None and ended[0] in left:
+                                async for job in self._finished([ended[0]], left, gone,
+                                                                ended[1]):
                                     yield job
                                 checked = time.monotonic()
         if gone:
             raise _gone(gone)
 
-    async def _finished(self, job_ids: list[str], left: set[str],
-                        gone: list[str]) -> AsyncIterator[Job]:
+    async def _finished(self, job_ids: list[str], left: set[str], gone: list[str],
+                        known: Job | None = None) -> AsyncIterator[Job]:
         """As PlannerClient._finished."""
+        if known is not None:
+            left.discard(known.id)
+            yield known
+            return
         for part in _parts(job_ids):
             if len(part) > 1:
                 try:
