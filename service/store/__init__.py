@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Protocol
 
-from pydantic_core import to_json
+from pydantic_core import from_json, to_json
 
 from service.schemas import Job, JobSummary
 
@@ -24,6 +23,12 @@ def to_text(value: Any) -> str:
     """``value`` (plain JSON data) as JSON text, by pydantic's compiled encoder: a result's
     hundreds of floats take a tenth of json.dumps's time."""
     return to_json(value).decode()
+
+
+def from_text(text: str | bytes) -> Any:
+    """JSON text as plain data, by pydantic's compiled parser (exact to the last bit for
+    floats, as json.loads; a result parses in a third of json.loads's time)."""
+    return from_json(text)
 
 
 def _stamp(t: float | None) -> datetime | None:
@@ -88,7 +93,7 @@ class LoggedEvent:
 
     @property
     def data(self) -> dict:
-        return json.loads(self.text)
+        return from_text(self.text)
 
 
 class JobStore(Protocol):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import json
 import logging
 import time
 import uuid
@@ -21,7 +20,7 @@ from redis.asyncio import Redis
 
 from service.lua import script
 from service.settings import ServiceSettings
-from service.store import JobState, LoggedEvent, to_text
+from service.store import JobState, LoggedEvent, from_text, to_text
 
 log = logging.getLogger("service.store")
 FIELDS = {f.name for f in dataclasses.fields(JobState)}
@@ -251,7 +250,7 @@ def job_from_hash(raw: dict[str, str]) -> JobState | None:
     """The job a record's hash holds (JSON values), None for a gone or partial one."""
     if not raw or "id" not in raw:
         return None
-    return JobState(**{k: json.loads(v) for k, v in raw.items() if k in FIELDS})
+    return JobState(**{k: from_text(v) for k, v in raw.items() if k in FIELDS})
 
 
 def _sid(event_id: int) -> str:
