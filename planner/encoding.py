@@ -12,6 +12,7 @@ import numpy as np
 
 from planner import kernels
 from planner.geometry import frame_angle, from_frame
+from planner.kernels import compiled
 from planner.maps import Map
 
 # Route search: dense samples per interval, ``samples_per_segment`` per 1/ROUTE_SPANS of the
@@ -26,41 +27,78 @@ def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
     gives the whole population's dense paths as one matrix product per iteration. The
     spline is scipy's CubicSpline, written out: its end conditions (a line through two
     knots, a parabola through three) and its piecewise-polynomial form, without the
-    general-purpose checks that made it a tenth of a small plan's time.
+    general-purpose checks that made it a tenth of a small plan's time; compiled, since
+    numpy's calls on a few knots were a twentieth of a small plan's time.
     """
-    x = np.asarray(knots, float)
-    k = len(x)
+    x = np.ascontiguousarray(knots, float)
     h = np.diff(x)
-    eye = np.eye(k)
-    slope = np.diff(eye, axis=0) / h[:, None]
+    # The end conditions' squares as numpy takes them (pow, which may differ from h * h in
+    # the last bit): the compiled basis is then numpy's to the bit.
+    return _spline_basis(x, np.ascontiguousarray(dense, float), h[0] ** 2, h[-1] ** 2)
+
+
+@compiled
+def _spline_basis(x, dense, first_square, last_square):
+    k = x.shape[0]
+    h = np.empty(k - 1)
+    slope = np.zeros((k - 1, k))  # of the identity's knot values, per interval
+    for j in range(k - 1):
+        h[j] = x[j + 1] - x[j]
+        slope[j, j], slope[j, j + 1] = -1.0 / h[j], 1.0 / h[j]
     if k == 2:
-        s = np.stack([slope[0], slope[0]])
+        s = np.empty((2, k))
+        s[0], s[1] = slope[0], slope[0]
     else:
         # The slopes s at the knots: M s = rhs, one column per knot value.
         M, rhs = np.zeros((k, k)), np.empty((k, k))
         if k == 3:
-            M[0, :2], M[1], M[2, 1:] = 1.0, (h[1], 2.0 * (h[0] + h[1]), h[0]), 1.0
-            rhs[0] = 2.0 * slope[0]
-            rhs[1] = 3.0 * (h[0] * slope[1] + h[1] * slope[0])
-            rhs[2] = 2.0 * slope[1]
+            M[0, 0], M[0, 1], M[2, 1], M[2, 2] = 1.0, 1.0, 1.0, 1.0
+            M[1, 0], M[1, 1], M[1, 2] = h[1], 2.0 * (h[0] + h[1]), h[0]
+            for c in range(k):
+                rhs[0, c] = 2.0 * slope[0, c]
+                rhs[1, c] = 3.0 * (h[0] * slope[1, c] + h[1] * slope[0, c])
+                rhs[2, c] = 2.0 * slope[1, c]
         else:
-            inner = np.arange(1, k - 1)
-            M[inner, inner - 1] = h[1:]
-            M[inner, inner] = 2.0 * (h[:-1] + h[1:])
-            M[inner, inner + 1] = h[:-1]
-            rhs[1:-1] = 3.0 * (h[1:, None] * slope[:-1] + h[:-1, None] * slope[1:])
-            d0, d1 = x[2] - x[0], x[-1] - x[-3]
-            M[0, :2] = h[1], d0
-            rhs[0] = ((h[0] + 2.0 * d0) * h[1] * slope[0] + h[0] ** 2 * slope[1]) / d0
-            M[-1, -2:] = d1, h[-2]
-            rhs[-1] = (h[-1] ** 2 * slope[-2] + (2.0 * d1 + h[-1]) * h[-2] * slope[-1]) / d1
+            for i in range(1, k - 1):
+                M[i, i - 1], M[i, i], M[i, i + 1] = h[i], 2.0 * (h[i - 1] + h[i]), h[i - 1]
+                for c in range(k):
+                    rhs[i, c] = 3.0 * (h[i] * slope[i - 1, c] + h[i - 1] * slope[i, c])
+            d0, d1 = x[2] - x[0], x[k - 1] - x[k - 3]
+            M[0, 0], M[0, 1] = h[1], d0
+            M[k - 1, k - 2], M[k - 1, k - 1] = d1, h[k - 3]
+            w0 = (h[0] + 2.0 * d0) * h[1]
+            w1 = (2.0 * d1 + h[k - 2]) * h[k - 3]
+            for c in range(k):
+                rhs[0, c] = (w0 * slope[0, c] + first_square * slope[1, c]) / d0
+                rhs[k - 1, c] = (last_square * slope[k - 3, c] + w1 * slope[k - 2, c]) / d1
         s = np.linalg.solve(M, rhs)
     # Each interval's cubic in powers of the distance from its left knot.
-    t = (s[:-1] + s[1:] - 2.0 * slope) / h[:, None]
-    c3, c2 = t / h[:, None], (slope - s[:-1]) / h[:, None] - t
-    i = np.clip(np.searchsorted(x, dense, side="right") - 1, 0, k - 2)
-    u = (np.asarray(dense, float) - x[i])[:, None]
-    return ((c3[i] * u + c2[i]) * u + s[:-1][i]) * u + eye[i]
+    c3, c2 = np.empty((k - 1, k)), np.empty((k - 1, k))
+    for j in range(k - 1):
+        for c in range(k):
+            t = (s[j, c] + s[j + 1, c] - 2.0 * slope[j, c]) / h[j]
+            c3[j, c] = t / h[j]
+            c2[j, c] = (slope[j, c] - s[j, c]) / h[j] - t
+    out = np.empty((dense.shape[0], k))
+    for q in range(dense.shape[0]):
+        v = dense[q]
+        lo, hi = 0, k  # searchsorted(x, v, side="right")
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if x[mid] <= v:
+                lo = mid + 1
+            else:
+                hi = mid
+        i = min(max(lo - 1, 0), k - 2)
+        u = v - x[i]
+        for c in range(k):
+            out[q, c] = ((c3[i, c] * u + c2[i, c]) * u + s[i, c]) * u + (1.0 if c == i else 0.0)
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the spline basis for the types its wrapper passes."""
+    spline_basis(np.array([0.0, 0.5, 1.0]), np.linspace(0.0, 1.0, 3))
 
 
 @dataclass(frozen=True)

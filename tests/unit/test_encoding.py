@@ -28,6 +28,67 @@ def test_spline_basis_reproduces_scipy_spline(count, seed):
     assert np.array_equal(basis[on_knots], np.eye(count)[:-1])
 
 
+def numpy_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
+    """The spline basis in numpy, as planner.encoding had it before it was compiled: the
+    compiled one's oracle, to the bit."""
+    x = np.asarray(knots, float)
+    k = len(x)
+    h = np.diff(x)
+    eye = np.eye(k)
+    slope = np.diff(eye, axis=0) / h[:, None]
+    if k == 2:
+        s = np.stack([slope[0], slope[0]])
+    else:
+        M, rhs = np.zeros((k, k)), np.empty((k, k))
+        if k == 3:
+            M[0, :2], M[1], M[2, 1:] = 1.0, (h[1], 2.0 * (h[0] + h[1]), h[0]), 1.0
+            rhs[0] = 2.0 * slope[0]
+            rhs[1] = 3.0 * (h[0] * slope[1] + h[1] * slope[0])
+            rhs[2] = 2.0 * slope[1]
+        else:
+            inner = np.arange(1, k - 1)
+            M[inner, inner - 1] = h[1:]
+            M[inner, inner] = 2.0 * (h[:-1] + h[1:])
+            M[inner, inner + 1] = h[:-1]
+            rhs[1:-1] = 3.0 * (h[1:, None] * slope[:-1] + h[:-1, None] * slope[1:])
+            d0, d1 = x[2] - x[0], x[-1] - x[-3]
+            M[0, :2] = h[1], d0
+            rhs[0] = ((h[0] + 2.0 * d0) * h[1] * slope[0] + h[0] ** 2 * slope[1]) / d0
+            M[-1, -2:] = d1, h[-2]
+            rhs[-1] = (h[-1] ** 2 * slope[-2] + (2.0 * d1 + h[-1]) * h[-2] * slope[-1]) / d1
+        s = np.linalg.solve(M, rhs)
+    t = (s[:-1] + s[1:] - 2.0 * slope) / h[:, None]
+    c3, c2 = t / h[:, None], (slope - s[:-1]) / h[:, None] - t
+    i = np.clip(np.searchsorted(x, dense, side="right") - 1, 0, k - 2)
+    u = (np.asarray(dense, float) - x[i])[:, None]
+    return ((c3[i] * u + c2[i]) * u + s[:-1][i]) * u + eye[i]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(2, 40), st.integers(0, 2**32 - 1), st.sampled_from([1e-6, 1e-3, 1.0]))
+def test_the_compiled_spline_basis_is_numpys_to_the_bit(count, seed, smallest):
+    """Every knot count, spacings down to ``smallest``, dense points on, between and past
+    the knots: the same bits (a square taken as h * h rather than numpy's pow differed in
+    the last bit once in some thousand bases)."""
+    rng = np.random.default_rng(seed)
+    knots = np.cumsum(rng.uniform(smallest, 1.0, count))
+    dense = np.sort(np.concatenate([knots, rng.uniform(knots[0] - 0.1, knots[-1] + 0.1, 60)]))
+    assert np.array_equal(spline_basis(knots, dense).view(np.int64),
+                          numpy_basis(knots, dense).view(np.int64))
+
+
+def test_the_compiled_spline_basis_takes_its_end_squares_as_numpy_does():
+    """20,000 small bases to the bit: numpy's pow squares a spacing differently from h * h
+    about once in a thousand, and that changed about one basis in 3,000."""
+    rng = np.random.default_rng(0)
+    for _ in range(20_000):
+        count = int(rng.integers(4, 12))
+        knots = np.cumsum(rng.uniform(1e-3, 1.0, count))
+        dense = np.linspace(knots[0], knots[-1], 30)
+        assert np.array_equal(spline_basis(knots, dense).view(np.int64),
+                              numpy_basis(knots, dense).view(np.int64))
+
+
 def test_route_samples_are_linspace_per_interval():
     m = Map.from_dict(field_map())
     line = np.array([m.start, [50.0, 80.0], m.goal])

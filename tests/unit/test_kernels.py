@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import kernels, plan, shortest, spatial
+from planner import encoding, kernels, plan, shortest, spatial
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
 from planner.optimizers import gwo_woa, init
@@ -191,7 +191,8 @@ def test_no_compilation_after_prepare_process(case1_map):
                    spatial._cell_table,
                    kernels._arcs_clear, kernels._ray_entries, kernels._points_clear_of,
                    kernels._pair_tangents, gwo_woa._move, init._tent,
-                   shortest._end_tangents, shortest._arcs_inside_kernel, shortest._arc_steps]
+                   shortest._end_tangents, shortest._arcs_inside_kernel, shortest._arc_steps,
+                   encoding._spline_basis]
     before = {d: list(d.signatures) for d in dispatchers}
     assert all(before.values())
     crowded = dict(case1_map, obstacles=[{"x": 10 + 1.3 * k, "y": 5 + 0.9 * (k % 50),
