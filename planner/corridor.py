@@ -19,7 +19,12 @@ import numpy as np
 
 from planner.encoding import RouteEncoding, route_counts, route_encoding
 from planner.guidance import near_line
-from planner.kernels import ray_entries, segment_capsule_distance_near, segments_clear
+from planner.kernels import (
+    bounds_reach,
+    ray_entries,
+    segment_capsule_distance_near,
+    segments_clear,
+)
 from planner.maps import Map
 from planner.objectives import TOUCH
 from planner.scene import Scene, nearest_points, point_gaps, radii_clear_of
@@ -212,20 +217,12 @@ def free_offsets(points: np.ndarray, normals: np.ndarray, capsules: np.ndarray,
                  cap: float) -> tuple[np.ndarray, np.ndarray]:
     """How far each point may move along -normal and +normal before it enters an obstacle
     or leaves the bounds (at most ``cap``): the per-node range of the route search."""
-    ranges = []
-    for sign in (-1.0, 1.0):
-        d = sign * normals
-        reach = np.full(len(points), cap)
-        x_min, x_max, y_min, y_max = bounds
-        for axis, (lo, hi) in enumerate(((x_min, x_max), (y_min, y_max))):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(d[:, axis] > 0, (hi - points[:, axis]) / d[:, axis],
-                             np.where(d[:, axis] < 0, (lo - points[:, axis]) / d[:, axis], np.inf))
-            reach = np.minimum(reach, np.maximum(t, 0.0))
-        if len(capsules):
-            reach = np.minimum(reach, ray_entries(points, d, capsules, cap))
-        ranges.append(reach)
-    return -ranges[0], ranges[1]
+    # Both ways in one pass: the rows along -normal, then those along +normal.
+    at, ways = np.concatenate([points, points]), np.concatenate([-1.0 * normals, normals])
+    reach = bounds_reach(at, ways, bounds, cap)
+    if len(capsules):
+        reach = np.minimum(reach, ray_entries(at, ways, capsules, cap))
+    return -reach[:len(points)], reach[len(points):]
 
 
 def lifted(local: Map, p: np.ndarray, capsules: np.ndarray, margin: float) -> np.ndarray | None:

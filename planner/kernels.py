@@ -817,6 +817,22 @@ def _arcs_clear_indexed(arcs, grid, tol, out):
 
 
 @compiled
+def _bounds_reach(points, dirs, x_min, x_max, y_min, y_max, cap, out):
+    """Per point p and unit direction d: the least t in [0, cap] at which p + t d leaves the
+    bounds, in numpy's arithmetic: np.maximum and np.minimum keep a NaN, and of two zeros
+    take the second."""
+    for k in range(points.shape[0]):
+        reach = cap
+        for axis in range(2):
+            lo, hi = (x_min, x_max) if axis == 0 else (y_min, y_max)
+            d, p = dirs[k, axis], points[k, axis]
+            t = (hi - p) / d if d > 0.0 else ((lo - p) / d if d < 0.0 else math.inf)
+            t = t if t > 0.0 or math.isnan(t) else 0.0
+            reach = reach if reach < t or math.isnan(reach) else t
+        out[k] = reach
+
+
+@compiled
 def _ray_entries(points, dirs, obstacles, cap, out):
     """Per point p and unit direction d: the least t in [0, cap] at which p + t d is within
     some obstacle's radius of its segment (cap if none); 0 where p already is."""
@@ -1253,6 +1269,16 @@ def ray_entries(points: np.ndarray, directions: np.ndarray, obstacles: np.ndarra
     return out
 
 
+def bounds_reach(points: np.ndarray, directions: np.ndarray,
+                 bounds: tuple[float, float, float, float], cap: float) -> np.ndarray:
+    """How far each point may move along its direction, at most ``cap``, before it leaves
+    the bounds (x_min, x_max, y_min, y_max)."""
+    p, d = _points(points).reshape(-1, 2), _points(directions).reshape(-1, 2)
+    out = np.empty(len(p))
+    _bounds_reach(p, d, *(float(v) for v in bounds), float(cap), out)
+    return out
+
+
 def points_clear_of(points: np.ndarray, owners: np.ndarray, obstacles: np.ndarray,
                     tol: float = 0.0) -> np.ndarray:
     """Per point (n, 2): whether it keeps clear, to ``tol``, of each obstacle its row of
@@ -1339,6 +1365,7 @@ def warm_up(grid) -> None:
     arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     arcs_clear_indexed(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
+    bounds_reach(paths[0], paths[0], (0.0, 1.0, 0.0, 1.0), 1.0)
     points_clear_of(paths[0], np.zeros((len(paths[0]), 1), dtype=np.int64), grid.obstacles)
     pair_tangents(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1]]), np.full((2, 1), -1),
                   grid.obstacles, (0.0, 1.0, 0.0, 1.0), 1e-9)

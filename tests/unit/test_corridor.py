@@ -19,7 +19,7 @@ from planner.corridor import (
     turns,
 )
 from planner.guidance import guide
-from planner.kernels import segment_capsule_distance, segments_clear
+from planner.kernels import ray_entries, segment_capsule_distance, segments_clear
 from planner.maps import Map
 from planner.scene import build_scene
 from tests.generated_maps import generate
@@ -145,3 +145,42 @@ def test_string_pulling_keeps_the_margin_ends_and_never_lengthens(index):
     assert np.linalg.norm(np.diff(out, axis=0), axis=1).sum() <= \
         np.linalg.norm(np.diff(dense, axis=0), axis=1).sum() + 1e-12
     assert len(out) < len(dense) / 4
+
+
+def numpy_offsets(points, normals, capsules, bounds, cap):
+    """free_offsets in numpy, as the corridor had it before its bounds pass was compiled:
+    the oracle, to the bit."""
+    ranges = []
+    for sign in (-1.0, 1.0):
+        d = sign * normals
+        reach = np.full(len(points), cap)
+        x_min, x_max, y_min, y_max = bounds
+        for axis, (lo, hi) in enumerate(((x_min, x_max), (y_min, y_max))):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(d[:, axis] > 0, (hi - points[:, axis]) / d[:, axis],
+                             np.where(d[:, axis] < 0, (lo - points[:, axis]) / d[:, axis],
+                                      np.inf))
+            reach = np.minimum(reach, np.maximum(t, 0.0))
+        if len(capsules):
+            reach = np.minimum(reach, ray_entries(points, d, capsules, cap))
+        ranges.append(reach)
+    return -ranges[0], ranges[1]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_node_ranges_are_the_numpy_ones_to_the_bit(seed):
+    """Directions along an axis (a zero component), points on a wall and past it, and no
+    capsules at all: the same bits, signed zeros included."""
+    rng = np.random.default_rng(seed)
+    local, scene = scene_of(discs_map(rng))
+    points = rng.uniform(-0.1, 1.1, (300, 2))
+    points[:40, 0] = np.asarray(local.bounds)[rng.integers(0, 2, 40)]
+    angle = rng.uniform(-np.pi, np.pi, len(points))
+    angle[::7] = rng.integers(-2, 3, len(angle[::7])) * np.pi / 2
+    normals = np.column_stack([np.cos(angle), np.sin(angle)])
+    normals[::11] = np.round(normals[::11])
+    for capsules in (scene.capsules, scene.capsules[:0]):
+        got = free_offsets(points, normals, capsules, local.bounds, 0.3)
+        want = numpy_offsets(points, normals, capsules, local.bounds, 0.3)
+        for g, w in zip(got, want, strict=True):
+            assert np.array_equal(g.view(np.int64), w.view(np.int64))
