@@ -351,7 +351,10 @@ def _refined(local: Map, line: np.ndarray, lifts: np.ndarray, obstacles: np.ndar
             strays = _intervals(fine, ~clear(fine.decode(np.zeros((1, len(fine.lower))))[0]))
             splittable = np.intersect1d(splittable, strays)
         split = splittable[:room]
-        boost[np.setdiff1d(bad, split)] *= 2
+        doubled = np.zeros(len(boost), bool)  # the bad intervals not split
+        doubled[bad] = True
+        doubled[split] = False
+        boost[doubled] *= 2
         stations = np.insert(stations, split + 1, 0.5 * (stations[split] + stations[split + 1]))
         boost = np.insert(boost, split + 1, boost[split])
     return None
