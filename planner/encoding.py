@@ -21,7 +21,8 @@ ROUTE_SPANS, ROUTE_MIN_SAMPLES = 2, 3
 
 
 def spline_basis(knots: np.ndarray, dense: np.ndarray) -> np.ndarray:
-    """Matrix B (S, K) with spline(values)(dense) == B @ values for any knot values.
+    """Matrix B (S, K) with spline(values)(dense) == B @ values for any knot values
+    (``knots`` strictly increasing).
 
     A not-a-knot cubic spline is linear in its knot values, so splining the identity once
     gives the whole population's dense paths as one matrix product per iteration. The

@@ -11,6 +11,7 @@ import time
 import uuid
 from collections import Counter, OrderedDict
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import anyio
 import anyio.to_thread
@@ -32,10 +33,20 @@ MAX_PROMISES = 10_000  # clients whose Retry-After promises are remembered at on
 # second a job told a crowd of refused small jobs to come back minutes later.
 PRIOR_SECONDS_PER_WORK = 5e-6
 LOAD_FRESH_S = 0.05
-# A job at most this large (obstacles, and points of their outlines) is encoded on the event
-# loop: a small fleet job's JSON (7 kB) takes 70 us to encode, a hop to a thread and back
-# 150 us of CPU.
-INLINE_JSON_POINTS = 256
+# A job at most this large (obstacles, points of their outlines and of the result) is encoded
+# on the event loop: a small fleet job's JSON (7 kB, some 200 of these) takes 70 us to
+# encode, a hop to a thread and back 150 us of CPU; the job's JSON grows by some 30 bytes a
+# point, 0.3 ms of encoding at this bound.
+INLINE_JSON_POINTS = 1024
+
+
+@dataclass(frozen=True)
+class FeedStart:
+    """Where a client's feed stream starts (its events after ``after``) and the client's
+    latest event then: those up to ``newest`` are resumed, the rest end while it is open."""
+
+    after: int
+    newest: int
 
 
 class JobManager:
@@ -57,8 +68,9 @@ class JobManager:
         # When each client (and, under "", the whole queue) was last told a slot frees.
         self._promised: dict[str, float] = {}
         self._load_read: tuple[float, Load] | None = None  # (when, the load then)
-        # Finished jobs' JSON by (id, finish time), least recently read first.
-        self._encoded: OrderedDict[tuple[str, float], bytes] = OrderedDict()
+        # Finished jobs' JSON by id, with the client whose job it is, least recently read
+        # first (a finished job's JSON does not change).
+        self._encoded: OrderedDict[str, tuple[str, bytes]] = OrderedDict()
         self._encoded_bytes = 0
 
     # -- lifecycle ---------------------------------------------------------------------
@@ -266,22 +278,37 @@ class JobManager:
         """``job`` as the API's JSON, encoded off the event loop unless it is small (a
         10,000-disc request is most of a megabyte); a finished job's is encoded once and
         kept while it fits in ``job_json_cache_bytes``, least recently read out first."""
-        key = (job.id, job.finished) if job.status in FINISHED and job.finished else None
-        if key is not None and (body := self._encoded.get(key)) is not None:
-            self._encoded.move_to_end(key)
-            return body
+        finished = job.status in FINISHED and bool(job.finished)
+        if finished and (kept := self._encoded.get(job.id)) is not None:
+            self._encoded.move_to_end(job.id)
+            return kept[1]
 
         def encode() -> bytes:
             return job.view().model_dump_json().encode()
 
         body = encode() if _small(job) else await anyio.to_thread.run_sync(encode)
         cap = self.settings.jobs.job_json_cache_bytes
-        if key is not None and len(body) <= cap and key not in self._encoded:
-            self._encoded[key] = body
+        if finished and len(body) <= cap and job.id not in self._encoded:
+            self._encoded[job.id] = (job.client, body)
             self._encoded_bytes += len(body)
             while self._encoded_bytes > cap:
-                self._encoded_bytes -= len(self._encoded.popitem(last=False)[1])
+                self._encoded_bytes -= len(self._encoded.popitem(last=False)[1][1])
         return body
+
+    async def ended_json(self, job_id: str, client: str) -> bytes | None:
+        """The client's finished job as the API's JSON: encoded already (every stream that
+        follows the client's jobs sends it, and a read of the store is a round trip in
+        shared mode), else read and encoded; None if it is unknown, another client's, not
+        finished, or the store does not answer."""
+        kept = self._encoded.get(job_id)
+        if kept is not None and kept[0] == client:
+            self._encoded.move_to_end(job_id)
+            return kept[1]
+        try:
+            job = await self.get(job_id, client)
+        except (ServiceError, StoreUnavailable):
+            return None
+        return await self.job_json(job) if job.status in FINISHED else None
 
     async def cancel(self, job_id: str, client: str) -> JobState:
         job = await self.get(job_id, client)
@@ -303,18 +330,18 @@ class JobManager:
                          timeout: float = 1.0) -> list[LoggedEvent]:
         return await self.store.feed_after(client, last_id, timeout)
 
-    async def feed_start(self, client: str, last_id: int | None) -> int:
+    async def feed_start(self, client: str, last_id: int | None) -> FeedStart:
         """Where a client's feed stream starts: after ``last_id``, or (None) after its
         latest event, so that only jobs ending from now on come; 422 past the latest."""
         newest = await self.store.feed_last_id(client)
         if last_id is None:
-            return newest
+            return FeedStart(newest, newest)
         if last_id > newest:
             detail = (f"Last-Event-ID is past this client's last event, id {newest}; resume "
                       f"with an id from 0 to {newest}")
             raise ServiceError(422, "INVALID_REQUEST", detail, errors=[FieldError(
                 loc=["header", "Last-Event-ID"], msg=detail, type="invalid_request")])
-        return last_id
+        return FeedStart(last_id, newest)
 
     async def check_resume(self, job_id: str, last_id: int) -> None:
         """422 if a stream's ``Last-Event-ID`` is past the job's last event: no such event
@@ -419,9 +446,15 @@ class JobManager:
 
 
 def _small(job: JobState) -> bool:
-    """Whether the job's map is one whose JSON encodes in well under a millisecond: no grid,
-    and at most INLINE_JSON_POINTS obstacles and polygon points."""
+    """Whether the job's JSON encodes in well under a millisecond: no grid, and at most
+    INLINE_JSON_POINTS obstacles, polygon points, path points (with their headings) and
+    convergence values in all."""
     area = job.request["map"]
     obstacles = area["obstacles"]
-    return (area.get("grid") is None and len(obstacles) <= INLINE_JSON_POINTS
-            and sum(len(o.get("points", ())) or 1 for o in obstacles) <= INLINE_JSON_POINTS)
+    if area.get("grid") is not None or len(obstacles) > INLINE_JSON_POINTS:
+        return False
+    result, progress = job.result or {}, job.progress or {}
+    points = (sum(len(o.get("points", ())) or 1 for o in obstacles)
+              + 2 * len(result.get("path", ())) + len(result.get("waypoints", ()))
+              + len(result.get("convergence", ())) + len(progress.get("path") or ()))
+    return points <= INLINE_JSON_POINTS

@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from service.auth import ClientId
 from service.errors import invalid_request
-from service.jobs import JobManager
+from service.jobs import FeedStart, JobManager
 from service.limits import check_request
 from service.middleware import BodyShape, object_keys
 from service.problems import ServiceError, store_unavailable
@@ -193,7 +193,7 @@ async def job_events(
 async def feed_start(
     jobs: Manager, client: ClientId,
     last_event_id: Annotated[int | None, Header(alias="Last-Event-ID", ge=0)] = None,
-) -> AsyncIterator[int]:
+) -> AsyncIterator[FeedStart]:
     """Where the caller's feed stream starts, fixed before the answer's headers go out (a
     client that has them misses nothing that ends later), and a stream slot: at most
     MAX_SUBSCRIBERS_PER_JOB feed streams per client here."""
@@ -206,10 +206,11 @@ async def feed_start(
 
 @router.get("/v1/events", response_class=EventSourceResponse, responses=ERRORS)
 async def client_events(
-    last: Annotated[int, Depends(feed_start)], jobs: Manager, client: ClientId,
+    start: Annotated[FeedStart, Depends(feed_start)], jobs: Manager, client: ClientId,
     with_jobs: Annotated[bool, Query(
-        description="each ended event also carries the whole job as ``job``, as "
-        "GET /v1/jobs/{id} gives it, while the job is kept")] = False,
+        description="each ended event of a job ending while the stream is open also carries "
+        "the whole job as ``job``, as GET /v1/jobs/{id} gives it (events resumed with "
+        "Last-Event-ID come without it)")] = False,
 ) -> AsyncIterator[ServerSentEvent]:
     """One stream for all the caller's jobs: an ``ended`` event (a JobEnded: id, status,
     feasible, length, error_code; with ``with_jobs``, the job too) as each one ends, from
@@ -218,6 +219,9 @@ async def client_events(
     reconnect with ``Last-Event-ID`` to get what was missed (the latest EVENTS__MAX_FEED_EVENTS
     are kept). The stream stays open until the client leaves or the service stops (after
     the ends of the jobs it stops)."""
+    # Resumed events come as they are: their jobs may have ended long ago, and a replay of
+    # thousands would read every one of them.
+    last = start.after
     while True:
         stopped = jobs.stopped  # read first: then the events read next hold every last one
         try:
@@ -226,7 +230,8 @@ async def client_events(
             log.warning("event feed of client %s ended: %s", client, exc)
             return  # the answer has begun: the client resumes with Last-Event-ID
         for event in events:
-            text = (await _with_job(jobs, client, event) if with_jobs and event.event == "ended"
+            text = (await _with_job(jobs, client, event)
+                    if with_jobs and event.event == "ended" and event.id > start.newest
                     else event.text)
             yield ServerSentEvent(raw_data=text, event=event.event, id=str(event.id))
             last = event.id
@@ -236,11 +241,15 @@ async def client_events(
 
 async def _with_job(jobs: JobManager, client: str, event: LoggedEvent) -> str:
     """An ended event's data with the job as ``job``: what a fleet would read next, sent
-    without its round trip. A job no longer kept, or a store that does not answer, leaves
-    the event as it is (the client reads the job itself)."""
+    without its round trip. A job no longer kept or not finished, a store that does not
+    answer, or a job that fails to encode leaves the event as it is (the client reads the
+    job itself): the stream must not end over one job."""
+    text = event.text.rstrip()
     try:
-        job = await jobs.get(event.data["id"], client)
-    except (ServiceError, StoreUnavailable):
+        body = await jobs.ended_json(event.data["id"], client)
+    except Exception:
+        log.exception("ended event %s of client %s sent without its job", event.id, client)
         return event.text
-    body = (await jobs.job_json(job)).decode()
-    return f'{event.text[:-1]},"job":{body}}}'
+    if body is None or not text.endswith("}") or text == "{}":
+        return event.text
+    return f'{text[:-1]},"job":{body.decode()}}}'

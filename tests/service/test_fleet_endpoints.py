@@ -144,19 +144,9 @@ async def test_a_batch_in_shared_mode(shared_client):
 def live(request):
     """A real service on loopback with alice's and bob's keys: embedded, or in shared mode
     on the real Redis (a key prefix of its own)."""
-    yield from _live(request.param)
-
-
-@pytest.fixture(params=["embedded", "shared"])
-def keeping_one(request):
-    """``live``, keeping one finished job."""
-    yield from _live(request.param, PLANNER_JOBS__MAX_JOBS_KEPT="1")
-
-
-def _live(mode: str, **more: str):
-    env = {"PLANNER_WORKERS": "2", "PLANNER_ACCESS__API_KEYS": API_KEYS, **more}
+    env = {"PLANNER_WORKERS": "2", "PLANNER_ACCESS__API_KEYS": API_KEYS}
     redis = None
-    if mode == "shared":
+    if request.param == "shared":
         redis, prefix = redis_or_skip(), fresh_prefix()
         env.update(PLANNER_REDIS_URL=REDIS_URL, PLANNER_SHARED__REDIS_PREFIX=prefix)
     server = start_server(**env)
@@ -204,8 +194,8 @@ def test_one_event_stream_carries_every_job_of_its_client_and_resumes(live):
             "header", "Last-Event-ID"]
 
 
-def test_the_event_stream_sends_each_job_whole_as_it_ends_when_asked(keeping_one):
-    with keyed(keeping_one, "alice") as alice:
+def test_the_event_stream_sends_each_job_whole_as_it_ends_when_asked(live):
+    with keyed(live, "alice") as alice:
         with connect_sse(alice, "GET", "/v1/events", params={"with_jobs": "true"}) as source:
             first = alice.post("/v1/jobs", json=plan(1)).json()["id"]
             sse = next(source.iter_sse())
@@ -213,17 +203,17 @@ def test_the_event_stream_sends_each_job_whole_as_it_ends_when_asked(keeping_one
             # The job as a read gives it, which the client then need not make.
             assert ended["job"] == alice.get(f"/v1/jobs/{first}").json()
             assert (ended["id"], ended["job"]["status"]) == (first, "succeeded")
-        second = alice.post("/v1/jobs", json=plan(2)).json()["id"]
-        alice.get(f"/v1/jobs/{second}", params={"wait": 30})
-        assert alice.get(f"/v1/jobs/{first}").status_code == 404  # one job is kept
-        # Replayed: the job no longer kept comes as the plain event, the kept one whole.
+        # Resumed: what ended before the stream opened comes as the plain event (a replay
+        # of thousands would read every job), what ends while it is open comes whole.
         with connect_sse(alice, "GET", "/v1/events", params={"with_jobs": "true"},
                          headers={"Last-Event-ID": str(int(sse.id) - 1)}) as again:
-            replay = [json.loads(e.data) for _, e in zip(range(2), again.iter_sse(),
-                                                         strict=False)]
-        assert [e["id"] for e in replay] == [first, second]
-        assert "job" not in replay[0]
-        assert replay[1]["job"] == alice.get(f"/v1/jobs/{second}").json()
+            events = again.iter_sse()
+            replayed = json.loads(next(events).data)
+            second = alice.post("/v1/jobs", json=plan(2)).json()["id"]
+            later = json.loads(next(events).data)
+        assert replayed["id"] == first and "job" not in replayed
+        assert later["id"] == second
+        assert later["job"] == alice.get(f"/v1/jobs/{second}").json()
         with connect_sse(alice, "GET", "/v1/events",
                          headers={"Last-Event-ID": str(int(sse.id))}) as plain:
             assert "job" not in json.loads(next(plain.iter_sse()).data)

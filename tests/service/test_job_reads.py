@@ -1,8 +1,9 @@
 """Reading a job: the JSON of a finished one is encoded once and served as stored, within a
-bound on the bytes kept."""
+bound on the bytes kept; only a small job's is encoded on the event loop."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import AsyncIterator
 
 import anyio
@@ -11,8 +12,11 @@ import pytest
 from fastapi.encoders import jsonable_encoder
 
 from service.app import create_app
+from service.jobs import _small
+from service.routers.jobs import _with_job
 from service.schemas import Job
 from service.settings import ServiceSettings
+from service.store import LoggedEvent
 from tests.maps import field_map
 from tests.service.conftest import wait_ready
 
@@ -62,7 +66,7 @@ async def test_the_kept_json_stays_within_its_bound(served):
     sizes = [len((await finished(c, seed)).content) for seed in range(2, 9)]
     assert sum(sizes) > 2 * CAP  # more than the bound was read
     assert 0 < manager._encoded_bytes <= CAP
-    assert manager._encoded_bytes == sum(map(len, manager._encoded.values()))
+    assert manager._encoded_bytes == sum(len(body) for _, body in manager._encoded.values())
 
 
 async def test_a_running_job_is_not_kept(served):
@@ -73,10 +77,58 @@ async def test_a_running_job_is_not_kept(served):
     with anyio.fail_after(30):
         while (await c.get(f"/v1/jobs/{job['id']}")).json()["status"] != "running":
             await anyio.sleep(0.05)
-    assert all(key[0] != job["id"] for key in manager._encoded)
+    assert job["id"] not in manager._encoded
+    state = await manager.store.get(job["id"])
+    assert await manager.ended_json(job["id"], state.client) is None  # not finished
     cancelled = await c.delete(f"/v1/jobs/{job['id']}")
     assert cancelled.status_code == 200
     with anyio.fail_after(30):
         while (r := await c.get(f"/v1/jobs/{job['id']}")).json()["status"] != "cancelled":
             await anyio.sleep(0.05)
     assert r.json()["status"] == "cancelled"
+
+
+async def test_a_finished_job_is_given_to_its_own_client_only(served):
+    c, manager = served
+    read = await finished(c, 30)
+    state = await manager.store.get(read.json()["id"])
+    assert await manager.ended_json(state.id, state.client) == read.content
+    assert await manager.ended_json(state.id, state.client + "-other") is None
+    assert await manager.ended_json("no-such-job", state.client) is None
+
+
+async def test_only_a_small_job_is_encoded_on_the_event_loop(served):
+    """A few discs are not enough: a result of 50 nodes x 200 samples is half a megabyte
+    of JSON, milliseconds of encoding that must not stall the loop."""
+    c, manager = served
+    small = await manager.store.get((await finished(c, 31)).json()["id"])
+    assert _small(small)
+    body = {**plan_body(32), "search": "1d",
+            "settings": {"population": 2, "iterations": 2, "nodes": 50,
+                         "samples_per_segment": 200, "seed": 32}}
+    job = (await c.post("/v1/jobs", json=body)).json()
+    with anyio.fail_after(60):
+        while (r := await c.get(f"/v1/jobs/{job['id']}")).json()["status"] != "succeeded":
+            await anyio.sleep(0.05)
+    assert len(r.content) > 100_000
+    assert not _small(await manager.store.get(job["id"]))
+
+
+class Refusing:
+    """A job manager whose reads of ended jobs fail as a record no model accepts would."""
+
+    async def ended_json(self, job_id: str, client: str) -> bytes:
+        raise ValueError(f"job {job_id} does not encode")
+
+
+async def test_an_ended_event_whose_job_fails_to_encode_goes_out_as_it_is(served, caplog):
+    """One job must not end a client's event stream: its event goes out plain (the client
+    reads the job itself), and the failure is logged."""
+    event = LoggedEvent(7, "ended", '{"id":"j1","status":"succeeded"}')
+    assert await _with_job(Refusing(), "alice", event) == event.text
+    assert "sent without its job" in caplog.text
+    c, manager = served
+    read = await finished(c, 33)
+    state = await manager.store.get(read.json()["id"])
+    whole = LoggedEvent(8, "ended", f'{{"id":"{state.id}"}} ')
+    assert json.loads(await _with_job(manager, state.client, whole))["job"] == read.json()

@@ -203,12 +203,14 @@ class _UntilDue:
         return min(max(0.0, min(self.due.values()) - time.monotonic()) + GATHER_S, self.most)
 
 
-def _ended(sse: Any) -> tuple[str, Job | None] | None:
-    """The job id of a ``GET /v1/events`` event, if it says a job has ended, and the job, if
-    the event carries it finished (a service that was asked ``with_jobs``)."""
+def _ended(sse: Any, awaited: set[str]) -> tuple[str, Job | None] | None:
+    """The job id of a ``GET /v1/events`` event, if it says one of the ``awaited`` jobs has
+    ended, and the job, if the event carries it finished (a service asked ``with_jobs``)."""
     if sse.event != "ended":
         return None
     data = json.loads(sse.data)
+    if data["id"] not in awaited:
+        return None
     job = Job.from_dict(data["job"]) if data.get("job") else None
     return data["id"], job if job is not None and job.finished else None
 
@@ -429,7 +431,7 @@ class PlannerClient(_Policies):
                             for sse in s.iter_sse():
                                 last = int(sse.id)
                                 attempt.retry_state.attempt_number = 1  # the row of failures ends
-                                if (ended := _ended(sse)) is not None and ended[0] in left:
+                                if (ended := _ended(sse, left)) is not None:
                                     yield from self._finished([ended[0]], left, gone,
                                                               ended[1])
                                     checked = time.monotonic()
@@ -646,7 +648,7 @@ class AsyncPlannerClient(_Policies):
                                 break  # time to read the jobs again: re-open, then read
                             last = int(sse.id)
                             attempt.retry_state.attempt_number = 1  # the row of failures ends
-                            if (ended := _ended(sse)) is not None and ended[0] in left:
+                            if (ended := _ended(sse, left)) is not None:
                                 async for job in self._finished([ended[0]], left, gone,
                                                                 ended[1]):
                                     yield job
