@@ -219,8 +219,6 @@ async def client_events(
     reconnect with ``Last-Event-ID`` to get what was missed (the latest EVENTS__MAX_FEED_EVENTS
     are kept). The stream stays open until the client leaves or the service stops (after
     the ends of the jobs it stops)."""
-    # Resumed events come as they are: their jobs may have ended long ago, and a replay of
-    # thousands would read every one of them.
     last = start.after
     while True:
         stopped = jobs.stopped  # read first: then the events read next hold every last one
@@ -230,6 +228,8 @@ async def client_events(
             log.warning("event feed of client %s ended: %s", client, exc)
             return  # the answer has begun: the client resumes with Last-Event-ID
         for event in events:
+            # Resumed events come as they are: their jobs may have ended long ago, and a
+            # replay of thousands would read every one of them.
             text = (await _with_job(jobs, client, event)
                     if with_jobs and event.event == "ended" and event.id > start.newest
                     else event.text)

@@ -413,7 +413,8 @@ class PlannerClient(_Policies):
                         read = max(0.01, min(read, remaining(deadline)))
                     try:
                         with connect_sse(self._http, "GET", "/v1/events", headers=headers,
-                                         params=FEED_PARAMS, timeout=httpx.Timeout(None, connect=10,
+                                         params=FEED_PARAMS,
+                                         timeout=httpx.Timeout(None, connect=10,
                                                                read=read)) as s:
                             if s.response.status_code >= 400:
                                 s.response.read()
