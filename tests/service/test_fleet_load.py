@@ -18,15 +18,19 @@ JOBS = 300  # bench_fleet runs 500; 300 keep the suite's time down
 # polls once a second weigh heavily on what it sees; with it on aiohttp, one run gave, as
 # seen, naive 0.76 and batch 1.00 embedded; naive 0.82 and batch 0.89 in shared mode,
 # where the API process's own CPU per request (its Redis round trips) is the limit, and
-# on slower days the naive client kept 0.56 there.
-LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.5},
+# on slower days the naive client kept 0.56 there. Since the client's as_completed gets
+# each job with its ended event (2026-12-24), the queued way ends 300 jobs embedded in
+# 1.5-1.9 s (162-203 jobs/s in three runs), and a client polling once a second sees at
+# most about 0.6 of that: 0.57-0.66 in those runs, 0.45 in a CI run.
+LEAST_SHARE = {"embedded": {"queued": 1.0, "batch": 0.6, "naive": 0.35},
                "shared": {"queued": 1.0, "batch": 0.5, "naive": 0.3}}
 # The same share by the service's own clock (the last job's finished_at), which a client's
 # polls once a second do not blur: in the same run, embedded naive 1.08 and batch 1.32,
 # shared 0.88 and 1.15; on a day this machine ran at a third of its usual speed (64 jobs/s
 # queued) the naive client was served 0.53 in shared mode, its Redis round trips on the
-# cores the workers use.
-LEAST_SERVED = {"embedded": {"batch": 0.6, "naive": 0.6},
+# cores the workers use. Against the faster queued way embedded, naive 0.77-0.88 in the
+# three runs above and 0.62 in the CI run.
+LEAST_SERVED = {"embedded": {"batch": 0.6, "naive": 0.5},
                 "shared": {"batch": 0.6, "naive": 0.4}}
 
 
