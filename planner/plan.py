@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import secrets
 import time
 from collections.abc import Callable
@@ -48,6 +49,11 @@ class PlanProgress:
 
 
 ProgressCallback = Callable[[PlanProgress], bool | None]
+# A route plan this far over the exact shortest path is planned again by the paper's 1-D
+# search: start and goal 1e-6 of the map apart round a disc of a fifth of that gave a route
+# plan 4.0 times the shortest and a 1-D one 1.1 times. The generated benchmarks' plans stay
+# under 1.005.
+SECOND_OPINION_RATIO = 1.05
 
 
 def stalled(bests: list[float], window: int, tolerance: float) -> bool:
@@ -75,13 +81,44 @@ def plan(
     result then carries the best path so far and ``cut_short="stopped"``. A time limit in
     the settings ends the run the same way with ``cut_short="time_limit"``. A run whose
     feasible best has stalled (the settings' ``stall_iterations``) ends as a normal finish,
-    with fewer ``iterations`` than asked.
+    with fewer ``iterations`` than asked. A route plan more than SECOND_OPINION_RATIO
+    times the exact shortest path is planned once more by the 1-D search (whose progress
+    follows, from its first iteration) and the shorter feasible answer is returned, with
+    the evaluations and the time of both.
     Raises MapError for a map that cannot have a path, ValueError for bad settings.
     """
     t0 = time.perf_counter()
     m = m if isinstance(m, Map) else Map.from_dict(m)
     if not isinstance(settings, PlanSettings):
         settings = PlanSettings.from_dict(settings or {})
+    first = _plan(m, settings, on_progress, t0)
+    left = None if settings.time_limit_s is None else settings.time_limit_s - (
+        time.perf_counter() - t0)
+    if not _doubtful(first, settings, m) or (left is not None and left <= 0.0):
+        return first
+    second = _plan(m, dataclasses.replace(settings, search="1d", seed=first.seed,
+                                          time_limit_s=left), on_progress, time.perf_counter())
+    best = second if second.feasible and second.length < first.length else first
+    return dataclasses.replace(
+        best, evaluations=first.evaluations + second.evaluations,
+        timing=dataclasses.replace(best.timing, total_s=time.perf_counter() - t0))
+
+
+def _doubtful(result: PlanResult, settings: PlanSettings, m: Map) -> bool:
+    """Whether a finished plan of the search the planner chose is far over the exact
+    shortest path of a point robot: the route corridor's margins never come nearer an
+    obstacle than MIN_MARGIN, which on a trip a few margins long dwarfs the trip."""
+    ratio = result.optimality.length_ratio
+    return (settings.search == "auto" and result.search == "route" and result.feasible
+            and result.cut_short is None and result.optimality.status == "exact"
+            and ratio is not None and ratio > SECOND_OPINION_RATIO
+            and m.min_turning_radius == 0.0 and m.start_heading is None
+            and m.goal_heading is None)
+
+
+def _plan(m: Map, settings: PlanSettings, on_progress: ProgressCallback | None,
+          t0: float) -> PlanResult:
+    """One search of ``plan``, from ``t0`` (time.perf_counter)."""
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
     m.validate()

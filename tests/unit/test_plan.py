@@ -257,3 +257,30 @@ def test_stalled_needs_a_feasible_best_and_a_whole_window():
     assert stalled([2.00001] + [2.0] * 30, 30, 1e-5)
     infeasible = [INFEASIBLE_OFFSET + 1.0] * 31
     assert not stalled(infeasible, 30, 1e-5)
+
+
+def tiny_trip(gap: float) -> dict:
+    """Start and goal ``gap`` of a 100 m map apart, round a disc a fifth of that in radius."""
+    return field_map([(50 + gap * 50, 40, gap * 20)], start=(50, 40), goal=(50 + gap * 100, 40),
+                     robot_radius=0.0)
+
+
+def test_a_route_plan_far_over_the_shortest_is_planned_again_by_the_1d_search():
+    """The corridor's margins stop at 4e-7 of the map: on a trip of 1e-6 of it the route
+    plan was 4.0 times the exact shortest. The 1-D search's answer is kept, with the
+    evaluations of both, and the same seed gives the same path."""
+    alone = plan(tiny_trip(1e-6), {"seed": 0, "search": "route"})
+    assert alone.optimality.length_ratio > 3.0  # what the route search gives by itself
+    chosen = plan(tiny_trip(1e-6), {"seed": 0})
+    assert chosen.feasible and chosen.search == "1d"
+    assert chosen.optimality.length_ratio < 1.2
+    again = plan(tiny_trip(1e-6), {"seed": 0, "search": "1d"})
+    assert chosen.evaluations == alone.evaluations + again.evaluations
+    assert np.array_equal(chosen.path, again.path)
+    assert np.array_equal(plan(tiny_trip(1e-6), {"seed": 0}).path, chosen.path)
+
+
+def test_a_route_plan_near_the_shortest_is_not_planned_again():
+    first = plan(tiny_trip(1e-3), {"seed": 0})
+    assert first.search == "route" and first.optimality.length_ratio < 1.05
+    assert first.evaluations == plan(tiny_trip(1e-3), {"seed": 0, "search": "route"}).evaluations
