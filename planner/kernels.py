@@ -337,10 +337,12 @@ def _path_cost(path, grid, bounds, weights, near, terms):
 
 
 @inlined
-def _affine_path(x, W, b, path):
-    """path (S, 2) = x @ W + b, W (d, 2 S): one agent's decoded path (encoding.affine)."""
-    flat = path.reshape(-1)
-    flat[:] = b
+def _affine_path(x, W, b, flat):
+    """flat (2 S,) = x @ W + b, W (d, 2 S): one agent's decoded path (encoding.affine), its
+    points' x and y interleaved. A flat buffer the caller made: reshaping one here on
+    every call cost two thirds of the decoding time."""
+    for c in range(flat.shape[0]):
+        flat[c] = b[c]
     for j in range(x.shape[0]):  # a row of W at a time: contiguous, so it vectorises
         xj = x[j]
         for c in range(flat.shape[0]):
@@ -349,8 +351,9 @@ def _affine_path(x, W, b, path):
 
 @compiled
 def _decode(X, W, b, out):
+    flat = out.reshape((out.shape[0], -1))
     for i in range(X.shape[0]):
-        _affine_path(X[i], W, b, out[i])
+        _affine_path(X[i], W, b, flat[i])
 
 
 @compiled
@@ -359,8 +362,9 @@ def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
     near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, s))
     path = np.empty((s, 2))
+    flat = path.reshape(-1)
     for i in range(X.shape[0]):
-        _affine_path(X[i], W, b, path)
+        _affine_path(X[i], W, b, flat)
         out[i] = _path_cost(path, grid, bounds, weights, near, terms)
 
 
