@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from planner.dubins import (
@@ -225,6 +225,7 @@ radii = st.floats(1e-2, 1e2)
 
 @settings(max_examples=300, deadline=None)
 @given(poses, poses, radii)
+@example((0.0, 0.0, 19.0), (0.0, 4.7799e-10, 19.0), 19.0)
 def test_shortest_reaches_the_goal_and_bounds_hold(q0, q1, r):
     path = dubins_shortest(q0, q1, r)
     assert pose_error(path.end(), q1) < 1e-9
@@ -235,8 +236,12 @@ def test_shortest_reaches_the_goal_and_bounds_hold(q0, q1, r):
     # Never worse than any other word; the relaxed problems are lower bounds.
     assert all(path.length <= p.length for p in dubins_paths(q0, q1, r))
     slack = 1e-9 * max(r, path.length)
-    assert dubins_to_point(q0, q1[:2], r) <= path.length + slack
-    assert dubins_from_point(q0[:2], q1, r) <= path.length + slack
+    # A goal within the end tolerance of the start is reached by a path of almost nothing,
+    # but a point that near, off to one side, takes a whole loop in exact arithmetic
+    # (4.8e-10 apart, r = 19: 119.4); the relaxed bounds hold beyond the tolerance.
+    if gap > 1e-9 * max(1.0, *map(abs, (q0[0], q0[1], q1[0], q1[1]))):
+        assert dubins_to_point(q0, q1[:2], r) <= path.length + slack
+        assert dubins_from_point(q0[:2], q1, r) <= path.length + slack
     assert dubins_to_point(q0, q1[:2], r) >= gap * (1 - 1e-12) - 1e-12 * r
 
 
