@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.encoding import RouteEncoding, route_counts, route_encoding
-from planner.guidance import near_line
+from planner.guidance import MIN_MARGIN, near_line, trip_scale
 from planner.kernels import (
     bounds_reach,
     ray_entries,
@@ -44,9 +44,6 @@ ROUTE_MARGINS = (1e-4, 4e-4, 1.5e-3, 5e-3, 2.5e-5, 5e-6)
 DETOUR_SLACK = 4.0
 # An end point that nearly touches something steps this many margins away from it.
 LIFT_STEPS = (2.0, 4.0, 8.0, 16.0)
-# A route shorter than this (fraction of the map) gets margins shrunk in proportion, but
-# never below MIN_MARGIN, four times the optimiser's clearance guard (planner.problem).
-SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
 # Near a gap narrower than the margin allows, a disc (or wall) keeps at most this share of
 # the gap instead, so that the margin route still passes where the exact one does; a gap
 # that would leave it less than MIN_MARGIN stays closed.
@@ -375,11 +372,8 @@ def _intervals(encoding: RouteEncoding, segments: np.ndarray) -> np.ndarray:
 
 
 def route_margins(local: Map) -> list[float]:
-    """ROUTE_MARGINS for ``local``: shrunk with start and goal closer than a tenth of the
-    map (a margin of the map's scale would dwarf a short route's discs and send it the long
-    way round), but always several times the optimiser's clearance guard."""
-    straight = float(np.hypot(*(local.goal - local.start)))
-    factor = min(1.0, straight / SHORT_ROUTE)
+    """ROUTE_MARGINS for ``local``, shrunk on a short trip (trip_scale), at least MIN_MARGIN."""
+    factor = trip_scale(local)
     return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
 
 

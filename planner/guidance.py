@@ -21,8 +21,13 @@ from planner.scene import Scene, nearest_points, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route, shortest_chain
 from planner.spatial import build_index
 
-# Margins (fractions of the map's longer side) tried for the warm start's route, widest first.
+# Margins (fractions of the map's longer side, times trip_scale) tried for the warm start's
+# route, widest first; one that is not 0 is at least MIN_MARGIN.
 WARM_MARGINS = (5e-3, 1e-3, 0.0)
+# Start and goal closer than SHORT_ROUTE (a fraction of the map) shrink the margins, and the
+# jitter round the warm start, in proportion (trip_scale); but a margin that is not 0 is
+# never below MIN_MARGIN, four times the optimiser's clearance guard (planner.problem).
+SHORT_ROUTE, MIN_MARGIN = 0.1, 4e-7
 # Auto node counts: the 1-D and 2-D searches stop at 12 (more only slowed them on
 # tests/hard_maps.py); the route search takes as many as its route needs, up to 256 (a
 # grid maze's route of 86 turns needed 215).
@@ -113,8 +118,9 @@ def with_warm_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
     near = scene.subset(guidance.reach)
     first = guidance.considered[guidance.reach]
     ends = np.stack([local.start, local.goal])
+    scale = trip_scale(local)
     for margin in WARM_MARGINS:
-        grown = near.grown(margin)
+        grown = near.grown(max(margin * scale, MIN_MARGIN) if margin else 0.0)
         if np.any(point_gaps(ends, grown.capsules) < 0.0):
             continue
         lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds, first,
@@ -122,6 +128,16 @@ def with_warm_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
         if lazy.route is not None:
             return replace(guidance, warm_route=lazy.route)
     return guidance
+
+
+def trip_scale(local: Map) -> float:
+    """What margins and jitter of the map's scale are multiplied by on the normalised map
+    ``local``: 1, or less where start and goal are closer than SHORT_ROUTE. A margin of the
+    map's scale dwarfs a short trip's discs and sends it the long way round: with start and
+    goal 1e-3 of the map apart round a disc, the 2-D search came back 24 times the
+    shortest."""
+    straight = float(np.hypot(*(local.goal - local.start)))
+    return min(1.0, straight / SHORT_ROUTE)
 
 
 def near_line(line: np.ndarray, capsules: np.ndarray, band: float,

@@ -138,7 +138,7 @@ def _plan(m: Map, settings: PlanSettings, on_progress: ProgressCallback | None,
     problem = build_problem(m, settings, choice.search, choice.nodes, choice.encoding, scene)
     enc = problem.encoding
     rng = np.random.default_rng(seed)
-    initial = initial_swarm(choice, enc, settings, settings.init or algorithm.init, rng)
+    initial = initial_swarm(choice, local, enc, settings, settings.init or algorithm.init, rng)
 
     cut_short: list[str] = []
     bests: list[float] = []

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.corridor import MIN_MARGIN, grid_corridor, pinched, route_corridor
+from planner.corridor import grid_corridor, pinched, route_corridor
 from planner.encoding import Encoding, path_samples
 from planner.fillets import FilletEncoding
 from planner.geometry import frame_angle
@@ -15,6 +15,7 @@ from planner.guidance import (
     GRID_CLEARANCE,
     GRID_ROUTE_CELLS,
     MAX_AUTO_NODES,
+    MIN_MARGIN,
     Guidance,
     auto_nodes,
     guide,
@@ -23,6 +24,7 @@ from planner.guidance import (
     route_position,
     route_sample_budget,
     runs_forward,
+    trip_scale,
     with_warm_route,
 )
 from planner.maps import Map
@@ -32,7 +34,8 @@ from planner.scene import Scene, build_scene
 from planner.settings import PlanSettings
 from planner.turning import DrivableSeed, drivable_seed
 
-# Standard deviation of the jitter around a warm-started wolf (normalised map units).
+# Standard deviation of the jitter around a warm-started wolf (normalised map units, times
+# trip_scale).
 WARM_SPREAD = 0.01
 # ... and around the route search's clear start, as a fraction of each node's range.
 ROUTE_WARM_SPREAD = 0.05
@@ -134,10 +137,10 @@ def resolve(m: Map, local: Map, settings: PlanSettings, *, world: Scene | None =
     return SearchChoice(search, nodes, guidance, note=note)
 
 
-def initial_swarm(choice: SearchChoice, encoding: Encoding | FilletEncoding,
+def initial_swarm(choice: SearchChoice, local: Map, encoding: Encoding | FilletEncoding,
                   settings: PlanSettings, init: str, rng: np.random.Generator) -> np.ndarray:
-    """The starting swarm: ``init`` (tent chaos or uniform) over the encoding's box, with
-    the last wolves warm-started at the route."""
+    """The starting swarm on the normalised map ``local``: ``init`` (tent chaos or uniform)
+    over the encoding's box, with the last wolves warm-started at the route."""
     lower, upper = encoding.lower, encoding.upper
     swarm = initial_population(init, settings.population, lower, upper, rng, settings.tent_q)
     count = settings.warm_count
@@ -153,5 +156,5 @@ def initial_swarm(choice: SearchChoice, encoding: Encoding | FilletEncoding,
     position = (route_position(route, encoding)
                 if settings.seeding == "route" and route is not None else None)
     if position is not None:
-        swarm[-count:] = jittered_rows(position, count, WARM_SPREAD, rng)
+        swarm[-count:] = jittered_rows(position, count, WARM_SPREAD * trip_scale(local), rng)
     return swarm

@@ -280,6 +280,17 @@ def test_a_route_plan_far_over_the_shortest_is_planned_again_by_the_1d_search():
     assert np.array_equal(plan(tiny_trip(1e-6), {"seed": 0}).path, chosen.path)
 
 
+@pytest.mark.parametrize("search", ["1d", "2d"])
+@pytest.mark.parametrize("gap", [1e-2, 1e-3, 1e-5])
+def test_the_warm_start_scales_with_a_trip_much_shorter_than_the_map(search, gap):
+    """The warm route's margins and the jitter round it were fractions of the map, the
+    whole trip or more: the 2-D search came back 1.10 times the shortest with start and goal
+    1e-2 of the map apart, 24 times at 1e-3 and 1,100 times at 1e-5."""
+    r = plan(tiny_trip(gap), {"seed": 0, "search": search})
+    assert r.feasible and r.optimality.status == "exact"
+    assert r.optimality.length_ratio < 1.05
+
+
 def test_a_route_plan_near_the_shortest_is_not_planned_again():
     first = plan(tiny_trip(1e-3), {"seed": 0})
     assert first.search == "route" and first.optimality.length_ratio < 1.05
