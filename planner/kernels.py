@@ -12,11 +12,13 @@ request never meets a signature that was not compiled beforehand.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 # An infeasible path costs more than any feasible one (feasibility first): lengths are in
 # map units normalised to a longest side of 1, so no sensible path is this long.
@@ -35,6 +37,11 @@ def compiled(fn):
     is writable (a read-only install with a read-only home): the process then compiles
     once at start-up instead of loading."""
     return _jit(fn)
+
+
+def threaded(fn):
+    """``compiled``, with its ``prange`` loops run on numba's threads."""
+    return _jit(fn, parallel=True)
 
 
 def inlined(fn):
@@ -56,6 +63,10 @@ _BOX_ROUNDING = 1e-12
 _RUN = 8
 # numpy's pairwise summation adds blocks of up to this many items with eight lanes.
 _BLOCK = 128
+# A population's fitness is split over numba's threads (where the process has more than
+# one) from this many path segments on: below it, handing out the work costs more than it
+# saves (the paper's 300 agents x 80 segments gain, the default 50 x 80 would not).
+THREADED_SEGMENTS = 8192
 
 
 # Obstacle rows as the kernels read them: a capsule (the segment a -> a + e, radius r) with
@@ -366,6 +377,22 @@ def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
     for i in range(X.shape[0]):
         _affine_path(X[i], W, b, flat)
         out[i] = _path_cost(path, grid, bounds, weights, near, terms)
+
+
+@threaded
+def _fitness_threaded(X, W, b, grid, bounds, weights, out, chunks):
+    """_fitness_of_positions in ``chunks`` runs of agents, one per thread, each with
+    scratch buffers of its own: every agent's cost is computed exactly as there."""
+    n = X.shape[0]
+    s = b.shape[0] // 2
+    for c in prange(chunks):
+        near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
+        terms = np.zeros((5, s))
+        path = np.empty((s, 2))
+        flat = path.reshape(-1)
+        for i in range(c * n // chunks, (c + 1) * n // chunks):
+            _affine_path(X[i], W, b, flat)
+            out[i] = _path_cost(path, grid, bounds, weights, near, terms)
 
 
 @compiled
@@ -1108,14 +1135,30 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     fixed = (W, b, _grid(grid), *_cost_terms(bounds, flat, penalty_weight, smoothness_weight,
                                              safety_weight, safety_margin))
 
+    segments = b.shape[0] // 2 - 1
+
     def cost(X: np.ndarray) -> np.ndarray:
         if not (X.ndim == 2 and X.dtype == np.float64 and X.flags.c_contiguous):
             X = _points(np.atleast_2d(X))
         out = np.empty(X.shape[0])
-        _fitness_of_positions(X, *fixed, out)
+        threads = _threads(X.shape[0] * segments)
+        if threads > 1:
+            _fitness_threaded(X, *fixed, out, threads)
+        else:
+            _fitness_of_positions(X, *fixed, out)
         return out
 
     return cost
+
+
+def _threads(segments: int) -> int:
+    """The threads a fitness call of ``segments`` path segments runs on: numba's count for
+    this thread (planner.runtime sets it), but 1 below THREADED_SEGMENTS, and 1 off the
+    main thread, since numba's default thread pool (workqueue) must not be entered by two
+    threads at once."""
+    if segments < THREADED_SEGMENTS or threading.current_thread() is not threading.main_thread():
+        return 1
+    return numba.get_num_threads()
 
 
 def fillet_fitness(base: np.ndarray, moves: np.ndarray, start: np.ndarray, goal: np.ndarray,
@@ -1351,6 +1394,9 @@ def warm_up(grid) -> None:
     W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
         np.zeros((2, 1)))
+    _fitness_threaded(np.zeros((2, 1)), W, b, _grid(grid),
+                      *_cost_terms((0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01),
+                      np.empty(2), 2)
     decode(np.zeros((2, 1)), W, b)
     fillets(np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]), np.ones(1), 1.0, (0.0, 0.0),
             np.linspace(0.0, 1.0, 3), 3.0)

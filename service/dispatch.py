@@ -66,7 +66,8 @@ class Dispatcher:
         self.metrics = metrics
         self.node = f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         self.pool = WorkerPool(settings.workers, self._on_message, self._on_death,
-                               settings.pool.worker_memory_mb, settings.pool.worker_nice)
+                               settings.pool.worker_memory_mb, settings.pool.worker_nice,
+                               settings.pool.worker_threads)
         self.running: dict[str, Running] = {}
         # Jobs whose answer came, until their end is written: their claims are still kept.
         self._ending: dict[str, Claim] = {}

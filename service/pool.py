@@ -46,10 +46,11 @@ class WorkerPool:
     """Spawns ``size`` workers and replaces any that die; messages arrive via callbacks."""
 
     def __init__(self, size: int, on_message: OnMessage, on_death: OnDeath,
-                 memory_limit_mb: int | None = None, nice: int = 0) -> None:
+                 memory_limit_mb: int | None = None, nice: int = 0, threads: int = 1) -> None:
         self.size = size
         self._memory_limit_mb = memory_limit_mb
         self._nice = nice
+        self._threads = threads
         self._ctx = mp.get_context("spawn")
         self._on_message = on_message
         self._on_death = on_death
@@ -69,7 +70,8 @@ class WorkerPool:
         try:
             cancel = CancelFlag(self._ctx)
             process = self._ctx.Process(
-                target=worker_main, args=(child, cancel, self._memory_limit_mb, self._nice),
+                target=worker_main,
+                args=(child, cancel, self._memory_limit_mb, self._nice, self._threads),
                 daemon=True,
                 name="planner-worker")
             process.start()

@@ -203,6 +203,11 @@ class PoolSettings(Group):
         0, ge=0, le=19, description="how much lower a worker process's CPU priority is than "
         "the service's (nice): requests are answered promptly while the workers fill the cores "
         "(helps one client's many small jobs; costs workers' time under floods of streams)")
+    worker_threads: int = Field(
+        1, ge=1, le=256, description="threads a worker may score a large population on "
+        "(8,192 path segments and up, the paper's 300 agents x 80; with 2, its 300 "
+        "iterations ran 1.3-1.7 times faster as a job on 2 cores); more than 1 helps only "
+        "where cores outnumber busy workers")
 
 
 class ServiceSettings(BaseSettings):

@@ -87,7 +87,7 @@ def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> No
 
 
 def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | None = None,
-                nice: int = 0) -> None:
+                nice: int = 0, threads: int = 1) -> None:
     """Serve tasks from ``conn`` until it sends Stop or closes.
 
     Signals meant for the service (Ctrl-C reaches the whole process group) are ignored:
@@ -97,10 +97,11 @@ def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | Non
     an allocation past the ceiling raises MemoryError in this worker only. ``nice`` lowers
     the worker's CPU priority below its parent's: on a machine whose cores the workers
     fill, the event loop that admits and answers requests still runs when it has work.
+    ``threads``: how many threads a large population's fitness may use here.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    prepare_process()
+    prepare_process(threads)
     if nice:
         os.nice(nice)
     if memory_limit_mb is not None:

@@ -206,6 +206,20 @@ async def test_an_oversized_job_fails_alone_with_out_of_memory(anyio_backend):
         assert after.status_code == 200  # the same worker plans on
 
 
+async def test_a_worker_on_two_threads_plans_what_one_plans(anyio_backend):
+    # 120 agents x 80 segments is past planner.kernels.THREADED_SEGMENTS: a worker given two
+    # threads splits each iteration's fitness over them.
+    request = {**body(population=120, iterations=5, nodes=3, seed=3), "search": "1d"}
+    answers = []
+    for threads in (1, 2):
+        async with app_client(workers=1, pool={"worker_threads": threads}) as c:
+            r = await c.post("/v1/plan", json=request)
+            assert r.status_code == 200, r.text
+            answers.append(r.json())
+    assert answers[0]["path"] == answers[1]["path"]
+    assert answers[0]["fitness"] == answers[1]["fitness"]
+
+
 async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_backend):
     app = create_app(ServiceSettings(workers=1, jobs={"max_queue": 4, "queue_share": 0.5},
                                      access={"api_keys": API_KEYS}))

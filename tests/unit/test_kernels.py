@@ -6,7 +6,9 @@ import os
 import subprocess
 import sys
 import tracemalloc
+from concurrent.futures import ThreadPoolExecutor
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -105,6 +107,35 @@ def test_fitness_sees_both_verdicts_and_every_term(seed):
         assert got == pytest.approx(oracle.path_cost(other, paths), rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.parametrize("grid", [False, True])
+def test_threaded_fitness_is_the_serial_one_to_the_bit(grid):
+    """From THREADED_SEGMENTS on, the main thread splits a population over numba's threads;
+    each agent's cost is still the serial kernel's to the last bit. Any other thread scores
+    it alone (numba's workqueue pool must not be entered twice at once)."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread on this machine: nothing to split")
+    rng = np.random.default_rng(5)
+    obstacles = random_discs(rng, 40)
+    obstacles[:, 2] *= 0.3
+    index = build_index(obstacles, BOUNDS, 0.005, 0.03) if grid else AllObstacles(obstacles)
+    paths = random_paths(rng, 300, 60)
+    cost = PathCost(None, index, BOUNDS, safety_weight=0.5, safety_margin=0.03)
+    assert 300 * 59 >= kernels.THREADED_SEGMENTS > 100 * 59
+    threads = numba.get_num_threads()
+    numba.set_num_threads(2)
+    try:
+        assert kernels._threads(300 * 59) == 2 and kernels._threads(100 * 59) == 1
+        split = of_paths(cost, paths)
+        alone = np.concatenate([of_paths(cost, paths[k:k + 100]) for k in (0, 100, 200)])
+        with ThreadPoolExecutor(1) as pool:
+            assert pool.submit(kernels._threads, 300 * 59).result() == 1
+            elsewhere = pool.submit(of_paths, cost, paths).result()
+    finally:
+        numba.set_num_threads(threads)
+    assert (split < INFEASIBLE_OFFSET).any() and (split >= INFEASIBLE_OFFSET).any()
+    assert np.array_equal(split, alone) and np.array_equal(split, elsewhere)
+
+
 @pytest.mark.parametrize("seed", range(10))
 def test_kernels_add_in_numpys_order(seed):
     """Not only within 1e-9: the kernels sum pairwise as numpy does, so they give the numpy
@@ -182,7 +213,8 @@ def test_no_compilation_after_prepare_process(case1_map):
     """prepare_process compiles every signature a plan uses: plans of every kind add none."""
     prepare_process()
     # The kernels the wrappers call; the helpers they call are compiled into them.
-    dispatchers = [kernels._fitness_of_positions, kernels._decode, kernels._segment_stats,
+    dispatchers = [kernels._fitness_of_positions, kernels._fitness_threaded, kernels._decode,
+                   kernels._segment_stats,
                    kernels._path_metrics, kernels._segment_point_distance,
                    kernels._segment_capsule_distance, kernels._segments_clear,
                    kernels._segments_clear_indexed, kernels._polyline_gaps,
@@ -206,7 +238,8 @@ def test_no_compilation_after_prepare_process(case1_map):
                  (shapes, {}), (shapes, {"search": "1d"}),
                  (case1_map, {"smoothness_weight": 1.0, "safety_weight": 1.0,
                               "safety_margin": 2.0}),
-                 (crowded, {"safety_weight": 0.5, "safety_margin": 1})):
+                 (crowded, {"safety_weight": 0.5, "safety_margin": 1}),
+                 (case1_map, {"population": 120, "search": "1d", "nodes": 3})):
         plan(m, {"population": 10, "iterations": 3, "seed": 1, **s})
     assert {d: list(d.signatures) for d in dispatchers} == before
 
