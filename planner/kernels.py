@@ -63,9 +63,9 @@ _BOX_ROUNDING = 1e-12
 _RUN = 8
 # numpy's pairwise summation adds blocks of up to this many items with eight lanes.
 _BLOCK = 128
-# A population's fitness is split over numba's threads (where the process has more than
-# one) from this many path segments on: below it, handing out the work costs more than it
-# saves (the paper's 300 agents x 80 segments gain, the default 50 x 80 would not).
+# A population's fitness is split over threads (where a plan is given more than one) from
+# this many path segments (agents x segments a path) on: below it, handing out the work
+# costs more than it saves (the paper's 300 agents x 80 segments gain, 50 x 80 would not).
 THREADED_SEGMENTS = 8192
 
 
@@ -1127,11 +1127,12 @@ def _cost_terms(bounds: tuple[float, float, float, float], flat: bool, penalty_w
 def fitness_function(W: np.ndarray, b: np.ndarray, grid,
                      bounds: tuple[float, float, float, float], flat: bool,
                      penalty_weight: float, smoothness_weight: float, safety_weight: float,
-                     safety_margin: float) -> Callable[[np.ndarray], np.ndarray]:
+                     safety_margin: float, threads: int = 1) -> Callable[[np.ndarray], np.ndarray]:
     """The cost of each path X @ W + b (decode's) of a population X (n, d) against a
     planner.spatial.GridIndex, (n,), one path at a time: no array of the population's
-    paths is made. The arguments are converted once here, not on every call (the
-    optimiser calls it once per iteration)."""
+    paths is made; on ``threads`` threads (see _chunks), each path's cost the same. The
+    arguments are converted once here, not on every call (the optimiser calls it once per
+    iteration)."""
     fixed = (W, b, _grid(grid), *_cost_terms(bounds, flat, penalty_weight, smoothness_weight,
                                              safety_weight, safety_margin))
 
@@ -1141,9 +1142,9 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
         if not (X.ndim == 2 and X.dtype == np.float64 and X.flags.c_contiguous):
             X = _points(np.atleast_2d(X))
         out = np.empty(X.shape[0])
-        threads = _threads(X.shape[0] * segments)
-        if threads > 1:
-            _fitness_threaded(X, *fixed, out, threads)
+        chunks = _chunks(threads, X.shape[0] * segments)
+        if chunks > 1:
+            _fitness_threaded(X, *fixed, out, chunks)
         else:
             _fitness_of_positions(X, *fixed, out)
         return out
@@ -1151,14 +1152,16 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     return cost
 
 
-def _threads(segments: int) -> int:
-    """The threads a fitness call of ``segments`` path segments runs on: numba's count for
-    this thread (planner.runtime sets it), but 1 below THREADED_SEGMENTS, and 1 off the
-    main thread, since numba's default thread pool (workqueue) must not be entered by two
-    threads at once."""
-    if segments < THREADED_SEGMENTS or threading.current_thread() is not threading.main_thread():
+def _chunks(threads: int, work: int) -> int:
+    """How many runs of agents a fitness call of ``work`` path segments (agents x segments
+    a path) is split into, given ``threads``: 1 below THREADED_SEGMENTS, and 1 off the
+    main thread, since workqueue, the threading layer numba falls back to without TBB or
+    OpenMP, must not be entered by two threads at once. Only a plan given more than one
+    thread starts numba's thread pool, whose OpenMP layer a fork() after it kills."""
+    if (threads <= 1 or work < THREADED_SEGMENTS
+            or threading.current_thread() is not threading.main_thread()):
         return 1
-    return numba.get_num_threads()
+    return threads
 
 
 def fillet_fitness(base: np.ndarray, moves: np.ndarray, start: np.ndarray, goal: np.ndarray,
@@ -1394,9 +1397,10 @@ def warm_up(grid) -> None:
     W, b = np.zeros((1, 8)), paths.reshape(-1).copy()
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
         np.zeros((2, 1)))
-    _fitness_threaded(np.zeros((2, 1)), W, b, _grid(grid),
-                      *_cost_terms((0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01),
-                      np.empty(2), 2)
+    # Compiled (or loaded) by its signature, not run: running it starts numba's threads.
+    threaded = (np.zeros((2, 1)), W, b, _grid(grid),
+                *_cost_terms((0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01), np.empty(2), 2)
+    _fitness_threaded.compile(tuple(numba.typeof(a) for a in threaded))
     decode(np.zeros((2, 1)), W, b)
     fillets(np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]), np.ones(1), 1.0, (0.0, 0.0),
             np.linspace(0.0, 1.0, 3), 3.0)

@@ -32,7 +32,8 @@ class PathCost:
     value" for any collision (Section 4.1, Step 3). ``smoothness_weight`` adds the bending
     energy, ``safety_weight`` adds length times the mean over segments of
     clip(1 - rim / safety_margin, 0, 1). ``index`` must have been built with
-    ``reach = safety_margin``.
+    ``reach = safety_margin``. ``threads``: how many threads a large population is scored
+    on (planner.kernels.THREADED_SEGMENTS), every cost the same.
     """
 
     encoding: Encoding
@@ -43,6 +44,7 @@ class PathCost:
     smoothness_weight: float = 0.0
     safety_weight: float = 0.0
     safety_margin: float = 0.0
+    threads: int = 1
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         """Cost of each wolf's decoded path, X (n, d) -> (n,)."""
@@ -52,7 +54,8 @@ class PathCost:
     def _cost(self) -> Callable[[np.ndarray], np.ndarray]:
         return kernels.fitness_function(
             *self.encoding.affine, self.index.grid, self.bounds, self.penalty == "flat",
-            self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin)
+            self.penalty_weight, self.smoothness_weight, self.safety_weight, self.safety_margin,
+            self.threads)
 
 
 # A corner's arc may fall short of the turning radius by this share (rounding) unpenalised.

@@ -74,8 +74,12 @@ def plan(
     m: Map | dict,
     settings: PlanSettings | dict | None = None,
     on_progress: ProgressCallback | None = None,
+    threads: int = 1,
 ) -> PlanResult:
     """Plan a smooth collision-free path.
+
+    ``threads``: how many threads a large population's fitness may be split over (300
+    agents of the 1-D search, not the default 50); the answer is the same on any number.
 
     ``on_progress`` is called once per iteration and may return True to stop early; the
     result then carries the best path so far and ``cut_short="stopped"``. A time limit in
@@ -91,13 +95,14 @@ def plan(
     m = m if isinstance(m, Map) else Map.from_dict(m)
     if not isinstance(settings, PlanSettings):
         settings = PlanSettings.from_dict(settings or {})
-    first = _plan(m, settings, on_progress, t0)
+    first = _plan(m, settings, on_progress, t0, threads)
     left = None if settings.time_limit_s is None else settings.time_limit_s - (
         time.perf_counter() - t0)
     if not _doubtful(first, settings, m) or (left is not None and left <= 0.0):
         return first
     second = _plan(m, dataclasses.replace(settings, search="1d", seed=first.seed,
-                                          time_limit_s=left), on_progress, time.perf_counter())
+                                          time_limit_s=left), on_progress, time.perf_counter(),
+                   threads)
     best = second if second.feasible and second.length < first.length else first
     return dataclasses.replace(
         best, evaluations=first.evaluations + second.evaluations,
@@ -117,7 +122,7 @@ def _doubtful(result: PlanResult, settings: PlanSettings, m: Map) -> bool:
 
 
 def _plan(m: Map, settings: PlanSettings, on_progress: ProgressCallback | None,
-          t0: float) -> PlanResult:
+          t0: float, threads: int) -> PlanResult:
     """One search of ``plan``, from ``t0`` (time.perf_counter)."""
     seed = settings.seed if settings.seed is not None else secrets.randbits(63)
     algorithm = make_algorithm(settings.algorithm)
@@ -135,7 +140,8 @@ def _plan(m: Map, settings: PlanSettings, on_progress: ProgressCallback | None,
     local = m.normalized()
     scene = build_scene(local)
     choice = choose_search(m, local, settings, world=world, scene=scene, deadline=deadline)
-    problem = build_problem(m, settings, choice.search, choice.nodes, choice.encoding, scene)
+    problem = build_problem(m, settings, choice.search, choice.nodes, choice.encoding, scene,
+                            threads)
     enc = problem.encoding
     rng = np.random.default_rng(seed)
     initial = initial_swarm(choice, local, enc, settings, settings.init or algorithm.init, rng)

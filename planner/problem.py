@@ -39,12 +39,12 @@ class Problem:
 
 def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
                   nodes: int | None = None, encoding: Encoding | FilletEncoding | None = None,
-                  scene: Scene | None = None) -> Problem:
+                  scene: Scene | None = None, threads: int = 1) -> Problem:
     """The optimisation problem of the valid map ``m`` under ``settings`` (``scene``: the
     normalised scene, if built already); ``search`` and ``nodes`` override
     the settings', ``encoding`` (a route corridor or a drivable seed's) both. With a turning
     radius, a spline encoding's fitness carries the curvature bound and the headings as
-    penalty terms."""
+    penalty terms. ``threads``: what a spline encoding's fitness may use (PathCost)."""
     local = m.normalized()
     scene = scene or build_scene(local)
     obstacles = guarded(local, scene)
@@ -66,7 +66,7 @@ def build_problem(m: Map, settings: PlanSettings, search: str | None = None,
     }
     if isinstance(encoding, FilletEncoding):
         return Problem(m, local, encoding, DrivableCost(**terms))
-    cost = PathCost(**terms)
+    cost = PathCost(**terms, threads=threads)
     if local.min_turning_radius > 0.0:
         cost = PosePenalty(cost, local.min_turning_radius, local.start_heading,
                            local.goal_heading, CURVATURE_TOLERANCE)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 
-import numba
 import numpy as np
 
 from planner import encoding, kernels, shortest, spatial
@@ -34,15 +33,11 @@ def tune_allocator(mmap_threshold: int = 256 << 20) -> bool:
     return ok and mallopt(_M_TRIM_THRESHOLD, 2 * mmap_threshold) == 1
 
 
-def prepare_process(threads: int | None = None) -> None:
+def prepare_process() -> None:
     """Everything a long-running planning process does once before its first plan: tune the
-    allocator, set the threads a large population's fitness may use (``threads``, at most
-    numba's count; None: numba's, one per core), and compile the kernels or load them
-    from numba's cache (NUMBA_CACHE_DIR if set, else next to the source if writable, else
-    the user's cache directory)."""
+    allocator, and compile the kernels or load them from numba's cache (NUMBA_CACHE_DIR if
+    set, else next to the source if writable, else the user's cache directory)."""
     tune_allocator()
-    if threads is not None:
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     kernels.warm_up(AllObstacles(np.array([[0.5, 0.5, 0.1]]), 0.01).grid)
     gwo.warm_up()
     woa.warm_up()

@@ -204,10 +204,12 @@ class PoolSettings(Group):
         "the service's (nice): requests are answered promptly while the workers fill the cores "
         "(helps one client's many small jobs; costs workers' time under floods of streams)")
     worker_threads: int = Field(
-        1, ge=1, le=256, description="threads a worker may score a large population on "
-        "(8,192 path segments and up, the paper's 300 agents x 80; with 2, its 300 "
-        "iterations ran 1.3-1.7 times faster as a job on 2 cores); more than 1 helps only "
-        "where cores outnumber busy workers")
+        1, ge=1, le=256, description="threads a worker may split a large population's "
+        "fitness over (agents x path segments of 8,192 and up, as the paper's 300 x 80; the "
+        "1-D, 2-D and route searches), every answer the same; with 2 the paper's setting ran "
+        "1.3-1.7 times faster as a job on 2 cores, at about twice the CPU time. Above 1, "
+        "numba starts a thread per core in each worker (NUMBA_NUM_THREADS caps it): worth "
+        "it only where cores outnumber busy workers")
 
 
 class ServiceSettings(BaseSettings):

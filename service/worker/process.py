@@ -55,7 +55,8 @@ def progress_payload(p: PlanProgress, with_path: bool, points: int) -> dict:
     return payload
 
 
-def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> None:
+def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int,
+            threads: int = 1) -> None:
     last_sent = -float("inf")
     last: dict | None = None
 
@@ -72,7 +73,7 @@ def run_job(conn: Connection, cancel: CancelFlag, task: Task, parent: int) -> No
         return stop
 
     try:
-        result = plan(task.map, task.settings, on_progress=on_progress)
+        result = plan(task.map, task.settings, on_progress=on_progress, threads=threads)
     except MapError as exc:
         conn.send(Failure(task.job_id, exc.code, exc.message))
     except ValueError as exc:
@@ -97,13 +98,15 @@ def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | Non
     an allocation past the ceiling raises MemoryError in this worker only. ``nice`` lowers
     the worker's CPU priority below its parent's: on a machine whose cores the workers
     fill, the event loop that admits and answers requests still runs when it has work.
-    ``threads``: how many threads a large population's fitness may use here.
+    ``threads``: how many threads a large population's fitness may use here (numba starts
+    its pool, a thread per core, at the first such plan: after the nice, so its threads
+    share it).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    prepare_process(threads)
     if nice:
         os.nice(nice)
+    prepare_process()
     if memory_limit_mb is not None:
         ceiling = memory_limit_mb * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (ceiling, ceiling))
@@ -114,6 +117,6 @@ def worker_main(conn: Connection, cancel: CancelFlag, memory_limit_mb: int | Non
             message = conn.recv()
             if isinstance(message, Stop):
                 return
-            run_job(conn, cancel, message, parent)
+            run_job(conn, cancel, message, parent, threads)
     except (EOFError, BrokenPipeError):
         return

@@ -2,7 +2,7 @@
 the optimiser's time goes (the fitness kernel, which decodes each path as it scores it;
 the algorithm's update; the loop).
 
-Run: python -m tests.bench.bench_planner [--repeats N]
+Run: python -m tests.bench.bench_planner [--repeats N] [--threads N]
 
 Wall time is what a caller waits; CPU time (process_time) is the steadier figure on a shared
 machine. The split runs the same problem once more through ``minimize`` with timers around
@@ -87,11 +87,11 @@ def split(m: dict, settings: dict) -> Split:
     return out
 
 
-def measure(m: dict, settings: dict, repeats: int) -> dict:
+def measure(m: dict, settings: dict, repeats: int, threads: int) -> dict:
     walls, cpus, evals, lengths = [], [], 0, []
     for seed in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
-        r = plan(m, {**settings, "seed": seed})
+        r = plan(m, {**settings, "seed": seed}, threads=threads)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         evals, lengths = r.evaluations, lengths + [r.length]
@@ -107,6 +107,8 @@ def measure(m: dict, settings: dict, repeats: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=1,
+                        help="threads a plan may split its fitness over (the split below uses 1)")
     args = parser.parse_args()
     prepare_process()
     maps = layouts()
@@ -114,7 +116,7 @@ def main() -> None:
           "| median length |")
     print("|---|---|---|---|---|---|---|")
     for name, (layout, settings) in CASES.items():
-        r = measure(maps[layout], settings, args.repeats)
+        r = measure(maps[layout], settings, args.repeats, args.threads)
         print(f"| {name} | {layout} | {r['wall']:.3f} | {r['cpu']:.3f} | "
               f"{r['evals_per_s']:,.0f} | {r['peak_mib']:.1f} | {r['median_length']:.3f} |")
     print("\nWhere an optimisation's CPU time goes (seed 0):\n")

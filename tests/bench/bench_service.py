@@ -5,7 +5,7 @@ in-process (median of many, and the ratio), and the throughput of many concurren
 jobs against the pool size. Then the paper's setting (300 x 300, 1-D, 3 nodes, the 7-disc
 case-1 layout) in-process and as a job: POST /v1/jobs until its SSE ``result`` event.
 
-Run: python -m tests.bench.bench_service [--requests N] [--jobs N] [--paper N]
+Run: python -m tests.bench.bench_service [--requests N] [--jobs N] [--paper N] [--threads N]
 """
 
 from __future__ import annotations
@@ -47,13 +47,14 @@ def latency(url: str, n: int) -> tuple[float, float]:
     return statistics.median(direct), statistics.median(served)
 
 
-def paper_job(url: str, n: int) -> tuple[float, float]:
-    """Median seconds of the paper's setting in-process and as a job (submit to result)."""
+def paper_job(url: str, n: int, threads: int) -> tuple[float, float]:
+    """Median seconds of the paper's setting in-process on ``threads`` threads and as a job
+    (submit to result)."""
     m = load_map("case1")
     direct, served = [], []
     for seed in range(n):
         t0 = time.perf_counter()
-        plan(m, {**PAPER, "search": "1d", "seed": seed})
+        plan(m, {**PAPER, "search": "1d", "seed": seed}, threads=threads)
         direct.append(time.perf_counter() - t0)
     with httpx.Client(base_url=url, timeout=60) as c:
         for seed in range(n):
@@ -73,6 +74,8 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=200)
     parser.add_argument("--jobs", type=int, default=40)
     parser.add_argument("--paper", type=int, default=5, help="paper-setting runs each way")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="threads of the paper-setting plans, in-process and in the worker")
     args = parser.parse_args()
     prepare_process()
     pools = sorted({1, os.cpu_count() or 1})
@@ -94,12 +97,14 @@ def main() -> None:
     one = time.perf_counter()
     plan(field_map(CASE1_OBSTACLES), SMALL)
     print(f"\none small plan in-process: {(time.perf_counter() - one) * 1e3:.1f} ms")
-    server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning")
+    server = start_server(PLANNER_WORKERS="1", PLANNER_LOG_LEVEL="warning",
+                          PLANNER_POOL__WORKER_THREADS=str(args.threads))
     try:
-        direct, served = paper_job(server.url, args.paper)
+        direct, served = paper_job(server.url, args.paper, args.threads)
     finally:
         stop_server(server)
-    print(f"paper setting (300 x 300, 1-D, 3 nodes, 7 discs), median of {args.paper}: "
+    print(f"paper setting (300 x 300, 1-D, 3 nodes, 7 discs), {args.threads} thread(s), "
+          f"median of {args.paper}: "
           f"in-process {direct:.3f} s, as a job through HTTP {served:.3f} s")
 
 

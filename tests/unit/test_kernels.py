@@ -8,7 +8,6 @@ import sys
 import tracemalloc
 from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -27,14 +26,14 @@ from tests import fitness_oracle as oracle
 BOUNDS = (0.0, 1.0, 0.0, 0.7)
 
 
-def of_paths(cost: PathCost, paths: np.ndarray) -> np.ndarray:
+def of_paths(cost: PathCost, paths: np.ndarray, threads: int = 1) -> np.ndarray:
     """The kernel's cost of given polylines (n, S, 2): scored as the positions whose
     decoder is the identity, so each path reaches the kernel exactly as given."""
     n, s, _ = paths.shape
     return kernels.fitness_function(
         np.eye(2 * s), np.zeros(2 * s), cost.index.grid, cost.bounds, cost.penalty == "flat",
         cost.penalty_weight, cost.smoothness_weight, cost.safety_weight,
-        cost.safety_margin)(paths.reshape(n, -1))
+        cost.safety_margin, threads)(paths.reshape(n, -1))
 
 
 def random_discs(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -108,32 +107,43 @@ def test_fitness_sees_both_verdicts_and_every_term(seed):
 
 
 @pytest.mark.parametrize("grid", [False, True])
-def test_threaded_fitness_is_the_serial_one_to_the_bit(grid):
-    """From THREADED_SEGMENTS on, the main thread splits a population over numba's threads;
-    each agent's cost is still the serial kernel's to the last bit. Any other thread scores
-    it alone (numba's workqueue pool must not be entered twice at once)."""
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba has one thread on this machine: nothing to split")
+@pytest.mark.parametrize("terms", [{}, {"smoothness_weight": 1.0, "safety_weight": 0.5,
+                                        "safety_margin": 0.03}, {"penalty": "flat"}])
+def test_threaded_fitness_is_the_serial_one_to_the_bit(grid, terms):
+    """A population split into runs of agents, however many, costs to the last bit what it
+    costs whole, on discs and on capsules; the split needs THREADED_SEGMENTS of work, more
+    than one thread and the main thread (workqueue must not be entered twice at once)."""
     rng = np.random.default_rng(5)
-    obstacles = random_discs(rng, 40)
-    obstacles[:, 2] *= 0.3
-    index = build_index(obstacles, BOUNDS, 0.005, 0.03) if grid else AllObstacles(obstacles)
-    paths = random_paths(rng, 300, 60)
-    cost = PathCost(None, index, BOUNDS, safety_weight=0.5, safety_margin=0.03)
-    assert 300 * 59 >= kernels.THREADED_SEGMENTS > 100 * 59
-    threads = numba.get_num_threads()
-    numba.set_num_threads(2)
-    try:
-        assert kernels._threads(300 * 59) == 2 and kernels._threads(100 * 59) == 1
-        split = of_paths(cost, paths)
-        alone = np.concatenate([of_paths(cost, paths[k:k + 100]) for k in (0, 100, 200)])
-        with ThreadPoolExecutor(1) as pool:
-            assert pool.submit(kernels._threads, 300 * 59).result() == 1
-            elsewhere = pool.submit(of_paths, cost, paths).result()
-    finally:
-        numba.set_num_threads(threads)
-    assert (split < INFEASIBLE_OFFSET).any() and (split >= INFEASIBLE_OFFSET).any()
-    assert np.array_equal(split, alone) and np.array_equal(split, elsewhere)
+    discs = random_discs(rng, 16)
+    discs[:, 2] *= 0.3
+    obstacles = np.column_stack([discs[:, :2], discs[:, :2] + 0.02 * rng.normal(size=(16, 2)),
+                                 discs[:, 2]])  # capsules: ax, ay, bx, by, r
+    for rows in (discs, obstacles):
+        margin = terms.get("safety_margin", 0.0)
+        index = (build_index(rows, BOUNDS, 0.005, margin) if grid
+                 else AllObstacles(rows, margin))
+        cost = PathCost(None, index, BOUNDS, **terms)
+        paths = random_paths(rng, 300, 60)
+        X = paths.reshape(300, -1)
+        W, b = np.eye(X.shape[1]), np.zeros(X.shape[1])
+        fixed = (W, b, kernels._grid(index.grid),
+                 *kernels._cost_terms(BOUNDS, cost.penalty == "flat", cost.penalty_weight,
+                                      cost.smoothness_weight, cost.safety_weight,
+                                      cost.safety_margin))
+        whole = np.empty(300)
+        kernels._fitness_of_positions(X, *fixed, whole)
+        assert (whole < INFEASIBLE_OFFSET).any() and (whole >= INFEASIBLE_OFFSET).any()
+        for chunks in (2, 3, 7, 301):
+            split = np.full(300, np.nan)
+            kernels._fitness_threaded(X, *fixed, split, chunks)
+            assert np.array_equal(split, whole), chunks
+        assert np.array_equal(of_paths(cost, paths, threads=2), whole)
+    work = 300 * 59
+    assert work >= kernels.THREADED_SEGMENTS > 100 * 59
+    assert kernels._chunks(2, work) == 2
+    assert kernels._chunks(1, work) == kernels._chunks(2, 100 * 59) == 1
+    with ThreadPoolExecutor(1) as pool:
+        assert pool.submit(kernels._chunks, 2, work).result() == 1
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -238,9 +248,11 @@ def test_no_compilation_after_prepare_process(case1_map):
                  (shapes, {}), (shapes, {"search": "1d"}),
                  (case1_map, {"smoothness_weight": 1.0, "safety_weight": 1.0,
                               "safety_margin": 2.0}),
-                 (crowded, {"safety_weight": 0.5, "safety_margin": 1}),
-                 (case1_map, {"population": 120, "search": "1d", "nodes": 3})):
+                 (crowded, {"safety_weight": 0.5, "safety_margin": 1})):
         plan(m, {"population": 10, "iterations": 3, "seed": 1, **s})
+    # 120 agents x 80 segments, on two threads: the threaded kernel's signature.
+    plan(case1_map, {"population": 120, "iterations": 3, "seed": 1, "search": "1d", "nodes": 3},
+         threads=2)
     assert {d: list(d.signatures) for d in dispatchers} == before
 
 
