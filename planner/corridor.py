@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.encoding import RouteEncoding, route_counts, route_encoding
-from planner.guidance import MIN_MARGIN, near_line, trip_scale
+from planner.guidance import MIN_MARGIN, near_line, scaled_margins
 from planner.kernels import (
     bounds_reach,
     ray_entries,
@@ -373,8 +373,7 @@ def _intervals(encoding: RouteEncoding, segments: np.ndarray) -> np.ndarray:
 
 def route_margins(local: Map) -> list[float]:
     """ROUTE_MARGINS for ``local``, shrunk on a short trip (trip_scale), at least MIN_MARGIN."""
-    factor = trip_scale(local)
-    return list(dict.fromkeys(max(margin * factor, MIN_MARGIN) for margin in ROUTE_MARGINS))
+    return scaled_margins(ROUTE_MARGINS, local)
 
 
 def pinched(local: Map, scene: Scene, first: np.ndarray, reach: np.ndarray | None,

@@ -118,9 +118,8 @@ def with_warm_route(local: Map, scene: Scene, guidance: Guidance) -> Guidance:
     near = scene.subset(guidance.reach)
     first = guidance.considered[guidance.reach]
     ends = np.stack([local.start, local.goal])
-    scale = trip_scale(local)
-    for margin in WARM_MARGINS:
-        grown = near.grown(max(margin * scale, MIN_MARGIN) if margin else 0.0)
+    for margin in scaled_margins(WARM_MARGINS, local):
+        grown = near.grown(margin)
         if np.any(point_gaps(ends, grown.capsules) < 0.0):
             continue
         lazy = lazy_shortest_route(local.start, local.goal, grown, local.bounds, first,
@@ -138,6 +137,13 @@ def trip_scale(local: Map) -> float:
     shortest."""
     straight = float(np.hypot(*(local.goal - local.start)))
     return min(1.0, straight / SHORT_ROUTE)
+
+
+def scaled_margins(margins: tuple[float, ...], local: Map) -> list[float]:
+    """``margins`` (fractions of the map) times trip_scale, each that is not 0 at least
+    MIN_MARGIN, in order and without repeats (on a very short trip several floor to one)."""
+    scale = trip_scale(local)
+    return list(dict.fromkeys(max(m * scale, MIN_MARGIN) if m else 0.0 for m in margins))
 
 
 def near_line(line: np.ndarray, capsules: np.ndarray, band: float,

@@ -6,6 +6,8 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import multiprocessing as mp
+import os
 import time
 
 import anyio
@@ -218,6 +220,28 @@ async def test_a_worker_on_two_threads_plans_what_one_plans(anyio_backend):
             answers.append(r.json())
     assert answers[0]["path"] == answers[1]["path"]
     assert answers[0]["fitness"] == answers[1]["fitness"]
+
+
+def test_a_worker_hands_its_threads_to_every_plan(monkeypatch):
+    """run_job (in this process, on a real plan) passes the worker's thread count on."""
+    from service.worker import process
+
+    calls, real = [], process.plan
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs["threads"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(process, "plan", spy)
+    sent = []
+
+    class Conn:
+        send = sent.append
+
+    request = body(population=20, iterations=2, seed=1)
+    task = Task("job-1", request["map"], request["settings"], 10.0, False, 10)
+    process.run_job(Conn(), process.CancelFlag(mp.get_context("spawn")), task, os.getppid(), 3)
+    assert calls == [3] and isinstance(sent[-1], Result)
 
 
 async def test_a_lone_client_fills_the_queue_but_cannot_lock_out_another(anyio_backend):
