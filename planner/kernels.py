@@ -1135,7 +1135,6 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     iteration)."""
     fixed = (W, b, _grid(grid), *_cost_terms(bounds, flat, penalty_weight, smoothness_weight,
                                              safety_weight, safety_margin))
-
     segments = b.shape[0] // 2 - 1
 
     def cost(X: np.ndarray) -> np.ndarray:
