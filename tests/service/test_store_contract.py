@@ -161,7 +161,9 @@ async def test_the_queue_is_bounded_fifo_and_a_waiting_job_can_be_withdrawn(part
     claim = await queue.take("node-a", timeout=1)
     assert (claim.job_id, claim.client, claim.takeover) == (ids[1], "alice", False)
     assert await queue.depth() == 0 and not await queue.withdraw(ids[1], "alice")
-    assert await queue.take("node-a", timeout=0.2) is None  # the withdrawn one is skipped
+    # The withdrawn one is skipped. A short wait: node-a beats for nothing here, and a take
+    # past claim_idle_s (0.3 s) after the first would take the claim over (a CI run did).
+    assert await queue.take("node-a", timeout=0.05) is None
     await queue.hand_back(claim)
     assert (await queue.take("node-a", timeout=1)).job_id == ids[1]
 
