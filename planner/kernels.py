@@ -369,6 +369,9 @@ def _decode(X, W, b, out):
 
 @compiled
 def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
+    """Each agent's cost into ``out``; ``grid``, ``bounds`` and ``weights`` are Grid,
+    Bounds and Weights or their fields as plain tuples (see fitness_function)."""
+    grid, bounds, weights = Grid(*grid), Bounds(*bounds), Weights(*weights)
     s = b.shape[0] // 2
     near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
     terms = np.zeros((5, s))
@@ -383,6 +386,7 @@ def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
 def _fitness_threaded(X, W, b, grid, bounds, weights, out, chunks):
     """_fitness_of_positions in ``chunks`` runs of agents, one per thread, each with
     scratch buffers of its own: every agent's cost is computed exactly as there."""
+    grid, bounds, weights = Grid(*grid), Bounds(*bounds), Weights(*weights)
     n = X.shape[0]
     s = b.shape[0] // 2
     for c in prange(chunks):
@@ -463,7 +467,9 @@ def _fillets(P, radii, min_radius, reserve0, reserve1, tau, max_turn, paths, exc
 @compiled
 def _fillet_costs(X, moves, base, start, goal, radii, min_radius, reserve0, reserve1, tau,
                   max_turn, grid, bounds, weights, out, excess, lengths):
-    """planner.kernels.fillet_fitness: each wolf's corners, _fillets, then _path_cost."""
+    """planner.kernels.fillet_fitness: each wolf's corners, _fillets, then _path_cost
+    (``grid``, ``bounds`` and ``weights`` as _fitness_of_positions takes them)."""
+    grid, bounds, weights = Grid(*grid), Bounds(*bounds), Weights(*weights)
     k, m = base.shape[0], tau.shape[0]
     P = np.empty((1, k + 2, 2))
     path = np.empty((1, 2 + k * m, 2))
@@ -1133,8 +1139,8 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
     paths is made; on ``threads`` threads (see _chunks), each path's cost the same. The
     arguments are converted once here, not on every call (the optimiser calls it once per
     iteration)."""
-    fixed = (W, b, _grid(grid), *_cost_terms(bounds, flat, penalty_weight, smoothness_weight,
-                                             safety_weight, safety_margin))
+    fixed = (W, b, *_scoring(grid, bounds, flat, penalty_weight, smoothness_weight,
+                             safety_weight, safety_margin))
     segments = b.shape[0] // 2 - 1
 
     def cost(X: np.ndarray) -> np.ndarray:
@@ -1149,6 +1155,17 @@ def fitness_function(W: np.ndarray, b: np.ndarray, grid,
         return out
 
     return cost
+
+
+def _scoring(grid, bounds: tuple[float, float, float, float], flat: bool,
+             penalty_weight: float, smoothness_weight: float, safety_weight: float,
+             safety_margin: float) -> tuple[tuple, tuple, tuple]:
+    """The scoring kernels' Grid, Bounds and Weights, as plain tuples: numba types a named
+    tuple argument in Python on every call, 2 us (as long as scoring three agents), and a
+    plain one in C; the kernels name the fields again."""
+    terms = _cost_terms(bounds, flat, penalty_weight, smoothness_weight, safety_weight,
+                        safety_margin)
+    return tuple(_grid(grid)), *(tuple(t) for t in terms)
 
 
 def _chunks(threads: int, work: int) -> int:
@@ -1174,9 +1191,8 @@ def fillet_fitness(base: np.ndarray, moves: np.ndarray, start: np.ndarray, goal:
     X (n, d) -> (cost, radius shortfall, polyline length), each (n,)."""
     fixed = (_points(moves), _points(base), _points(start), _points(goal), _points(radii),
              float(min_radius), float(reserve[0]), float(reserve[1]), _points(tau),
-             float(max_turn), _grid(grid), *_cost_terms(bounds, flat, penalty_weight,
-                                                        smoothness_weight, safety_weight,
-                                                        safety_margin))
+             float(max_turn), *_scoring(grid, bounds, flat, penalty_weight, smoothness_weight,
+                                        safety_weight, safety_margin))
 
     def cost(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         X = _points(np.atleast_2d(X))
@@ -1397,8 +1413,8 @@ def warm_up(grid) -> None:
     fitness_function(W, b, grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01)(
         np.zeros((2, 1)))
     # Compiled (or loaded) by its signature, not run: running it starts numba's threads.
-    threaded = (np.zeros((2, 1)), W, b, _grid(grid),
-                *_cost_terms((0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0, 1.0, 0.01), np.empty(2), 2)
+    threaded = (np.zeros((2, 1)), W, b, *_scoring(grid, (0.0, 1.0, 0.0, 1.0), False, 1.0, 1.0,
+                                                  1.0, 0.01), np.empty(2), 2)
     _fitness_threaded.compile(tuple(numba.typeof(a) for a in threaded))
     decode(np.zeros((2, 1)), W, b)
     fillets(np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]]), np.ones(1), 1.0, (0.0, 0.0),

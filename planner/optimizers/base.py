@@ -26,7 +26,7 @@ class Swarm:
 
     def leaders(self, k: int) -> np.ndarray:
         """The k best positions found so far, best first (alpha, beta, delta for k = 3)."""
-        return self.best_X[_first_k(self.best_f, k)]
+        return _first_k(self.best_f, self.best_X, k)
 
 
 @dataclass(frozen=True)
@@ -163,9 +163,10 @@ def _keep_best(X, fitness, best_X, best_f):
 
 
 @compiled
-def _first_k(values, k):
-    """np.argsort(values, kind="stable")[:k] (NaN last) by insertion: for the three leaders
-    a sort of the whole swarm cost more than the step that uses them."""
+def _first_k(values, rows, k):
+    """rows[np.argsort(values, kind="stable")[:k]] (NaN last), by insertion: for the three
+    leaders a sort of the whole swarm cost more than the step that uses them, and taking
+    the rows here rather than by fancy indexing halves the call."""
     n = values.shape[0]
     k = min(k, n)
     order = np.empty(k, np.int64)
@@ -181,7 +182,10 @@ def _first_k(values, k):
                 order[q] = order[q - 1]
             order[p] = i
             count = min(count + 1, k)
-    return order
+    out = np.empty((count, rows.shape[1]))
+    for q in range(count):
+        out[q] = rows[order[q]]
+    return out
 
 
 def warm_up() -> None:
@@ -189,4 +193,4 @@ def warm_up() -> None:
     X = np.zeros((2, 1))
     _clip(X, np.zeros(1), np.ones(1))
     _keep_best(X, np.zeros(2), X.copy(), np.ones(2))
-    _first_k(np.zeros(2), 3)
+    _first_k(np.zeros(2), X, 3)

@@ -126,10 +126,9 @@ def test_threaded_fitness_is_the_serial_one_to_the_bit(grid, terms):
         paths = random_paths(rng, 300, 60)
         X = paths.reshape(300, -1)
         W, b = np.eye(X.shape[1]), np.zeros(X.shape[1])
-        fixed = (W, b, kernels._grid(index.grid),
-                 *kernels._cost_terms(BOUNDS, cost.penalty == "flat", cost.penalty_weight,
-                                      cost.smoothness_weight, cost.safety_weight,
-                                      cost.safety_margin))
+        fixed = (W, b, *kernels._scoring(index.grid, BOUNDS, cost.penalty == "flat",
+                                         cost.penalty_weight, cost.smoothness_weight,
+                                         cost.safety_weight, cost.safety_margin))
         whole = np.empty(300)
         kernels._fitness_of_positions(X, *fixed, whole)
         assert (whole < INFEASIBLE_OFFSET).any() and (whole >= INFEASIBLE_OFFSET).any()
