@@ -145,6 +145,21 @@ def test_threaded_fitness_is_the_serial_one_to_the_bit(grid, terms):
         assert pool.submit(kernels._chunks, 2, work).result() == 1
 
 
+def test_the_scoring_terms_cross_into_the_kernels_as_plain_tuples():
+    """numba types a named tuple argument in Python on every call, a plain one in C: the
+    fitness of a small population cost twice its agents' scoring that way. The plain tuples
+    hold the named ones' fields in order, which the kernels name again."""
+    index = build_index(np.array([[0.3, 0.3, 0.1], [0.6, 0.4, 0.05]]), BOUNDS, 0.05, 0.02)
+    crossing = kernels._scoring(index.grid, BOUNDS, False, 100.0, 0.5, 1.0, 0.02)
+    assert [type(t) for t in crossing] == [tuple, tuple, tuple]
+    grid, bounds, weights = crossing
+    named = kernels._grid(index.grid)
+    assert len(grid) == len(kernels.Grid._fields)
+    assert all(a is b or a == b for a, b in zip(grid, named, strict=True))
+    assert kernels.Bounds(*bounds) == kernels.Bounds(*BOUNDS)
+    assert kernels.Weights(*weights) == kernels.Weights(False, 100.0, 0.5, 1.0, 0.02)
+
+
 @pytest.mark.parametrize("seed", range(10))
 def test_kernels_add_in_numpys_order(seed):
     """Not only within 1e-9: the kernels sum pairwise as numpy does, so they give the numpy
