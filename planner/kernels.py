@@ -370,7 +370,8 @@ def _decode(X, W, b, out):
 @compiled
 def _fitness_of_positions(X, W, b, grid, bounds, weights, out):
     """Each agent's cost into ``out``; ``grid``, ``bounds`` and ``weights`` are Grid,
-    Bounds and Weights or their fields as plain tuples (see fitness_function)."""
+    Bounds and Weights or, as the wrappers pass them, plain tuples of their fields
+    (_scoring)."""
     grid, bounds, weights = Grid(*grid), Bounds(*bounds), Weights(*weights)
     s = b.shape[0] // 2
     near = np.empty(grid.obstacles.shape[0], dtype=np.int64)
