@@ -58,6 +58,9 @@ DETOUR = 0.01
 PARTIAL_GROWTHS = (0.5, 0.75, 0.9)
 # ... the ends of those routes barred behind the start and past the goal this far off them.
 BAR_GAP = 1e-4
+# A drivable path from the grown route whose joins add this much turning (radians) to the
+# route's own has turned the vehicle round: the barred routes are tried beside it.
+TURNED_ROUND = np.pi
 # Links of a Dubins chain along the exact route join each station to the next this many.
 LINK_SPAN = 24
 # Free headings tried at an end without one, when the route turns too tightly there.
@@ -324,11 +327,14 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                 obstacles, local.bounds)
             if along is not None:
                 candidates.append(along)
-        # The ways the exact and the fully grown routes take are not driven: a route among
-        # obstacles grown less may go round where a vehicle fits. Barred first; a bar can
-        # also close the only way (across a neighbouring aisle nearer than 2R), so then not.
+        # The ways the exact and the fully grown routes take are not driven, or the grown
+        # one went the other way round (it ignores the headings, and the joins then turn
+        # the vehicle round): a route among obstacles grown less may go round where a
+        # vehicle fits. Barred first; a bar can also close the only way (across a
+        # neighbouring aisle nearer than 2R), so then not.
         tries = [(g, b) for g in PARTIAL_GROWTHS for b in (True, False)]
-        for growth, barred in tries if not candidates or detour else ():
+        for growth, barred in (tries if not candidates or detour
+                               or _turned_round(candidates, route) else ()):
             route_in = partly_grown(growth, barred)
             along = None if route_in is None else _along_route(
                 route_in, radius, (*start, local.start_heading), (*goal, local.goal_heading),
@@ -354,6 +360,15 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         if headless or (deadline is not None and time.perf_counter() >= deadline):
             break  # without a heading every stub gives the same ends
     return first
+
+
+def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:
+    """Whether the shortest candidate turns more than TURNED_ROUND beyond ``route``'s own
+    turning: its joins turn the vehicle round."""
+    if route is None or not candidates:
+        return False
+    arcs = min(candidates, key=lambda c: c[0])[1]
+    return float(np.abs(arcs[:, 4]).sum()) > route.turning + TURNED_ROUND
 
 
 def _straight_seed(local: Map, accept: Callable[[FilletEncoding], bool]
@@ -395,10 +410,15 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
     and the direct Dubins curves that keep clear: (length, arcs) each."""
     points, headings, at = _stations(route, radius)
     tight = route.bends[:, 2] < radius * (1.0 - 1e-9)
-    bend_at = _bend_positions(route)
+    begin, end = _bend_spans(route)
     length = at[-1]
-    first_ok = at >= (bend_at[tight & (bend_at < 0.5 * length)].max(initial=0.0))
-    last_ok = at <= (bend_at[tight & (bend_at >= 0.5 * length)].min(initial=length))
+    early = tight & (begin + end < length)  # the bend's middle in the route's first half
+    late = tight & ~early
+    # The joins land past every tight bend of the first half and before every one of the
+    # second, so that the route kept between them turns no tighter than R: a join on a
+    # tight bend kept the rest of it (a rack's edge near an end, grown by less than R).
+    first_ok = at >= end[early].max(initial=0.0)
+    last_ok = at <= begin[late].min(initial=length)
     for limit in (OPTIONS, None):
         starts = _end_options(start, hs, points, headings, at, radius, obstacles, bounds,
                               first_ok, True, limit)
@@ -488,10 +508,10 @@ def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
     return float(total[-1]), np.concatenate(chain[::-1]).reshape(-1, 5)
 
 
-def _bend_positions(route: Route) -> np.ndarray:
-    """Arc length along ``route`` of each bend's middle."""
+def _bend_spans(route: Route) -> tuple[np.ndarray, np.ndarray]:
+    """Arc lengths along ``route`` at which each bend begins and ends."""
     at = _pieces(route)[1]
-    return 0.5 * (at[1:-1:2] + at[2::2])
+    return at[1:-1:2], at[2::2]
 
 
 Join = tuple[int, float, np.ndarray]  # station, length from the end to it, its arcs

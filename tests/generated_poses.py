@@ -26,7 +26,9 @@ The ``turn-at-end`` class breaks the radius rule on purpose: rows of racks whose
 are narrower than 2R, the start facing along its aisle and the goal facing back along
 another, each case built round a drivable path (``PoseCase.witness``: to the end of the
 rows, a U-turn there, back), so a path exists that follows neither the exact route nor one
-among obstacles grown by R.
+among obstacles grown by R. The ``adjacent-aisles`` class is built the same way round
+rows without gaps, the goal in the aisle next to the start's, aisles narrower and wider
+than 2R.
 
 The ``unreachable`` class has no path, for a known reason (``PoseCase.reason``): a U-turn
 demanded in a dead-end corridor narrower than 2R (a forward curve whose heading turns by
@@ -484,22 +486,59 @@ def turn_at_end(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     # Each end beside a rack, not in the gap between two, where it would have room to turn.
     xs, xg = (ends[0] + int(rng.integers(racks_per_row)) * (piece + gap)
               + float(rng.uniform(0.1, 0.9)) * piece for _ in "sg")
-    up = 1.0 if lanes[b] > lanes[a] else -1.0
+    xc = ends[0] + length + robot + slack if east else ends[0] - robot - slack
+    return _turned_at_end(name, index, obstacles, robot, radius, (width, height),
+                          (xs, lanes[a]), (xg, lanes[b]), xc, east)
+
+
+def adjacent_aisles(name: str, index: int, rng: np.random.Generator) -> PoseCase:
+    """Rows of racks without gaps, aisles that leave the robot's centre 0.8-1.5 of 2R,
+    start and goal in neighbouring aisles, the start facing one end of the rows and the
+    goal facing back: the path drives out of its aisle, round the rack's end into the next
+    and back (``witness``, as turn-at-end's). Where the aisle is narrower than 2R the
+    racks' edges near the ends grow by less than R, and the route among grown obstacles
+    bends tighter than R there; where it is wider, that route may go round the far end."""
+    robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
+    slack = 0.05 * radius
+    aisle = 2 * radius * rng.uniform(0.8, 1.5) + 2 * robot  # wall to wall
+    depth = max(float(rng.uniform(0.3, 2.8)) * radius, 2 * radius + slack - aisle)
+    pitch = aisle + depth
+    rows = int(rng.integers(2, 5))
+    ends = [float(rng.uniform(1.05, 1.6)) * (radius + 2 * robot + 2 * slack) for _ in "lr"]
+    length = float(rng.uniform(4, 12)) * radius
+    width, height = ends[0] + length + ends[1], (rows + 1) * aisle + rows * depth
+    obstacles = [rect(ends[0], aisle + row * pitch, ends[0] + length, aisle + row * pitch + depth)
+                 for row in range(rows)]
+    lanes = [0.5 * aisle + k * pitch for k in range(rows + 1)]
+    a = int(rng.integers(rows))
+    a, b = (a, a + 1) if rng.random() < 0.5 else (a + 1, a)
+    east = bool(rng.random() < 0.5)
+    xs, xg = (ends[0] + float(rng.uniform(0.1, 0.9)) * length for _ in "sg")
+    xc = ends[0] + length + robot + slack if east else ends[0] - robot - slack
+    return _turned_at_end(name, index, obstacles, robot, radius, (width, height),
+                          (xs, lanes[a]), (xg, lanes[b]), xc, east)
+
+
+def _turned_at_end(name: str, index: int, obstacles: list[dict], robot: float, radius: float,
+                   size: tuple[float, float], start: tuple[float, float],
+                   goal: tuple[float, float], xc: float, east: bool) -> PoseCase:
+    """The case of a start facing east (or west) along its aisle and a goal facing back
+    along another, with its witness: a straight to x = ``xc``, two quarter turns of radius
+    R joined by a straight across, a straight back."""
+    (xs, ya), (xg, yb) = start, goal
+    up = 1.0 if yb > ya else -1.0
     if east:
-        xc = ends[0] + length + robot + slack
-        turn = np.vstack([_arc(np.array([xc, lanes[a] + up * radius]), radius,
-                               -up * np.pi / 2, up * np.pi / 2),
-                          _arc(np.array([xc, lanes[b] - up * radius]), radius, 0.0,
-                               up * np.pi / 2)])
+        turn = np.vstack([_arc(np.array([xc, ya + up * radius]), radius, -up * np.pi / 2,
+                               up * np.pi / 2),
+                          _arc(np.array([xc, yb - up * radius]), radius, 0.0, up * np.pi / 2)])
     else:
-        xc = ends[0] - robot - slack
-        turn = np.vstack([_arc(np.array([xc, lanes[a] + up * radius]), radius,
-                               -up * np.pi / 2, -up * np.pi / 2),
-                          _arc(np.array([xc, lanes[b] - up * radius]), radius, np.pi,
+        turn = np.vstack([_arc(np.array([xc, ya + up * radius]), radius, -up * np.pi / 2,
+                               -up * np.pi / 2),
+                          _arc(np.array([xc, yb - up * radius]), radius, np.pi,
                                -up * np.pi / 2)])
-    witness = np.vstack([[xs, lanes[a]], turn, [xg, lanes[b]]])
-    m = shape_map(obstacles, robot=robot, bounds=(0.0, width, 0.0, height),
-                  start=(xs, lanes[a]), goal=(xg, lanes[b]))
+    witness = np.vstack([[xs, ya], turn, [xg, yb]])
+    m = shape_map(obstacles, robot=robot, bounds=(0.0, size[0], 0.0, size[1]), start=start,
+                  goal=goal)
     m.update(start_heading=0.0 if east else float(np.pi),
              goal_heading=float(np.pi) if east else 0.0, min_turning_radius=radius)
     return PoseCase(name, index, m, "aligned", radius, witness=witness)
@@ -514,7 +553,7 @@ def unreachable(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     return PoseCase(name, index, m, kind, float(m["min_turning_radius"]), reason)
 
 
-POSE_CLASSES = (*BASES, "turn-at-end", "unreachable")
+POSE_CLASSES = (*BASES, "turn-at-end", "adjacent-aisles", "unreachable")
 
 
 def generate_pose(name: str, index: int) -> PoseCase:
@@ -524,6 +563,8 @@ def generate_pose(name: str, index: int) -> PoseCase:
         return unreachable(name, index, rng)
     if name == "turn-at-end":
         return turn_at_end(name, index, rng)
+    if name == "adjacent-aisles":
+        return adjacent_aisles(name, index, rng)
     return _posed(name, index, rng, BASES[name])
 
 

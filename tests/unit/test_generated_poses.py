@@ -155,6 +155,26 @@ def test_turn_at_end_cases_hold_their_witness_and_no_aisle_turns_round():
             assert across < 2 * case.radius, (index, end)
 
 
+def test_adjacent_aisles_cases_hold_their_witness_and_aisles_of_both_kinds():
+    from tests.bench.bench_poses import judge
+
+    narrow = []
+    for index in range(CASES):
+        case = generate_pose("adjacent-aisles", index)
+        m = case.map
+        Map.from_dict(m).validate()
+        assert judge(m, case.witness).drivable, index
+        assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
+        s = scene(m)
+        eps = RIM_EPS * s.scale
+        across = ray(s, m["start"], (0.0, 1.0), eps) + ray(s, m["start"], (0.0, -1.0), eps)
+        narrow.append(across < 2 * case.radius)
+        # The goal's aisle is the next one: nothing but one row of racks between them.
+        gap = abs(m["goal"][1] - m["start"][1])
+        assert ray(s, m["start"], (0.0, np.sign(m["goal"][1] - m["start"][1])), eps) < gap
+    assert any(narrow) and not all(narrow)
+
+
 def test_the_benchmarks_judge_curvature_and_headings():
     """tests/bench/bench_poses.py's judge: a quarter circle of radius R sampled densely is
     drivable with R and its end tangents; a tighter bound or a turned heading is not."""

@@ -340,6 +340,22 @@ def test_a_u_turn_at_the_end_of_the_rows_is_driven_no_longer_than_the_witness(in
     assert result.length <= witness
 
 
+@pytest.mark.parametrize("index", range(16))
+def test_a_trip_to_the_next_aisle_is_driven_no_longer_than_the_witness(index):
+    """tests/generated_poses.py's adjacent-aisles class (a QA pass's warehouse trips).
+    Before, 2 of these 16 were answered infeasible: the join to the route among grown
+    racks landed on a bend tighter than R (a rack's edge near an end grows by less) and
+    kept the rest of it. 6 more were driven 1.2-2.0 times the witness: that route went
+    round the far end of the row, and the joins turned the vehicle round at both ends."""
+    from tests.generated_poses import generate_pose
+
+    case = generate_pose("adjacent-aisles", index)
+    result = plan(case.map, {"seed": 0})
+    assert_drivable(result, case.map)
+    witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
+    assert result.length <= witness
+
+
 @pytest.mark.parametrize("radius", [2.2, 2.5, 2.8])
 def test_a_bar_across_a_neighbouring_aisle_does_not_close_the_only_way(radius):
     """Aisles 3.6 apart, under 2R: the bar past the goal also crossed the start's aisle,
