@@ -58,9 +58,11 @@ DETOUR = 0.01
 PARTIAL_GROWTHS = (0.5, 0.75, 0.9)
 # ... the ends of those routes barred behind the start and past the goal this far off them.
 BAR_GAP = 1e-4
-# A drivable path from the grown route whose joins add this much turning (radians) to the
-# route's own has turned the vehicle round: the barred routes are tried beside it.
-TURNED_ROUND = np.pi
+# A drivable path from the grown route whose joins add more turning (radians) to the
+# route's own than a loop at each end has turned the vehicle round where the headings do
+# not ask it to (a heading back along the route asks one turn round, up to a loop): the
+# route went the other way round, and the barred routes are tried beside it.
+TURNED_ROUND = 2 * LOOP
 # Links of a Dubins chain along the exact route join each station to the next this many.
 LINK_SPAN = 24
 # Free headings tried at an end without one, when the route turns too tightly there.
