@@ -312,6 +312,17 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                                    blocking(local.start, local.goal, grown.capsules),
                                    max_circles, deadline=deadline).route
 
+    links: dict[int, tuple[Route, list]] = {}
+
+    def chain(along: Route, start: np.ndarray, goal: np.ndarray) -> tuple[float, np.ndarray] | None:
+        """_along_route from these ends, the links between ``along``'s own stations drawn
+        once for every stub (keyed by the route, kept alive here, from the caches above)."""
+        if id(along) not in links:
+            links[id(along)] = (along, _station_links(along, radius, obstacles, local.bounds))
+        return _along_route(along, radius, (*start, local.start_heading),
+                            (*goal, local.goal_heading), obstacles, local.bounds,
+                            links[id(along)][1])
+
     first = None
     for share in STUBS:
         stub = _stub(share, radius)
@@ -324,9 +335,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             # vehicle may drive straight through it: Dubins curves along the exact route.
             if exact() is None and route is None:
                 return None
-            along = None if exact() is None else _along_route(
-                exact(), radius, (*start, local.start_heading), (*goal, local.goal_heading),
-                obstacles, local.bounds)
+            along = None if exact() is None else chain(exact(), start, goal)
             if along is not None:
                 candidates.append(along)
         # The ways the exact and the fully grown routes take are not driven, or the grown
@@ -338,9 +347,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         for growth, barred in (tries if not candidates or detour
                                or _turned_round(candidates, route) else ()):
             route_in = partly_grown(growth, barred)
-            along = None if route_in is None else _along_route(
-                route_in, radius, (*start, local.start_heading), (*goal, local.goal_heading),
-                obstacles, local.bounds)
+            along = None if route_in is None else chain(route_in, start, goal)
             if along is not None:
                 candidates.append(along)
                 break
@@ -467,31 +474,53 @@ def _verified(local: Map, start: np.ndarray, goal: np.ndarray, stub: float,
                         "curvature or its headings) at every sampling tried")
 
 
+def _station_poses(route: Route, radius: float) -> list[tuple[float, float, float]]:
+    """The poses of ``route``'s stations strictly inside it (its own ends give way to the
+    start and goal poses, moved by a stub, say)."""
+    points, headings, at = _stations(route, radius)
+    inner = (at > 0.0) & (at < _pieces(route)[1][-1])
+    return [(float(x), float(y), float(h))
+            for (x, y), h in zip(points[inner], headings[inner], strict=True)]
+
+
+def _station_links(route: Route, radius: float, obstacles: np.ndarray,
+                   bounds: tuple[float, ...]) -> list[tuple[int, int, DubinsPath]]:
+    """The clear Dubins links between ``route``'s inner stations, numbered from 1 as
+    _along_route numbers its poses: the same whatever the end poses, so drawn once for
+    all the stubs (most of the links, and of the time, on a long route)."""
+    poses = _station_poses(route, radius)
+    n = len(poses) + 2
+    links = [(i, j, path) for i in range(1, n - 1)
+             for j in range(i + 1, min(n - 1, i + 1 + LINK_SPAN))
+             for path in dubins_paths(poses[i - 1], poses[j - 1], radius)]
+    clear = _clear([path for _, _, path in links], obstacles, bounds)
+    return [link for link, ok in zip(links, clear, strict=True) if ok]
+
+
 def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
-                 obstacles: np.ndarray, bounds: tuple[float, ...]
+                 obstacles: np.ndarray, bounds: tuple[float, ...],
+                 inner: list[tuple[int, int, DubinsPath]]
                  ) -> tuple[float, np.ndarray] | None:
     """The length and arcs of the shortest chain of clear Dubins curves from the ``start`` pose
     through poses on ``route`` (its stations, in order) to the ``goal`` pose (a heading of
-    None: the route's own direction there), or None if no chain keeps clear. Each station is
-    linked to the next LINK_SPAN (a bound on the work along a long route), so a link can
-    cut a bend wide where the route turns tighter than R; a shortest chain over the
-    stations' order is then a shortest path in a graph without cycles."""
-    points, headings, at = _stations(route, radius)
-    # The route's own ends give way to the poses (the start moved by its stub, say).
-    inner = (at > 0.0) & (at < _pieces(route)[1][-1])
+    None: the route's own direction there), or None if no chain keeps clear; ``inner`` is
+    _station_links' for the route. Each station is linked to the next LINK_SPAN (a bound on
+    the work along a long route), so a link can cut a bend wide where the route turns
+    tighter than R; a shortest chain over the stations' order is then a shortest path in a
+    graph without cycles."""
+    headings = _stations(route, radius)[1]
     first = headings[0] if start[2] is None else start[2]
     last = headings[-1] if goal[2] is None else goal[2]
-    points = np.vstack([start[:2], points[inner], goal[:2]])
-    heads = np.concatenate([[first], headings[inner], [last]])
-    n = len(points)
-    poses = [(float(x), float(y), float(h)) for (x, y), h in zip(points, heads, strict=True)]
-    links = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
-             for path in dubins_paths(poses[i], poses[j], radius)]
-    clear = _clear([path for _, _, path in links], obstacles, bounds)
+    poses = [(float(start[0]), float(start[1]), float(first)), *_station_poses(route, radius),
+             (float(goal[0]), float(goal[1]), float(last))]
+    n = len(poses)
+    ends = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
+            if i == 0 or j == n - 1 for path in dubins_paths(poses[i], poses[j], radius)]
+    clear = _clear([path for _, _, path in ends], obstacles, bounds)
     cost = np.full((n, n), np.inf)
     best_path: dict[tuple[int, int], DubinsPath] = {}
-    for (i, j, path), ok in zip(links, clear, strict=True):
-        if ok and path.length < cost[i, j]:
+    for i, j, path in [link for link, ok in zip(ends, clear, strict=True) if ok] + inner:
+        if path.length < cost[i, j]:
             cost[i, j] = path.length
             best_path[(i, j)] = path
     total = np.full(n, np.inf)

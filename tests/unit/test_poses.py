@@ -366,3 +366,31 @@ def test_a_bar_across_a_neighbouring_aisle_does_not_close_the_only_way(radius):
          "obstacles": [{"type": "polygon", "points": [[2, y], [22, y], [22, y + 0.6], [2, y + 0.6]]}
                        for y in (3.0, 6.6)]}
     assert_drivable(plan(m, {"seed": 0}), m)
+
+
+def test_the_links_along_a_route_are_drawn_once_for_every_stub(monkeypatch):
+    """The Dubins links between a route's own stations do not depend on the end poses: a
+    plan that tries every stub draws them once per route (a tight L corridor with dense
+    walls spent 5.5 s of its 15-17 s drawing them three times over)."""
+    import collections
+
+    from planner import turning
+    from tests.generated_poses import generate_pose
+
+    drawn, chains = collections.Counter(), []
+    station_links, along_route = turning._station_links, turning._along_route
+
+    def count_links(route, *args):
+        drawn[id(route)] += 1
+        return station_links(route, *args)
+
+    def count_chains(route, *args):
+        chains.append(id(route))
+        return along_route(route, *args)
+
+    monkeypatch.setattr(turning, "_station_links", count_links)
+    monkeypatch.setattr(turning, "_along_route", count_chains)
+    case = generate_pose("unreachable", 3)  # a U-turn in a dead end: every stub fails
+    assert not plan(case.map, {"seed": 0}).feasible
+    assert len(chains) > len(drawn) > 0
+    assert set(drawn.values()) == {1} and set(chains) == set(drawn)
