@@ -65,6 +65,9 @@ from tests.generated_shapes import (
 from tests.maps import field_map
 
 POSE_MAPS_PER_CLASS = 10
+# What the turn-at-end witnesses keep, as a share of R, off the racks' ends and between
+# their two quarter turns.
+TURN_SLACK = 0.05
 # Chord directions tried at each route point: the normal turned by these angles.
 CHORD_ANGLES = np.deg2rad([-45.0, -22.5, 0.0, 22.5, 45.0])
 # Route points along straight legs, at most this fraction of the map apart.
@@ -463,7 +466,7 @@ def turn_at_end(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     R joined by a straight past the racks' ends, a straight). The exact route slips
     through the gaps, and obstacles grown by R close every aisle."""
     robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
-    slack = 0.05 * radius
+    slack = TURN_SLACK * radius
     aisle = 2 * radius * rng.uniform(0.5, 0.9) + 2 * robot  # wall to wall
     depth = max(float(rng.uniform(1.0, 3.0)), 2 * radius + slack - aisle)
     pitch = aisle + depth  # >= 2R + slack between aisle centres
@@ -486,9 +489,8 @@ def turn_at_end(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     # Each end beside a rack, not in the gap between two, where it would have room to turn.
     xs, xg = (ends[0] + int(rng.integers(racks_per_row)) * (piece + gap)
               + float(rng.uniform(0.1, 0.9)) * piece for _ in "sg")
-    xc = ends[0] + length + robot + slack if east else ends[0] - robot - slack
     return _turned_at_end(name, index, obstacles, robot, radius, (width, height),
-                          (xs, lanes[a]), (xg, lanes[b]), xc, east)
+                          (xs, lanes[a]), (xg, lanes[b]), (ends[0], ends[0] + length), east)
 
 
 def adjacent_aisles(name: str, index: int, rng: np.random.Generator) -> PoseCase:
@@ -499,8 +501,9 @@ def adjacent_aisles(name: str, index: int, rng: np.random.Generator) -> PoseCase
     racks' edges near the ends grow by less than R, and the route among grown obstacles
     bends tighter than R there; where it is wider, that route may go round the far end."""
     robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
-    slack = 0.05 * radius
+    slack = TURN_SLACK * radius
     aisle = 2 * radius * rng.uniform(0.8, 1.5) + 2 * robot  # wall to wall
+    # Aisle centres at least 2R + slack apart: the witness's two quarter turns fit.
     depth = max(float(rng.uniform(0.3, 2.8)) * radius, 2 * radius + slack - aisle)
     pitch = aisle + depth
     rows = int(rng.integers(2, 5))
@@ -514,18 +517,20 @@ def adjacent_aisles(name: str, index: int, rng: np.random.Generator) -> PoseCase
     a, b = (a, a + 1) if rng.random() < 0.5 else (a + 1, a)
     east = bool(rng.random() < 0.5)
     xs, xg = (ends[0] + float(rng.uniform(0.1, 0.9)) * length for _ in "sg")
-    xc = ends[0] + length + robot + slack if east else ends[0] - robot - slack
     return _turned_at_end(name, index, obstacles, robot, radius, (width, height),
-                          (xs, lanes[a]), (xg, lanes[b]), xc, east)
+                          (xs, lanes[a]), (xg, lanes[b]), (ends[0], ends[0] + length), east)
 
 
 def _turned_at_end(name: str, index: int, obstacles: list[dict], robot: float, radius: float,
                    size: tuple[float, float], start: tuple[float, float],
-                   goal: tuple[float, float], xc: float, east: bool) -> PoseCase:
+                   goal: tuple[float, float], rows: tuple[float, float], east: bool) -> PoseCase:
     """The case of a start facing east (or west) along its aisle and a goal facing back
-    along another, with its witness: a straight to x = ``xc``, two quarter turns of radius
-    R joined by a straight across, a straight back."""
+    along another, with its witness: a straight to just past the end of the ``rows``
+    (their x extent), two quarter turns of radius R joined by a straight across, a
+    straight back."""
     (xs, ya), (xg, yb) = start, goal
+    slack = TURN_SLACK * radius
+    xc = rows[1] + robot + slack if east else rows[0] - robot - slack
     up = 1.0 if yb > ya else -1.0
     if east:
         turn = np.vstack([_arc(np.array([xc, ya + up * radius]), radius, -up * np.pi / 2,

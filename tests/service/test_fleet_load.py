@@ -53,8 +53,8 @@ def mode(request):
 def test_one_client_gets_the_services_throughput(mode):
     name, env = mode
     # A second round only if the first misses a floor, and the floors must hold within
-    # one round: this machine's pace swings within minutes (the CI run above), and
-    # bench_fleet too reports the better of two rounds.
+    # one round: this machine's pace swings within minutes (the CI run above). (bench_fleet
+    # keeps each way's best of two rounds apart; a round's ways here are measured together.)
     for _ in range(2):
         runs = {kind: measure(kind, JOBS, **env) for kind in ("queued", "naive", "batch")}
         for kind, run in runs.items():

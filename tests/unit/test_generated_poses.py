@@ -169,9 +169,11 @@ def test_adjacent_aisles_cases_hold_their_witness_and_aisles_of_both_kinds():
         eps = RIM_EPS * s.scale
         across = ray(s, m["start"], (0.0, 1.0), eps) + ray(s, m["start"], (0.0, -1.0), eps)
         narrow.append(across < 2 * case.radius)
-        # The goal's aisle is the next one: nothing but one row of racks between them.
-        gap = abs(m["goal"][1] - m["start"][1])
-        assert ray(s, m["start"], (0.0, np.sign(m["goal"][1] - m["start"][1])), eps) < gap
+        # The goal's aisle is the next one: one row of racks between them.
+        lo, hi = sorted((m["start"][1], m["goal"][1]))
+        between = [o for o in m["obstacles"]
+                   if lo < min(y for _, y in o["points"]) < max(y for _, y in o["points"]) < hi]
+        assert len(between) == 1, index
     assert any(narrow) and not all(narrow)
 
 

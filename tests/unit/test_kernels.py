@@ -8,6 +8,7 @@ import sys
 import tracemalloc
 from concurrent.futures import ThreadPoolExecutor
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -16,12 +17,13 @@ from hypothesis import strategies as st
 from planner import encoding, kernels, plan, shortest, spatial
 from planner.maps import Map
 from planner.objectives import INFEASIBLE_OFFSET, PathCost, path_metrics
-from planner.optimizers import gwo_woa, init
+from planner.optimizers import base, gwo_woa, init
 from planner.problem import build_problem
 from planner.runtime import prepare_process
 from planner.settings import PlanSettings
 from planner.spatial import AllObstacles, GridIndex, build_index
 from tests import fitness_oracle as oracle
+from tests.generated_poses import generate_pose
 
 BOUNDS = (0.0, 1.0, 0.0, 0.7)
 
@@ -145,21 +147,6 @@ def test_threaded_fitness_is_the_serial_one_to_the_bit(grid, terms):
         assert pool.submit(kernels._chunks, 2, work).result() == 1
 
 
-def test_the_scoring_terms_cross_into_the_kernels_as_plain_tuples():
-    """numba types a named tuple argument in Python on every call, a plain one in C: the
-    fitness of a small population cost twice its agents' scoring that way. The plain tuples
-    hold the named ones' fields in order, which the kernels name again."""
-    index = build_index(np.array([[0.3, 0.3, 0.1], [0.6, 0.4, 0.05]]), BOUNDS, 0.05, 0.02)
-    crossing = kernels._scoring(index.grid, BOUNDS, False, 100.0, 0.5, 1.0, 0.02)
-    assert [type(t) for t in crossing] == [tuple, tuple, tuple]
-    grid, bounds, weights = crossing
-    named = kernels._grid(index.grid)
-    assert len(grid) == len(kernels.Grid._fields)
-    assert all(a is b or a == b for a, b in zip(grid, named, strict=True))
-    assert kernels.Bounds(*bounds) == kernels.Bounds(*BOUNDS)
-    assert kernels.Weights(*weights) == kernels.Weights(False, 100.0, 0.5, 1.0, 0.02)
-
-
 @pytest.mark.parametrize("seed", range(10))
 def test_kernels_add_in_numpys_order(seed):
     """Not only within 1e-9: the kernels sum pairwise as numpy does, so they give the numpy
@@ -237,8 +224,8 @@ def test_no_compilation_after_prepare_process(case1_map):
     """prepare_process compiles every signature a plan uses: plans of every kind add none."""
     prepare_process()
     # The kernels the wrappers call; the helpers they call are compiled into them.
-    dispatchers = [kernels._fitness_of_positions, kernels._fitness_threaded, kernels._decode,
-                   kernels._segment_stats,
+    scoring = [kernels._fitness_of_positions, kernels._fitness_threaded, kernels._fillet_costs]
+    dispatchers = [*scoring, kernels._decode, base._first_k, kernels._segment_stats,
                    kernels._path_metrics, kernels._segment_point_distance,
                    kernels._segment_capsule_distance, kernels._segments_clear,
                    kernels._segments_clear_indexed, kernels._polyline_gaps,
@@ -267,7 +254,12 @@ def test_no_compilation_after_prepare_process(case1_map):
     # 120 agents x 80 segments, on two threads: the threaded kernel's signature.
     plan(case1_map, {"population": 120, "iterations": 3, "seed": 1, "search": "1d", "nodes": 3},
          threads=2)
+    plan(generate_pose("turn-at-end", 0).map, {"population": 10, "iterations": 3, "seed": 1})
     assert {d: list(d.signatures) for d in dispatchers} == before
+    # The scoring terms cross as plain tuples, which numba types in C: a named tuple is
+    # typed in Python on every call, 2-4 us, as long as scoring a few agents.
+    assert not [t for d in scoring for sig in d.signatures for t in sig
+                if isinstance(t, numba.types.BaseNamedTuple)]
 
 
 def test_kernels_free_what_they_allocate():

@@ -394,3 +394,27 @@ def test_the_links_along_a_route_are_drawn_once_for_every_stub(monkeypatch):
     assert not plan(case.map, {"seed": 0}).feasible
     assert len(chains) > len(drawn) > 0
     assert set(drawn.values()) == {1} and set(chains) == set(drawn)
+
+
+def test_joins_turn_the_vehicle_round_past_a_loop_at_each_end():
+    """The barred routes are tried beside a grown route's candidate only where its joins
+    turn the vehicle round beyond a loop at each end (2 LOOP more than the route's own
+    turning): at one turn round (pi), random headings on clutter and office maps asked
+    for them too, and a radius cost 2.64 times no pose over the pose benchmark."""
+    from planner.shortest import Route
+    from planner.turning import LOOP, TURNED_ROUND, _turned_round
+
+    route = Route(10.0, np.zeros((2, 2)), 1, turning=1.0)
+
+    def arcs(*sweeps: float) -> np.ndarray:  # rows (cx, cy, r, t0, sweep)
+        return np.array([[0.0, 0.0, 1.0, 0.0, w] for w in sweeps]).reshape(-1, 5)
+
+    assert TURNED_ROUND == 2 * LOOP
+    below, above = 1.0 + TURNED_ROUND - 1e-6, 1.0 + TURNED_ROUND + 1e-6
+    assert not _turned_round([(5.0, arcs(0.5 * below, -0.5 * below))], route)
+    assert _turned_round([(5.0, arcs(0.5 * above, -0.5 * above))], route)
+    # The shortest candidate is the one judged; no candidate, no route or no arcs: no.
+    assert not _turned_round([(9.0, arcs(above)), (5.0, arcs(below))], route)
+    assert not _turned_round([], route)
+    assert not _turned_round([(5.0, arcs(above))], None)
+    assert not _turned_round([(5.0, arcs())], route)
