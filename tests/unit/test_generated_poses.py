@@ -139,36 +139,38 @@ def test_unreachable_cases_hold_their_reason():
     assert kinds == set(UNREACHABLE_KINDS)
 
 
-def test_turn_at_end_cases_hold_their_witness_and_no_aisle_turns_round():
+def _witnessed(name: str, index: int):
+    """Case ``index`` of a class built round a witness, checked valid and driven by it from
+    start to goal; with its scene and the rim tolerance in its units."""
     from tests.bench.bench_poses import judge
 
+    case = generate_pose(name, index)
+    m = case.map
+    Map.from_dict(m).validate()
+    assert judge(m, case.witness).drivable, (name, index)
+    assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
+    s = scene(m)
+    return case, s, RIM_EPS * s.scale
+
+
+def _across(s, point, eps: float) -> float:
+    """The free width for the robot's centre across an aisle (along y) at ``point``."""
+    return ray(s, point, (0.0, 1.0), eps) + ray(s, point, (0.0, -1.0), eps)
+
+
+def test_turn_at_end_cases_hold_their_witness_and_no_aisle_turns_round():
     for index in range(CASES):
-        case = generate_pose("turn-at-end", index)
-        m = case.map
-        Map.from_dict(m).validate()
-        assert judge(m, case.witness).drivable, index
-        assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
-        s = scene(m)
-        eps = RIM_EPS * s.scale
+        case, s, eps = _witnessed("turn-at-end", index)
         for end in ("start", "goal"):  # across its aisle, under 2R of room for the centre
-            across = ray(s, m[end], (0.0, 1.0), eps) + ray(s, m[end], (0.0, -1.0), eps)
-            assert across < 2 * case.radius, (index, end)
+            assert _across(s, case.map[end], eps) < 2 * case.radius, (index, end)
 
 
 def test_adjacent_aisles_cases_hold_their_witness_and_aisles_of_both_kinds():
-    from tests.bench.bench_poses import judge
-
     narrow = []
     for index in range(CASES):
-        case = generate_pose("adjacent-aisles", index)
+        case, s, eps = _witnessed("adjacent-aisles", index)
         m = case.map
-        Map.from_dict(m).validate()
-        assert judge(m, case.witness).drivable, index
-        assert np.allclose(case.witness[[0, -1]], [m["start"], m["goal"]])
-        s = scene(m)
-        eps = RIM_EPS * s.scale
-        across = ray(s, m["start"], (0.0, 1.0), eps) + ray(s, m["start"], (0.0, -1.0), eps)
-        narrow.append(across < 2 * case.radius)
+        narrow.append(_across(s, m["start"], eps) < 2 * case.radius)
         # The goal's aisle is the next one: one row of racks between them.
         lo, hi = sorted((m["start"][1], m["goal"][1]))
         between = [o for o in m["obstacles"]
