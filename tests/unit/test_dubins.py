@@ -226,6 +226,7 @@ radii = st.floats(1e-2, 1e2)
 @settings(max_examples=300, deadline=None)
 @given(poses, poses, radii)
 @example((0.0, 0.0, 19.0), (0.0, 4.7799e-10, 19.0), 19.0)
+@example((1e-10, 0.0, 250.0), (0.0, 0.0, 0.0), 49.0)
 def test_shortest_reaches_the_goal_and_bounds_hold(q0, q1, r):
     path = dubins_shortest(q0, q1, r)
     assert pose_error(path.end(), q1) < 1e-9
@@ -242,7 +243,9 @@ def test_shortest_reaches_the_goal_and_bounds_hold(q0, q1, r):
     if gap > 1e-9 * max(1.0, *map(abs, (q0[0], q0[1], q1[0], q1[1]))):
         assert dubins_to_point(q0, q1[:2], r) <= path.length + slack
         assert dubins_from_point(q0[:2], q1, r) <= path.length + slack
-    assert dubins_to_point(q0, q1[:2], r) >= gap * (1 - 1e-12) - 1e-12 * r
+    # The relaxed length snaps as the path's does: a point 2e-12 R behind the start
+    # (1e-10 at R = 49) is reached by a path of nothing.
+    assert dubins_to_point(q0, q1[:2], r) >= gap * (1 - 1e-12) - 3e-11 * r
 
 
 @settings(max_examples=200, deadline=None)
