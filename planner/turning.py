@@ -24,10 +24,11 @@ import numpy as np
 from planner.corridor import shrunk_bounds
 from planner.dubins import DubinsPath, dubins_paths, piece_table
 from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
-from planner.kernels import arcs_clear, segments_clear
+from planner.kernels import arcs_clear, segments_clear, segments_clear_indexed
 from planner.maps import Map
 from planner.scene import POLYGON, Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
+from planner.spatial import build_index
 from planner.verdict import HEADING_TOLERANCE, heading_errors
 
 # Circles grow to this many times R, so that arcs drawn as chords still bend at <= 1 / R.
@@ -71,6 +72,13 @@ FREE_HEADINGS = 16
 CORNER_RANGE = 3.0
 # Samples per arc tried in turn, when chords of the coarser one cut an obstacle.
 FINER = (ARC_SAMPLES, 17, 33)
+# Where no chain along a route from start to goal keeps clear (the vehicle faces the wrong
+# way in an aisle too narrow to turn in), a chain through a place with room to turn round:
+# a point at least TURN_ROOM * R from every obstacle and wall, on a lattice at least R and
+# a TURN_LATTICE-th of the map apart; the TURN_PLACES of them with the shortest exact
+# route through them, of TURN_NEAREST taken nearest first as the crow flies, each at
+# least TURN_SPREAD * R from those taken before (not all in one open patch).
+TURN_ROOM, TURN_LATTICE, TURN_PLACES, TURN_NEAREST, TURN_SPREAD = 1.0, 64, 3, 8, 4.0
 
 
 @dataclass(frozen=True)
@@ -368,7 +376,87 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         headless = local.start_heading is None and local.goal_heading is None
         if headless or (deadline is not None and time.perf_counter() >= deadline):
             break  # without a heading every stub gives the same ends
+    if first is not None and not first.verified and (local.start_heading is not None
+                                                     or local.goal_heading is not None):
+        stub = _stub(STUBS[0], radius)
+        start, goal = _stubbed(local, stub)
+        turned = _turned_round_candidates(local, scene, obstacles, start, goal, max_circles,
+                                          deadline)
+        if turned:
+            seed = _verified(local, start, goal, stub, turned, accept, deadline)
+            if seed.verified:
+                return seed
     return first
+
+
+def _turn_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
+                 goal: np.ndarray) -> np.ndarray:
+    """Up to TURN_NEAREST points with TURN_ROOM * R of room all round, spread apart, the
+    nearest to start and goal together first (see TURN_ROOM)."""
+    radius = local.min_turning_radius
+    room = TURN_ROOM * radius
+    x_min, x_max, y_min, y_max = local.bounds
+    step = max(radius, max(x_max - x_min, y_max - y_min) / TURN_LATTICE)
+    xs = np.arange(x_min + room, x_max - room, step)
+    ys = np.arange(y_min + room, y_max - room, step)
+    points = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    grown = obstacles.copy()
+    grown[:, -1] += room
+    points = points[segments_clear_indexed(points, points, build_index(grown, local.bounds,
+                                                                       0.0))]
+    trip = np.linalg.norm(points - start, axis=1) + np.linalg.norm(points - goal, axis=1)
+    points = points[np.argsort(trip, kind="stable")]
+    taken = []
+    left = np.ones(len(points), bool)
+    while left.any() and len(taken) < TURN_NEAREST:
+        point = points[np.argmax(left)]  # the nearest left
+        taken.append(point)
+        left &= np.linalg.norm(points - point, axis=1) >= TURN_SPREAD * radius
+    return np.array(taken).reshape(-1, 2)
+
+
+def _turned_round_candidates(local: Map, scene: Scene, obstacles: np.ndarray,
+                             start: np.ndarray, goal: np.ndarray, max_circles: int,
+                             deadline: float | None) -> list[np.ndarray]:
+    """Chains of clear Dubins curves from the start pose to a place with room to turn round
+    (_turn_places), at one of FREE_HEADINGS there, and on to the goal pose, each along the
+    exact route barred behind the start (the way there) or past the goal (the way back),
+    so that it leaves and arrives along the headings: arcs each, shortest first."""
+    radius = local.min_turning_radius
+    ungrown = grown_scene(local, scene, 0.0)
+    there_scene = _barred(replace(local, goal_heading=None), ungrown, radius)
+    back_scene = _barred(replace(local, start_heading=None), ungrown, radius)
+
+    def route(a: np.ndarray, b: np.ndarray, barred: Scene) -> Route | None:
+        return lazy_shortest_route(a, b, barred, local.bounds,
+                                   blocking(a, b, barred.capsules), max_circles,
+                                   deadline=deadline).route
+
+    legs = []
+    for place in _turn_places(local, obstacles, start, goal):
+        there, back = route(start, place, there_scene), route(place, goal, back_scene)
+        if there is not None and back is not None:
+            legs.append((there.length + back.length, place, there, back))
+    legs.sort(key=lambda leg: leg[0])
+    found = []
+    for _, place, there, back in legs[:TURN_PLACES]:
+        poses = [(float(place[0]), float(place[1]), float(h))
+                 for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False)]
+        links = _station_links(there, radius, obstacles, local.bounds)
+        firsts = [(pose, _along_route(there, radius, (*start, local.start_heading), pose,
+                                      obstacles, local.bounds, links)) for pose in poses]
+        firsts = [(pose, first) for pose, first in firsts if first is not None]
+        # The way back's links only once a way there is found (none is from a start that
+        # cannot leave, a wall closer than R ahead).
+        links = _station_links(back, radius, obstacles, local.bounds) if firsts else []
+        for pose, first in firsts:
+            second = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
+                                  local.bounds, links)
+            if second is not None:
+                found.append((first[0] + second[0], np.concatenate([first[1], second[1]])))
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])]
 
 
 def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:

@@ -28,7 +28,10 @@ another, each case built round a drivable path (``PoseCase.witness``: to the end
 rows, a U-turn there, back), so a path exists that follows neither the exact route nor one
 among obstacles grown by R. The ``adjacent-aisles`` class is built the same way round
 rows without gaps, the goal in the aisle next to the start's, aisles narrower and wider
-than 2R.
+than 2R. The ``same-aisle`` class puts start and goal in one aisle narrower than 2R, facing
+opposite ways, the start towards the open end of the rows and the goal behind it or
+ahead: the vehicle drives out of the aisle, turns round beyond the rows' end (a loop of
+3/2 pi and a quarter turn back, the witness) and drives back in.
 
 The ``unreachable`` class has no path, for a known reason (``PoseCase.reason``): a U-turn
 demanded in a dead-end corridor narrower than 2R (a forward curve whose heading turns by
@@ -549,6 +552,44 @@ def _turned_at_end(name: str, index: int, obstacles: list[dict], robot: float, r
     return PoseCase(name, index, m, "aligned", radius, witness=witness)
 
 
+def same_aisle(name: str, index: int, rng: np.random.Generator) -> PoseCase:
+    """Rows of racks without gaps whose aisles leave the robot's centre 0.5-0.9 of 2R, and
+    room to turn beyond the rows' east end; start and goal in one aisle, the start facing
+    east and the goal west, the goal behind the start (even cases) or ahead of it (odd).
+    The witness: east to past the rows' end, a loop of 3/2 pi of radius R (up, or down
+    from the top aisle) and a quarter turn the other way back into the aisle, west to the
+    goal."""
+    robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
+    slack = TURN_SLACK * radius
+    aisle = 2 * radius * rng.uniform(0.5, 0.9) + 2 * robot  # wall to wall
+    depth = max(float(rng.uniform(1.0, 3.0)), 2 * radius + slack - aisle)
+    pitch = aisle + depth
+    rows = int(rng.integers(2, 5))
+    length = float(rng.uniform(6, 12)) * radius
+    west = float(rng.uniform(1.05, 1.6)) * (radius + 2 * robot + 2 * slack)
+    # The loop reaches R past its centre, 2R past the rows' end and the robot's radius
+    # and the slack beyond that.
+    east = 3 * radius + 2 * robot + 3 * slack + float(rng.uniform(0.0, 1.0)) * radius
+    width, height = west + length + east, (rows + 1) * aisle + rows * depth
+    obstacles = [rect(west, aisle + row * pitch, west + length, aisle + row * pitch + depth)
+                 for row in range(rows)]
+    y = 0.5 * aisle + int(rng.integers(rows + 1)) * pitch
+    up = 1.0 if y + 2 * radius + robot + slack < height else -1.0
+    xs = west + float(rng.uniform(0.3, 0.9)) * length
+    xg = west + float(rng.uniform(0.1, 0.9)) * (xs - west)
+    if index % 2:  # the goal ahead: drive past it, turn round and come back
+        xs, xg = xg, xs
+    xc = west + length + robot + slack + 2 * radius  # the loop's centre line
+    loop = _arc(np.array([xc, y + up * radius]), radius, -up * np.pi / 2, up * 1.5 * np.pi)
+    # The quarter turn starts where the loop ends.
+    back = _arc(np.array([xc - 2 * radius, y + up * radius]), radius, 0.0, -up * np.pi / 2)[1:]
+    m = shape_map(obstacles, robot=robot, bounds=(0.0, width, 0.0, height), start=(xs, y),
+                  goal=(xg, y))
+    m.update(start_heading=0.0, goal_heading=float(np.pi), min_turning_radius=radius)
+    return PoseCase(name, index, m, "aligned", radius,
+                    witness=np.vstack([[xs, y], loop, back, [xg, y]]))
+
+
 UNREACHABLE_KINDS = ("u-turn", "wall-ahead", "wall-behind-goal")
 
 
@@ -558,7 +599,7 @@ def unreachable(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     return PoseCase(name, index, m, kind, float(m["min_turning_radius"]), reason)
 
 
-POSE_CLASSES = (*BASES, "turn-at-end", "adjacent-aisles", "unreachable")
+POSE_CLASSES = (*BASES, "turn-at-end", "adjacent-aisles", "same-aisle", "unreachable")
 
 
 def generate_pose(name: str, index: int) -> PoseCase:
@@ -570,6 +611,8 @@ def generate_pose(name: str, index: int) -> PoseCase:
         return turn_at_end(name, index, rng)
     if name == "adjacent-aisles":
         return adjacent_aisles(name, index, rng)
+    if name == "same-aisle":
+        return same_aisle(name, index, rng)
     return _posed(name, index, rng, BASES[name])
 
 

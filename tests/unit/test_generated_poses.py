@@ -179,6 +179,17 @@ def test_adjacent_aisles_cases_hold_their_witness_and_aisles_of_both_kinds():
     assert any(narrow) and not all(narrow)
 
 
+def test_same_aisle_cases_hold_their_witness_and_no_room_to_turn_in_the_aisle():
+    for index in range(CASES):
+        case, s, eps = _witnessed("same-aisle", index)
+        m = case.map
+        (xs, ys), (xg, yg) = m["start"], m["goal"]
+        assert ys == yg and (xg < xs) == (index % 2 == 0), index  # behind, then ahead
+        assert (m["start_heading"], m["goal_heading"]) == (0.0, np.pi)
+        for end in ("start", "goal"):
+            assert _across(s, m[end], eps) < 2 * case.radius, (index, end)
+
+
 def test_the_benchmarks_judge_curvature_and_headings():
     """tests/bench/bench_poses.py's judge: a quarter circle of radius R sampled densely is
     drivable with R and its end tangents; a tighter bound or a turned heading is not."""

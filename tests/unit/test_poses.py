@@ -418,3 +418,68 @@ def test_joins_turn_the_vehicle_round_past_a_loop_at_each_end():
     assert not _turned_round([], route)
     assert not _turned_round([(5.0, arcs(above))], None)
     assert not _turned_round([(5.0, arcs())], route)
+
+
+@pytest.mark.parametrize("index", range(12))
+def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_witness(index):
+    """tests/generated_poses.py's same-aisle class: start and goal in one aisle narrower
+    than 2R, facing opposite ways, the goal behind the start or ahead of it. Every route
+    the chains followed ran from start to goal, along which no chain of Dubins curves
+    turns the vehicle round: 9 of these 12 were answered infeasible. A chain through a
+    place with room to turn round (planner.turning._turn_places) drives out of the aisle,
+    round and back."""
+    from tests.generated_poses import generate_pose
+
+    case = generate_pose("same-aisle", index)
+    result = plan(case.map, {"seed": 0})
+    assert_drivable(result, case.map)
+    witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
+    assert result.length <= witness
+
+
+def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room():
+    """The one corridor (narrower than 2R) from a yard (west) into a room (east), the start
+    in it facing the room, the goal in the yard behind it facing away: the way back passes
+    the start, and this was answered infeasible. Witness: east into the room, a loop of
+    3/2 pi and a quarter turn back, west out of the corridor."""
+    radius, robot = 1.5, 0.3
+    walls = [{"type": "polygon", "points": [[10, lo], [30, lo], [30, hi], [10, hi]]}
+             for lo, hi in ((0, 4.4), (6.6, 11))]
+    m = {"bounds": {"x_min": 0, "x_max": 45, "y_min": 0, "y_max": 11}, "start": [20, 5.5],
+         "goal": [5, 5.5], "robot_radius": robot, "start_heading": 0.0,
+         "goal_heading": np.pi, "min_turning_radius": radius, "obstacles": walls}
+    result = plan(m, {"seed": 0})
+    assert_drivable(result, m)
+    turn = 30 + robot + 2 * radius + 0.1  # the loop's centre line, past the corridor
+    assert result.length <= (turn - 20) + 2 * np.pi * radius + (turn - 2 * radius - 5)
+
+
+def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
+    """_turn_places on a field with a wall across its middle and a disc: every place keeps
+    TURN_ROOM * R from each obstacle and from the bounds, no two lie within TURN_SPREAD * R,
+    at most TURN_NEAREST come back, and they come nearest to start and goal first."""
+    from planner.kernels import segment_capsule_distance
+    from planner.maps import Map
+    from planner.scene import build_scene
+    from planner.turning import TURN_NEAREST, TURN_ROOM, TURN_SPREAD, _turn_places
+
+    m = Map.from_dict({
+        "bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 20}, "start": [5, 5],
+        "goal": [35, 5], "robot_radius": 0.5, "min_turning_radius": 2.0,
+        "obstacles": [{"x": 30, "y": 14, "r": 3},
+                      {"type": "polygon", "points": [[19, 0], [21, 0], [21, 12], [19, 12]]}]})
+    local = m.normalized()
+    capsules = build_scene(local).capsules
+    places = _turn_places(local, capsules, local.start, local.goal)
+    radius = local.min_turning_radius
+    assert 1 < len(places) <= TURN_NEAREST
+    gaps = segment_capsule_distance(places, places, capsules) - capsules[:, 4:]
+    x_min, x_max, y_min, y_max = local.bounds
+    walls = np.column_stack([places[:, 0] - x_min, x_max - places[:, 0],
+                             places[:, 1] - y_min, y_max - places[:, 1]])
+    assert (walls >= TURN_ROOM * radius).all() and (gaps >= TURN_ROOM * radius).all()
+    apart = np.hypot(*(places[:, None] - places[None]).transpose(2, 0, 1))
+    assert (apart[np.triu_indices(len(places), 1)] >= TURN_SPREAD * radius).all()
+    trip = (np.linalg.norm(places - local.start, axis=1)
+            + np.linalg.norm(places - local.goal, axis=1))
+    assert (np.diff(trip) >= 0).all()
