@@ -75,9 +75,10 @@ FINER = (ARC_SAMPLES, 17, 33)
 # Where no chain along a route from start to goal keeps clear (the vehicle faces the wrong
 # way in an aisle too narrow to turn in), a chain through a place with room to turn round:
 # a point at least TURN_ROOM * R from every obstacle and wall, on a lattice at least R and
-# a TURN_LATTICE-th of the map apart; the TURN_PLACES of them with the shortest exact
-# route through them, of TURN_NEAREST taken nearest first as the crow flies, each at
-# least TURN_SPREAD * R from those taken before (not all in one open patch).
+# a TURN_LATTICE-th of the map apart. TURN_NEAREST are taken, nearest first as the crow
+# flies, each at least TURN_SPREAD * R from those taken before (not all in one open
+# patch); up to TURN_PLACES of them are tried in turn, the shortest exact route through
+# them first.
 TURN_ROOM, TURN_LATTICE, TURN_PLACES, TURN_NEAREST, TURN_SPREAD = 1.0, 64, 3, 8, 4.0
 
 
@@ -378,18 +379,12 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             break  # without a heading every stub gives the same ends
     if first is not None and not first.verified and (local.start_heading is not None
                                                      or local.goal_heading is not None):
-        stub = _stub(STUBS[0], radius)
-        start, goal = _stubbed(local, stub)
-        turned = _turned_round_candidates(local, scene, obstacles, start, goal, max_circles,
-                                          deadline)
-        if turned:
-            seed = _verified(local, start, goal, stub, turned, accept, deadline)
-            if seed.verified:
-                return seed
+        return _turning_place_seed(local, scene, obstacles, accept, max_circles,
+                                  deadline) or first
     return first
 
 
-def _turn_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
+def _turning_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
                  goal: np.ndarray) -> np.ndarray:
     """Up to TURN_NEAREST points with TURN_ROOM * R of room all round, spread apart, the
     nearest to start and goal together first (see TURN_ROOM)."""
@@ -415,14 +410,18 @@ def _turn_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
     return np.array(taken).reshape(-1, 2)
 
 
-def _turned_round_candidates(local: Map, scene: Scene, obstacles: np.ndarray,
-                             start: np.ndarray, goal: np.ndarray, max_circles: int,
-                             deadline: float | None) -> list[np.ndarray]:
-    """Chains of clear Dubins curves from the start pose to a place with room to turn round
-    (_turn_places), at one of FREE_HEADINGS there, and on to the goal pose, each along the
-    exact route barred behind the start (the way there) or past the goal (the way back),
-    so that it leaves and arrives along the headings: arcs each, shortest first."""
+def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
+                       accept: Callable[[FilletEncoding], bool], max_circles: int,
+                       deadline: float | None) -> DrivableSeed | None:
+    """A verified seed through a place with room to turn round (_turning_places), or None:
+    chains of clear Dubins curves from the start pose to the place, at one of
+    FREE_HEADINGS there, and on to the goal pose, each along the exact route barred behind
+    the start (the way there) or past the goal (the way back), so that it leaves and
+    arrives along the headings. The places are tried by the length of those routes, and
+    the first place whose chains verify gives the seed."""
     radius = local.min_turning_radius
+    stub = _stub(STUBS[0], radius)
+    start, goal = _stubbed(local, stub)
     ungrown = grown_scene(local, scene, 0.0)
     there_scene = _barred(replace(local, goal_heading=None), ungrown, radius)
     back_scene = _barred(replace(local, start_heading=None), ungrown, radius)
@@ -433,12 +432,11 @@ def _turned_round_candidates(local: Map, scene: Scene, obstacles: np.ndarray,
                                    deadline=deadline).route
 
     legs = []
-    for place in _turn_places(local, obstacles, start, goal):
+    for place in _turning_places(local, obstacles, start, goal):
         there, back = route(start, place, there_scene), route(place, goal, back_scene)
         if there is not None and back is not None:
             legs.append((there.length + back.length, place, there, back))
     legs.sort(key=lambda leg: leg[0])
-    found = []
     for _, place, there, back in legs[:TURN_PLACES]:
         poses = [(float(place[0]), float(place[1]), float(h))
                  for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False)]
@@ -449,14 +447,21 @@ def _turned_round_candidates(local: Map, scene: Scene, obstacles: np.ndarray,
         # The way back's links only once a way there is found (none is from a start that
         # cannot leave, a wall closer than R ahead).
         links = _station_links(back, radius, obstacles, local.bounds) if firsts else []
+        found = []
         for pose, first in firsts:
             second = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
                                   local.bounds, links)
             if second is not None:
                 found.append((first[0] + second[0], np.concatenate([first[1], second[1]])))
+        if found:
+            found.sort(key=lambda c: c[0])
+            seed = _verified(local, start, goal, stub, [arcs for _, arcs in found], accept,
+                             deadline)
+            if seed.verified:
+                return seed
         if deadline is not None and time.perf_counter() >= deadline:
             break
-    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])]
+    return None
 
 
 def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:

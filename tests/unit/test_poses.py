@@ -426,7 +426,7 @@ def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_
     than 2R, facing opposite ways, the goal behind the start or ahead of it. Every route
     the chains followed ran from start to goal, along which no chain of Dubins curves
     turns the vehicle round: 9 of these 12 were answered infeasible. A chain through a
-    place with room to turn round (planner.turning._turn_places) drives out of the aisle,
+    place with room to turn round (planner.turning._turning_places) drives out of the aisle,
     round and back."""
     from tests.generated_poses import generate_pose
 
@@ -455,13 +455,13 @@ def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room():
 
 
 def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
-    """_turn_places on a field with a wall across its middle and a disc: every place keeps
+    """_turning_places on a field with a wall across its middle and a disc: every place keeps
     TURN_ROOM * R from each obstacle and from the bounds, no two lie within TURN_SPREAD * R,
     at most TURN_NEAREST come back, and they come nearest to start and goal first."""
     from planner.kernels import segment_capsule_distance
     from planner.maps import Map
     from planner.scene import build_scene
-    from planner.turning import TURN_NEAREST, TURN_ROOM, TURN_SPREAD, _turn_places
+    from planner.turning import TURN_NEAREST, TURN_ROOM, TURN_SPREAD, _turning_places
 
     m = Map.from_dict({
         "bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 20}, "start": [5, 5],
@@ -470,7 +470,7 @@ def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
                       {"type": "polygon", "points": [[19, 0], [21, 0], [21, 12], [19, 12]]}]})
     local = m.normalized()
     capsules = build_scene(local).capsules
-    places = _turn_places(local, capsules, local.start, local.goal)
+    places = _turning_places(local, capsules, local.start, local.goal)
     radius = local.min_turning_radius
     assert 1 < len(places) <= TURN_NEAREST
     gaps = segment_capsule_distance(places, places, capsules) - capsules[:, 4:]
