@@ -231,6 +231,23 @@ class Map:
                 return f"the grid's occupied cell at row {cell[0]}, column {cell[1]}"
         return None
 
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Per point (n, 2): whether it lies inside a polygon or an occupied grid cell, the
+        robot's radius not counted. Deep inside one, a point is as far from the edges (the
+        capsules) as one in the open."""
+        points = np.asarray(points, float).reshape(-1, 2)
+        out = np.zeros(len(points), bool)
+        if self.polygons:
+            hit, _ = shapely.STRtree(self.shapes).query(shapely.points(points),
+                                                        predicate="within")
+            out[hit] = True
+        if self.grid is not None:
+            g = self.grid
+            cell = np.floor((points - np.asarray(g.origin)) / g.resolution).astype(np.int64)
+            on = (cell >= 0).all(axis=1) & (cell[:, 0] < g.width) & (cell[:, 1] < g.height)
+            out[on] |= g.occupied[cell[on, 1], cell[on, 0]]
+        return out
+
     @cached_property
     def shapes(self) -> np.ndarray:
         """The polygons as shapely geometries, for validity and distances."""

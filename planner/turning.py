@@ -74,12 +74,13 @@ CORNER_RANGE = 3.0
 FINER = (ARC_SAMPLES, 17, 33)
 # Where no chain along a route from start to goal keeps clear (the vehicle faces the wrong
 # way in an aisle too narrow to turn in), a chain through a place with room to turn round:
-# a point at least TURN_ROOM * R from every obstacle and wall, on a lattice at least R and
-# a TURN_LATTICE-th of the map apart. TURN_NEAREST are taken, nearest first as the crow
-# flies, each at least TURN_SPREAD * R from those taken before (not all in one open
-# patch); up to TURN_PLACES of them are tried in turn, the shortest exact route through
-# them first.
-TURN_ROOM, TURN_LATTICE, TURN_PLACES, TURN_NEAREST, TURN_SPREAD = 1.0, 64, 3, 8, 4.0
+# a point outside every obstacle and at least TURN_ROOM * R from each and from the walls,
+# on a lattice at least R and a TURN_LATTICE-th of the map apart. Up to TURN_CANDIDATES
+# are taken, nearest first as the crow flies, each at least TURN_SPREAD * R from those
+# taken before (not all in one open patch); the TURN_PLACES the vehicle can reach and
+# leave with the shortest exact routes through them are tried in turn.
+TURN_ROOM, TURN_LATTICE, TURN_SPREAD = 1.0, 64, 4.0
+TURN_CANDIDATES, TURN_PLACES = 16, 3
 
 
 @dataclass(frozen=True)
@@ -377,17 +378,17 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         headless = local.start_heading is None and local.goal_heading is None
         if headless or (deadline is not None and time.perf_counter() >= deadline):
             break  # without a heading every stub gives the same ends
-    if first is not None and not first.verified and (local.start_heading is not None
-                                                     or local.goal_heading is not None):
+    out_of_time = deadline is not None and time.perf_counter() >= deadline
+    if not out_of_time and (local.start_heading is not None or local.goal_heading is not None):
         return _turning_place_seed(local, scene, obstacles, accept, max_circles,
-                                  deadline) or first
+                                   deadline) or first
     return first
 
 
 def _turning_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
-                 goal: np.ndarray) -> np.ndarray:
-    """Up to TURN_NEAREST points with TURN_ROOM * R of room all round, spread apart, the
-    nearest to start and goal together first (see TURN_ROOM)."""
+                    goal: np.ndarray) -> np.ndarray:
+    """Up to TURN_CANDIDATES places with room to turn round, spread apart, the nearest to
+    start and goal together first (see TURN_ROOM)."""
     radius = local.min_turning_radius
     room = TURN_ROOM * radius
     x_min, x_max, y_min, y_max = local.bounds
@@ -399,69 +400,96 @@ def _turning_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
     grown[:, -1] += room
     points = points[segments_clear_indexed(points, points, build_index(grown, local.bounds,
                                                                        0.0))]
+    points = points[~local.inside(points)]
     trip = np.linalg.norm(points - start, axis=1) + np.linalg.norm(points - goal, axis=1)
     points = points[np.argsort(trip, kind="stable")]
     taken = []
     left = np.ones(len(points), bool)
-    while left.any() and len(taken) < TURN_NEAREST:
-        point = points[np.argmax(left)]  # the nearest left
+    while left.any() and len(taken) < TURN_CANDIDATES:
+        point = points[np.argmax(left)]
         taken.append(point)
         left &= np.linalg.norm(points - point, axis=1) >= TURN_SPREAD * radius
     return np.array(taken).reshape(-1, 2)
 
 
-def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
-                       accept: Callable[[FilletEncoding], bool], max_circles: int,
-                       deadline: float | None) -> DrivableSeed | None:
-    """A verified seed through a place with room to turn round (_turning_places), or None:
-    chains of clear Dubins curves from the start pose to the place, at one of
-    FREE_HEADINGS there, and on to the goal pose, each along the exact route barred behind
-    the start (the way there) or past the goal (the way back), so that it leaves and
-    arrives along the headings. The places are tried by the length of those routes, and
-    the first place whose chains verify gives the seed."""
-    radius = local.min_turning_radius
-    stub = _stub(STUBS[0], radius)
-    start, goal = _stubbed(local, stub)
+def _turning_legs(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
+                  places: np.ndarray, max_circles: int, deadline: float | None
+                  ) -> list[tuple[float, np.ndarray, Route, Route]]:
+    """The TURN_PLACES of ``places`` (nearest first as the crow flies) with the shortest
+    exact routes from the start, barred behind it, and on to the goal, barred past it, so
+    that they leave and arrive along the headings: (length, place, there, back) each,
+    shortest first. A place whose trip as the crow flies is no shorter than the last kept
+    cannot be shorter by road, so the search stops there."""
     ungrown = grown_scene(local, scene, 0.0)
+    radius = local.min_turning_radius
     there_scene = _barred(replace(local, goal_heading=None), ungrown, radius)
     back_scene = _barred(replace(local, start_heading=None), ungrown, radius)
 
-    def route(a: np.ndarray, b: np.ndarray, barred: Scene) -> Route | None:
+    def shortest(a: np.ndarray, b: np.ndarray, barred: Scene) -> Route | None:
         return lazy_shortest_route(a, b, barred, local.bounds,
                                    blocking(a, b, barred.capsules), max_circles,
                                    deadline=deadline).route
 
-    legs = []
-    for place in _turning_places(local, obstacles, start, goal):
-        there, back = route(start, place, there_scene), route(place, goal, back_scene)
-        if there is not None and back is not None:
+    legs: list[tuple[float, np.ndarray, Route, Route]] = []
+    for place in places:
+        crow = float(np.linalg.norm(place - start) + np.linalg.norm(place - goal))
+        if len(legs) == TURN_PLACES and crow >= legs[-1][0]:
+            break
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+        there = shortest(start, place, there_scene)
+        back = None if there is None else shortest(place, goal, back_scene)
+        if back is not None:
             legs.append((there.length + back.length, place, there, back))
-    legs.sort(key=lambda leg: leg[0])
-    for _, place, there, back in legs[:TURN_PLACES]:
-        poses = [(float(place[0]), float(place[1]), float(h))
-                 for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False)]
-        links = _station_links(there, radius, obstacles, local.bounds)
-        firsts = [(pose, _along_route(there, radius, (*start, local.start_heading), pose,
-                                      obstacles, local.bounds, links)) for pose in poses]
-        firsts = [(pose, first) for pose, first in firsts if first is not None]
-        # The way back's links only once a way there is found (none is from a start that
-        # cannot leave, a wall closer than R ahead).
-        links = _station_links(back, radius, obstacles, local.bounds) if firsts else []
-        found = []
-        for pose, first in firsts:
-            second = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
-                                  local.bounds, links)
-            if second is not None:
-                found.append((first[0] + second[0], np.concatenate([first[1], second[1]])))
-        if found:
-            found.sort(key=lambda c: c[0])
-            seed = _verified(local, start, goal, stub, [arcs for _, arcs in found], accept,
-                             deadline)
+            legs = sorted(legs, key=lambda leg: leg[0])[:TURN_PLACES]
+    return legs
+
+
+def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
+                        accept: Callable[[FilletEncoding], bool], max_circles: int,
+                        deadline: float | None) -> DrivableSeed | None:
+    """A verified seed that turns round at a place with room for it, or None: the places
+    of _turning_legs in turn, the first whose chains verify."""
+    radius = local.min_turning_radius
+    stub = _stub(STUBS[0], radius)
+    start, goal = _stubbed(local, stub)
+    places = _turning_places(local, obstacles, start, goal)
+    for _, place, there, back in _turning_legs(local, scene, start, goal, places,
+                                               max_circles, deadline):
+        chains = _chains_through(local, place, there, back, start, goal, obstacles)
+        if chains:
+            seed = _verified(local, start, goal, stub, chains, accept, deadline)
             if seed.verified:
                 return seed
         if deadline is not None and time.perf_counter() >= deadline:
             break
     return None
+
+
+def _chains_through(local: Map, place: np.ndarray, there: Route, back: Route,
+                    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray
+                    ) -> list[np.ndarray]:
+    """Chains of clear Dubins curves from the start pose along ``there`` to ``place`` at
+    one of FREE_HEADINGS, and on along ``back`` to the goal pose: arcs each, shortest
+    first."""
+    radius, bounds = local.min_turning_radius, local.bounds
+    poses = [(float(place[0]), float(place[1]), float(h))
+             for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False)]
+    links_there = _station_links(there, radius, obstacles, bounds)
+    arrivals = [(pose, _along_route(there, radius, (*start, local.start_heading), pose,
+                                    obstacles, bounds, links_there)) for pose in poses]
+    arrivals = [(pose, way) for pose, way in arrivals if way is not None]
+    if not arrivals:  # a start that cannot leave (a wall closer than R ahead)
+        return []
+    links_back = _station_links(back, radius, obstacles, bounds)
+    found = []
+    for pose, way_there in arrivals:
+        way_back = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
+                                bounds, links_back)
+        if way_back is not None:
+            found.append((way_there[0] + way_back[0],
+                          np.concatenate([way_there[1], way_back[1]])))
+    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])]
 
 
 def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:

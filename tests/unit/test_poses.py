@@ -437,47 +437,71 @@ def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_
     assert result.length <= witness
 
 
-def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room():
-    """The one corridor (narrower than 2R) from a yard (west) into a room (east), the start
-    in it facing the room, the goal in the yard behind it facing away: the way back passes
-    the start, and this was answered infeasible. Witness: east into the room, a loop of
-    3/2 pi and a quarter turn back, west out of the corridor."""
-    radius, robot = 1.5, 0.3
-    walls = [{"type": "polygon", "points": [[10, lo], [30, lo], [30, hi], [10, hi]]}
-             for lo, hi in ((0, 4.4), (6.6, 11))]
-    m = {"bounds": {"x_min": 0, "x_max": 45, "y_min": 0, "y_max": 11}, "start": [20, 5.5],
-         "goal": [5, 5.5], "robot_radius": robot, "start_heading": 0.0,
-         "goal_heading": np.pi, "min_turning_radius": radius, "obstacles": walls}
+def _corridor_into_a_room(layout: str) -> dict:
+    """The one corridor, 2.2 wide wall to wall, from a yard (x < 10) into a room (x > 30),
+    start at x = 20 facing the room, goal at x = 5 in the yard facing away (radius 1.5,
+    robot 0.3), as ``layout``: "walls" (thin blocks to the bounds), "blocks" (solid blocks
+    12 deep, the yard 30 wide), or "grid" (free cells in a grid of unknown ones)."""
+    poses = {"start": [20, 5.5], "goal": [5, 5.5], "robot_radius": 0.3,
+             "start_heading": 0.0, "goal_heading": np.pi, "min_turning_radius": 1.5}
+    if layout == "grid":
+        cells = np.full((110, 450), -1, np.int8)  # 0.1 cells, unknown read as occupied
+        for x0, x1, y0, y1 in ((0, 10, 0, 11), (10, 30, 4.4, 6.6), (30, 45, 0, 11)):
+            cells[round(y0 * 10):round(y1 * 10), round(x0 * 10):round(x1 * 10)] = 0
+        return {**poses, "obstacles": [], "grid": {
+            "resolution": 0.1, "origin": [0, 0], "width": 450, "height": 110,
+            "data": cells.ravel().tolist()}}
+    lo, hi, x_min = (0, 11, 0) if layout == "walls" else (-12, 23, -20)
+    walls = [{"type": "polygon", "points": [[10, a], [30, a], [30, b], [10, b]]}
+             for a, b in ((lo, 4.4), (6.6, hi))]
+    return {**poses, "obstacles": walls,
+            "bounds": {"x_min": x_min, "x_max": 45, "y_min": lo, "y_max": hi}}
+
+
+@pytest.mark.parametrize("layout", ["walls", "blocks", "grid"])
+def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room(layout):
+    """The way back to the goal passes the start: this was answered infeasible. Witness:
+    east into the room, a loop of 3/2 pi and a quarter turn back, west out of the corridor.
+    With solid blocks and a wide yard the places nearest as the crow flies lay inside the
+    blocks or round the goal, where the start cannot go without turning first; the grid
+    version's unknown cells hid most of them too."""
+    m = _corridor_into_a_room(layout)
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
+    radius, robot = m["min_turning_radius"], m["robot_radius"]
     turn = 30 + robot + 2 * radius + 0.1  # the loop's centre line, past the corridor
     assert result.length <= (turn - 20) + 2 * np.pi * radius + (turn - 2 * radius - 5)
 
 
 def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
-    """_turning_places on a field with a wall across its middle and a disc: every place keeps
-    TURN_ROOM * R from each obstacle and from the bounds, no two lie within TURN_SPREAD * R,
-    at most TURN_NEAREST come back, and they come nearest to start and goal first."""
+    """_turning_places on a field with a wall across its middle, a disc and a solid block:
+    every place keeps TURN_ROOM * R from each obstacle and from the bounds, none lies in
+    the block, no two lie within TURN_SPREAD * R, at most TURN_CANDIDATES come back, and
+    they come nearest to start and goal first."""
     from planner.kernels import segment_capsule_distance
     from planner.maps import Map
     from planner.scene import build_scene
-    from planner.turning import TURN_NEAREST, TURN_ROOM, TURN_SPREAD, _turning_places
+    from planner.turning import TURN_CANDIDATES, TURN_ROOM, TURN_SPREAD, _turning_places
 
     m = Map.from_dict({
         "bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 20}, "start": [5, 5],
         "goal": [35, 5], "robot_radius": 0.5, "min_turning_radius": 2.0,
-        "obstacles": [{"x": 30, "y": 14, "r": 3},
-                      {"type": "polygon", "points": [[19, 0], [21, 0], [21, 12], [19, 12]]}]})
+        "obstacles": [{"x": 10, "y": 15, "r": 3},
+                      {"type": "polygon", "points": [[19, 0], [21, 0], [21, 12], [19, 12]]},
+                      {"type": "polygon", "points": [[26, 12], [38, 12], [38, 19], [26, 19]]}]})
     local = m.normalized()
     capsules = build_scene(local).capsules
     places = _turning_places(local, capsules, local.start, local.goal)
     radius = local.min_turning_radius
-    assert 1 < len(places) <= TURN_NEAREST
+    assert 1 < len(places) <= TURN_CANDIDATES
     gaps = segment_capsule_distance(places, places, capsules) - capsules[:, 4:]
     x_min, x_max, y_min, y_max = local.bounds
     walls = np.column_stack([places[:, 0] - x_min, x_max - places[:, 0],
                              places[:, 1] - y_min, y_max - places[:, 1]])
     assert (walls >= TURN_ROOM * radius).all() and (gaps >= TURN_ROOM * radius).all()
+    # None deep inside the solid block, as far from its edges as a place in the open.
+    block = (places[:, 0] > 26 / 40) & (places[:, 0] < 38 / 40) & (places[:, 1] > 12 / 40)
+    assert not block.any()
     apart = np.hypot(*(places[:, None] - places[None]).transpose(2, 0, 1))
     assert (apart[np.triu_indices(len(places), 1)] >= TURN_SPREAD * radius).all()
     trip = (np.linalg.norm(places - local.start, axis=1)

@@ -185,3 +185,23 @@ SHAPE_MAPS = {
                                resolution=1.0, origin=(70.0, 10.0))},
     "far": _far(),
 }
+
+
+def test_inside_tells_points_in_a_polygon_or_an_occupied_cell():
+    """Map.inside: a point in the U-shaped polygon's walls or in an occupied cell is inside;
+    one in the U's hollow or its mouth, on a free cell or off the grid is not; discs and
+    the robot's radius are not its business."""
+    polygon_map = Map.from_dict({"bounds": FIELD, "start": [5, 5], "goal": [95, 95],
+                                 "robot_radius": 1.0, "obstacles": [U_TRAP,
+                                                                    {"x": 90, "y": 10, "r": 3}]})
+    points = [[50, 32], [68, 50], [50, 67], [50, 50], [32, 50], [90, 10]]
+    assert polygon_map.inside(np.array(points)).tolist() == [True, True, True, False, False,
+                                                             False]
+    occupied = np.zeros((10, 20), bool)
+    occupied[2:5, 3:8] = True
+    grid = Map.from_dict({"grid": grid_map(occupied, resolution=0.5, origin=(1.0, 2.0)),
+                          "start": [1.2, 2.2], "goal": [10.5, 6.5], "robot_radius": 0.1,
+                          "obstacles": []})
+    # Cell (row 3, column 4) is at x 3.0-3.5, y 3.5-4.0; row 2 starts at y 3.0.
+    points = [[3.2, 3.7], [3.2, 3.05], [3.2, 2.95], [0.5, 3.7], [12.0, 4.0], [5.1, 3.7]]
+    assert grid.inside(np.array(points)).tolist() == [True, True, False, False, False, False]
