@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy import ndimage
 
 from planner.corridor import shrunk_bounds
 from planner.dubins import DubinsPath, dubins_paths, piece_table
@@ -77,10 +78,11 @@ FINER = (ARC_SAMPLES, 17, 33)
 # a point outside every obstacle and at least TURN_ROOM * R from each and from the walls,
 # on a lattice at least R and a TURN_LATTICE-th of the map apart. Up to TURN_CANDIDATES
 # are taken, nearest first as the crow flies, each at least TURN_SPREAD * R from those
-# taken before (not all in one open patch); the TURN_PLACES the vehicle can reach and
-# leave with the shortest exact routes through them are tried in turn.
+# taken before and at most TURN_PER_PATCH from one open patch; the TURN_PLACES the
+# vehicle can reach and leave with the shortest exact routes through them are tried in
+# turn.
 TURN_ROOM, TURN_LATTICE, TURN_SPREAD = 1.0, 64, 4.0
-TURN_CANDIDATES, TURN_PLACES = 16, 3
+TURN_CANDIDATES, TURN_PER_PATCH, TURN_PLACES = 16, 3, 3
 
 
 @dataclass(frozen=True)
@@ -387,32 +389,41 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
 def _turning_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
                     goal: np.ndarray) -> np.ndarray:
-    """Up to TURN_CANDIDATES places with room to turn round, spread apart, the nearest to
-    start and goal together first (see TURN_ROOM)."""
+    """Up to TURN_CANDIDATES places with room to turn round, nearest to start and goal
+    together first as the crow flies, spread apart, at most TURN_PER_PATCH from each open
+    patch (see TURN_ROOM)."""
     radius = local.min_turning_radius
     room = TURN_ROOM * radius
     x_min, x_max, y_min, y_max = local.bounds
     step = max(radius, max(x_max - x_min, y_max - y_min) / TURN_LATTICE)
     xs = np.arange(x_min + room, x_max - room, step)
     ys = np.arange(y_min + room, y_max - room, step)
-    points = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    lattice = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     grown = obstacles.copy()
     grown[:, -1] += room
-    points = points[segments_clear_indexed(points, points, build_index(grown, local.bounds,
-                                                                       0.0))]
-    points = points[~local.inside(points)]
-    trip = np.linalg.norm(points - start, axis=1) + np.linalg.norm(points - goal, axis=1)
-    points = points[np.argsort(trip, kind="stable")]
-    taken = []
+    free = segments_clear_indexed(lattice, lattice, build_index(grown, local.bounds, 0.0))
+    free &= ~local.inside(lattice)
+    # Neighbouring free lattice points form one open patch: a yard round the goal then
+    # gives a few places, not all, and a room beyond a long corridor gets its own.
+    patches = ndimage.label(free.reshape(len(ys), len(xs)), structure=np.ones((3, 3)))[0]
+    points, patch = lattice[free], patches.ravel()[free]
+    crow = np.linalg.norm(points - start, axis=1) + np.linalg.norm(points - goal, axis=1)
+    order = np.argsort(crow, kind="stable")
+    points, patch = points[order], patch[order]
+    taken: list[np.ndarray] = []
+    per_patch = np.zeros(patch.max(initial=0) + 1, np.int64)
     left = np.ones(len(points), bool)
     while left.any() and len(taken) < TURN_CANDIDATES:
-        point = points[np.argmax(left)]
-        taken.append(point)
-        left &= np.linalg.norm(points - point, axis=1) >= TURN_SPREAD * radius
+        k = int(np.argmax(left))
+        taken.append(points[k])
+        per_patch[patch[k]] += 1
+        left &= np.linalg.norm(points - points[k], axis=1) >= TURN_SPREAD * radius
+        if per_patch[patch[k]] == TURN_PER_PATCH:
+            left &= patch != patch[k]
     return np.array(taken).reshape(-1, 2)
 
 
-def _turning_legs(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
+def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
                   places: np.ndarray, max_circles: int, deadline: float | None
                   ) -> list[tuple[float, np.ndarray, Route, Route]]:
     """The TURN_PLACES of ``places`` (nearest first as the crow flies) with the shortest
@@ -425,38 +436,40 @@ def _turning_legs(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
     there_scene = _barred(replace(local, goal_heading=None), ungrown, radius)
     back_scene = _barred(replace(local, start_heading=None), ungrown, radius)
 
-    def shortest(a: np.ndarray, b: np.ndarray, barred: Scene) -> Route | None:
+    def barred_route(a: np.ndarray, b: np.ndarray, barred: Scene) -> Route | None:
         return lazy_shortest_route(a, b, barred, local.bounds,
                                    blocking(a, b, barred.capsules), max_circles,
                                    deadline=deadline).route
 
-    legs: list[tuple[float, np.ndarray, Route, Route]] = []
+    ways: list[tuple[float, np.ndarray, Route, Route]] = []
     for place in places:
         crow = float(np.linalg.norm(place - start) + np.linalg.norm(place - goal))
-        if len(legs) == TURN_PLACES and crow >= legs[-1][0]:
+        if len(ways) == TURN_PLACES and crow >= ways[-1][0]:
             break
         if deadline is not None and time.perf_counter() >= deadline:
             break
-        there = shortest(start, place, there_scene)
-        back = None if there is None else shortest(place, goal, back_scene)
+        there = barred_route(start, place, there_scene)
+        back = None if there is None else barred_route(place, goal, back_scene)
         if back is not None:
-            legs.append((there.length + back.length, place, there, back))
-            legs = sorted(legs, key=lambda leg: leg[0])[:TURN_PLACES]
-    return legs
+            ways.append((there.length + back.length, place, there, back))
+            ways = sorted(ways, key=lambda way: way[0])[:TURN_PLACES]
+    return ways
 
 
 def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
                         accept: Callable[[FilletEncoding], bool], max_circles: int,
                         deadline: float | None) -> DrivableSeed | None:
     """A verified seed that turns round at a place with room for it, or None: the places
-    of _turning_legs in turn, the first whose chains verify."""
+    of _ways_through in turn, the first whose chains verify."""
     radius = local.min_turning_radius
     stub = _stub(STUBS[0], radius)
     start, goal = _stubbed(local, stub)
     places = _turning_places(local, obstacles, start, goal)
-    for _, place, there, back in _turning_legs(local, scene, start, goal, places,
+    for _, place, there, back in _ways_through(local, scene, start, goal, places,
                                                max_circles, deadline):
-        chains = _chains_through(local, place, there, back, start, goal, obstacles)
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+        chains = _chains_through(local, place, there, back, start, goal, obstacles, deadline)
         if chains:
             seed = _verified(local, start, goal, stub, chains, accept, deadline)
             if seed.verified:
@@ -467,23 +480,33 @@ def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
 
 def _chains_through(local: Map, place: np.ndarray, there: Route, back: Route,
-                    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray
-                    ) -> list[np.ndarray]:
+                    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray,
+                    deadline: float | None) -> list[np.ndarray]:
     """Chains of clear Dubins curves from the start pose along ``there`` to ``place`` at
     one of FREE_HEADINGS, and on along ``back`` to the goal pose: arcs each, shortest
-    first."""
+    first (those found by ``deadline``)."""
     radius, bounds = local.min_turning_radius, local.bounds
-    poses = [(float(place[0]), float(place[1]), float(h))
-             for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False)]
+
+    def late() -> bool:
+        return deadline is not None and time.perf_counter() >= deadline
+
     links_there = _station_links(there, radius, obstacles, bounds)
-    arrivals = [(pose, _along_route(there, radius, (*start, local.start_heading), pose,
-                                    obstacles, bounds, links_there)) for pose in poses]
-    arrivals = [(pose, way) for pose, way in arrivals if way is not None]
-    if not arrivals:  # a start that cannot leave (a wall closer than R ahead)
+    arrivals = []
+    for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False):
+        pose = (float(place[0]), float(place[1]), float(h))
+        way = _along_route(there, radius, (*start, local.start_heading), pose, obstacles,
+                           bounds, links_there)
+        if way is not None:
+            arrivals.append((pose, way))
+        if late():
+            break
+    if not arrivals:  # no chain reaches the place: the way back's links are not needed
         return []
     links_back = _station_links(back, radius, obstacles, bounds)
     found = []
     for pose, way_there in arrivals:
+        if late():
+            break
         way_back = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
                                 bounds, links_back)
         if way_back is not None:

@@ -437,39 +437,42 @@ def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_
     assert result.length <= witness
 
 
-def _corridor_into_a_room(layout: str) -> dict:
-    """The one corridor, 2.2 wide wall to wall, from a yard (x < 10) into a room (x > 30),
-    start at x = 20 facing the room, goal at x = 5 in the yard facing away (radius 1.5,
-    robot 0.3), as ``layout``: "walls" (thin blocks to the bounds), "blocks" (solid blocks
-    12 deep, the yard 30 wide), or "grid" (free cells in a grid of unknown ones)."""
-    poses = {"start": [20, 5.5], "goal": [5, 5.5], "robot_radius": 0.3,
-             "start_heading": 0.0, "goal_heading": np.pi, "min_turning_radius": 1.5}
+def _corridor_into_a_room(layout: str) -> tuple[dict, float]:
+    """The one corridor, 2.2 wide wall to wall, from a yard (x < 10) into a room (past
+    the corridor's end), start at x = 20 facing the room, goal at x = 5 in the yard facing
+    away (radius 1.5, robot 0.3), as ``layout``: "walls" (thin blocks to the bounds),
+    "blocks" (solid blocks 12 deep, the yard 30 wide), "long" (a corridor 40 long, the
+    yard 50 wide and 71 high) or "grid" (free cells in 35 x 45 m of unknown ones); and
+    the corridor's end."""
+    poses = {"robot_radius": 0.3, "start_heading": 0.0, "goal_heading": np.pi,
+             "min_turning_radius": 1.5}
     if layout == "grid":
-        cells = np.full((110, 450), -1, np.int8)  # 0.1 cells, unknown read as occupied
-        for x0, x1, y0, y1 in ((0, 10, 0, 11), (10, 30, 4.4, 6.6), (30, 45, 0, 11)):
+        cells = np.full((350, 450), -1, np.int8)  # 0.1 m cells, unknown read as occupied
+        for x0, x1, y0, y1 in ((0, 10, 12, 23), (10, 30, 16.4, 18.6), (30, 45, 12, 23)):
             cells[round(y0 * 10):round(y1 * 10), round(x0 * 10):round(x1 * 10)] = 0
-        return {**poses, "obstacles": [], "grid": {
-            "resolution": 0.1, "origin": [0, 0], "width": 450, "height": 110,
-            "data": cells.ravel().tolist()}}
-    lo, hi, x_min = (0, 11, 0) if layout == "walls" else (-12, 23, -20)
-    walls = [{"type": "polygon", "points": [[10, a], [30, a], [30, b], [10, b]]}
+        return {**poses, "start": [20, 17.5], "goal": [5, 17.5], "obstacles": [], "grid": {
+            "resolution": 0.1, "origin": [0, 0], "width": 450, "height": 350,
+            "data": cells.ravel().tolist()}}, 30.0
+    end, lo, hi, x_min = {"walls": (30, 0, 11, 0), "blocks": (30, -12, 23, -20),
+                          "long": (50, -30, 41, -40)}[layout]
+    walls = [{"type": "polygon", "points": [[10, a], [end, a], [end, b], [10, b]]}
              for a, b in ((lo, 4.4), (6.6, hi))]
-    return {**poses, "obstacles": walls,
-            "bounds": {"x_min": x_min, "x_max": 45, "y_min": lo, "y_max": hi}}
+    return {**poses, "start": [20, 5.5], "goal": [5, 5.5], "obstacles": walls,
+            "bounds": {"x_min": x_min, "x_max": end + 15, "y_min": lo, "y_max": hi}}, end
 
 
-@pytest.mark.parametrize("layout", ["walls", "blocks", "grid"])
+@pytest.mark.parametrize("layout", ["walls", "blocks", "long", "grid"])
 def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room(layout):
     """The way back to the goal passes the start: this was answered infeasible. Witness:
-    east into the room, a loop of 3/2 pi and a quarter turn back, west out of the corridor.
-    With solid blocks and a wide yard the places nearest as the crow flies lay inside the
-    blocks or round the goal, where the start cannot go without turning first; the grid
-    version's unknown cells hid most of them too."""
-    m = _corridor_into_a_room(layout)
+    into the room, a loop of 3/2 pi and a quarter turn back, out of the corridor. Past the
+    thin walls, the places nearest as the crow flies lay inside the solid blocks or the
+    grid's unknown cells, or round the goal, where the start cannot go without turning
+    first: the room's were not among them."""
+    m, end = _corridor_into_a_room(layout)
     result = plan(m, {"seed": 0})
     assert_drivable(result, m)
     radius, robot = m["min_turning_radius"], m["robot_radius"]
-    turn = 30 + robot + 2 * radius + 0.1  # the loop's centre line, past the corridor
+    turn = end + robot + 2 * radius + 0.1  # the loop's centre line, past the corridor
     assert result.length <= (turn - 20) + 2 * np.pi * radius + (turn - 2 * radius - 5)
 
 
