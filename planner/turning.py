@@ -474,8 +474,6 @@ def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             seed = _verified(local, start, goal, stub, chains, accept, deadline)
             if seed.verified:
                 return seed
-        if deadline is not None and time.perf_counter() >= deadline:
-            break
     return None
 
 
