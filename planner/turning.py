@@ -25,11 +25,11 @@ from scipy import ndimage
 from planner.corridor import shrunk_bounds
 from planner.dubins import DubinsPath, dubins_paths, piece_table
 from planner.fillets import ARC_SAMPLES, MAX_CORNER, FilletEncoding
-from planner.kernels import arcs_clear, segments_clear, segments_clear_indexed
+from planner.kernels import arcs_clear_indexed, segments_clear_indexed
 from planner.maps import Map
 from planner.scene import POLYGON, Scene, point_gaps
 from planner.shortest import Route, blocking, lazy_shortest_route
-from planner.spatial import build_index
+from planner.spatial import AllObstacles, GridIndex, build_index
 from planner.verdict import HEADING_TOLERANCE, heading_errors
 
 # Circles grow to this many times R, so that arcs drawn as chords still bend at <= 1 / R.
@@ -262,22 +262,37 @@ def _arc_box(arcs: np.ndarray) -> np.ndarray:
                             cy + r * np.where(passes(0.5 * np.pi), 1.0, sin.max(0))])
 
 
-def _clear(paths: list[DubinsPath], obstacles: np.ndarray,
-           bounds: tuple[float, ...]) -> np.ndarray:
-    """Which Dubins paths keep clear of ``obstacles`` and inside ``bounds``: each straight
-    and each arc tested exactly, all paths' pieces in two compiled passes."""
-    if not paths:
-        return np.zeros(0, bool)
-    table = piece_table(paths)
-    a, b, on_line = table.segments()
-    arcs, on_arc = table.arcs()
-    ok_line = segments_clear(a, b, obstacles, 0.0) & _inside(a, bounds) & _inside(b, bounds)
-    box = _arc_box(arcs)
-    ok_arc = (arcs_clear(arcs, obstacles, 0.0) & _inside(box[:, [0, 2]], bounds)
-              & _inside(box[:, [1, 3]], bounds))
-    bad = (np.bincount(on_line, weights=~ok_line, minlength=len(paths))
-           + np.bincount(on_arc, weights=~ok_arc, minlength=len(paths)))
-    return bad == 0
+@dataclass(frozen=True)
+class Clearance:
+    """What a Dubins path must keep clear of: the optimiser's guarded capsules, indexed
+    once per seed search (tested in full, a large grid's thousands of traced edges took a
+    third of a pose plan), and the bounds."""
+
+    index: AllObstacles | GridIndex
+    bounds: tuple[float, ...]
+
+    @classmethod
+    def build(cls, obstacles: np.ndarray, bounds: tuple[float, ...],
+              radius: float) -> Clearance:
+        """The index of ``obstacles`` for curves of turning radius ``radius``."""
+        return cls(build_index(obstacles, bounds, 0.5 * radius), bounds)
+
+    def of(self, paths: list[DubinsPath]) -> np.ndarray:
+        """Which ``paths`` keep clear of the obstacles and inside the bounds: each straight
+        and each arc tested exactly, all paths' pieces in two compiled passes."""
+        if not paths:
+            return np.zeros(0, bool)
+        table = piece_table(paths)
+        a, b, on_line = table.segments()
+        arcs, on_arc = table.arcs()
+        ok_line = (segments_clear_indexed(a, b, self.index) & _inside(a, self.bounds)
+                   & _inside(b, self.bounds))
+        box = _arc_box(arcs)
+        ok_arc = (arcs_clear_indexed(arcs, self.index) & _inside(box[:, [0, 2]], self.bounds)
+                  & _inside(box[:, [1, 3]], self.bounds))
+        bad = (np.bincount(on_line, weights=~ok_line, minlength=len(paths))
+               + np.bincount(on_arc, weights=~ok_arc, minlength=len(paths)))
+        return bad == 0
 
 
 def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
@@ -295,6 +310,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     if straight is not None:
         return straight
     radius = local.min_turning_radius
+    clearance = Clearance.build(obstacles, local.bounds, radius)
     grown = grown_scene(local, scene, radius)
     route = lazy_shortest_route(local.start, local.goal, grown, local.bounds,
                                 blocking(local.start, local.goal, grown.capsules), max_circles,
@@ -330,18 +346,16 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
         """_along_route from these ends, the links between ``along``'s own stations drawn
         once for every stub (keyed by the route, kept alive here, from the caches above)."""
         if id(along) not in links:
-            links[id(along)] = (along, _station_links(along, radius, obstacles, local.bounds))
+            links[id(along)] = (along, _station_links(along, radius, clearance))
         return _along_route(along, radius, (*start, local.start_heading),
-                            (*goal, local.goal_heading), obstacles, local.bounds,
-                            links[id(along)][1])
+                            (*goal, local.goal_heading), clearance, links[id(along)][1])
 
     first = None
     for share in STUBS:
         stub = _stub(share, radius)
         start, goal = _stubbed(local, stub)
         candidates = [] if route is None else _grown_candidates(
-            route, radius, start, goal, local.start_heading, local.goal_heading, obstacles,
-            local.bounds)
+            route, radius, start, goal, local.start_heading, local.goal_heading, clearance)
         if route is None or not candidates or detour:
             # A passage narrower than about 2R closes when the obstacles grow by R, yet a
             # vehicle may drive straight through it: Dubins curves along the exact route.
@@ -382,7 +396,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             break  # without a heading every stub gives the same ends
     out_of_time = deadline is not None and time.perf_counter() >= deadline
     if not out_of_time and (local.start_heading is not None or local.goal_heading is not None):
-        return _turning_place_seed(local, scene, obstacles, accept, max_circles,
+        return _turning_place_seed(local, scene, clearance, accept, max_circles,
                                    deadline) or first
     return first
 
@@ -456,7 +470,7 @@ def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
     return ways
 
 
-def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
+def _turning_place_seed(local: Map, scene: Scene, clearance: Clearance,
                         accept: Callable[[FilletEncoding], bool], max_circles: int,
                         deadline: float | None) -> DrivableSeed | None:
     """A verified seed that turns round at a place with room for it, or None: the places
@@ -464,12 +478,12 @@ def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     radius = local.min_turning_radius
     stub = _stub(STUBS[0], radius)
     start, goal = _stubbed(local, stub)
-    places = _turning_places(local, obstacles, start, goal)
+    places = _turning_places(local, clearance.index.obstacles, start, goal)
     for _, place, there, back in _ways_through(local, scene, start, goal, places,
                                                max_circles, deadline):
         if deadline is not None and time.perf_counter() >= deadline:
             break
-        chains = _chains_through(local, place, there, back, start, goal, obstacles, deadline)
+        chains = _chains_through(local, place, there, back, start, goal, clearance, deadline)
         if chains:
             seed = _verified(local, start, goal, stub, chains, accept, deadline)
             if seed.verified:
@@ -478,35 +492,35 @@ def _turning_place_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
 
 def _chains_through(local: Map, place: np.ndarray, there: Route, back: Route,
-                    start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray,
+                    start: np.ndarray, goal: np.ndarray, clearance: Clearance,
                     deadline: float | None) -> list[np.ndarray]:
     """Chains of clear Dubins curves from the start pose along ``there`` to ``place`` at
     one of FREE_HEADINGS, and on along ``back`` to the goal pose: arcs each, shortest
     first (those found by ``deadline``)."""
-    radius, bounds = local.min_turning_radius, local.bounds
+    radius = local.min_turning_radius
 
     def late() -> bool:
         return deadline is not None and time.perf_counter() >= deadline
 
-    links_there = _station_links(there, radius, obstacles, bounds)
+    links_there = _station_links(there, radius, clearance)
     arrivals = []
     for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False):
         pose = (float(place[0]), float(place[1]), float(h))
-        way = _along_route(there, radius, (*start, local.start_heading), pose, obstacles,
-                           bounds, links_there)
+        way = _along_route(there, radius, (*start, local.start_heading), pose, clearance,
+                           links_there)
         if way is not None:
             arrivals.append((pose, way))
         if late():
             break
     if not arrivals:  # no chain reaches the place: the way back's links are not needed
         return []
-    links_back = _station_links(back, radius, obstacles, bounds)
+    links_back = _station_links(back, radius, clearance)
     found = []
     for pose, way_there in arrivals:
         if late():
             break
-        way_back = _along_route(back, radius, pose, (*goal, local.goal_heading), obstacles,
-                                bounds, links_back)
+        way_back = _along_route(back, radius, pose, (*goal, local.goal_heading), clearance,
+                                links_back)
         if way_back is not None:
             found.append((way_there[0] + way_back[0],
                           np.concatenate([way_there[1], way_back[1]])))
@@ -555,8 +569,8 @@ def _stubbed(local: Map, stub: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.ndarray,
-                      hs: float | None, hg: float | None, obstacles: np.ndarray,
-                      bounds: tuple[float, ...]) -> list[tuple[float, np.ndarray]]:
+                      hs: float | None, hg: float | None, clearance: Clearance
+                      ) -> list[tuple[float, np.ndarray]]:
     """Drivable paths from the route among the grown obstacles, joined to the headings,
     and the direct Dubins curves that keep clear: (length, arcs) each."""
     points, headings, at = _stations(route, radius)
@@ -571,9 +585,9 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
     first_ok = at >= end[early].max(initial=0.0)
     last_ok = at <= begin[late].min(initial=length)
     for limit in (OPTIONS, None):
-        starts = _end_options(start, hs, points, headings, at, radius, obstacles, bounds,
+        starts = _end_options(start, hs, points, headings, at, radius, clearance,
                               first_ok, True, limit)
-        goals = _end_options(goal, hg, points, headings, at, radius, obstacles, bounds,
+        goals = _end_options(goal, hg, points, headings, at, radius, clearance,
                              last_ok, False, limit)
         # A join at station i and one at j >= i: the route runs between them.
         pairs = [(ci + (at[j] - at[i]) + cj, i, j) for i, ci, _ in starts
@@ -589,7 +603,7 @@ def _grown_candidates(route: Route, radius: float, start: np.ndarray, goal: np.n
         candidates.append((total, np.concatenate([arcs_i, middle, arcs_j]).reshape(-1, 5)))
     if hs is not None and hg is not None:
         direct = dubins_paths((*start, hs), (*goal, hg), radius)
-        clear = _clear(direct, obstacles, bounds)
+        clear = clearance.of(direct)
         for k in np.flatnonzero(clear):
             candidates.append((direct[k].length, _arcs_of(direct[k])))
     return candidates
@@ -625,8 +639,8 @@ def _station_poses(route: Route, radius: float) -> list[tuple[float, float, floa
             for (x, y), h in zip(points[inner], headings[inner], strict=True)]
 
 
-def _station_links(route: Route, radius: float, obstacles: np.ndarray,
-                   bounds: tuple[float, ...]) -> list[tuple[int, int, DubinsPath]]:
+def _station_links(route: Route, radius: float,
+                   clearance: Clearance) -> list[tuple[int, int, DubinsPath]]:
     """The clear Dubins links between ``route``'s inner stations, numbered from 1 as
     _along_route numbers its poses: the same whatever the end poses, so drawn once for
     all the stubs (most of the links, and of the time, on a long route)."""
@@ -635,13 +649,12 @@ def _station_links(route: Route, radius: float, obstacles: np.ndarray,
     links = [(i, j, path) for i in range(1, n - 1)
              for j in range(i + 1, min(n - 1, i + 1 + LINK_SPAN))
              for path in dubins_paths(poses[i - 1], poses[j - 1], radius)]
-    clear = _clear([path for _, _, path in links], obstacles, bounds)
+    clear = clearance.of([path for _, _, path in links])
     return [link for link, ok in zip(links, clear, strict=True) if ok]
 
 
 def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
-                 obstacles: np.ndarray, bounds: tuple[float, ...],
-                 inner: list[tuple[int, int, DubinsPath]]
+                 clearance: Clearance, inner: list[tuple[int, int, DubinsPath]]
                  ) -> tuple[float, np.ndarray] | None:
     """The length and arcs of the shortest chain of clear Dubins curves from the ``start`` pose
     through poses on ``route`` (its stations, in order) to the ``goal`` pose (a heading of
@@ -658,7 +671,7 @@ def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
     n = len(poses)
     ends = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
             if i == 0 or j == n - 1 for path in dubins_paths(poses[i], poses[j], radius)]
-    clear = _clear([path for _, _, path in ends], obstacles, bounds)
+    clear = clearance.of([path for _, _, path in ends])
     cost = np.full((n, n), np.inf)
     best_path: dict[tuple[int, int], DubinsPath] = {}
     for i, j, path in [link for link, ok in zip(ends, clear, strict=True) if ok] + inner:
@@ -691,8 +704,8 @@ Join = tuple[int, float, np.ndarray]  # station, length from the end to it, its 
 
 
 def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
-                 headings: np.ndarray, at: np.ndarray, radius: float, obstacles: np.ndarray,
-                 bounds: tuple[float, ...], allowed: np.ndarray,
+                 headings: np.ndarray, at: np.ndarray, radius: float, clearance: Clearance,
+                 allowed: np.ndarray,
                  is_start: bool, limit: int | None) -> list[Join]:
     """Ways to join one end to the route: the ``limit`` shortest clear ones (None: all)
     counting the route beyond the join. Without a heading, the route's own end, if
@@ -708,18 +721,18 @@ def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
     rest = (at[-1] - at) if is_start else at
     roots = [((float(point[0]), float(point[1]), float(h)), np.zeros((0, 5)), 0.0)
              for h in tries]
-    found = _joins(roots, points, headings, rest, idx, radius, obstacles, bounds,
+    found = _joins(roots, points, headings, rest, idx, radius, clearance,
                    is_start, limit)
     if heading is not None and (not found or np.abs(found[0][2][:, 4]).sum() > LOOP):
         back = heading if is_start else heading + np.pi
         tree = _manoeuvres((float(point[0]), float(point[1]), float(back)), radius,
-                           obstacles, bounds)
+                           clearance)
         if not is_start:
             # Grown backwards from the goal: joined forwards, driven the other way.
             tree = [((x, y, h + np.pi), _reversed(arcs), length)
                     for (x, y, h), arcs, length in tree]
         found += _joins(tree, points, headings, rest, idx[:MANOEUVRE_STATIONS], radius,
-                        obstacles, bounds, is_start, limit)
+                        clearance, is_start, limit)
     best: dict[int, Join] = {}
     for join in found:
         if join[0] not in best or join[1] < best[join[0]][1]:
@@ -729,7 +742,7 @@ def _end_options(point: np.ndarray, heading: float | None, points: np.ndarray,
 
 def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
            points: np.ndarray, headings: np.ndarray, rest: np.ndarray, idx: np.ndarray,
-           radius: float, obstacles: np.ndarray, bounds: tuple[float, ...],
+           radius: float, clearance: Clearance,
            is_start: bool, limit: int | None) -> list[Join]:
     """Dubins joins from each root (a pose, the arcs driven to reach it, their length) to
     the stations ``idx``, shortest first a batch at a time, the first ``limit`` clear."""
@@ -742,7 +755,7 @@ def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
     # Shortest first, a batch at a time: most ends need one batch, not every join drawn.
     for b in range(0, len(joins), JOIN_BATCH):
         batch = joins[b:b + JOIN_BATCH]
-        clear = _clear([j[1] for j in batch], obstacles, bounds)
+        clear = clearance.of([j[1] for j in batch])
         for (i, path, arcs, length), ok in zip(batch, clear, strict=True):
             if ok and all(i != f[0] for f in found):
                 own = _arcs_of(path)
@@ -753,8 +766,8 @@ def _joins(roots: list[tuple[tuple[float, float, float], np.ndarray, float]],
     return found
 
 
-def _manoeuvres(pose: tuple[float, float, float], radius: float, obstacles: np.ndarray,
-                bounds: tuple[float, ...]) -> list[tuple[tuple[float, float, float],
+def _manoeuvres(pose: tuple[float, float, float], radius: float, clearance: Clearance
+                ) -> list[tuple[tuple[float, float, float],
                                                          np.ndarray, float]]:
     """Every clear chain of up to MANOEUVRE_DEPTH primitives from ``pose`` (an arc of
     MANOEUVRE_TURN either way, or a straight of R): (end pose, arcs, length)."""
@@ -765,7 +778,7 @@ def _manoeuvres(pose: tuple[float, float, float], radius: float, obstacles: np.n
     for _ in range(MANOEUVRE_DEPTH):
         children = [(DubinsPath(p, radius, word, lengths), arcs, length)
                     for p, arcs, length in frontier for word, lengths in primitives]
-        clear = _clear([c[0] for c in children], obstacles, bounds)
+        clear = clearance.of([c[0] for c in children])
         frontier = [(path.end(), np.concatenate([arcs, _arcs_of(path)]), length + path.length)
                     for (path, arcs, length), ok in zip(children, clear, strict=True) if ok]
         out += frontier

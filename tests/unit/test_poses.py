@@ -154,24 +154,29 @@ def test_the_papers_searches_carry_the_constraints_as_penalties(search):
     assert result.feasible == (result.violations == ())
 
 
+@pytest.mark.parametrize("count", [12, 120])
 @pytest.mark.parametrize("seed", range(3))
-def test_the_seeds_clearance_test_is_exact_on_straights_and_arcs(seed):
+def test_the_seeds_clearance_test_is_exact_on_straights_and_arcs(seed, count):
     """turning's test of Dubins joins against discs and the bounds agrees with a dense
     sampling of each path: clear where every sample keeps out, blocked where one enters
-    by more than the sampling's own error."""
+    by more than the sampling's own error; with few discs (all tested) and many (a grid
+    index)."""
     from planner.dubins import dubins_paths
-    from planner.turning import _clear
+    from planner.spatial import GridIndex
+    from planner.turning import Clearance
 
     rng = np.random.default_rng(seed)
     bounds = (0.0, 20.0, 0.0, 10.0)
-    discs = np.column_stack([rng.uniform(0, 20, 12), rng.uniform(0, 10, 12),
-                             rng.uniform(0.2, 1.0, 12)])
+    discs = np.column_stack([rng.uniform(0, 20, count), rng.uniform(0, 10, count),
+                             rng.uniform(0.2, 1.0, count) * np.sqrt(12 / count)])
     paths = []
     for _ in range(60):
         q0 = (*rng.uniform((1, 1), (19, 9)), rng.uniform(-np.pi, np.pi))
         q1 = (*rng.uniform((1, 1), (19, 9)), rng.uniform(-np.pi, np.pi))
         paths += dubins_paths(q0, q1, rng.uniform(0.5, 2.0))
-    exact = _clear(paths, discs, bounds)
+    clearance = Clearance.build(discs, bounds, 1.0)
+    assert isinstance(clearance.index, GridIndex) == (count > 12)
+    exact = clearance.of(paths)
     step = 1e-3
     sagitta = step * step / (8 * 0.5)
     for path, ok in zip(paths, exact, strict=True):
