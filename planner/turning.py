@@ -74,14 +74,17 @@ CORNER_RANGE = 3.0
 # Samples per arc tried in turn, when chords of the coarser one cut an obstacle.
 FINER = (ARC_SAMPLES, 17, 33)
 # Where no chain along a route from start to goal keeps clear (the vehicle faces the wrong
-# way in an aisle too narrow to turn in), a chain through a place with room to turn round:
-# a point outside every obstacle and at least TURN_ROOM * R from each and from the walls,
-# on a lattice at least R and a TURN_LATTICE-th of the map apart. Up to TURN_CANDIDATES
-# are taken, nearest first as the crow flies, each at least TURN_SPREAD * R from those
-# taken before and at most TURN_PER_PATCH from one open patch; the TURN_PLACES the
-# vehicle can reach and leave with the shortest exact routes through them are tried in
-# turn.
-TURN_ROOM, TURN_LATTICE, TURN_SPREAD = 1.0, 64, 4.0
+# way in an aisle too narrow to turn in), a chain through a turning circle: a circle of
+# radius R inside the walls whose whole rim keeps clear of every obstacle (one inside it
+# is driven round), its centre on a lattice TURN_STEP * R and at least a TURN_LATTICE-th
+# of the map apart. The vehicle joins its rim at one of TURN_POSES poses along it, drives
+# round it either way and leaves at another. Up to TURN_CANDIDATES circles are taken,
+# nearest first as the crow flies, each centre at least TURN_SPREAD * R from those taken
+# before and at most TURN_PER_PATCH from one patch of neighbouring clear circles; the
+# TURN_PLACES the vehicle can reach and leave with the shortest exact routes through
+# them are tried in turn, the shortest TURN_CHAINS chains round each.
+TURN_STEP, TURN_LATTICE, TURN_SPREAD, TURN_POSES = 0.25, 128, 4.0, 12
+TURN_CHAINS = 16
 TURN_CANDIDATES, TURN_PER_PATCH, TURN_PLACES = 16, 3, 3
 
 
@@ -401,50 +404,54 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
     return first
 
 
-def _turning_places(local: Map, obstacles: np.ndarray, start: np.ndarray,
-                    goal: np.ndarray) -> np.ndarray:
-    """Up to TURN_CANDIDATES places with room to turn round, nearest to start and goal
-    together first as the crow flies, spread apart, at most TURN_PER_PATCH from each open
-    patch (see TURN_ROOM)."""
+def _turning_circles(local: Map, clearance: Clearance, start: np.ndarray,
+                     goal: np.ndarray) -> np.ndarray:
+    """The centres of up to TURN_CANDIDATES turning circles (see TURN_STEP), nearest to
+    start and goal together first as the crow flies, spread apart: the first half at most
+    TURN_PER_PATCH from each patch of neighbouring ones, the rest from anywhere."""
     radius = local.min_turning_radius
-    room = TURN_ROOM * radius
     x_min, x_max, y_min, y_max = local.bounds
-    step = max(radius, max(x_max - x_min, y_max - y_min) / TURN_LATTICE)
-    xs = np.arange(x_min + room, x_max - room, step)
-    ys = np.arange(y_min + room, y_max - room, step)
+    step = max(TURN_STEP * radius, max(x_max - x_min, y_max - y_min) / TURN_LATTICE)
+    xs = np.arange(x_min + radius, x_max - radius, step)
+    ys = np.arange(y_min + radius, y_max - radius, step)
     lattice = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    grown = obstacles.copy()
-    grown[:, -1] += room
-    free = segments_clear_indexed(lattice, lattice, build_index(grown, local.bounds, 0.0))
-    free &= ~local.inside(lattice)
-    # Neighbouring free lattice points form one open patch: a yard round the goal then
-    # gives a few places, not all, and a room beyond a long corridor gets its own.
+    rims = np.column_stack([lattice, np.full((len(lattice), 3), (radius, 0.0, 2.0 * np.pi))])
+    # A rim that crosses no edge lies wholly outside an obstacle or wholly inside one: one
+    # point of it tells which.
+    free = (arcs_clear_indexed(rims, clearance.index)
+            & ~local.inside(lattice + np.array([radius, 0.0])))
+    # Neighbouring clear circles form one patch: a yard round the goal then gives a few
+    # circles, not all, and a room beyond a long corridor gets its own; the rest, from
+    # anywhere, reach the far side of a patch that wraps round rows of racks.
     patches = ndimage.label(free.reshape(len(ys), len(xs)), structure=np.ones((3, 3)))[0]
-    points, patch = lattice[free], patches.ravel()[free]
-    crow = np.linalg.norm(points - start, axis=1) + np.linalg.norm(points - goal, axis=1)
+    centres, patch = lattice[free], patches.ravel()[free]
+    crow = np.linalg.norm(centres - start, axis=1) + np.linalg.norm(centres - goal, axis=1)
     order = np.argsort(crow, kind="stable")
-    points, patch = points[order], patch[order]
+    centres, patch = centres[order], patch[order]
     taken: list[np.ndarray] = []
     per_patch = np.zeros(patch.max(initial=0) + 1, np.int64)
-    left = np.ones(len(points), bool)
-    while left.any() and len(taken) < TURN_CANDIDATES:
-        k = int(np.argmax(left))
-        taken.append(points[k])
+    apart = np.ones(len(centres), bool)
+    while len(taken) < TURN_CANDIDATES:
+        capped = apart & (per_patch[patch] < TURN_PER_PATCH)
+        pool = capped if len(taken) < TURN_CANDIDATES // 2 and capped.any() else apart
+        if not pool.any():
+            break
+        k = int(np.argmax(pool))
+        taken.append(centres[k])
         per_patch[patch[k]] += 1
-        left &= np.linalg.norm(points - points[k], axis=1) >= TURN_SPREAD * radius
-        if per_patch[patch[k]] == TURN_PER_PATCH:
-            left &= patch != patch[k]
+        apart &= np.linalg.norm(centres - centres[k], axis=1) >= TURN_SPREAD * radius
     return np.array(taken).reshape(-1, 2)
 
 
 def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
-                  places: np.ndarray, max_circles: int, deadline: float | None
+                  centres: np.ndarray, max_circles: int, deadline: float | None
                   ) -> list[tuple[float, np.ndarray, Route, Route]]:
-    """The TURN_PLACES of ``places`` (nearest first as the crow flies) with the shortest
-    exact routes from the start, barred behind it, and on to the goal, barred past it, so
-    that they leave and arrive along the headings: (length, place, there, back) each,
-    shortest first. A place whose trip as the crow flies is no shorter than the last kept
-    cannot be shorter by road, so the search stops there."""
+    """The TURN_PLACES turning circles of ``centres`` with the shortest exact routes from
+    the start, barred behind it, to the point of the rim that faces the trip, and from
+    there on to the goal, barred past it, so that they leave and arrive along the
+    headings: (length, centre, there, back) each, shortest first. They are looked at
+    nearest first as the crow flies: a circle whose trip that way is no shorter than the
+    last kept cannot be shorter by road, so the search stops there."""
     ungrown = grown_scene(local, scene, 0.0)
     radius = local.min_turning_radius
     there_scene = _barred(replace(local, goal_heading=None), ungrown, radius)
@@ -455,17 +462,22 @@ def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
                                    blocking(a, b, barred.capsules), max_circles,
                                    deadline=deadline).route
 
+    toward = 0.5 * (start + goal) - centres
+    norm = np.linalg.norm(toward, axis=1, keepdims=True)
+    rims = centres + radius * np.where(norm > 0.0, toward / np.where(norm > 0.0, norm, 1.0),
+                                       [1.0, 0.0])
+    crows = np.linalg.norm(rims - start, axis=1) + np.linalg.norm(rims - goal, axis=1)
     ways: list[tuple[float, np.ndarray, Route, Route]] = []
-    for place in places:
-        crow = float(np.linalg.norm(place - start) + np.linalg.norm(place - goal))
+    for k in np.argsort(crows, kind="stable"):
+        centre, rim, crow = centres[k], rims[k], float(crows[k])
         if len(ways) == TURN_PLACES and crow >= ways[-1][0]:
             break
         if deadline is not None and time.perf_counter() >= deadline:
             break
-        there = barred_route(start, place, there_scene)
-        back = None if there is None else barred_route(place, goal, back_scene)
+        there = barred_route(start, rim, there_scene)
+        back = None if there is None else barred_route(rim, goal, back_scene)
         if back is not None:
-            ways.append((there.length + back.length, place, there, back))
+            ways.append((there.length + back.length, centre, there, back))
             ways = sorted(ways, key=lambda way: way[0])[:TURN_PLACES]
     return ways
 
@@ -473,17 +485,17 @@ def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
 def _turning_place_seed(local: Map, scene: Scene, clearance: Clearance,
                         accept: Callable[[FilletEncoding], bool], max_circles: int,
                         deadline: float | None) -> DrivableSeed | None:
-    """A verified seed that turns round at a place with room for it, or None: the places
-    of _ways_through in turn, the first whose chains verify."""
+    """A verified seed that turns round on a turning circle, or None: the circles of
+    _ways_through in turn, the first whose chains verify."""
     radius = local.min_turning_radius
     stub = _stub(STUBS[0], radius)
     start, goal = _stubbed(local, stub)
-    places = _turning_places(local, clearance.index.obstacles, start, goal)
-    for _, place, there, back in _ways_through(local, scene, start, goal, places,
-                                               max_circles, deadline):
+    centres = _turning_circles(local, clearance, start, goal)
+    for _, centre, there, back in _ways_through(local, scene, start, goal, centres,
+                                                max_circles, deadline):
         if deadline is not None and time.perf_counter() >= deadline:
             break
-        chains = _chains_through(local, place, there, back, start, goal, clearance, deadline)
+        chains = _chains_round(local, centre, there, back, start, goal, clearance, deadline)
         if chains:
             seed = _verified(local, start, goal, stub, chains, accept, deadline)
             if seed.verified:
@@ -491,40 +503,52 @@ def _turning_place_seed(local: Map, scene: Scene, clearance: Clearance,
     return None
 
 
-def _chains_through(local: Map, place: np.ndarray, there: Route, back: Route,
-                    start: np.ndarray, goal: np.ndarray, clearance: Clearance,
-                    deadline: float | None) -> list[np.ndarray]:
-    """Chains of clear Dubins curves from the start pose along ``there`` to ``place`` at
-    one of FREE_HEADINGS, and on along ``back`` to the goal pose: arcs each, shortest
+def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
+                  start: np.ndarray, goal: np.ndarray, clearance: Clearance,
+                  deadline: float | None) -> list[np.ndarray]:
+    """The TURN_CHAINS shortest chains of clear Dubins curves from the start pose along
+    ``there`` to one of TURN_POSES poses along the turning circle round ``centre``, round
+    it (either way) to another, and on along ``back`` to the goal pose: arcs each, shortest
     first (those found by ``deadline``)."""
     radius = local.min_turning_radius
 
     def late() -> bool:
         return deadline is not None and time.perf_counter() >= deadline
 
+    angles = np.linspace(-np.pi, np.pi, TURN_POSES, endpoint=False)
+    rim = centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
     links_there = _station_links(there, radius, clearance)
-    arrivals = []
-    for h in np.linspace(-np.pi, np.pi, FREE_HEADINGS, endpoint=False):
-        pose = (float(place[0]), float(place[1]), float(h))
-        way = _along_route(there, radius, (*start, local.start_heading), pose, clearance,
-                           links_there)
-        if way is not None:
-            arrivals.append((pose, way))
-        if late():
-            break
-    if not arrivals:  # no chain reaches the place: the way back's links are not needed
-        return []
-    links_back = _station_links(back, radius, clearance)
+    links_back = None
     found = []
-    for pose, way_there in arrivals:
-        if late():
-            break
-        way_back = _along_route(back, radius, pose, (*goal, local.goal_heading), clearance,
-                                links_back)
-        if way_back is not None:
-            found.append((way_there[0] + way_back[0],
-                          np.concatenate([way_there[1], way_back[1]])))
-    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])]
+    for sense in (1.0, -1.0):  # counter-clockwise, then clockwise
+        poses = [(float(x), float(y), float(a + sense * 0.5 * np.pi))
+                 for (x, y), a in zip(rim, angles, strict=True)]
+        arrivals = {}
+        for i, pose in enumerate(poses):
+            if late():
+                break
+            way = _along_route(there, radius, (*start, local.start_heading), pose, clearance,
+                               links_there)
+            if way is not None:
+                arrivals[i] = way
+        if not arrivals:  # no chain reaches the circle: the way back is not needed
+            continue
+        if links_back is None:
+            links_back = _station_links(back, radius, clearance)
+        for j, pose in enumerate(poses):
+            if late():
+                break
+            way_back = _along_route(back, radius, pose, (*goal, local.goal_heading),
+                                    clearance, links_back)
+            if way_back is None:
+                continue
+            for i, way_there in arrivals.items():
+                sweep = sense * ((sense * (angles[j] - angles[i])) % (2.0 * np.pi))
+                turn = np.array([[centre[0], centre[1], radius, angles[i], sweep]])
+                found.append((way_there[0] + radius * abs(sweep) + way_back[0],
+                              np.concatenate([way_there[1], turn[:int(sweep != 0.0)],
+                                              way_back[1]])))
+    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])[:TURN_CHAINS]]
 
 
 def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:

@@ -590,6 +590,53 @@ def same_aisle(name: str, index: int, rng: np.random.Generator) -> PoseCase:
                     witness=np.vstack([[xs, y], loop, back, [xg, y]]))
 
 
+def stray_cells(name: str, index: int, rng: np.random.Generator) -> PoseCase:
+    """same-aisle's rows and trip as an occupancy grid of 5-10 cm cells, with a yard of
+    4-8 R beyond the rows' east end, and 0.05-0.3 stray occupied cells a square metre
+    (pallets, people, sensor noise, as a real map has them) wherever they keep the
+    robot's radius and a cell clear of the witness. The open yard then has few points with
+    R of room all round, and those far apart."""
+    res = float(rng.uniform(0.05, 0.1))
+    robot, radius = float(rng.uniform(0.2, 0.5)), float(rng.uniform(1.0, 2.5))
+    slack = TURN_SLACK * radius
+
+    def cells(length: float) -> int:
+        return int(np.ceil(length / res))
+
+    aisle = cells(2 * radius * rng.uniform(0.5, 0.9) + 2 * robot)  # wall to wall
+    depth = cells(max(float(rng.uniform(1.0, 3.0)), 2 * radius + slack - aisle * res))
+    pitch, rows = aisle + depth, int(rng.integers(2, 5))
+    length = cells(float(rng.uniform(6, 12)) * radius)
+    west = cells(float(rng.uniform(1.05, 1.6)) * (radius + 2 * robot + 2 * slack))
+    yard = cells(3 * radius + 2 * robot + 3 * slack + float(rng.uniform(1.0, 5.0)) * radius)
+    occupied = np.zeros(((rows + 1) * aisle + rows * depth, west + length + yard), np.int8)
+    for row in range(rows):
+        y0 = aisle + row * pitch
+        occupied[y0:y0 + depth, west:west + length] = 100
+    height = occupied.shape[0] * res
+    y = (0.5 * aisle + int(rng.integers(rows + 1)) * pitch) * res
+    up = 1.0 if y + 2 * radius + robot + slack < height else -1.0
+    x0, x1 = west * res, (west + length) * res
+    xs = x0 + float(rng.uniform(0.3, 0.9)) * (x1 - x0)
+    xg = x0 + float(rng.uniform(0.1, 0.9)) * (xs - x0)
+    if index % 2:
+        xs, xg = xg, xs
+    xc = x1 + robot + slack + 2 * radius
+    loop = _arc(np.array([xc, y + up * radius]), radius, -up * np.pi / 2, up * 1.5 * np.pi)
+    back = _arc(np.array([xc - 2 * radius, y + up * radius]), radius, 0.0, -up * np.pi / 2)[1:]
+    witness = np.vstack([[xs, y], loop, back, [xg, y]])
+    stray = np.argwhere(rng.random(occupied.shape) < rng.uniform(0.05, 0.3) * res * res)
+    centres = (stray[:, ::-1] + 0.5) * res
+    legs = np.column_stack([witness[:-1], witness[1:], np.zeros(len(witness) - 1)])
+    gap = segment_capsule_distance(centres, centres, legs).min(axis=0)
+    keep = stray[gap > robot + slack + res]
+    occupied[keep[:, 0], keep[:, 1]] = 100
+    m = {"start": [xs, y], "goal": [xg, y], "robot_radius": robot, "obstacles": [],
+         "grid": grid(occupied, res, (0.0, 0.0)), "start_heading": 0.0,
+         "goal_heading": float(np.pi), "min_turning_radius": radius}
+    return PoseCase(name, index, m, "aligned", radius, witness=witness)
+
+
 UNREACHABLE_KINDS = ("u-turn", "wall-ahead", "wall-behind-goal")
 
 
@@ -599,7 +646,8 @@ def unreachable(name: str, index: int, rng: np.random.Generator) -> PoseCase:
     return PoseCase(name, index, m, kind, float(m["min_turning_radius"]), reason)
 
 
-POSE_CLASSES = (*BASES, "turn-at-end", "adjacent-aisles", "same-aisle", "unreachable")
+POSE_CLASSES = (*BASES, "turn-at-end", "adjacent-aisles", "same-aisle", "stray-cells",
+                "unreachable")
 
 
 def generate_pose(name: str, index: int) -> PoseCase:
@@ -613,6 +661,8 @@ def generate_pose(name: str, index: int) -> PoseCase:
         return adjacent_aisles(name, index, rng)
     if name == "same-aisle":
         return same_aisle(name, index, rng)
+    if name == "stray-cells":
+        return stray_cells(name, index, rng)
     return _posed(name, index, rng, BASES[name])
 
 

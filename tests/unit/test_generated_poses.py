@@ -190,6 +190,23 @@ def test_same_aisle_cases_hold_their_witness_and_no_room_to_turn_in_the_aisle():
             assert _across(s, m[end], eps) < 2 * case.radius, (index, end)
 
 
+def test_stray_cells_cases_hold_their_witness_and_strays_in_the_yard():
+    import base64
+
+    for index in range(CASES):
+        case, s, eps = _witnessed("stray-cells", index)
+        m = case.map
+        (xs, ys), (xg, yg) = m["start"], m["goal"]
+        assert ys == yg and (xg < xs) == (index % 2 == 0), index
+        for end in ("start", "goal"):
+            assert _across(s, m[end], eps) < 2 * case.radius, (index, end)
+        g = m["grid"]
+        cells = np.frombuffer(base64.b64decode(g["data"]), np.int8).reshape(g["height"], -1)
+        # Beyond the rows' end (where the witness turns) only strays are occupied.
+        yard = cells[:, int(case.witness[:, 0].max() / g["resolution"]) - 1:]
+        assert 0 < (yard == 100).sum() < 0.01 * yard.size, index
+
+
 def test_the_benchmarks_judge_curvature_and_headings():
     """tests/bench/bench_poses.py's judge: a quarter circle of radius R sampled densely is
     drivable with R and its end tangents; a tighter bound or a turned heading is not."""

@@ -430,12 +430,28 @@ def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_
     """tests/generated_poses.py's same-aisle class: start and goal in one aisle narrower
     than 2R, facing opposite ways, the goal behind the start or ahead of it. Every route
     the chains followed ran from start to goal, along which no chain of Dubins curves
-    turns the vehicle round: 9 of these 12 were answered infeasible. A chain through a
-    place with room to turn round (planner.turning._turning_places) drives out of the aisle,
-    round and back."""
+    turns the vehicle round: 9 of these 12 were answered infeasible. A chain round a
+    turning circle (planner.turning._turning_circles) drives out of the aisle, round and
+    back."""
     from tests.generated_poses import generate_pose
 
     case = generate_pose("same-aisle", index)
+    result = plan(case.map, {"seed": 0})
+    assert_drivable(result, case.map)
+    witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
+    assert result.length <= witness
+
+
+@pytest.mark.parametrize("index", range(20))
+def test_a_reversal_in_one_aisle_turns_round_in_a_yard_of_stray_cells(index):
+    """tests/generated_poses.py's stray-cells class: same-aisle's trip on an occupancy grid
+    whose yard has stray occupied cells. Few points there keep R from everything: 5 of
+    these 20 were answered infeasible and 2 drove further than the witness, when the turn
+    round went through such a point; the search now looks for a circle of radius R whose
+    rim keeps clear."""
+    from tests.generated_poses import generate_pose
+
+    case = generate_pose("stray-cells", index)
     result = plan(case.map, {"seed": 0})
     assert_drivable(result, case.map)
     witness = float(np.linalg.norm(np.diff(case.witness, axis=0), axis=1).sum())
@@ -481,15 +497,17 @@ def test_a_goal_behind_a_start_facing_into_a_room_is_reached_through_the_room(la
     assert result.length <= (turn - 20) + 2 * np.pi * radius + (turn - 2 * radius - 5)
 
 
-def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
-    """_turning_places on a field with a wall across its middle, a disc and a solid block:
-    every place keeps TURN_ROOM * R from each obstacle and from the bounds, none lies in
-    the block, no two lie within TURN_SPREAD * R, at most TURN_CANDIDATES come back, and
-    they come nearest to start and goal first."""
+def test_turning_circles_keep_clear_all_round_spread_apart_nearest_first():
+    """_turning_circles on a field with a wall across its middle, a disc and a solid block:
+    every circle's rim keeps clear of each obstacle and inside the bounds, none lies in
+    the block (a rim there crosses no edge either), no two centres lie within TURN_SPREAD
+    * R, at most TURN_CANDIDATES come back, and they come nearest to start and goal
+    first."""
     from planner.kernels import segment_capsule_distance
     from planner.maps import Map
+    from planner.problem import guarded
     from planner.scene import build_scene
-    from planner.turning import TURN_CANDIDATES, TURN_ROOM, TURN_SPREAD, _turning_places
+    from planner.turning import TURN_CANDIDATES, TURN_SPREAD, Clearance, _turning_circles
 
     m = Map.from_dict({
         "bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 20}, "start": [5, 5],
@@ -498,20 +516,22 @@ def test_places_to_turn_round_have_room_all_round_spread_apart_nearest_first():
                       {"type": "polygon", "points": [[19, 0], [21, 0], [21, 12], [19, 12]]},
                       {"type": "polygon", "points": [[26, 12], [38, 12], [38, 19], [26, 19]]}]})
     local = m.normalized()
-    capsules = build_scene(local).capsules
-    places = _turning_places(local, capsules, local.start, local.goal)
+    capsules = guarded(local, build_scene(local))
     radius = local.min_turning_radius
-    assert 1 < len(places) <= TURN_CANDIDATES
-    gaps = segment_capsule_distance(places, places, capsules) - capsules[:, 4:]
+    clearance = Clearance.build(capsules, local.bounds, radius)
+    centres = _turning_circles(local, clearance, local.start, local.goal)
+    assert 1 < len(centres) <= TURN_CANDIDATES
+    angles = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    rims = (centres[:, None] + radius * np.stack([np.cos(angles), np.sin(angles)], -1)
+            ).reshape(-1, 2)
+    gaps = segment_capsule_distance(rims, rims, capsules) - capsules[:, 4:]
     x_min, x_max, y_min, y_max = local.bounds
-    walls = np.column_stack([places[:, 0] - x_min, x_max - places[:, 0],
-                             places[:, 1] - y_min, y_max - places[:, 1]])
-    assert (walls >= TURN_ROOM * radius).all() and (gaps >= TURN_ROOM * radius).all()
-    # None deep inside the solid block, as far from its edges as a place in the open.
-    block = (places[:, 0] > 26 / 40) & (places[:, 0] < 38 / 40) & (places[:, 1] > 12 / 40)
+    assert (gaps >= 0).all()
+    assert ((rims >= [x_min, y_min]) & (rims <= [x_max, y_max])).all()
+    block = (rims[:, 0] > 26 / 40) & (rims[:, 0] < 38 / 40) & (rims[:, 1] > 12 / 40)
     assert not block.any()
-    apart = np.hypot(*(places[:, None] - places[None]).transpose(2, 0, 1))
-    assert (apart[np.triu_indices(len(places), 1)] >= TURN_SPREAD * radius).all()
-    trip = (np.linalg.norm(places - local.start, axis=1)
-            + np.linalg.norm(places - local.goal, axis=1))
+    apart = np.hypot(*(centres[:, None] - centres[None]).transpose(2, 0, 1))
+    assert (apart[np.triu_indices(len(centres), 1)] >= TURN_SPREAD * radius).all()
+    trip = (np.linalg.norm(centres - local.start, axis=1)
+            + np.linalg.norm(centres - local.goal, axis=1))
     assert (np.diff(trip) >= 0).all()
