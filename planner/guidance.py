@@ -9,16 +9,17 @@ swarm starts in the right corridor of a cluttered map.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from planner.encoding import Encoding, FrameEncoding, path_samples, route_path_samples
 from planner.geometry import to_frame
-from planner.kernels import polyline_gaps
+from planner.kernels import compiled, polyline_gaps
 from planner.maps import Map
-from planner.scene import Scene, nearest_points, point_gaps
-from planner.shortest import Route, blocking, lazy_shortest_route, shortest_chain
+from planner.scene import Scene, point_gaps
+from planner.shortest import Route, blocking, lazy_shortest_route, raster_chain
 from planner.spatial import build_index
 
 # Margins (fractions of the map's longer side, times trip_scale) tried for the warm start's
@@ -195,24 +196,15 @@ def grid_route(local: Map, capsules: np.ndarray,
     size = max(x_max - x_min, y_max - y_min) / cells
     cols = max(1, int(np.ceil((x_max - x_min) / size)))
     rows = max(1, int(np.ceil((y_max - y_min) / size)))
-    blocked = np.zeros(cols * rows, bool)
     grow = capsules[:, 4] + 0.25 * size
     low = np.minimum(capsules[:, :2], capsules[:, 2:4])
     high = np.maximum(capsules[:, :2], capsules[:, 2:4])
-    lo = np.floor((low - grow[:, None] - [x_min, y_min]) / size).astype(int)
-    hi = np.floor((high + grow[:, None] - [x_min, y_min]) / size).astype(int)
+    lo = np.floor((low - grow[:, None] - [x_min, y_min]) / size).astype(np.int64)
+    hi = np.floor((high + grow[:, None] - [x_min, y_min]) / size).astype(np.int64)
     lo, hi = np.maximum(lo, 0), np.minimum(hi, [cols - 1, rows - 1])
-    span = np.maximum(hi - lo + 1, 0)
-    per = span[:, 0] * span[:, 1]
-    for block in _blocks(per, 1_000_000):
-        owner = np.repeat(block, per[block])
-        k = np.arange(len(owner)) - np.repeat(np.cumsum(per[block]) - per[block], per[block])
-        ix = lo[owner, 0] + k % np.maximum(span[owner, 0], 1)
-        iy = lo[owner, 1] + k // np.maximum(span[owner, 0], 1)
-        centre = np.stack([x_min + (ix + 0.5) * size, y_min + (iy + 0.5) * size], axis=1)
-        near = (np.linalg.norm(centre - nearest_points(centre, capsules[owner]), axis=1)
-                < grow[owner])
-        blocked[iy[near] * cols + ix[near]] = True
+    blocked = np.zeros(cols * rows, np.bool_)
+    _rasterise(np.ascontiguousarray(capsules, float), lo, hi, float(x_min), float(y_min),
+               float(size), grow, cols, blocked)
 
     def cell_of(p: np.ndarray) -> int:
         i = min(cols - 1, max(0, int((p[0] - x_min) / size)))
@@ -221,19 +213,7 @@ def grid_route(local: Map, capsules: np.ndarray,
 
     source, target = cell_of(local.start), cell_of(local.goal)
     blocked[[source, target]] = False
-    ids = np.arange(cols * rows)
-    gx, gy = ids % cols, ids // cols
-    rows_, cols_, weights = [], [], []
-    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-        ok = (gx + dx >= 0) & (gx + dx < cols) & (gy + dy >= 0) & (gy + dy < rows)
-        u = ids[ok]
-        v = u + dy * cols + dx
-        keep = ~blocked[u] & ~blocked[v]
-        rows_.append(u[keep])
-        cols_.append(v[keep])
-        weights.append(np.full(keep.sum(), np.hypot(dx, dy) * size))
-    found = shortest_chain(np.concatenate(rows_), np.concatenate(cols_), np.concatenate(weights),
-                           cols * rows, source, target)
+    found = raster_chain(blocked, cols, size, source, target)
     if found is None:
         return None
     chain = np.array(found[1])
@@ -244,6 +224,25 @@ def grid_route(local: Map, capsules: np.ndarray,
     return Route(length, line, 0, 0.0)
 
 
+@compiled
+def _rasterise(capsules, lo, hi, x_min, y_min, size, grow, cols, blocked):
+    """Mark each cell of capsule i's rectangle lo[i]..hi[i] whose centre is nearer than
+    grow[i] to its segment, in numpy's arithmetic of scene.nearest_points and a norm."""
+    for i in range(capsules.shape[0]):
+        ax, ay = capsules[i, 0], capsules[i, 1]
+        dx, dy = capsules[i, 2] - ax, capsules[i, 3] - ay
+        len2 = dx * dx + dy * dy
+        for iy in range(lo[i, 1], hi[i, 1] + 1):
+            cy = y_min + (iy + 0.5) * size
+            for ix in range(lo[i, 0], hi[i, 0] + 1):
+                cx = x_min + (ix + 0.5) * size
+                t = ((cx - ax) * dx + (cy - ay) * dy) / (len2 if len2 > 0 else 1.0)
+                t = min(max(t, 0.0), 1.0)
+                ex, ey = cx - (ax + t * dx), cy - (ay + t * dy)
+                if math.sqrt(ex * ex + ey * ey) < grow[i]:
+                    blocked[iy * cols + ix] = True
+
+
 def route_cells(local: Map) -> int:
     """Cells across the grid route's raster: GRID_ROUTE_CELLS, or as fine as the map's own
     occupancy grid up to MAX_ROUTE_CELLS, so that its narrowest doors stay open."""
@@ -252,13 +251,6 @@ def route_cells(local: Map) -> int:
     x_min, x_max, y_min, y_max = local.bounds
     across = max(x_max - x_min, y_max - y_min) / local.grid.resolution
     return int(np.clip(np.ceil(across), GRID_ROUTE_CELLS, MAX_ROUTE_CELLS))
-
-
-def _blocks(per: np.ndarray, budget: int) -> list[np.ndarray]:
-    """Index blocks of ``per`` whose sums stay near ``budget`` (bounds temporary memory)."""
-    cuts = np.searchsorted(np.cumsum(per), np.arange(budget, int(per.sum()) + budget, budget))
-    edges = np.unique(np.concatenate([[0], np.minimum(cuts + 1, len(per)), [len(per)]]))
-    return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def auto_path_samples(samples_per_segment: int) -> int:
@@ -313,3 +305,10 @@ def jittered_rows(position: np.ndarray, count: int, spread: float,
     rows = np.repeat(position[None], count, axis=0)
     rows[1:] += rng.normal(0.0, spread, size=rows[1:].shape)
     return rows
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the grid route's rasteriser for the types it passes."""
+    corners = np.zeros((1, 2), np.int64)
+    _rasterise(np.array([[0.5, 0.5, 0.5, 0.5, 0.1]]), corners, corners, 0.0, 0.0, 1.0,
+               np.array([0.35]), 1, np.zeros(1, np.bool_))

@@ -7,7 +7,7 @@ import ctypes.util
 
 import numpy as np
 
-from planner import encoding, kernels, shortest, spatial
+from planner import encoding, guidance, kernels, shortest, spatial
 from planner.optimizers import base, gwo, gwo_woa, init, pso, woa
 from planner.spatial import AllObstacles
 
@@ -45,6 +45,7 @@ def prepare_process() -> None:
     gwo_woa.warm_up()
     base.warm_up()
     shortest.warm_up()
+    guidance.warm_up()
     encoding.warm_up()
     spatial.warm_up()
     init.warm_up()

@@ -177,12 +177,68 @@ def shortest_chain(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray, node
     pred = np.empty(nodes, np.int64)
     length = _dijkstra(np.asarray(rows, np.int64), np.asarray(cols, np.int64),
                        np.asarray(weights, float), nodes, source, target, pred)
+    return _chain(length, pred, source, target)
+
+
+def raster_chain(blocked: np.ndarray, cols: int, size: float, source: int,
+                 target: int) -> tuple[float, list[int]] | None:
+    """shortest_chain on the 8-connected raster of cells ``blocked`` (row-major, ``cols``
+    a row, cells ``size`` across): moves between free neighbours, size long along an axis
+    and hypot(1, 1) size on a diagonal. The neighbours are visited in the order their
+    edges would be listed direction by direction (right, up, up-right, down-right), so the
+    chain is shortest_chain's on that edge list to the bit; without the list, a raster of
+    4 million cells costs its own few arrays, not a gigabyte of edges."""
+    pred = np.empty(len(blocked), np.int64)
+    length = _raster_dijkstra(np.ascontiguousarray(blocked, np.bool_), int(cols),
+                              float(np.hypot(1.0, 0.0) * size), float(np.hypot(1.0, 1.0) * size),
+                              int(source), int(target), pred)
+    return _chain(length, pred, source, target)
+
+
+def _chain(length: float, pred: np.ndarray, source: int,
+           target: int) -> tuple[float, list[int]] | None:
+    """A Dijkstra's answer: the length and the nodes from ``source`` to ``target``."""
     if not np.isfinite(length):
         return None
     chain = [target]
     while chain[-1] != source:
         chain.append(int(pred[chain[-1]]))
     return float(length), chain[::-1]
+
+
+@compiled
+def _pop(heap_d, heap_u, size):
+    """The root (distance, node) of a binary heap's first ``size`` entries, removed, and the
+    heap's new size."""
+    d, u = heap_d[0], heap_u[0]
+    size -= 1
+    last_d, last_u, i = heap_d[size], heap_u[size], 0
+    while 2 * i + 1 < size:  # sift the last entry down from the root
+        c = 2 * i + 1
+        if c + 1 < size and heap_d[c + 1] < heap_d[c]:
+            c += 1
+        if heap_d[c] >= last_d:
+            break
+        heap_d[i], heap_u[i] = heap_d[c], heap_u[c]
+        i = c
+    heap_d[i], heap_u[i] = last_d, last_u
+    return d, u, size
+
+
+@compiled
+def _push(heap_d, heap_u, size, d, u):
+    """(d, u) sifted up into the heap of ``size`` entries: its arrays (twice as long when
+    they were full) and its new size."""
+    if size == heap_d.shape[0]:
+        grown_d, grown_u = np.empty(2 * size + 1), np.empty(2 * size + 1, np.int64)
+        grown_d[:size], grown_u[:size] = heap_d, heap_u
+        heap_d, heap_u = grown_d, grown_u
+    i = size
+    while i > 0 and heap_d[(i - 1) // 2] > d:
+        heap_d[i], heap_u[i] = heap_d[(i - 1) // 2], heap_u[(i - 1) // 2]
+        i = (i - 1) // 2
+    heap_d[i], heap_u[i] = d, u
+    return heap_d, heap_u, size + 1
 
 
 @compiled
@@ -208,21 +264,11 @@ def _dijkstra(rows, cols, weights, nodes, source, target, pred):
     done = np.zeros(nodes, np.bool_)
     pred[:] = -1
     # A binary heap of (distance, node) with stale entries skipped when popped.
-    heap_d, heap_u = np.empty(2 * edges + 1), np.empty(2 * edges + 1, np.int64)
-    dist[source], heap_d[0], heap_u[0], size = 0.0, 0.0, source, 1
+    heap_d, heap_u = np.empty(nodes + 1), np.empty(nodes + 1, np.int64)
+    dist[source] = 0.0
+    heap_d, heap_u, size = _push(heap_d, heap_u, 0, 0.0, source)
     while size:
-        d, u = heap_d[0], heap_u[0]
-        size -= 1
-        last_d, last_u, i = heap_d[size], heap_u[size], 0
-        while 2 * i + 1 < size:  # sift the last entry down from the root
-            c = 2 * i + 1
-            if c + 1 < size and heap_d[c + 1] < heap_d[c]:
-                c += 1
-            if heap_d[c] >= last_d:
-                break
-            heap_d[i], heap_u[i] = heap_d[c], heap_u[c]
-            i = c
-        heap_d[i], heap_u[i] = last_d, last_u
+        d, u, size = _pop(heap_d, heap_u, size)
         if done[u]:
             continue
         done[u] = True
@@ -232,12 +278,46 @@ def _dijkstra(rows, cols, weights, nodes, source, target, pred):
             v, through = other[k], d + weight[k]
             if through < dist[v]:
                 dist[v], pred[v] = through, u
-                i = size  # sift the new entry up
-                size += 1
-                while i > 0 and heap_d[(i - 1) // 2] > through:
-                    heap_d[i], heap_u[i] = heap_d[(i - 1) // 2], heap_u[(i - 1) // 2]
-                    i = (i - 1) // 2
-                heap_d[i], heap_u[i] = through, v
+                heap_d, heap_u, size = _push(heap_d, heap_u, size, through, v)
+    return dist[target]
+
+
+# A raster cell's neighbours in the order grid_route's edge list gave them (see
+# raster_chain): left, right, down, up, down-left, up-right, down-right, up-left.
+_STEP_X = (-1, 1, 0, 0, -1, 1, 1, -1)
+_STEP_Y = (0, 0, -1, 1, -1, 1, -1, 1)
+
+
+@compiled
+def _raster_dijkstra(blocked, cols, axis, diagonal, source, target, pred):
+    """_dijkstra on the raster of raster_chain, its edges found as it goes."""
+    nodes = blocked.shape[0]
+    rows = nodes // cols
+    dist = np.full(nodes, np.inf)
+    done = np.zeros(nodes, np.bool_)
+    pred[:] = -1
+    heap_d, heap_u = np.empty(nodes + 1), np.empty(nodes + 1, np.int64)
+    dist[source] = 0.0
+    heap_d, heap_u, size = _push(heap_d, heap_u, 0, 0.0, source)
+    while size:
+        d, u, size = _pop(heap_d, heap_u, size)
+        if done[u]:
+            continue
+        done[u] = True
+        if u == target:
+            break
+        gx, gy = u % cols, u // cols
+        for k in range(8):
+            x, y = gx + _STEP_X[k], gy + _STEP_Y[k]
+            if x < 0 or x >= cols or y < 0 or y >= rows:
+                continue
+            v = y * cols + x
+            if blocked[v]:
+                continue
+            through = d + (axis if k < 4 else diagonal)
+            if through < dist[v]:
+                dist[v], pred[v] = through, u
+                heap_d, heap_u, size = _push(heap_d, heap_u, size, through, v)
     return dist[target]
 
 
@@ -589,4 +669,5 @@ def blocking(start: np.ndarray, goal: np.ndarray, obstacles: np.ndarray) -> np.n
 def warm_up() -> None:
     """Compile (or load from the cache) the search's kernels for the types it passes."""
     shortest_chain(np.zeros(1, np.int64), np.ones(1, np.int64), np.ones(1), 2, 0, 1)
+    raster_chain(np.zeros(4, bool), 2, 1.0, 0, 3)
     shortest_route(np.zeros(2), np.full(2, 3.0), np.array([[1.5, 1.5, 0.5]]), (0.0, 3.0, 0.0, 3.0))

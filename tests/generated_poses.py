@@ -31,7 +31,9 @@ rows without gaps, the goal in the aisle next to the start's, aisles narrower an
 than 2R. The ``same-aisle`` class puts start and goal in one aisle narrower than 2R, facing
 opposite ways, the start towards the open end of the rows and the goal behind it or
 ahead: the vehicle drives out of the aisle, turns round beyond the rows' end (a loop of
-3/2 pi and a quarter turn back, the witness) and drives back in.
+3/2 pi and a quarter turn back, the witness) and drives back in. The ``stray-cells`` class
+is same-aisle's trip on an occupancy grid whose yard beyond the rows has stray occupied
+cells kept off the witness: few points there have R of room all round.
 
 The ``unreachable`` class has no path, for a known reason (``PoseCase.reason``): a U-turn
 demanded in a dead-end corridor narrower than 2R (a forward curve whose heading turns by

@@ -5,7 +5,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.shortest import ARC_STEP, chord_depth, shortest_chain, shortest_route
+from planner.shortest import (
+    ARC_STEP,
+    chord_depth,
+    raster_chain,
+    shortest_chain,
+    shortest_route,
+)
 from tests.unit.test_properties import dense_clearance
 
 FIELD = (0.0, 100.0, 0.0, 100.0)
@@ -229,3 +235,77 @@ def test_tangents_kept_between_rounds_are_the_ones_computed_anew(name):
         assert len(want[0]) > 10
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
+
+
+def _raster_edges(blocked: np.ndarray, cols: int, size: float):
+    """The edge list grid_route built before raster_chain, the oracle: the moves right, up,
+    up-right and down-right of every cell, both ends free, a direction at a time."""
+    ids = np.arange(len(blocked))
+    rows = len(blocked) // cols
+    gx, gy = ids % cols, ids // cols
+    us, vs, ws = [], [], []
+    for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        ok = (gx + dx >= 0) & (gx + dx < cols) & (gy + dy >= 0) & (gy + dy < rows)
+        u = ids[ok]
+        v = u + dy * cols + dx
+        keep = ~blocked[u] & ~blocked[v]
+        us.append(u[keep])
+        vs.append(v[keep])
+        ws.append(np.full(keep.sum(), np.hypot(dx, dy) * size))
+    return np.concatenate(us), np.concatenate(vs), np.concatenate(ws)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.floats(0.0, 0.6), st.integers(0, 2**32 - 1))
+def test_a_raster_chain_is_the_chain_of_its_edge_list_to_the_bit(cols, rows, density, seed):
+    """raster_chain finds its edges as it goes, in the order of the list it replaced: the
+    same length and the same cells as shortest_chain on that list, ties and all, and None
+    where no way through exists."""
+    rng = np.random.default_rng(seed)
+    blocked = rng.random(cols * rows) < density
+    source, target = (int(v) for v in rng.integers(cols * rows, size=2))
+    blocked[[source, target]] = False
+    size = float(rng.uniform(1e-3, 2.0))
+    found = raster_chain(blocked, cols, size, source, target)
+    assert found == shortest_chain(*_raster_edges(blocked, cols, size), cols * rows, source,
+                                   target)
+
+
+def test_a_raster_chain_on_an_open_field_is_octile():
+    """Without obstacles the chain's length is the octile distance: diagonal moves, then
+    straight ones."""
+    cols, rows, size = 300, 200, 0.5
+    length, chain = raster_chain(np.zeros(cols * rows, bool), cols, size, 0,
+                                 (rows - 1) * cols + cols - 1)
+    assert length == pytest.approx(size * ((rows - 1) * np.sqrt(2) + (cols - rows)), rel=1e-12)
+    assert chain[0] == 0 and len(chain) == cols
+
+
+def test_the_grid_routes_raster_is_numpys_nearest_point_test():
+    """guidance._rasterise (each capsule's cells in one compiled pass) blocks the cells whose
+    centre is nearer than grow to a segment, to the bit of the numpy test it replaced over
+    every (cell, capsule) pair; discs (segments of no length) too."""
+    from planner.guidance import _rasterise
+    from planner.scene import nearest_points
+
+    rng = np.random.default_rng(7)
+    a = rng.uniform(-1.0, 11.0, (60, 2))
+    b = np.where(rng.random((60, 1)) < 0.3, a, a + rng.normal(0.0, 2.0, (60, 2)))
+    capsules = np.column_stack([a, b, rng.uniform(0.0, 1.0, 60)])
+    cols, rows, size, x_min, y_min = 31, 27, 0.37, -0.5, 0.3
+    grow = capsules[:, 4] + 0.25 * size
+    low, high = np.minimum(a, b), np.maximum(a, b)
+    lo = np.floor((low - grow[:, None] - [x_min, y_min]) / size).astype(np.int64)
+    hi = np.floor((high + grow[:, None] - [x_min, y_min]) / size).astype(np.int64)
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, [cols - 1, rows - 1])
+    blocked = np.zeros(cols * rows, bool)
+    _rasterise(capsules, lo, hi, x_min, y_min, size, grow, cols, blocked)
+    ix, iy = np.meshgrid(np.arange(cols), np.arange(rows))
+    centres = np.column_stack([x_min + (ix.ravel() + 0.5) * size,
+                               y_min + (iy.ravel() + 0.5) * size])
+    expected = np.zeros(cols * rows, bool)
+    for capsule, g in zip(capsules, grow, strict=True):
+        pieces = np.repeat(capsule[None], len(centres), axis=0)
+        expected |= np.linalg.norm(centres - nearest_points(centres, pieces), axis=1) < g
+    assert 0 < blocked.sum() < len(blocked)
+    assert np.array_equal(blocked, expected)
