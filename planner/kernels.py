@@ -1310,7 +1310,9 @@ def polyline_gaps(line: np.ndarray, index) -> np.ndarray:
 
 def arcs_clear(arcs: np.ndarray, obstacles: np.ndarray, tol: float = 0.0) -> np.ndarray:
     """Per arc (n, 5: centre x, y, radius, start angle, counter-clockwise sweep >= 0):
-    whether every obstacle's rim stays at most ``tol`` inside the arc's distance to it."""
+    whether every obstacle's rim stays at most ``tol`` inside the arc's distance to it.
+    The planner calls arcs_clear_indexed; this, every arc against every obstacle, is its
+    oracle in the tests."""
     out = np.empty(len(arcs), dtype=np.bool_)
     _arcs_clear(_points(arcs).reshape(-1, 5), kernel_rows(obstacles), float(tol), out)
     return out
@@ -1432,7 +1434,6 @@ def warm_up(grid) -> None:
     polyline_gaps(paths[0], grid)
     segment_capsule_distance_near(paths[0, :-1], paths[0, 1:], grid)
     kernel_rows(np.zeros((1, 5)))
-    arcs_clear(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid.obstacles)
     arcs_clear_indexed(np.array([[0.0, 0.0, 1.0, 0.0, 1.0]]), grid)
     ray_entries(paths[0], paths[0], grid.obstacles, 1.0)
     bounds_reach(paths[0], paths[0], (0.0, 1.0, 0.0, 1.0), 1.0)

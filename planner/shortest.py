@@ -19,6 +19,7 @@ import numpy as np
 from planner.kernels import (
     arcs_clear_indexed,
     compiled,
+    inlined,
     pair_tangents,
     points_clear_of,
     polyline_gaps,
@@ -206,7 +207,7 @@ def _chain(length: float, pred: np.ndarray, source: int,
     return float(length), chain[::-1]
 
 
-@compiled
+@inlined
 def _pop(heap_d, heap_u, size):
     """The root (distance, node) of a binary heap's first ``size`` entries, removed, and the
     heap's new size."""
@@ -225,7 +226,7 @@ def _pop(heap_d, heap_u, size):
     return d, u, size
 
 
-@compiled
+@inlined
 def _push(heap_d, heap_u, size, d, u):
     """(d, u) sifted up into the heap of ``size`` entries: its arrays (twice as long when
     they were full) and its new size."""

@@ -80,9 +80,10 @@ FINER = (ARC_SAMPLES, 17, 33)
 # of the map apart. The vehicle joins its rim at one of TURN_POSES poses along it, drives
 # round it either way and leaves at another. Up to TURN_CANDIDATES circles are taken,
 # nearest first as the crow flies, each centre at least TURN_SPREAD * R from those taken
-# before and at most TURN_PER_PATCH from one patch of neighbouring clear circles; the
-# TURN_PLACES the vehicle can reach and leave with the shortest exact routes through
-# them are tried in turn, the shortest TURN_CHAINS chains round each.
+# before, the first half at most TURN_PER_PATCH from one patch of neighbouring clear
+# circles while another patch has some left; the TURN_PLACES the vehicle can reach and
+# leave with the shortest exact routes through them are tried in turn, the shortest
+# TURN_CHAINS distinct chains round each.
 TURN_STEP, TURN_LATTICE, TURN_SPREAD, TURN_POSES = 0.25, 128, 4.0, 12
 TURN_CHAINS = 16
 TURN_CANDIDATES, TURN_PER_PATCH, TURN_PLACES = 16, 3, 3
@@ -406,9 +407,10 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
 
 def _turning_circles(local: Map, clearance: Clearance, start: np.ndarray,
                      goal: np.ndarray) -> np.ndarray:
-    """The centres of up to TURN_CANDIDATES turning circles (see TURN_STEP), nearest to
-    start and goal together first as the crow flies, spread apart: the first half at most
-    TURN_PER_PATCH from each patch of neighbouring ones, the rest from anywhere."""
+    """The centres of up to TURN_CANDIDATES turning circles (see TURN_STEP), spread apart,
+    each the nearest to start and goal together as the crow flies of those left: for the
+    first half, of those in a patch of neighbouring ones that has given fewer than
+    TURN_PER_PATCH (while any has), then of all."""
     radius = local.min_turning_radius
     x_min, x_max, y_min, y_max = local.bounds
     step = max(TURN_STEP * radius, max(x_max - x_min, y_max - y_min) / TURN_LATTICE)
@@ -546,9 +548,30 @@ def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
                 sweep = sense * ((sense * (angles[j] - angles[i])) % (2.0 * np.pi))
                 turn = np.array([[centre[0], centre[1], radius, angles[i], sweep]])
                 found.append((way_there[0] + radius * abs(sweep) + way_back[0],
-                              np.concatenate([way_there[1], turn[:int(sweep != 0.0)],
-                                              way_back[1]])))
-    return [arcs for _, arcs in sorted(found, key=lambda c: c[0])[:TURN_CHAINS]]
+                              _merged(np.concatenate([way_there[1], turn[:int(sweep != 0.0)],
+                                                      way_back[1]]))))
+    # The Dubins curves into a rim pose and out of one often run along the circle itself:
+    # chains through neighbouring poses are then one curve, cut at different places.
+    distinct: dict[bytes, np.ndarray] = {}
+    for _, arcs in sorted(found, key=lambda c: c[0]):
+        distinct.setdefault(np.round(arcs, 9).tobytes(), arcs)
+    return list(distinct.values())[:TURN_CHAINS]
+
+
+def _merged(arcs: np.ndarray) -> np.ndarray:
+    """``arcs`` with each run of arcs that continue one another on one circle, the same way
+    round, joined into one."""
+    out = [arcs[0]] if len(arcs) else []
+    for arc in arcs[1:]:
+        last = out[-1]
+        same = (np.allclose(arc[:3], last[:3], rtol=0.0, atol=1e-12)
+                and np.sign(arc[4]) == np.sign(last[4]))
+        gap = np.angle(np.exp(1j * (arc[3] - (last[3] + last[4]))))
+        if same and abs(gap) <= 1e-9:
+            out[-1] = np.array([*last[:4], last[4] + arc[4]])
+        else:
+            out.append(arc)
+    return np.array(out).reshape(-1, 5)
 
 
 def _turned_round(candidates: list[tuple[float, np.ndarray]], route: Route | None) -> bool:

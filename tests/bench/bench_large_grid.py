@@ -5,8 +5,8 @@ The map: a warehouse of 2000 x 2000 cells of 5 cm (4 million, the default
 15 m wide beyond their east end, and 0.05 % of the cells occupied at random (stray cells:
 about 2,000, each a few corners for the exact search, so the plan first cuts the map down
 along a grid route). Trips without a pose (across the rows, to the next aisle) and with
-one (turning radius 1.8 m, wider than an aisle: a reversal in one aisle, and across the
-rows facing east at both ends). Each plan runs in a fresh process whose kernels are
+one (turning radius 1.8 m: no U-turn fits in an aisle; a reversal in one aisle, and
+across the rows facing east at both ends). Each plan runs in a fresh process whose kernels are
 loaded: its wall time, and how far its peak resident memory (VmHWM) rose over the ready
 process's. Prints a markdown table, the median of ``--rounds`` processes per trip.
 

@@ -202,7 +202,7 @@ def test_stray_cells_cases_hold_their_witness_and_strays_in_the_yard():
             assert _across(s, m[end], eps) < 2 * case.radius, (index, end)
         g = m["grid"]
         cells = np.frombuffer(base64.b64decode(g["data"]), np.int8).reshape(g["height"], -1)
-        # Beyond the rows' end (where the witness turns) only strays are occupied.
+        # East of the witness's loop only strays are occupied: some, but few.
         yard = cells[:, int(case.witness[:, 0].max() / g["resolution"]) - 1:]
         assert 0 < (yard == 100).sum() < 0.01 * yard.size, index
 

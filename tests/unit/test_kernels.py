@@ -232,7 +232,7 @@ def test_no_compilation_after_prepare_process(case1_map):
                    kernels._segment_capsule_distance_near,
                    kernels._arcs_clear_indexed,
                    spatial._cell_table,
-                   kernels._arcs_clear, kernels._ray_entries, kernels._bounds_reach,
+                   kernels._ray_entries, kernels._bounds_reach,
                    kernels._points_clear_of,
                    kernels._pair_tangents, gwo_woa._move, init._tent,
                    shortest._end_tangents, shortest._arcs_inside_kernel, shortest._arc_steps,

@@ -442,6 +442,28 @@ def test_a_reversal_in_one_aisle_turns_round_beyond_the_rows_no_longer_than_the_
     assert result.length <= witness
 
 
+def test_turning_circles_come_from_a_far_patch_before_a_fourth_from_the_near_one():
+    """A wall across the whole field parts its open space in two: of the first circles
+    taken, three come from the side of start and goal and the next three from the far
+    side, though the near side has more circles, all nearer."""
+    from planner.maps import Map
+    from planner.problem import guarded
+    from planner.scene import build_scene
+    from planner.turning import TURN_PER_PATCH, Clearance, _turning_circles
+
+    m = Map.from_dict({
+        "bounds": {"x_min": 0, "x_max": 40, "y_min": 0, "y_max": 20}, "start": [5, 5],
+        "goal": [10, 15], "robot_radius": 0.5, "min_turning_radius": 2.0,
+        "obstacles": [{"type": "polygon", "points": [[19, -1], [21, -1], [21, 21], [19, 21]]}]})
+    local = m.normalized()
+    clearance = Clearance.build(guarded(local, build_scene(local)), local.bounds,
+                                local.min_turning_radius)
+    centres = _turning_circles(local, clearance, local.start, local.goal)
+    near = centres[:, 0] < 0.5
+    assert near.sum() > TURN_PER_PATCH and (~near).sum() >= TURN_PER_PATCH
+    assert near[:TURN_PER_PATCH].all() and not near[TURN_PER_PATCH:2 * TURN_PER_PATCH].any()
+
+
 @pytest.mark.parametrize("index", range(20))
 def test_a_reversal_in_one_aisle_turns_round_in_a_yard_of_stray_cells(index):
     """tests/generated_poses.py's stray-cells class: same-aisle's trip on an occupancy grid
@@ -501,8 +523,8 @@ def test_turning_circles_keep_clear_all_round_spread_apart_nearest_first():
     """_turning_circles on a field with a wall across its middle, a disc and a solid block:
     every circle's rim keeps clear of each obstacle and inside the bounds, none lies in
     the block (a rim there crosses no edge either), no two centres lie within TURN_SPREAD
-    * R, at most TURN_CANDIDATES come back, and they come nearest to start and goal
-    first."""
+    * R, at most TURN_CANDIDATES come back, and (the open space being one patch here) they
+    come nearest to start and goal first."""
     from planner.kernels import segment_capsule_distance
     from planner.maps import Map
     from planner.problem import guarded

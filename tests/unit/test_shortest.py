@@ -237,6 +237,24 @@ def test_tangents_kept_between_rounds_are_the_ones_computed_anew(name):
             np.testing.assert_array_equal(g, w)
 
 
+def test_shortest_chain_grows_its_heap_when_every_node_settled_improves_the_rest():
+    """Each node settled shortens the way to every node after it, so the heap holds a stale
+    entry per improvement, far more than it starts with (a slot per node): the answer is
+    still scipy's."""
+    from scipy.sparse.csgraph import dijkstra
+
+    n = 60
+    i, j = np.triu_indices(n, 1)
+    # From 0 every node costs 1000 + 100 k; through node i, 100 (j - i) - 1 more: each
+    # node settled takes one off every later node's distance.
+    weights = np.where(i == 0, 1000.0 + 100.0 * j, 100.0 * (j - i) - 1.0)
+    graph = np.zeros((n, n))
+    graph[i, j] = weights
+    length, chain = shortest_chain(i, j, weights, n, 0, n - 1)
+    assert length == dijkstra(graph, directed=False, indices=0)[n - 1]
+    assert chain == list(range(n))
+
+
 def _raster_edges(blocked: np.ndarray, cols: int, size: float):
     """The edge list grid_route built before raster_chain, the oracle: the moves right, up,
     up-right and down-right of every cell, both ends free, a direction at a time."""
