@@ -521,6 +521,8 @@ def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
     rim = centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
     links_there = _station_links(there, radius, clearance)
     links_back = None
+    memo_there: dict = {}
+    memo_back: dict = {}
     found = []
     for sense in (1.0, -1.0):  # counter-clockwise, then clockwise
         poses = [(float(x), float(y), float(a + sense * 0.5 * np.pi))
@@ -530,7 +532,7 @@ def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
             if late():
                 break
             way = _along_route(there, radius, (*start, local.start_heading), pose, clearance,
-                               links_there)
+                               links_there, memo_there)
             if way is not None:
                 arrivals[i] = way
         if not arrivals:  # no chain reaches the circle: the way back is not needed
@@ -541,36 +543,38 @@ def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
             if late():
                 break
             way_back = _along_route(back, radius, pose, (*goal, local.goal_heading),
-                                    clearance, links_back)
+                                    clearance, links_back, memo_back)
             if way_back is None:
                 continue
             for i, way_there in arrivals.items():
                 sweep = sense * ((sense * (angles[j] - angles[i])) % (2.0 * np.pi))
                 turn = np.array([[centre[0], centre[1], radius, angles[i], sweep]])
                 found.append((way_there[0] + radius * abs(sweep) + way_back[0],
-                              _merged(np.concatenate([way_there[1], turn[:int(sweep != 0.0)],
-                                                      way_back[1]]))))
+                              (way_there[1], turn[:int(sweep != 0.0)], way_back[1])))
     # The Dubins curves into a rim pose and out of one often run along the circle itself:
     # chains through neighbouring poses are then one curve, cut at different places.
     distinct: dict[bytes, np.ndarray] = {}
-    for _, arcs in sorted(found, key=lambda c: c[0]):
+    for _, parts in sorted(found, key=lambda c: c[0]):
+        arcs = _merged(np.concatenate(parts))
         distinct.setdefault(np.round(arcs, 9).tobytes(), arcs)
-    return list(distinct.values())[:TURN_CHAINS]
+        if len(distinct) == TURN_CHAINS:
+            break
+    return list(distinct.values())
 
 
 def _merged(arcs: np.ndarray) -> np.ndarray:
     """``arcs`` with each run of arcs that continue one another on one circle, the same way
     round, joined into one."""
-    out = [arcs[0]] if len(arcs) else []
-    for arc in arcs[1:]:
-        last = out[-1]
-        same = (np.allclose(arc[:3], last[:3], rtol=0.0, atol=1e-12)
-                and np.sign(arc[4]) == np.sign(last[4]))
-        gap = np.angle(np.exp(1j * (arc[3] - (last[3] + last[4]))))
-        if same and abs(gap) <= 1e-9:
-            out[-1] = np.array([*last[:4], last[4] + arc[4]])
-        else:
-            out.append(arc)
+    out: list[list[float]] = []
+    for arc in arcs.tolist():
+        if out:
+            last = out[-1]
+            gap = (arc[3] - last[3] - last[4] + np.pi) % (2.0 * np.pi) - np.pi
+            if (max(abs(arc[k] - last[k]) for k in range(3)) <= 1e-12
+                    and (arc[4] > 0.0) == (last[4] > 0.0) and abs(gap) <= 1e-9):
+                last[4] += arc[4]
+                continue
+        out.append(arc)
     return np.array(out).reshape(-1, 5)
 
 
@@ -701,27 +705,45 @@ def _station_links(route: Route, radius: float,
 
 
 def _along_route(route: Route, radius: float, start: tuple, goal: tuple,
-                 clearance: Clearance, inner: list[tuple[int, int, DubinsPath]]
-                 ) -> tuple[float, np.ndarray] | None:
+                 clearance: Clearance, inner: list[tuple[int, int, DubinsPath]],
+                 memo: dict | None = None) -> tuple[float, np.ndarray] | None:
     """The length and arcs of the shortest chain of clear Dubins curves from the ``start`` pose
     through poses on ``route`` (its stations, in order) to the ``goal`` pose (a heading of
     None: the route's own direction there), or None if no chain keeps clear; ``inner`` is
     _station_links' for the route. Each station is linked to the next LINK_SPAN (a bound on
     the work along a long route), so a link can cut a bend wide where the route turns
     tighter than R; a shortest chain over the stations' order is then a shortest path in a
-    graph without cycles."""
+    graph without cycles. ``memo`` (kept by the caller for this route) holds each end
+    pose's links, for chains that share one end: to every pose round a turning circle."""
     headings = _stations(route, radius)[1]
     first = headings[0] if start[2] is None else start[2]
     last = headings[-1] if goal[2] is None else goal[2]
     poses = [(float(start[0]), float(start[1]), float(first)), *_station_poses(route, radius),
              (float(goal[0]), float(goal[1]), float(last))]
     n = len(poses)
-    ends = [(i, j, path) for i in range(n) for j in range(i + 1, min(n, i + 1 + LINK_SPAN))
-            if i == 0 or j == n - 1 for path in dubins_paths(poses[i], poses[j], radius)]
-    clear = clearance.of([path for _, _, path in ends])
+
+    def clear_links(pairs: list[tuple[int, int]]) -> list[tuple[int, int, DubinsPath]]:
+        links = [(i, j, path) for i, j in pairs
+                 for path in dubins_paths(poses[i], poses[j], radius)]
+        return [link for link, ok in zip(links, clearance.of([p for _, _, p in links]),
+                                         strict=True) if ok]
+
+    def end_links(end: int) -> list[tuple[int, int, DubinsPath]]:
+        """The clear links between the end pose ``end`` (0 or n - 1) and the stations."""
+        key = (end, poses[end])
+        if memo is None or key not in memo:
+            pairs = ([(0, j) for j in range(1, min(n - 1, 1 + LINK_SPAN))] if end == 0 else
+                     [(i, n - 1) for i in range(max(1, n - 1 - LINK_SPAN), n - 1)])
+            found = clear_links(pairs)
+            if memo is None:
+                return found
+            memo[key] = found
+        return memo[key]
+
+    direct = clear_links([(0, n - 1)] if n - 1 <= LINK_SPAN else [])
     cost = np.full((n, n), np.inf)
     best_path: dict[tuple[int, int], DubinsPath] = {}
-    for i, j, path in [link for link, ok in zip(ends, clear, strict=True) if ok] + inner:
+    for i, j, path in end_links(0) + end_links(n - 1) + direct + inner:
         if path.length < cost[i, j]:
             cost[i, j] = path.length
             best_path[(i, j)] = path
