@@ -477,7 +477,10 @@ def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
         if deadline is not None and time.perf_counter() >= deadline:
             break
         there = barred_route(start, rim, there_scene)
-        back = None if there is None else barred_route(rim, goal, back_scene)
+        if there is None or (len(ways) == TURN_PLACES and there.length + float(
+                np.linalg.norm(goal - rim)) >= ways[-1][0]):
+            continue  # the way on is at least as far as the crow flies
+        back = barred_route(rim, goal, back_scene)
         if back is not None:
             ways.append((there.length + back.length, centre, there, back))
             ways = sorted(ways, key=lambda way: way[0])[:TURN_PLACES]
