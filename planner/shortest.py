@@ -261,19 +261,10 @@ def _dijkstra(rows, cols, weights, nodes, source, target, pred):
         fill[u] += 1
         other[fill[v]], weight[fill[v]] = u, weights[e]
         fill[v] += 1
-    dist = np.full(nodes, np.inf)
-    done = np.zeros(nodes, np.bool_)
-    pred[:] = -1
-    # A binary heap of (distance, node) with stale entries skipped when popped.
-    heap_d, heap_u = np.empty(nodes + 1), np.empty(nodes + 1, np.int64)
-    dist[source] = 0.0
-    heap_d, heap_u, size = _push(heap_d, heap_u, 0, 0.0, source)
-    while size:
-        d, u, size = _pop(heap_d, heap_u, size)
-        if done[u]:
-            continue
-        done[u] = True
-        if u == target:
+    dist, done, heap_d, heap_u, size = _search_from(nodes, source, pred)
+    while True:
+        d, u, size = _settle(done, heap_d, heap_u, size)
+        if u < 0 or u == target:
             break
         for k in range(first[u], first[u + 1]):
             v, through = other[k], d + weight[k]
@@ -281,6 +272,32 @@ def _dijkstra(rows, cols, weights, nodes, source, target, pred):
                 dist[v], pred[v] = through, u
                 heap_d, heap_u, size = _push(heap_d, heap_u, size, through, v)
     return dist[target]
+
+
+@inlined
+def _search_from(nodes, source, pred):
+    """Dijkstra's start: the distances (0 at ``source``), the settled flags, ``pred``
+    cleared, and a binary heap of (distance, node) holding the source, whose stale entries
+    _settle skips."""
+    dist = np.full(nodes, np.inf)
+    done = np.zeros(nodes, np.bool_)
+    pred[:] = -1
+    heap_d, heap_u = np.empty(nodes + 1), np.empty(nodes + 1, np.int64)
+    dist[source] = 0.0
+    heap_d, heap_u, size = _push(heap_d, heap_u, 0, 0.0, source)
+    return dist, done, heap_d, heap_u, size
+
+
+@inlined
+def _settle(done, heap_d, heap_u, size):
+    """The nearest node not settled yet, off the heap and settled now: its distance, itself
+    (-1 once the heap is empty) and the heap's new size."""
+    while size:
+        d, u, size = _pop(heap_d, heap_u, size)
+        if not done[u]:
+            done[u] = True
+            return d, u, size
+    return np.inf, -1, 0
 
 
 # A raster cell's neighbours in the order grid_route's edge list gave them (see
@@ -294,18 +311,10 @@ def _raster_dijkstra(blocked, cols, axis, diagonal, source, target, pred):
     """_dijkstra on the raster of raster_chain, its edges found as it goes."""
     nodes = blocked.shape[0]
     rows = nodes // cols
-    dist = np.full(nodes, np.inf)
-    done = np.zeros(nodes, np.bool_)
-    pred[:] = -1
-    heap_d, heap_u = np.empty(nodes + 1), np.empty(nodes + 1, np.int64)
-    dist[source] = 0.0
-    heap_d, heap_u, size = _push(heap_d, heap_u, 0, 0.0, source)
-    while size:
-        d, u, size = _pop(heap_d, heap_u, size)
-        if done[u]:
-            continue
-        done[u] = True
-        if u == target:
+    dist, done, heap_d, heap_u, size = _search_from(nodes, source, pred)
+    while True:
+        d, u, size = _settle(done, heap_d, heap_u, size)
+        if u < 0 or u == target:
             break
         gx, gy = u % cols, u // cols
         for k in range(8):
