@@ -511,10 +511,10 @@ def _turning_place_seed(local: Map, scene: Scene, clearance: Clearance,
 def _chains_round(local: Map, centre: np.ndarray, there: Route, back: Route,
                   start: np.ndarray, goal: np.ndarray, clearance: Clearance,
                   deadline: float | None) -> list[np.ndarray]:
-    """The TURN_CHAINS shortest chains of clear Dubins curves from the start pose along
-    ``there`` to one of TURN_POSES poses along the turning circle round ``centre``, round
-    it (either way) to another, and on along ``back`` to the goal pose: arcs each, shortest
-    first (those found by ``deadline``)."""
+    """The TURN_CHAINS shortest distinct chains of clear Dubins curves from the start pose
+    along ``there`` to one of TURN_POSES poses along the turning circle round ``centre``,
+    round it (either way) to another, and on along ``back`` to the goal pose: arcs each,
+    shortest first (those found by ``deadline``)."""
     radius = local.min_turning_radius
 
     def late() -> bool:
