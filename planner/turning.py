@@ -81,12 +81,12 @@ FINER = (ARC_SAMPLES, 17, 33)
 # round it either way and leaves at another. Up to TURN_CANDIDATES circles are taken,
 # nearest first as the crow flies, each centre at least TURN_SPREAD * R from those taken
 # before, the first half at most TURN_PER_PATCH from one patch of neighbouring clear
-# circles while another patch has some left; the TURN_PLACES the vehicle can reach and
+# circles while another patch has some left; the TURN_TRIED the vehicle can reach and
 # leave with the shortest exact routes through them are tried in turn, the shortest
 # TURN_CHAINS distinct chains round each.
 TURN_STEP, TURN_LATTICE, TURN_SPREAD, TURN_POSES = 0.25, 128, 4.0, 12
 TURN_CHAINS = 16
-TURN_CANDIDATES, TURN_PER_PATCH, TURN_PLACES = 16, 3, 3
+TURN_CANDIDATES, TURN_PER_PATCH, TURN_TRIED = 16, 3, 3
 
 
 @dataclass(frozen=True)
@@ -400,7 +400,7 @@ def drivable_seed(local: Map, scene: Scene, obstacles: np.ndarray,
             break  # without a heading every stub gives the same ends
     out_of_time = deadline is not None and time.perf_counter() >= deadline
     if not out_of_time and (local.start_heading is not None or local.goal_heading is not None):
-        return _turning_place_seed(local, scene, clearance, accept, max_circles,
+        return _turning_circle_seed(local, scene, clearance, accept, max_circles,
                                    deadline) or first
     return first
 
@@ -448,7 +448,7 @@ def _turning_circles(local: Map, clearance: Clearance, start: np.ndarray,
 def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
                   centres: np.ndarray, max_circles: int, deadline: float | None
                   ) -> list[tuple[float, np.ndarray, Route, Route]]:
-    """The TURN_PLACES turning circles of ``centres`` with the shortest exact routes from
+    """The TURN_TRIED turning circles of ``centres`` with the shortest exact routes from
     the start, barred behind it, to the point of the rim that faces the trip, and from
     there on to the goal, barred past it, so that they leave and arrive along the
     headings: (length, centre, there, back) each, shortest first. They are looked at
@@ -472,22 +472,22 @@ def _ways_through(local: Map, scene: Scene, start: np.ndarray, goal: np.ndarray,
     ways: list[tuple[float, np.ndarray, Route, Route]] = []
     for k in np.argsort(crows, kind="stable"):
         centre, rim, crow = centres[k], rims[k], float(crows[k])
-        if len(ways) == TURN_PLACES and crow >= ways[-1][0]:
+        if len(ways) == TURN_TRIED and crow >= ways[-1][0]:
             break
         if deadline is not None and time.perf_counter() >= deadline:
             break
         there = barred_route(start, rim, there_scene)
-        if there is None or (len(ways) == TURN_PLACES and there.length + float(
+        if there is None or (len(ways) == TURN_TRIED and there.length + float(
                 np.linalg.norm(goal - rim)) >= ways[-1][0]):
             continue  # the way on is at least as far as the crow flies
         back = barred_route(rim, goal, back_scene)
         if back is not None:
             ways.append((there.length + back.length, centre, there, back))
-            ways = sorted(ways, key=lambda way: way[0])[:TURN_PLACES]
+            ways = sorted(ways, key=lambda way: way[0])[:TURN_TRIED]
     return ways
 
 
-def _turning_place_seed(local: Map, scene: Scene, clearance: Clearance,
+def _turning_circle_seed(local: Map, scene: Scene, clearance: Clearance,
                         accept: Callable[[FilletEncoding], bool], max_circles: int,
                         deadline: float | None) -> DrivableSeed | None:
     """A verified seed that turns round on a turning circle, or None: the circles of
